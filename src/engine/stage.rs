@@ -1,0 +1,277 @@
+//! What a stage declares, and the context it runs in.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use jawkit_table::Batch as RecordBatch;
+use serde::de::DeserializeOwned;
+
+use crate::hash::{Hash, KeyHasher};
+use crate::progress::Bar;
+use crate::run::Engine;
+use crate::store::{Artefact, TreeWriter};
+
+/// A stage: a declared interface and a function that does the work.
+pub trait Stage: Send + Sync {
+    /// The declaration: name, version, inputs, parameters, outputs.
+    fn spec(&self) -> &'static StageSpec;
+    /// Reads the inputs, does the work, writes every declared output.
+    fn run(&self, cx: &mut Context<'_>) -> Result<()>;
+}
+
+/// A stage's declaration. Bump `version` whenever the stage's logic changes its outputs.
+#[derive(Debug)]
+pub struct StageSpec {
+    /// Stage name, unique in a workflow.
+    pub name: &'static str,
+    /// Code version; part of every key.
+    pub version: u32,
+    /// One line on what the stage does.
+    pub doc: &'static str,
+    /// Inputs the stage reads.
+    pub inputs: &'static [InputSpec],
+    /// Parameters with defaults.
+    pub params: &'static [ParamSpec],
+    /// Outputs it writes.
+    pub outputs: &'static [OutputSpec],
+}
+
+/// A declared input.
+#[derive(Debug)]
+pub struct InputSpec {
+    /// Name used to bind and to read it.
+    pub name: &'static str,
+    /// What it is.
+    pub doc: &'static str,
+    /// Whether a workflow may leave it unbound.
+    pub optional: bool,
+}
+
+/// A declared parameter.
+#[derive(Debug)]
+pub struct ParamSpec {
+    /// Name, set in workflow.yaml as `params.<stage>.<name>`.
+    pub name: &'static str,
+    /// Default as a JSON literal.
+    pub default: &'static str,
+    /// What it means, with units.
+    pub doc: &'static str,
+}
+
+/// What kind of artefact an output is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputKind {
+    /// A Parquet table.
+    Table,
+    /// A folder of files.
+    Folder,
+}
+
+/// A declared output.
+#[derive(Debug)]
+pub struct OutputSpec {
+    /// Name.
+    pub name: &'static str,
+    /// Table or folder.
+    pub kind: OutputKind,
+    /// What it holds.
+    pub doc: &'static str,
+}
+
+/// One unit of per-item work: an id for messages and a hash of everything the item depends on.
+#[derive(Clone, Debug)]
+pub struct Item {
+    /// Human-readable id (e.g. `frame 000123`).
+    pub id: String,
+    /// Hash of the item's own inputs; the engine adds the stage, version and parameters.
+    pub key: Hash,
+}
+
+pub(crate) struct ResolvedInput {
+    pub hash: Option<Hash>,
+    pub content_hash: Hash,
+    pub path: PathBuf,
+    pub kind: InputKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum InputKind {
+    Table,
+    Folder,
+    File,
+}
+
+/// Everything a running stage may touch.
+pub struct Context<'a> {
+    pub(crate) engine: &'a Engine,
+    pub(crate) node_id: String,
+    pub(crate) spec: &'static StageSpec,
+    pub(crate) params: serde_json::Value,
+    pub(crate) inputs: BTreeMap<String, ResolvedInput>,
+    pub(crate) outputs: BTreeMap<String, Artefact>,
+    pub(crate) items_used: Vec<Hash>,
+    pub(crate) items_ran: usize,
+    pub(crate) items_cached: usize,
+}
+
+impl<'a> Context<'a> {
+    /// The node id, for messages.
+    pub fn node_id(&self) -> &str {
+        &self.node_id
+    }
+
+    /// A parameter, deserialised; the error names `params.<stage>.<name>`.
+    pub fn param<T: DeserializeOwned>(&self, name: &str) -> Result<T> {
+        let v = self.params.get(name).ok_or_else(|| {
+            anyhow!("stage `{}` reads undeclared parameter `{name}`", self.spec.name)
+        })?;
+        serde_json::from_value(v.clone()).map_err(|e| {
+            anyhow!("params.{}.{name} = {v}: {e}; fix it in workflow.yaml", self.spec.name)
+        })
+    }
+
+    /// All parameters as JSON.
+    pub fn params(&self) -> &serde_json::Value {
+        &self.params
+    }
+
+    /// Whether an optional input is bound.
+    pub fn has_input(&self, name: &str) -> bool {
+        self.inputs.contains_key(name)
+    }
+
+    fn input(&self, name: &str) -> Result<&ResolvedInput> {
+        self.inputs
+            .get(name)
+            .ok_or_else(|| anyhow!("stage `{}`: input `{name}` is not bound", self.spec.name))
+    }
+
+    /// The path of an input: a Parquet file, a folder, or an external file.
+    pub fn input_path(&self, name: &str) -> Result<&Path> {
+        Ok(&self.input(name)?.path)
+    }
+
+    /// The content hash of an input (whether or not it is keyed), for building item keys.
+    pub fn input_hash(&self, name: &str) -> Result<Hash> {
+        Ok(self.input(name)?.content_hash)
+    }
+
+    /// Reads a table input.
+    pub fn read_table(&self, name: &str) -> Result<RecordBatch> {
+        let i = self.input(name)?;
+        if i.kind == InputKind::Folder {
+            bail!("input `{name}` is a folder, not a table");
+        }
+        jawkit_table::read_parquet(&i.path)
+            .with_context(|| format!("stage `{}`, input `{name}`", self.spec.name))
+    }
+
+    fn declared_output(&self, name: &str, kind: OutputKind) -> Result<()> {
+        match self.spec.outputs.iter().find(|o| o.name == name) {
+            Some(o) if o.kind == kind => Ok(()),
+            Some(o) => bail!("output `{name}` of `{}` is a {:?}", self.spec.name, o.kind),
+            None => bail!("stage `{}` declares no output `{name}`", self.spec.name),
+        }
+    }
+
+    /// Writes a table output.
+    pub fn write_table(&mut self, name: &str, batch: &RecordBatch) -> Result<()> {
+        self.declared_output(name, OutputKind::Table)?;
+        let bytes = jawkit_table::to_parquet_bytes(batch)?;
+        let hash = self.engine.store.put_object(&bytes)?;
+        self.outputs.insert(name.to_string(), Artefact { kind: OutputKind::Table, hash });
+        Ok(())
+    }
+
+    /// Starts a folder output; add files, then [`Context::finish_folder`].
+    pub fn folder_writer(&self, name: &str) -> Result<TreeWriter> {
+        self.declared_output(name, OutputKind::Folder)?;
+        self.engine.store.tree_writer()
+    }
+
+    /// Stores a finished folder output.
+    pub fn finish_folder(&mut self, name: &str, w: TreeWriter) -> Result<()> {
+        self.declared_output(name, OutputKind::Folder)?;
+        let hash = self.engine.store.put_tree(w)?;
+        self.outputs.insert(name.to_string(), Artefact { kind: OutputKind::Folder, hash });
+        Ok(())
+    }
+
+    /// A progress bar for long work that is not split into items.
+    pub fn progress(&self, what: &str, total: u64) -> Bar {
+        self.engine.reporter.bar(&format!("{} {what}", self.node_id), total)
+    }
+
+    /// Prints a line (kept out of the way of progress bars).
+    pub fn note(&self, msg: &str) {
+        self.engine.reporter.line(&format!("{}: {msg}", self.node_id));
+    }
+
+    /// Runs `work` on every item that has no cached result, in parallel, storing each result
+    /// the moment it is done; returns the result tables' paths in item order.
+    ///
+    /// An item's cache key hashes the stage name and version, the parameters, and `item.key`:
+    /// the item key must cover every input the item reads.
+    pub fn items<F>(&mut self, items: &[Item], work: F) -> Result<Vec<PathBuf>>
+    where
+        F: Fn(&Item) -> Result<RecordBatch> + Sync,
+    {
+        use rayon::prelude::*;
+        let store = &self.engine.store;
+        let params = serde_json::to_string(&self.params)?;
+        let keys: Vec<Hash> = items
+            .iter()
+            .map(|it| {
+                KeyHasher::new("jawkit-engine/item/1")
+                    .str(self.spec.name)
+                    .part(&self.spec.version.to_le_bytes())
+                    .str(&params)
+                    .hash(&it.key)
+                    .finish()
+            })
+            .collect();
+        let cached: Vec<Option<Hash>> =
+            keys.par_iter().map(|k| store.cached_item(k)).collect::<Vec<_>>();
+        let todo: Vec<usize> = (0..items.len()).filter(|&i| cached[i].is_none()).collect();
+        let n_cached = items.len() - todo.len();
+        let bar = self.engine.reporter.bar(&format!("{} items", self.node_id), items.len() as u64);
+        bar.inc(n_cached as u64);
+        let fresh: Vec<(usize, Result<Hash>)> = todo
+            .par_iter()
+            .map(|&i| {
+                let r = (|| {
+                    let batch = work(&items[i])
+                        .with_context(|| format!("{}: {}", self.node_id, items[i].id))?;
+                    let bytes = jawkit_table::to_parquet_bytes(&batch)?;
+                    let h = store.put_object(&bytes)?;
+                    store.record_item(&keys[i], &h)?;
+                    Ok(h)
+                })();
+                bar.inc(1);
+                (i, r)
+            })
+            .collect();
+        bar.finish();
+        let mut out: Vec<Option<Hash>> = cached;
+        let mut first_err = None;
+        for (i, r) in fresh {
+            match r {
+                Ok(h) => out[i] = Some(h),
+                Err(e) => {
+                    if first_err.is_none() {
+                        first_err = Some(e)
+                    }
+                }
+            }
+        }
+        self.items_ran += todo.len();
+        self.items_cached += n_cached;
+        if let Some(e) = first_err {
+            return Err(e);
+        }
+        self.items_used.extend(keys.iter().copied());
+        Ok(out.into_iter().map(|h| store.object_path(&h.expect("every item done"))).collect())
+    }
+}

@@ -1,0 +1,172 @@
+//! Which nodes are up to date, and why the others are not.
+
+use std::collections::BTreeMap;
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::graph::Graph;
+use crate::hash::Hash;
+use crate::key::{canonical, node_key, resolve_inputs};
+use crate::store::{Artefact, RunRecord, Store};
+
+/// A node's state.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(tag = "state", content = "reasons", rename_all = "snake_case")]
+pub enum Staleness {
+    /// A run with the current key exists and its artefacts verify.
+    UpToDate,
+    /// It would run; the reasons say why.
+    Stale(Vec<String>),
+}
+
+/// One node's status.
+#[derive(Clone, Debug, Serialize)]
+pub struct NodeState {
+    /// Node id.
+    pub node: String,
+    /// Group (actor).
+    pub group: String,
+    /// Stage.
+    pub stage: String,
+    /// Up to date or stale, with reasons.
+    pub state: Staleness,
+    /// The current key, where it can be computed (all inputs known).
+    pub key: Option<Hash>,
+    /// The key of the latest run, if any.
+    pub latest_key: Option<Hash>,
+}
+
+/// The status of every node, computed without running anything.
+pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
+    let mut done: BTreeMap<String, BTreeMap<String, Artefact>> = BTreeMap::new();
+    let mut out = Vec::new();
+    for node in graph.order()? {
+        let latest = store.latest(&node.id);
+        let mut st = NodeState {
+            node: node.id.clone(),
+            group: node.group.clone(),
+            stage: node.stage_name().to_string(),
+            state: Staleness::UpToDate,
+            key: None,
+            latest_key: latest.as_ref().map(|r| r.key),
+        };
+        let params = match node.resolved_params() {
+            Ok(p) => p,
+            Err(e) => {
+                st.state = Staleness::Stale(vec![format!("{e:#}")]);
+                out.push(st);
+                continue;
+            }
+        };
+        let inputs = match resolve_inputs(store, node, &done) {
+            Ok(Ok(i)) => i,
+            Ok(Err(up)) => {
+                st.state = Staleness::Stale(vec![format!(
+                    "it reads from `{up}`, which is stale: it reruns if `{up}`'s outputs change"
+                )]);
+                out.push(st);
+                continue;
+            }
+            Err(e) => {
+                st.state = Staleness::Stale(vec![format!("{e:#}")]);
+                out.push(st);
+                continue;
+            }
+        };
+        let key = node_key(node, &params, &inputs);
+        st.key = Some(key);
+        let rec = store.run_record(&key);
+        let intact = rec.as_ref().is_some_and(|r| r.outputs.values().all(|a| store.verify(a)));
+        if let (Some(r), true) = (rec, intact) {
+            done.insert(node.id.clone(), r.outputs);
+        } else {
+            let inputs: BTreeMap<String, Hash> =
+                inputs.iter().filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h))).collect();
+            st.state = Staleness::Stale(reasons(
+                store.run_record(&key).is_some(),
+                latest.as_ref(),
+                node.stage.spec().version,
+                &params,
+                &inputs,
+            ));
+        }
+        out.push(st);
+    }
+    Ok(out)
+}
+
+fn reasons(
+    record_exists: bool,
+    latest: Option<&RunRecord>,
+    version: u32,
+    params: &serde_json::Value,
+    inputs: &BTreeMap<String, Hash>,
+) -> Vec<String> {
+    if record_exists {
+        return vec!["a stored artefact is missing or no longer matches its hash".into()];
+    }
+    let Some(l) = latest else { return vec!["it has never run in this store".into()] };
+    let mut r = Vec::new();
+    if l.version != version {
+        r.push(format!("the stage's code version changed ({} → {version})", l.version));
+    }
+    let empty = serde_json::Map::new();
+    let old = l.params.as_object().unwrap_or(&empty);
+    let new = params.as_object().unwrap_or(&empty);
+    let names: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
+    for n in names {
+        let (a, b) = (old.get(n), new.get(n));
+        if a != b {
+            let show = |v: Option<&serde_json::Value>| v.map(canonical).unwrap_or_else(|| "(unset)".into());
+            r.push(format!("parameter `{}` changed: {} → {}", n, show(a), show(b)));
+        }
+    }
+    let names: std::collections::BTreeSet<&String> = l.inputs.keys().chain(inputs.keys()).collect();
+    for n in names {
+        match (l.inputs.get(n), inputs.get(n)) {
+            (Some(a), Some(b)) if a != b => {
+                r.push(format!("input `{n}` changed (content {} → {})", a.short(), b.short()))
+            }
+            (None, Some(_)) => r.push(format!("input `{n}` is new")),
+            (Some(_), None) => r.push(format!("input `{n}` is no longer bound")),
+            _ => {}
+        }
+    }
+    if r.is_empty() {
+        r.push("its key changed for a reason not recorded (an older store format?)".into());
+    }
+    r
+}
+
+/// A detailed explanation of one node's state, as lines of text.
+pub fn explain(store: &Store, graph: &Graph, node: &str) -> Result<Vec<String>> {
+    let all = status(store, graph)?;
+    let Some(st) = all.iter().find(|s| s.node == node) else {
+        anyhow::bail!("no node `{node}` in this workflow");
+    };
+    let mut lines = vec![format!("{}: stage `{}`", st.node, st.stage)];
+    match &st.state {
+        Staleness::UpToDate => lines.push("up to date: a cached run with the current key exists and its artefacts verify".into()),
+        Staleness::Stale(rs) => {
+            lines.push("stale, because:".into());
+            lines.extend(rs.iter().map(|r| format!("  - {r}")));
+        }
+    }
+    if let Some(k) = st.key {
+        lines.push(format!("current key: {}", k.hex()));
+    }
+    match st.latest_key {
+        Some(k) => {
+            lines.push(format!("latest run:  {}", k.hex()));
+            if let Some(r) = store.run_record(&k) {
+                lines.push(format!("  took {:.2} s; parameters {}", r.seconds, canonical(&r.params)));
+                for (n, a) in &r.outputs {
+                    lines.push(format!("  output `{n}` → {}", store.artefact_path(a).display()));
+                }
+            }
+        }
+        None => lines.push("no earlier run in this store".into()),
+    }
+    Ok(lines)
+}

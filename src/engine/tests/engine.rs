@@ -1,0 +1,275 @@
+//! The engine's guarantees, on toy stages: keys, early cutoff, items, damage, determinism.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::Result;
+use jawkit_engine::*;
+use jawkit_table::{TableBuilder, col_f64};
+
+/// Writes `[x]` where x is the parameter `value`.
+struct Source_;
+static SOURCE: StageSpec = StageSpec {
+    name: "source",
+    version: 1,
+    doc: "emits a number",
+    inputs: &[],
+    params: &[ParamSpec { name: "value", default: "1.0", doc: "the number" }],
+    outputs: &[OutputSpec { name: "x", kind: OutputKind::Table, doc: "one number" }],
+};
+impl Stage for Source_ {
+    fn spec(&self) -> &'static StageSpec {
+        &SOURCE
+    }
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let v: f64 = cx.param("value")?;
+        cx.write_table("x", &TableBuilder::new().f64("x", vec![v]).build()?)
+    }
+}
+
+/// Writes `[round(x)]`: two inputs that round alike give the same bytes (early cutoff).
+struct Round(Arc<AtomicUsize>);
+static ROUND: StageSpec = StageSpec {
+    name: "round",
+    version: 1,
+    doc: "rounds",
+    inputs: &[InputSpec { name: "x", doc: "a number", optional: false }],
+    params: &[],
+    outputs: &[OutputSpec { name: "y", kind: OutputKind::Table, doc: "rounded" }],
+};
+impl Stage for Round {
+    fn spec(&self) -> &'static StageSpec {
+        &ROUND
+    }
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        self.0.fetch_add(1, Ordering::SeqCst);
+        let x = col_f64(&cx.read_table("x")?, "x")?[0];
+        cx.write_table("y", &TableBuilder::new().f64("y", vec![x.round()]).build()?)
+    }
+}
+
+/// Per-item stage: item i gives y * i; counts the items it computes.
+struct Items(Arc<AtomicUsize>);
+static ITEMS: StageSpec = StageSpec {
+    name: "items",
+    version: 1,
+    doc: "per-item work",
+    inputs: &[InputSpec { name: "y", doc: "a number", optional: false }],
+    params: &[ParamSpec { name: "n", default: "8", doc: "how many items" }],
+    outputs: &[OutputSpec { name: "z", kind: OutputKind::Table, doc: "all items" }],
+};
+impl Stage for Items {
+    fn spec(&self) -> &'static StageSpec {
+        &ITEMS
+    }
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let n: usize = cx.param("n")?;
+        let y = col_f64(&cx.read_table("y")?, "y")?[0];
+        let yh = cx.input_hash("y")?;
+        let items: Vec<Item> = (0..n)
+            .map(|i| Item {
+                id: format!("item {i}"),
+                key: jawkit_engine::hash::KeyHasher::new("t").hash(&yh).str(&i.to_string()).finish(),
+            })
+            .collect();
+        let count = self.0.clone();
+        let paths = cx.items(&items, |it| {
+            count.fetch_add(1, Ordering::SeqCst);
+            let i: f64 = it.id[5..].parse().unwrap();
+            TableBuilder::new().f64("z", vec![y * i]).build()
+        })?;
+        let mut z = Vec::new();
+        for p in paths {
+            z.extend(col_f64(&jawkit_table::read_parquet(&p)?, "z")?);
+        }
+        cx.write_table("z", &TableBuilder::new().f64("z", z).build()?)
+    }
+}
+
+struct Fixture {
+    round_runs: Arc<AtomicUsize>,
+    item_runs: Arc<AtomicUsize>,
+}
+
+fn graph(f: &Fixture, value: f64, n: usize) -> Graph {
+    let mut g = Graph::new();
+    let mut p = serde_json::Map::new();
+    p.insert("value".into(), value.into());
+    g.add(Node::new("a", Arc::new(Source_)).with_params(p)).unwrap();
+    g.add(Node::new("a", Arc::new(Round(f.round_runs.clone()))).input("x", Binding::output("a/source", "x")))
+        .unwrap();
+    let mut p = serde_json::Map::new();
+    p.insert("n".into(), n.into());
+    g.add(
+        Node::new("a", Arc::new(Items(f.item_runs.clone())))
+            .input("y", Binding::output("a/round", "y"))
+            .with_params(p),
+    )
+    .unwrap();
+    g
+}
+
+fn statuses(s: &[RunSummary]) -> Vec<(String, NodeStatus)> {
+    s.iter().map(|r| (r.stage.clone(), r.status.clone())).collect()
+}
+
+fn fixture() -> Fixture {
+    Fixture { round_runs: Arc::new(AtomicUsize::new(0)), item_runs: Arc::new(AtomicUsize::new(0)) }
+}
+
+#[test]
+fn second_run_is_cached_and_parameter_change_reruns_dependents() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    let s = e.run(&graph(&f, 1.2, 4), &RunOptions::default()).unwrap();
+    assert!(s.iter().all(|r| r.status == NodeStatus::Ran), "{s:?}");
+    let s = e.run(&graph(&f, 1.2, 4), &RunOptions::default()).unwrap();
+    assert!(s.iter().all(|r| r.status == NodeStatus::Cached), "{s:?}");
+    // Changing the last stage's parameter reruns only it; its 4 old items are reused.
+    let s = e.run(&graph(&f, 1.2, 6), &RunOptions::default()).unwrap();
+    assert_eq!(
+        statuses(&s),
+        vec![("source".into(), NodeStatus::Cached), ("round".into(), NodeStatus::Cached), ("items".into(), NodeStatus::Ran)]
+    );
+    assert_eq!(s[2].items_ran, 6, "the parameter is part of the item key");
+}
+
+#[test]
+fn same_output_cuts_the_rerun_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    e.run(&graph(&f, 1.2, 3), &RunOptions::default()).unwrap();
+    // 1.3 rounds to the same 1.0: `round` reruns, `items` does not.
+    let s = e.run(&graph(&f, 1.3, 3), &RunOptions::default()).unwrap();
+    assert_eq!(
+        statuses(&s),
+        vec![("source".into(), NodeStatus::Ran), ("round".into(), NodeStatus::Ran), ("items".into(), NodeStatus::Cached)]
+    );
+    assert_eq!(f.round_runs.load(Ordering::SeqCst), 2);
+    assert_eq!(f.item_runs.load(Ordering::SeqCst), 3);
+}
+
+#[test]
+fn damaged_artefact_is_recomputed() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    e.run(&graph(&f, 2.0, 2), &RunOptions::default()).unwrap();
+    let rec = e.store.latest("a/round").unwrap();
+    let p = e.store.object_path(&rec.outputs["y"].hash);
+    let mut bytes = std::fs::read(&p).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&p, bytes).unwrap();
+    let s = e.run(&graph(&f, 2.0, 2), &RunOptions::default()).unwrap();
+    assert_eq!(s[1].status, NodeStatus::Ran, "{s:?}");
+    assert_eq!(s[2].status, NodeStatus::Cached, "same bytes again: downstream stays cached");
+    assert!(e.store.verify_object(&rec.outputs["y"].hash));
+}
+
+#[test]
+fn status_and_explain_name_the_changed_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    e.run(&graph(&f, 1.0, 2), &RunOptions::default()).unwrap();
+    let st = status(&e.store, &graph(&f, 5.0, 2)).unwrap();
+    match &st[0].state {
+        Staleness::Stale(r) => assert!(r[0].contains("`value` changed: 1.0 → 5.0"), "{r:?}"),
+        s => panic!("{s:?}"),
+    }
+    assert!(matches!(&st[1].state, Staleness::Stale(r) if r[0].contains("a/source")));
+    let lines = explain(&e.store, &graph(&f, 5.0, 2), "a/source").unwrap().join("\n");
+    assert!(lines.contains("stale") && lines.contains("value"), "{lines}");
+}
+
+#[test]
+fn unknown_parameter_is_named() {
+    let f = fixture();
+    let mut g = Graph::new();
+    let mut p = serde_json::Map::new();
+    p.insert("vaule".into(), 1.into());
+    g.add(Node::new("a", Arc::new(Source_)).with_params(p)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let s = e.run(&g, &RunOptions::default()).unwrap();
+    let err = s[0].error.clone().unwrap();
+    assert!(err.contains("params.source.vaule") && err.contains("value"), "{err}");
+    let _ = f;
+}
+
+#[test]
+fn failed_item_keeps_finished_items() {
+    struct Flaky(Arc<AtomicUsize>, bool);
+    static FLAKY: StageSpec = StageSpec {
+        name: "flaky",
+        version: 1,
+        doc: "fails on item 3 the first time",
+        inputs: &[],
+        params: &[],
+        outputs: &[OutputSpec { name: "z", kind: OutputKind::Table, doc: "" }],
+    };
+    impl Stage for Flaky {
+        fn spec(&self) -> &'static StageSpec {
+            &FLAKY
+        }
+        fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+            let items: Vec<Item> = (0..6)
+                .map(|i| Item { id: format!("{i}"), key: Hash::of_bytes(&[i as u8]) })
+                .collect();
+            let fail = self.1;
+            let c = self.0.clone();
+            cx.items(&items, |it| {
+                if fail && it.id == "3" {
+                    anyhow::bail!("boom");
+                }
+                c.fetch_add(1, Ordering::SeqCst);
+                TableBuilder::new().str("id", &[it.id.clone()]).build()
+            })?;
+            cx.write_table("z", &TableBuilder::new().f64("z", vec![0.0]).build()?)
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let count = Arc::new(AtomicUsize::new(0));
+    let mut g = Graph::new();
+    g.add(Node::new("a", Arc::new(Flaky(count.clone(), true)))).unwrap();
+    let s = e.run(&g, &RunOptions::default()).unwrap();
+    assert_eq!(s[0].status, NodeStatus::Failed);
+    assert!(s[0].error.as_ref().unwrap().contains("boom"));
+    assert_eq!(count.load(Ordering::SeqCst), 5);
+    let mut g = Graph::new();
+    g.add(Node::new("a", Arc::new(Flaky(count.clone(), false)))).unwrap();
+    let s = e.run(&g, &RunOptions::default()).unwrap();
+    assert_eq!((s[0].items_ran, s[0].items_cached), (1, 5));
+}
+
+#[test]
+fn two_stores_give_identical_artefacts_and_gc_keeps_latest() {
+    let f = fixture();
+    let mut hashes = Vec::new();
+    for _ in 0..2 {
+        let dir = tempfile::tempdir().unwrap();
+        let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+        e.run(&graph(&f, 3.7, 5), &RunOptions::default()).unwrap();
+        hashes.push(e.store.latest("a/items").unwrap().outputs["z"].hash);
+        e.run(&graph(&f, 9.0, 5), &RunOptions::default()).unwrap();
+        let rep = e.store.gc().unwrap();
+        assert!(rep.runs >= 2 && rep.objects >= 2, "{rep:?}");
+        let s = e.run(&graph(&f, 9.0, 5), &RunOptions::default()).unwrap();
+        assert!(s.iter().all(|r| r.status == NodeStatus::Cached));
+    }
+    assert_eq!(hashes[0], hashes[1]);
+}
+
+#[test]
+fn second_process_lock_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let _a = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    // flock is per open file description, so a second open in this process contends too.
+    let b = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail);
+    let msg = format!("{:#}", b.err().unwrap());
+    assert!(msg.contains("another jawkit process"), "{msg}");
+}

@@ -1,0 +1,304 @@
+//! Parquet tables, written so that the same data always gives the same bytes.
+//!
+//! Every artefact jawkit stores is a Parquet file, and the store addresses files by the hash of
+//! their bytes. That only works if writing is deterministic: no timestamps, no writer-version
+//! noise (`created_by` is fixed to `"jawkit"`, so upgrading the `parquet` crate does not change
+//! every hash), one row group, fixed compression. This crate is the one place that knows how.
+//!
+//! We use arrow-rs (`arrow-array` + `parquet`) rather than polars: it builds in a fraction of
+//! the time (polars was 52% of a 25-minute cold build on 2 cores), and jawkit's tables are
+//! small, typed columns that need no query engine.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Context, Result, anyhow, bail};
+use arrow_array::{
+    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch,
+    StringArray, UInt32Array,
+};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::Compression;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+
+pub use arrow_array::RecordBatch as Batch;
+
+/// Builds a [`RecordBatch`] column by column, in the order the columns are added.
+///
+/// ```
+/// let t = jawkit_table::TableBuilder::new()
+///     .i64("frame", vec![0, 1])
+///     .f64("x", vec![0.5, 1.5])
+///     .build()
+///     .unwrap();
+/// assert_eq!(t.num_rows(), 2);
+/// ```
+#[derive(Default)]
+pub struct TableBuilder {
+    fields: Vec<Field>,
+    columns: Vec<ArrayRef>,
+    metadata: std::collections::HashMap<String, String>,
+}
+
+impl TableBuilder {
+    /// An empty builder.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn push(mut self, name: &str, array: ArrayRef) -> Self {
+        self.fields.push(Field::new(name, array.data_type().clone(), false));
+        self.columns.push(array);
+        self
+    }
+
+    /// Adds a float64 column.
+    pub fn f64(self, name: &str, values: Vec<f64>) -> Self {
+        self.push(name, Arc::new(Float64Array::from(values)))
+    }
+
+    /// Adds an int64 column.
+    pub fn i64(self, name: &str, values: Vec<i64>) -> Self {
+        self.push(name, Arc::new(Int64Array::from(values)))
+    }
+
+    /// Adds a uint32 column.
+    pub fn u32(self, name: &str, values: Vec<u32>) -> Self {
+        self.push(name, Arc::new(UInt32Array::from(values)))
+    }
+
+    /// Adds a boolean column.
+    pub fn bool(self, name: &str, values: Vec<bool>) -> Self {
+        self.push(name, Arc::new(BooleanArray::from(values)))
+    }
+
+    /// Adds a UTF-8 string column.
+    pub fn str<S: AsRef<str>>(self, name: &str, values: &[S]) -> Self {
+        let v: Vec<&str> = values.iter().map(|s| s.as_ref()).collect();
+        self.push(name, Arc::new(StringArray::from(v)))
+    }
+
+    /// Adds a binary column.
+    pub fn binary<B: AsRef<[u8]>>(self, name: &str, values: &[B]) -> Self {
+        let v: Vec<&[u8]> = values.iter().map(|b| b.as_ref()).collect();
+        self.push(name, Arc::new(BinaryArray::from(v)))
+    }
+
+    /// Adds a key-value entry to the schema metadata (units, conventions, notes).
+    pub fn meta(mut self, key: &str, value: &str) -> Self {
+        self.metadata.insert(key.to_string(), value.to_string());
+        self
+    }
+
+    /// Builds the batch; fails if the columns differ in length.
+    pub fn build(self) -> Result<RecordBatch> {
+        let schema = Schema::new(self.fields).with_metadata(self.metadata);
+        RecordBatch::try_new(Arc::new(schema), self.columns).context("building a table")
+    }
+}
+
+fn writer_properties() -> WriterProperties {
+    WriterProperties::builder()
+        .set_created_by("jawkit".to_string())
+        .set_compression(Compression::SNAPPY)
+        .set_statistics_enabled(EnabledStatistics::Chunk)
+        .build()
+}
+
+/// Encodes a batch as Parquet bytes. Equal batches give equal bytes.
+pub fn to_parquet_bytes(batch: &RecordBatch) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    {
+        let mut w = ArrowWriter::try_new(&mut out, batch.schema(), Some(writer_properties()))?;
+        w.write(batch)?;
+        w.close()?;
+    }
+    Ok(out)
+}
+
+/// Decodes Parquet bytes into one batch (all row groups concatenated).
+pub fn from_parquet_bytes(bytes: &[u8]) -> Result<RecordBatch> {
+    let bytes = bytes::Bytes::copy_from_slice(bytes);
+    let builder = ParquetRecordBatchReaderBuilder::try_new(bytes)?;
+    let schema = builder.schema().clone();
+    let reader = builder.build()?;
+    let batches: Vec<RecordBatch> = reader.collect::<std::result::Result<_, _>>()?;
+    if batches.is_empty() {
+        return Ok(RecordBatch::new_empty(schema));
+    }
+    Ok(arrow_select::concat::concat_batches(&schema, &batches)?)
+}
+
+/// Reads a Parquet file into one batch; the error names the file.
+pub fn read_parquet(path: &Path) -> Result<RecordBatch> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    from_parquet_bytes(&bytes).with_context(|| format!("decoding Parquet file {}", path.display()))
+}
+
+/// Writes a batch to a Parquet file atomically (temporary file, fsync, rename).
+pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
+    let bytes = to_parquet_bytes(batch)?;
+    write_atomic(path, &bytes)
+}
+
+/// Writes bytes to `path` atomically: a temporary file in the same folder, fsync, rename,
+/// then fsync of the folder. A crash leaves either the old file or the new one, never half.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let name = path.file_name().ok_or_else(|| anyhow!("no file name in {}", path.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}-{}",
+        name.to_string_lossy(),
+        std::process::id(),
+        TMP_COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
+    let result = (|| -> Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("writing {}", path.display()))
+}
+
+static TMP_COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef> {
+    batch.column_by_name(name).ok_or_else(|| {
+        let have: Vec<String> = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+        anyhow!("the table has no column `{name}` (it has: {})", have.join(", "))
+    })
+}
+
+macro_rules! typed_column {
+    ($fn:ident, $arr:ty, $t:ty, $dt:literal) => {
+        /// Reads a whole column as a vector; the error names the column and what was found.
+        pub fn $fn(batch: &RecordBatch, name: &str) -> Result<Vec<$t>> {
+            let c = column(batch, name)?;
+            let a = c.as_any().downcast_ref::<$arr>().ok_or_else(|| {
+                anyhow!("column `{name}` is {:?}, expected {}", c.data_type(), $dt)
+            })?;
+            if a.null_count() > 0 {
+                bail!("column `{name}` has {} null values", a.null_count());
+            }
+            Ok(a.values().iter().copied().collect())
+        }
+    };
+}
+
+typed_column!(col_f64, Float64Array, f64, "Float64");
+typed_column!(col_i64, Int64Array, i64, "Int64");
+typed_column!(col_u32, UInt32Array, u32, "UInt32");
+
+/// Reads a boolean column.
+pub fn col_bool(batch: &RecordBatch, name: &str) -> Result<Vec<bool>> {
+    let c = column(batch, name)?;
+    let a = c
+        .as_any()
+        .downcast_ref::<BooleanArray>()
+        .ok_or_else(|| anyhow!("column `{name}` is {:?}, expected Boolean", c.data_type()))?;
+    Ok((0..a.len()).map(|i| a.value(i)).collect())
+}
+
+/// Reads a UTF-8 column.
+pub fn col_str(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
+    let c = column(batch, name)?;
+    let a = c
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .ok_or_else(|| anyhow!("column `{name}` is {:?}, expected Utf8", c.data_type()))?;
+    Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+}
+
+/// Reads a binary column.
+pub fn col_binary(batch: &RecordBatch, name: &str) -> Result<Vec<Vec<u8>>> {
+    let c = column(batch, name)?;
+    let a = c
+        .as_any()
+        .downcast_ref::<BinaryArray>()
+        .ok_or_else(|| anyhow!("column `{name}` is {:?}, expected Binary", c.data_type()))?;
+    Ok((0..a.len()).map(|i| a.value(i).to_vec()).collect())
+}
+
+/// A schema-metadata value, if present.
+pub fn meta(batch: &RecordBatch, key: &str) -> Option<String> {
+    batch.schema().metadata().get(key).cloned()
+}
+
+/// Checks that a column exists with the given type (for validating user-supplied tables).
+pub fn require_column(batch: &RecordBatch, name: &str, dt: &DataType) -> Result<()> {
+    let c = column(batch, name)?;
+    if c.data_type() != dt {
+        bail!("column `{name}` is {:?}, expected {:?}", c.data_type(), dt);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> RecordBatch {
+        TableBuilder::new()
+            .i64("frame", vec![0, 1, 2])
+            .str("jaw", &["upper", "lower", "upper"])
+            .f64("x", vec![0.25, -1.0, 1e-300])
+            .bool("ok", vec![true, false, true])
+            .binary("blob", &[b"a".as_slice(), b"", b"xyz"])
+            .meta("units", "mm")
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn round_trip_keeps_values_and_metadata() {
+        let b = sample();
+        let back = from_parquet_bytes(&to_parquet_bytes(&b).unwrap()).unwrap();
+        assert_eq!(col_i64(&back, "frame").unwrap(), vec![0, 1, 2]);
+        assert_eq!(col_str(&back, "jaw").unwrap(), vec!["upper", "lower", "upper"]);
+        assert_eq!(col_f64(&back, "x").unwrap(), vec![0.25, -1.0, 1e-300]);
+        assert_eq!(col_bool(&back, "ok").unwrap(), vec![true, false, true]);
+        assert_eq!(col_binary(&back, "blob").unwrap()[2], b"xyz");
+        assert_eq!(meta(&back, "units").as_deref(), Some("mm"));
+    }
+
+    #[test]
+    fn same_data_gives_same_bytes() {
+        assert_eq!(to_parquet_bytes(&sample()).unwrap(), to_parquet_bytes(&sample()).unwrap());
+        let bytes = to_parquet_bytes(&sample()).unwrap();
+        // No writer-version noise: the crate version must not appear in the file.
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(text.contains("jawkit") && !text.contains("parquet-rs version"));
+    }
+
+    #[test]
+    fn missing_or_mistyped_column_is_named() {
+        let b = sample();
+        let e = col_f64(&b, "y").unwrap_err().to_string();
+        assert!(e.contains("`y`") && e.contains("frame"), "{e}");
+        let e = col_f64(&b, "frame").unwrap_err().to_string();
+        assert!(e.contains("Int64"), "{e}");
+    }
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temporaries() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.parquet");
+        write_parquet(&p, &sample()).unwrap();
+        write_parquet(&p, &sample()).unwrap();
+        assert_eq!(read_parquet(&p).unwrap().num_rows(), 3);
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 1);
+    }
+}
