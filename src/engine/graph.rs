@@ -124,6 +124,12 @@ impl Node {
     }
 }
 
+/// Whether a bound input name belongs to a declared input: the name itself, or `name.KEY` for
+/// an input that takes one binding per key (e.g. `summary.actor-a`, `summary.actor-b`).
+pub fn input_matches(bound: &str, declared: &str) -> bool {
+    bound == declared || bound.strip_prefix(declared).is_some_and(|r| r.starts_with('.') && r.len() > 1)
+}
+
 /// A set of nodes with acyclic bindings.
 #[derive(Clone, Default)]
 pub struct Graph {
@@ -161,12 +167,12 @@ impl Graph {
         for n in &self.nodes {
             let spec = n.stage.spec();
             for i in spec.inputs {
-                if !i.optional && !n.inputs.contains_key(i.name) {
+                if !i.optional && !n.inputs.keys().any(|k| input_matches(k, i.name)) {
                     bail!("node `{}`: input `{}` of stage `{}` is not bound", n.id, i.name, spec.name);
                 }
             }
             for (name, b) in &n.inputs {
-                if !spec.inputs.iter().any(|i| i.name == name) {
+                if !spec.inputs.iter().any(|i| input_matches(name, i.name)) {
                     bail!("node `{}`: stage `{}` declares no input `{name}`", n.id, spec.name);
                 }
                 if let Source::Output { node, output } = &b.source {

@@ -148,6 +148,15 @@ impl<'a> Context<'a> {
             .ok_or_else(|| anyhow!("stage `{}`: input `{name}` is not bound", self.spec.name))
     }
 
+    /// The keys bound to a keyed-family input (`name.KEY`), sorted: e.g. the actors of a
+    /// cross-actor stage. Read each with `name.KEY` as the input name.
+    pub fn input_keys(&self, name: &str) -> Vec<String> {
+        self.inputs
+            .keys()
+            .filter_map(|k| k.strip_prefix(name).and_then(|r| r.strip_prefix('.')).map(str::to_string))
+            .collect()
+    }
+
     /// The path of an input: a Parquet file, a folder, or an external file.
     pub fn input_path(&self, name: &str) -> Result<&Path> {
         Ok(&self.input(name)?.path)
@@ -156,6 +165,19 @@ impl<'a> Context<'a> {
     /// The content hash of an input (whether or not it is keyed), for building item keys.
     pub fn input_hash(&self, name: &str) -> Result<Hash> {
         Ok(self.input(name)?.content_hash)
+    }
+
+    /// The files of a folder input (path, content hash, size), sorted by path.
+    pub fn input_tree(&self, name: &str) -> Result<Vec<crate::store::TreeEntry>> {
+        let i = self.input(name)?;
+        if i.kind != InputKind::Folder {
+            bail!("input `{name}` of `{}` is not a folder", self.spec.name);
+        }
+        if i.path.starts_with(self.engine.store.root()) {
+            self.engine.store.tree_manifest(&i.content_hash)
+        } else {
+            self.engine.store.external_tree(&i.path)
+        }
     }
 
     /// Reads a table input.

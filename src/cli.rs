@@ -1,0 +1,531 @@
+//! The command line: parses, then calls one function per command.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use jawkit_engine::lock::WhenBusy;
+use jawkit_engine::{Engine, Graph, NodeStatus, OutputKind, Reporter, RunOptions, RunSummary, Staleness};
+
+use crate::pipeline;
+use crate::workflow::Workflow;
+
+/// jawkit: a jaw kinematics model from a multi-camera recording of the teeth.
+#[derive(Parser, Debug)]
+#[command(name = "jawkit", version, about, long_about = None)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Runs every stale stage of the workflow, in dependency order.
+    Run(RunArgs),
+    /// Shows each actor's stages as up to date or stale, and why.
+    Status {
+        #[command(flatten)]
+        wf: WorkflowArgs,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Explains in detail why a stage is stale or up to date.
+    Explain {
+        /// The stage (e.g. `pca`).
+        stage: String,
+        /// The actor, if the workflow has several.
+        #[arg(long)]
+        actor: Option<String>,
+        #[command(flatten)]
+        wf: WorkflowArgs,
+    },
+    /// Writes a synthetic actor's capture folder.
+    Simulate(SimulateArgs),
+    /// Calibrates one camera (or a stereo pair) from checkerboard images.
+    Calibrate(CalibrateArgs),
+    /// Prints a stage's output table (the latest run's), or where its folder is.
+    Show {
+        /// The stage (e.g. `synchronisation`).
+        stage: String,
+        /// The output to show (default: the first).
+        #[arg(long)]
+        output: Option<String>,
+        /// The actor, if the workflow has several.
+        #[arg(long)]
+        actor: Option<String>,
+        /// How many rows.
+        #[arg(long, default_value_t = 20)]
+        rows: usize,
+        #[command(flatten)]
+        wf: WorkflowArgs,
+    },
+    /// Lists the stages with their inputs, parameters and outputs.
+    Stages {
+        /// Print the README's Markdown tables.
+        #[arg(long)]
+        markdown: bool,
+    },
+    /// Removes artefacts that no node's latest run references.
+    Gc {
+        #[command(flatten)]
+        wf: WorkflowArgs,
+    },
+}
+
+/// Which workflow, with overrides.
+#[derive(Args, Debug, Clone)]
+pub struct WorkflowArgs {
+    /// The workflow file.
+    #[arg(long, default_value = "workflow.yaml")]
+    pub workflow: PathBuf,
+    /// Overrides a workflow value by its dotted path, e.g. `params.bounds.alpha=0.2`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// `jawkit run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub wf: WorkflowArgs,
+    /// Run only these actors (repeatable).
+    #[arg(long = "actor", value_name = "NAME")]
+    pub actors: Vec<String>,
+    /// Stop after this stage (and what it needs).
+    #[arg(long, value_name = "STAGE")]
+    pub until: Option<String>,
+    /// Write a JSON summary of what ran and what was cached.
+    #[arg(long, value_name = "PATH")]
+    pub summary_json: Option<PathBuf>,
+    /// No progress bars or notes; warnings and errors only.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `jawkit simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Actor preset (actor-a, actor-b, actor-c, tiny).
+    #[arg(long)]
+    pub preset: String,
+    /// Output folder (created; must be empty or absent).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Synchronised frames of the motion script.
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Image size, WIDTHxHEIGHT.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Simulate sub-frame camera offsets (exposure integration of the flash).
+    #[arg(long)]
+    pub subframe: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `jawkit calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Inner corners of the board, COLSxROWS (e.g. 9x6).
+    #[arg(long, value_parser = parse_size)]
+    pub board: (u32, u32),
+    /// Square size (the unit of the extrinsics).
+    #[arg(long)]
+    pub square: f64,
+    /// Write the result as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// The first camera's images.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// A second camera's images, paired with the first by order.
+    #[arg(long, num_args = 1..)]
+    pub stereo: Vec<PathBuf>,
+}
+
+fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (a, b) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT"))?;
+    let p = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{s}` is not WIDTHxHEIGHT"));
+    Ok((p(a)?, p(b)?))
+}
+
+/// A usage error: reported with exit code 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+fn usage(msg: String) -> anyhow::Error {
+    anyhow::Error::new(UsageError(msg))
+}
+
+/// Runs a parsed command; returns the process exit code.
+pub fn main(cli: Cli) -> Result<i32> {
+    match cli.command {
+        Command::Run(a) => run(a),
+        Command::Status { wf, json } => status(&wf, json),
+        Command::Explain { stage, actor, wf } => explain(&wf, &stage, actor.as_deref()),
+        Command::Simulate(a) => simulate(a),
+        Command::Calibrate(a) => calibrate(a),
+        Command::Gc { wf } => gc(&wf),
+        Command::Show { stage, output, actor, rows, wf } => show(&wf, &stage, output.as_deref(), actor.as_deref(), rows),
+        Command::Stages { markdown } => {
+            print!("{}", if markdown { stages_markdown() } else { stages_text() });
+            Ok(0)
+        }
+    }
+}
+
+fn load(wf: &WorkflowArgs) -> Result<(Workflow, Graph)> {
+    let w = Workflow::load(&wf.workflow, &wf.sets)?;
+    let g = pipeline::build(&w)?;
+    Ok((w, g))
+}
+
+fn select(w: &Workflow, g: &Graph, actors: &[String], until: Option<&str>) -> Result<Option<BTreeSet<String>>> {
+    for a in actors {
+        if !w.actors.contains_key(a) {
+            let known: Vec<&String> = w.actors.keys().collect();
+            return Err(usage(format!("--actor {a}: no such actor in {} (actors: {known:?})", w.path.display())));
+        }
+    }
+    if actors.is_empty() && until.is_none() {
+        return Ok(None);
+    }
+    let groups: Vec<String> = if actors.is_empty() { w.actors.keys().cloned().collect() } else { actors.to_vec() };
+    let mut set = BTreeSet::new();
+    for grp in &groups {
+        match until {
+            Some(st) => {
+                let id = format!("{grp}/{st}");
+                if g.node(&id).is_none() {
+                    let have: Vec<&str> =
+                        g.nodes().iter().filter(|n| &n.group == grp).map(|n| n.stage_name()).collect();
+                    return Err(usage(format!("--until {st}: actor `{grp}` has no stage `{st}` (its stages: {})", have.join(", "))));
+                }
+                set.extend(g.upstream(&id));
+            }
+            None => set.extend(g.nodes().iter().filter(|n| &n.group == grp).map(|n| n.id.clone())),
+        }
+    }
+    Ok(Some(set))
+}
+
+fn run(a: RunArgs) -> Result<i32> {
+    let (w, g) = load(&a.wf)?;
+    let only = select(&w, &g, &a.actors, a.until.as_deref())?;
+    let engine = Engine::open(&w.store, Reporter::new(a.quiet), WhenBusy::Wait)?;
+    let summary = engine.run(&g, &RunOptions { only })?;
+    publish(&engine, &w, &g, &summary)?;
+    if let Some(p) = &a.summary_json {
+        write_summary(p, &summary)?;
+    }
+    if !a.quiet {
+        print_summary(&summary);
+    }
+    let failed: Vec<&RunSummary> = summary.iter().filter(|s| s.status == NodeStatus::Failed).collect();
+    for f in &failed {
+        eprintln!("error: {}: {}", f.node, f.error.as_deref().unwrap_or(""));
+    }
+    Ok(if failed.is_empty() { 0 } else { 1 })
+}
+
+fn print_summary(s: &[RunSummary]) {
+    for r in s {
+        let status = match r.status {
+            NodeStatus::Ran => "ran",
+            NodeStatus::Cached => "cached",
+            NodeStatus::Failed => "FAILED",
+            NodeStatus::Skipped => "skipped",
+        };
+        let items = if r.items_ran + r.items_cached > 0 {
+            format!("  items: {} ran, {} cached", r.items_ran, r.items_cached)
+        } else {
+            String::new()
+        };
+        eprintln!("{:<10} {:<16} {:<8} {:>8.2} s{items}", r.group, r.stage, status, r.seconds);
+    }
+}
+
+fn write_summary(p: &Path, s: &[RunSummary]) -> Result<()> {
+    let runs: Vec<serde_json::Value> = s
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "actor": r.group,
+                "stage": r.stage,
+                "status": r.status,
+                "items_ran": r.items_ran,
+                "items_cached": r.items_cached,
+                "seconds": r.seconds,
+                "error": r.error,
+            })
+        })
+        .collect();
+    let text = serde_json::to_string_pretty(&serde_json::json!({ "runs": runs }))?;
+    jawkit_table::write_atomic(p, text.as_bytes())
+}
+
+/// Copies every report folder that this run produced or reused to `reports/`.
+fn publish(engine: &Engine, w: &Workflow, g: &Graph, s: &[RunSummary]) -> Result<()> {
+    for r in s.iter().filter(|r| matches!(r.status, NodeStatus::Ran | NodeStatus::Cached)) {
+        let Some(node) = g.node(&r.node) else { continue };
+        let has_report =
+            node.stage.spec().outputs.iter().any(|o| o.name == "report" && o.kind == OutputKind::Folder);
+        if !has_report {
+            continue;
+        }
+        let Some(rec) = engine.store.latest(&r.node) else { continue };
+        let art = rec.outputs["report"];
+        let src = engine.store.artefact_path(&art);
+        let dest = pipeline::publish_dir(w, &r.group);
+        for e in engine.store.tree_manifest(&art.hash)? {
+            let bytes = std::fs::read(src.join(&e.path))?;
+            let to = dest.join(&e.path);
+            if std::fs::read(&to).ok().as_deref() != Some(bytes.as_slice()) {
+                jawkit_table::write_atomic(&to, &bytes)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn status(wf: &WorkflowArgs, json: bool) -> Result<i32> {
+    let (w, g) = load(wf)?;
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    let st = jawkit_engine::status(&engine.store, &g)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&st)?);
+        return Ok(0);
+    }
+    for s in &st {
+        match &s.state {
+            Staleness::UpToDate => println!("{:<10} {:<16} up to date", s.group, s.stage),
+            Staleness::Stale(r) => println!("{:<10} {:<16} stale: {}", s.group, s.stage, r.join("; ")),
+        }
+    }
+    Ok(0)
+}
+
+fn node_id(w: &Workflow, g: &Graph, stage: &str, actor: Option<&str>) -> Result<String> {
+    let actor = match actor {
+        Some(a) => a.to_string(),
+        None if w.actors.len() == 1 => w.actors.keys().next().unwrap().clone(),
+        None => {
+            let known: Vec<&String> = w.actors.keys().collect();
+            return Err(usage(format!("the workflow has several actors; say which with --actor (one of {known:?})")));
+        }
+    };
+    let id = format!("{actor}/{stage}");
+    if g.node(&id).is_none() {
+        let have: Vec<&str> = g.nodes().iter().filter(|n| n.group == actor).map(|n| n.stage_name()).collect();
+        return Err(usage(format!("actor `{actor}` has no stage `{stage}` (its stages: {})", have.join(", "))));
+    }
+    Ok(id)
+}
+
+fn explain(wf: &WorkflowArgs, stage: &str, actor: Option<&str>) -> Result<i32> {
+    let (w, g) = load(wf)?;
+    let id = node_id(&w, &g, stage, actor)?;
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    for l in jawkit_engine::explain(&engine.store, &g, &id)? {
+        println!("{l}");
+    }
+    Ok(0)
+}
+
+fn show(wf: &WorkflowArgs, stage: &str, output: Option<&str>, actor: Option<&str>, rows: usize) -> Result<i32> {
+    let (w, g) = load(wf)?;
+    let id = node_id(&w, &g, stage, actor)?;
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    let Some(rec) = engine.store.latest(&id) else {
+        anyhow::bail!("`{id}` has not run in {} yet; run `jawkit run --until {stage}`", w.store.display());
+    };
+    let name = match output {
+        Some(o) => o.to_string(),
+        None => g.node(&id).unwrap().stage.spec().outputs[0].name.to_string(),
+    };
+    let Some(a) = rec.outputs.get(&name) else {
+        let have: Vec<&String> = rec.outputs.keys().collect();
+        return Err(usage(format!("`{id}` has no output `{name}` (outputs: {have:?})")));
+    };
+    let p = engine.store.artefact_path(a);
+    if a.kind == OutputKind::Folder {
+        println!("{}", p.display());
+        return Ok(0);
+    }
+    let t = jawkit_table::read_parquet(&p)?;
+    let shown = t.slice(0, rows.min(t.num_rows()));
+    let text = arrow_cast_display(&shown)?;
+    println!("{} ({} rows)\n{text}", p.display(), t.num_rows());
+    Ok(0)
+}
+
+fn arrow_cast_display(t: &arrow_array::RecordBatch) -> Result<String> {
+    use arrow_array::Array;
+    let mut out = String::new();
+    let names: Vec<String> = t.schema().fields().iter().map(|f| f.name().clone()).collect();
+    out.push_str(&names.join("\t"));
+    out.push('\n');
+    for r in 0..t.num_rows() {
+        let cells: Vec<String> = t
+            .columns()
+            .iter()
+            .map(|c| {
+                let any = c.as_any();
+                if let Some(a) = any.downcast_ref::<arrow_array::Float64Array>() {
+                    format!("{:.6}", a.value(r))
+                } else if let Some(a) = any.downcast_ref::<arrow_array::Int64Array>() {
+                    a.value(r).to_string()
+                } else if let Some(a) = any.downcast_ref::<arrow_array::UInt32Array>() {
+                    a.value(r).to_string()
+                } else if let Some(a) = any.downcast_ref::<arrow_array::BooleanArray>() {
+                    a.value(r).to_string()
+                } else if let Some(a) = any.downcast_ref::<arrow_array::StringArray>() {
+                    let v = a.value(r);
+                    if v.len() > 40 { format!("{}…", &v[..v.char_indices().nth(40).map_or(v.len(), |x| x.0)]) } else { v.to_string() }
+                } else {
+                    format!("<{} bytes>", c.get_array_memory_size() / c.len().max(1))
+                }
+            })
+            .collect();
+        out.push_str(&cells.join("\t"));
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+fn simulate(a: SimulateArgs) -> Result<i32> {
+    if a.out.exists() && std::fs::read_dir(&a.out)?.next().is_some() {
+        return Err(usage(format!("--out {}: the folder is not empty; give a new or empty folder", a.out.display())));
+    }
+    let mut opts = jawkit_sim::SimOptions { seed: a.seed, subframe: a.subframe, ..Default::default() };
+    if let Some(f) = a.frames {
+        opts.frames = f;
+    }
+    if let Some(s) = a.size {
+        opts.size = s;
+    }
+    let t0 = std::time::Instant::now();
+    let sim = jawkit_sim::Simulation::new(&a.preset, &opts)?;
+    let reporter = Reporter::new(a.quiet);
+    let bar = reporter.bar("simulate", sim.item_count() as u64);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    jawkit_sim::write_capture(&sim, &a.out, &|d, _total| {
+        let before = done.swap(d, std::sync::atomic::Ordering::Relaxed);
+        bar.inc(d.saturating_sub(before) as u64);
+    })
+    .with_context(|| format!("writing the capture folder {}", a.out.display()))?;
+    bar.finish();
+    if !a.quiet {
+        eprintln!("wrote {} in {:.1} s", a.out.display(), t0.elapsed().as_secs_f64());
+    }
+    Ok(0)
+}
+
+fn calibrate(a: CalibrateArgs) -> Result<i32> {
+    let (cols, rows) = a.board;
+    let t0 = std::time::Instant::now();
+    let json = if a.stereo.is_empty() {
+        let r = jawkit_calib::calibrate_images(&a.images, cols, rows, a.square)?;
+        eprintln!(
+            "RMS {:.4} px over {} views; fx {:.3} fy {:.3} cx {:.3} cy {:.3}; dist {:?}",
+            r.rms, r.views_used, r.fx, r.fy, r.cx, r.cy, r.dist
+        );
+        for o in &r.outliers {
+            eprintln!("warning: view {o} is an outlier (RMS well above the others)");
+        }
+        for v in &r.rejected {
+            eprintln!("warning: {}: {}", v.view, v.reason);
+        }
+        serde_json::to_value(&r)?
+    } else {
+        let r = jawkit_calib::calibrate_stereo(&a.images, &a.stereo, cols, rows, a.square)?;
+        let t = r.stereo.t;
+        eprintln!(
+            "first RMS {:.4} px, second RMS {:.4} px; baseline T = [{:.4}, {:.4}, {:.4}] (|T| = {:.4})",
+            r.first.rms,
+            r.second.rms,
+            t[0],
+            t[1],
+            t[2],
+            (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()
+        );
+        serde_json::to_value(&r)?
+    };
+    eprintln!("calibrated in {:.3} s", t0.elapsed().as_secs_f64());
+    let text = serde_json::to_string_pretty(&json)?;
+    match &a.json {
+        Some(p) => jawkit_table::write_atomic(p, text.as_bytes())?,
+        None => println!("{text}"),
+    }
+    Ok(0)
+}
+
+fn gc(wf: &WorkflowArgs) -> Result<i32> {
+    let w = Workflow::load(&wf.workflow, &wf.sets)?;
+    let engine = Engine::open(&w.store, Reporter::new(false), WhenBusy::Wait)?;
+    let r = engine.store.gc()?;
+    println!(
+        "removed {} run records, {} item records, {} tables and {} folders ({:.1} MB of tables)",
+        r.runs,
+        r.items,
+        r.objects,
+        r.trees,
+        r.bytes as f64 / 1e6
+    );
+    Ok(0)
+}
+
+/// The stage reference as Markdown (the README embeds it; a test keeps the two equal).
+pub fn stages_markdown() -> String {
+    let mut s = String::new();
+    s.push_str("| stage | what it does | reads | writes |\n|---|---|---|---|\n");
+    for st in crate::stages::all() {
+        let sp = st.spec();
+        let ins: Vec<String> = sp.inputs.iter().map(|i| format!("`{}`", i.name)).collect();
+        let outs: Vec<String> = sp.outputs.iter().map(|o| format!("`{}`", o.name)).collect();
+        s.push_str(&format!("| `{}` | {} | {} | {} |\n", sp.name, sp.doc, ins.join(", "), outs.join(", ")));
+    }
+    s.push_str("\n| parameter | default | meaning |\n|---|---|---|\n");
+    for st in crate::stages::all() {
+        let sp = st.spec();
+        for p in sp.params {
+            s.push_str(&format!("| `params.{}.{}` | `{}` | {} |\n", sp.name, p.name, p.default, p.doc));
+        }
+    }
+    s
+}
+
+fn stages_text() -> String {
+    let mut s = String::new();
+    for st in crate::stages::all() {
+        let sp = st.spec();
+        s.push_str(&format!("{} (v{}): {}\n", sp.name, sp.version, sp.doc));
+        for i in sp.inputs {
+            s.push_str(&format!("  reads  {:<18} {}{}\n", i.name, i.doc, if i.optional { " (optional)" } else { "" }));
+        }
+        for p in sp.params {
+            s.push_str(&format!("  param  {:<18} = {:<10} {}\n", p.name, p.default, p.doc));
+        }
+        for o in sp.outputs {
+            s.push_str(&format!("  writes {:<18} {}\n", o.name, o.doc));
+        }
+    }
+    s
+}

@@ -1,0 +1,130 @@
+//! NLPCA training speed and quality on jaw-like data.
+//!
+//! Synthetic 833 × 6 data (three rotations in rad, three translations in mm) on a curved
+//! 3-parameter manifold: an opening a ∈ [0, 1] along a curved path, a lateral shift b whose
+//! range shrinks as the mouth opens, and a protrusion c, plus 0.01 Gaussian-ish noise. Trains
+//! k = 1..6 with the default settings (in parallel, as the stage does) and prints the wall time
+//! and E_H per k; then, one model at a time, compares both optimisers at the same 3000-iteration
+//! cap. Run with `cargo bench -p jawkit-learn --bench nlpca` (release profile).
+
+use std::time::Instant;
+
+use jawkit_learn::{Nlpca, NlpcaConfig, Optimiser};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn jaw_like(n: usize, seed: u64) -> Vec<[f64; 6]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut noise = move || (0..4).map(|_| rng.random::<f64>() - 0.5).sum::<f64>() * 0.01;
+    let mut rng2 = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    (0..n)
+        .map(|_| {
+            let a: f64 = rng2.random();
+            let b = (rng2.random::<f64>() * 2.0 - 1.0) * (1.0 - 0.6 * a);
+            let c = rng2.random::<f64>() * 2.0 - 1.0;
+            [
+                0.4 * a + 0.05 * a * b + noise(),
+                0.08 * b + noise(),
+                0.03 * c + 0.02 * b * b + noise(),
+                3.0 * b + 0.5 * a * b + noise(),
+                -12.0 * (1.0 - (1.5 * a).cos()) + 2.0 * c + noise(),
+                -12.0 * a + 3.0 * a * a + 1.5 * c + noise(),
+            ]
+        })
+        .collect()
+}
+
+/// CPU time of the calling thread (Linux `schedstat`), robust to other processes sharing the
+/// cores; NaN elsewhere.
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+/// CPU time of the whole process (user + system, Linux `/proc/self/stat`, 100 Hz ticks).
+fn process_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let after = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = after.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+fn main() {
+    let data = jaw_like(833, 1);
+    println!("NLPCA bench: 833 x 6 jaw-like data, nu = 0.001, 3000 iterations, seed 0");
+    println!("rayon threads: {}", rayon::current_num_threads());
+    // NLPCA_BENCH_CG=0 skips the (slow) conjugate-gradient runs.
+    let with_cg = std::env::var("NLPCA_BENCH_CG").map_or(true, |v| v != "0");
+    let mut sets: Vec<(&str, Vec<NlpcaConfig>)> = vec![(
+        "L-BFGS, NlpcaConfig::fast",
+        (1..=6).map(NlpcaConfig::fast).collect(),
+    )];
+    if with_cg {
+        sets.push((
+            "conjugate gradient, NlpcaConfig::new (default)",
+            (1..=6).map(NlpcaConfig::new).collect(),
+        ));
+    }
+    for (name, configs) in &sets {
+        let t = Instant::now();
+        let cpu = process_cpu_seconds();
+        let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+        let models = Nlpca::train_all(&data, configs);
+        let total = t.elapsed().as_secs_f64();
+        let cpu = process_cpu_seconds() - cpu;
+        println!(
+            "all k = 1..6 together, {name} (train_all, parallel): {total:.2} s wall, \
+             {cpu:.2} s CPU (load average at start: {})",
+            load.trim()
+        );
+        println!(
+            "{:>2} {:>12} {:>12} {:>6} {:>6}",
+            "k", "E_H", "objective", "iters", "evals"
+        );
+        for (k, m) in (1..=6).zip(&models) {
+            let r = &m.as_ref().expect("training failed").report;
+            println!(
+                "{k:>2} {:>12.6} {:>12.6} {:>6} {:>6}",
+                r.hierarchical_error, r.objective, r.iterations, r.evaluations
+            );
+        }
+    }
+    println!();
+    println!("optimisers compared, one training at a time (3000 iterations each):");
+    println!(
+        "{:>2} {:>20} {:>8} {:>8} {:>12} {:>6} {:>7}",
+        "k", "optimiser", "wall s", "CPU s", "E_H", "iters", "evals"
+    );
+    let ks: Vec<usize> = std::env::var("NLPCA_BENCH_KS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect())
+        .unwrap_or_else(|| (1..=6).collect());
+    for &k in &ks {
+        for opt in [
+            Optimiser::Lbfgs { memory: 10 },
+            Optimiser::ConjugateGradient,
+        ] {
+            let mut cfg = NlpcaConfig::new(k);
+            cfg.optimiser = opt;
+            let t = Instant::now();
+            let cpu = thread_cpu_seconds();
+            let m = Nlpca::train(&data, &cfg).expect("training failed");
+            let s = t.elapsed().as_secs_f64();
+            let cpu = thread_cpu_seconds() - cpu;
+            let name = match opt {
+                Optimiser::Lbfgs { .. } => "L-BFGS (m = 10)",
+                Optimiser::ConjugateGradient => "CG + golden section",
+            };
+            println!(
+                "{k:>2} {name:>20} {s:>8.2} {cpu:>8.2} {:>12.6} {:>6} {:>7}",
+                m.report.hierarchical_error, m.report.iterations, m.report.evaluations
+            );
+        }
+    }
+}

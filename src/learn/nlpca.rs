@@ -1,0 +1,1038 @@
+//! Hierarchical nonlinear PCA (Scholz and Vigário 2002; Scholz, Fraunholz and Selbig 2008),
+//! implemented from the papers.
+//!
+//! # Network
+//!
+//! An auto-encoder `[d, h, k, h, d]` with h = 2 + 2k by default: a tanh hidden layer, a linear
+//! component layer of k units (the nonlinear components c), a tanh hidden layer and a linear
+//! output layer. The encoder x → c is Φ_extr, the decoder c → x is Φ_gen. Every layer has a bias.
+//!
+//! # Hierarchical error
+//!
+//! Let E_S be ½ Σ_samples Σ_dims (x̂_S − x)², the squared reconstruction error of the
+//! sub-network that keeps only the components in S and sets the others to zero (the
+//! sub-networks share encoder and decoder and differ only by a mask on the component layer),
+//! measured in the scaled units below and summed (not averaged) over samples. The trained
+//! objective is
+//!
+//! E = E_H + ν Σ w²,  E_H = Σ_{j=1..k} E_{1..j} + 0.01 · E_{2..k}  (the last term only for k ≥ 2)
+//!
+//! where the weight-decay sum runs over **every** network parameter, weights and biases alike,
+//! and ν defaults to 0.001. The first sum forces component 1 alone to explain as much as it can,
+//! components 1–2 the most that two can, and so on, which orders the components like PCA's;
+//! the small E_{2..k} term discourages components 2..k from relying on component 1.
+//!
+//! # Data scaling
+//!
+//! Training data are centred by their mean and multiplied by one factor, 0.1 / (largest
+//! per-column standard deviation, n − 1 normalised), so the largest column has a standard
+//! deviation of 0.1 and tanh starts in its linear range. Both are stored; [`Nlpca::encode`] and
+//! [`Nlpca::decode`] work in the original units. The components c are the raw outputs of the
+//! component layer (the paper's Fig. 5 values, c1 ∈ [−0.19, 0.33], are in these units).
+//!
+//! # Training
+//!
+//! Initial weights are uniform in [−0.1, 0.1] from `ChaCha8Rng::seed_from_u64(seed)`, drawn in the
+//! order of [`NlpcaParams::weights`]. The optimiser is Scholz's Polak–Ribière conjugate gradient
+//! with a golden-section line search, or L-BFGS ([`Optimiser`]); the gradient is analytic
+//! (back-propagation for all sub-networks at once, see `Batch::evaluate`).
+//!
+//! # Component order and sign
+//!
+//! The hierarchy fixes the order of the components, so no sorting is done afterwards (as in
+//! Scholz's method). The sign of each component is fixed after training: component j is
+//! flipped (its encoder row and decoder column negated, which leaves every output unchanged)
+//! so that the largest-magnitude entry of ∂Φ_gen/∂c_j at c = 0 is positive. Callers that need
+//! an anatomical orientation (for example "d1 grows with opening") use
+//! [`Nlpca::flip_component`].
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::fastmath::{tanh, tanh_in_place};
+use crate::optim::{self, Objective, OptimReport};
+use crate::{LearnError, check_rows};
+
+/// Weight of the E_{2..k} term in the hierarchical error (Scholz et al. 2008).
+pub const TAIL_WEIGHT: f64 = 0.01;
+
+/// Which minimiser trains the network.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Optimiser {
+    /// Polak–Ribière conjugate gradient with golden-section line search (Scholz's choice).
+    ConjugateGradient,
+    /// L-BFGS with this many correction pairs and a backtracking line search.
+    Lbfgs {
+        /// Number of correction pairs kept (10 is typical).
+        memory: usize,
+    },
+}
+
+/// Settings of one NLPCA training.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NlpcaConfig {
+    /// Number of nonlinear components k (≥ 1).
+    pub components: usize,
+    /// Hidden layer width h; `None` means 2 + 2k.
+    pub hidden: Option<usize>,
+    /// Weight decay ν of the penalty ν Σ w² (all weights and biases); ≥ 0.
+    pub weight_decay: f64,
+    /// Maximum optimiser iterations (line searches).
+    pub iterations: usize,
+    /// Seed of the initial weights.
+    pub seed: u64,
+    /// The minimiser.
+    pub optimiser: Optimiser,
+}
+
+impl NlpcaConfig {
+    /// The defaults for `components` components: h = 2 + 2k, ν = 0.001, 3000 iterations,
+    /// seed 0, and the default optimiser ([`NlpcaConfig::DEFAULT_OPTIMISER`]).
+    pub fn new(components: usize) -> NlpcaConfig {
+        NlpcaConfig {
+            components,
+            hidden: None,
+            weight_decay: 0.001,
+            iterations: 3000,
+            seed: 0,
+            optimiser: Self::DEFAULT_OPTIMISER,
+        }
+    }
+
+    /// The default optimiser: Scholz's conjugate gradient. L-BFGS is 12–15× faster per
+    /// training but, at the same 3000-iteration cap, reached a *higher* E_H than conjugate
+    /// gradient for k = 2..6 on the bench's 833 × 6 jaw-like data (`cargo bench -p jawkit-learn
+    /// --bench nlpca`, table in this crate's README), so it is offered, not the default. Use
+    /// [`NlpcaConfig::fast`] to pick it.
+    pub const DEFAULT_OPTIMISER: Optimiser = Optimiser::ConjugateGradient;
+
+    /// [`NlpcaConfig::new`] with L-BFGS (10 correction pairs) instead of conjugate gradient:
+    /// about 1.1 evaluations per iteration instead of about 20, at a slightly higher final E_H.
+    pub fn fast(components: usize) -> NlpcaConfig {
+        NlpcaConfig {
+            optimiser: Optimiser::Lbfgs { memory: 10 },
+            ..NlpcaConfig::new(components)
+        }
+    }
+
+    /// The hidden width this configuration uses.
+    pub fn hidden_units(&self) -> usize {
+        self.hidden.unwrap_or(2 + 2 * self.components)
+    }
+
+    fn validate(&self) -> Result<(), LearnError> {
+        let bad = |name: &str, value: String, why: &str| {
+            Err(LearnError::InvalidSetting {
+                name: name.to_string(),
+                value,
+                why: why.to_string(),
+            })
+        };
+        if self.components == 0 {
+            return bad("components", "0".into(), "need at least one component");
+        }
+        if self.hidden == Some(0) {
+            return bad("hidden", "0".into(), "need at least one hidden unit");
+        }
+        if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
+            return bad(
+                "weight_decay",
+                self.weight_decay.to_string(),
+                "must be finite and ≥ 0 (default 0.001)",
+            );
+        }
+        if let Optimiser::Lbfgs { memory: 0 } = self.optimiser {
+            return bad("optimiser.memory", "0".into(), "L-BFGS needs memory ≥ 1");
+        }
+        Ok(())
+    }
+}
+
+/// What a training did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainReport {
+    /// The final objective E_H + ν Σ w².
+    pub objective: f64,
+    /// The final hierarchical error E_H (scaled units, no weight decay).
+    pub hierarchical_error: f64,
+    /// E_{1..j} for j = 1..k, then E_{2..k} when k ≥ 2 (scaled units).
+    pub subnet_errors: Vec<f64>,
+    /// ν Σ w² at the end.
+    pub weight_penalty: f64,
+    /// Optimiser iterations used.
+    pub iterations: usize,
+    /// Objective evaluations used.
+    pub evaluations: usize,
+}
+
+/// The serialisable state of a trained model, for writing the weights to a table.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NlpcaParams {
+    /// `[d, h, k, h, d]`.
+    pub layer_sizes: Vec<usize>,
+    /// All parameters, layer by layer: W1 (h × d, row-major: `W1[i][j]` maps input j to hidden
+    /// unit i), b1 (h), W2 (k × h), b2 (k), W3 (h × k), b3 (h), W4 (d × h), b4 (d). The decoder
+    /// is the contiguous tail from W3 on.
+    pub weights: Vec<f64>,
+    /// The mean subtracted from the data (length d).
+    pub mean: Vec<f64>,
+    /// The factor applied after centring (0.1 / max std).
+    pub scale: f64,
+}
+
+/// Offsets of the layers in the flat parameter vector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Layout {
+    d: usize,
+    h: usize,
+    k: usize,
+}
+
+impl Layout {
+    fn w1(&self) -> usize {
+        0
+    }
+    fn b1(&self) -> usize {
+        self.h * self.d
+    }
+    fn w2(&self) -> usize {
+        self.b1() + self.h
+    }
+    fn b2(&self) -> usize {
+        self.w2() + self.k * self.h
+    }
+    fn w3(&self) -> usize {
+        self.b2() + self.k
+    }
+    fn b3(&self) -> usize {
+        self.w3() + self.h * self.k
+    }
+    fn w4(&self) -> usize {
+        self.b3() + self.h
+    }
+    fn b4(&self) -> usize {
+        self.w4() + self.d * self.h
+    }
+    fn len(&self) -> usize {
+        self.b4() + self.d
+    }
+    /// Number of sub-networks: k nested ones, plus 2..k when k ≥ 2.
+    fn subnets(&self) -> usize {
+        if self.k >= 2 { self.k + 1 } else { 1 }
+    }
+}
+
+#[inline(always)]
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += a * x;
+    }
+}
+
+/// Dot product with four fixed partial sums (deterministic, vectorisable).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+#[inline(always)]
+fn sum(a: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let ca = a.chunks_exact(4);
+    let r = ca.remainder();
+    for x in ca {
+        for l in 0..4 {
+            acc[l] += x[l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for x in r {
+        s += x;
+    }
+    s
+}
+
+/// Samples per block of the evaluation: the buffers of one block (h × CHUNK values each)
+/// stay in the L1 cache while each layer runs as a few vectorised loops.
+const CHUNK: usize = 128;
+
+/// The training data, cut into blocks of at most [`CHUNK`] samples, and every buffer of one
+/// evaluation. Within a block, data are feature-major (one contiguous run of samples per unit).
+/// Blocks are visited in a fixed order, so sums over samples are reproducible.
+struct Batch {
+    lay: Layout,
+    nu: f64,
+    /// Per block: (number of samples m, scaled data d × m).
+    blocks: Vec<(usize, Vec<f64>)>,
+    a1: Vec<f64>,
+    c: Vec<f64>,
+    z: Vec<f64>,
+    zt: Vec<f64>,
+    a3: Vec<f64>,
+    r: Vec<f64>,
+    tmp: Vec<f64>,
+    acc: Vec<f64>,
+    dc: Vec<f64>,
+    errors: Vec<f64>,
+}
+
+impl Batch {
+    fn new(lay: Layout, scaled_rows: &[Vec<f64>], nu: f64) -> Batch {
+        let (d, h, k) = (lay.d, lay.h, lay.k);
+        let blocks = scaled_rows
+            .chunks(CHUNK)
+            .map(|rows| {
+                let m = rows.len();
+                let mut x = vec![0.0; d * m];
+                for (s, row) in rows.iter().enumerate() {
+                    for j in 0..d {
+                        x[j * m + s] = row[j];
+                    }
+                }
+                (m, x)
+            })
+            .collect();
+        let n = scaled_rows.len().min(CHUNK);
+        Batch {
+            lay,
+            nu,
+            blocks,
+            a1: vec![0.0; h * n],
+            c: vec![0.0; k * n],
+            z: vec![0.0; h * n],
+            zt: vec![0.0; h * n],
+            a3: vec![0.0; lay.subnets() * h * n],
+            r: vec![0.0; d * n],
+            tmp: vec![0.0; h * n],
+            acc: vec![0.0; h * n],
+            dc: vec![0.0; k * n],
+            errors: vec![0.0; lay.subnets()],
+        }
+    }
+
+    /// E_H + ν Σ w², and its gradient when `grad` is given. The forward pass is the same with
+    /// and without gradient, so line searches see exactly the values the gradient belongs to.
+    ///
+    /// Back-propagation through all sub-networks at once: sub-network s keeps the component set
+    /// S_s; its decoder error δ_s (h × n, at the first decoder layer's pre-activation) reaches
+    /// component j iff j ∈ S_s, so component j receives D_j = Σ_{s ∋ j} δ_s, accumulated as a
+    /// suffix sum over the nested sets plus the 2..k set.
+    fn evaluate(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { self.evaluate_avx2(w, grad) };
+        }
+        self.evaluate_body(w, grad)
+    }
+
+    /// The same code compiled for AVX2 (4 lanes instead of SSE2's 2). Rust never contracts
+    /// a·b + c into FMA nor reorders sums, so the results are bit-identical to the SSE2 path.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn evaluate_avx2(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        self.evaluate_body(w, grad)
+    }
+
+    #[inline(always)]
+    fn evaluate_body(&mut self, w: &[f64], mut grad: Option<&mut [f64]>) -> f64 {
+        if let Some(g) = grad.as_deref_mut() {
+            g.iter_mut().for_each(|g| *g = 0.0);
+        }
+        self.errors.iter_mut().for_each(|e| *e = 0.0);
+        let blocks = std::mem::take(&mut self.blocks);
+        for (m, x) in &blocks {
+            self.block_pass(x, *m, w, grad.as_deref_mut());
+        }
+        self.blocks = blocks;
+        let k = self.lay.k;
+        let mut total = 0.0;
+        for (s, e) in self.errors.iter().enumerate() {
+            total += if s < k { *e } else { TAIL_WEIGHT * e };
+        }
+        if let Some(g) = grad {
+            for (g, w) in g.iter_mut().zip(w) {
+                *g += 2.0 * self.nu * w;
+            }
+        }
+        total + self.nu * dot(w, w)
+    }
+
+    /// Adds one block's errors to `self.errors` and its gradient (without weight decay) to
+    /// `grad`.
+    #[inline(always)]
+    fn block_pass(&mut self, x: &[f64], n: usize, w: &[f64], mut grad: Option<&mut [f64]>) {
+        let Layout { d, h, k } = self.lay;
+        let lay = self.lay;
+        let subnets = lay.subnets();
+        // Encoder.
+        for i in 0..h {
+            let row = &mut self.a1[i * n..(i + 1) * n];
+            row.fill(w[lay.b1() + i]);
+            for j in 0..d {
+                axpy(w[lay.w1() + i * d + j], &x[j * n..(j + 1) * n], row);
+            }
+            tanh_in_place(row);
+        }
+        for j in 0..k {
+            let row = &mut self.c[j * n..(j + 1) * n];
+            row.fill(w[lay.b2() + j]);
+            for i in 0..h {
+                axpy(w[lay.w2() + j * h + i], &self.a1[i * n..(i + 1) * n], row);
+            }
+        }
+        // Decoder, once per sub-network.
+        for i in 0..h {
+            self.z[i * n..(i + 1) * n].fill(w[lay.b3() + i]);
+        }
+        for s in 0..subnets {
+            let (pre, coef) = if s < k {
+                for i in 0..h {
+                    axpy(
+                        w[lay.w3() + i * k + s],
+                        &self.c[s * n..(s + 1) * n],
+                        &mut self.z[i * n..(i + 1) * n],
+                    );
+                }
+                (&self.z, 1.0)
+            } else {
+                // 2..k: the full pre-activation without component 1.
+                for i in 0..h {
+                    let w0 = w[lay.w3() + i * k];
+                    let zt = &mut self.zt[i * n..(i + 1) * n];
+                    let z = &self.z[i * n..(i + 1) * n];
+                    let c0 = &self.c[..n];
+                    for ((t, z), c) in zt.iter_mut().zip(z).zip(c0) {
+                        *t = z - w0 * c;
+                    }
+                }
+                (&self.zt, TAIL_WEIGHT)
+            };
+            let a3 = &mut self.a3[s * h * n..(s + 1) * h * n];
+            a3.copy_from_slice(&pre[..h * n]);
+            tanh_in_place(a3);
+            let mut e = 0.0;
+            for o in 0..d {
+                let r = &mut self.r[o * n..(o + 1) * n];
+                r.fill(w[lay.b4() + o]);
+                for i in 0..h {
+                    axpy(w[lay.w4() + o * h + i], &a3[i * n..(i + 1) * n], r);
+                }
+                for (r, x) in r.iter_mut().zip(&x[o * n..(o + 1) * n]) {
+                    *r -= x;
+                }
+                e += 0.5 * dot(r, r);
+            }
+            self.errors[s] += e;
+            if let Some(g) = grad.as_deref_mut() {
+                self.r.iter_mut().for_each(|r| *r *= coef);
+                self.tmp.fill(0.0);
+                for o in 0..d {
+                    let dy = &self.r[o * n..(o + 1) * n];
+                    g[lay.b4() + o] += sum(dy);
+                    for i in 0..h {
+                        let a = &a3[i * n..(i + 1) * n];
+                        g[lay.w4() + o * h + i] += dot(dy, a);
+                        axpy(
+                            w[lay.w4() + o * h + i],
+                            dy,
+                            &mut self.tmp[i * n..(i + 1) * n],
+                        );
+                    }
+                }
+                // δ_s = (W4ᵀ dy) ⊙ (1 − a3²), stored over a3.
+                for (a, t) in a3.iter_mut().zip(&self.tmp) {
+                    *a = t * (1.0 - *a * *a);
+                }
+            }
+        }
+        if let Some(g) = grad {
+            let tail = if subnets > k { Some(k) } else { None };
+            for i in 0..h {
+                let mut b = 0.0;
+                for s in 0..subnets {
+                    b += sum(&self.a3[(s * h + i) * n..(s * h + i + 1) * n]);
+                }
+                g[lay.b3() + i] += b;
+            }
+            self.acc.fill(0.0);
+            for j in (0..k).rev() {
+                let delta = &self.a3[j * h * n..(j + 1) * h * n];
+                self.acc.iter_mut().zip(delta).for_each(|(a, d)| *a += d);
+                let dj: &[f64] = match tail {
+                    Some(t) if j >= 1 => {
+                        let tail = &self.a3[t * h * n..(t + 1) * h * n];
+                        for ((o, a), t) in self.tmp.iter_mut().zip(&self.acc).zip(tail) {
+                            *o = a + t;
+                        }
+                        &self.tmp
+                    }
+                    _ => &self.acc,
+                };
+                let cj = &self.c[j * n..(j + 1) * n];
+                let dcj = &mut self.dc[j * n..(j + 1) * n];
+                dcj.fill(0.0);
+                for i in 0..h {
+                    let di = &dj[i * n..(i + 1) * n];
+                    g[lay.w3() + i * k + j] += dot(di, cj);
+                    axpy(w[lay.w3() + i * k + j], di, dcj);
+                }
+            }
+            // Encoder.
+            self.tmp.fill(0.0);
+            for j in 0..k {
+                let dcj = &self.dc[j * n..(j + 1) * n];
+                g[lay.b2() + j] += sum(dcj);
+                for i in 0..h {
+                    g[lay.w2() + j * h + i] += dot(dcj, &self.a1[i * n..(i + 1) * n]);
+                    axpy(
+                        w[lay.w2() + j * h + i],
+                        dcj,
+                        &mut self.tmp[i * n..(i + 1) * n],
+                    );
+                }
+            }
+            for i in 0..h {
+                let t = &mut self.tmp[i * n..(i + 1) * n];
+                for (t, a) in t.iter_mut().zip(&self.a1[i * n..(i + 1) * n]) {
+                    *t *= 1.0 - a * a;
+                }
+                g[lay.b1() + i] += sum(t);
+                for j in 0..d {
+                    g[lay.w1() + i * d + j] += dot(t, &x[j * n..(j + 1) * n]);
+                }
+            }
+        }
+    }
+}
+
+impl Objective for Batch {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        self.evaluate(x, None)
+    }
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        self.evaluate(x, Some(grad))
+    }
+}
+
+/// A trained hierarchical NLPCA model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Nlpca {
+    lay: Layout,
+    weights: Vec<f64>,
+    mean: Vec<f64>,
+    scale: f64,
+    /// How the training went (for a model made by [`Nlpca::from_params`], the report is empty:
+    /// zero iterations and NaN errors).
+    pub report: TrainReport,
+}
+
+impl Nlpca {
+    /// Trains a model on `data` (n ≥ 2 rows of d values) with `config`.
+    ///
+    /// Fails on empty, ragged or non-finite data (naming the row), on data with zero spread,
+    /// and on invalid settings.
+    pub fn train<R: AsRef<[f64]>>(data: &[R], config: &NlpcaConfig) -> Result<Nlpca, LearnError> {
+        config.validate()?;
+        let d = check_rows(data, "NLPCA input")?;
+        let n = data.len();
+        if n < 2 {
+            return Err(LearnError::Degenerate(
+                "NLPCA input has one row: need at least two samples to scale the data".into(),
+            ));
+        }
+        let mut mean = vec![0.0; d];
+        for row in data {
+            axpy(1.0, row.as_ref(), &mut mean);
+        }
+        mean.iter_mut().for_each(|m| *m /= n as f64);
+        let mut var = vec![0.0; d];
+        for row in data {
+            for ((v, x), m) in var.iter_mut().zip(row.as_ref()).zip(&mean) {
+                *v += (x - m) * (x - m);
+            }
+        }
+        let max_std = var
+            .iter()
+            .map(|v| (v / (n - 1) as f64).sqrt())
+            .fold(0.0, f64::max);
+        if max_std.is_nan() || max_std <= 0.0 {
+            return Err(LearnError::Degenerate(
+                "NLPCA input has zero spread in every column: nothing to learn".into(),
+            ));
+        }
+        let scale = 0.1 / max_std;
+        let scaled: Vec<Vec<f64>> = data
+            .iter()
+            .map(|row| {
+                row.as_ref()
+                    .iter()
+                    .zip(&mean)
+                    .map(|(x, m)| (x - m) * scale)
+                    .collect()
+            })
+            .collect();
+        let lay = Layout {
+            d,
+            h: config.hidden_units(),
+            k: config.components,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut weights: Vec<f64> = (0..lay.len())
+            .map(|_| rng.random::<f64>() * 0.2 - 0.1)
+            .collect();
+        let mut batch = Batch::new(lay, &scaled, config.weight_decay);
+        let run = match config.optimiser {
+            Optimiser::ConjugateGradient => {
+                optim::conjugate_gradient(&mut batch, &mut weights, config.iterations)
+            }
+            Optimiser::Lbfgs { memory } => {
+                optim::lbfgs(&mut batch, &mut weights, config.iterations, memory)
+            }
+        };
+        let objective = batch.evaluate(&weights, None);
+        let penalty = config.weight_decay * dot(&weights, &weights);
+        let mut model = Nlpca {
+            lay,
+            weights,
+            mean,
+            scale,
+            report: TrainReport {
+                objective,
+                hierarchical_error: objective - penalty,
+                subnet_errors: batch.errors.clone(),
+                weight_penalty: penalty,
+                iterations: run.iterations,
+                evaluations: run.evaluations,
+            },
+        };
+        for j in 0..k_of(&model) {
+            let jac = model.decoder_jacobian_at_zero(j);
+            let largest = jac
+                .iter()
+                .fold(0.0f64, |b, v| if v.abs() > b.abs() { *v } else { b });
+            if largest < 0.0 {
+                model.flip_component(j);
+            }
+        }
+        Ok(model)
+    }
+
+    /// Trains one model per configuration on the same data, in parallel (rayon). Each training
+    /// is independent and seeded, so the results do not depend on thread scheduling; they are
+    /// returned in the order of `configs`.
+    pub fn train_all<R: AsRef<[f64]> + Sync>(
+        data: &[R],
+        configs: &[NlpcaConfig],
+    ) -> Vec<Result<Nlpca, LearnError>> {
+        configs
+            .par_iter()
+            .with_max_len(1)
+            .map(|c| Nlpca::train(data, c))
+            .collect()
+    }
+
+    /// The number of components k.
+    pub fn components(&self) -> usize {
+        self.lay.k
+    }
+
+    /// The data dimension d.
+    pub fn dim(&self) -> usize {
+        self.lay.d
+    }
+
+    /// The hidden width h.
+    pub fn hidden(&self) -> usize {
+        self.lay.h
+    }
+
+    /// The mean subtracted from the data.
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+
+    /// The scale factor applied after centring (0.1 / max std).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Φ_extr: the k components of `x` (original units in).
+    pub fn encode(&self, x: &[f64]) -> Result<Vec<f64>, LearnError> {
+        let Layout { d, h, k } = self.lay;
+        if x.len() != d {
+            return Err(LearnError::WrongLength {
+                what: "Nlpca::encode x".into(),
+                expected: d,
+                found: x.len(),
+            });
+        }
+        let w = &self.weights;
+        let lay = self.lay;
+        let xs: Vec<f64> = x
+            .iter()
+            .zip(&self.mean)
+            .map(|(x, m)| (x - m) * self.scale)
+            .collect();
+        let a1: Vec<f64> = (0..h)
+            .map(|i| {
+                let mut z = w[lay.b1() + i];
+                for (j, x) in xs.iter().enumerate() {
+                    z += w[lay.w1() + i * d + j] * x;
+                }
+                tanh(z)
+            })
+            .collect();
+        Ok((0..k)
+            .map(|j| {
+                let mut c = w[lay.b2() + j];
+                for (i, a) in a1.iter().enumerate() {
+                    c += w[lay.w2() + j * h + i] * a;
+                }
+                c
+            })
+            .collect())
+    }
+
+    /// Φ_gen: the data point (original units) of the k components `c`. To use only some
+    /// components (for example Φ_gen(c1, 0, 0, 0, 0)), set the others to zero.
+    pub fn decode(&self, c: &[f64]) -> Result<Vec<f64>, LearnError> {
+        if c.len() != self.lay.k {
+            return Err(LearnError::WrongLength {
+                what: "Nlpca::decode c".into(),
+                expected: self.lay.k,
+                found: c.len(),
+            });
+        }
+        Ok(decode_one(self.lay, &self.weights, c)
+            .iter()
+            .zip(&self.mean)
+            .map(|(y, m)| y / self.scale + m)
+            .collect())
+    }
+
+    /// Φ_gen(Φ_extr(x)).
+    pub fn reconstruct(&self, x: &[f64]) -> Result<Vec<f64>, LearnError> {
+        self.decode(&self.encode(x)?)
+    }
+
+    /// The reconstruction of `x` by the sub-network with only the first `j` components (the
+    /// others set to zero), j ≤ k: what E_{1..j} measures.
+    pub fn reconstruct_first(&self, x: &[f64], j: usize) -> Result<Vec<f64>, LearnError> {
+        if j > self.lay.k {
+            return Err(LearnError::InvalidSetting {
+                name: "j".into(),
+                value: j.to_string(),
+                why: format!("the model has only {} components", self.lay.k),
+            });
+        }
+        let mut c = self.encode(x)?;
+        c[j..].iter_mut().for_each(|c| *c = 0.0);
+        self.decode(&c)
+    }
+
+    /// Negates component `j` (its encoder row and bias, and its decoder column): every
+    /// reconstruction stays the same, c_j changes sign. Panics if j ≥ k.
+    pub fn flip_component(&mut self, j: usize) {
+        let Layout { h, k, .. } = self.lay;
+        assert!(j < k, "flip_component({j}) on a model with {k} components");
+        let lay = self.lay;
+        for i in 0..h {
+            self.weights[lay.w2() + j * h + i] *= -1.0;
+            self.weights[lay.w3() + i * k + j] *= -1.0;
+        }
+        self.weights[lay.b2() + j] *= -1.0;
+    }
+
+    /// ∂Φ_gen/∂c_j at c = 0 in scaled units (the sign convention's reference direction).
+    fn decoder_jacobian_at_zero(&self, j: usize) -> Vec<f64> {
+        let Layout { d, h, k } = self.lay;
+        let lay = self.lay;
+        let w = &self.weights;
+        let slope: Vec<f64> = (0..h)
+            .map(|i| {
+                let a = tanh(w[lay.b3() + i]);
+                (1.0 - a * a) * w[lay.w3() + i * k + j]
+            })
+            .collect();
+        (0..d)
+            .map(|o| (0..h).map(|i| w[lay.w4() + o * h + i] * slope[i]).sum())
+            .collect()
+    }
+
+    /// The decoder's parameters (W3, b3, W4, b4 in the layout of [`NlpcaParams::weights`]).
+    pub fn decoder_params(&self) -> &[f64] {
+        &self.weights[self.lay.w3()..]
+    }
+
+    /// Replaces the decoder's parameters (same layout and length as [`Nlpca::decoder_params`]).
+    pub fn set_decoder_params(&mut self, params: &[f64]) -> Result<(), LearnError> {
+        let start = self.lay.w3();
+        let expected = self.weights.len() - start;
+        if params.len() != expected {
+            return Err(LearnError::WrongLength {
+                what: "Nlpca::set_decoder_params".into(),
+                expected,
+                found: params.len(),
+            });
+        }
+        self.weights[start..].copy_from_slice(params);
+        Ok(())
+    }
+
+    /// Φ_gen of many code vectors at once (each of length k), original units.
+    pub fn decode_batch<R: AsRef<[f64]>>(&self, codes: &[R]) -> Result<Vec<Vec<f64>>, LearnError> {
+        codes.iter().map(|c| self.decode(c.as_ref())).collect()
+    }
+
+    /// The vector–Jacobian product of the decoder: given codes c_n (length k) and upstream
+    /// gradients u_n = ∂L/∂y_n of some loss with respect to the decoded points y_n = Φ_gen(c_n)
+    /// (original units, length d), returns ∂L/∂(decoder params) in the layout of
+    /// [`Nlpca::decoder_params`]. With [`Nlpca::set_decoder_params`] and [`crate::optim`] this
+    /// lets a stage fine-tune a decoder composed of several models, e.g. Φ1 + Φ2 + Φ3.
+    pub fn decoder_vjp<R: AsRef<[f64]>, U: AsRef<[f64]>>(
+        &self,
+        codes: &[R],
+        upstream: &[U],
+    ) -> Result<Vec<f64>, LearnError> {
+        let Layout { d, h, k } = self.lay;
+        let lay = self.lay;
+        if codes.len() != upstream.len() {
+            return Err(LearnError::WrongLength {
+                what: "Nlpca::decoder_vjp upstream rows (one per code)".into(),
+                expected: codes.len(),
+                found: upstream.len(),
+            });
+        }
+        let w = &self.weights;
+        let start = lay.w3();
+        let mut g = vec![0.0; w.len() - start];
+        let mut a = vec![0.0; h];
+        let mut delta = vec![0.0; h];
+        for (row, (c, u)) in codes.iter().zip(upstream).enumerate() {
+            let (c, u) = (c.as_ref(), u.as_ref());
+            if c.len() != k || u.len() != d {
+                return Err(LearnError::WrongLength {
+                    what: format!("Nlpca::decoder_vjp row {row} (code k, upstream d)"),
+                    expected: if c.len() != k { k } else { d },
+                    found: if c.len() != k { c.len() } else { u.len() },
+                });
+            }
+            for i in 0..h {
+                let mut z = w[lay.b3() + i];
+                for (j, c) in c.iter().enumerate() {
+                    z += w[lay.w3() + i * k + j] * c;
+                }
+                a[i] = tanh(z);
+            }
+            delta.fill(0.0);
+            for o in 0..d {
+                // y = ys / scale + mean, so ∂L/∂ys = u / scale.
+                let dy = u[o] / self.scale;
+                g[lay.b4() - start + o] += dy;
+                for i in 0..h {
+                    g[lay.w4() - start + o * h + i] += dy * a[i];
+                    delta[i] += w[lay.w4() + o * h + i] * dy;
+                }
+            }
+            for i in 0..h {
+                let di = delta[i] * (1.0 - a[i] * a[i]);
+                g[lay.b3() - start + i] += di;
+                for (j, c) in c.iter().enumerate() {
+                    g[lay.w3() - start + i * k + j] += di * c;
+                }
+            }
+        }
+        Ok(g)
+    }
+
+    /// Fine-tunes the decoder alone so that Φ_gen(codes_n) ≈ data_n: minimises
+    /// ½ Σ_n ‖Φ_gen(c_n) − x_n‖² (scaled units) + ν Σ (decoder params)² with L-BFGS for at most
+    /// `iterations` iterations. The encoder is left as it is. Returns the optimiser's report.
+    pub fn fine_tune_decoder<R: AsRef<[f64]>, C: AsRef<[f64]>>(
+        &mut self,
+        data: &[R],
+        codes: &[C],
+        weight_decay: f64,
+        iterations: usize,
+    ) -> Result<OptimReport, LearnError> {
+        let d = check_rows(data, "fine_tune_decoder data")?;
+        let k = check_rows(codes, "fine_tune_decoder codes")?;
+        if d != self.lay.d || k != self.lay.k || data.len() != codes.len() {
+            return Err(LearnError::WrongLength {
+                what: format!(
+                    "fine_tune_decoder: data {}×{d} and codes {}×{k} for a model with d = {}, k = {}",
+                    data.len(),
+                    codes.len(),
+                    self.lay.d,
+                    self.lay.k
+                ),
+                expected: self.lay.d,
+                found: d,
+            });
+        }
+        struct Tune<'a> {
+            model: Nlpca,
+            codes: &'a [Vec<f64>],
+            targets: Vec<Vec<f64>>,
+            nu: f64,
+        }
+        impl Objective for Tune<'_> {
+            fn value(&mut self, p: &[f64]) -> f64 {
+                let mut g = vec![0.0; p.len()];
+                self.value_and_gradient(p, &mut g)
+            }
+            fn value_and_gradient(&mut self, p: &[f64], grad: &mut [f64]) -> f64 {
+                self.model.set_decoder_params(p).expect("length checked");
+                let s = self.model.scale;
+                let mut e = 0.0;
+                let upstream: Vec<Vec<f64>> = self
+                    .codes
+                    .iter()
+                    .zip(&self.targets)
+                    .map(|(c, t)| {
+                        let y = self.model.decode(c).expect("length checked");
+                        y.iter()
+                            .zip(t)
+                            .map(|(y, t)| {
+                                let r = (y - t) * s;
+                                e += 0.5 * r * r;
+                                // ∂(½ r²)/∂y = r · s.
+                                r * s
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let g = self
+                    .model
+                    .decoder_vjp(self.codes, &upstream)
+                    .expect("checked");
+                for ((o, g), p) in grad.iter_mut().zip(g).zip(p) {
+                    *o = g + 2.0 * self.nu * p;
+                }
+                e + self.nu * dot(p, p)
+            }
+        }
+        let codes: Vec<Vec<f64>> = codes.iter().map(|c| c.as_ref().to_vec()).collect();
+        let mut tune = Tune {
+            model: self.clone(),
+            codes: &codes,
+            targets: data.iter().map(|r| r.as_ref().to_vec()).collect(),
+            nu: weight_decay,
+        };
+        let mut p = self.decoder_params().to_vec();
+        let report = optim::lbfgs(&mut tune, &mut p, iterations, 10);
+        self.set_decoder_params(&p)?;
+        Ok(report)
+    }
+
+    /// The serialisable state (layer sizes, flat weights, mean, scale).
+    pub fn to_params(&self) -> NlpcaParams {
+        let Layout { d, h, k } = self.lay;
+        NlpcaParams {
+            layer_sizes: vec![d, h, k, h, d],
+            weights: self.weights.clone(),
+            mean: self.mean.clone(),
+            scale: self.scale,
+        }
+    }
+
+    /// Rebuilds a model from [`Nlpca::to_params`]' output, checking every length.
+    pub fn from_params(params: &NlpcaParams) -> Result<Nlpca, LearnError> {
+        let s = &params.layer_sizes;
+        if s.len() != 5 || s[0] != s[4] || s[1] != s[3] || s.contains(&0) {
+            return Err(LearnError::InvalidSetting {
+                name: "layer_sizes".into(),
+                value: format!("{s:?}"),
+                why: "must be [d, h, k, h, d] with every size ≥ 1".into(),
+            });
+        }
+        let lay = Layout {
+            d: s[0],
+            h: s[1],
+            k: s[2],
+        };
+        if params.weights.len() != lay.len() {
+            return Err(LearnError::WrongLength {
+                what: format!("NlpcaParams weights for layers {s:?}"),
+                expected: lay.len(),
+                found: params.weights.len(),
+            });
+        }
+        if params.mean.len() != lay.d {
+            return Err(LearnError::WrongLength {
+                what: "NlpcaParams mean".into(),
+                expected: lay.d,
+                found: params.mean.len(),
+            });
+        }
+        if !(params.scale > 0.0 && params.scale.is_finite())
+            || params
+                .weights
+                .iter()
+                .chain(&params.mean)
+                .any(|v| !v.is_finite())
+        {
+            return Err(LearnError::Degenerate(
+                "NlpcaParams: scale must be positive and every weight and mean finite".into(),
+            ));
+        }
+        Ok(Nlpca {
+            lay,
+            weights: params.weights.clone(),
+            mean: params.mean.clone(),
+            scale: params.scale,
+            report: TrainReport {
+                objective: f64::NAN,
+                hierarchical_error: f64::NAN,
+                subnet_errors: Vec::new(),
+                weight_penalty: f64::NAN,
+                iterations: 0,
+                evaluations: 0,
+            },
+        })
+    }
+}
+
+fn k_of(m: &Nlpca) -> usize {
+    m.lay.k
+}
+
+/// Decoder of one code vector in scaled units, with the same operation order as the batch.
+fn decode_one(lay: Layout, w: &[f64], c: &[f64]) -> Vec<f64> {
+    let Layout { d, h, k } = lay;
+    let a: Vec<f64> = (0..h)
+        .map(|i| {
+            let mut z = w[lay.b3() + i];
+            for (j, c) in c.iter().enumerate() {
+                z += w[lay.w3() + i * k + j] * c;
+            }
+            tanh(z)
+        })
+        .collect();
+    (0..d)
+        .map(|o| {
+            let mut y = w[lay.b4() + o];
+            for (i, a) in a.iter().enumerate() {
+                y += w[lay.w4() + o * h + i] * a;
+            }
+            y
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;

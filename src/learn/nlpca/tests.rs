@@ -1,0 +1,390 @@
+use super::*;
+use crate::Pca;
+
+/// n samples of a smooth 2-parameter surface in `d` dimensions, with small seeded noise.
+fn surface(n: usize, d: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let u = rng.random::<f64>() * 2.0 - 1.0;
+            let v = rng.random::<f64>() * 2.0 - 1.0;
+            (0..d)
+                .map(|j| {
+                    let j = j as f64;
+                    (u * (1.0 + 0.3 * j)).sin() * 3.0
+                        + 1.5 * v * (0.7 * j).cos()
+                        + 0.3 * u * v
+                        + 0.001 * (rng.random::<f64>() - 0.5)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Points along a circular arc of 150 degrees and radius 10 in a tilted plane of 6-D space.
+fn arc(n: usize) -> Vec<[f64; 6]> {
+    let e1 = [0.5, 0.5, 0.5, 0.5, 0.0, 0.0];
+    let e2 = [0.5, -0.5, 0.0, 0.0, 0.5, -0.5];
+    let half = 75f64.to_radians();
+    (0..n)
+        .map(|i| {
+            let t = -half + 2.0 * half * i as f64 / (n - 1) as f64;
+            let mut p = [0.0; 6];
+            for j in 0..6 {
+                p[j] = 10.0 * (t.cos() * e1[j] + t.sin() * e2[j]) + j as f64;
+            }
+            p
+        })
+        .collect()
+}
+
+fn max_error<R: AsRef<[f64]>>(data: &[R], f: impl Fn(&[f64]) -> Vec<f64>) -> f64 {
+    data.iter()
+        .map(|x| {
+            let y = f(x.as_ref());
+            x.as_ref()
+                .iter()
+                .zip(&y)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+fn check_gradient(k: usize, h: usize) {
+    let lay = Layout { d: 4, h, k };
+    let data = surface(15, 4, 3);
+    let mut batch = Batch::new(
+        lay,
+        &data
+            .iter()
+            .map(|r| r.iter().map(|v| v * 0.2).collect())
+            .collect::<Vec<_>>(),
+        0.01,
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    let mut g = vec![0.0; w.len()];
+    let f0 = batch.evaluate(&w, Some(&mut g));
+    assert!((f0 - batch.evaluate(&w, None)).abs() == 0.0);
+    let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let step = 1e-6;
+    for i in 0..w.len() {
+        let mut wp = w.clone();
+        wp[i] += step;
+        let fp = batch.evaluate(&wp, None);
+        wp[i] -= 2.0 * step;
+        let fm = batch.evaluate(&wp, None);
+        let fd = (fp - fm) / (2.0 * step);
+        assert!(
+            (fd - g[i]).abs() < 1e-7 * gmax.max(1.0),
+            "k = {k}, parameter {i}: analytic {} vs central difference {fd}",
+            g[i]
+        );
+    }
+}
+
+#[test]
+fn gradient_matches_central_differences() {
+    check_gradient(1, 3);
+    check_gradient(2, 5);
+    check_gradient(3, 4);
+}
+
+#[test]
+fn hierarchical_error_is_the_sum_of_subnet_errors() {
+    // E_H = E_1 + E_12 + E_123 + 0.01 E_23, each computed here independently with decode().
+    let data = surface(40, 4, 5);
+    let mut cfg = NlpcaConfig::new(3);
+    cfg.iterations = 30;
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let err = |mask: &[bool]| -> f64 {
+        data.iter()
+            .map(|x| {
+                let mut c = m.encode(x).unwrap();
+                for (c, keep) in c.iter_mut().zip(mask) {
+                    if !keep {
+                        *c = 0.0;
+                    }
+                }
+                let y = m.decode(&c).unwrap();
+                0.5 * x
+                    .iter()
+                    .zip(&y)
+                    .map(|(a, b)| ((a - b) * m.scale()).powi(2))
+                    .sum::<f64>()
+            })
+            .sum()
+    };
+    let e = [
+        err(&[true, false, false]),
+        err(&[true, true, false]),
+        err(&[true, true, true]),
+        err(&[false, true, true]),
+    ];
+    for (a, b) in e.iter().zip(&m.report.subnet_errors) {
+        assert!(
+            (a - b).abs() < 1e-9 * b.max(1e-3),
+            "{e:?} vs {:?}",
+            m.report.subnet_errors
+        );
+    }
+    let eh = e[0] + e[1] + e[2] + TAIL_WEIGHT * e[3];
+    assert!((eh - m.report.hierarchical_error).abs() < 1e-9 * eh);
+    let p = m.to_params();
+    let penalty = 0.001 * p.weights.iter().map(|w| w * w).sum::<f64>();
+    assert!((penalty - m.report.weight_penalty).abs() < 1e-12);
+}
+
+#[test]
+fn nlpca1_follows_an_arc_that_pca1_cannot() {
+    let data = arc(120);
+    let pca = Pca::fit(&data).unwrap();
+    let pca_max = max_error(&data, |x| pca.reconstruct(x, 1).unwrap());
+    let mut cfg = NlpcaConfig::fast(1);
+    cfg.iterations = 1500;
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let nl_max = max_error(&data, |x| m.reconstruct(x).unwrap());
+    assert!(
+        nl_max < 0.25 * pca_max,
+        "NLPCA-1 max error {nl_max} vs PCA-1 {pca_max}"
+    );
+}
+
+#[test]
+fn same_seed_same_bits_other_seed_other_model() {
+    let data = surface(60, 5, 9);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 60;
+    let a = Nlpca::train(&data, &cfg).unwrap();
+    let b = Nlpca::train(&data, &cfg).unwrap();
+    assert_eq!(a.to_params(), b.to_params());
+    assert_eq!(a.report, b.report);
+    let parallel = Nlpca::train_all(
+        &data,
+        &[
+            cfg.clone(),
+            NlpcaConfig {
+                seed: 1,
+                ..cfg.clone()
+            },
+        ],
+    );
+    assert_eq!(parallel[0].as_ref().unwrap().to_params(), a.to_params());
+    let c = parallel[1].as_ref().unwrap();
+    assert_ne!(c.to_params().weights, a.to_params().weights);
+    // The conjugate-gradient path is deterministic too.
+    cfg.optimiser = Optimiser::ConjugateGradient;
+    cfg.iterations = 20;
+    let a = Nlpca::train(&data, &cfg).unwrap();
+    let b = Nlpca::train(&data, &cfg).unwrap();
+    assert_eq!(a.to_params(), b.to_params());
+}
+
+#[test]
+fn hierarchy_keeps_the_first_component_of_smaller_models() {
+    let data = surface(150, 4, 21);
+    let mut cfg = NlpcaConfig::new(1);
+    cfg.iterations = 300;
+    let m1 = Nlpca::train(&data, &cfg).unwrap();
+    cfg.components = 2;
+    let m2 = Nlpca::train(&data, &cfg).unwrap();
+    let (e1_k1, e1_k2) = (m1.report.subnet_errors[0], m2.report.subnet_errors[0]);
+    assert!(
+        (e1_k2 - e1_k1).abs() < 0.25 * e1_k1,
+        "E_1 of the k = 2 model {e1_k2} vs the k = 1 model {e1_k1}"
+    );
+    // Adding the second component explains more.
+    assert!(
+        m2.report.subnet_errors[1] < 0.5 * m2.report.subnet_errors[0],
+        "{:?} {:?}",
+        m1.report,
+        m2.report
+    );
+}
+
+#[test]
+fn sign_convention_and_flip() {
+    let data = surface(50, 4, 2);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 50;
+    let mut m = Nlpca::train(&data, &cfg).unwrap();
+    for j in 0..2 {
+        let jac = m.decoder_jacobian_at_zero(j);
+        let largest = jac
+            .iter()
+            .copied()
+            .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+            .unwrap();
+        assert!(largest > 0.0);
+    }
+    let x = &data[7];
+    let (c, y) = (m.encode(x).unwrap(), m.reconstruct(x).unwrap());
+    m.flip_component(1);
+    let (c2, y2) = (m.encode(x).unwrap(), m.reconstruct(x).unwrap());
+    assert_eq!(c2[0], c[0]);
+    assert_eq!(c2[1], -c[1]);
+    assert_eq!(y, y2);
+}
+
+#[test]
+fn params_round_trip_and_validation() {
+    let data = surface(30, 3, 4);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 20;
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let p = m.to_params();
+    assert_eq!(p.layer_sizes, vec![3, 6, 2, 6, 3]);
+    let back = Nlpca::from_params(&p).unwrap();
+    for x in &data {
+        assert_eq!(back.encode(x).unwrap(), m.encode(x).unwrap());
+        assert_eq!(back.reconstruct(x).unwrap(), m.reconstruct(x).unwrap());
+    }
+    let mut bad = p.clone();
+    bad.weights.pop();
+    assert!(Nlpca::from_params(&bad).is_err());
+    bad = p.clone();
+    bad.layer_sizes = vec![3, 6, 2, 5, 3];
+    assert!(Nlpca::from_params(&bad).is_err());
+    assert!(m.decode(&[0.0]).is_err());
+    assert!(m.encode(&[0.0, 1.0]).is_err());
+    assert!(Nlpca::train(&data, &NlpcaConfig::new(0)).is_err());
+    let flat = vec![vec![1.0, 1.0], vec![1.0, 1.0]];
+    assert!(Nlpca::train(&flat, &NlpcaConfig::new(1)).is_err());
+    let ragged = vec![vec![1.0, 1.0], vec![1.0]];
+    let err = Nlpca::train(&ragged, &NlpcaConfig::new(1)).unwrap_err();
+    assert!(err.to_string().contains("row 1"), "{err}");
+}
+
+#[test]
+fn decoder_vjp_matches_central_differences() {
+    let data = surface(20, 3, 8);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 20;
+    let mut m = Nlpca::train(&data, &cfg).unwrap();
+    let codes: Vec<Vec<f64>> = data.iter().map(|x| m.encode(x).unwrap()).collect();
+    // L = Σ_n u_n · Φ_gen(c_n) for fixed u_n, so ∂L/∂y_n = u_n.
+    let upstream: Vec<Vec<f64>> = (0..data.len())
+        .map(|n| (0..3).map(|o| ((n * 3 + o) as f64 * 0.37).sin()).collect())
+        .collect();
+    let loss = |m: &Nlpca| -> f64 {
+        codes
+            .iter()
+            .zip(&upstream)
+            .map(|(c, u)| {
+                m.decode(c)
+                    .unwrap()
+                    .iter()
+                    .zip(u)
+                    .map(|(y, u)| y * u)
+                    .sum::<f64>()
+            })
+            .sum()
+    };
+    let g = m.decoder_vjp(&codes, &upstream).unwrap();
+    let p0 = m.decoder_params().to_vec();
+    let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for i in 0..p0.len() {
+        let step = 1e-6;
+        let mut p = p0.clone();
+        p[i] += step;
+        m.set_decoder_params(&p).unwrap();
+        let lp = loss(&m);
+        p[i] -= 2.0 * step;
+        m.set_decoder_params(&p).unwrap();
+        let lm = loss(&m);
+        let fd = (lp - lm) / (2.0 * step);
+        assert!(
+            (fd - g[i]).abs() < 1e-6 * gmax,
+            "param {i}: {} vs {fd}",
+            g[i]
+        );
+    }
+}
+
+#[test]
+fn fine_tuning_the_decoder_recovers_a_perturbed_decoder() {
+    // Targets made by the model's own decoder, so a perfect fit exists; perturb the decoder
+    // and let fine-tuning (without weight decay) find its way back.
+    let data = surface(60, 3, 12);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 40;
+    let mut m = Nlpca::train(&data, &cfg).unwrap();
+    let codes: Vec<Vec<f64>> = data.iter().map(|x| m.encode(x).unwrap()).collect();
+    let targets = m.decode_batch(&codes).unwrap();
+    let err = |m: &Nlpca| -> f64 {
+        targets
+            .iter()
+            .zip(&codes)
+            .map(|(x, c)| {
+                let y = m.decode(c).unwrap();
+                x.iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+            })
+            .sum()
+    };
+    let encoder_before = m.encode(&data[0]).unwrap();
+    let perturbed: Vec<f64> = m
+        .decoder_params()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p + 0.05 * ((i as f64) * 1.3).sin())
+        .collect();
+    m.set_decoder_params(&perturbed).unwrap();
+    let before = err(&m);
+    let r = m.fine_tune_decoder(&targets, &codes, 0.0, 300).unwrap();
+    let after = err(&m);
+    assert!(r.iterations > 0);
+    assert!(after < 1e-4 * before, "before {before}, after {after}");
+    assert_eq!(
+        m.encode(&data[0]).unwrap(),
+        encoder_before,
+        "the encoder is untouched"
+    );
+}
+
+#[test]
+fn both_optimisers_train() {
+    // From the same start, both minimisers lower the objective far below its initial value,
+    // and conjugate gradient (more evaluations per iteration) is not worse at equal iterations
+    // by more than a few per cent on this small problem.
+    let data = surface(100, 4, 31);
+    let mut cfg = NlpcaConfig::fast(2);
+    cfg.iterations = 0;
+    let start = Nlpca::train(&data, &cfg).unwrap().report.objective;
+    cfg.iterations = 200;
+    let lbfgs = Nlpca::train(&data, &cfg).unwrap();
+    cfg.optimiser = Optimiser::ConjugateGradient;
+    let cg = Nlpca::train(&data, &cfg).unwrap();
+    assert!(
+        lbfgs.report.objective < 0.1 * start,
+        "{start} -> {:?}",
+        lbfgs.report
+    );
+    assert!(
+        cg.report.objective < 0.1 * start,
+        "{start} -> {:?}",
+        cg.report
+    );
+    assert!(cg.report.evaluations > 5 * lbfgs.report.evaluations);
+}
+
+#[test]
+fn vectorised_and_baseline_paths_agree_bitwise() {
+    // `evaluate` takes the AVX2 path where the CPU has it; `evaluate_body` called here is
+    // compiled for the baseline target. Same operations in the same order: same bits.
+    let lay = Layout { d: 5, h: 8, k: 3 };
+    let data = surface(300, 5, 17);
+    let scaled: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().map(|v| v * 0.05).collect())
+        .collect();
+    let mut batch = Batch::new(lay, &scaled, 0.001);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    let (mut g1, mut g2) = (vec![0.0; w.len()], vec![0.0; w.len()]);
+    let f1 = batch.evaluate(&w, Some(&mut g1));
+    let f2 = batch.evaluate_body(&w, Some(&mut g2));
+    assert_eq!(f1.to_bits(), f2.to_bits());
+    assert!(g1.iter().zip(&g2).all(|(a, b)| a.to_bits() == b.to_bits()));
+}

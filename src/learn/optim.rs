@@ -1,0 +1,441 @@
+//! Unconstrained minimisers for smooth objectives: Polak–Ribière conjugate gradient with a
+//! golden-section line search (the optimiser of Scholz's NLPCA), and L-BFGS.
+//!
+//! Comparisons are written `!(a < b)` on purpose: they are also true when a value is NaN,
+//! which must count as "no progress".
+//!
+//! Both are deterministic (no randomness, fixed operation order) and work on a flat parameter
+//! vector, so the NLPCA training and any stage that fine-tunes a composed decoder share them.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+/// A smooth function of a parameter vector with an analytic gradient.
+pub trait Objective {
+    /// f(x).
+    fn value(&mut self, x: &[f64]) -> f64;
+    /// f(x), writing ∇f(x) into `grad` (same length as `x`).
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64;
+}
+
+/// What a minimiser did.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OptimReport {
+    /// The objective at the returned parameters.
+    pub value: f64,
+    /// Iterations (line searches) performed.
+    pub iterations: usize,
+    /// Objective evaluations, with or without gradient.
+    pub evaluations: usize,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+fn step_to(out: &mut [f64], x: &[f64], a: f64, d: &[f64]) {
+    for ((o, x), d) in out.iter_mut().zip(x).zip(d) {
+        *o = x + a * d;
+    }
+}
+
+/// Polak–Ribière conjugate gradient with a golden-section line search, as in Scholz's NLPCA.
+///
+/// Each iteration brackets the minimum along the search direction (growing the step by the
+/// golden ratio) and then narrows the bracket by golden-section search to a relative width of
+/// 1e-3 (at most 40 evaluations). β = max(0, gᵀ(g − g_prev) / g_prevᵀ g_prev) (PR+); the
+/// direction restarts at steepest descent when the error rises, when the direction is not a
+/// descent direction, and every `x.len()` iterations. Stops after `max_iterations`, or when no
+/// step along steepest descent lowers the error.
+pub fn conjugate_gradient<O: Objective>(
+    obj: &mut O,
+    x: &mut [f64],
+    max_iterations: usize,
+) -> OptimReport {
+    const PHI: f64 = 1.618_033_988_749_895;
+    let n = x.len();
+    let mut g = vec![0.0; n];
+    let mut g_new = vec![0.0; n];
+    let mut trial = vec![0.0; n];
+    let mut f = obj.value_and_gradient(x, &mut g);
+    let mut evaluations = 1;
+    let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
+    let mut step = 1.0 / dot(&g, &g).sqrt().max(1e-300);
+    let mut iterations = 0;
+    let mut since_restart = 0;
+    while iterations < max_iterations {
+        let slope = dot(&g, &d);
+        if !(slope < 0.0) {
+            d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
+            since_restart = 0;
+            if dot(&g, &g) == 0.0 {
+                break;
+            }
+            continue;
+        }
+        iterations += 1;
+        // Bracket: a < b < c with f(b) below f(a) and f(c).
+        let mut phi_eval = |a: f64, trial: &mut [f64], evals: &mut usize| {
+            step_to(trial, x, a, &d);
+            *evals += 1;
+            obj.value(trial)
+        };
+        let (a, fa) = (0.0, f);
+        let mut b = step;
+        let mut fb = phi_eval(b, &mut trial, &mut evaluations);
+        let mut shrinks = 0;
+        while !(fb < fa) && shrinks < 60 {
+            b /= PHI * PHI;
+            fb = phi_eval(b, &mut trial, &mut evaluations);
+            shrinks += 1;
+        }
+        if !(fb < fa) {
+            // No decrease even for a tiny step.
+            if since_restart == 0 {
+                break;
+            }
+            d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
+            since_restart = 0;
+            continue;
+        }
+        let mut c = b * (1.0 + PHI);
+        let mut fc = phi_eval(c, &mut trial, &mut evaluations);
+        let mut grows = 0;
+        let mut lo = a;
+        while fc < fb && grows < 60 {
+            lo = b;
+            b = c;
+            fb = fc;
+            c = b + PHI * (b - lo);
+            fc = phi_eval(c, &mut trial, &mut evaluations);
+            grows += 1;
+        }
+        // Golden-section search on [lo, c] around b.
+        let (mut l, mut r) = (lo, c);
+        let (mut m, mut fm) = (b, fb);
+        let mut iters = 0;
+        while (r - l) > 1e-3 * m.abs() && iters < 40 {
+            let right = (r - m) > (m - l);
+            let probe = if right {
+                m + (r - m) / (PHI * PHI)
+            } else {
+                m - (m - l) / (PHI * PHI)
+            };
+            let fp = phi_eval(probe, &mut trial, &mut evaluations);
+            if fp < fm {
+                if right {
+                    l = m;
+                } else {
+                    r = m;
+                }
+                m = probe;
+                fm = fp;
+            } else if right {
+                r = probe;
+            } else {
+                l = probe;
+            }
+            iters += 1;
+        }
+        step_to(&mut trial, x, m, &d);
+        x.copy_from_slice(&trial);
+        let f_new = obj.value_and_gradient(x, &mut g_new);
+        evaluations += 1;
+        step = m;
+        let gg = dot(&g, &g);
+        let beta = ((dot(&g_new, &g_new) - dot(&g_new, &g)) / gg).max(0.0);
+        since_restart += 1;
+        let restart = f_new > f || since_restart >= n || !beta.is_finite();
+        for (d, gn) in d.iter_mut().zip(&g_new) {
+            *d = if restart { -gn } else { -gn + beta * *d };
+        }
+        if restart {
+            since_restart = 0;
+        }
+        std::mem::swap(&mut g, &mut g_new);
+        f = f_new;
+    }
+    OptimReport {
+        value: f,
+        iterations,
+        evaluations,
+    }
+}
+
+/// Limited-memory BFGS with `memory` correction pairs and a strong-Wolfe line search
+/// (Nocedal and Wright, Algorithms 3.5 and 3.6: c₁ = 1e-4, c₂ = 0.9, first trial step 1,
+/// doubling while the slope is still negative, then zooming by safeguarded quadratic
+/// interpolation).
+///
+/// Correction pairs with sᵀy ≤ 1e-12 ‖s‖ ‖y‖ are skipped (keeps the inverse Hessian estimate
+/// positive definite). When a line search fails the memory is cleared and steepest descent is
+/// tried once more; a second failure stops the run (the optimum is reached to rounding).
+pub fn lbfgs<O: Objective>(
+    obj: &mut O,
+    x: &mut [f64],
+    max_iterations: usize,
+    memory: usize,
+) -> OptimReport {
+    let n = x.len();
+    let memory = memory.max(1);
+    let mut g = vec![0.0; n];
+    let mut g_new = vec![0.0; n];
+    let mut trial = vec![0.0; n];
+    let mut d = vec![0.0; n];
+    let mut s_hist: Vec<Vec<f64>> = Vec::with_capacity(memory);
+    let mut y_hist: Vec<Vec<f64>> = Vec::with_capacity(memory);
+    let mut rho_hist: Vec<f64> = Vec::with_capacity(memory);
+    let mut alpha = vec![0.0; memory];
+    let mut f = obj.value_and_gradient(x, &mut g);
+    let mut evaluations = 1;
+    let mut iterations = 0;
+    let mut failed_once = false;
+    while iterations < max_iterations {
+        // Two-loop recursion: d = -H g.
+        d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
+        let m = s_hist.len();
+        for i in (0..m).rev() {
+            alpha[i] = rho_hist[i] * dot(&s_hist[i], &d);
+            let a = alpha[i];
+            d.iter_mut().zip(&y_hist[i]).for_each(|(d, y)| *d -= a * y);
+        }
+        if m > 0 {
+            let gamma = dot(&s_hist[m - 1], &y_hist[m - 1]) / dot(&y_hist[m - 1], &y_hist[m - 1]);
+            d.iter_mut().for_each(|d| *d *= gamma);
+        } else {
+            let scale = 1.0 / dot(&g, &g).sqrt().max(1e-300);
+            d.iter_mut().for_each(|d| *d *= scale.min(1.0));
+        }
+        for i in 0..m {
+            let b = rho_hist[i] * dot(&y_hist[i], &d);
+            let c = alpha[i] - b;
+            d.iter_mut().zip(&s_hist[i]).for_each(|(d, s)| *d += c * s);
+        }
+        let mut slope = dot(&g, &d);
+        if !(slope < 0.0) {
+            d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
+            slope = dot(&g, &d);
+            if slope == 0.0 {
+                break;
+            }
+        }
+        iterations += 1;
+        let accepted = wolfe_line_search(
+            obj,
+            x,
+            f,
+            &d,
+            slope,
+            &mut trial,
+            &mut g_new,
+            &mut evaluations,
+        );
+        let Some(f_new) = accepted else {
+            if failed_once || s_hist.is_empty() {
+                break;
+            }
+            failed_once = true;
+            s_hist.clear();
+            y_hist.clear();
+            rho_hist.clear();
+            continue;
+        };
+        failed_once = false;
+        let s: Vec<f64> = trial.iter().zip(x.iter()).map(|(t, x)| t - x).collect();
+        let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
+        let sy = dot(&s, &y);
+        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() {
+            if s_hist.len() == memory {
+                s_hist.remove(0);
+                y_hist.remove(0);
+                rho_hist.remove(0);
+            }
+            s_hist.push(s);
+            y_hist.push(y);
+            rho_hist.push(1.0 / sy);
+        }
+        x.copy_from_slice(&trial);
+        std::mem::swap(&mut g, &mut g_new);
+        f = f_new;
+    }
+    OptimReport {
+        value: f,
+        iterations,
+        evaluations,
+    }
+}
+
+/// Finds a step a along `d` satisfying the strong Wolfe conditions. On success `trial` holds
+/// x + a d, `g_trial` the gradient there, and the value is returned.
+#[allow(clippy::too_many_arguments)]
+fn wolfe_line_search<O: Objective>(
+    obj: &mut O,
+    x: &[f64],
+    f0: f64,
+    d: &[f64],
+    slope0: f64,
+    trial: &mut [f64],
+    g_trial: &mut [f64],
+    evaluations: &mut usize,
+) -> Option<f64> {
+    const C1: f64 = 1e-4;
+    const C2: f64 = 0.9;
+    let mut eval = |a: f64, trial: &mut [f64], g: &mut [f64], evaluations: &mut usize| {
+        step_to(trial, x, a, d);
+        *evaluations += 1;
+        let f = obj.value_and_gradient(trial, g);
+        (f, dot(g, d))
+    };
+    let sufficient = |a: f64, f: f64| f.is_finite() && f <= f0 + C1 * a * slope0;
+    let curvature = |s: f64| s.abs() <= -C2 * slope0;
+    // (step, value, slope) of the bracket ends.
+    let (mut lo, mut hi);
+    let mut prev = (0.0, f0, slope0);
+    let mut a = 1.0;
+    let mut i = 0;
+    loop {
+        let (f, s) = eval(a, trial, g_trial, evaluations);
+        if !sufficient(a, f) || (i > 0 && f >= prev.1) {
+            lo = prev;
+            hi = (a, f, s);
+            break;
+        }
+        if curvature(s) {
+            return Some(f);
+        }
+        if s >= 0.0 {
+            lo = (a, f, s);
+            hi = prev;
+            break;
+        }
+        prev = (a, f, s);
+        a *= 2.0;
+        i += 1;
+        if i >= 30 {
+            // Still descending after growing the step 2^30 times: take it.
+            return Some(f);
+        }
+    }
+    for _ in 0..30 {
+        let (al, fl, sl) = lo;
+        let ah = hi.0;
+        let width = ah - al;
+        // Minimiser of the quadratic through (al, fl, sl) and (ah, fh), safeguarded.
+        let denom = 2.0 * (hi.1 - fl - sl * width);
+        let mut a = if hi.1.is_finite() && denom > 0.0 {
+            al - sl * width * width / denom
+        } else {
+            al + 0.5 * width
+        };
+        let (min, max) = if width > 0.0 {
+            (al + 0.1 * width, ah - 0.1 * width)
+        } else {
+            (ah - 0.1 * width, al + 0.1 * width)
+        };
+        if !(a >= min && a <= max) {
+            a = al + 0.5 * width;
+        }
+        let (f, s) = eval(a, trial, g_trial, evaluations);
+        if !sufficient(a, f) || f >= fl {
+            hi = (a, f, s);
+        } else {
+            if curvature(s) {
+                return Some(f);
+            }
+            if s * (ah - al) >= 0.0 {
+                hi = lo;
+            }
+            lo = (a, f, s);
+        }
+        if (hi.0 - lo.0).abs() <= 1e-14 * lo.0.abs().max(1e-300) {
+            break;
+        }
+    }
+    // No Wolfe point found: accept the best sufficient-decrease step if there is one.
+    if lo.0 > 0.0 && lo.1 < f0 {
+        let (f, _) = eval(lo.0, trial, g_trial, evaluations);
+        return Some(f);
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rosenbrock function in 4 dimensions (minimum 0 at all ones).
+    struct Rosenbrock;
+    impl Objective for Rosenbrock {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            let mut g = vec![0.0; x.len()];
+            self.value_and_gradient(x, &mut g)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            g.iter_mut().for_each(|g| *g = 0.0);
+            let mut f = 0.0;
+            for i in 0..x.len() - 1 {
+                let a = x[i + 1] - x[i] * x[i];
+                let b = 1.0 - x[i];
+                f += 100.0 * a * a + b * b;
+                g[i] += -400.0 * a * x[i] - 2.0 * b;
+                g[i + 1] += 200.0 * a;
+            }
+            f
+        }
+    }
+
+    /// A convex quadratic ½ xᵀ diag(1..n) x − Σ x (minimum at x_i = 1/i).
+    struct Quadratic;
+    impl Objective for Quadratic {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            let mut g = vec![0.0; x.len()];
+            self.value_and_gradient(x, &mut g)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            let mut f = 0.0;
+            for (i, (x, g)) in x.iter().zip(g.iter_mut()).enumerate() {
+                let a = (i + 1) as f64;
+                f += 0.5 * a * x * x - x;
+                *g = a * x - 1.0;
+            }
+            f
+        }
+    }
+
+    #[test]
+    fn both_minimise_rosenbrock() {
+        let mut x = vec![-1.2, 1.0, -1.2, 1.0];
+        let r = lbfgs(&mut Rosenbrock, &mut x, 500, 10);
+        assert!(r.value < 1e-12, "{r:?}");
+        assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-5), "{x:?}");
+        let mut x = vec![-1.2, 1.0, -1.2, 1.0];
+        let r = conjugate_gradient(&mut Rosenbrock, &mut x, 2000);
+        assert!(r.value < 1e-8, "{r:?}");
+        assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-3), "{x:?}");
+    }
+
+    #[test]
+    fn cg_solves_a_quadratic_in_about_n_steps() {
+        let mut x = vec![0.0; 8];
+        let r = conjugate_gradient(&mut Quadratic, &mut x, 30);
+        for (i, v) in x.iter().enumerate() {
+            assert!((v - 1.0 / (i + 1) as f64).abs() < 1e-4, "{x:?} {r:?}");
+        }
+        let mut y = vec![0.0; 8];
+        lbfgs(&mut Quadratic, &mut y, 100, 5);
+        for (i, v) in y.iter().enumerate() {
+            assert!((v - 1.0 / (i + 1) as f64).abs() < 1e-8, "{y:?}");
+        }
+    }
+}

@@ -1,0 +1,173 @@
+//! The paper's error metric and its statistics.
+//!
+//! Two jaw poses are compared by placing the mandible mesh with each and taking the largest
+//! distance any vertex moves (mm); this weighs rotation by the lever arm of the real anatomy,
+//! which a distance in se(3) cannot do. Errors are summarised as `{mean, max}` in mm.
+//!
+//! The nearest captured pose of a synthesised pose (Fig. 13) needs this metric against every
+//! captured pose; [`Nearest`] finds it exactly but quickly: since the metric is a maximum over
+//! vertices, the maximum over a few extreme vertices is a lower bound, so captured poses are
+//! visited in order of that bound and the search stops when the bound exceeds the best exact
+//! distance found.
+
+use glam::DVec3;
+use jawkit_geometry::{Pose, max_point_distance, se3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::Xi;
+
+/// Mean and maximum of a set of errors (mm).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Mean (mm).
+    pub mean: f64,
+    /// Maximum (mm).
+    pub max: f64,
+}
+
+impl Stats {
+    /// The statistics of `values` (summed in order, so deterministic). NaN for an empty set.
+    pub fn of(values: &[f64]) -> Stats {
+        if values.is_empty() {
+            return Stats { mean: f64::NAN, max: f64::NAN };
+        }
+        let sum: f64 = values.iter().sum();
+        Stats { mean: sum / values.len() as f64, max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max) }
+    }
+}
+
+/// The error (mm) between two se(3) poses on `points` (the mandible's vertices).
+pub fn pose_error(points: &[DVec3], a: &Xi, b: &Xi) -> f64 {
+    max_point_distance(points, &se3::exp(*a), &se3::exp(*b))
+}
+
+/// [`pose_error`] of each pair `(a[i], b[i])`, computed in parallel (each value on its own, so
+/// the result does not depend on scheduling).
+pub fn pose_errors(points: &[DVec3], a: &[Xi], b: &[Xi]) -> Vec<f64> {
+    assert_eq!(a.len(), b.len(), "pose_errors: {} poses against {}", a.len(), b.len());
+    a.par_iter().zip(b.par_iter()).map(|(a, b)| pose_error(points, a, b)).collect()
+}
+
+/// Exact nearest-pose search under the error metric, pruned by a lower bound.
+pub struct Nearest<'a> {
+    points: &'a [DVec3],
+    probe: Vec<DVec3>,
+    poses: Vec<Pose>,
+}
+
+impl<'a> Nearest<'a> {
+    /// Prepares the search over `captured` poses on the mesh `points`.
+    pub fn new(points: &'a [DVec3], captured: &[Xi]) -> Nearest<'a> {
+        // Probe vertices: the extremes along the axes and the diagonals; they carry most of the
+        // lever arm, so their bound is close to the exact metric.
+        let mut probe: Vec<DVec3> = Vec::new();
+        let dirs = [
+            DVec3::X,
+            DVec3::Y,
+            DVec3::Z,
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 0.0, 1.0),
+            DVec3::new(0.0, 1.0, 1.0),
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(-1.0, 1.0, 1.0),
+        ];
+        for d in dirs {
+            for s in [1.0, -1.0] {
+                if let Some(p) = points.iter().copied().max_by(|a, b| (a.dot(d) * s).total_cmp(&(b.dot(d) * s))) {
+                    probe.push(p);
+                }
+            }
+        }
+        Nearest { points, probe, poses: captured.iter().map(|x| se3::exp(*x)).collect() }
+    }
+
+    /// The index and distance (mm) of the captured pose nearest to `x`.
+    pub fn nearest(&self, x: &Xi) -> (usize, f64) {
+        let p = se3::exp(*x);
+        let mut bounds: Vec<(f64, usize)> =
+            self.poses.iter().enumerate().map(|(i, c)| (max_point_distance(&self.probe, &p, c), i)).collect();
+        bounds.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut best = (usize::MAX, f64::INFINITY);
+        for (lb, i) in bounds {
+            if lb >= best.1 {
+                break;
+            }
+            let d = max_point_distance(self.points, &p, &self.poses[i]);
+            if d < best.1 || (d == best.1 && i < best.0) {
+                best = (i, d);
+            }
+        }
+        best
+    }
+
+    /// [`Nearest::nearest`] of every pose, in parallel.
+    pub fn nearest_many(&self, xs: &[Xi]) -> Vec<(usize, f64)> {
+        xs.par_iter().map(|x| self.nearest(x)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud() -> Vec<DVec3> {
+        (0..300)
+            .map(|i| {
+                let a = i as f64 * 0.37;
+                DVec3::new(40.0 * a.sin(), -45.0 + 30.0 * (a * 1.3).cos(), 10.0 * (a * 0.7).sin())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn stats_known_values() {
+        let s = Stats::of(&[1.0, 2.0, 6.0]);
+        assert_eq!(s, Stats { mean: 3.0, max: 6.0 });
+        assert!(Stats::of(&[]).mean.is_nan());
+    }
+
+    #[test]
+    fn pure_translation_error_is_its_length() {
+        let pts = cloud();
+        let a = [0.0; 6];
+        let b = [0.0, 0.0, 0.0, 3.0, 4.0, 0.0];
+        assert!((pose_error(&pts, &a, &b) - 5.0).abs() < 1e-12);
+        assert_eq!(pose_error(&pts, &a, &a), 0.0);
+    }
+
+    #[test]
+    fn rotation_error_is_lever_arm() {
+        // A rotation by θ about z moves a point at radius r by 2 r sin(θ/2).
+        let pts = vec![DVec3::new(10.0, 0.0, 0.0), DVec3::new(0.0, 50.0, 0.0)];
+        let th: f64 = 0.1;
+        let e = pose_error(&pts, &[0.0; 6], &[0.0, 0.0, th, 0.0, 0.0, 0.0]);
+        assert!((e - 2.0 * 50.0 * (th / 2.0).sin()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pruned_nearest_equals_brute_force() {
+        let pts = cloud();
+        let captured: Vec<Xi> = (0..60)
+            .map(|i| {
+                let s = i as f64 * 0.1;
+                [0.3 * s.sin(), 0.05 * s.cos(), 0.02 * s, s, -s * 0.5, 2.0 * s.sin()]
+            })
+            .collect();
+        let nn = Nearest::new(&pts, &captured);
+        for j in 0..15 {
+            let s = j as f64 * 0.41 + 0.05;
+            let x = [0.3 * s.sin() + 0.01, 0.04 * s.cos(), 0.02 * s, s * 0.9, -s * 0.5, 2.0 * s.cos()];
+            let brute = captured
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (i, pose_error(&pts, &x, c)))
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+                .unwrap();
+            let got = nn.nearest(&x);
+            assert_eq!(got.0, brute.0);
+            assert!((got.1 - brute.1).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,190 @@
+//! The NLPCA trainings of the `nlpca` stage.
+//!
+//! 1. **ν on held-out frames.** Every `holdout_every`-th frame is held out; for each candidate
+//!    weight decay ν a k = `select_k` model is trained (first seed) on the rest, and the ν with the
+//!    lowest held-out reconstruction error wins. The held-out error is the mean over held-out
+//!    frames of ‖x̂ − x‖² in the model's scaled units (the units the training minimises), so it
+//!    needs no mesh. Too small a ν over-fits (the issue saw k = 2 worse than k = 1 at ν = 1e-6),
+//!    too large a ν flattens the curve; the held-out frames decide.
+//! 2. **All models.** With that ν, k = 1..=`max_k` are trained on all frames: the rig's k with
+//!    every seed, the other k with the first `other_k_seeds` seeds.
+//! 3. **Kept model.** Per k, the seed with the lowest training objective E_H + ν Σ w² is kept. The
+//!    choice never looks at test errors, and the spread over seeds is reported, so a lucky seed
+//!    cannot make the model look better than it is.
+//!
+//! Every training is seeded and runs on its own (rayon over trainings), so the results are
+//! bit-identical whatever the thread count.
+
+use anyhow::{Result, anyhow};
+use jawkit_learn::{Nlpca, NlpcaConfig, Optimiser};
+
+use crate::Xi;
+
+/// What to train.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Largest k; models k = 1..=max_k are trained.
+    pub max_k: usize,
+    /// The k whose held-out error chooses ν (the rig's k = 5).
+    pub select_k: usize,
+    /// Seeds of the initial weights of the `select_k` models (the rig's).
+    pub seeds: Vec<u64>,
+    /// How many of `seeds` (the first ones) the other k use (≥ 1; fewer saves time).
+    pub other_k_seeds: usize,
+    /// Candidate weight decays ν.
+    pub nu_candidates: Vec<f64>,
+    /// Every n-th frame (0, n, 2n, ...) is held out for choosing ν (≥ 2).
+    pub holdout_every: usize,
+    /// Optimiser iterations per training.
+    pub iterations: usize,
+    /// The optimiser.
+    pub optimiser: Optimiser,
+}
+
+/// The held-out score of one ν.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NuScore {
+    /// The weight decay.
+    pub nu: f64,
+    /// Mean held-out ‖x̂ − x‖² (scaled units).
+    pub heldout: f64,
+    /// Mean training ‖x̂ − x‖² (scaled units), for comparison.
+    pub train: f64,
+}
+
+/// One trained model.
+#[derive(Clone, Debug)]
+pub struct Trained {
+    /// Number of components.
+    pub k: usize,
+    /// Seed of its initial weights.
+    pub seed: u64,
+    /// Weight decay it was trained with.
+    pub nu: f64,
+    /// Whether it is the kept model of its k.
+    pub kept: bool,
+    /// The model.
+    pub model: Nlpca,
+}
+
+/// Everything the stage trained.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// Held-out score per ν candidate, in candidate order.
+    pub nu_scores: Vec<NuScore>,
+    /// The chosen ν.
+    pub nu: f64,
+    /// Every model, ordered by k then seed order.
+    pub models: Vec<Trained>,
+}
+
+fn mean_sq(model: &Nlpca, rows: &[Xi]) -> f64 {
+    let s = model.scale();
+    let mut acc = 0.0;
+    for x in rows {
+        let y = model.reconstruct(x).expect("length 6");
+        acc += y.iter().zip(x).map(|(a, b)| ((a - b) * s).powi(2)).sum::<f64>();
+    }
+    acc / rows.len().max(1) as f64
+}
+
+impl Plan {
+    fn config(&self, k: usize, seed: u64, nu: f64) -> NlpcaConfig {
+        NlpcaConfig { components: k, hidden: None, weight_decay: nu, iterations: self.iterations, seed, optimiser: self.optimiser }
+    }
+
+    /// Runs the plan on `data` (all captured se(3) vectors, in frame order).
+    pub fn run(&self, data: &[Xi]) -> Result<Outcome> {
+        if self.max_k == 0 || self.select_k == 0 {
+            return Err(anyhow!("nlpca: need max_k ≥ 1 and select_k ≥ 1 (got {} and {})", self.max_k, self.select_k));
+        }
+        if self.seeds.is_empty() || self.nu_candidates.is_empty() {
+            return Err(anyhow!("nlpca: need at least one seed and one ν candidate"));
+        }
+        if self.holdout_every < 2 {
+            return Err(anyhow!("nlpca: holdout_every = {} must be ≥ 2", self.holdout_every));
+        }
+        let train: Vec<Xi> = data.iter().enumerate().filter(|(i, _)| i % self.holdout_every != 0).map(|(_, x)| *x).collect();
+        let held: Vec<Xi> = data.iter().enumerate().filter(|(i, _)| i % self.holdout_every == 0).map(|(_, x)| *x).collect();
+        let mut configs: Vec<NlpcaConfig> =
+            self.nu_candidates.iter().map(|&nu| self.config(self.select_k, self.seeds[0], nu)).collect();
+        let nu_runs = Nlpca::train_all(&train, &configs);
+        let mut nu_scores = Vec::new();
+        for (nu, m) in self.nu_candidates.iter().zip(nu_runs) {
+            let m = m.map_err(|e| anyhow!("nlpca: training k = {} with ν = {nu} for the held-out choice: {e}", self.select_k))?;
+            nu_scores.push(NuScore { nu: *nu, heldout: mean_sq(&m, &held), train: mean_sq(&m, &train) });
+        }
+        let nu = nu_scores
+            .iter()
+            .min_by(|a, b| a.heldout.total_cmp(&b.heldout))
+            .map(|s| s.nu)
+            .expect("at least one candidate");
+        configs.clear();
+        for k in 1..=self.max_k.max(self.select_k) {
+            let n = if k == self.select_k { self.seeds.len() } else { self.other_k_seeds.clamp(1, self.seeds.len()) };
+            for &seed in &self.seeds[..n] {
+                configs.push(self.config(k, seed, nu));
+            }
+        }
+        let runs = Nlpca::train_all(data, &configs);
+        let mut models = Vec::new();
+        for (c, m) in configs.iter().zip(runs) {
+            let m = m.map_err(|e| anyhow!("nlpca: training k = {} seed {}: {e}", c.components, c.seed))?;
+            models.push(Trained { k: c.components, seed: c.seed, nu, kept: false, model: m });
+        }
+        for k in 1..=self.max_k.max(self.select_k) {
+            let best = models
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.k == k)
+                .min_by(|a, b| a.1.model.report.objective.total_cmp(&b.1.model.report.objective))
+                .map(|(i, _)| i)
+                .expect("one model per k");
+            models[best].kept = true;
+        }
+        Ok(Outcome { nu_scores, nu, models })
+    }
+}
+
+impl Outcome {
+    /// The kept model with `k` components.
+    pub fn kept(&self, k: usize) -> Option<&Trained> {
+        self.models.iter().find(|t| t.k == k && t.kept)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil;
+
+    #[test]
+    fn plan_keeps_one_model_per_k_and_is_deterministic() {
+        let data = testutil::jaw_poses(150, 3);
+        let plan = Plan {
+            max_k: 2,
+            select_k: 2,
+            seeds: vec![1, 2],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-2, 1e-3],
+            holdout_every: 5,
+            iterations: 60,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+        };
+        let a = plan.run(&data).unwrap();
+        assert_eq!(a.models.len(), 3);
+        assert_eq!(a.nu_scores.len(), 2);
+        assert!(a.nu_scores.iter().any(|s| s.nu == a.nu));
+        let chosen = a.nu_scores.iter().find(|s| s.nu == a.nu).unwrap();
+        assert!(a.nu_scores.iter().all(|s| s.heldout >= chosen.heldout));
+        for k in 1..=2 {
+            let kept = a.kept(k).unwrap();
+            assert!(a.models.iter().filter(|t| t.k == k).all(|t| t.model.report.objective >= kept.model.report.objective));
+            assert_eq!(a.models.iter().filter(|t| t.k == k && t.kept).count(), 1);
+        }
+        let b = plan.run(&data).unwrap();
+        for (x, y) in a.models.iter().zip(&b.models) {
+            assert_eq!(x.model.to_params(), y.model.to_params());
+        }
+    }
+}

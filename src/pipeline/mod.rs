@@ -1,0 +1,136 @@
+//! Turns a [`Workflow`] into the engine's graph: which stage runs for which actor, and which
+//! outputs feed which inputs. This is the only place that knows the pipeline's shape.
+
+pub mod model;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Result, bail};
+use jawkit_engine::{Binding, Graph, Node, Stage};
+
+use crate::stages;
+use crate::workflow::{Actor, PoseSource, Workflow};
+
+/// The group of nodes that compare actors.
+pub const ALL: &str = "all";
+
+/// Builds the graph of every actor of the workflow.
+pub fn build(wf: &Workflow) -> Result<Graph> {
+    let stages: BTreeMap<&'static str, Arc<dyn Stage>> =
+        stages::all().into_iter().map(|s| (s.spec().name, s)).collect();
+    for name in wf.params.keys() {
+        if !stages.contains_key(name.as_str()) {
+            let known: Vec<&str> = stages.keys().copied().collect();
+            bail!("{}: params.{name}: there is no stage `{name}` (stages: {})", wf.path.display(), known.join(", "));
+        }
+    }
+    let b = Builder { wf, stages };
+    let mut g = Graph::new();
+    let mut reports = Vec::new();
+    for (name, actor) in &wf.actors {
+        reports.push((name.clone(), b.actor(&mut g, name, actor)?));
+    }
+    model::add_compare(&b, &mut g, &reports)?;
+    Ok(g)
+}
+
+/// Makes nodes with the workflow's parameters.
+pub struct Builder<'a> {
+    wf: &'a Workflow,
+    stages: BTreeMap<&'static str, Arc<dyn Stage>>,
+}
+
+impl Builder<'_> {
+    /// A node of `stage` for `group`, with `params.<stage>` from the workflow.
+    pub fn node(&self, group: &str, stage: &str) -> Node {
+        let s = self.stages.get(stage).unwrap_or_else(|| panic!("no stage `{stage}`")).clone();
+        let p = self.wf.params.get(stage).cloned().unwrap_or_default();
+        Node::new(group, s).with_params(p)
+    }
+
+    fn actor(&self, g: &mut Graph, name: &str, actor: &Actor) -> Result<String> {
+        let id = |s: &str| format!("{name}/{s}");
+        let folder = match actor {
+            Actor::Poses { poses, mesh } => {
+                let src = model::Sources {
+                    group: name.to_string(),
+                    world_poses: None,
+                    pose_file: Some(poses.clone()),
+                    mesh_file: Some(mesh.clone()),
+                    meshes: None,
+                    truth_poses: None,
+                    truth: None,
+                };
+                return model::add_model(self, g, &src);
+            }
+            Actor::Capture { path } => Binding::external(path.clone()),
+            Actor::Simulate { params } => {
+                g.add(self.node(name, "simulate").with_params(params.clone()))?;
+                Binding::output(&id("simulate"), "folder")
+            }
+        };
+        g.add(self.node(name, "capture").input("folder", folder.clone()))?;
+        let cap = |o: &str| Binding::output(&id("capture"), o);
+        let synthetic = matches!(actor, Actor::Simulate { .. });
+        // Calibration and synchronisation run for every capture: their reports (and, for
+        // synthetic actors, their errors against the truth) are worth having even when the
+        // model stages use the true poses.
+        let loc = folder.clone().unkeyed();
+        let mut calib = self
+            .node(name, "calibration")
+            .input("calibration_files", cap("calibration_files"))
+            .input("meta", cap("meta"))
+            .input("folder", loc.clone());
+        let mut sync = self
+            .node(name, "synchronisation")
+            .input("video_files", cap("video_files"))
+            .input("meta", cap("meta"))
+            .input("folder", loc.clone());
+        if synthetic {
+            calib = calib.input("truth", cap("truth"));
+            sync = sync.input("truth", cap("truth"));
+        }
+        g.add(calib)?;
+        g.add(sync)?;
+        let world_poses = match self.wf.poses {
+            PoseSource::Truth => {
+                if !synthetic {
+                    bail!(
+                        "{}: `poses: truth` needs synthetic actors, but `{name}` is a capture; use `poses: tracking`",
+                        self.wf.path.display()
+                    );
+                }
+                cap("truth_poses")
+            }
+            PoseSource::Tracking => {
+                g.add(
+                    self.node(name, "tracking")
+                        .input("mask_files", cap("mask_files"))
+                        .input("meshes", cap("meshes"))
+                        .input("init", cap("init"))
+                        .input("cameras", Binding::output(&id("calibration"), "cameras"))
+                        .input("offsets", Binding::output(&id("synchronisation"), "offsets"))
+                        .input("folder", loc),
+                )?;
+                Binding::output(&id("tracking"), "poses")
+            }
+        };
+        let src = model::Sources {
+            group: name.to_string(),
+            world_poses: Some(world_poses),
+            pose_file: None,
+            mesh_file: None,
+            meshes: Some(cap("meshes")),
+            truth_poses: synthetic.then(|| cap("truth_poses")),
+            truth: synthetic.then(|| cap("truth")),
+        };
+        model::add_model(self, g, &src)
+    }
+}
+
+/// Where a report node's folder is published, relative to the workflow's `reports:` folder.
+pub fn publish_dir(wf: &Workflow, group: &str) -> PathBuf {
+    if group == ALL { wf.reports.clone() } else { wf.reports.join(group) }
+}

@@ -1,0 +1,218 @@
+//! Mean frame intensity, the one number per frame that flash synchronisation needs.
+//!
+//! Decoding is the cost, so [`mean_intensities`] decodes frames in parallel (rayon); results
+//! keep the input order and sums are exact integer sums, so the output does not depend on
+//! thread scheduling. Caching per frame is the engine's job (it keys each frame by its file
+//! hash); this module offers the pure pieces it needs.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use image::{DynamicImage, GrayImage};
+use rayon::prelude::*;
+
+/// Rec. 709 luma weights (relative luminance of linear RGB).
+const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// How pixel values encode light. A partly exposed frame is a linear mix of the lit and the
+/// dark scene *in linear light*, so the mean must be taken after undoing the camera's
+/// transfer curve; averaging gamma-encoded values would bend the lit fraction (about 0.17
+/// frame of error at half exposure with gamma 2.2 and a 3% dark level).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transfer {
+    /// Values are proportional to light already.
+    Linear,
+    /// `light = (value / 255)^gamma` (video cameras are close to 2.2).
+    Gamma(f64),
+    /// The sRGB curve (linear toe, then exponent 2.4).
+    Srgb,
+}
+
+impl Default for Transfer {
+    /// A 2.2 power law: the display gamma that consumer video (sRGB / Rec. 709 encoded, as
+    /// GoPro footage is) approximates, and the one `jawkit-sim` encodes with.
+    fn default() -> Self {
+        Transfer::Gamma(2.2)
+    }
+}
+
+impl Transfer {
+    /// Linear light (scaled to `[0, 255]`) of an 8-bit value.
+    pub fn to_linear(self, value: u8) -> f64 {
+        let v = value as f64 / 255.0;
+        255.0
+            * match self {
+                Transfer::Linear => v,
+                Transfer::Gamma(g) => v.powf(g),
+                Transfer::Srgb => {
+                    if v <= 0.04045 {
+                        v / 12.92
+                    } else {
+                        ((v + 0.055) / 1.055).powf(2.4)
+                    }
+                }
+            }
+    }
+
+    fn table(self) -> [f64; 256] {
+        std::array::from_fn(|i| self.to_linear(i as u8))
+    }
+}
+
+/// Mean over pixels of `table[value]`, from an exact histogram (so the result does not depend
+/// on summation order) of channel `channel` of interleaved `raw` data.
+fn mean_of_channel(raw: &[u8], channels: usize, channel: usize, table: &[f64; 256]) -> f64 {
+    let mut hist = [0u64; 256];
+    for px in raw.chunks_exact(channels) {
+        hist[px[channel] as usize] += 1;
+    }
+    let n: u64 = hist.iter().sum();
+    if n == 0 {
+        return 0.0;
+    }
+    hist.iter()
+        .zip(table)
+        .map(|(&c, &t)| c as f64 * t)
+        .sum::<f64>()
+        / n as f64
+}
+
+/// Mean linear light of an 8-bit grey image with the default [`Transfer`], in `[0, 255]`;
+/// 0 for an empty image.
+pub fn mean_intensity_of_image(img: &GrayImage) -> f64 {
+    mean_intensity_of_image_with(img, Transfer::default())
+}
+
+/// Mean linear light of an 8-bit grey image, in `[0, 255]`.
+pub fn mean_intensity_of_image_with(img: &GrayImage, transfer: Transfer) -> f64 {
+    mean_of_channel(img.as_raw(), 1, 0, &transfer.table())
+}
+
+/// Mean linear luminance of any decoded image, in `[0, 255]`: each channel is linearised, then
+/// weighted with Rec. 709 luma. Images of more than 8 bits are reduced to 8 bits first.
+pub fn mean_intensity_of_dynamic(img: &DynamicImage, transfer: Transfer) -> f64 {
+    let table = transfer.table();
+    let rgb = |raw: &[u8], ch: usize| -> f64 {
+        (0..3)
+            .map(|c| LUMA[c] * mean_of_channel(raw, ch, c, &table))
+            .sum()
+    };
+    match img {
+        DynamicImage::ImageLuma8(g) => mean_of_channel(g.as_raw(), 1, 0, &table),
+        DynamicImage::ImageLumaA8(g) => mean_of_channel(g.as_raw(), 2, 0, &table),
+        DynamicImage::ImageRgb8(c) => rgb(c.as_raw(), 3),
+        DynamicImage::ImageRgba8(c) => rgb(c.as_raw(), 4),
+        other => rgb(other.to_rgb8().as_raw(), 3),
+    }
+}
+
+/// Decodes an image file (PNG or JPEG) and returns its mean linear luminance in `[0, 255]`.
+pub fn mean_intensity(path: &Path, transfer: Transfer) -> Result<f64> {
+    let img = image::ImageReader::open(path)
+        .with_context(|| format!("cannot open frame {}", path.display()))?
+        .with_guessed_format()
+        .with_context(|| format!("cannot read frame {}", path.display()))?
+        .decode()
+        .with_context(|| format!("cannot decode frame {}", path.display()))?;
+    Ok(mean_intensity_of_dynamic(&img, transfer))
+}
+
+/// Mean linear luminance of every frame, decoded in parallel; the result is in the order of
+/// `paths`. The error names the first file (in order) that failed.
+pub fn mean_intensities(paths: &[PathBuf], transfer: Transfer) -> Result<Vec<f64>> {
+    paths
+        .par_iter()
+        .map(|p| mean_intensity(p, transfer))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{Luma, Rgb, RgbImage};
+
+    #[test]
+    fn linear_grey_mean_is_exact() {
+        let mut g = GrayImage::from_pixel(4, 2, Luma([10]));
+        g.put_pixel(0, 0, Luma([90]));
+        assert_eq!(mean_intensity_of_image_with(&g, Transfer::Linear), 20.0);
+        assert_eq!(mean_intensity_of_image(&GrayImage::new(0, 0)), 0.0);
+    }
+
+    #[test]
+    fn transfer_curves_known_values() {
+        for t in [Transfer::Linear, Transfer::Gamma(2.2), Transfer::Srgb] {
+            assert_eq!(t.to_linear(0), 0.0);
+            assert!((t.to_linear(255) - 255.0).abs() < 1e-12);
+        }
+        assert!(
+            (Transfer::Gamma(2.2).to_linear(128) - 255.0 * (128.0f64 / 255.0).powf(2.2)).abs()
+                < 1e-12
+        );
+        // sRGB mid grey 0.5 → 0.214041.
+        let v = Transfer::Srgb.to_linear(128) / 255.0;
+        assert!(
+            (v - ((128.0 / 255.0 + 0.055) / 1.055f64).powf(2.4)).abs() < 1e-12
+                && (v - 0.2158).abs() < 1e-3
+        );
+        assert!((Transfer::Srgb.to_linear(10) - 10.0 / 12.92).abs() < 1e-12);
+    }
+
+    #[test]
+    fn half_exposed_frame_is_half_way_in_linear_light() {
+        // Lit scene linear 0.8, dark 0.03 · 0.8; a frame lit half of its exposure is the mean.
+        let enc = |lin: f64| (lin.powf(1.0 / 2.2) * 255.0).round() as u8;
+        let (lit, dark) = (0.8, 0.024);
+        let half = 0.5 * (lit + dark);
+        let m = |v: f64| mean_intensity_of_image(&GrayImage::from_pixel(4, 4, Luma([enc(v)])));
+        let f = (m(half) - m(dark)) / (m(lit) - m(dark));
+        assert!((f - 0.5).abs() < 0.01, "lit fraction {f}");
+        // Without linearisation the fraction is badly bent.
+        let raw = |v: f64| enc(v) as f64;
+        let f_raw = (raw(half) - raw(dark)) / (raw(lit) - raw(dark));
+        assert!(f_raw > 0.6, "{f_raw}");
+    }
+
+    #[test]
+    fn colour_mean_uses_luma_weights() {
+        let mut rgb = RgbImage::from_pixel(3, 3, Rgb([200, 100, 50]));
+        rgb.put_pixel(1, 1, Rgb([0, 255, 0]));
+        let img = DynamicImage::ImageRgb8(rgb);
+        let m = mean_intensity_of_dynamic(&img, Transfer::Linear);
+        let expect =
+            (8.0 * (0.2126 * 200.0 + 0.7152 * 100.0 + 0.0722 * 50.0) + 0.7152 * 255.0) / 9.0;
+        assert!((m - expect).abs() < 1e-9);
+        let g = mean_intensity_of_dynamic(&img, Transfer::Gamma(2.2));
+        let t = Transfer::Gamma(2.2);
+        let expect = (8.0
+            * (0.2126 * t.to_linear(200) + 0.7152 * t.to_linear(100) + 0.0722 * t.to_linear(50))
+            + 0.7152 * 255.0)
+            / 9.0;
+        assert!((g - expect).abs() < 1e-9);
+    }
+
+    #[test]
+    fn parallel_loader_keeps_order_and_names_bad_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let paths: Vec<PathBuf> = (0..12u8)
+            .map(|i| {
+                let p = dir.path().join(format!("{i:06}.png"));
+                GrayImage::from_pixel(8, 8, Luma([i * 10]))
+                    .save(&p)
+                    .unwrap();
+                p
+            })
+            .collect();
+        let m = mean_intensities(&paths, Transfer::Linear).unwrap();
+        assert_eq!(m, (0..12).map(|i| i as f64 * 10.0).collect::<Vec<_>>());
+        let bad = dir.path().join("000005.png");
+        std::fs::write(&bad, b"nope").unwrap();
+        let err = format!(
+            "{:#}",
+            mean_intensities(&paths, Transfer::Linear).unwrap_err()
+        );
+        assert!(err.contains("000005.png"), "{err}");
+    }
+}

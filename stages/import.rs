@@ -1,0 +1,59 @@
+//! `import`: the poses and mesh of a pose-only actor (`{poses: FILE, mesh: FILE}` in
+//! workflow.yaml), so that the model stages run without a capture.
+//!
+//! Reads: `poses`, a Parquet table of relative poses (frame, qw qx qy qz, tx ty tz) or a
+//! whitespace-separated text file of se(3) vectors (ωx ωy ωz in rad, vx vy vz in mm, one pose a
+//! line, as the authors' `JawPose.txt`); `mesh`, an OBJ in the lower-teeth frame for the error
+//! metric. Bad rows fail with the line or row number and what is wrong.
+//! Writes: `relative` (as the `relative` stage does; text vectors go through exp, and `log`
+//! gives them back to rounding) and `meshes` (name `mandible`, OBJ bytes).
+
+use anyhow::{Context as _, Result};
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
+use jawkit_geometry::{Mesh, se3};
+use jawkit_model::poses::parse_se3_text;
+use jawkit_table::TableBuilder;
+
+/// The stage.
+pub struct Import;
+
+static SPEC: StageSpec = StageSpec {
+    name: "import",
+    version: 1,
+    doc: "reads a pose-only actor's pose file (Parquet relative poses or se(3) text) and mesh",
+    inputs: &[
+        InputSpec { name: "poses", doc: "Parquet of relative poses, or text of se(3) vectors", optional: false },
+        InputSpec { name: "mesh", doc: "OBJ mesh for the error metric, lower-teeth frame (mm)", optional: false },
+    ],
+    params: &[],
+    outputs: &[
+        OutputSpec { name: "relative", kind: OutputKind::Table, doc: "frame, qw..tz of the relative pose" },
+        OutputSpec { name: "meshes", kind: OutputKind::Table, doc: "name (mandible) and OBJ bytes" },
+    ],
+};
+
+impl Stage for Import {
+    fn spec(&self) -> &'static StageSpec {
+        &SPEC
+    }
+
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let path = cx.input_path("poses")?.to_path_buf();
+        let bytes = std::fs::read(&path).with_context(|| format!("reading the pose file {}", path.display()))?;
+        let rel = if bytes.starts_with(b"PAR1") {
+            let t = jawkit_table::from_parquet_bytes(&bytes).with_context(|| format!("{}", path.display()))?;
+            super::relative::read_relative(&t).with_context(|| format!("pose file {}", path.display()))?
+        } else {
+            let text = String::from_utf8(bytes)
+                .with_context(|| format!("{} is neither Parquet nor UTF-8 text of se(3) vectors", path.display()))?;
+            let xs = parse_se3_text(&text, &path.display().to_string())?;
+            xs.iter().enumerate().map(|(i, x)| (i as i64, se3::exp(*x))).collect()
+        };
+        let mpath = cx.input_path("mesh")?.to_path_buf();
+        let obj = std::fs::read_to_string(&mpath).with_context(|| format!("reading the mesh {}", mpath.display()))?;
+        let mesh = Mesh::parse_obj(&obj).map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
+        cx.note(&format!("{} poses, mesh of {} vertices", rel.len(), mesh.positions.len()));
+        cx.write_table("relative", &super::relative::relative_table(&rel)?)?;
+        cx.write_table("meshes", &TableBuilder::new().str("name", &["mandible"]).binary("obj", &[obj.as_bytes()]).build()?)
+    }
+}

@@ -1,0 +1,51 @@
+//! The pipeline's stages, one file each. A stage file declares what the stage reads, which
+//! parameters it takes and what it writes, and calls into the crates under `src/` for the work.
+//! [`crate::pipeline`] wires them into a graph per actor.
+
+use std::sync::Arc;
+
+use jawkit_engine::Stage;
+
+pub mod bounds;
+pub mod calibration;
+pub mod capture;
+pub mod compare;
+pub mod evaluation;
+pub mod import;
+pub mod log;
+pub mod nlpca;
+pub mod pca;
+pub mod reduction;
+pub mod relative;
+pub mod report;
+pub mod simulate;
+pub mod synchronisation;
+pub mod tracking;
+
+/// Every stage, in pipeline order.
+pub fn all() -> Vec<Arc<dyn Stage>> {
+    vec![
+        Arc::new(simulate::Simulate),
+        Arc::new(capture::CaptureStage),
+        Arc::new(calibration::Calibration),
+        Arc::new(synchronisation::Synchronisation),
+        Arc::new(tracking::Tracking),
+        Arc::new(import::Import),
+        Arc::new(relative::Relative),
+        Arc::new(log::Log),
+        Arc::new(pca::PcaStage),
+        Arc::new(nlpca::NlpcaStage),
+        Arc::new(reduction::Reduction),
+        Arc::new(bounds::Bounds),
+        Arc::new(evaluation::Evaluation),
+        Arc::new(report::Report),
+        Arc::new(compare::Compare),
+    ]
+}
+
+/// The error of a stage that a later issue fills.
+pub(crate) fn not_implemented(stage: &str, issue: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "stage `{stage}` is not implemented yet ({issue}); for a synthetic actor set `poses: truth` in workflow.yaml to skip it"
+    )
+}

@@ -1,0 +1,151 @@
+//! `synchronisation`: each camera's frame offset from the flash (paper §5), with the sub-frame
+//! part estimated from the partial exposure of the transition frames.
+//!
+//! Reads: `video_files` (capture), `meta` (the camera order), and the capture `folder` as a
+//! location. Writes: `offsets` (camera, offset, subframe, flashes, matched, residual) and
+//! `intensity` (camera, frame, mean intensity: the series the offsets come from).
+//! Work: `jawkit_sync`. Frame means are engine items in chunks of fixed frame ranges keyed by the
+//! files' hashes, so adding frames or re-encoding a few rereads only those chunks.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context as _, Result, anyhow};
+use jawkit_engine::hash::KeyHasher;
+use jawkit_engine::{Context, InputSpec, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
+use jawkit_table::{TableBuilder, col_f64, col_i64, col_str, read_parquet};
+
+/// The stage.
+pub struct Synchronisation;
+
+static SPEC: StageSpec = StageSpec {
+    name: "synchronisation",
+    version: 1,
+    doc: "integer and sub-frame offsets of every camera from the flash",
+    inputs: &[
+        InputSpec { name: "video_files", doc: "the video frames (capture.video_files)", optional: false },
+        InputSpec { name: "meta", doc: "capture.meta (camera order)", optional: false },
+        InputSpec { name: "folder", doc: "the capture folder (location only)", optional: false },
+        InputSpec { name: "truth", doc: "capture.truth, to compare against (synthetic actors)", optional: true },
+    ],
+    params: &[
+        ParamSpec { name: "chunk", default: "64", doc: "frames per cached chunk of intensity reads" },
+        ParamSpec {
+            name: "gamma",
+            default: "2.2",
+            doc: "the cameras' transfer curve (light = value^gamma); means are taken in linear light",
+        },
+    ],
+    outputs: &[
+        OutputSpec { name: "offsets", kind: OutputKind::Table, doc: "per camera: offset (frames), subframe, flashes seen, matched, residual" },
+        OutputSpec { name: "intensity", kind: OutputKind::Table, doc: "per camera and frame: mean intensity (0..1)" },
+        OutputSpec { name: "vs_truth", kind: OutputKind::Table, doc: "per camera: true and found offset, exact (bool), sub-frame error (frames)" },
+    ],
+};
+
+impl Stage for Synchronisation {
+    fn spec(&self) -> &'static StageSpec {
+        &SPEC
+    }
+
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let chunk: usize = cx.param("chunk")?;
+        let transfer = jawkit_sync::intensity::Transfer::Gamma(cx.param("gamma")?);
+        let root = cx.input_path("folder")?.to_path_buf();
+        let cameras: Vec<String> =
+            col_str(&cx.read_table("meta")?, "cameras")?[0].split(',').map(str::to_string).collect();
+        let files = cx.read_table("video_files")?;
+        let (cam, frame, path, hash) =
+            (col_str(&files, "camera")?, col_i64(&files, "frame")?, col_str(&files, "path")?, col_str(&files, "hash")?);
+        // Chunks of `chunk` consecutive frames of one camera.
+        let mut chunks: Vec<(String, Vec<usize>)> = Vec::new();
+        for c in &cameras {
+            let rows: Vec<usize> = (0..cam.len()).filter(|&i| &cam[i] == c).collect();
+            if rows.is_empty() {
+                return Err(anyhow!("camera `{c}` has no video frames in {}", root.join("video").join(c).display()));
+            }
+            for part in rows.chunks(chunk.max(1)) {
+                chunks.push((c.clone(), part.to_vec()));
+            }
+        }
+        let items: Vec<Item> = chunks
+            .iter()
+            .map(|(c, rows)| {
+                let mut k = KeyHasher::new("synchronisation/chunk");
+                k.str(c);
+                for &i in rows {
+                    k.str(&frame[i].to_string()).str(&hash[i]);
+                }
+                Item { id: format!("{c} frames {}..{}", frame[rows[0]], frame[*rows.last().unwrap()]), key: k.finish() }
+            })
+            .collect();
+        let results = cx.items(&items, |it| {
+            let (_, rows) = &chunks[items.iter().position(|x| x.id == it.id).expect("item of this run")];
+            let mut means = Vec::with_capacity(rows.len());
+            for &i in rows {
+                means.push(jawkit_sync::mean_intensity(&root.join(&path[i]), transfer).with_context(|| path[i].clone())?);
+            }
+            TableBuilder::new().i64("frame", rows.iter().map(|&i| frame[i]).collect()).f64("mean", means).build()
+        })?;
+        let mut series: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+        let (mut ic, mut ifr, mut im) = (vec![], vec![], vec![]);
+        for ((c, _), r) in chunks.iter().zip(&results) {
+            let t = read_parquet(r)?;
+            for (f, m) in col_i64(&t, "frame")?.into_iter().zip(col_f64(&t, "mean")?) {
+                series.entry(c.clone()).or_default().push(m);
+                ic.push(c.clone());
+                ifr.push(f);
+                im.push(m);
+            }
+        }
+        let r = jawkit_sync::offsets_with_reference(&series, &cameras[0], &jawkit_sync::FlashParams::default())
+            .map_err(|e| anyhow!("synchronising {}: {e}", root.display()))?;
+        let g = |m: &BTreeMap<String, f64>, c: &String| m.get(c).copied().unwrap_or(0.0);
+        cx.write_table(
+            "offsets",
+            &TableBuilder::new()
+                .str("camera", &cameras)
+                .i64("offset", cameras.iter().map(|c| r.offsets[c]).collect())
+                .f64("subframe", cameras.iter().map(|c| g(&r.subframe, c)).collect())
+                .i64("flashes", cameras.iter().map(|c| r.flashes.get(c).map_or(0, |f| f.len() as i64)).collect())
+                .i64("matched", cameras.iter().map(|c| r.matched.get(c).copied().unwrap_or(0) as i64).collect())
+                .f64("residual", cameras.iter().map(|c| g(&r.residual, c)).collect())
+                .meta("convention", "synchronised frame k = camera frame k + offset; continuous offset = offset + subframe")
+                .build()?,
+        )?;
+        cx.write_table("intensity", &TableBuilder::new().str("camera", &ic).i64("frame", ifr).f64("mean", im).build()?)?;
+
+        let truth_yaml =
+            if cx.has_input("truth") { col_str(&cx.read_table("truth")?, "sync_yaml")?[0].clone() } else { String::new() };
+        let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
+        if !truth_yaml.is_empty() {
+            let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
+            // Offsets are defined up to a common shift; compare relative to the first camera.
+            let (r0, t0) = (r.offsets[&cameras[0]], t.offsets.get(&cameras[0]).copied().unwrap_or(0));
+            let (rc0, tc0) = (r.continuous_offset(&cameras[0]).unwrap_or(0.0), t.continuous_offset(&cameras[0]).unwrap_or(0.0));
+            for c in &cameras {
+                let Some(&to) = t.offsets.get(c) else { continue };
+                tc.push(c.clone());
+                tt.push(to);
+                tf.push(r.offsets[c]);
+                te.push(r.offsets[c] - r0 == to - t0);
+                let sub = t.subframe.is_some().then(|| {
+                    let found = r.continuous_offset(c).unwrap_or(0.0) - rc0;
+                    let truth = t.continuous_offset(c).unwrap_or(0.0) - tc0;
+                    (found - truth).abs()
+                });
+                ts.push(sub.unwrap_or(f64::NAN));
+            }
+        }
+        cx.write_table(
+            "vs_truth",
+            &TableBuilder::new()
+                .str("camera", &tc)
+                .i64("true_offset", tt)
+                .i64("offset", tf)
+                .bool("exact", te)
+                .f64("subframe_err", ts)
+                .meta("note", "subframe_err is NaN where the capture simulates no sub-frame offsets")
+                .build()?,
+        )
+    }
+}
