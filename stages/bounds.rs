@@ -26,13 +26,21 @@ static SPEC: StageSpec = StageSpec {
     name: "bounds",
     version: 2,
     doc: "alpha-shape bounds of (d1, d2) and (d1, d3)",
-    inputs: &[InputSpec { name: "params", doc: "(d1, d2, d3) per pose", optional: false }],
+    inputs: &[InputSpec {
+        name: "params",
+        doc: "(d1, d2, d3) per pose",
+        optional: false,
+    }],
     params: &[ParamSpec {
         name: "alpha",
         default: "0.12",
         doc: "alpha radius in the d (NLPCA component) units; a Delaunay triangle is kept when its circumradius is at most alpha (the paper: 0.12)",
     }],
-    outputs: &[OutputSpec { name: "bounds", kind: OutputKind::Table, doc: "shape, loop, vertex, x, y of the boundary loops" }],
+    outputs: &[OutputSpec {
+        name: "bounds",
+        kind: OutputKind::Table,
+        doc: "shape, loop, vertex, x, y of the boundary loops",
+    }],
 };
 
 impl Stage for Bounds {
@@ -44,7 +52,8 @@ impl Stage for Bounds {
         let (_, d) = super::reduction::read_params(&cx.read_table("params")?)?;
         let alpha: f64 = cx.param("alpha")?;
         let b = AlphaBounds::new(&d, alpha)?;
-        let (mut shape, mut lp, mut vx, mut xs, mut ys) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut shape, mut lp, mut vx, mut xs, mut ys) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (name, s) in [("d1d2", &b.lateral), ("d1d3", &b.protrusive)] {
             for (li, l) in s.boundary().iter().enumerate() {
                 for (vi, p) in l.iter().enumerate() {
@@ -57,7 +66,11 @@ impl Stage for Bounds {
             }
         }
         let (lo, hi) = b.d1_range();
-        cx.note(&format!("d1 range {lo:.3} .. {hi:.3}, areas {:.4} and {:.4}", b.lateral.area(), b.protrusive.area()));
+        cx.note(&format!(
+            "d1 range {lo:.3} .. {hi:.3}, areas {:.4} and {:.4}",
+            b.lateral.area(),
+            b.protrusive.area()
+        ));
         let t = TableBuilder::new()
             .str("shape", &shape)
             .i64("loop", lp)

@@ -16,9 +16,17 @@ static SPEC: StageSpec = StageSpec {
     name: "compare",
     version: 1,
     doc: "the cross-actor report: PCA versus NLPCA errors per actor and overlaid histograms",
-    inputs: &[InputSpec { name: "errors", doc: "errors.<actor>: each actor's evaluation errors", optional: false }],
+    inputs: &[InputSpec {
+        name: "errors",
+        doc: "errors.<actor>: each actor's evaluation errors",
+        optional: false,
+    }],
     params: &[],
-    outputs: &[OutputSpec { name: "report", kind: OutputKind::Folder, doc: "index.html and figures (PNG and SVG)" }],
+    outputs: &[OutputSpec {
+        name: "report",
+        kind: OutputKind::Folder,
+        doc: "index.html and figures (PNG and SVG)",
+    }],
 };
 
 impl Stage for Compare {
@@ -34,15 +42,43 @@ impl Stage for Compare {
         for (ai, a) in actors.iter().enumerate() {
             let e = super::report::errors_by_model(&cx.read_table(&format!("errors.{a}"))?)?;
             let st = |k: &str| e.get(k).map(|v| Stats::of(v));
-            let cell = |s: Option<Stats>| s.map(|s| format!("{:.3} / {:.3}", s.mean, s.max)).unwrap_or_else(|| "-".into());
+            let cell = |s: Option<Stats>| {
+                s.map(|s| format!("{:.3} / {:.3}", s.mean, s.max))
+                    .unwrap_or_else(|| "-".into())
+            };
             for k in 1..=6 {
-                rows.push(vec![a.clone(), k.to_string(), cell(st(&format!("pca-{k}"))), cell(st(&format!("nlpca-{k}"))), String::new()]);
+                rows.push(vec![
+                    a.clone(),
+                    k.to_string(),
+                    cell(st(&format!("pca-{k}"))),
+                    cell(st(&format!("nlpca-{k}"))),
+                    String::new(),
+                ]);
             }
-            rows.push(vec![a.clone(), "Eq. 5".into(), String::new(), String::new(), cell(st("final"))]);
-            rows.push(vec![a.clone(), "refined".into(), String::new(), String::new(), cell(st("refined"))]);
+            rows.push(vec![
+                a.clone(),
+                "Eq. 5".into(),
+                String::new(),
+                String::new(),
+                cell(st("final")),
+            ]);
+            rows.push(vec![
+                a.clone(),
+                "refined".into(),
+                String::new(),
+                String::new(),
+                cell(st("refined")),
+            ]);
             for (fam, off) in [("pca", 0usize), ("nlpca", 1)] {
-                let pts: Vec<(f64, f64)> = (1..=6).filter_map(|k| st(&format!("{fam}-{k}")).map(|s| (k as f64, s.mean))).collect();
-                lines.push(Series { label: format!("{a} {}", fam.to_uppercase()), points: pts, mark: if off == 0 { Mark::Points } else { Mark::Line }, color: ai });
+                let pts: Vec<(f64, f64)> = (1..=6)
+                    .filter_map(|k| st(&format!("{fam}-{k}")).map(|s| (k as f64, s.mean)))
+                    .collect();
+                lines.push(Series {
+                    label: format!("{a} {}", fam.to_uppercase()),
+                    points: pts,
+                    mark: if off == 0 { Mark::Points } else { Mark::Line },
+                    color: ai,
+                });
             }
             if let Some(v) = e.get("final") {
                 finals.push((a.clone(), v.clone()));
@@ -64,10 +100,27 @@ impl Stage for Compare {
             series: finals,
             bins: 40,
         })?;
-        let mut body = html::para("Errors are the largest mandible-vertex distance (mm) over every captured pose of each actor; cells give mean / max.");
-        body.push_str(&html::table(&["actor", "k", "PCA mean / max", "NLPCA mean / max", "3-parameter mean / max"], &rows));
-        body.push_str(&html::figure("compare_k", "Mean reconstruction error of PCA and NLPCA per actor"));
-        body.push_str(&html::figure("compare_final", "Histograms of the final model's errors, overlaid per actor"));
+        let mut body = html::para(
+            "Errors are the largest mandible-vertex distance (mm) over every captured pose of each actor; cells give mean / max.",
+        );
+        body.push_str(&html::table(
+            &[
+                "actor",
+                "k",
+                "PCA mean / max",
+                "NLPCA mean / max",
+                "3-parameter mean / max",
+            ],
+            &rows,
+        ));
+        body.push_str(&html::figure(
+            "compare_k",
+            "Mean reconstruction error of PCA and NLPCA per actor",
+        ));
+        body.push_str(&html::figure(
+            "compare_final",
+            "Histograms of the final model's errors, overlaid per actor",
+        ));
         body.push_str("<h2>Actor reports</h2>\n<ul>\n");
         for a in &actors {
             let a = html::escape(a);
@@ -79,7 +132,10 @@ impl Stage for Compare {
             w.add(&format!("{}.png", f.name), &f.png)?;
             w.add(&format!("{}.svg", f.name), f.svg.as_bytes())?;
         }
-        w.add("index.html", html::page("jawkit: actors compared", &body).as_bytes())?;
+        w.add(
+            "index.html",
+            html::page("jawkit: actors compared", &body).as_bytes(),
+        )?;
         cx.finish_folder("report", w)
     }
 }

@@ -39,27 +39,95 @@ static SPEC: StageSpec = StageSpec {
     version: 2,
     doc: "reconstruction and synthesis errors in mm, against the truth, and condyle gaps",
     inputs: &[
-        InputSpec { name: "se3", doc: "se(3) vectors", optional: false },
-        InputSpec { name: "pca", doc: "PCA model", optional: false },
-        InputSpec { name: "models", doc: "NLPCA networks", optional: false },
-        InputSpec { name: "rig", doc: "rigs", optional: false },
-        InputSpec { name: "params", doc: "(d1, d2, d3) per pose", optional: false },
-        InputSpec { name: "bounds", doc: "alpha-shape bounds", optional: false },
-        InputSpec { name: "meshes", doc: "meshes (name, obj)", optional: false },
-        InputSpec { name: "truth_poses", doc: "true world poses of a synthetic actor", optional: true },
-        InputSpec { name: "truth", doc: "truth texts of a synthetic actor", optional: true },
+        InputSpec {
+            name: "se3",
+            doc: "se(3) vectors",
+            optional: false,
+        },
+        InputSpec {
+            name: "pca",
+            doc: "PCA model",
+            optional: false,
+        },
+        InputSpec {
+            name: "models",
+            doc: "NLPCA networks",
+            optional: false,
+        },
+        InputSpec {
+            name: "rig",
+            doc: "rigs",
+            optional: false,
+        },
+        InputSpec {
+            name: "params",
+            doc: "(d1, d2, d3) per pose",
+            optional: false,
+        },
+        InputSpec {
+            name: "bounds",
+            doc: "alpha-shape bounds",
+            optional: false,
+        },
+        InputSpec {
+            name: "meshes",
+            doc: "meshes (name, obj)",
+            optional: false,
+        },
+        InputSpec {
+            name: "truth_poses",
+            doc: "true world poses of a synthetic actor",
+            optional: true,
+        },
+        InputSpec {
+            name: "truth",
+            doc: "truth texts of a synthetic actor",
+            optional: true,
+        },
     ],
     params: &[
-        ParamSpec { name: "synthesis_poses", default: "1000", doc: "random rig poses synthesised with and without bounds (Fig. 13)" },
-        ParamSpec { name: "synthesis_seed", default: "1", doc: "seed of the synthesis draws" },
-        ParamSpec { name: "worst_vertices", default: "600", doc: "mesh vertices kept for the worst-pose figure (Fig. 12d)" },
-        ParamSpec { name: "mode_steps", default: "41", doc: "samples along each mode drawn in Fig. 5 and Fig. 6" },
+        ParamSpec {
+            name: "synthesis_poses",
+            default: "1000",
+            doc: "random rig poses synthesised with and without bounds (Fig. 13)",
+        },
+        ParamSpec {
+            name: "synthesis_seed",
+            default: "1",
+            doc: "seed of the synthesis draws",
+        },
+        ParamSpec {
+            name: "worst_vertices",
+            default: "600",
+            doc: "mesh vertices kept for the worst-pose figure (Fig. 12d)",
+        },
+        ParamSpec {
+            name: "mode_steps",
+            default: "41",
+            doc: "samples along each mode drawn in Fig. 5 and Fig. 6",
+        },
     ],
     outputs: &[
-        OutputSpec { name: "errors", kind: OutputKind::Table, doc: "model, frame, error_mm" },
-        OutputSpec { name: "synthesis", kind: OutputKind::Table, doc: "bounded, d1, d2, d3, nearest_frame, nearest_mm" },
-        OutputSpec { name: "paths", kind: OutputKind::Table, doc: "figure, series, point, frame, t, x, y, z, gap" },
-        OutputSpec { name: "metrics", kind: OutputKind::Table, doc: "key, value" },
+        OutputSpec {
+            name: "errors",
+            kind: OutputKind::Table,
+            doc: "model, frame, error_mm",
+        },
+        OutputSpec {
+            name: "synthesis",
+            kind: OutputKind::Table,
+            doc: "bounded, d1, d2, d3, nearest_frame, nearest_mm",
+        },
+        OutputSpec {
+            name: "paths",
+            kind: OutputKind::Table,
+            doc: "figure, series, point, frame, t, x, y, z, gap",
+        },
+        OutputSpec {
+            name: "metrics",
+            kind: OutputKind::Table,
+            doc: "key, value",
+        },
     ],
 };
 
@@ -75,7 +143,17 @@ struct Paths {
 }
 
 impl Paths {
-    fn push(&mut self, figure: &str, series: &str, point: &str, frame: i64, t: f64, p: DVec3, gap: f64) {
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        figure: &str,
+        series: &str,
+        point: &str,
+        frame: i64,
+        t: f64,
+        p: DVec3,
+        gap: f64,
+    ) {
         self.figure.push(figure.into());
         self.series.push(series.into());
         self.point.push(point.into());
@@ -87,18 +165,44 @@ impl Paths {
 
     /// The incisal point and both condyles of every pose, with gaps where an eminence is known.
     #[allow(clippy::too_many_arguments)]
-    fn pose_points(&mut self, figure: &str, series: &str, frames: &[i64], ts: &[f64], xs: &[Xi], incisal: DVec3, condyles: Option<&Condyles>, em: Option<&SampledEminence>) {
+    fn pose_points(
+        &mut self,
+        figure: &str,
+        series: &str,
+        frames: &[i64],
+        ts: &[f64],
+        xs: &[Xi],
+        incisal: DVec3,
+        condyles: Option<&Condyles>,
+        em: Option<&SampledEminence>,
+    ) {
         let gaps = match (condyles, em) {
             (Some(c), Some(e)) => Some(mode_gaps(xs, c, e)),
             _ => None,
         };
         for (i, x) in xs.iter().enumerate() {
             let p = se3::exp(*x);
-            self.push(figure, series, "incisal", frames[i], ts[i], p.transform_point(incisal), f64::NAN);
+            self.push(
+                figure,
+                series,
+                "incisal",
+                frames[i],
+                ts[i],
+                p.transform_point(incisal),
+                f64::NAN,
+            );
             if let Some(c) = condyles {
                 for (s, name) in ["condyle_left", "condyle_right"].iter().enumerate() {
                     let g = gaps.as_ref().map(|g| g[i][s]).unwrap_or(f64::NAN);
-                    self.push(figure, series, name, frames[i], ts[i], p.transform_point(c[s]), g);
+                    self.push(
+                        figure,
+                        series,
+                        name,
+                        frames[i],
+                        ts[i],
+                        p.transform_point(c[s]),
+                        g,
+                    );
                 }
             }
         }
@@ -122,11 +226,15 @@ impl Paths {
 
 fn sweep(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
-    (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect()
 }
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
-    v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+    v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    })
 }
 
 fn to_xi(v: Vec<f64>) -> Xi {
@@ -147,11 +255,24 @@ impl Stage for Evaluation {
         let shapes = super::bounds::shapes(&cx.read_table("bounds")?, &d)?;
         let mesh = eval_mesh(&cx.read_table("meshes")?)?;
         let pts = &mesh.positions;
-        let truth = if cx.has_input("truth") { Some(cx.read_table("truth")?) } else { None };
+        let truth = if cx.has_input("truth") {
+            Some(cx.read_table("truth")?)
+        } else {
+            None
+        };
         let lm = landmarks(truth.as_ref())?;
         let incisal = incisal_point(&mesh, lm.as_ref());
-        let condyles: Option<Condyles> = lm.as_ref().map(|l| [DVec3::from_array(l.condyle_left), DVec3::from_array(l.condyle_right)]);
-        let final_rig = &rigs.iter().find(|r| r.kept).ok_or_else(|| anyhow!("the rig table has no kept rig"))?.rig;
+        let condyles: Option<Condyles> = lm.as_ref().map(|l| {
+            [
+                DVec3::from_array(l.condyle_left),
+                DVec3::from_array(l.condyle_right),
+            ]
+        });
+        let final_rig = &rigs
+            .iter()
+            .find(|r| r.kept)
+            .ok_or_else(|| anyhow!("the rig table has no kept rig"))?
+            .rig;
 
         let mut e_model: Vec<String> = Vec::new();
         let mut e_frame: Vec<i64> = Vec::new();
@@ -163,24 +284,44 @@ impl Stage for Evaluation {
         };
         let t0 = std::time::Instant::now();
         for k in 1..=pca.components.len() {
-            let rec: Vec<Xi> = xs.iter().map(|x| to_xi(pca.reconstruct(x, k).expect("k ≤ 6"))).collect();
+            let rec: Vec<Xi> = xs
+                .iter()
+                .map(|x| to_xi(pca.reconstruct(x, k).expect("k ≤ 6")))
+                .collect();
             add(&format!("pca-{k}"), &frames, pose_errors(pts, &xs, &rec));
         }
-        let mut ks: Vec<usize> = models.iter().filter(|m| m.set == "all").map(|m| m.k).collect();
+        let mut ks: Vec<usize> = models
+            .iter()
+            .filter(|m| m.set == "all")
+            .map(|m| m.k)
+            .collect();
         ks.dedup();
         for k in ks {
             let m = &kept(&models, "all", k)?.model;
-            let rec: Vec<Xi> = xs.iter().map(|x| to_xi(m.reconstruct(x).expect("d = 6"))).collect();
+            let rec: Vec<Xi> = xs
+                .iter()
+                .map(|x| to_xi(m.reconstruct(x).expect("d = 6")))
+                .collect();
             add(&format!("nlpca-{k}"), &frames, pose_errors(pts, &xs, &rec));
         }
-        let final_rec: Vec<Xi> = xs.iter().map(|x| final_rig.decode(final_rig.encode(x))).collect();
+        let final_rec: Vec<Xi> = xs
+            .iter()
+            .map(|x| final_rig.decode(final_rig.encode(x)))
+            .collect();
         let final_err = pose_errors(pts, &xs, &final_rec);
         add("final", &frames, final_err.clone());
-        let refined_rec: Vec<Xi> = xs.iter().map(|x| refined.decode(refined.encode(x))).collect();
+        let refined_rec: Vec<Xi> = xs
+            .iter()
+            .map(|x| refined.decode(refined.encode(x)))
+            .collect();
         add("refined", &frames, pose_errors(pts, &xs, &refined_rec));
         for r in &rigs {
             let rec: Vec<Xi> = xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
-            add(&format!("final-seed-{}", r.seed), &frames, pose_errors(pts, &xs, &rec));
+            add(
+                &format!("final-seed-{}", r.seed),
+                &frames,
+                pose_errors(pts, &xs, &rec),
+            );
         }
 
         // Against the truth.
@@ -211,49 +352,116 @@ impl Stage for Evaluation {
         let mut paths = Paths::default();
         let mut metrics: Vec<(String, f64)> = Vec::new();
         let eminence = match (&truth_xi, &condyles) {
-            (Some(tx), Some(c)) => Some(SampledEminence::from_truth(&tx.values().copied().collect::<Vec<_>>(), c)),
+            (Some(tx), Some(c)) => Some(SampledEminence::from_truth(
+                &tx.values().copied().collect::<Vec<_>>(),
+                c,
+            )),
             _ => None,
         };
-        let opening = match &truth { Some(t) => opening_frames(t)?, None => None };
-        let steps: usize = cx.param("mode_steps")?;
-        let (of, ox, pca1, nl1): (Vec<i64>, Vec<Xi>, Pca, Nlpca) = match (&opening, kept(&models, "opening", 1)) {
-            (Some(r), Ok(m)) => {
-                let (of, ox) = select(&frames, &xs, r);
-                let p = Pca::fit(&ox).map_err(|e| anyhow!("PCA-1 of the opening passage: {e}"))?;
-                (of, ox, p, m.model.clone())
-            }
-            _ => (frames.clone(), xs.clone(), pca.clone(), kept(&models, "all", 1)?.model.clone()),
+        let opening = match &truth {
+            Some(t) => opening_frames(t)?,
+            None => None,
         };
-        let rec_p: Vec<Xi> = ox.iter().map(|x| to_xi(pca1.reconstruct(x, 1).expect("k = 1"))).collect();
-        let rec_n: Vec<Xi> = ox.iter().map(|x| to_xi(nl1.reconstruct(x).expect("d = 6"))).collect();
+        let steps: usize = cx.param("mode_steps")?;
+        let (of, ox, pca1, nl1): (Vec<i64>, Vec<Xi>, Pca, Nlpca) =
+            match (&opening, kept(&models, "opening", 1)) {
+                (Some(r), Ok(m)) => {
+                    let (of, ox) = select(&frames, &xs, r);
+                    let p =
+                        Pca::fit(&ox).map_err(|e| anyhow!("PCA-1 of the opening passage: {e}"))?;
+                    (of, ox, p, m.model.clone())
+                }
+                _ => (
+                    frames.clone(),
+                    xs.clone(),
+                    pca.clone(),
+                    kept(&models, "all", 1)?.model.clone(),
+                ),
+            };
+        let rec_p: Vec<Xi> = ox
+            .iter()
+            .map(|x| to_xi(pca1.reconstruct(x, 1).expect("k = 1")))
+            .collect();
+        let rec_n: Vec<Xi> = ox
+            .iter()
+            .map(|x| to_xi(nl1.reconstruct(x).expect("d = 6")))
+            .collect();
         if opening.is_some() {
             add("opening-pca1", &of, pose_errors(pts, &ox, &rec_p));
             add("opening-nlpca1", &of, pose_errors(pts, &ox, &rec_n));
         }
         let zeros = vec![0.0; ox.len()];
-        paths.pose_points("fig5", "captured", &of, &zeros, &ox, incisal, condyles.as_ref(), eminence.as_ref());
+        paths.pose_points(
+            "fig5",
+            "captured",
+            &of,
+            &zeros,
+            &ox,
+            incisal,
+            condyles.as_ref(),
+            eminence.as_ref(),
+        );
         if let (Some(c), Some(e)) = (&condyles, &eminence) {
             for (name, rec) in [("pca", &rec_p), ("nlpca", &rec_n)] {
                 let g: Vec<f64> = mode_gaps(rec, c, e).into_iter().flatten().collect();
                 let s = GapStats::of(&g);
-                metrics.push((format!("anatomy.condyle_gap_mm.{name}.mean_abs"), s.mean_abs));
+                metrics.push((
+                    format!("anatomy.condyle_gap_mm.{name}.mean_abs"),
+                    s.mean_abs,
+                ));
                 metrics.push((format!("anatomy.condyle_gap_mm.{name}.max_abs"), s.max_abs));
-                metrics.push((format!("anatomy.condyle_gap_mm.{name}.max_above"), s.max_above));
-                metrics.push((format!("anatomy.condyle_gap_mm.{name}.max_below"), s.max_below));
+                metrics.push((
+                    format!("anatomy.condyle_gap_mm.{name}.max_above"),
+                    s.max_above,
+                ));
+                metrics.push((
+                    format!("anatomy.condyle_gap_mm.{name}.max_below"),
+                    s.max_below,
+                ));
             }
         }
         // The modes as curves over their code range.
-        let w: Vec<f64> = ox.iter().map(|x| pca1.encode(x).expect("d = 6")[0]).collect();
+        let w: Vec<f64> = ox
+            .iter()
+            .map(|x| pca1.encode(x).expect("d = 6")[0])
+            .collect();
         let (lo, hi) = range(w.iter().copied());
         let ts = sweep(lo, hi, steps);
-        let mode_p: Vec<Xi> = ts.iter().map(|t| to_xi(pca1.decode(&[*t]).expect("k = 1"))).collect();
+        let mode_p: Vec<Xi> = ts
+            .iter()
+            .map(|t| to_xi(pca1.decode(&[*t]).expect("k = 1")))
+            .collect();
         let nf = vec![-1i64; ts.len()];
-        paths.pose_points("fig5", "pca1", &nf, &ts, &mode_p, incisal, condyles.as_ref(), eminence.as_ref());
-        let c: Vec<f64> = ox.iter().map(|x| nl1.encode(x).expect("d = 6")[0]).collect();
+        paths.pose_points(
+            "fig5",
+            "pca1",
+            &nf,
+            &ts,
+            &mode_p,
+            incisal,
+            condyles.as_ref(),
+            eminence.as_ref(),
+        );
+        let c: Vec<f64> = ox
+            .iter()
+            .map(|x| nl1.encode(x).expect("d = 6")[0])
+            .collect();
         let (lo, hi) = range(c.iter().copied());
         let ts = sweep(lo, hi, steps);
-        let mode_n: Vec<Xi> = ts.iter().map(|t| to_xi(nl1.decode(&[*t]).expect("k = 1"))).collect();
-        paths.pose_points("fig5", "nlpca1", &nf, &ts, &mode_n, incisal, condyles.as_ref(), eminence.as_ref());
+        let mode_n: Vec<Xi> = ts
+            .iter()
+            .map(|t| to_xi(nl1.decode(&[*t]).expect("k = 1")))
+            .collect();
+        paths.pose_points(
+            "fig5",
+            "nlpca1",
+            &nf,
+            &ts,
+            &mode_n,
+            incisal,
+            condyles.as_ref(),
+            eminence.as_ref(),
+        );
 
         // Fig. 6: the lateral and protrusive parts of the rig.
         for (j, name) in [(1usize, "lateral"), (2, "protrusive")] {
@@ -267,17 +475,36 @@ impl Stage for Evaluation {
                     final_rig.parts(dd)[j]
                 })
                 .collect();
-            paths.pose_points("fig6", name, &nf, &ts, &mode, incisal, condyles.as_ref(), eminence.as_ref());
+            paths.pose_points(
+                "fig6",
+                name,
+                &nf,
+                &ts,
+                &mode,
+                incisal,
+                condyles.as_ref(),
+                eminence.as_ref(),
+            );
         }
 
         // Fig. 12d: the worst pose of the final model.
-        let worst = (0..final_err.len()).max_by(|&a, &b| final_err[a].total_cmp(&final_err[b]).then(b.cmp(&a))).expect("poses");
+        let worst = (0..final_err.len())
+            .max_by(|&a, &b| final_err[a].total_cmp(&final_err[b]).then(b.cmp(&a)))
+            .expect("poses");
         let nv: usize = cx.param("worst_vertices")?;
         let stride = pts.len().div_ceil(nv.max(1)).max(1);
         for (series, x) in [("captured", xs[worst]), ("final", final_rec[worst])] {
             let p = se3::exp(x);
             for v in pts.iter().step_by(stride) {
-                paths.push("fig12d", series, "vertex", frames[worst], final_err[worst], p.transform_point(*v), f64::NAN);
+                paths.push(
+                    "fig12d",
+                    series,
+                    "vertex",
+                    frames[worst],
+                    final_err[worst],
+                    p.transform_point(*v),
+                    f64::NAN,
+                );
             }
         }
 
@@ -295,9 +522,19 @@ impl Stage for Evaluation {
                 sb.2.push(dist);
             }
         }
-        cx.note(&format!("evaluation maths in {:.2} s", t0.elapsed().as_secs_f64()));
+        cx.note(&format!(
+            "evaluation maths in {:.2} s",
+            t0.elapsed().as_secs_f64()
+        ));
 
-        cx.write_table("errors", &TableBuilder::new().str("model", &e_model).i64("frame", e_frame).f64("error_mm", e_val).build()?)?;
+        cx.write_table(
+            "errors",
+            &TableBuilder::new()
+                .str("model", &e_model)
+                .i64("frame", e_frame)
+                .f64("error_mm", e_val)
+                .build()?,
+        )?;
         cx.write_table(
             "synthesis",
             &TableBuilder::new()
@@ -313,7 +550,10 @@ impl Stage for Evaluation {
         cx.write_table(
             "metrics",
             &TableBuilder::new()
-                .str("key", &metrics.iter().map(|m| m.0.as_str()).collect::<Vec<_>>())
+                .str(
+                    "key",
+                    &metrics.iter().map(|m| m.0.as_str()).collect::<Vec<_>>(),
+                )
                 .f64("value", metrics.iter().map(|m| m.1).collect())
                 .build()?,
         )

@@ -22,13 +22,29 @@ static SPEC: StageSpec = StageSpec {
     version: 1,
     doc: "reads a pose-only actor's pose file (Parquet relative poses or se(3) text) and mesh",
     inputs: &[
-        InputSpec { name: "poses", doc: "Parquet of relative poses, or text of se(3) vectors", optional: false },
-        InputSpec { name: "mesh", doc: "OBJ mesh for the error metric, lower-teeth frame (mm)", optional: false },
+        InputSpec {
+            name: "poses",
+            doc: "Parquet of relative poses, or text of se(3) vectors",
+            optional: false,
+        },
+        InputSpec {
+            name: "mesh",
+            doc: "OBJ mesh for the error metric, lower-teeth frame (mm)",
+            optional: false,
+        },
     ],
     params: &[],
     outputs: &[
-        OutputSpec { name: "relative", kind: OutputKind::Table, doc: "frame, qw..tz of the relative pose" },
-        OutputSpec { name: "meshes", kind: OutputKind::Table, doc: "name (mandible) and OBJ bytes" },
+        OutputSpec {
+            name: "relative",
+            kind: OutputKind::Table,
+            doc: "frame, qw..tz of the relative pose",
+        },
+        OutputSpec {
+            name: "meshes",
+            kind: OutputKind::Table,
+            doc: "name (mandible) and OBJ bytes",
+        },
     ],
 };
 
@@ -39,21 +55,43 @@ impl Stage for Import {
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let path = cx.input_path("poses")?.to_path_buf();
-        let bytes = std::fs::read(&path).with_context(|| format!("reading the pose file {}", path.display()))?;
+        let bytes = std::fs::read(&path)
+            .with_context(|| format!("reading the pose file {}", path.display()))?;
         let rel = if bytes.starts_with(b"PAR1") {
-            let t = jawkit_table::from_parquet_bytes(&bytes).with_context(|| format!("{}", path.display()))?;
-            super::relative::read_relative(&t).with_context(|| format!("pose file {}", path.display()))?
+            let t = jawkit_table::from_parquet_bytes(&bytes)
+                .with_context(|| format!("{}", path.display()))?;
+            super::relative::read_relative(&t)
+                .with_context(|| format!("pose file {}", path.display()))?
         } else {
-            let text = String::from_utf8(bytes)
-                .with_context(|| format!("{} is neither Parquet nor UTF-8 text of se(3) vectors", path.display()))?;
+            let text = String::from_utf8(bytes).with_context(|| {
+                format!(
+                    "{} is neither Parquet nor UTF-8 text of se(3) vectors",
+                    path.display()
+                )
+            })?;
             let xs = parse_se3_text(&text, &path.display().to_string())?;
-            xs.iter().enumerate().map(|(i, x)| (i as i64, se3::exp(*x))).collect()
+            xs.iter()
+                .enumerate()
+                .map(|(i, x)| (i as i64, se3::exp(*x)))
+                .collect()
         };
         let mpath = cx.input_path("mesh")?.to_path_buf();
-        let obj = std::fs::read_to_string(&mpath).with_context(|| format!("reading the mesh {}", mpath.display()))?;
-        let mesh = Mesh::parse_obj(&obj).map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
-        cx.note(&format!("{} poses, mesh of {} vertices", rel.len(), mesh.positions.len()));
+        let obj = std::fs::read_to_string(&mpath)
+            .with_context(|| format!("reading the mesh {}", mpath.display()))?;
+        let mesh =
+            Mesh::parse_obj(&obj).map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
+        cx.note(&format!(
+            "{} poses, mesh of {} vertices",
+            rel.len(),
+            mesh.positions.len()
+        ));
         cx.write_table("relative", &super::relative::relative_table(&rel)?)?;
-        cx.write_table("meshes", &TableBuilder::new().str("name", &["mandible"]).binary("obj", &[obj.as_bytes()]).build()?)
+        cx.write_table(
+            "meshes",
+            &TableBuilder::new()
+                .str("name", &["mandible"])
+                .binary("obj", &[obj.as_bytes()])
+                .build()?,
+        )
     }
 }

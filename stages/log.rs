@@ -17,9 +17,17 @@ static SPEC: StageSpec = StageSpec {
     name: "log",
     version: 2,
     doc: "the se(3) logarithm of every relative pose",
-    inputs: &[InputSpec { name: "relative", doc: "relative poses", optional: false }],
+    inputs: &[InputSpec {
+        name: "relative",
+        doc: "relative poses",
+        optional: false,
+    }],
     params: &[],
-    outputs: &[OutputSpec { name: "se3", kind: OutputKind::Table, doc: "frame, wx wy wz (rad), vx vy vz (mm)" }],
+    outputs: &[OutputSpec {
+        name: "se3",
+        kind: OutputKind::Table,
+        doc: "frame, wx wy wz (rad), vx vy vz (mm)",
+    }],
 };
 
 /// The se(3) column names, in order.
@@ -28,8 +36,13 @@ pub(crate) const SE3_COLUMNS: [&str; 6] = ["wx", "wy", "wz", "vx", "vy", "vz"];
 /// Reads an se(3) table: frames and vectors.
 pub(crate) fn read_se3(t: &Batch) -> Result<(Vec<i64>, Vec<Xi>)> {
     let frames = col_i64(t, "frame")?;
-    let cols: Vec<Vec<f64>> = SE3_COLUMNS.iter().map(|c| col_f64(t, c)).collect::<Result<_>>()?;
-    let xs: Vec<Xi> = (0..frames.len()).map(|i| std::array::from_fn(|j| cols[j][i])).collect();
+    let cols: Vec<Vec<f64>> = SE3_COLUMNS
+        .iter()
+        .map(|c| col_f64(t, c))
+        .collect::<Result<_>>()?;
+    let xs: Vec<Xi> = (0..frames.len())
+        .map(|i| std::array::from_fn(|j| cols[j][i]))
+        .collect();
     if xs.is_empty() {
         bail!("the se(3) table has no rows");
     }
@@ -42,7 +55,11 @@ pub(crate) fn se3_table(frames: &[i64], xs: &[Xi]) -> Result<Batch> {
     for (j, c) in SE3_COLUMNS.iter().enumerate() {
         b = b.f64(c, xs.iter().map(|x| x[j]).collect());
     }
-    b.meta("units", "wx wy wz: rotation vector (rad); vx vy vz: translational part (mm)").build()
+    b.meta(
+        "units",
+        "wx wy wz: rotation vector (rad); vx vy vz: translational part (mm)",
+    )
+    .build()
 }
 
 impl Stage for Log {
@@ -56,7 +73,11 @@ impl Stage for Log {
         let t0 = std::time::Instant::now();
         let xs = se3::log_many(&poses);
         let dt = t0.elapsed();
-        cx.note(&format!("log map of {} poses: {:.3} ms", poses.len(), dt.as_secs_f64() * 1e3));
+        cx.note(&format!(
+            "log map of {} poses: {:.3} ms",
+            poses.len(),
+            dt.as_secs_f64() * 1e3
+        ));
         let frames: Vec<i64> = rel.iter().map(|r| r.0).collect();
         cx.write_table("se3", &se3_table(&frames, &xs)?)
     }

@@ -19,7 +19,11 @@ static SPEC: StageSpec = StageSpec {
     name: "pca",
     version: 2,
     doc: "the PCA baseline on the se(3) vectors: mean, six components, singular values",
-    inputs: &[InputSpec { name: "se3", doc: "se(3) vectors", optional: false }],
+    inputs: &[InputSpec {
+        name: "se3",
+        doc: "se(3) vectors",
+        optional: false,
+    }],
     params: &[],
     outputs: &[OutputSpec {
         name: "pca",
@@ -48,19 +52,33 @@ pub(crate) fn pca_table(p: &Pca) -> Result<Batch> {
     b.f64("singular_value", sv)
         .f64("std", sd)
         .meta("samples", &p.samples.to_string())
-        .meta("normalisation", "singular_value: raw sigma of the centred n x 6 matrix; std: sigma / sqrt(n - 1)")
+        .meta(
+            "normalisation",
+            "singular_value: raw sigma of the centred n x 6 matrix; std: sigma / sqrt(n - 1)",
+        )
         .build()
 }
 
 /// Reads a PCA table back.
 pub(crate) fn read_pca(t: &Batch) -> Result<Pca> {
     let names = col_str(t, "row")?;
-    let cols: Vec<Vec<f64>> = SE3_COLUMNS.iter().map(|c| col_f64(t, c)).collect::<Result<_>>()?;
+    let cols: Vec<Vec<f64>> = SE3_COLUMNS
+        .iter()
+        .map(|c| col_f64(t, c))
+        .collect::<Result<_>>()?;
     let sv = col_f64(t, "singular_value")?;
     let sd = col_f64(t, "std")?;
-    let samples: usize = jawkit_table::meta(t, "samples").and_then(|s| s.parse().ok()).ok_or_else(|| anyhow!("pca table: no `samples` metadata"))?;
+    let samples: usize = jawkit_table::meta(t, "samples")
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| anyhow!("pca table: no `samples` metadata"))?;
     let row = |i: usize| (0..6).map(|j| cols[j][i]).collect::<Vec<f64>>();
-    let mut p = Pca { mean: vec![], components: vec![], singular_values: vec![], explained_variance: vec![], samples };
+    let mut p = Pca {
+        mean: vec![],
+        components: vec![],
+        singular_values: vec![],
+        explained_variance: vec![],
+        samples,
+    };
     for (i, n) in names.iter().enumerate() {
         if n == "mean" {
             p.mean = row(i);
@@ -81,7 +99,13 @@ impl Stage for PcaStage {
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let (_, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
         let p = Pca::fit(&xs).map_err(|e| anyhow!("PCA of the se(3) vectors: {e}"))?;
-        cx.note(&format!("singular values {:?}", p.singular_values.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>()));
+        cx.note(&format!(
+            "singular values {:?}",
+            p.singular_values
+                .iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
+        ));
         cx.write_table("pca", &pca_table(&p)?)
     }
 }

@@ -30,20 +30,60 @@ static SPEC: StageSpec = StageSpec {
     version: 2,
     doc: "D23/D45 reduction to the three-parameter rig (Eq. 5) plus a refined rig",
     inputs: &[
-        InputSpec { name: "se3", doc: "se(3) vectors", optional: false },
-        InputSpec { name: "models", doc: "NLPCA networks", optional: false },
-        InputSpec { name: "meshes", doc: "meshes (name, obj)", optional: false },
-        InputSpec { name: "truth", doc: "truth texts (landmarks) of a synthetic actor", optional: true },
+        InputSpec {
+            name: "se3",
+            doc: "se(3) vectors",
+            optional: false,
+        },
+        InputSpec {
+            name: "models",
+            doc: "NLPCA networks",
+            optional: false,
+        },
+        InputSpec {
+            name: "meshes",
+            doc: "meshes (name, obj)",
+            optional: false,
+        },
+        InputSpec {
+            name: "truth",
+            doc: "truth texts (landmarks) of a synthetic actor",
+            optional: true,
+        },
     ],
     params: &[
-        ParamSpec { name: "part_iterations", default: "3000", doc: "optimiser iterations of the two one-component NLPCAs (D23, D45)" },
-        ParamSpec { name: "refine_hidden", default: "16", doc: "hidden units of the refined rig's residual decoder" },
-        ParamSpec { name: "refine_nu", default: "0.00001", doc: "weight decay of the residual decoder" },
-        ParamSpec { name: "refine_iterations", default: "2000", doc: "L-BFGS iterations fitting the residual decoder" },
+        ParamSpec {
+            name: "part_iterations",
+            default: "3000",
+            doc: "optimiser iterations of the two one-component NLPCAs (D23, D45)",
+        },
+        ParamSpec {
+            name: "refine_hidden",
+            default: "24",
+            doc: "hidden units of the refined rig's residual decoder",
+        },
+        ParamSpec {
+            name: "refine_nu",
+            default: "0.000001",
+            doc: "weight decay of the residual decoder",
+        },
+        ParamSpec {
+            name: "refine_iterations",
+            default: "2000",
+            doc: "L-BFGS iterations fitting the residual decoder",
+        },
     ],
     outputs: &[
-        OutputSpec { name: "rig", kind: OutputKind::Table, doc: "seed, kept, kind (eq5 or refined), params (JSON)" },
-        OutputSpec { name: "params", kind: OutputKind::Table, doc: "frame, d1, d2, d3 (NLPCA component units) under the kept rig" },
+        OutputSpec {
+            name: "rig",
+            kind: OutputKind::Table,
+            doc: "seed, kept, kind (eq5 or refined), params (JSON)",
+        },
+        OutputSpec {
+            name: "params",
+            kind: OutputKind::Table,
+            doc: "frame, d1, d2, d3 (NLPCA component units) under the kept rig",
+        },
     ],
 };
 
@@ -55,8 +95,14 @@ pub(crate) fn eval_mesh(t: &Batch) -> Result<Mesh> {
         .iter()
         .position(|n| n == "mandible")
         .or_else(|| names.iter().position(|n| n == "lower"))
-        .ok_or_else(|| anyhow!("the meshes table has no `mandible` or `lower` mesh (it has: {})", names.join(", ")))?;
-    let text = String::from_utf8(objs[i].clone()).map_err(|_| anyhow!("mesh `{}` is not UTF-8 OBJ text", names[i]))?;
+        .ok_or_else(|| {
+            anyhow!(
+                "the meshes table has no `mandible` or `lower` mesh (it has: {})",
+                names.join(", ")
+            )
+        })?;
+    let text = String::from_utf8(objs[i].clone())
+        .map_err(|_| anyhow!("mesh `{}` is not UTF-8 OBJ text", names[i]))?;
     Mesh::parse_obj(&text).map_err(|e| anyhow!("mesh `{}`: {e}", names[i]))
 }
 
@@ -74,7 +120,12 @@ pub(crate) fn landmarks(truth: Option<&Batch>) -> Result<Option<Landmarks>> {
 pub(crate) fn incisal_point(mesh: &Mesh, lm: Option<&Landmarks>) -> DVec3 {
     match lm {
         Some(l) => DVec3::from_array(l.incisal),
-        None => mesh.positions.iter().copied().min_by(|a, b| a.y.total_cmp(&b.y)).unwrap_or(DVec3::ZERO),
+        None => mesh
+            .positions
+            .iter()
+            .copied()
+            .min_by(|a, b| a.y.total_cmp(&b.y))
+            .unwrap_or(DVec3::ZERO),
     }
 }
 
@@ -95,14 +146,23 @@ pub(crate) fn read_rigs(t: &Batch) -> Result<(Vec<RigRow>, RefinedRig)> {
     let mut refined = None;
     for i in 0..seed.len() {
         if kind[i] == "refined" {
-            let p: RefinedParams = serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
+            let p: RefinedParams =
+                serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
             refined = Some(RefinedRig::from_params(&p)?);
         } else {
-            let p: RigParams = serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
-            rigs.push(RigRow { seed: seed[i] as u64, kept: kept[i], rig: Rig::from_params(&p)? });
+            let p: RigParams =
+                serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
+            rigs.push(RigRow {
+                seed: seed[i] as u64,
+                kept: kept[i],
+                rig: Rig::from_params(&p)?,
+            });
         }
     }
-    Ok((rigs, refined.ok_or_else(|| anyhow!("the rig table has no refined rig"))?))
+    Ok((
+        rigs,
+        refined.ok_or_else(|| anyhow!("the rig table has no refined rig"))?,
+    ))
 }
 
 /// Reads the params table: frames and (d1, d2, d3).
@@ -121,12 +181,21 @@ impl Stage for Reduction {
         let (frames, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
         let models = read_models(&cx.read_table("models")?)?;
         let mesh = eval_mesh(&cx.read_table("meshes")?)?;
-        let truth = if cx.has_input("truth") { Some(cx.read_table("truth")?) } else { None };
+        let truth = if cx.has_input("truth") {
+            Some(cx.read_table("truth")?)
+        } else {
+            None
+        };
         let lm = landmarks(truth.as_ref())?;
         let incisal = incisal_point(&mesh, lm.as_ref());
-        let generals: Vec<_> = models.iter().filter(|m| m.set == "all" && m.k == RIG_K).collect();
+        let generals: Vec<_> = models
+            .iter()
+            .filter(|m| m.set == "all" && m.k == RIG_K)
+            .collect();
         if generals.is_empty() {
-            return Err(anyhow!("the nlpca models have no k = {RIG_K} network: the rig needs it"));
+            return Err(anyhow!(
+                "the nlpca models have no k = {RIG_K} network: the rig needs it"
+            ));
         }
         let part_iterations: usize = cx.param("part_iterations")?;
         let built: Vec<Result<RigRow>> = {
@@ -135,13 +204,25 @@ impl Stage for Reduction {
                 .par_iter()
                 .with_max_len(1)
                 .map(|g| {
-                    let part = NlpcaConfig { iterations: part_iterations, seed: g.seed, weight_decay: nu_of(&models, g.seed), ..NlpcaConfig::new(1) };
-                    Rig::build(&g.model, &xs, &part, incisal).map(|rig| RigRow { seed: g.seed, kept: g.kept, rig })
+                    let part = NlpcaConfig {
+                        iterations: part_iterations,
+                        seed: g.seed,
+                        weight_decay: nu_of(&models, g.seed),
+                        ..NlpcaConfig::new(1)
+                    };
+                    Rig::build(&g.model, &xs, &part, incisal).map(|rig| RigRow {
+                        seed: g.seed,
+                        kept: g.kept,
+                        rig,
+                    })
                 })
                 .collect()
         };
         let rigs: Vec<RigRow> = built.into_iter().collect::<Result<_>>()?;
-        let kept = rigs.iter().find(|r| r.kept).ok_or_else(|| anyhow!("no kept k = {RIG_K} model"))?;
+        let kept = rigs
+            .iter()
+            .find(|r| r.kept)
+            .ok_or_else(|| anyhow!("no kept k = {RIG_K} model"))?;
         let cfg = RefineConfig {
             hidden: cx.param("refine_hidden")?,
             weight_decay: cx.param("refine_nu")?,
@@ -150,11 +231,19 @@ impl Stage for Reduction {
         };
         let refined = RefinedRig::fit(&kept.rig, &xs, &cfg)?;
         let d: Vec<[f64; 3]> = xs.iter().map(|x| kept.rig.encode(x)).collect();
-        cx.note(&format!("rigs for {} seeds (kept seed {}), lateral pair {}", rigs.len(), kept.seed, if kept.rig.swapped { "4-5" } else { "2-3" }));
+        cx.note(&format!(
+            "rigs for {} seeds (kept seed {}), lateral pair {}",
+            rigs.len(),
+            kept.seed,
+            if kept.rig.swapped { "4-5" } else { "2-3" }
+        ));
         let mut seeds: Vec<i64> = rigs.iter().map(|r| r.seed as i64).collect();
         let mut kept_col: Vec<bool> = rigs.iter().map(|r| r.kept).collect();
         let mut kinds: Vec<&str> = vec!["eq5"; rigs.len()];
-        let mut params: Vec<String> = rigs.iter().map(|r| serde_json::to_string(&r.rig.to_params())).collect::<Result<_, _>>()?;
+        let mut params: Vec<String> = rigs
+            .iter()
+            .map(|r| serde_json::to_string(&r.rig.to_params()))
+            .collect::<Result<_, _>>()?;
         seeds.push(kept.seed as i64);
         kept_col.push(true);
         kinds.push("refined");
@@ -180,5 +269,9 @@ impl Stage for Reduction {
 
 /// The ν the k = 5 model of `seed` was trained with (the parts use the same).
 fn nu_of(models: &[super::nlpca::ModelRow], seed: u64) -> f64 {
-    models.iter().find(|m| m.set == "all" && m.k == RIG_K && m.seed == seed).map(|m| m.nu).unwrap_or(0.001)
+    models
+        .iter()
+        .find(|m| m.set == "all" && m.k == RIG_K && m.seed == seed)
+        .map(|m| m.nu)
+        .unwrap_or(0.001)
 }

@@ -18,7 +18,11 @@ static SPEC: StageSpec = StageSpec {
     name: "relative",
     version: 2,
     doc: "the relative jaw pose T = T_upper^-1 T_lower per frame (Eq. 1-3)",
-    inputs: &[InputSpec { name: "poses", doc: "T_world_from_mesh per frame and jaw", optional: false }],
+    inputs: &[InputSpec {
+        name: "poses",
+        doc: "T_world_from_mesh per frame and jaw",
+        optional: false,
+    }],
     params: &[],
     outputs: &[OutputSpec {
         name: "relative",
@@ -27,12 +31,17 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
+/// Quaternions (qw, qx, qy, qz) and translations of a pose table.
+pub(crate) type Columns = (Vec<[f64; 4]>, Vec<[f64; 3]>);
+
 /// The columns of a pose table as quaternions and translations.
-pub(crate) fn pose_columns(t: &Batch) -> Result<(Vec<[f64; 4]>, Vec<[f64; 3]>)> {
+pub(crate) fn pose_columns(t: &Batch) -> Result<Columns> {
     let c = |n: &str| col_f64(t, n);
     let (qw, qx, qy, qz) = (c("qw")?, c("qx")?, c("qy")?, c("qz")?);
     let (tx, ty, tz) = (c("tx")?, c("ty")?, c("tz")?);
-    let q = (0..qw.len()).map(|i| [qw[i], qx[i], qy[i], qz[i]]).collect();
+    let q = (0..qw.len())
+        .map(|i| [qw[i], qx[i], qy[i], qz[i]])
+        .collect();
     let t = (0..tx.len()).map(|i| [tx[i], ty[i], tz[i]]).collect();
     Ok((q, t))
 }
@@ -55,7 +64,10 @@ pub(crate) fn relative_table(rows: &[(i64, Pose)]) -> Result<Batch> {
         .f64("tx", g(&|p| p.translation.x))
         .f64("ty", g(&|p| p.translation.y))
         .f64("tz", g(&|p| p.translation.z))
-        .meta("pose", "T = T_upper^-1 T_lower: lower-teeth frame to upper-teeth frame; mm")
+        .meta(
+            "pose",
+            "T = T_upper^-1 T_lower: lower-teeth frame to upper-teeth frame; mm",
+        )
         .build()
 }
 
@@ -68,7 +80,10 @@ pub(crate) fn relative_from_world_table(t: &Batch) -> Result<Vec<(i64, Pose)>> {
         .map(|i| WorldPose {
             frame: frames[i],
             jaw: jaws[i].as_str(),
-            pose: Pose::new(DQuat::from_xyzw(q[i][1], q[i][2], q[i][3], q[i][0]), DVec3::from_array(tr[i])),
+            pose: Pose::new(
+                DQuat::from_xyzw(q[i][1], q[i][2], q[i][3], q[i][0]),
+                DVec3::from_array(tr[i]),
+            ),
         })
         .collect();
     relative_from_world(&rows)

@@ -124,7 +124,9 @@ fn killed_run_resumes_without_redoing_finished_items() {
     assert_eq!(sim["stage"], "simulate");
     let cached = sim["items_cached"].as_u64().unwrap() as usize;
     let ran = sim["items_ran"].as_u64().unwrap() as usize;
-    assert!(cached >= before.min(10) && ran > 0, "cached {cached}, ran {ran}, recorded before {before}");
+    // Every item recorded before the kill is reused; only the rest is computed.
+    assert!(cached >= before, "cached {cached}, but {before} items were recorded before the kill");
+    assert!(ran > 0, "the killed run had already finished every item ({cached}); make the test actor bigger");
     // The resumed folder is the same as one made in one go.
     let dir2 = tempfile::tempdir().unwrap();
     let wf2 = workflow(dir2.path(), 160, "");

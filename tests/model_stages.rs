@@ -50,11 +50,32 @@ fn setup(dir: &Path, pose_text: &str) -> PathBuf {
 
 fn run(wf: &Path, extra: &[&str]) -> (Output, BTreeMap<String, String>) {
     let summary = wf.with_file_name("run.json");
-    let out = jawkit().arg("run").arg("--workflow").arg(wf).arg("--summary-json").arg(&summary).arg("--quiet").args(extra).output().unwrap();
-    let json: serde_json::Value = std::fs::read(&summary).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+    let out = jawkit()
+        .arg("run")
+        .arg("--workflow")
+        .arg(wf)
+        .arg("--summary-json")
+        .arg(&summary)
+        .arg("--quiet")
+        .args(extra)
+        .output()
+        .unwrap();
+    let json: serde_json::Value = std::fs::read(&summary)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
     let st = json["runs"]
         .as_array()
-        .map(|a| a.iter().map(|r| (r["stage"].as_str().unwrap().to_string(), r["status"].as_str().unwrap().to_string())).collect())
+        .map(|a| {
+            a.iter()
+                .map(|r| {
+                    (
+                        r["stage"].as_str().unwrap().to_string(),
+                        r["status"].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect()
+        })
         .unwrap_or_default();
     (out, st)
 }
@@ -62,38 +83,81 @@ fn run(wf: &Path, extra: &[&str]) -> (Output, BTreeMap<String, String>) {
 #[test]
 fn pose_only_actor_runs_reports_and_reruns_only_downstream() {
     let dir = tempfile::tempdir().unwrap();
-    let text: String = poses(160).iter().map(|x| x.iter().map(|v| format!("{v:.9}")).collect::<Vec<_>>().join(" ") + "\n").collect();
+    let text: String = poses(160)
+        .iter()
+        .map(|x| {
+            x.iter()
+                .map(|v| format!("{v:.9}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+                + "\n"
+        })
+        .collect();
     let wf = setup(dir.path(), &text);
     let (o, st) = run(&wf, &[]);
-    assert!(o.status.success(), "jawkit failed:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "jawkit failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(st.values().all(|s| s == "ran"), "{st:?}");
     let rep = dir.path().join("reports");
-    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(rep.join("released/summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(rep.join("released/summary.json")).unwrap()).unwrap();
     assert_eq!(s["pca"]["singular_values"].as_array().unwrap().len(), 6);
     for fam in ["pca", "nlpca"] {
         for k in 1..=6 {
             let m = &s["reconstruction_mm"][fam][k.to_string()];
-            assert!(m["mean"].as_f64().unwrap() <= m["max"].as_f64().unwrap(), "{fam} {k}: {m}");
+            assert!(
+                m["mean"].as_f64().unwrap() <= m["max"].as_f64().unwrap(),
+                "{fam} {k}: {m}"
+            );
         }
     }
     for key in ["final", "refined"] {
         assert!(s["reconstruction_mm"][key]["mean"].as_f64().unwrap() > 0.0);
     }
     for key in ["with_bounds", "without_bounds"] {
-        assert!(s["synthesis"][key]["max"].as_f64().unwrap() >= s["synthesis"][key]["mean"].as_f64().unwrap());
+        assert!(
+            s["synthesis"][key]["max"].as_f64().unwrap()
+                >= s["synthesis"][key]["mean"].as_f64().unwrap()
+        );
     }
     assert_eq!(s["seeds"].as_array().unwrap().len(), 2);
     // PCA with all six components is exact.
     assert!(s["reconstruction_mm"]["pca"]["6"]["max"].as_f64().unwrap() < 1e-6);
-    for f in ["index.html", "fig5.png", "fig5.svg", "fig6a.png", "fig7a.svg", "fig12a.png", "fig12d.png", "fig13.svg", "singular_values.png"] {
+    for f in [
+        "index.html",
+        "fig5.png",
+        "fig5.svg",
+        "fig6a.png",
+        "fig7a.svg",
+        "fig12a.png",
+        "fig12d.png",
+        "fig13.svg",
+        "singular_values.png",
+    ] {
         assert!(rep.join("released").join(f).is_file(), "missing {f}");
     }
     assert!(rep.join("index.html").is_file());
 
     let (o, st) = run(&wf, &["--set", "params.bounds.alpha=0.3"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for (stage, want) in [("import", "cached"), ("log", "cached"), ("pca", "cached"), ("nlpca", "cached"), ("reduction", "cached"), ("bounds", "ran"), ("evaluation", "ran"), ("report", "ran")] {
-        assert_eq!(st.get(stage).map(String::as_str), Some(want), "{stage}: {st:?}");
+    for (stage, want) in [
+        ("import", "cached"),
+        ("log", "cached"),
+        ("pca", "cached"),
+        ("nlpca", "cached"),
+        ("reduction", "cached"),
+        ("bounds", "ran"),
+        ("evaluation", "ran"),
+        ("report", "ran"),
+    ] {
+        assert_eq!(
+            st.get(stage).map(String::as_str),
+            Some(want),
+            "{stage}: {st:?}"
+        );
     }
 }
 

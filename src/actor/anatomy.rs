@@ -466,7 +466,9 @@ fn build_artisynth() -> Result<Anatomy> {
 /// Places a crown scan on a CT arch by similarity ICP from the two axis-mapping rotations.
 fn place_arch(scan: &Mesh, target: &Mesh, arch: Arch) -> Result<(Similarity, IcpFit)> {
     let grid = TriangleGrid::new(target, 2.0);
-    let source: Vec<DVec3> = scan.positions.iter().step_by(10).copied().collect();
+    // A sparse sample finds the pose, a denser one refines it.
+    let sparse: Vec<DVec3> = scan.positions.iter().step_by(25).copied().collect();
+    let source: Vec<DVec3> = scan.positions.iter().step_by(8).copied().collect();
     // (x, y, z) ↦ (x, −z, y) and (−x, −z, −y): both proper rotations sending the scan's
     // anterior +z to the CT's −y.
     let candidates = [
@@ -498,8 +500,8 @@ fn place_arch(scan: &Mesh, target: &Mesh, arch: Arch) -> Result<(Similarity, Icp
             rotation: r,
             translation: t,
         };
-        let coarse = icp_similarity(&source, &grid, init, 4.0, 0.2, 30);
-        let fine = icp_similarity(&source, &grid, coarse.transform, 1.5, 0.1, 15);
+        let coarse = icp_similarity(&sparse, &grid, init, 4.0, 0.2, 30);
+        let fine = icp_similarity(&source, &grid, coarse.transform, 1.5, 0.1, 10);
         let better = match &best {
             None => true,
             Some((_, b)) => fine.rms * (2.0 - fine.matched) < b.rms * (2.0 - b.matched),

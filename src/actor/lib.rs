@@ -88,11 +88,14 @@ impl ActorTruth {
 
 /// The two eminences of a preset (left, right), in the upper-teeth frame of its anatomy.
 pub fn eminences(preset: &Preset) -> Result<(Eminence, Eminence)> {
-    let a = actor_anatomy(preset)?;
-    Ok((
+    Ok(eminences_of(preset, &actor_anatomy(preset)?))
+}
+
+fn eminences_of(preset: &Preset, a: &Anatomy) -> (Eminence, Eminence) {
+    (
         Eminence::new(Side::Left, a.condyle_left, preset.eminence_left.clone()),
         Eminence::new(Side::Right, a.condyle_right, preset.eminence_right.clone()),
-    ))
+    )
 }
 
 /// The preset's anatomy at its size and width.
@@ -117,7 +120,7 @@ pub fn generate(preset: &Preset, frames: usize, seed: u64) -> Result<ActorTruth>
         );
     }
     let anatomy = actor_anatomy(preset)?;
-    let (left, right) = eminences(preset)?;
+    let (left, right) = eminences_of(preset, &anatomy);
     let joint = Joint::new(left, right, preset.joint.clone());
     let segments = motion::script();
     let (times, passages) = motion::schedule(&segments, frames);

@@ -124,8 +124,8 @@ fn actor_b() -> Preset {
         eminence_left: left,
         eminence_right: right,
         joint: JointParams {
-            opening_rotation_deg: 33.0,
-            opening_travel_mm: 15.0,
+            opening_rotation_deg: 35.0,
+            opening_travel_mm: 14.0,
             opening_travel_exponent: 1.8,
             opening_asymmetry: -0.04,
             protrusion_travel_mm: 10.2,
@@ -170,13 +170,13 @@ fn actor_c() -> Preset {
             "CT teeth scaled up and widened, flatter but more tilted and asymmetric eminences"
                 .into(),
         teeth: TeethSource::ArtisynthCt,
-        scale: 1.08,
-        width: 1.06,
+        scale: 1.05,
+        width: 1.05,
         eminence_left: left,
         eminence_right: right,
         joint: JointParams {
-            opening_rotation_deg: 31.0,
-            opening_travel_mm: 17.0,
+            opening_rotation_deg: 33.0,
+            opening_travel_mm: 15.0,
             opening_travel_exponent: 2.3,
             opening_asymmetry: 0.07,
             protrusion_travel_mm: 11.0,

@@ -60,7 +60,7 @@ fn check_bands_seed(name: &str, seed: u64) {
         "opening rotation (deg)",
         name,
         r.opening_rotation_deg,
-        30.0,
+        32.5,
         40.0,
     );
     in_band("Bennett angle (deg)", name, r.bennett_deg, 7.0, 15.0);
@@ -239,6 +239,31 @@ fn dump_anatomy() {
         t.mandible
             .save_obj(dir.join(format!("{name}-mandible.obj")))
             .unwrap();
+        // The most open and the most lateral frame of a longer recording.
+        let long = generate(&preset(name).unwrap(), 200, 1).unwrap();
+        let rel = long.relative_poses();
+        let open = (0..rel.len())
+            .max_by(|&a, &b| {
+                long.controls[a]
+                    .opening
+                    .total_cmp(&long.controls[b].opening)
+            })
+            .unwrap();
+        let side = (0..rel.len())
+            .max_by(|&a, &b| {
+                long.controls[a]
+                    .lateral
+                    .total_cmp(&long.controls[b].lateral)
+            })
+            .unwrap();
+        long.mandible
+            .transformed(&rel[open])
+            .save_obj(dir.join(format!("{name}-open.obj")))
+            .unwrap();
+        long.lower
+            .transformed(&rel[side])
+            .save_obj(dir.join(format!("{name}-lateral.obj")))
+            .unwrap();
     }
 }
 
@@ -260,4 +285,19 @@ fn time_generate() {
         let r = measure(&t);
         eprintln!("{name}: measure 833 frames {:?}: {r:?}", t2.elapsed());
     }
+}
+
+#[test]
+fn sjtu_crowns_fit_the_ct_dentition() {
+    let t = generate(&preset("actor-b").unwrap(), 1, 1).unwrap();
+    let a = &t.generator["anatomy"];
+    eprintln!("actor-b anatomy: {a}");
+    for arch in ["icp_upper", "icp_lower"] {
+        let rms = a[arch]["rms_mm"].as_f64().unwrap();
+        let scale = a[arch]["scale"].as_f64().unwrap();
+        assert!(rms < 1.0, "{arch}: rms {rms}");
+        assert!((0.9..1.1).contains(&scale), "{arch}: scale {scale}");
+    }
+    // Hinged into contact by a small angle, not thrown far.
+    assert!(a["closing_hinge_deg"].as_f64().unwrap().abs() < 4.0);
 }

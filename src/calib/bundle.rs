@@ -143,6 +143,8 @@ fn linearize(
             idx[m + i] = b0 + i;
         }
         m += 6;
+        let mut la = [[0.0f64; 21]; 21];
+        let mut lg = [0.0f64; 21];
         for (xb, meas) in object.iter().zip(&o.pts) {
             let xw = bp.transform_point(*xb);
             let xc = cp.transform_point(xw);
@@ -165,12 +167,19 @@ fn linearize(
                 jac[row][board_off..board_off + 3].copy_from_slice(&[w.x, w.y, w.z]);
                 jac[row][board_off + 3..board_off + 6].copy_from_slice(&[v.x, v.y, v.z]);
             }
+            // Accumulate into the observation's local block; scattered once per observation.
             for p in 0..m {
                 let (jp0, jp1) = (jac[0][p], jac[1][p]);
-                g[idx[p]] += jp0 * r[0] + jp1 * r[1];
+                lg[p] += jp0 * r[0] + jp1 * r[1];
                 for q in p..m {
-                    a[(idx[p], idx[q])] += jp0 * jac[0][q] + jp1 * jac[1][q];
+                    la[p][q] += jp0 * jac[0][q] + jp1 * jac[1][q];
                 }
+            }
+        }
+        for p in 0..m {
+            g[idx[p]] += lg[p];
+            for q in p..m {
+                a[(idx[p], idx[q])] += la[p][q];
             }
         }
     }

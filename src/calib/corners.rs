@@ -208,6 +208,11 @@ struct Candidate {
 /// Finds the `cols x rows` inner corners of a checkerboard in `img`, in OpenCV's order
 /// (row by row, `cols` corners per row), refined to sub-pixel accuracy. Pixel centres are at
 /// integer coordinates.
+///
+/// The first corner is fixed by the board's colours only when `cols + rows` is odd (e.g. 9x6);
+/// a board with `cols + rows` even looks the same turned by 180°, and then the corner nearest
+/// the image origin is taken, which two cameras seeing the board from very different angles
+/// may not agree on. Use boards with `cols + rows` odd for rigs, as OpenCV recommends.
 pub fn find_corners(
     img: &GrayImage,
     cols: u32,

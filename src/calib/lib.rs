@@ -16,6 +16,8 @@
 //! rejected with the reason. Units: the board square in the caller's unit (mm in jawkit),
 //! pixels with centres at integer coordinates.
 
+#![warn(missing_docs)]
+
 mod bundle;
 pub mod corners;
 mod extrinsics;

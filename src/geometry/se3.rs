@@ -29,6 +29,48 @@ use crate::pose::Pose;
 /// Below this rotation angle (rad) the coefficients use their Taylor series.
 pub const SMALL_ANGLE: f64 = 0.1;
 
+/// Taylor coefficients in powers of θ² of sin(θ/2)/θ.
+const SIN_HALF_OVER_THETA: [f64; 5] = [
+    0.5,
+    -1.0 / 48.0,
+    1.0 / 3840.0,
+    -1.0 / 645120.0,
+    1.0 / 185794560.0,
+];
+/// Taylor coefficients in powers of θ² of cos(θ/2).
+const COS_HALF: [f64; 5] = [
+    1.0,
+    -1.0 / 8.0,
+    1.0 / 384.0,
+    -1.0 / 46080.0,
+    1.0 / 10321920.0,
+];
+/// Taylor coefficients in powers of θ² of A = (1 − cos θ)/θ².
+const A_SERIES: [f64; 5] = [
+    0.5,
+    -1.0 / 24.0,
+    1.0 / 720.0,
+    -1.0 / 40320.0,
+    1.0 / 3628800.0,
+];
+/// Taylor coefficients in powers of θ² of B = (θ − sin θ)/θ³.
+const B_SERIES: [f64; 5] = [
+    1.0 / 6.0,
+    -1.0 / 120.0,
+    1.0 / 5040.0,
+    -1.0 / 362880.0,
+    1.0 / 39916800.0,
+];
+/// Taylor coefficients in powers of θ² of c = (1 − (θ/2) cot(θ/2))/θ², from the
+/// Bernoulli-number series of x cot x.
+const C_SERIES: [f64; 5] = [
+    1.0 / 12.0,
+    1.0 / 720.0,
+    1.0 / 30240.0,
+    1.0 / 1209600.0,
+    1.0 / 47900160.0,
+];
+
 /// The skew-symmetric matrix `w^` with `w^ x = w × x`.
 pub fn hat(w: DVec3) -> DMat3 {
     // glam matrices are column-major: from_cols takes the three columns.
@@ -57,26 +99,8 @@ pub fn so3_exp(w: DVec3) -> DQuat {
     // q = (sin(θ/2)/θ · w, cos(θ/2))
     let (s, c) = if theta < SMALL_ANGLE {
         (
-            series(
-                theta2,
-                [
-                    0.5,
-                    -1.0 / 48.0,
-                    1.0 / 3840.0,
-                    -1.0 / 645120.0,
-                    1.0 / 185794560.0,
-                ],
-            ),
-            series(
-                theta2,
-                [
-                    1.0,
-                    -1.0 / 8.0,
-                    1.0 / 384.0,
-                    -1.0 / 46080.0,
-                    1.0 / 10321920.0,
-                ],
-            ),
+            series(theta2, SIN_HALF_OVER_THETA),
+            series(theta2, COS_HALF),
         )
     } else {
         let (sin_h, cos_h) = (0.5 * theta).sin_cos();
@@ -143,47 +167,17 @@ fn series(x: f64, c: [f64; 5]) -> f64 {
 /// of `x cot x`.
 #[inline]
 fn v_inverse_series(theta2: f64) -> f64 {
-    series(
-        theta2,
-        [
-            1.0 / 12.0,
-            1.0 / 720.0,
-            1.0 / 30240.0,
-            1.0 / 1209600.0,
-            1.0 / 47900160.0,
-        ],
-    )
+    series(theta2, C_SERIES)
 }
 
 /// `(A, B) = ((1 − cos θ)/θ², (θ − sin θ)/θ³)`.
 #[inline]
 fn v_coefficients(theta2: f64) -> (f64, f64) {
     if theta2 < SMALL_ANGLE * SMALL_ANGLE {
-        (
-            series(
-                theta2,
-                [
-                    0.5,
-                    -1.0 / 24.0,
-                    1.0 / 720.0,
-                    -1.0 / 40320.0,
-                    1.0 / 3628800.0,
-                ],
-            ),
-            series(
-                theta2,
-                [
-                    1.0 / 6.0,
-                    -1.0 / 120.0,
-                    1.0 / 5040.0,
-                    -1.0 / 362880.0,
-                    1.0 / 39916800.0,
-                ],
-            ),
-        )
+        (series(theta2, A_SERIES), series(theta2, B_SERIES))
     } else {
         let theta = theta2.sqrt();
-        let (sin_t, _) = theta.sin_cos();
+        let sin_t = theta.sin();
         let half_sin = (0.5 * theta).sin();
         // 1 − cos θ = 2 sin²(θ/2) avoids cancellation.
         (

@@ -7,9 +7,9 @@
 //! - [`pca`]: linear principal component analysis (the paper's §3.2.1 baseline).
 //! - [`nlpca`]: Scholz's hierarchical nonlinear PCA, an auto-encoder whose components are ordered
 //!   like PCA's (the paper's §3.2.2).
-//! - [`optim`]: the two optimisers NLPCA trains with (Polak–Ribière conjugate gradient with a
-//!   golden-section line search, and L-BFGS), public so that a stage can fine-tune composed
-//!   decoders with the same machinery.
+//! - [`optim`]: the optimisers NLPCA trains with (L-BFGS, the default with a long memory and
+//!   early stopping, and Polak–Ribière conjugate gradient with a golden-section line search),
+//!   public so that a stage can fine-tune composed decoders with the same machinery.
 //! - [`alpha`]: 2-D alpha shapes on spade's Delaunay triangulation, for the paper's
 //!   d1-dependent bounds of d2 and d3 (Fig. 7).
 

@@ -33,9 +33,13 @@
 //! # Training
 //!
 //! Initial weights are uniform in [−0.1, 0.1] from `ChaCha8Rng::seed_from_u64(seed)`, drawn in the
-//! order of [`NlpcaParams::weights`]. The optimiser is Scholz's Polak–Ribière conjugate gradient
-//! with a golden-section line search, or L-BFGS ([`Optimiser`]); the gradient is analytic
-//! (back-propagation for all sub-networks at once, see `Batch::evaluate`).
+//! order of [`NlpcaParams::weights`]. The default optimiser is L-BFGS with 60 correction pairs
+//! and early termination on a relative-improvement tolerance
+//! ([`NlpcaConfig::DEFAULT_OPTIMISER`]); Scholz's Polak–Ribière conjugate gradient with a
+//! golden-section line search and plain L-BFGS are offered too ([`Optimiser`]). On the bench
+//! data the default reaches conjugate gradient's E_H or lower for k = 1..6 at about 1/12 of its
+//! cost (table in the crate README). The gradient is analytic (back-propagation for all
+//! sub-networks at once, see `Batch::evaluate`).
 //!
 //! # Component order and sign
 //!
@@ -57,15 +61,34 @@ use crate::{LearnError, check_rows};
 /// Weight of the E_{2..k} term in the hierarchical error (Scholz et al. 2008).
 pub const TAIL_WEIGHT: f64 = 0.01;
 
+/// Mixed into [`NlpcaConfig::seed`] for the restart kicks, so they are not the initial weights
+/// stream.
+const KICK_SEED: u64 = 0x6b69_636b;
+
 /// Which minimiser trains the network.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Optimiser {
     /// Polak–Ribière conjugate gradient with golden-section line search (Scholz's choice).
     ConjugateGradient,
-    /// L-BFGS with this many correction pairs and a backtracking line search.
+    /// Plain L-BFGS with this many correction pairs and a strong-Wolfe line search.
     Lbfgs {
         /// Number of correction pairs kept (10 is typical).
         memory: usize,
+    },
+    /// L-BFGS that restarts (memory cleared, small seeded kick) when it stalls on a plateau and
+    /// stops early once the restarts are spent; see [`optim::LbfgsSettings`]. The iteration cap
+    /// is [`NlpcaConfig::iterations`], the kick seed is derived from [`NlpcaConfig::seed`].
+    LbfgsRestarting {
+        /// Number of correction pairs kept.
+        memory: usize,
+        /// Iterations between stall checks.
+        window: usize,
+        /// Relative decrease per window below which the run counts as stalled.
+        stall_tolerance: f64,
+        /// Restarts allowed before the run stops.
+        restarts: usize,
+        /// Relative size of the kick at a restart.
+        kick: f64,
     },
 }
 
@@ -100,15 +123,25 @@ impl NlpcaConfig {
         }
     }
 
-    /// The default optimiser: Scholz's conjugate gradient. L-BFGS is 12–15× faster per
-    /// training but, at the same 3000-iteration cap, reached a *higher* E_H than conjugate
-    /// gradient for k = 2..6 on the bench's 833 × 6 jaw-like data (`cargo bench -p jawkit-learn
-    /// --bench nlpca`, table in this crate's README), so it is offered, not the default. Use
-    /// [`NlpcaConfig::fast`] to pick it.
-    pub const DEFAULT_OPTIMISER: Optimiser = Optimiser::ConjugateGradient;
+    /// The default optimiser: L-BFGS with a long memory (60 correction pairs) that stops early
+    /// when the objective falls by less than 1e-5 (relative) over 250 iterations, and no
+    /// restarts. On the bench's 833 × 6 jaw-like data it reaches a hierarchical error E_H at or
+    /// below Scholz's conjugate gradient's for every k = 1..6 (and for two other weight seeds)
+    /// in about a twelfth of the CPU time: 13.5 CPU-seconds for all six trainings instead of
+    /// 170 (`cargo bench -p jawkit-learn --bench nlpca`, table in this crate's README). The
+    /// long memory is what escapes the plateaus on which L-BFGS with 10 pairs stopped (k = 5:
+    /// E_H 0.855 with m = 10, 0.7497 with m = 60, 0.7508 with conjugate gradient).
+    pub const DEFAULT_OPTIMISER: Optimiser = Optimiser::LbfgsRestarting {
+        memory: 60,
+        window: 250,
+        stall_tolerance: 1e-5,
+        restarts: 0,
+        kick: 0.0,
+    };
 
-    /// [`NlpcaConfig::new`] with L-BFGS (10 correction pairs) instead of conjugate gradient:
-    /// about 1.1 evaluations per iteration instead of about 20, at a slightly higher final E_H.
+    /// [`NlpcaConfig::new`] with plain L-BFGS (10 correction pairs, no early stop): about as
+    /// fast as the default but it can end on a plateau (k = 5 on the bench data: E_H 14 %
+    /// above the default's). Kept for callers that already use it.
     pub fn fast(components: usize) -> NlpcaConfig {
         NlpcaConfig {
             optimiser: Optimiser::Lbfgs { memory: 10 },
@@ -142,8 +175,31 @@ impl NlpcaConfig {
                 "must be finite and ≥ 0 (default 0.001)",
             );
         }
-        if let Optimiser::Lbfgs { memory: 0 } = self.optimiser {
-            return bad("optimiser.memory", "0".into(), "L-BFGS needs memory ≥ 1");
+        match self.optimiser {
+            Optimiser::Lbfgs { memory: 0 } | Optimiser::LbfgsRestarting { memory: 0, .. } => {
+                return bad("optimiser.memory", "0".into(), "L-BFGS needs memory ≥ 1");
+            }
+            Optimiser::LbfgsRestarting {
+                stall_tolerance,
+                kick,
+                ..
+            } => {
+                if !(stall_tolerance >= 0.0 && stall_tolerance.is_finite()) {
+                    return bad(
+                        "optimiser.stall_tolerance",
+                        stall_tolerance.to_string(),
+                        "must be finite and ≥ 0 (default 1e-5)",
+                    );
+                }
+                if !(kick >= 0.0 && kick.is_finite()) {
+                    return bad(
+                        "optimiser.kick",
+                        kick.to_string(),
+                        "must be finite and ≥ 0 (default 0)",
+                    );
+                }
+            }
+            _ => {}
         }
         Ok(())
     }
@@ -602,6 +658,25 @@ impl Nlpca {
             Optimiser::Lbfgs { memory } => {
                 optim::lbfgs(&mut batch, &mut weights, config.iterations, memory)
             }
+            Optimiser::LbfgsRestarting {
+                memory,
+                window,
+                stall_tolerance,
+                restarts,
+                kick,
+            } => optim::lbfgs_restarting(
+                &mut batch,
+                &mut weights,
+                &optim::LbfgsSettings {
+                    max_iterations: config.iterations,
+                    memory,
+                    window,
+                    stall_tolerance,
+                    restarts,
+                    kick,
+                    seed: config.seed ^ KICK_SEED,
+                },
+            ),
         };
         let objective = batch.evaluate(&weights, None);
         let penalty = config.weight_decay * dot(&weights, &weights);

@@ -1,11 +1,13 @@
 //! Unconstrained minimisers for smooth objectives: Polak–Ribière conjugate gradient with a
-//! golden-section line search (the optimiser of Scholz's NLPCA), and L-BFGS.
+//! golden-section line search (the optimiser of Scholz's NLPCA), L-BFGS, and L-BFGS with
+//! stall detection, restarts and early termination ([`lbfgs_restarting`], NLPCA's default).
 //!
 //! Comparisons are written `!(a < b)` on purpose: they are also true when a value is NaN,
 //! which must count as "no progress".
 //!
-//! Both are deterministic (no randomness, fixed operation order) and work on a flat parameter
-//! vector, so the NLPCA training and any stage that fine-tunes a composed decoder share them.
+//! All are deterministic (fixed operation order; restart kicks come from a seeded RNG) and work
+//! on a flat parameter vector, so the NLPCA training and any stage that fine-tunes a composed
+//! decoder share them.
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -181,14 +183,79 @@ pub fn conjugate_gradient<O: Objective>(
 /// Correction pairs with sᵀy ≤ 1e-12 ‖s‖ ‖y‖ are skipped (keeps the inverse Hessian estimate
 /// positive definite). When a line search fails the memory is cleared and steepest descent is
 /// tried once more; a second failure stops the run (the optimum is reached to rounding).
+///
+/// This is [`lbfgs_restarting`] with restarts switched off.
 pub fn lbfgs<O: Objective>(
     obj: &mut O,
     x: &mut [f64],
     max_iterations: usize,
     memory: usize,
 ) -> OptimReport {
+    lbfgs_restarting(
+        obj,
+        x,
+        &LbfgsSettings {
+            max_iterations,
+            memory,
+            ..LbfgsSettings::plain()
+        },
+    )
+}
+
+/// Settings of [`lbfgs_restarting`]: L-BFGS that notices when it stalls on a plateau.
+///
+/// Every `window` iterations the objective is compared with its value `window` iterations
+/// before. When the relative decrease (f_before − f_now) / |f_now| is below `stall_tolerance`,
+/// the run has stalled: while restarts remain, the correction memory is cleared and every
+/// parameter is moved by a small deterministic kick, `kick · (|x_i| + 0.01) · u_i` with u_i
+/// uniform in [−1, 1] from `ChaCha8Rng::seed_from_u64(seed + restart)`; the kicked point is
+/// kept only if the run later ends below the best value seen, otherwise the best point is
+/// returned. With no restart left the run stops early (the relative-improvement termination).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LbfgsSettings {
+    /// Maximum iterations (line searches) in all.
+    pub max_iterations: usize,
+    /// Number of correction pairs kept.
+    pub memory: usize,
+    /// Iterations between stall checks; 0 switches stall detection (and restarts) off.
+    pub window: usize,
+    /// Relative decrease per window below which the run counts as stalled.
+    pub stall_tolerance: f64,
+    /// How many times a stalled run is restarted before it stops.
+    pub restarts: usize,
+    /// Relative size of the random kick at a restart (0: only the memory is cleared).
+    pub kick: f64,
+    /// Seed of the kicks.
+    pub seed: u64,
+}
+
+impl LbfgsSettings {
+    /// Plain L-BFGS: 3000 iterations, memory 10, no stall detection.
+    pub fn plain() -> LbfgsSettings {
+        LbfgsSettings {
+            max_iterations: 3000,
+            memory: 10,
+            window: 0,
+            stall_tolerance: 0.0,
+            restarts: 0,
+            kick: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+/// L-BFGS ([`lbfgs`]) with stall detection, restarts and early termination, see
+/// [`LbfgsSettings`]. Deterministic: the kicks come from a seeded ChaCha8 generator. Returns
+/// the best point seen (in `x`) and its value.
+pub fn lbfgs_restarting<O: Objective>(
+    obj: &mut O,
+    x: &mut [f64],
+    settings: &LbfgsSettings,
+) -> OptimReport {
+    use rand::{RngExt, SeedableRng};
     let n = x.len();
-    let memory = memory.max(1);
+    let memory = settings.memory.max(1);
+    let max_iterations = settings.max_iterations;
     let mut g = vec![0.0; n];
     let mut g_new = vec![0.0; n];
     let mut trial = vec![0.0; n];
@@ -201,7 +268,43 @@ pub fn lbfgs<O: Objective>(
     let mut evaluations = 1;
     let mut iterations = 0;
     let mut failed_once = false;
+    let mut best_x = x.to_vec();
+    let mut best_f = f;
+    let mut window_f = f;
+    let mut since_check = 0;
+    let mut restarts_done = 0;
     while iterations < max_iterations {
+        if settings.window > 0 && since_check >= settings.window {
+            since_check = 0;
+            let stalled = !((window_f - f) > settings.stall_tolerance * f.abs());
+            window_f = f;
+            if stalled {
+                if f < best_f {
+                    best_f = f;
+                    best_x.copy_from_slice(x);
+                }
+                if restarts_done >= settings.restarts {
+                    break;
+                }
+                // Restart from the best point seen, kicked.
+                x.copy_from_slice(&best_x);
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+                    settings.seed.wrapping_add(restarts_done as u64),
+                );
+                for v in x.iter_mut() {
+                    let u = rng.random::<f64>() * 2.0 - 1.0;
+                    *v += settings.kick * (v.abs() + 0.01) * u;
+                }
+                restarts_done += 1;
+                s_hist.clear();
+                y_hist.clear();
+                rho_hist.clear();
+                failed_once = false;
+                f = obj.value_and_gradient(x, &mut g);
+                evaluations += 1;
+                window_f = f;
+            }
+        }
         // Two-loop recursion: d = -H g.
         d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
         let m = s_hist.len();
@@ -231,6 +334,7 @@ pub fn lbfgs<O: Objective>(
             }
         }
         iterations += 1;
+        since_check += 1;
         let accepted = wolfe_line_search(
             obj,
             x,
@@ -243,6 +347,12 @@ pub fn lbfgs<O: Objective>(
         );
         let Some(f_new) = accepted else {
             if failed_once || s_hist.is_empty() {
+                if settings.window > 0 && restarts_done < settings.restarts {
+                    // Converged to rounding here: let the next check restart.
+                    since_check = settings.window;
+                    window_f = f;
+                    continue;
+                }
                 break;
             }
             failed_once = true;
@@ -268,6 +378,10 @@ pub fn lbfgs<O: Objective>(
         x.copy_from_slice(&trial);
         std::mem::swap(&mut g, &mut g_new);
         f = f_new;
+    }
+    if settings.window > 0 && !(f <= best_f) {
+        x.copy_from_slice(&best_x);
+        f = best_f;
     }
     OptimReport {
         value: f,
@@ -437,5 +551,58 @@ mod tests {
         for (i, v) in y.iter().enumerate() {
             assert!((v - 1.0 / (i + 1) as f64).abs() < 1e-8, "{y:?}");
         }
+    }
+
+    #[test]
+    fn restarting_lbfgs_without_window_is_plain_lbfgs() {
+        let mut x = vec![-1.2, 1.0, -1.2, 1.0];
+        let a = lbfgs(&mut Rosenbrock, &mut x, 40, 7);
+        let mut y = vec![-1.2, 1.0, -1.2, 1.0];
+        let settings = LbfgsSettings {
+            max_iterations: 40,
+            memory: 7,
+            ..LbfgsSettings::plain()
+        };
+        let b = lbfgs_restarting(&mut Rosenbrock, &mut y, &settings);
+        assert_eq!(a, b);
+        assert_eq!(x, y);
+    }
+
+    #[test]
+    fn stalled_runs_stop_early_and_restarts_keep_the_best_point() {
+        // A quadratic converges in a few iterations; the stall check then ends the run long
+        // before the cap.
+        let mut x = vec![0.0; 8];
+        let settings = LbfgsSettings {
+            max_iterations: 10_000,
+            memory: 5,
+            window: 20,
+            stall_tolerance: 1e-9,
+            ..LbfgsSettings::plain()
+        };
+        let r = lbfgs_restarting(&mut Quadratic, &mut x, &settings);
+        assert!(r.iterations <= 40, "{r:?}");
+        for (i, v) in x.iter().enumerate() {
+            assert!((v - 1.0 / (i + 1) as f64).abs() < 1e-8, "{x:?}");
+        }
+        // With kicks, the result is still the minimum (the best point is kept), the extra
+        // restarts cost evaluations, and the same seed gives the same bits.
+        let kicked = LbfgsSettings {
+            restarts: 3,
+            kick: 0.1,
+            seed: 7,
+            ..settings
+        };
+        let mut y = vec![0.0; 8];
+        let a = lbfgs_restarting(&mut Rosenbrock, &mut y, &kicked);
+        let mut z = vec![0.0; 8];
+        let b = lbfgs_restarting(&mut Rosenbrock, &mut z, &kicked);
+        assert_eq!(a, b);
+        assert_eq!(y, z);
+        assert!(a.value < 1e-10, "{a:?}");
+        let mut w = vec![0.0; 8];
+        let plain = lbfgs_restarting(&mut Rosenbrock, &mut w, &settings);
+        assert!(a.evaluations > plain.evaluations, "{a:?} {plain:?}");
+        assert!(!(a.value > plain.value.max(1e-10)), "{a:?} {plain:?}");
     }
 }

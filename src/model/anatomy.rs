@@ -33,7 +33,10 @@ pub type Condyles = [DVec3; 2];
 /// The condyle centres placed by a pose: [left, right], skull frame.
 pub fn condyle_positions(x: &Xi, condyles: &Condyles) -> [DVec3; 2] {
     let p = se3::exp(*x);
-    [p.transform_point(condyles[0]), p.transform_point(condyles[1])]
+    [
+        p.transform_point(condyles[0]),
+        p.transform_point(condyles[1]),
+    ]
 }
 
 impl SampledEminence {
@@ -54,7 +57,11 @@ impl SampledEminence {
         let q = s
             .iter()
             .copied()
-            .min_by(|a, b| (*a - p).length_squared().total_cmp(&(*b - p).length_squared()))
+            .min_by(|a, b| {
+                (*a - p)
+                    .length_squared()
+                    .total_cmp(&(*b - p).length_squared())
+            })
             .unwrap_or(p);
         let d = (p - q).length();
         if p.z < q.z { -d } else { d }
@@ -104,7 +111,9 @@ mod tests {
 
     #[test]
     fn truth_has_zero_gap_and_a_lifted_pose_a_positive_one() {
-        let truth: Vec<Xi> = (0..50).map(|i| se3::log(&testutil::jaw_pose(i as f64 / 49.0, 0.0, 0.0))).collect();
+        let truth: Vec<Xi> = (0..50)
+            .map(|i| se3::log(&testutil::jaw_pose(i as f64 / 49.0, 0.0, 0.0)))
+            .collect();
         let c = [testutil::CONDYLE_LEFT, testutil::CONDYLE_RIGHT];
         let e = SampledEminence::from_truth(&truth, &c);
         let g = mode_gaps(&truth, &c, &e);
@@ -112,7 +121,10 @@ mod tests {
         // Lift the jaw 2 mm at the rest pose: both condyles are 2 mm above.
         let lifted = [0.0, 0.0, 0.0, 0.0, 0.0, 2.0];
         let g = mode_gaps(&[lifted], &c, &e)[0];
-        assert!((g[0] - 2.0).abs() < 1e-9 && (g[1] - 2.0).abs() < 1e-9, "{g:?}");
+        assert!(
+            (g[0] - 2.0).abs() < 1e-9 && (g[1] - 2.0).abs() < 1e-9,
+            "{g:?}"
+        );
         let s = GapStats::of(&[1.0, -3.0, 0.5]);
         assert_eq!((s.max_abs, s.max_above, s.max_below), (3.0, 1.0, 3.0));
         assert!((s.mean_abs - 1.5).abs() < 1e-15);

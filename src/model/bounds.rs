@@ -43,8 +43,10 @@ impl Bounds {
         let lat: Vec<[f64; 2]> = params.iter().map(|d| [d[0], d[1]]).collect();
         let pro: Vec<[f64; 2]> = params.iter().map(|d| [d[0], d[2]]).collect();
         Ok(Bounds {
-            lateral: AlphaShape::new(&lat, alpha).map_err(|e| anyhow!("alpha shape of (d1, d2), α = {alpha}: {e}"))?,
-            protrusive: AlphaShape::new(&pro, alpha).map_err(|e| anyhow!("alpha shape of (d1, d3), α = {alpha}: {e}"))?,
+            lateral: AlphaShape::new(&lat, alpha)
+                .map_err(|e| anyhow!("alpha shape of (d1, d2), α = {alpha}: {e}"))?,
+            protrusive: AlphaShape::new(&pro, alpha)
+                .map_err(|e| anyhow!("alpha shape of (d1, d3), α = {alpha}: {e}"))?,
         })
     }
 
@@ -105,12 +107,19 @@ pub fn sample_box<R: Rng>(params: &[[f64; 3]], rng: &mut R, n: usize) -> Vec<[f6
             hi[j] = hi[j].max(d[j]);
         }
     }
-    (0..n).map(|_| std::array::from_fn(|j| lo[j] + rng.random::<f64>() * (hi[j] - lo[j]))).collect()
+    (0..n)
+        .map(|_| std::array::from_fn(|j| lo[j] + rng.random::<f64>() * (hi[j] - lo[j])))
+        .collect()
 }
 
 /// The Fig. 13 draws: `n` parameters within the bounds and `n` in the data's bounding box,
 /// from `ChaCha8Rng::seed_from_u64(seed)` (bounded first, then unbounded).
-pub fn draw(bounds: &Bounds, params: &[[f64; 3]], n: usize, seed: u64) -> Result<(Vec<Params>, Vec<Params>)> {
+pub fn draw(
+    bounds: &Bounds,
+    params: &[[f64; 3]],
+    n: usize,
+    seed: u64,
+) -> Result<(Vec<Params>, Vec<Params>)> {
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let with = bounds.sample(&mut rng, n)?;
@@ -148,7 +157,10 @@ mod tests {
         assert!(width(&r0) > width(&r1));
         // The range at d1 = 0.2 is about ±0.2 · 0.6 (the cloud's edge).
         let r = b.d2_range(0.2);
-        assert!((r[0].0 + 0.12).abs() < 0.01 && (r[r.len() - 1].1 - 0.12).abs() < 0.01, "{r:?}");
+        assert!(
+            (r[0].0 + 0.12).abs() < 0.01 && (r[r.len() - 1].1 - 0.12).abs() < 0.01,
+            "{r:?}"
+        );
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let s = b.sample(&mut rng, 200).unwrap();
         assert!(s.iter().all(|d| b.contains(*d)));
@@ -161,6 +173,9 @@ mod tests {
     fn box_samples_stay_in_the_box() {
         let c = cloud();
         let s = sample_box(&c, &mut ChaCha8Rng::seed_from_u64(2), 100);
-        assert!(s.iter().all(|d| d[0] >= 0.0 && d[0] <= 0.4 && d[1].abs() <= 0.2 && d[2].abs() <= 0.1));
+        assert!(
+            s.iter()
+                .all(|d| d[0] >= 0.0 && d[0] <= 0.4 && d[1].abs() <= 0.2 && d[2].abs() <= 0.1)
+        );
     }
 }

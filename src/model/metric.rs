@@ -30,10 +30,16 @@ impl Stats {
     /// The statistics of `values` (summed in order, so deterministic). NaN for an empty set.
     pub fn of(values: &[f64]) -> Stats {
         if values.is_empty() {
-            return Stats { mean: f64::NAN, max: f64::NAN };
+            return Stats {
+                mean: f64::NAN,
+                max: f64::NAN,
+            };
         }
         let sum: f64 = values.iter().sum();
-        Stats { mean: sum / values.len() as f64, max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max) }
+        Stats {
+            mean: sum / values.len() as f64,
+            max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        }
     }
 }
 
@@ -45,8 +51,17 @@ pub fn pose_error(points: &[DVec3], a: &Xi, b: &Xi) -> f64 {
 /// [`pose_error`] of each pair `(a[i], b[i])`, computed in parallel (each value on its own, so
 /// the result does not depend on scheduling).
 pub fn pose_errors(points: &[DVec3], a: &[Xi], b: &[Xi]) -> Vec<f64> {
-    assert_eq!(a.len(), b.len(), "pose_errors: {} poses against {}", a.len(), b.len());
-    a.par_iter().zip(b.par_iter()).map(|(a, b)| pose_error(points, a, b)).collect()
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "pose_errors: {} poses against {}",
+        a.len(),
+        b.len()
+    );
+    a.par_iter()
+        .zip(b.par_iter())
+        .map(|(a, b)| pose_error(points, a, b))
+        .collect()
 }
 
 /// Exact nearest-pose search under the error metric, pruned by a lower bound.
@@ -75,19 +90,31 @@ impl<'a> Nearest<'a> {
         ];
         for d in dirs {
             for s in [1.0, -1.0] {
-                if let Some(p) = points.iter().copied().max_by(|a, b| (a.dot(d) * s).total_cmp(&(b.dot(d) * s))) {
+                if let Some(p) = points
+                    .iter()
+                    .copied()
+                    .max_by(|a, b| (a.dot(d) * s).total_cmp(&(b.dot(d) * s)))
+                {
                     probe.push(p);
                 }
             }
         }
-        Nearest { points, probe, poses: captured.iter().map(|x| se3::exp(*x)).collect() }
+        Nearest {
+            points,
+            probe,
+            poses: captured.iter().map(|x| se3::exp(*x)).collect(),
+        }
     }
 
     /// The index and distance (mm) of the captured pose nearest to `x`.
     pub fn nearest(&self, x: &Xi) -> (usize, f64) {
         let p = se3::exp(*x);
-        let mut bounds: Vec<(f64, usize)> =
-            self.poses.iter().enumerate().map(|(i, c)| (max_point_distance(&self.probe, &p, c), i)).collect();
+        let mut bounds: Vec<(f64, usize)> = self
+            .poses
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (max_point_distance(&self.probe, &p, c), i))
+            .collect();
         bounds.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut best = (usize::MAX, f64::INFINITY);
         for (lb, i) in bounds {
@@ -116,7 +143,11 @@ mod tests {
         (0..300)
             .map(|i| {
                 let a = i as f64 * 0.37;
-                DVec3::new(40.0 * a.sin(), -45.0 + 30.0 * (a * 1.3).cos(), 10.0 * (a * 0.7).sin())
+                DVec3::new(
+                    40.0 * a.sin(),
+                    -45.0 + 30.0 * (a * 1.3).cos(),
+                    10.0 * (a * 0.7).sin(),
+                )
             })
             .collect()
     }
@@ -124,7 +155,13 @@ mod tests {
     #[test]
     fn stats_known_values() {
         let s = Stats::of(&[1.0, 2.0, 6.0]);
-        assert_eq!(s, Stats { mean: 3.0, max: 6.0 });
+        assert_eq!(
+            s,
+            Stats {
+                mean: 3.0,
+                max: 6.0
+            }
+        );
         assert!(Stats::of(&[]).mean.is_nan());
     }
 
@@ -152,13 +189,27 @@ mod tests {
         let captured: Vec<Xi> = (0..60)
             .map(|i| {
                 let s = i as f64 * 0.1;
-                [0.3 * s.sin(), 0.05 * s.cos(), 0.02 * s, s, -s * 0.5, 2.0 * s.sin()]
+                [
+                    0.3 * s.sin(),
+                    0.05 * s.cos(),
+                    0.02 * s,
+                    s,
+                    -s * 0.5,
+                    2.0 * s.sin(),
+                ]
             })
             .collect();
         let nn = Nearest::new(&pts, &captured);
         for j in 0..15 {
             let s = j as f64 * 0.41 + 0.05;
-            let x = [0.3 * s.sin() + 0.01, 0.04 * s.cos(), 0.02 * s, s * 0.9, -s * 0.5, 2.0 * s.cos()];
+            let x = [
+                0.3 * s.sin() + 0.01,
+                0.04 * s.cos(),
+                0.02 * s,
+                s * 0.9,
+                -s * 0.5,
+                2.0 * s.cos(),
+            ];
             let brute = captured
                 .iter()
                 .enumerate()

@@ -49,10 +49,17 @@ pub fn relative_from_world(rows: &[WorldPose<'_>]) -> Result<Vec<(i64, Pose)>> {
         let slot = match r.jaw {
             "upper" => &mut e.0,
             "lower" => &mut e.1,
-            other => bail!("pose row {i} (frame {}): jaw `{other}` is neither `upper` nor `lower`", r.frame),
+            other => bail!(
+                "pose row {i} (frame {}): jaw `{other}` is neither `upper` nor `lower`",
+                r.frame
+            ),
         };
         if slot.is_some() {
-            bail!("frame {} has two `{}` poses; each frame needs exactly one upper and one lower", r.frame, r.jaw);
+            bail!(
+                "frame {} has two `{}` poses; each frame needs exactly one upper and one lower",
+                r.frame,
+                r.jaw
+            );
         }
         check_rotation(r.pose.rotation, &format!("frame {} jaw {}", r.frame, r.jaw))?;
         *slot = Some(r.pose);
@@ -77,7 +84,9 @@ fn check_rotation(q: DQuat, what: &str) -> Result<()> {
     }
     let n = q.length();
     if (n - 1.0).abs() > QUAT_NORM_TOLERANCE {
-        bail!("{what}: the quaternion {v:?} has norm {n:.6}, so it is not a rotation (need a unit quaternion qw qx qy qz)");
+        bail!(
+            "{what}: the quaternion {v:?} has norm {n:.6}, so it is not a rotation (need a unit quaternion qw qx qy qz)"
+        );
     }
     Ok(())
 }
@@ -85,7 +94,11 @@ fn check_rotation(q: DQuat, what: &str) -> Result<()> {
 /// Relative poses given as rows (frame, [qw, qx, qy, qz], [tx, ty, tz]), as in a pose-only
 /// actor's Parquet file. Rows are numbered from 1 in errors ("row 3"). Returns (frame, T) sorted
 /// by frame; quaternions are normalised after the check.
-pub fn relative_from_rows(frames: &[i64], quats: &[[f64; 4]], trans: &[[f64; 3]]) -> Result<Vec<(i64, Pose)>> {
+pub fn relative_from_rows(
+    frames: &[i64],
+    quats: &[[f64; 4]],
+    trans: &[[f64; 3]],
+) -> Result<Vec<(i64, Pose)>> {
     if frames.is_empty() {
         bail!("the pose table has no rows");
     }
@@ -131,11 +144,17 @@ pub fn parse_se3_text(text: &str, what: &str) -> Result<Vec<Xi>> {
         }
         let mut xi = [0.0; 6];
         for (j, c) in cols.iter().enumerate() {
-            let v: f64 = c
-                .parse()
-                .map_err(|_| anyhow::anyhow!("{what} line {line_no}, column {}: `{c}` is not a number", j + 1))?;
+            let v: f64 = c.parse().map_err(|_| {
+                anyhow::anyhow!(
+                    "{what} line {line_no}, column {}: `{c}` is not a number",
+                    j + 1
+                )
+            })?;
             if !v.is_finite() {
-                bail!("{what} line {line_no}, column {}: {c} is not a finite number", j + 1);
+                bail!(
+                    "{what} line {line_no}, column {}: {c} is not a finite number",
+                    j + 1
+                );
             }
             xi[j] = v;
         }
@@ -182,7 +201,12 @@ mod tests {
         let head = pose([0.5, 0.4, -0.2], [10.0, -20.0, 5.0]);
         let a = relative_pose(&u, &l);
         let b = relative_pose(&head.compose(&u), &head.compose(&l));
-        assert!(se3::log(&a).iter().zip(se3::log(&b)).all(|(x, y)| (x - y).abs() < 1e-12));
+        assert!(
+            se3::log(&a)
+                .iter()
+                .zip(se3::log(&b))
+                .all(|(x, y)| (x - y).abs() < 1e-12)
+        );
     }
 
     #[test]
@@ -190,10 +214,26 @@ mod tests {
         let u = pose([0.0; 3], [0.0; 3]);
         let l = pose([0.2, 0.0, 0.0], [0.0, 1.0, 0.0]);
         let rows = [
-            WorldPose { frame: 1, jaw: "lower", pose: l },
-            WorldPose { frame: 1, jaw: "upper", pose: u },
-            WorldPose { frame: 0, jaw: "upper", pose: u },
-            WorldPose { frame: 0, jaw: "lower", pose: u },
+            WorldPose {
+                frame: 1,
+                jaw: "lower",
+                pose: l,
+            },
+            WorldPose {
+                frame: 1,
+                jaw: "upper",
+                pose: u,
+            },
+            WorldPose {
+                frame: 0,
+                jaw: "upper",
+                pose: u,
+            },
+            WorldPose {
+                frame: 0,
+                jaw: "lower",
+                pose: u,
+            },
         ];
         let r = relative_from_world(&rows).unwrap();
         assert_eq!(r.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0, 1]);
@@ -208,13 +248,21 @@ mod tests {
         let v = parse_se3_text(ok, "JawPose.txt").unwrap();
         assert_eq!(v.len(), 2);
         assert_eq!(v[1], [-0.2, 0.01, 0.0, 0.0, 0.0, -1.0]);
-        let e = parse_se3_text("0 0 0 0 0 0\n1 2 3 4 5\n", "f.txt").unwrap_err().to_string();
+        let e = parse_se3_text("0 0 0 0 0 0\n1 2 3 4 5\n", "f.txt")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2") && e.contains("5 columns"), "{e}");
-        let e = parse_se3_text("0 0 0 0 0 0\n0 0 NaN 0 0 0\n", "f.txt").unwrap_err().to_string();
+        let e = parse_se3_text("0 0 0 0 0 0\n0 0 NaN 0 0 0\n", "f.txt")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2") && e.contains("column 3"), "{e}");
-        let e = parse_se3_text("0 0 x 0 0 0\n", "f.txt").unwrap_err().to_string();
+        let e = parse_se3_text("0 0 x 0 0 0\n", "f.txt")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 1") && e.contains("not a number"), "{e}");
-        let e = parse_se3_text("4 0 0 0 0 0\n", "f.txt").unwrap_err().to_string();
+        let e = parse_se3_text("4 0 0 0 0 0\n", "f.txt")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 1") && e.contains("π"), "{e}");
     }
 
@@ -225,7 +273,9 @@ mod tests {
         let e = relative_from_rows(&[0, 1], &q, &t).unwrap_err().to_string();
         assert!(e.contains("row 2") && e.contains("not a rotation"), "{e}");
         let t2 = [[0.0; 3], [f64::NAN, 0.0, 0.0]];
-        let e = relative_from_rows(&[0, 1], &[q[0], q[0]], &t2).unwrap_err().to_string();
+        let e = relative_from_rows(&[0, 1], &[q[0], q[0]], &t2)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("row 2") && e.contains("not finite"), "{e}");
         let r = relative_from_rows(&[5, 2], &[q[0], q[0]], &[t[0], t[1]]).unwrap();
         assert_eq!(r[0].0, 2);

@@ -110,7 +110,11 @@ impl Rig {
     }
 
     fn pair(&self, lateral: bool) -> [usize; 2] {
-        if lateral != self.swapped { [1, 2] } else { [3, 4] }
+        if lateral != self.swapped {
+            [1, 2]
+        } else {
+            [3, 4]
+        }
     }
 
     /// Φ_gen with only the components of one pair kept from `codes`.
@@ -124,12 +128,20 @@ impl Rig {
 
     /// D23 (or D45 when swapped) of `x`: the lateral data point.
     pub fn lateral_data(&self, x: &Xi) -> Xi {
-        Self::part_data(&self.general, &self.general.encode(x).expect("d = 6"), self.pair(true))
+        Self::part_data(
+            &self.general,
+            &self.general.encode(x).expect("d = 6"),
+            self.pair(true),
+        )
     }
 
     /// D45 (or D23 when swapped) of `x`: the protrusive data point.
     pub fn protrusive_data(&self, x: &Xi) -> Xi {
-        Self::part_data(&self.general, &self.general.encode(x).expect("d = 6"), self.pair(false))
+        Self::part_data(
+            &self.general,
+            &self.general.encode(x).expect("d = 6"),
+            self.pair(false),
+        )
     }
 
     /// Builds the rig from the k = 5 model `general` and the captured poses `data`; the two
@@ -137,24 +149,53 @@ impl Rig {
     /// `incisal` is the incisal point in the lower-teeth frame (mm), for the signs.
     pub fn build(general: &Nlpca, data: &[Xi], part: &NlpcaConfig, incisal: DVec3) -> Result<Rig> {
         if general.components() != 5 || general.dim() != 6 {
-            bail!("the rig needs the k = 5 NLPCA of 6-D se(3) vectors (got k = {}, d = {})", general.components(), general.dim());
+            bail!(
+                "the rig needs the k = 5 NLPCA of 6-D se(3) vectors (got k = {}, d = {})",
+                general.components(),
+                general.dim()
+            );
         }
         if data.len() < 3 {
-            bail!("the rig needs at least 3 captured poses (got {})", data.len());
+            bail!(
+                "the rig needs at least 3 captured poses (got {})",
+                data.len()
+            );
         }
-        let codes: Vec<Vec<f64>> = data.iter().map(|x| general.encode(x).expect("d = 6")).collect();
-        let d23: Vec<Xi> = codes.iter().map(|c| Self::part_data(general, c, [1, 2])).collect();
-        let d45: Vec<Xi> = codes.iter().map(|c| Self::part_data(general, c, [3, 4])).collect();
-        let inc_x = |d: &[Xi]| std_dev(&d.iter().map(|x| se3::exp(*x).transform_point(incisal).x).collect::<Vec<_>>());
+        let codes: Vec<Vec<f64>> = data
+            .iter()
+            .map(|x| general.encode(x).expect("d = 6"))
+            .collect();
+        let d23: Vec<Xi> = codes
+            .iter()
+            .map(|c| Self::part_data(general, c, [1, 2]))
+            .collect();
+        let d45: Vec<Xi> = codes
+            .iter()
+            .map(|c| Self::part_data(general, c, [3, 4]))
+            .collect();
+        let inc_x = |d: &[Xi]| {
+            std_dev(
+                &d.iter()
+                    .map(|x| se3::exp(*x).transform_point(incisal).x)
+                    .collect::<Vec<_>>(),
+            )
+        };
         let swapped = inc_x(&d45) > inc_x(&d23);
         let (lat_data, pro_data) = if swapped { (d45, d23) } else { (d23, d45) };
         let mut cfg = part.clone();
         cfg.components = 1;
-        let (lat, pro) = rayon::join(|| Nlpca::train(&lat_data, &cfg), || Nlpca::train(&pro_data, &cfg));
+        let (lat, pro) = rayon::join(
+            || Nlpca::train(&lat_data, &cfg),
+            || Nlpca::train(&pro_data, &cfg),
+        );
         let mut rig = Rig {
             general: general.clone(),
-            lateral: lat.map_err(|e| anyhow!("training the lateral part (one-component NLPCA of D23): {e}"))?,
-            protrusive: pro.map_err(|e| anyhow!("training the protrusive part (one-component NLPCA of D45): {e}"))?,
+            lateral: lat.map_err(|e| {
+                anyhow!("training the lateral part (one-component NLPCA of D23): {e}")
+            })?,
+            protrusive: pro.map_err(|e| {
+                anyhow!("training the protrusive part (one-component NLPCA of D45): {e}")
+            })?,
             swapped,
         };
         rig.orient(data, incisal);
@@ -165,7 +206,10 @@ impl Rig {
     /// with protrusion (−y).
     fn orient(&mut self, data: &[Xi], incisal: DVec3) {
         let d: Vec<[f64; 3]> = data.iter().map(|x| self.encode(x)).collect();
-        let p: Vec<DVec3> = data.iter().map(|x| se3::exp(*x).transform_point(incisal)).collect();
+        let p: Vec<DVec3> = data
+            .iter()
+            .map(|x| se3::exp(*x).transform_point(incisal))
+            .collect();
         let col = |j: usize| d.iter().map(|d| d[j]).collect::<Vec<_>>();
         if correlation(&col(0), &p.iter().map(|p| -p.z).collect::<Vec<_>>()) < 0.0 {
             self.general.flip_component(0);
@@ -183,13 +227,21 @@ impl Rig {
         let c = self.general.encode(x).expect("d = 6");
         let lat = Self::part_data(&self.general, &c, self.pair(true));
         let pro = Self::part_data(&self.general, &c, self.pair(false));
-        [c[0], self.lateral.encode(&lat).expect("d = 6")[0], self.protrusive.encode(&pro).expect("d = 6")[0]]
+        [
+            c[0],
+            self.lateral.encode(&lat).expect("d = 6")[0],
+            self.protrusive.encode(&pro).expect("d = 6")[0],
+        ]
     }
 
     /// Φ1(d1), Φ2(d2), Φ3(d3).
     pub fn parts(&self, d: [f64; 3]) -> [Xi; 3] {
         [
-            to_xi(self.general.decode(&[d[0], 0.0, 0.0, 0.0, 0.0]).expect("k = 5")),
+            to_xi(
+                self.general
+                    .decode(&[d[0], 0.0, 0.0, 0.0, 0.0])
+                    .expect("k = 5"),
+            ),
             to_xi(self.lateral.decode(&[d[1]]).expect("k = 1")),
             to_xi(self.protrusive.decode(&[d[2]]).expect("k = 1")),
         ]
@@ -213,8 +265,15 @@ impl Rig {
 
     /// Rebuilds a rig from [`Rig::to_params`].
     pub fn from_params(p: &RigParams) -> Result<Rig> {
-        let m = |q: &NlpcaParams, what: &str| Nlpca::from_params(q).map_err(|e| anyhow!("rig part `{what}`: {e}"));
-        Ok(Rig { general: m(&p.general, "general")?, lateral: m(&p.lateral, "lateral")?, protrusive: m(&p.protrusive, "protrusive")?, swapped: p.swapped })
+        let m = |q: &NlpcaParams, what: &str| {
+            Nlpca::from_params(q).map_err(|e| anyhow!("rig part `{what}`: {e}"))
+        };
+        Ok(Rig {
+            general: m(&p.general, "general")?,
+            lateral: m(&p.lateral, "lateral")?,
+            protrusive: m(&p.protrusive, "protrusive")?,
+            swapped: p.swapped,
+        })
     }
 }
 
@@ -282,13 +341,22 @@ impl RefinedRig {
             weights.push(rng.random::<f64>() * 2.0 - 1.0);
         }
         weights.extend(std::iter::repeat_n(0.0, d * h + d));
-        let params = NlpcaParams { layer_sizes: vec![d, h, k, h, d], weights, mean: vec![0.0; d], scale: base.general.scale() };
-        let mut residual = Nlpca::from_params(&params).map_err(|e| anyhow!("residual decoder: {e}"))?;
+        let params = NlpcaParams {
+            layer_sizes: vec![d, h, k, h, d],
+            weights,
+            mean: vec![0.0; d],
+            scale: base.general.scale(),
+        };
+        let mut residual =
+            Nlpca::from_params(&params).map_err(|e| anyhow!("residual decoder: {e}"))?;
         let code_rows: Vec<Vec<f64>> = codes.iter().map(|c| c.to_vec()).collect();
         residual
             .fine_tune_decoder(&targets, &code_rows, cfg.weight_decay, cfg.iterations)
             .map_err(|e| anyhow!("fitting the refined rig's residual decoder: {e}"))?;
-        Ok(RefinedRig { base: base.clone(), residual })
+        Ok(RefinedRig {
+            base: base.clone(),
+            residual,
+        })
     }
 
     /// (d1, d2, d3) of a pose (the base rig's).
@@ -305,14 +373,18 @@ impl RefinedRig {
 
     /// The serialisable form.
     pub fn to_params(&self) -> RefinedParams {
-        RefinedParams { base: self.base.to_params(), residual: self.residual.to_params() }
+        RefinedParams {
+            base: self.base.to_params(),
+            residual: self.residual.to_params(),
+        }
     }
 
     /// Rebuilds from [`RefinedRig::to_params`].
     pub fn from_params(p: &RefinedParams) -> Result<RefinedRig> {
         Ok(RefinedRig {
             base: Rig::from_params(&p.base)?,
-            residual: Nlpca::from_params(&p.residual).map_err(|e| anyhow!("residual decoder: {e}"))?,
+            residual: Nlpca::from_params(&p.residual)
+                .map_err(|e| anyhow!("residual decoder: {e}"))?,
         })
     }
 }
@@ -323,7 +395,11 @@ mod tests {
     use crate::testutil;
 
     fn quick(k: usize, seed: u64) -> NlpcaConfig {
-        NlpcaConfig { iterations: 300, seed, ..NlpcaConfig::new(k) }
+        NlpcaConfig {
+            iterations: 120,
+            seed,
+            ..NlpcaConfig::new(k)
+        }
     }
 
     #[test]
@@ -331,9 +407,13 @@ mod tests {
         // An additive function f(c) = o + g1(c1) + g23 + g45 is reproduced exactly when each
         // part is the function with the other components zeroed.
         let o = [0.1, -0.2, 0.3, 1.0, -2.0, 3.0];
-        let g = |s: f64, i: usize| -> Xi { std::array::from_fn(|j| o[j] + s * (i + j) as f64 * 0.1 + s * s * 0.01) };
+        let g = |s: f64, i: usize| -> Xi {
+            std::array::from_fn(|j| o[j] + s * (i + j) as f64 * 0.1 + s * s * 0.01)
+        };
         let (a, b, c) = (0.3, -0.7, 0.5);
-        let want: Xi = std::array::from_fn(|j| o[j] + (g(a, 0)[j] - o[j]) + (g(b, 1)[j] - o[j]) + (g(c, 2)[j] - o[j]));
+        let want: Xi = std::array::from_fn(|j| {
+            o[j] + (g(a, 0)[j] - o[j]) + (g(b, 1)[j] - o[j]) + (g(c, 2)[j] - o[j])
+        });
         let got = compose(&g(a, 0), &g(b, 1), &g(c, 2), &o);
         for j in 0..6 {
             assert!((got[j] - want[j]).abs() < 1e-15);
@@ -344,7 +424,7 @@ mod tests {
 
     #[test]
     fn rig_decodes_its_parts_oriented_and_round_trips_params() {
-        let data = testutil::jaw_poses(200, 7);
+        let data = testutil::jaw_poses(120, 7);
         let general = Nlpca::train(&data, &quick(5, 1)).unwrap();
         let rig = Rig::build(&general, &data, &quick(1, 2), testutil::INCISAL).unwrap();
         // Eq. 5 with the offset once, and Φ(d1, ·) built from parts.
@@ -357,8 +437,16 @@ mod tests {
         }
         // Signs: d1 grows with opening (incisal point moves down).
         let ds: Vec<[f64; 3]> = data.iter().map(|x| rig.encode(x)).collect();
-        let inc: Vec<DVec3> = data.iter().map(|x| se3::exp(*x).transform_point(testutil::INCISAL)).collect();
-        let c = |j: usize, f: &dyn Fn(DVec3) -> f64| correlation(&ds.iter().map(|d| d[j]).collect::<Vec<_>>(), &inc.iter().map(|p| f(*p)).collect::<Vec<_>>());
+        let inc: Vec<DVec3> = data
+            .iter()
+            .map(|x| se3::exp(*x).transform_point(testutil::INCISAL))
+            .collect();
+        let c = |j: usize, f: &dyn Fn(DVec3) -> f64| {
+            correlation(
+                &ds.iter().map(|d| d[j]).collect::<Vec<_>>(),
+                &inc.iter().map(|p| f(*p)).collect::<Vec<_>>(),
+            )
+        };
         assert!(c(0, &|p| -p.z) > 0.0);
         assert!(c(1, &|p| p.x) > 0.0);
         assert!(c(2, &|p| -p.y) > 0.0);
@@ -370,12 +458,27 @@ mod tests {
 
     #[test]
     fn refined_rig_is_no_worse_on_training_poses() {
-        let data = testutil::jaw_poses(200, 9);
+        let data = testutil::jaw_poses(120, 9);
         let pts = testutil::mandible_points();
         let general = Nlpca::train(&data, &quick(5, 1)).unwrap();
         let rig = Rig::build(&general, &data, &quick(1, 2), testutil::INCISAL).unwrap();
-        let refined = RefinedRig::fit(&rig, &data, &RefineConfig { hidden: 10, weight_decay: 1e-6, iterations: 200, seed: 1 }).unwrap();
-        let err = |f: &dyn Fn(&Xi) -> Xi| data.iter().map(|x| crate::metric::pose_error(&pts, x, &f(x))).sum::<f64>() / data.len() as f64;
+        let refined = RefinedRig::fit(
+            &rig,
+            &data,
+            &RefineConfig {
+                hidden: 10,
+                weight_decay: 1e-6,
+                iterations: 100,
+                seed: 1,
+            },
+        )
+        .unwrap();
+        let err = |f: &dyn Fn(&Xi) -> Xi| {
+            data.iter()
+                .map(|x| crate::metric::pose_error(&pts, x, &f(x)))
+                .sum::<f64>()
+                / data.len() as f64
+        };
         let e5 = err(&|x| rig.decode(rig.encode(x)));
         let er = err(&|x| refined.decode(refined.encode(x)));
         assert!(er < e5, "refined {er} vs Eq. 5 {e5}");

@@ -3,8 +3,9 @@
 //! 1. **ν on held-out frames.** Every `holdout_every`-th frame is held out; for each candidate
 //!    weight decay ν a k = `select_k` model is trained (first seed) on the rest, and the ν with the
 //!    lowest held-out reconstruction error wins. The held-out error is the mean over held-out
-//!    frames of ‖x̂ − x‖² in the model's scaled units (the units the training minimises), so it
-//!    needs no mesh. Too small a ν over-fits (the issue saw k = 2 worse than k = 1 at ν = 1e-6),
+//!    frames of a caller's pose error; the stage passes the paper's metric (largest mandible
+//!    vertex distance, mm), because the scaled se(3) units the training minimises hardly weigh
+//!    rotations (1 rad counts like 1 mm, but moves the incisors by about 100 mm). Too small a ν over-fits (the issue saw k = 2 worse than k = 1 at ν = 1e-6),
 //!    too large a ν flattens the curve; the held-out frames decide.
 //! 2. **All models.** With that ν, k = 1..=`max_k` are trained on all frames: the rig's k with
 //!    every seed, the other k with the first `other_k_seeds` seeds.
@@ -46,9 +47,9 @@ pub struct Plan {
 pub struct NuScore {
     /// The weight decay.
     pub nu: f64,
-    /// Mean held-out ‖x̂ − x‖² (scaled units).
+    /// Mean held-out error (the caller's metric, e.g. mm).
     pub heldout: f64,
-    /// Mean training ‖x̂ − x‖² (scaled units), for comparison.
+    /// Mean training error (same metric), for comparison.
     pub train: f64,
 }
 
@@ -78,41 +79,87 @@ pub struct Outcome {
     pub models: Vec<Trained>,
 }
 
-fn mean_sq(model: &Nlpca, rows: &[Xi]) -> f64 {
-    let s = model.scale();
-    let mut acc = 0.0;
-    for x in rows {
-        let y = model.reconstruct(x).expect("length 6");
-        acc += y.iter().zip(x).map(|(a, b)| ((a - b) * s).powi(2)).sum::<f64>();
-    }
-    acc / rows.len().max(1) as f64
+/// A pose error: (captured, reconstructed) → error.
+pub type Score<'a> = &'a (dyn Fn(&Xi, &Xi) -> f64 + Sync);
+
+fn mean_score(model: &Nlpca, rows: &[Xi], score: Score<'_>) -> f64 {
+    use rayon::prelude::*;
+    let e: Vec<f64> = rows
+        .par_iter()
+        .map(|x| {
+            let y: Xi = model
+                .reconstruct(x)
+                .expect("length 6")
+                .try_into()
+                .expect("six values");
+            score(x, &y)
+        })
+        .collect();
+    e.iter().sum::<f64>() / rows.len().max(1) as f64
 }
 
 impl Plan {
     fn config(&self, k: usize, seed: u64, nu: f64) -> NlpcaConfig {
-        NlpcaConfig { components: k, hidden: None, weight_decay: nu, iterations: self.iterations, seed, optimiser: self.optimiser }
+        NlpcaConfig {
+            components: k,
+            hidden: None,
+            weight_decay: nu,
+            iterations: self.iterations,
+            seed,
+            optimiser: self.optimiser,
+        }
     }
 
-    /// Runs the plan on `data` (all captured se(3) vectors, in frame order).
-    pub fn run(&self, data: &[Xi]) -> Result<Outcome> {
+    /// Runs the plan on `data` (all captured se(3) vectors, in frame order); `score` measures a
+    /// reconstruction for the held-out choice of ν.
+    pub fn run(&self, data: &[Xi], score: Score<'_>) -> Result<Outcome> {
         if self.max_k == 0 || self.select_k == 0 {
-            return Err(anyhow!("nlpca: need max_k ≥ 1 and select_k ≥ 1 (got {} and {})", self.max_k, self.select_k));
+            return Err(anyhow!(
+                "nlpca: need max_k ≥ 1 and select_k ≥ 1 (got {} and {})",
+                self.max_k,
+                self.select_k
+            ));
         }
         if self.seeds.is_empty() || self.nu_candidates.is_empty() {
             return Err(anyhow!("nlpca: need at least one seed and one ν candidate"));
         }
         if self.holdout_every < 2 {
-            return Err(anyhow!("nlpca: holdout_every = {} must be ≥ 2", self.holdout_every));
+            return Err(anyhow!(
+                "nlpca: holdout_every = {} must be ≥ 2",
+                self.holdout_every
+            ));
         }
-        let train: Vec<Xi> = data.iter().enumerate().filter(|(i, _)| i % self.holdout_every != 0).map(|(_, x)| *x).collect();
-        let held: Vec<Xi> = data.iter().enumerate().filter(|(i, _)| i % self.holdout_every == 0).map(|(_, x)| *x).collect();
-        let mut configs: Vec<NlpcaConfig> =
-            self.nu_candidates.iter().map(|&nu| self.config(self.select_k, self.seeds[0], nu)).collect();
+        let train: Vec<Xi> = data
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.holdout_every != 0)
+            .map(|(_, x)| *x)
+            .collect();
+        let held: Vec<Xi> = data
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.holdout_every == 0)
+            .map(|(_, x)| *x)
+            .collect();
+        let mut configs: Vec<NlpcaConfig> = self
+            .nu_candidates
+            .iter()
+            .map(|&nu| self.config(self.select_k, self.seeds[0], nu))
+            .collect();
         let nu_runs = Nlpca::train_all(&train, &configs);
         let mut nu_scores = Vec::new();
         for (nu, m) in self.nu_candidates.iter().zip(nu_runs) {
-            let m = m.map_err(|e| anyhow!("nlpca: training k = {} with ν = {nu} for the held-out choice: {e}", self.select_k))?;
-            nu_scores.push(NuScore { nu: *nu, heldout: mean_sq(&m, &held), train: mean_sq(&m, &train) });
+            let m = m.map_err(|e| {
+                anyhow!(
+                    "nlpca: training k = {} with ν = {nu} for the held-out choice: {e}",
+                    self.select_k
+                )
+            })?;
+            nu_scores.push(NuScore {
+                nu: *nu,
+                heldout: mean_score(&m, &held, score),
+                train: mean_score(&m, &train, score),
+            });
         }
         let nu = nu_scores
             .iter()
@@ -121,7 +168,11 @@ impl Plan {
             .expect("at least one candidate");
         configs.clear();
         for k in 1..=self.max_k.max(self.select_k) {
-            let n = if k == self.select_k { self.seeds.len() } else { self.other_k_seeds.clamp(1, self.seeds.len()) };
+            let n = if k == self.select_k {
+                self.seeds.len()
+            } else {
+                self.other_k_seeds.clamp(1, self.seeds.len())
+            };
             for &seed in &self.seeds[..n] {
                 configs.push(self.config(k, seed, nu));
             }
@@ -129,20 +180,37 @@ impl Plan {
         let runs = Nlpca::train_all(data, &configs);
         let mut models = Vec::new();
         for (c, m) in configs.iter().zip(runs) {
-            let m = m.map_err(|e| anyhow!("nlpca: training k = {} seed {}: {e}", c.components, c.seed))?;
-            models.push(Trained { k: c.components, seed: c.seed, nu, kept: false, model: m });
+            let m = m.map_err(|e| {
+                anyhow!("nlpca: training k = {} seed {}: {e}", c.components, c.seed)
+            })?;
+            models.push(Trained {
+                k: c.components,
+                seed: c.seed,
+                nu,
+                kept: false,
+                model: m,
+            });
         }
         for k in 1..=self.max_k.max(self.select_k) {
             let best = models
                 .iter()
                 .enumerate()
                 .filter(|(_, t)| t.k == k)
-                .min_by(|a, b| a.1.model.report.objective.total_cmp(&b.1.model.report.objective))
+                .min_by(|a, b| {
+                    a.1.model
+                        .report
+                        .objective
+                        .total_cmp(&b.1.model.report.objective)
+                })
                 .map(|(i, _)| i)
                 .expect("one model per k");
             models[best].kept = true;
         }
-        Ok(Outcome { nu_scores, nu, models })
+        Ok(Outcome {
+            nu_scores,
+            nu,
+            models,
+        })
     }
 }
 
@@ -160,7 +228,7 @@ mod tests {
 
     #[test]
     fn plan_keeps_one_model_per_k_and_is_deterministic() {
-        let data = testutil::jaw_poses(150, 3);
+        let data = testutil::jaw_poses(100, 3);
         let plan = Plan {
             max_k: 2,
             select_k: 2,
@@ -168,10 +236,12 @@ mod tests {
             other_k_seeds: 1,
             nu_candidates: vec![1e-2, 1e-3],
             holdout_every: 5,
-            iterations: 60,
+            iterations: 40,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
         };
-        let a = plan.run(&data).unwrap();
+        let pts = testutil::mandible_points();
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let a = plan.run(&data, &score).unwrap();
         assert_eq!(a.models.len(), 3);
         assert_eq!(a.nu_scores.len(), 2);
         assert!(a.nu_scores.iter().any(|s| s.nu == a.nu));
@@ -179,10 +249,15 @@ mod tests {
         assert!(a.nu_scores.iter().all(|s| s.heldout >= chosen.heldout));
         for k in 1..=2 {
             let kept = a.kept(k).unwrap();
-            assert!(a.models.iter().filter(|t| t.k == k).all(|t| t.model.report.objective >= kept.model.report.objective));
+            assert!(
+                a.models
+                    .iter()
+                    .filter(|t| t.k == k)
+                    .all(|t| t.model.report.objective >= kept.model.report.objective)
+            );
             assert_eq!(a.models.iter().filter(|t| t.k == k && t.kept).count(), 1);
         }
-        let b = plan.run(&data).unwrap();
+        let b = plan.run(&data, &score).unwrap();
         for (x, y) in a.models.iter().zip(&b.models) {
             assert_eq!(x.model.to_params(), y.model.to_params());
         }

@@ -62,6 +62,7 @@ impl Builder<'_> {
                     meshes: None,
                     truth_poses: None,
                     truth: None,
+                    vs_truth: None,
                 };
                 return model::add_model(self, g, &src);
             }
@@ -125,6 +126,9 @@ impl Builder<'_> {
             meshes: Some(cap("meshes")),
             truth_poses: synthetic.then(|| cap("truth_poses")),
             truth: synthetic.then(|| cap("truth")),
+            vs_truth: synthetic.then(|| {
+                (Binding::output(&id("calibration"), "vs_truth"), Binding::output(&id("synchronisation"), "vs_truth"))
+            }),
         };
         model::add_model(self, g, &src)
     }

@@ -28,6 +28,8 @@ pub struct Sources {
     pub truth_poses: Option<Binding>,
     /// `capture.truth`, for synthetic actors.
     pub truth: Option<Binding>,
+    /// `calibration.vs_truth` and `synchronisation.vs_truth`, for synthetic actors.
+    pub vs_truth: Option<(Binding, Binding)>,
 }
 
 /// Adds the model nodes of one actor; returns the id of its report node.
@@ -38,29 +40,49 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
     let (relative, meshes) = match (&s.world_poses, &s.pose_file, &s.mesh_file) {
         (Some(poses), _, _) => {
             g.add(b.node(group, "relative").input("poses", poses.clone()))?;
-            let meshes = s.meshes.clone().ok_or_else(|| anyhow!("actor `{group}`: captured poses need the capture's meshes"))?;
+            let meshes = s.meshes.clone().ok_or_else(|| {
+                anyhow!("actor `{group}`: captured poses need the capture's meshes")
+            })?;
             (out("relative", "relative"), meshes)
         }
         (None, Some(p), Some(m)) => {
-            g.add(b.node(group, "import").input("poses", Binding::external(p.clone())).input("mesh", Binding::external(m.clone())))?;
+            g.add(
+                b.node(group, "import")
+                    .input("poses", Binding::external(p.clone()))
+                    .input("mesh", Binding::external(m.clone())),
+            )?;
             (out("import", "relative"), out("import", "meshes"))
         }
-        _ => return Err(anyhow!("actor `{group}` has neither world poses nor a pose file with a mesh")),
+        _ => {
+            return Err(anyhow!(
+                "actor `{group}` has neither world poses nor a pose file with a mesh"
+            ));
+        }
     };
     g.add(b.node(group, "log").input("relative", relative))?;
     let se3 = out("log", "se3");
     g.add(b.node(group, "pca").input("se3", se3.clone()))?;
-    let mut n = b.node(group, "nlpca").input("se3", se3.clone());
+    let mut n = b
+        .node(group, "nlpca")
+        .input("se3", se3.clone())
+        .input("meshes", meshes.clone());
     if let Some(t) = &s.truth {
         n = n.input("truth", t.clone());
     }
     g.add(n)?;
-    let mut r = b.node(group, "reduction").input("se3", se3.clone()).input("models", out("nlpca", "models")).input("meshes", meshes.clone());
+    let mut r = b
+        .node(group, "reduction")
+        .input("se3", se3.clone())
+        .input("models", out("nlpca", "models"))
+        .input("meshes", meshes.clone());
     if let Some(t) = &s.truth {
         r = r.input("truth", t.clone());
     }
     g.add(r)?;
-    g.add(b.node(group, "bounds").input("params", out("reduction", "params")))?;
+    g.add(
+        b.node(group, "bounds")
+            .input("params", out("reduction", "params")),
+    )?;
     let mut e = b
         .node(group, "evaluation")
         .input("se3", se3)
@@ -77,8 +99,12 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
         e = e.input("truth", t.clone());
     }
     g.add(e)?;
+    let mut report = b.node(group, "report");
+    if let Some((c, y)) = &s.vs_truth {
+        report = report.input("calibration_vs_truth", c.clone()).input("synchronisation_vs_truth", y.clone());
+    }
     g.add(
-        b.node(group, "report")
+        report
             .input("pca", out("pca", "pca"))
             .input("models", out("nlpca", "models"))
             .input("nu_selection", out("nlpca", "nu_selection"))
@@ -100,7 +126,10 @@ pub fn add_compare(b: &Builder<'_>, g: &mut Graph, reports: &[(String, String)])
     let mut n = b.node(ALL, "compare");
     for (actor, report) in reports {
         let group = report.split('/').next().unwrap_or(actor);
-        n = n.input(&format!("errors.{actor}"), Binding::output(&format!("{group}/evaluation"), "errors"));
+        n = n.input(
+            &format!("errors.{actor}"),
+            Binding::output(&format!("{group}/evaluation"), "errors"),
+        );
     }
     g.add(n)?;
     Ok(())

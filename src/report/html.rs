@@ -3,7 +3,10 @@
 
 /// Escapes `&`, `<`, `>` and `"`.
 pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// An HTML table from a header and rows of cell texts (escaped).
@@ -63,6 +66,10 @@ mod tests {
         let t = table(&["k", "mean"], &[vec!["1".into(), "0.5".into()]]);
         assert!(t.contains("<th>mean</th>") && t.contains("<td>0.5</td>"));
         let p = page("R <1>", &figure("fig5", "PCA vs NLPCA"));
-        assert!(p.contains("<title>R &lt;1&gt;</title>") && p.contains("fig5.png") && p.contains("fig5.svg"));
+        assert!(
+            p.contains("<title>R &lt;1&gt;</title>")
+                && p.contains("fig5.png")
+                && p.contains("fig5.svg")
+        );
     }
 }

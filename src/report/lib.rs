@@ -21,8 +21,16 @@ static FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 /// Registers the embedded font as "sans-serif" (idempotent).
 pub fn register_fonts() -> Result<()> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
-    if ok { Ok(()) } else { Err(anyhow!("the embedded DejaVu Sans font could not be registered")) }
+    let ok = *ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(anyhow!(
+            "the embedded DejaVu Sans font could not be registered"
+        ))
+    }
 }
 
 /// A rendered figure.
@@ -161,49 +169,101 @@ fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &Chart) -> Re
         }
     }
     let mut b = ChartBuilder::on(&root);
-    b.caption(&c.title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(60);
+    b.caption(&c.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60);
     if c.log_y {
-        let lo = c.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| *v > 0.0).fold(f64::INFINITY, f64::min);
+        let lo = c
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .filter(|v| *v > 0.0)
+            .fold(f64::INFINITY, f64::min);
         let lo = if lo.is_finite() { lo * 0.5 } else { 1e-3 };
-        let mut ch = b.build_cartesian_2d(x0..x1, (lo..y1.max(lo * 10.0)).log_scale()).map_err(err)?;
-        ch.configure_mesh().x_desc(c.x_label.as_str()).y_desc(c.y_label.as_str()).label_style(("sans-serif", 13)).draw().map_err(err)?;
+        let mut ch = b
+            .build_cartesian_2d(x0..x1, (lo..y1.max(lo * 10.0)).log_scale())
+            .map_err(err)?;
+        ch.configure_mesh()
+            .x_desc(c.x_label.as_str())
+            .y_desc(c.y_label.as_str())
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
         for s in &c.series {
             let col = color(s.color);
             let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
-            let a = ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled()))).map_err(err)?;
+            let a = ch
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
+                .map_err(err)?;
             if !s.label.is_empty() {
-                a.label(s.label.as_str()).legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
+                a.label(s.label.as_str())
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
             }
-            ch.draw_series(LineSeries::new(pts, col.stroke_width(2))).map_err(err)?;
+            ch.draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                .map_err(err)?;
         }
-        ch.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(err)?;
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
     } else {
         let mut ch = b.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
-        ch.configure_mesh().x_desc(c.x_label.as_str()).y_desc(c.y_label.as_str()).label_style(("sans-serif", 13)).draw().map_err(err)?;
+        ch.configure_mesh()
+            .x_desc(c.x_label.as_str())
+            .y_desc(c.y_label.as_str())
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
         for s in &c.series {
             let col = color(s.color);
-            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
             let anno = match s.mark {
-                Mark::Line => ch.draw_series(LineSeries::new(pts, col.stroke_width(2))).map_err(err)?,
+                Mark::Line => ch
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                    .map_err(err)?,
                 Mark::Polygon => {
                     let mut closed = pts.clone();
                     if let Some(f) = pts.first() {
                         closed.push(*f);
                     }
-                    ch.draw_series(LineSeries::new(closed, col.stroke_width(2))).map_err(err)?
+                    ch.draw_series(LineSeries::new(closed, col.stroke_width(2)))
+                        .map_err(err)?
                 }
-                Mark::Points => ch.draw_series(pts.iter().map(|&p| Circle::new(p, 2, col.mix(0.6).filled()))).map_err(err)?,
+                Mark::Points => ch
+                    .draw_series(
+                        pts.iter()
+                            .map(|&p| Circle::new(p, 2, col.mix(0.6).filled())),
+                    )
+                    .map_err(err)?,
                 Mark::Bars => {
                     let w = 0.35;
-                    ch.draw_series(pts.iter().map(|&(x, y)| Rectangle::new([(x - w, 0.0), (x + w, y)], col.mix(0.8).filled()))).map_err(err)?
+                    ch.draw_series(pts.iter().map(|&(x, y)| {
+                        Rectangle::new([(x - w, 0.0), (x + w, y)], col.mix(0.8).filled())
+                    }))
+                    .map_err(err)?
                 }
             };
             if !s.label.is_empty() {
-                anno.label(s.label.as_str()).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], col.filled()));
+                anno.label(s.label.as_str()).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 4), (x + 16, y + 4)], col.filled())
+                });
             }
         }
         if c.series.iter().any(|s| !s.label.is_empty()) {
-            ch.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(err)?;
+            ch.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()
+                .map_err(err)?;
         }
     }
     root.present().map_err(err)?;
@@ -258,7 +318,12 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         .y_label_area_size(60)
         .build_cartesian_2d(lo..lo + w * n as f64, 0.0..top * 1.08)
         .map_err(err)?;
-    ch.configure_mesh().x_desc(h.x_label.as_str()).y_desc("poses").label_style(("sans-serif", 13)).draw().map_err(err)?;
+    ch.configure_mesh()
+        .x_desc(h.x_label.as_str())
+        .y_desc("poses")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
     for (si, ((label, _), counts)) in h.series.iter().zip(&c).enumerate() {
         let col = color(si);
         ch.draw_series(counts.iter().enumerate().map(|(i, &k)| {
@@ -269,15 +334,22 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         .label(label.as_str())
         .legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], col.mix(0.6).filled()));
     }
-    ch.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(err)?;
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
 
 fn png_bytes(rgb: Vec<u8>) -> Result<Vec<u8>> {
-    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).ok_or_else(|| anyhow!("figure buffer has the wrong size"))?;
+    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb)
+        .ok_or_else(|| anyhow!("figure buffer has the wrong size"))?;
     let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| anyhow!("encoding a PNG: {e}"))?;
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| anyhow!("encoding a PNG: {e}"))?;
     Ok(out.into_inner())
 }
 
@@ -285,20 +357,40 @@ fn png_bytes(rgb: Vec<u8>) -> Result<Vec<u8>> {
 pub fn render_chart(c: &Chart) -> Result<Figure> {
     register_fonts()?;
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    draw_chart(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(), c)?;
+    draw_chart(
+        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
+        c,
+    )?;
     let mut svg = String::new();
-    draw_chart(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), c)?;
-    Ok(Figure { name: c.name.clone(), png: png_bytes(rgb)?, svg })
+    draw_chart(
+        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
+        c,
+    )?;
+    Ok(Figure {
+        name: c.name.clone(),
+        png: png_bytes(rgb)?,
+        svg,
+    })
 }
 
 /// Renders overlaid histograms to PNG and SVG.
 pub fn render_histogram(h: &Histogram) -> Result<Figure> {
     register_fonts()?;
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    draw_histogram(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(), h)?;
+    draw_histogram(
+        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
+        h,
+    )?;
     let mut svg = String::new();
-    draw_histogram(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), h)?;
-    Ok(Figure { name: h.name.clone(), png: png_bytes(rgb)?, svg })
+    draw_histogram(
+        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
+        h,
+    )?;
+    Ok(Figure {
+        name: h.name.clone(),
+        png: png_bytes(rgb)?,
+        svg,
+    })
 }
 
 #[cfg(test)]
@@ -312,9 +404,26 @@ mod tests {
             x_label: "x (mm)".into(),
             y_label: "y (mm)".into(),
             series: vec![
-                Series { label: "line".into(), points: (0..20).map(|i| (i as f64, (i as f64 * 0.3).sin())).collect(), mark: Mark::Line, color: 0 },
-                Series { label: "dots".into(), points: vec![(1.0, 0.5), (2.0, -0.5)], mark: Mark::Points, color: 1 },
-                Series { label: String::new(), points: vec![(0.0, 0.0), (5.0, 0.0), (5.0, 1.0)], mark: Mark::Polygon, color: 2 },
+                Series {
+                    label: "line".into(),
+                    points: (0..20)
+                        .map(|i| (i as f64, (i as f64 * 0.3).sin()))
+                        .collect(),
+                    mark: Mark::Line,
+                    color: 0,
+                },
+                Series {
+                    label: "dots".into(),
+                    points: vec![(1.0, 0.5), (2.0, -0.5)],
+                    mark: Mark::Points,
+                    color: 1,
+                },
+                Series {
+                    label: String::new(),
+                    points: vec![(0.0, 0.0), (5.0, 0.0), (5.0, 1.0)],
+                    mark: Mark::Polygon,
+                    color: 2,
+                },
             ],
             equal_aspect: true,
             log_y: false,
@@ -341,7 +450,10 @@ mod tests {
             name: "h".into(),
             title: "errors".into(),
             x_label: "mm".into(),
-            series: vec![("a".into(), vec![0.1, 0.2, 0.9, 1.0]), ("b".into(), vec![0.5])],
+            series: vec![
+                ("a".into(), vec![0.1, 0.2, 0.9, 1.0]),
+                ("b".into(), vec![0.5]),
+            ],
             bins: 4,
         };
         let c = counts(&h);

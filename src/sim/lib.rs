@@ -31,6 +31,8 @@
 //! fall between frame boundaries, and each frame shows the (interpolated) pose at the start of
 //! its exposure — exactly the layout of `jawkit_capture::TruthSync`.
 
+#![warn(missing_docs)]
+
 pub mod bvh;
 pub mod calib;
 pub mod distortion;
@@ -172,6 +174,10 @@ impl Wiggle {
         }
         Self { waves }
     }
+    /// The first sinusoid alone (reaches ±1 once per period).
+    fn first(&self, t: f64) -> f64 {
+        (self.waves[0][0] * t + self.waves[0][1]).sin()
+    }
     fn at(&self, t: f64) -> f64 {
         let total: f64 = self.waves.iter().map(|w| w[2]).sum();
         self.waves
@@ -200,7 +206,7 @@ pub struct Simulation {
     board_poses: Vec<Pose>,
     lamps: Vec<DVec3>,
     gains: Vec<f64>,
-    lips: [Wiggle; 2],
+    lips: [Wiggle; 4],
     tongue: [Wiggle; 3],
     init: cap::InitYaml,
 }
@@ -375,6 +381,8 @@ impl Simulation {
         let lips = [
             Wiggle::new(&mut srng, 30.0, 140.0),
             Wiggle::new(&mut srng, 30.0, 140.0),
+            Wiggle::new(&mut srng, 30.0, 90.0),
+            Wiggle::new(&mut srng, 30.0, 90.0),
         ];
         let tongue = [
             Wiggle::new(&mut srng, 40.0, 160.0),
@@ -479,8 +487,16 @@ impl Simulation {
         // Lips open wide enough around the first tracked frame for the clicks.
         let bump = (-((tau - init) / 8.0).powi(2)).exp();
         let occ = self.actor.noise.occlusion.clamp(0.0, 1.0);
-        let upper_gap = (6.0 - 5.0 * occ + 5.0 * self.lips[0].at(tau)).max(4.5 * bump);
-        let lower_gap = (6.0 - 5.0 * occ + 5.0 * self.lips[1].at(tau)).max(4.5 * bump);
+        // Episodes in which a lip slides over the incisal edge (the boundary of interest):
+        // whenever an episode curve passes a threshold that drops as `occlusion` grows.
+        let threshold = 0.6 - 0.4 * occ;
+        let episode = |w: &Wiggle| ((w.first(tau) - threshold) / (1.0 - threshold)).clamp(0.0, 1.0);
+        // Near the init frame, blend each gap up to at least 4.5 mm.
+        let open_init = |g: f64| g + (4.5 - g).max(0.0) * bump;
+        let upper_gap =
+            open_init(7.0 - 4.0 * occ + 4.0 * self.lips[0].at(tau) - 10.0 * episode(&self.lips[2]));
+        let lower_gap =
+            open_init(7.0 - 4.0 * occ + 4.0 * self.lips[1].at(tau) - 10.0 * episode(&self.lips[3]));
         let tongue_offset = DVec3::new(
             2.5 * self.tongue[0].at(tau),
             -3.0 + 5.0 * self.tongue[1].at(tau),
@@ -789,7 +805,8 @@ impl Simulation {
                 "world_from_head": {"q": [self.world_from_head.rotation.w, self.world_from_head.rotation.x, self.world_from_head.rotation.y, self.world_from_head.rotation.z], "t": self.world_from_head.translation.to_array()},
                 "noise": self.actor.noise,
                 "tissue": {"ellipse_centre": [tis.xc, tis.yc], "semi_axes": [tis.a, tis.b], "corner_angle_deg": tis.corner_angle.to_degrees(),
-                           "upper_gap_mm": "6 - 5 occlusion + 5 w1(t), >= 4.5 near the init frame", "lower_gap_mm": "6 - 5 occlusion + 5 w2(t)",
+                           "upper_gap_mm": "7 - 4 occlusion + 4 w1(t) - 10 episode(w3(t)), >= 4.5 near the init frame", "lower_gap_mm": "7 - 4 occlusion + 4 w2(t) - 10 episode(w4(t))",
+                           "episode": "clamp((sin(2 pi t / T + phase) - (0.6 - 0.4 occlusion)) / (0.4 + 0.4 occlusion), 0, 1), T in 30..90 frames",
                            "gap_meaning": "lip line distance beyond the incisal edge; negative covers the incisal edge (boundary of interest)"},
             }),
         );

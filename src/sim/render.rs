@@ -3,8 +3,9 @@
 //! Work is confined to a region of interest: the conservative pixel box of every surface that
 //! can show teeth, tongue or the mouth opening (box corners projected with this crate's own
 //! camera model, plus a margin). Inside it every pixel centre gets a ray; pixels whose label
-//! differs from a 4-neighbour's are re-sampled 4×4 (adaptive supersampling), which sets both
-//! the anti-aliased colour and the mask coverage (teeth where ≥ half the samples are teeth).
+//! differs from a 4-neighbour's are re-sampled (adaptive supersampling: 3×3 next to teeth, 2×2
+//! elsewhere), which sets both the anti-aliased colour and the mask coverage (teeth where most
+//! samples are teeth).
 //! Outside it only smooth skin and background remain, so the video is shaded on a 4-pixel grid
 //! and interpolated bilinearly.
 
@@ -44,7 +45,8 @@ pub struct View {
     pub rays: usize,
 }
 
-const SUB: usize = 4;
+/// Samples per axis on pixels at a teeth edge (3×3: the mask takes the majority of 9).
+const SUB: usize = 3;
 
 /// Conservative pixel region that can contain teeth, tongue or the mouth opening.
 pub fn region_of_interest(
@@ -204,13 +206,9 @@ pub fn render_view(
                 let gl = |ii: usize, jj: usize| grid_label[jj * gx.len() + ii];
                 let l = gl(i, j);
                 if gl(i + 1, j) != l || gl(i, j + 1) != l || gl(i + 1, j + 1) != l {
-                    // A silhouette crosses this cell: shade the pixel itself, 2×2 supersampled.
-                    let mut acc = DVec3::ZERO;
-                    for (sx, sy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                        acc += sample(x as f64 + sx, y as f64 + sy).1;
-                    }
-                    rays += 4;
-                    let c = acc / 4.0;
+                    // A silhouette (face outline) crosses this cell: shade the pixel itself.
+                    let c = sample(x as f64, y as f64).1;
+                    rays += 1;
                     view.rgb[y * w + x] = [c.x as f32, c.y as f32, c.z as f32];
                     continue;
                 }
@@ -254,7 +252,7 @@ pub fn render_view(
                     }
                     continue;
                 }
-                // Edges that touch teeth decide mask pixels: 4×4 samples. Other edges (lip,
+                // Edges that touch teeth decide mask pixels: 3×3 samples. Other edges (lip,
                 // skin, tongue) only need anti-aliasing in the video: 2×2, or none for masks.
                 let teeth = |l: Label| matches!(l, Label::Upper | Label::Lower);
                 let near_teeth = teeth(l)
@@ -283,9 +281,8 @@ pub fn render_view(
                     }
                 }
                 rays += sub * sub;
-                let half = sub * sub / 2;
-                view.upper[idx] = nu >= half;
-                view.lower[idx] = nl >= half;
+                view.upper[idx] = 2 * nu > sub * sub;
+                view.lower[idx] = 2 * nl > sub * sub;
                 if video {
                     let c = acc / (sub * sub) as f64;
                     view.rgb[idx] = [c.x as f32, c.y as f32, c.z as f32];

@@ -59,22 +59,22 @@ impl Transfer {
     }
 }
 
-/// Mean over pixels of `table[value]`, from an exact histogram (so the result does not depend
-/// on summation order) of channel `channel` of interleaved `raw` data.
-fn mean_of_channel(raw: &[u8], channels: usize, channel: usize, table: &[f64; 256]) -> f64 {
-    let mut hist = [0u64; 256];
-    for px in raw.chunks_exact(channels) {
-        hist[px[channel] as usize] += 1;
+/// Fixed-point scale of the linearisation table: integer sums are exact and fast, so the mean
+/// does not depend on summation order; the quantisation (2⁻¹⁶ of a grey level) is negligible.
+const FIXED: f64 = 65536.0;
+
+/// Per-channel means of the linearised values of the first `N` channels of interleaved `raw`
+/// data with `stride` channels per pixel.
+fn channel_means<const N: usize>(raw: &[u8], stride: usize, table: &[f64; 256]) -> [f64; N] {
+    let fixed: [u64; 256] = std::array::from_fn(|i| (table[i] * FIXED).round() as u64);
+    let mut sums = [0u64; N];
+    for px in raw.chunks_exact(stride) {
+        for c in 0..N {
+            sums[c] += fixed[px[c] as usize];
+        }
     }
-    let n: u64 = hist.iter().sum();
-    if n == 0 {
-        return 0.0;
-    }
-    hist.iter()
-        .zip(table)
-        .map(|(&c, &t)| c as f64 * t)
-        .sum::<f64>()
-        / n as f64
+    let n = (raw.len() / stride) as f64;
+    sums.map(|s| if n == 0.0 { 0.0 } else { s as f64 / FIXED / n })
 }
 
 /// Mean linear light of an 8-bit grey image with the default [`Transfer`], in `[0, 255]`;
@@ -85,21 +85,20 @@ pub fn mean_intensity_of_image(img: &GrayImage) -> f64 {
 
 /// Mean linear light of an 8-bit grey image, in `[0, 255]`.
 pub fn mean_intensity_of_image_with(img: &GrayImage, transfer: Transfer) -> f64 {
-    mean_of_channel(img.as_raw(), 1, 0, &transfer.table())
+    channel_means::<1>(img.as_raw(), 1, &transfer.table())[0]
 }
 
 /// Mean linear luminance of any decoded image, in `[0, 255]`: each channel is linearised, then
 /// weighted with Rec. 709 luma. Images of more than 8 bits are reduced to 8 bits first.
 pub fn mean_intensity_of_dynamic(img: &DynamicImage, transfer: Transfer) -> f64 {
     let table = transfer.table();
-    let rgb = |raw: &[u8], ch: usize| -> f64 {
-        (0..3)
-            .map(|c| LUMA[c] * mean_of_channel(raw, ch, c, &table))
-            .sum()
+    let rgb = |raw: &[u8], stride: usize| -> f64 {
+        let m = channel_means::<3>(raw, stride, &table);
+        LUMA[0] * m[0] + LUMA[1] * m[1] + LUMA[2] * m[2]
     };
     match img {
-        DynamicImage::ImageLuma8(g) => mean_of_channel(g.as_raw(), 1, 0, &table),
-        DynamicImage::ImageLumaA8(g) => mean_of_channel(g.as_raw(), 2, 0, &table),
+        DynamicImage::ImageLuma8(g) => channel_means::<1>(g.as_raw(), 1, &table)[0],
+        DynamicImage::ImageLumaA8(g) => channel_means::<1>(g.as_raw(), 2, &table)[0],
         DynamicImage::ImageRgb8(c) => rgb(c.as_raw(), 3),
         DynamicImage::ImageRgba8(c) => rgb(c.as_raw(), 4),
         other => rgb(other.to_rgb8().as_raw(), 3),
@@ -137,7 +136,7 @@ mod tests {
     fn linear_grey_mean_is_exact() {
         let mut g = GrayImage::from_pixel(4, 2, Luma([10]));
         g.put_pixel(0, 0, Luma([90]));
-        assert_eq!(mean_intensity_of_image_with(&g, Transfer::Linear), 20.0);
+        assert!((mean_intensity_of_image_with(&g, Transfer::Linear) - 20.0).abs() < 1e-4);
         assert_eq!(mean_intensity_of_image(&GrayImage::new(0, 0)), 0.0);
     }
 
@@ -183,14 +182,14 @@ mod tests {
         let m = mean_intensity_of_dynamic(&img, Transfer::Linear);
         let expect =
             (8.0 * (0.2126 * 200.0 + 0.7152 * 100.0 + 0.0722 * 50.0) + 0.7152 * 255.0) / 9.0;
-        assert!((m - expect).abs() < 1e-9);
+        assert!((m - expect).abs() < 1e-4);
         let g = mean_intensity_of_dynamic(&img, Transfer::Gamma(2.2));
         let t = Transfer::Gamma(2.2);
         let expect = (8.0
             * (0.2126 * t.to_linear(200) + 0.7152 * t.to_linear(100) + 0.0722 * t.to_linear(50))
             + 0.7152 * 255.0)
             / 9.0;
-        assert!((g - expect).abs() < 1e-9);
+        assert!((g - expect).abs() < 1e-4);
     }
 
     #[test]
@@ -206,7 +205,9 @@ mod tests {
             })
             .collect();
         let m = mean_intensities(&paths, Transfer::Linear).unwrap();
-        assert_eq!(m, (0..12).map(|i| i as f64 * 10.0).collect::<Vec<_>>());
+        for (i, v) in m.iter().enumerate() {
+            assert!((v - i as f64 * 10.0).abs() < 1e-4, "{i}: {v}");
+        }
         let bad = dir.path().join("000005.png");
         std::fs::write(&bad, b"nope").unwrap();
         let err = format!(

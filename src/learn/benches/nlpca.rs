@@ -3,9 +3,12 @@
 //! Synthetic 833 × 6 data (three rotations in rad, three translations in mm) on a curved
 //! 3-parameter manifold: an opening a ∈ [0, 1] along a curved path, a lateral shift b whose
 //! range shrinks as the mouth opens, and a protrusion c, plus 0.01 Gaussian-ish noise. Trains
-//! k = 1..6 with the default settings (in parallel, as the stage does) and prints the wall time
-//! and E_H per k; then, one model at a time, compares both optimisers at the same 3000-iteration
-//! cap. Run with `cargo bench -p jawkit-learn --bench nlpca` (release profile).
+//! k = 1..6 with the default optimiser and with Scholz's conjugate gradient (each set in
+//! parallel, as the stage does) and prints wall seconds, CPU seconds and E_H per k; then, one
+//! model at a time, compares the default, plain L-BFGS (`NlpcaConfig::fast`) and conjugate
+//! gradient. Run with `cargo bench -p jawkit-learn --bench nlpca` (release profile).
+//! `NLPCA_BENCH_CG=0` skips conjugate gradient, `NLPCA_BENCH_KS=2,5` limits the per-k part
+//! (`NLPCA_BENCH_KS=` skips it), `NLPCA_BENCH_SEED=1` changes the weight seed.
 
 use std::time::Instant;
 
@@ -57,25 +60,36 @@ fn process_cpu_seconds() -> f64 {
 
 fn main() {
     let data = jaw_like(833, 1);
-    println!("NLPCA bench: 833 x 6 jaw-like data, nu = 0.001, 3000 iterations, seed 0");
+    let seed: u64 = std::env::var("NLPCA_BENCH_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    println!(
+        "NLPCA bench: 833 x 6 jaw-like data, nu = 0.001, at most 3000 iterations, seed {seed}"
+    );
     println!("rayon threads: {}", rayon::current_num_threads());
-    // NLPCA_BENCH_CG=0 skips the (slow) conjugate-gradient runs.
     let with_cg = std::env::var("NLPCA_BENCH_CG").map_or(true, |v| v != "0");
-    let mut sets: Vec<(&str, Vec<NlpcaConfig>)> = vec![(
-        "L-BFGS, NlpcaConfig::fast",
-        (1..=6).map(NlpcaConfig::fast).collect(),
+    let config = |k: usize, optimiser: Optimiser| NlpcaConfig {
+        seed,
+        optimiser,
+        ..NlpcaConfig::new(k)
+    };
+    let mut sets: Vec<(&str, Optimiser)> = vec![(
+        "default (L-BFGS m = 60, early stop)",
+        NlpcaConfig::DEFAULT_OPTIMISER,
     )];
     if with_cg {
         sets.push((
-            "conjugate gradient, NlpcaConfig::new (default)",
-            (1..=6).map(NlpcaConfig::new).collect(),
+            "conjugate gradient + golden section",
+            Optimiser::ConjugateGradient,
         ));
     }
-    for (name, configs) in &sets {
+    for (name, opt) in &sets {
+        let configs: Vec<NlpcaConfig> = (1..=6).map(|k| config(k, *opt)).collect();
         let t = Instant::now();
         let cpu = process_cpu_seconds();
         let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-        let models = Nlpca::train_all(&data, configs);
+        let models = Nlpca::train_all(&data, &configs);
         let total = t.elapsed().as_secs_f64();
         let cpu = process_cpu_seconds() - cpu;
         println!(
@@ -95,34 +109,36 @@ fn main() {
             );
         }
     }
-    println!();
-    println!("optimisers compared, one training at a time (3000 iterations each):");
-    println!(
-        "{:>2} {:>20} {:>8} {:>8} {:>12} {:>6} {:>7}",
-        "k", "optimiser", "wall s", "CPU s", "E_H", "iters", "evals"
-    );
     let ks: Vec<usize> = std::env::var("NLPCA_BENCH_KS")
         .ok()
         .map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect())
         .unwrap_or_else(|| (1..=6).collect());
+    if ks.is_empty() {
+        return;
+    }
+    println!();
+    println!("optimisers compared, one training at a time (at most 3000 iterations each):");
+    println!(
+        "{:>2} {:>24} {:>8} {:>8} {:>12} {:>6} {:>7}",
+        "k", "optimiser", "wall s", "CPU s", "E_H", "iters", "evals"
+    );
+    let mut opts = vec![
+        ("default", NlpcaConfig::DEFAULT_OPTIMISER),
+        ("L-BFGS m = 10 (fast)", Optimiser::Lbfgs { memory: 10 }),
+    ];
+    if with_cg {
+        opts.push(("CG + golden section", Optimiser::ConjugateGradient));
+    }
     for &k in &ks {
-        for opt in [
-            Optimiser::Lbfgs { memory: 10 },
-            Optimiser::ConjugateGradient,
-        ] {
-            let mut cfg = NlpcaConfig::new(k);
-            cfg.optimiser = opt;
+        for (name, opt) in &opts {
+            let cfg = config(k, *opt);
             let t = Instant::now();
             let cpu = thread_cpu_seconds();
             let m = Nlpca::train(&data, &cfg).expect("training failed");
             let s = t.elapsed().as_secs_f64();
             let cpu = thread_cpu_seconds() - cpu;
-            let name = match opt {
-                Optimiser::Lbfgs { .. } => "L-BFGS (m = 10)",
-                Optimiser::ConjugateGradient => "CG + golden section",
-            };
             println!(
-                "{k:>2} {name:>20} {s:>8.2} {cpu:>8.2} {:>12.6} {:>6} {:>7}",
+                "{k:>2} {name:>24} {s:>8.2} {cpu:>8.2} {:>12.6} {:>6} {:>7}",
                 m.report.hierarchical_error, m.report.iterations, m.report.evaluations
             );
         }

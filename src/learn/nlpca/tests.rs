@@ -143,7 +143,7 @@ fn nlpca1_follows_an_arc_that_pca1_cannot() {
     let pca = Pca::fit(&data).unwrap();
     let pca_max = max_error(&data, |x| pca.reconstruct(x, 1).unwrap());
     let mut cfg = NlpcaConfig::fast(1);
-    cfg.iterations = 1500;
+    cfg.iterations = 1000;
     let m = Nlpca::train(&data, &cfg).unwrap();
     let nl_max = max_error(&data, |x| m.reconstruct(x).unwrap());
     assert!(
@@ -387,4 +387,74 @@ fn vectorised_and_baseline_paths_agree_bitwise() {
     let f2 = batch.evaluate_body(&w, Some(&mut g2));
     assert_eq!(f1.to_bits(), f2.to_bits());
     assert!(g1.iter().zip(&g2).all(|(a, b)| a.to_bits() == b.to_bits()));
+}
+
+#[test]
+fn default_reaches_conjugate_gradients_error() {
+    // The default optimiser (long-memory L-BFGS with early stopping) must reach Scholz's
+    // conjugate gradient's hierarchical error (within 0.2 %) on a small k = 3 problem, for two
+    // seeds, with far fewer evaluations (here: at most 1000 iterations, about 1200
+    // evaluations, against conjugate gradient's 300 iterations, about 6300 evaluations; the
+    // full 3000-iteration comparison is the bench's).
+    let data = surface(60, 4, 5);
+    for seed in [0, 1] {
+        let mut cfg = NlpcaConfig::new(3);
+        cfg.seed = seed;
+        cfg.iterations = 1000;
+        let fast = Nlpca::train(&data, &cfg).unwrap();
+        cfg.optimiser = Optimiser::ConjugateGradient;
+        cfg.iterations = 300;
+        let cg = Nlpca::train(&data, &cfg).unwrap();
+        assert!(
+            fast.report.hierarchical_error <= 1.002 * cg.report.hierarchical_error,
+            "seed {seed}: default {:?} vs CG {:?}",
+            fast.report,
+            cg.report
+        );
+        assert!(fast.report.evaluations * 3 < cg.report.evaluations);
+    }
+}
+
+#[test]
+fn restarting_settings_are_validated_and_deterministic() {
+    let data = surface(60, 4, 2);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 300;
+    cfg.optimiser = Optimiser::LbfgsRestarting {
+        memory: 10,
+        window: 40,
+        stall_tolerance: 1e-3,
+        restarts: 2,
+        kick: 0.05,
+    };
+    let a = Nlpca::train(&data, &cfg).unwrap();
+    let b = Nlpca::train(&data, &cfg).unwrap();
+    assert_eq!(a.to_params(), b.to_params());
+    assert_eq!(a.report, b.report);
+    for bad in [
+        Optimiser::LbfgsRestarting {
+            memory: 0,
+            window: 10,
+            stall_tolerance: 1e-5,
+            restarts: 0,
+            kick: 0.0,
+        },
+        Optimiser::LbfgsRestarting {
+            memory: 5,
+            window: 10,
+            stall_tolerance: f64::NAN,
+            restarts: 0,
+            kick: 0.0,
+        },
+        Optimiser::LbfgsRestarting {
+            memory: 5,
+            window: 10,
+            stall_tolerance: 1e-5,
+            restarts: 1,
+            kick: -1.0,
+        },
+    ] {
+        cfg.optimiser = bad;
+        assert!(Nlpca::train(&data, &cfg).is_err(), "{bad:?} accepted");
+    }
 }

@@ -7,7 +7,6 @@
 
 use std::time::Instant;
 
-use glam::DVec3;
 use jawkit_actor::{PassageKind, generate, preset};
 use jawkit_geometry::se3;
 use jawkit_learn::{Nlpca, NlpcaConfig, Pca};
@@ -28,7 +27,11 @@ fn main() -> anyhow::Result<()> {
     let iterations: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(3000);
     let t = Instant::now();
     let truth = generate(&preset(&name)?, frames, 1)?;
-    println!("{name}: {frames} frames generated in {:.2} s; rayon threads {}", t.elapsed().as_secs_f64(), rayon::current_num_threads());
+    println!(
+        "{name}: {frames} frames generated in {:.2} s; rayon threads {}",
+        t.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
     let rel = truth.relative_poses();
     let reps = 200;
     let t = Instant::now();
@@ -36,10 +39,14 @@ fn main() -> anyhow::Result<()> {
     for _ in 0..reps {
         xs = se3::log_many(std::hint::black_box(&rel));
     }
-    println!("log map of {} poses: {:.4} ms", rel.len(), t.elapsed().as_secs_f64() * 1e3 / reps as f64);
+    println!(
+        "log map of {} poses: {:.4} ms",
+        rel.len(),
+        t.elapsed().as_secs_f64() * 1e3 / reps as f64
+    );
+
     let pts = &truth.mandible.positions;
     let lm = truth.landmarks;
-
     let plan = Plan {
         max_k: 6,
         select_k: 5,
@@ -51,29 +58,56 @@ fn main() -> anyhow::Result<()> {
         optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
     };
     let t = Instant::now();
-    let out = plan.run(&xs)?;
-    println!("NLPCA plan ({} trainings + {} for nu): {:.2} s; nu = {}", out.models.len(), plan.nu_candidates.len(), t.elapsed().as_secs_f64(), out.nu);
+    let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(pts, a, b);
+    let out = plan.run(&xs, &score)?;
+    println!(
+        "NLPCA plan ({} trainings + {} for nu): {:.2} s; nu = {}",
+        out.models.len(),
+        plan.nu_candidates.len(),
+        t.elapsed().as_secs_f64(),
+        out.nu
+    );
     for s in &out.nu_scores {
-        println!("  nu {:>8}: heldout {:.4e} train {:.4e}", s.nu, s.heldout, s.train);
+        println!(
+            "  nu {:>8}: heldout {:.4} mm, train {:.4} mm",
+            s.nu, s.heldout, s.train
+        );
     }
     let pca = Pca::fit(&xs)?;
     println!("singular values {:?}", pca.singular_values);
     println!("std             {:?}", pca.standard_deviations());
     for k in 1..=6 {
-        let rp: Vec<Xi> = xs.iter().map(|x| v(pca.reconstruct(x, k).unwrap())).collect();
+        let rp: Vec<Xi> = xs
+            .iter()
+            .map(|x| v(pca.reconstruct(x, k).unwrap()))
+            .collect();
         let m = &out.kept(k).unwrap().model;
         let rn: Vec<Xi> = xs.iter().map(|x| v(m.reconstruct(x).unwrap())).collect();
-        let (a, b) = (Stats::of(&pose_errors(pts, &xs, &rp)), Stats::of(&pose_errors(pts, &xs, &rn)));
-        println!("k={k}: PCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm", a.mean, a.max, b.mean, b.max);
+        let (a, b) = (
+            Stats::of(&pose_errors(pts, &xs, &rp)),
+            Stats::of(&pose_errors(pts, &xs, &rn)),
+        );
+        println!(
+            "k={k}: PCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm",
+            a.mean, a.max, b.mean, b.max
+        );
     }
     let t = Instant::now();
     let mut kept_rig = None;
     for tr in out.models.iter().filter(|t| t.k == 5) {
-        let part = NlpcaConfig { iterations, seed: tr.seed, weight_decay: out.nu, ..NlpcaConfig::new(1) };
-        let rig = Rig::build(&tr.model, &xs, &part, DVec3::from(lm.incisal))?;
+        let part = NlpcaConfig {
+            iterations,
+            seed: tr.seed,
+            weight_decay: out.nu,
+            ..NlpcaConfig::new(1)
+        };
+        let rig = Rig::build(&tr.model, &xs, &part, lm.incisal)?;
         let rec: Vec<Xi> = xs.iter().map(|x| rig.decode(rig.encode(x))).collect();
         let s = Stats::of(&pose_errors(pts, &xs, &rec));
-        println!("seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, swapped {}", tr.seed, tr.kept, s.mean, s.max, tr.model.report.objective, rig.swapped);
+        println!(
+            "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, swapped {}",
+            tr.seed, tr.kept, s.mean, s.max, tr.model.report.objective, rig.swapped
+        );
         if tr.kept {
             kept_rig = Some(rig);
         }
@@ -82,10 +116,27 @@ fn main() -> anyhow::Result<()> {
     let rig = kept_rig.unwrap();
     for (hidden, nu) in [(16, 1e-5), (24, 1e-6)] {
         let t = Instant::now();
-        let refined = RefinedRig::fit(&rig, &xs, &RefineConfig { hidden, weight_decay: nu, iterations: 2000, seed: 1 })?;
-        let rec: Vec<Xi> = xs.iter().map(|x| refined.decode(refined.encode(x))).collect();
+        let refined = RefinedRig::fit(
+            &rig,
+            &xs,
+            &RefineConfig {
+                hidden,
+                weight_decay: nu,
+                iterations: 2000,
+                seed: 1,
+            },
+        )?;
+        let rec: Vec<Xi> = xs
+            .iter()
+            .map(|x| refined.decode(refined.encode(x)))
+            .collect();
         let s = Stats::of(&pose_errors(pts, &xs, &rec));
-        println!("refined h={hidden} nu={nu}: {:.3}/{:.3} mm ({:.2} s)", s.mean, s.max, t.elapsed().as_secs_f64());
+        println!(
+            "refined h={hidden} nu={nu}: {:.3}/{:.3} mm ({:.2} s)",
+            s.mean,
+            s.max,
+            t.elapsed().as_secs_f64()
+        );
     }
 
     // Opening.
@@ -96,13 +147,37 @@ fn main() -> anyhow::Result<()> {
         .flat_map(|p| (p.first..=p.last).map(|i| xs[i]))
         .collect();
     let p1 = Pca::fit(&open)?;
-    let cfgs: Vec<NlpcaConfig> = (1..=5).map(|s| NlpcaConfig { iterations, seed: s, weight_decay: out.nu, ..NlpcaConfig::new(1) }).collect();
-    let n1 = Nlpca::train_all(&open, &cfgs).into_iter().map(|m| m.unwrap()).min_by(|a, b| a.report.objective.total_cmp(&b.report.objective)).unwrap();
-    let rp: Vec<Xi> = open.iter().map(|x| v(p1.reconstruct(x, 1).unwrap())).collect();
+    let cfgs: Vec<NlpcaConfig> = (1..=5)
+        .map(|s| NlpcaConfig {
+            iterations,
+            seed: s,
+            weight_decay: out.nu,
+            ..NlpcaConfig::new(1)
+        })
+        .collect();
+    let n1 = Nlpca::train_all(&open, &cfgs)
+        .into_iter()
+        .map(|m| m.unwrap())
+        .min_by(|a, b| a.report.objective.total_cmp(&b.report.objective))
+        .unwrap();
+    let rp: Vec<Xi> = open
+        .iter()
+        .map(|x| v(p1.reconstruct(x, 1).unwrap()))
+        .collect();
     let rn: Vec<Xi> = open.iter().map(|x| v(n1.reconstruct(x).unwrap())).collect();
-    let (a, b) = (Stats::of(&pose_errors(pts, &open, &rp)), Stats::of(&pose_errors(pts, &open, &rn)));
-    println!("opening ({} frames): PCA-1 {:.3}/{:.3}  NLPCA-1 {:.3}/{:.3} mm", open.len(), a.mean, a.max, b.mean, b.max);
-    let c = [DVec3::from(lm.condyle_left), DVec3::from(lm.condyle_right)];
+    let (a, b) = (
+        Stats::of(&pose_errors(pts, &open, &rp)),
+        Stats::of(&pose_errors(pts, &open, &rn)),
+    );
+    println!(
+        "opening ({} frames): PCA-1 {:.3}/{:.3}  NLPCA-1 {:.3}/{:.3} mm",
+        open.len(),
+        a.mean,
+        a.max,
+        b.mean,
+        b.max
+    );
+    let c = [lm.condyle_left, lm.condyle_right];
     let em = SampledEminence::from_truth(&xs, &c);
     for (name, rec) in [("PCA-1", &rp), ("NLPCA-1", &rn)] {
         let g: Vec<f64> = mode_gaps(rec, &c, &em).into_iter().flatten().collect();
@@ -111,17 +186,28 @@ fn main() -> anyhow::Result<()> {
             .iter()
             .flat_map(|x| {
                 let [l, r] = condyle_positions(x, &c);
-                [truth.joint.left.clearance(l), truth.joint.right.clearance(r)]
+                [
+                    truth.joint.left.clearance(l),
+                    truth.joint.right.clearance(r),
+                ]
             })
             .collect();
         let e = GapStats::of(&exact);
-        println!("{name} condyle gap (sampled): mean|g| {:.3} max|g| {:.3} above {:.3} below {:.3}; (eminence clearance): mean|g| {:.3} max|g| {:.3}", s.mean_abs, s.max_abs, s.max_above, s.max_below, e.mean_abs, e.max_abs);
+        println!(
+            "{name} condyle gap (sampled): mean|g| {:.3} max|g| {:.3} above {:.3} below {:.3}; (eminence clearance): mean|g| {:.3} max|g| {:.3}",
+            s.mean_abs, s.max_abs, s.max_above, s.max_below, e.mean_abs, e.max_abs
+        );
     }
 
     // Bounds and synthesis.
     let d: Vec<[f64; 3]> = xs.iter().map(|x| rig.encode(x)).collect();
     let b = Bounds::new(&d, 0.12)?;
-    println!("d1 range {:?}, areas {:.4} {:.4}", b.d1_range(), b.lateral.area(), b.protrusive.area());
+    println!(
+        "d1 range {:?}, areas {:.4} {:.4}",
+        b.d1_range(),
+        b.lateral.area(),
+        b.protrusive.area()
+    );
     let (with, without) = bounds::draw(&b, &d, 1000, 1)?;
     let nn = Nearest::new(pts, &xs);
     let t = Instant::now();
@@ -131,6 +217,9 @@ fn main() -> anyhow::Result<()> {
         let s = Stats::of(&dist);
         println!("synthesis {name} bounds: {:.3}/{:.3} mm", s.mean, s.max);
     }
-    println!("synthesis nearest search {:.2} s", t.elapsed().as_secs_f64());
+    println!(
+        "synthesis nearest search {:.2} s",
+        t.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -349,3 +349,25 @@ fn the_flash_darkens_every_camera_at_its_offset() {
         "{drops:?}"
     );
 }
+
+#[test]
+fn lips_cover_the_incisal_edges_at_times_and_clear_them_at_others() {
+    let s = sim(300, (160, 90), 13);
+    let gaps: Vec<f64> = (s.preroll()..s.frame_count())
+        .map(|k| {
+            let t = s.placement_at(k as f64).tissue;
+            t.upper_gap.min(t.lower_gap)
+        })
+        .collect();
+    let covered = gaps.iter().filter(|&&g| g < 0.0).count();
+    let open = gaps.iter().filter(|&&g| g > 3.0).count();
+    assert!(
+        covered > 0,
+        "no frame has a lip over an incisal edge (boundary of interest)"
+    );
+    assert!(
+        open > gaps.len() / 3,
+        "lips rarely clear the teeth: {open} of {} frames",
+        gaps.len()
+    );
+}

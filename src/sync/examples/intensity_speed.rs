@@ -48,6 +48,23 @@ fn main() -> anyhow::Result<()> {
     );
     for (name, paths) in [("png", &pngs), ("jpg", &jpgs)] {
         let t = Instant::now();
+        let decoded: Vec<_> = paths.iter().map(image::open).collect::<Result<_, _>>()?;
+        let decode_only = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        for img in &decoded {
+            std::hint::black_box(jawkit_sync::mean_intensity_of_dynamic(
+                img,
+                jawkit_sync::Transfer::default(),
+            ));
+        }
+        let mean_only = t.elapsed().as_secs_f64();
+        drop(decoded);
+        println!(
+            "  {name}: decode alone, 1 thread: {:.2} ms/frame; mean of decoded: {:.2} ms/frame",
+            1000.0 * decode_only / frames as f64,
+            1000.0 * mean_only / frames as f64
+        );
+        let t = Instant::now();
         let m = jawkit_sync::mean_intensities(paths, jawkit_sync::Transfer::default())?;
         let s = t.elapsed().as_secs_f64();
         println!(
