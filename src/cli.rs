@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use jawkit_engine::lock::WhenBusy;
-use jawkit_engine::{Engine, Graph, NodeStatus, OutputKind, Reporter, RunOptions, RunSummary, Staleness};
+use jawkit_engine::{
+    Engine, Graph, NodeStatus, OutputKind, Reporter, RunOptions, RunSummary, Staleness,
+};
 
 use crate::pipeline;
 use crate::workflow::Workflow;
@@ -153,8 +155,14 @@ pub struct CalibrateArgs {
 }
 
 fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
-    let (a, b) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT"))?;
-    let p = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{s}` is not WIDTHxHEIGHT"));
+    let (a, b) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("`{s}` is not WIDTHxHEIGHT"))
+    };
     Ok((p(a)?, p(b)?))
 }
 
@@ -183,9 +191,22 @@ pub fn main(cli: Cli) -> Result<i32> {
         Command::Simulate(a) => simulate(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Gc { wf } => gc(&wf),
-        Command::Show { stage, output, actor, rows, wf } => show(&wf, &stage, output.as_deref(), actor.as_deref(), rows),
+        Command::Show {
+            stage,
+            output,
+            actor,
+            rows,
+            wf,
+        } => show(&wf, &stage, output.as_deref(), actor.as_deref(), rows),
         Command::Stages { markdown } => {
-            print!("{}", if markdown { stages_markdown() } else { stages_text() });
+            print!(
+                "{}",
+                if markdown {
+                    stages_markdown()
+                } else {
+                    stages_text()
+                }
+            );
             Ok(0)
         }
     }
@@ -197,30 +218,54 @@ fn load(wf: &WorkflowArgs) -> Result<(Workflow, Graph)> {
     Ok((w, g))
 }
 
-fn select(w: &Workflow, g: &Graph, actors: &[String], until: Option<&str>) -> Result<Option<BTreeSet<String>>> {
+fn select(
+    w: &Workflow,
+    g: &Graph,
+    actors: &[String],
+    until: Option<&str>,
+) -> Result<Option<BTreeSet<String>>> {
     for a in actors {
         if !w.actors.contains_key(a) {
             let known: Vec<&String> = w.actors.keys().collect();
-            return Err(usage(format!("--actor {a}: no such actor in {} (actors: {known:?})", w.path.display())));
+            return Err(usage(format!(
+                "--actor {a}: no such actor in {} (actors: {known:?})",
+                w.path.display()
+            )));
         }
     }
     if actors.is_empty() && until.is_none() {
         return Ok(None);
     }
-    let groups: Vec<String> = if actors.is_empty() { w.actors.keys().cloned().collect() } else { actors.to_vec() };
+    let groups: Vec<String> = if actors.is_empty() {
+        w.actors.keys().cloned().collect()
+    } else {
+        actors.to_vec()
+    };
     let mut set = BTreeSet::new();
     for grp in &groups {
         match until {
             Some(st) => {
                 let id = format!("{grp}/{st}");
                 if g.node(&id).is_none() {
-                    let have: Vec<&str> =
-                        g.nodes().iter().filter(|n| &n.group == grp).map(|n| n.stage_name()).collect();
-                    return Err(usage(format!("--until {st}: actor `{grp}` has no stage `{st}` (its stages: {})", have.join(", "))));
+                    let have: Vec<&str> = g
+                        .nodes()
+                        .iter()
+                        .filter(|n| &n.group == grp)
+                        .map(|n| n.stage_name())
+                        .collect();
+                    return Err(usage(format!(
+                        "--until {st}: actor `{grp}` has no stage `{st}` (its stages: {})",
+                        have.join(", ")
+                    )));
                 }
                 set.extend(g.upstream(&id));
             }
-            None => set.extend(g.nodes().iter().filter(|n| &n.group == grp).map(|n| n.id.clone())),
+            None => set.extend(
+                g.nodes()
+                    .iter()
+                    .filter(|n| &n.group == grp)
+                    .map(|n| n.id.clone()),
+            ),
         }
     }
     Ok(Some(set))
@@ -238,7 +283,10 @@ fn run(a: RunArgs) -> Result<i32> {
     if !a.quiet {
         print_summary(&summary);
     }
-    let failed: Vec<&RunSummary> = summary.iter().filter(|s| s.status == NodeStatus::Failed).collect();
+    let failed: Vec<&RunSummary> = summary
+        .iter()
+        .filter(|s| s.status == NodeStatus::Failed)
+        .collect();
     for f in &failed {
         eprintln!("error: {}: {}", f.node, f.error.as_deref().unwrap_or(""));
     }
@@ -258,7 +306,10 @@ fn print_summary(s: &[RunSummary]) {
         } else {
             String::new()
         };
-        eprintln!("{:<10} {:<16} {:<8} {:>8.2} s{items}", r.group, r.stage, status, r.seconds);
+        eprintln!(
+            "{:<10} {:<16} {:<8} {:>8.2} s{items}",
+            r.group, r.stage, status, r.seconds
+        );
     }
 }
 
@@ -283,14 +334,25 @@ fn write_summary(p: &Path, s: &[RunSummary]) -> Result<()> {
 
 /// Copies every report folder that this run produced or reused to `reports/`.
 fn publish(engine: &Engine, w: &Workflow, g: &Graph, s: &[RunSummary]) -> Result<()> {
-    for r in s.iter().filter(|r| matches!(r.status, NodeStatus::Ran | NodeStatus::Cached)) {
-        let Some(node) = g.node(&r.node) else { continue };
-        let has_report =
-            node.stage.spec().outputs.iter().any(|o| o.name == "report" && o.kind == OutputKind::Folder);
+    for r in s
+        .iter()
+        .filter(|r| matches!(r.status, NodeStatus::Ran | NodeStatus::Cached))
+    {
+        let Some(node) = g.node(&r.node) else {
+            continue;
+        };
+        let has_report = node
+            .stage
+            .spec()
+            .outputs
+            .iter()
+            .any(|o| o.name == "report" && o.kind == OutputKind::Folder);
         if !has_report {
             continue;
         }
-        let Some(rec) = engine.store.latest(&r.node) else { continue };
+        let Some(rec) = engine.store.latest(&r.node) else {
+            continue;
+        };
         let art = rec.outputs["report"];
         let src = engine.store.artefact_path(&art);
         let dest = pipeline::publish_dir(w, &r.group);
@@ -316,7 +378,9 @@ fn status(wf: &WorkflowArgs, json: bool) -> Result<i32> {
     for s in &st {
         match &s.state {
             Staleness::UpToDate => println!("{:<10} {:<16} up to date", s.group, s.stage),
-            Staleness::Stale(r) => println!("{:<10} {:<16} stale: {}", s.group, s.stage, r.join("; ")),
+            Staleness::Stale(r) => {
+                println!("{:<10} {:<16} stale: {}", s.group, s.stage, r.join("; "))
+            }
         }
     }
     Ok(0)
@@ -328,13 +392,23 @@ fn node_id(w: &Workflow, g: &Graph, stage: &str, actor: Option<&str>) -> Result<
         None if w.actors.len() == 1 => w.actors.keys().next().unwrap().clone(),
         None => {
             let known: Vec<&String> = w.actors.keys().collect();
-            return Err(usage(format!("the workflow has several actors; say which with --actor (one of {known:?})")));
+            return Err(usage(format!(
+                "the workflow has several actors; say which with --actor (one of {known:?})"
+            )));
         }
     };
     let id = format!("{actor}/{stage}");
     if g.node(&id).is_none() {
-        let have: Vec<&str> = g.nodes().iter().filter(|n| n.group == actor).map(|n| n.stage_name()).collect();
-        return Err(usage(format!("actor `{actor}` has no stage `{stage}` (its stages: {})", have.join(", "))));
+        let have: Vec<&str> = g
+            .nodes()
+            .iter()
+            .filter(|n| n.group == actor)
+            .map(|n| n.stage_name())
+            .collect();
+        return Err(usage(format!(
+            "actor `{actor}` has no stage `{stage}` (its stages: {})",
+            have.join(", ")
+        )));
     }
     Ok(id)
 }
@@ -349,20 +423,33 @@ fn explain(wf: &WorkflowArgs, stage: &str, actor: Option<&str>) -> Result<i32> {
     Ok(0)
 }
 
-fn show(wf: &WorkflowArgs, stage: &str, output: Option<&str>, actor: Option<&str>, rows: usize) -> Result<i32> {
+fn show(
+    wf: &WorkflowArgs,
+    stage: &str,
+    output: Option<&str>,
+    actor: Option<&str>,
+    rows: usize,
+) -> Result<i32> {
     let (w, g) = load(wf)?;
     let id = node_id(&w, &g, stage, actor)?;
     let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
     let Some(rec) = engine.store.latest(&id) else {
-        anyhow::bail!("`{id}` has not run in {} yet; run `jawkit run --until {stage}`", w.store.display());
+        anyhow::bail!(
+            "`{id}` has not run in {} yet; run `jawkit run --until {stage}`",
+            w.store.display()
+        );
     };
     let name = match output {
         Some(o) => o.to_string(),
-        None => g.node(&id).unwrap().stage.spec().outputs[0].name.to_string(),
+        None => g.node(&id).unwrap().stage.spec().outputs[0]
+            .name
+            .to_string(),
     };
     let Some(a) = rec.outputs.get(&name) else {
         let have: Vec<&String> = rec.outputs.keys().collect();
-        return Err(usage(format!("`{id}` has no output `{name}` (outputs: {have:?})")));
+        return Err(usage(format!(
+            "`{id}` has no output `{name}` (outputs: {have:?})"
+        )));
     };
     let p = engine.store.artefact_path(a);
     if a.kind == OutputKind::Folder {
@@ -379,7 +466,12 @@ fn show(wf: &WorkflowArgs, stage: &str, output: Option<&str>, actor: Option<&str
 fn arrow_cast_display(t: &arrow_array::RecordBatch) -> Result<String> {
     use arrow_array::Array;
     let mut out = String::new();
-    let names: Vec<String> = t.schema().fields().iter().map(|f| f.name().clone()).collect();
+    let names: Vec<String> = t
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect();
     out.push_str(&names.join("\t"));
     out.push('\n');
     for r in 0..t.num_rows() {
@@ -398,7 +490,14 @@ fn arrow_cast_display(t: &arrow_array::RecordBatch) -> Result<String> {
                     a.value(r).to_string()
                 } else if let Some(a) = any.downcast_ref::<arrow_array::StringArray>() {
                     let v = a.value(r);
-                    if v.len() > 40 { format!("{}…", &v[..v.char_indices().nth(40).map_or(v.len(), |x| x.0)]) } else { v.to_string() }
+                    if v.len() > 40 {
+                        format!(
+                            "{}…",
+                            &v[..v.char_indices().nth(40).map_or(v.len(), |x| x.0)]
+                        )
+                    } else {
+                        v.to_string()
+                    }
                 } else {
                     format!("<{} bytes>", c.get_array_memory_size() / c.len().max(1))
                 }
@@ -412,9 +511,16 @@ fn arrow_cast_display(t: &arrow_array::RecordBatch) -> Result<String> {
 
 fn simulate(a: SimulateArgs) -> Result<i32> {
     if a.out.exists() && std::fs::read_dir(&a.out)?.next().is_some() {
-        return Err(usage(format!("--out {}: the folder is not empty; give a new or empty folder", a.out.display())));
+        return Err(usage(format!(
+            "--out {}: the folder is not empty; give a new or empty folder",
+            a.out.display()
+        )));
     }
-    let mut opts = jawkit_sim::SimOptions { seed: a.seed, subframe: a.subframe, ..Default::default() };
+    let mut opts = jawkit_sim::SimOptions {
+        seed: a.seed,
+        subframe: a.subframe,
+        ..Default::default()
+    };
     if let Some(f) = a.frames {
         opts.frames = f;
     }
@@ -433,7 +539,11 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     .with_context(|| format!("writing the capture folder {}", a.out.display()))?;
     bar.finish();
     if !a.quiet {
-        eprintln!("wrote {} in {:.1} s", a.out.display(), t0.elapsed().as_secs_f64());
+        eprintln!(
+            "wrote {} in {:.1} s",
+            a.out.display(),
+            t0.elapsed().as_secs_f64()
+        );
     }
     Ok(0)
 }
@@ -500,13 +610,22 @@ pub fn stages_markdown() -> String {
         let sp = st.spec();
         let ins: Vec<String> = sp.inputs.iter().map(|i| format!("`{}`", i.name)).collect();
         let outs: Vec<String> = sp.outputs.iter().map(|o| format!("`{}`", o.name)).collect();
-        s.push_str(&format!("| `{}` | {} | {} | {} |\n", sp.name, sp.doc, ins.join(", "), outs.join(", ")));
+        s.push_str(&format!(
+            "| `{}` | {} | {} | {} |\n",
+            sp.name,
+            sp.doc,
+            ins.join(", "),
+            outs.join(", ")
+        ));
     }
     s.push_str("\n| parameter | default | meaning |\n|---|---|---|\n");
     for st in crate::stages::all() {
         let sp = st.spec();
         for p in sp.params {
-            s.push_str(&format!("| `params.{}.{}` | `{}` | {} |\n", sp.name, p.name, p.default, p.doc));
+            s.push_str(&format!(
+                "| `params.{}.{}` | `{}` | {} |\n",
+                sp.name, p.name, p.default, p.doc
+            ));
         }
     }
     s
@@ -518,10 +637,18 @@ fn stages_text() -> String {
         let sp = st.spec();
         s.push_str(&format!("{} (v{}): {}\n", sp.name, sp.version, sp.doc));
         for i in sp.inputs {
-            s.push_str(&format!("  reads  {:<18} {}{}\n", i.name, i.doc, if i.optional { " (optional)" } else { "" }));
+            s.push_str(&format!(
+                "  reads  {:<18} {}{}\n",
+                i.name,
+                i.doc,
+                if i.optional { " (optional)" } else { "" }
+            ));
         }
         for p in sp.params {
-            s.push_str(&format!("  param  {:<18} = {:<10} {}\n", p.name, p.default, p.doc));
+            s.push_str(&format!(
+                "  param  {:<18} = {:<10} {}\n",
+                p.name, p.default, p.doc
+            ));
         }
         for o in sp.outputs {
             s.push_str(&format!("  writes {:<18} {}\n", o.name, o.doc));

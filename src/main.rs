@@ -8,7 +8,11 @@ fn main() {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.downcast_ref::<jawkit::cli::UsageError>().is_some() { 2 } else { 1 }
+            if e.downcast_ref::<jawkit::cli::UsageError>().is_some() {
+                2
+            } else {
+                1
+            }
         }
     };
     std::process::exit(code);

@@ -85,28 +85,54 @@ impl Workflow {
         for s in sets {
             apply_set(&mut v, s).with_context(|| format!("--set {s}"))?;
         }
-        let raw: Raw = serde_json::from_value(v)
-            .map_err(|e| anyhow!("{}: {e} (see the README's workflow section)", path.display()))?;
+        let raw: Raw = serde_json::from_value(v).map_err(|e| {
+            anyhow!(
+                "{}: {e} (see the README's workflow section)",
+                path.display()
+            )
+        })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let base = if base.as_os_str().is_empty() { PathBuf::from(".") } else { base };
+        let base = if base.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            base
+        };
         let resolve = |p: PathBuf| if p.is_absolute() { p } else { base.join(p) };
         let mut actors = BTreeMap::new();
         if raw.actors.is_empty() {
-            bail!("{}: `actors:` is empty; name at least one actor", path.display());
+            bail!(
+                "{}: `actors:` is empty; name at least one actor",
+                path.display()
+            );
         }
         for (name, a) in raw.actors {
-            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
-                bail!("{}: actor name `{name}` may only use letters, digits, - and _", path.display());
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            {
+                bail!(
+                    "{}: actor name `{name}` may only use letters, digits, - and _",
+                    path.display()
+                );
             }
             let obj = a.as_object().ok_or_else(|| {
-                anyhow!("{}: actors.{name} must be a map with `capture:`, `simulate:` or `poses:`", path.display())
+                anyhow!(
+                    "{}: actors.{name} must be a map with `capture:`, `simulate:` or `poses:`",
+                    path.display()
+                )
             })?;
             let keys: Vec<&str> = obj.keys().map(String::as_str).collect();
             let actor = match keys.as_slice() {
-                ["capture"] => Actor::Capture { path: resolve(path_of(&obj["capture"], path, &name, "capture")?) },
+                ["capture"] => Actor::Capture {
+                    path: resolve(path_of(&obj["capture"], path, &name, "capture")?),
+                },
                 ["simulate"] => Actor::Simulate {
                     params: obj["simulate"].as_object().cloned().ok_or_else(|| {
-                        anyhow!("{}: actors.{name}.simulate must be a map (preset, frames, seed, ...)", path.display())
+                        anyhow!(
+                            "{}: actors.{name}.simulate must be a map (preset, frames, seed, ...)",
+                            path.display()
+                        )
                     })?,
                 },
                 k if k.len() == 2 && k.contains(&"poses") && k.contains(&"mesh") => Actor::Poses {
@@ -141,7 +167,9 @@ fn path_of(v: &serde_json::Value, wf: &Path, actor: &str, key: &str) -> Result<P
 /// Applies one `KEY=VALUE` override: KEY is a dotted path (maps are created as needed), VALUE
 /// is parsed as YAML (`0.2`, `true`, `[640, 360]`, `actor-b`).
 pub fn apply_set(root: &mut serde_json::Value, set: &str) -> Result<()> {
-    let (key, value) = set.split_once('=').ok_or_else(|| anyhow!("expected KEY=VALUE"))?;
+    let (key, value) = set
+        .split_once('=')
+        .ok_or_else(|| anyhow!("expected KEY=VALUE"))?;
     let value: serde_json::Value =
         serde_norway::from_str(value).with_context(|| format!("`{value}` is not a YAML value"))?;
     let parts: Vec<&str> = key.split('.').collect();
@@ -153,9 +181,12 @@ pub fn apply_set(root: &mut serde_json::Value, set: &str) -> Result<()> {
         if cur.is_null() {
             *cur = serde_json::Value::Object(Default::default());
         }
-        let obj = cur
-            .as_object_mut()
-            .ok_or_else(|| anyhow!("`{}` is not a map, so `{key}` cannot be set", parts[..i].join(".")))?;
+        let obj = cur.as_object_mut().ok_or_else(|| {
+            anyhow!(
+                "`{}` is not a map, so `{key}` cannot be set",
+                parts[..i].join(".")
+            )
+        })?;
         if i + 1 == parts.len() {
             obj.insert(p.to_string(), value);
             return Ok(());
@@ -191,9 +222,18 @@ mod tests {
 
     #[test]
     fn bad_actor_names_the_key() {
-        let e = Workflow::parse("actors:\n  a: {video: x}\n", Path::new("w.yaml"), &[]).unwrap_err();
-        assert!(format!("{e:#}").contains("actors.a has keys [video]"), "{e:#}");
-        let e = Workflow::parse("actors: {a: {capture: x}}\nextra: 1\n", Path::new("w.yaml"), &[]).unwrap_err();
+        let e =
+            Workflow::parse("actors:\n  a: {video: x}\n", Path::new("w.yaml"), &[]).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("actors.a has keys [video]"),
+            "{e:#}"
+        );
+        let e = Workflow::parse(
+            "actors: {a: {capture: x}}\nextra: 1\n",
+            Path::new("w.yaml"),
+            &[],
+        )
+        .unwrap_err();
         assert!(format!("{e:#}").contains("extra"), "{e:#}");
         let e = apply_set(&mut serde_json::json!({"a": 1}), "a.b=2").unwrap_err();
         assert!(e.to_string().contains("`a` is not a map"), "{e}");

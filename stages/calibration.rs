@@ -24,16 +24,44 @@ static SPEC: StageSpec = StageSpec {
     version: 1,
     doc: "intrinsics, distortion and extrinsics of every camera from the checkerboard views",
     inputs: &[
-        InputSpec { name: "calibration_files", doc: "the checkerboard views (capture.calibration_files)", optional: false },
-        InputSpec { name: "meta", doc: "capture.meta (cameras, board)", optional: false },
-        InputSpec { name: "folder", doc: "the capture folder (location only)", optional: false },
-        InputSpec { name: "truth", doc: "capture.truth, to compare against (synthetic actors)", optional: true },
+        InputSpec {
+            name: "calibration_files",
+            doc: "the checkerboard views (capture.calibration_files)",
+            optional: false,
+        },
+        InputSpec {
+            name: "meta",
+            doc: "capture.meta (cameras, board)",
+            optional: false,
+        },
+        InputSpec {
+            name: "folder",
+            doc: "the capture folder (location only)",
+            optional: false,
+        },
+        InputSpec {
+            name: "truth",
+            doc: "capture.truth, to compare against (synthetic actors)",
+            optional: true,
+        },
     ],
     params: &[],
     outputs: &[
-        OutputSpec { name: "cameras", kind: OutputKind::Table, doc: "per camera: fx, fy, cx, cy, k1..k3, R, t (mm), RMS (px), standard deviations" },
-        OutputSpec { name: "views", kind: OutputKind::Table, doc: "per camera and view: RMS (px), outlier flag, or the reason it was rejected" },
-        OutputSpec { name: "vs_truth", kind: OutputKind::Table, doc: "per camera: intrinsics relative error, rotation error (deg), centre error (mm)" },
+        OutputSpec {
+            name: "cameras",
+            kind: OutputKind::Table,
+            doc: "per camera: fx, fy, cx, cy, k1..k3, R, t (mm), RMS (px), standard deviations",
+        },
+        OutputSpec {
+            name: "views",
+            kind: OutputKind::Table,
+            doc: "per camera and view: RMS (px), outlier flag, or the reason it was rejected",
+        },
+        OutputSpec {
+            name: "vs_truth",
+            kind: OutputKind::Table,
+            doc: "per camera: intrinsics relative error, rotation error (deg), centre error (mm)",
+        },
     ],
 };
 
@@ -55,18 +83,32 @@ impl Stage for Calibration {
         let meta = cx.read_table("meta")?;
         let cfg: CaptureYaml = serde_norway::from_str(&col_str(&meta, "capture_yaml")?[0])?;
         let files = cx.read_table("calibration_files")?;
-        let (cam, shot, path) = (col_str(&files, "camera")?, col_str(&files, "shot")?, col_str(&files, "path")?);
-        let (mut vc, mut vs, mut vr, mut vo, mut vreason) = (vec![], vec![], vec![], vec![], vec![]);
+        let (cam, shot, path) = (
+            col_str(&files, "camera")?,
+            col_str(&files, "shot")?,
+            col_str(&files, "path")?,
+        );
+        let (mut vc, mut vs, mut vr, mut vo, mut vreason) =
+            (vec![], vec![], vec![], vec![], vec![]);
         let cams: Vec<Cam> = if let Some(i) = shot.iter().position(|s| s == "cameras.yaml") {
             let p = root.join(&path[i]);
             let text = std::fs::read_to_string(&p).with_context(|| p.display().to_string())?;
-            let t: TruthCameras = serde_norway::from_str(&text)
-                .map_err(|e| anyhow!("{}: {e}; see docs/capture-format.md for the layout", p.display()))?;
+            let t: TruthCameras = serde_norway::from_str(&text).map_err(|e| {
+                anyhow!(
+                    "{}: {e}; see docs/capture-format.md for the layout",
+                    p.display()
+                )
+            })?;
             check_ready_made(&t, &cfg, &p.display().to_string())?;
             cx.note(&format!("using the ready-made calibration {}", p.display()));
             cfg.cameras
                 .iter()
-                .map(|c| Cam { name: c.clone(), y: t.cameras[c].clone(), rms: f64::NAN, std: [f64::NAN; 4] })
+                .map(|c| Cam {
+                    name: c.clone(),
+                    y: t.cameras[c].clone(),
+                    rms: f64::NAN,
+                    std: [f64::NAN; 4],
+                })
                 .collect()
         } else {
             let [cols, rows] = cfg.board.inner_corners;
@@ -76,7 +118,11 @@ impl Stage for Calibration {
                 .map(|i| {
                     let p = root.join(&path[i]);
                     bar.inc(1);
-                    Ok((cam[i].clone(), shot[i].clone(), jawkit_calib::read_gray(&p)?))
+                    Ok((
+                        cam[i].clone(),
+                        shot[i].clone(),
+                        jawkit_calib::read_gray(&p)?,
+                    ))
                 })
                 .collect::<Result<_>>()?;
             bar.finish();
@@ -86,13 +132,20 @@ impl Stage for Calibration {
             }
             for c in &cfg.cameras {
                 if !views.contains_key(c) {
-                    bail!("camera `{c}` has no checkerboard views in {}", root.join("calibration").join(c).display());
+                    bail!(
+                        "camera `{c}` has no checkerboard views in {}",
+                        root.join("calibration").join(c).display()
+                    );
                 }
             }
-            let rig = jawkit_calib::calibrate_rig(&views, &cfg.cameras[0], cols, rows, cfg.board.square)
-                .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
+            let rig =
+                jawkit_calib::calibrate_rig(&views, &cfg.cameras[0], cols, rows, cfg.board.square)
+                    .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
             for w in &rig.seen_by_one_camera {
-                cx.note(&format!("{}: {} (used for that camera's intrinsics only)", w.view, w.reason));
+                cx.note(&format!(
+                    "{}: {} (used for that camera's intrinsics only)",
+                    w.view, w.reason
+                ));
             }
             rig.cameras
                 .iter()
@@ -131,8 +184,15 @@ impl Stage for Calibration {
                 .collect()
         };
         let col = |f: &dyn Fn(&Cam) -> f64| cams.iter().map(f).collect::<Vec<f64>>();
-        let mut t = TableBuilder::new().str("camera", &cams.iter().map(|c| c.name.clone()).collect::<Vec<_>>());
-        t = t.f64("fx", col(&|c| c.y.fx)).f64("fy", col(&|c| c.y.fy)).f64("cx", col(&|c| c.y.cx)).f64("cy", col(&|c| c.y.cy));
+        let mut t = TableBuilder::new().str(
+            "camera",
+            &cams.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+        );
+        t = t
+            .f64("fx", col(&|c| c.y.fx))
+            .f64("fy", col(&|c| c.y.fy))
+            .f64("cx", col(&|c| c.y.cx))
+            .f64("cy", col(&|c| c.y.cy));
         for (k, name) in ["k1", "k2", "p1", "p2", "k3"].iter().enumerate() {
             t = t.f64(name, col(&|c| c.y.distortion[k]));
         }
@@ -156,20 +216,37 @@ impl Stage for Calibration {
         cx.write_table("cameras", &t.build()?)?;
         cx.write_table(
             "views",
-            &TableBuilder::new().str("camera", &vc).str("view", &vs).f64("rms_px", vr).bool("outlier", vo).str("rejected", &vreason).build()?,
+            &TableBuilder::new()
+                .str("camera", &vc)
+                .str("view", &vs)
+                .f64("rms_px", vr)
+                .bool("outlier", vo)
+                .str("rejected", &vreason)
+                .build()?,
         )?;
 
         // Against the truth, where there is one.
-        let truth_yaml = if cx.has_input("truth") { col_str(&cx.read_table("truth")?, "cameras_yaml")?[0].clone() } else { String::new() };
+        let truth_yaml = if cx.has_input("truth") {
+            col_str(&cx.read_table("truth")?, "cameras_yaml")?[0].clone()
+        } else {
+            String::new()
+        };
         let (mut tc, mut ti, mut tr, mut tcen) = (vec![], vec![], vec![], vec![]);
         if !truth_yaml.is_empty() {
             let truth: TruthCameras = serde_norway::from_str(&truth_yaml)?;
             for c in &cams {
-                let Some(t) = truth.cameras.get(&c.name) else { continue };
-                let rel = [(c.y.fx, t.fx), (c.y.fy, t.fy), (c.y.cx, t.cx), (c.y.cy, t.cy)]
-                    .iter()
-                    .map(|(a, b)| ((a - b) / b).abs())
-                    .fold(0.0, f64::max);
+                let Some(t) = truth.cameras.get(&c.name) else {
+                    continue;
+                };
+                let rel = [
+                    (c.y.fx, t.fx),
+                    (c.y.fy, t.fy),
+                    (c.y.cx, t.cx),
+                    (c.y.cy, t.cy),
+                ]
+                .iter()
+                .map(|(a, b)| ((a - b) / b).abs())
+                .fold(0.0, f64::max);
                 let (a, b): (Pose, Pose) = (c.y.extrinsic(), t.extrinsic());
                 let rot = a.rotation.angle_between(b.rotation).to_degrees();
                 let centre = (a.inverse().translation - b.inverse().translation).length();
@@ -197,15 +274,25 @@ fn check_ready_made(t: &TruthCameras, cfg: &CaptureYaml, file: &str) -> Result<(
             bail!("{file}: camera `{c}` of capture.yaml is missing; add it");
         };
         if y.image_size != cfg.image_size {
-            bail!("{file}: camera `{c}` has image_size {:?} but capture.yaml says {:?}", y.image_size, cfg.image_size);
+            bail!(
+                "{file}: camera `{c}` has image_size {:?} but capture.yaml says {:?}",
+                y.image_size,
+                cfg.image_size
+            );
         }
         if !(y.fx > 0.0 && y.fy > 0.0) || y.distortion.iter().chain(&y.t).any(|v| !v.is_finite()) {
             bail!("{file}: camera `{c}` has non-positive focal lengths or non-finite values");
         }
         let r = jawkit_capture::mat3_from_rows(&y.r);
-        let err = (r.transpose() * r - glam::DMat3::IDENTITY).to_cols_array().iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let err = (r.transpose() * r - glam::DMat3::IDENTITY)
+            .to_cols_array()
+            .iter()
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
         if err > 1e-6 || r.determinant() < 0.0 {
-            bail!("{file}: camera `{c}`: R is not a rotation (|RᵀR − I| = {err:.2e}); give an orthonormal R with det +1");
+            bail!(
+                "{file}: camera `{c}`: R is not a rotation (|RᵀR − I| = {err:.2e}); give an orthonormal R with det +1"
+            );
         }
     }
     Ok(())

@@ -18,17 +18,53 @@ static SPEC: StageSpec = StageSpec {
     name: "capture",
     version: 1,
     doc: "validates a capture folder and lists its parts",
-    inputs: &[InputSpec { name: "folder", doc: "the capture folder", optional: false }],
+    inputs: &[InputSpec {
+        name: "folder",
+        doc: "the capture folder",
+        optional: false,
+    }],
     params: &[],
     outputs: &[
-        OutputSpec { name: "meta", kind: OutputKind::Table, doc: "capture.yaml: actor, fps, cameras, image size, board" },
-        OutputSpec { name: "calibration_files", kind: OutputKind::Table, doc: "camera, shot, path, hash of each checkerboard view" },
-        OutputSpec { name: "video_files", kind: OutputKind::Table, doc: "camera, frame, path, hash of each video frame" },
-        OutputSpec { name: "mask_files", kind: OutputKind::Table, doc: "camera, jaw, frame, path, hash of each mask" },
-        OutputSpec { name: "meshes", kind: OutputKind::Table, doc: "name and OBJ bytes of upper, lower, mandible (or lower), skull" },
-        OutputSpec { name: "init", kind: OutputKind::Table, doc: "init.yaml text" },
-        OutputSpec { name: "truth_poses", kind: OutputKind::Table, doc: "true T_world_from_mesh per frame and jaw (no rows for real captures)" },
-        OutputSpec { name: "truth", kind: OutputKind::Table, doc: "truth/*.yaml texts (empty strings for real captures)" },
+        OutputSpec {
+            name: "meta",
+            kind: OutputKind::Table,
+            doc: "capture.yaml: actor, fps, cameras, image size, board",
+        },
+        OutputSpec {
+            name: "calibration_files",
+            kind: OutputKind::Table,
+            doc: "camera, shot, path, hash of each checkerboard view",
+        },
+        OutputSpec {
+            name: "video_files",
+            kind: OutputKind::Table,
+            doc: "camera, frame, path, hash of each video frame",
+        },
+        OutputSpec {
+            name: "mask_files",
+            kind: OutputKind::Table,
+            doc: "camera, jaw, frame, path, hash of each mask",
+        },
+        OutputSpec {
+            name: "meshes",
+            kind: OutputKind::Table,
+            doc: "name and OBJ bytes of upper, lower, mandible (or lower), skull",
+        },
+        OutputSpec {
+            name: "init",
+            kind: OutputKind::Table,
+            doc: "init.yaml text",
+        },
+        OutputSpec {
+            name: "truth_poses",
+            kind: OutputKind::Table,
+            doc: "true T_world_from_mesh per frame and jaw (no rows for real captures)",
+        },
+        OutputSpec {
+            name: "truth",
+            kind: OutputKind::Table,
+            doc: "truth/*.yaml texts (empty strings for real captures)",
+        },
     ],
 };
 
@@ -39,7 +75,8 @@ impl Stage for CaptureStage {
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let root = cx.input_path("folder")?.to_path_buf();
-        let report = validate(&root).map_err(|e| anyhow!("the capture folder {} is not valid:\n{e}", root.display()))?;
+        let report = validate(&root)
+            .map_err(|e| anyhow!("the capture folder {} is not valid:\n{e}", root.display()))?;
         for w in &report.warnings {
             cx.note(&w.to_string());
         }
@@ -81,7 +118,12 @@ impl Stage for CaptureStage {
         }
         cx.write_table(
             "calibration_files",
-            &TableBuilder::new().str("camera", &cam).str("shot", &shot).str("path", &path).str("hash", &hash).build()?,
+            &TableBuilder::new()
+                .str("camera", &cam)
+                .str("shot", &shot)
+                .str("path", &path)
+                .str("hash", &hash)
+                .build()?,
         )?;
 
         let (mut cam, mut frame, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
@@ -95,10 +137,16 @@ impl Stage for CaptureStage {
         }
         cx.write_table(
             "video_files",
-            &TableBuilder::new().str("camera", &cam).i64("frame", frame).str("path", &path).str("hash", &hash).build()?,
+            &TableBuilder::new()
+                .str("camera", &cam)
+                .i64("frame", frame)
+                .str("path", &path)
+                .str("hash", &hash)
+                .build()?,
         )?;
 
-        let (mut cam, mut jaw, mut frame, mut path, mut hash) = (vec![], vec![], vec![], vec![], vec![]);
+        let (mut cam, mut jaw, mut frame, mut path, mut hash) =
+            (vec![], vec![], vec![], vec![], vec![]);
         for (c, jaws) in &cap.masks {
             for (j, frames) in jaws {
                 for f in frames {
@@ -132,10 +180,20 @@ impl Stage for CaptureStage {
             names.push("skull");
             objs.push(std::fs::read(root.join(s))?);
         }
-        cx.write_table("meshes", &TableBuilder::new().str("name", &names).binary("obj", &objs).build()?)?;
+        cx.write_table(
+            "meshes",
+            &TableBuilder::new()
+                .str("name", &names)
+                .binary("obj", &objs)
+                .build()?,
+        )?;
 
-        let init = std::fs::read_to_string(root.join(&cap.init)).with_context(|| cap.init.clone())?;
-        cx.write_table("init", &TableBuilder::new().str("init_yaml", &[init]).build()?)?;
+        let init =
+            std::fs::read_to_string(root.join(&cap.init)).with_context(|| cap.init.clone())?;
+        cx.write_table(
+            "init",
+            &TableBuilder::new().str("init_yaml", &[init]).build()?,
+        )?;
 
         let rows = match &cap.truth {
             Some(t) => jawkit_capture::read_poses_parquet(&root.join(&t.poses))?,

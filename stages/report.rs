@@ -798,27 +798,35 @@ impl Stage for Report {
 
 /// The `calibration.vs_truth` and `synchronisation.vs_truth` entries of summary.json.
 fn vs_truth(cx: &Context<'_>) -> Result<(Option<Value>, Option<Value>)> {
-    let max = |v: Vec<f64>| v.into_iter().filter(|x| x.is_finite()).fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
+    let max = |v: Vec<f64>| {
+        v.into_iter()
+            .filter(|x| x.is_finite())
+            .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))))
+    };
     let calib = if cx.has_input("calibration_vs_truth") {
         let t = cx.read_table("calibration_vs_truth")?;
-        (t.num_rows() > 0).then(|| -> Result<Value> {
-            Ok(json!({
-                "intrinsics_rel_err_max": max(col_f64(&t, "intrinsics_rel_err")?),
-                "rotation_deg_max": max(col_f64(&t, "rotation_deg")?),
-                "centre_mm_max": max(col_f64(&t, "centre_mm")?),
-            }))
-        }).transpose()?
+        (t.num_rows() > 0)
+            .then(|| -> Result<Value> {
+                Ok(json!({
+                    "intrinsics_rel_err_max": max(col_f64(&t, "intrinsics_rel_err")?),
+                    "rotation_deg_max": max(col_f64(&t, "rotation_deg")?),
+                    "centre_mm_max": max(col_f64(&t, "centre_mm")?),
+                }))
+            })
+            .transpose()?
     } else {
         None
     };
     let sync = if cx.has_input("synchronisation_vs_truth") {
         let t = cx.read_table("synchronisation_vs_truth")?;
-        (t.num_rows() > 0).then(|| -> Result<Value> {
-            Ok(json!({
-                "offsets_exact": col_bool(&t, "exact")?.iter().all(|&e| e),
-                "subframe_err_max": max(col_f64(&t, "subframe_err")?),
-            }))
-        }).transpose()?
+        (t.num_rows() > 0)
+            .then(|| -> Result<Value> {
+                Ok(json!({
+                    "offsets_exact": col_bool(&t, "exact")?.iter().all(|&e| e),
+                    "subframe_err_max": max(col_f64(&t, "subframe_err")?),
+                }))
+            })
+            .transpose()?
     } else {
         None
     };

@@ -6,7 +6,9 @@
 //! simulation resumes where it stopped.
 
 use anyhow::Result;
-use jawkit_engine::{Context, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec, hash::KeyHasher};
+use jawkit_engine::{
+    Context, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec, hash::KeyHasher,
+};
 use jawkit_table::{TableBuilder, col_binary, col_str, read_parquet};
 
 /// The stage.
@@ -18,13 +20,37 @@ static SPEC: StageSpec = StageSpec {
     doc: "renders a synthetic actor through three calibrated cameras into a capture folder",
     inputs: &[],
     params: &[
-        ParamSpec { name: "preset", default: "\"actor-a\"", doc: "actor preset: actor-a, actor-b, actor-c, tiny" },
-        ParamSpec { name: "frames", default: "833", doc: "synchronised frames of the motion script (it always covers the whole range)" },
-        ParamSpec { name: "seed", default: "1", doc: "random seed (noise, clicks, segmentation errors)" },
-        ParamSpec { name: "size", default: "[640, 360]", doc: "video and mask size [width, height] in pixels" },
-        ParamSpec { name: "subframe", default: "true", doc: "simulate sub-frame camera offsets by exposure integration of the flash" },
+        ParamSpec {
+            name: "preset",
+            default: "\"actor-a\"",
+            doc: "actor preset: actor-a, actor-b, actor-c, tiny",
+        },
+        ParamSpec {
+            name: "frames",
+            default: "833",
+            doc: "synchronised frames of the motion script (it always covers the whole range)",
+        },
+        ParamSpec {
+            name: "seed",
+            default: "1",
+            doc: "random seed (noise, clicks, segmentation errors)",
+        },
+        ParamSpec {
+            name: "size",
+            default: "[640, 360]",
+            doc: "video and mask size [width, height] in pixels",
+        },
+        ParamSpec {
+            name: "subframe",
+            default: "true",
+            doc: "simulate sub-frame camera offsets by exposure integration of the flash",
+        },
     ],
-    outputs: &[OutputSpec { name: "folder", kind: OutputKind::Folder, doc: "the capture folder" }],
+    outputs: &[OutputSpec {
+        name: "folder",
+        kind: OutputKind::Folder,
+        doc: "the capture folder",
+    }],
 };
 
 /// The simulator's options from the stage parameters.
@@ -50,14 +76,25 @@ impl Stage for Simulate {
         let (preset, opts) = options(cx)?;
         let sim = jawkit_sim::Simulation::new(&preset, &opts)?;
         let items: Vec<Item> = (0..sim.item_count())
-            .map(|i| Item { id: sim.item_name(i), key: KeyHasher::new("simulate/item").str(&sim.item_name(i)).finish() })
+            .map(|i| Item {
+                id: sim.item_name(i),
+                key: KeyHasher::new("simulate/item")
+                    .str(&sim.item_name(i))
+                    .finish(),
+            })
             .collect();
         let results = cx.items(&items, |it| {
-            let i = items.iter().position(|x| x.id == it.id).expect("item of this run");
+            let i = items
+                .iter()
+                .position(|x| x.id == it.id)
+                .expect("item of this run");
             let files = sim.item_files(i)?;
             let paths: Vec<&str> = files.iter().map(|(p, _)| p.as_str()).collect();
             let bytes: Vec<&[u8]> = files.iter().map(|(_, b)| b.as_slice()).collect();
-            TableBuilder::new().str("path", &paths).binary("bytes", &bytes).build()
+            TableBuilder::new()
+                .str("path", &paths)
+                .binary("bytes", &bytes)
+                .build()
         })?;
         let w = cx.folder_writer("folder")?;
         for (p, b) in sim.static_files()? {

@@ -11,7 +11,9 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context as _, Result, anyhow};
 use jawkit_engine::hash::KeyHasher;
-use jawkit_engine::{Context, InputSpec, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
+use jawkit_engine::{
+    Context, InputSpec, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec,
+};
 use jawkit_table::{TableBuilder, col_f64, col_i64, col_str, read_parquet};
 
 /// The stage.
@@ -22,13 +24,33 @@ static SPEC: StageSpec = StageSpec {
     version: 1,
     doc: "integer and sub-frame offsets of every camera from the flash",
     inputs: &[
-        InputSpec { name: "video_files", doc: "the video frames (capture.video_files)", optional: false },
-        InputSpec { name: "meta", doc: "capture.meta (camera order)", optional: false },
-        InputSpec { name: "folder", doc: "the capture folder (location only)", optional: false },
-        InputSpec { name: "truth", doc: "capture.truth, to compare against (synthetic actors)", optional: true },
+        InputSpec {
+            name: "video_files",
+            doc: "the video frames (capture.video_files)",
+            optional: false,
+        },
+        InputSpec {
+            name: "meta",
+            doc: "capture.meta (camera order)",
+            optional: false,
+        },
+        InputSpec {
+            name: "folder",
+            doc: "the capture folder (location only)",
+            optional: false,
+        },
+        InputSpec {
+            name: "truth",
+            doc: "capture.truth, to compare against (synthetic actors)",
+            optional: true,
+        },
     ],
     params: &[
-        ParamSpec { name: "chunk", default: "64", doc: "frames per cached chunk of intensity reads" },
+        ParamSpec {
+            name: "chunk",
+            default: "64",
+            doc: "frames per cached chunk of intensity reads",
+        },
         ParamSpec {
             name: "gamma",
             default: "2.2",
@@ -36,9 +58,21 @@ static SPEC: StageSpec = StageSpec {
         },
     ],
     outputs: &[
-        OutputSpec { name: "offsets", kind: OutputKind::Table, doc: "per camera: offset (frames), subframe, flashes seen, matched, residual" },
-        OutputSpec { name: "intensity", kind: OutputKind::Table, doc: "per camera and frame: mean intensity (0..1)" },
-        OutputSpec { name: "vs_truth", kind: OutputKind::Table, doc: "per camera: true and found offset, exact (bool), sub-frame error (frames)" },
+        OutputSpec {
+            name: "offsets",
+            kind: OutputKind::Table,
+            doc: "per camera: offset (frames), subframe, flashes seen, matched, residual",
+        },
+        OutputSpec {
+            name: "intensity",
+            kind: OutputKind::Table,
+            doc: "per camera and frame: mean intensity (0..1)",
+        },
+        OutputSpec {
+            name: "vs_truth",
+            kind: OutputKind::Table,
+            doc: "per camera: true and found offset, exact (bool), sub-frame error (frames)",
+        },
     ],
 };
 
@@ -51,17 +85,26 @@ impl Stage for Synchronisation {
         let chunk: usize = cx.param("chunk")?;
         let transfer = jawkit_sync::intensity::Transfer::Gamma(cx.param("gamma")?);
         let root = cx.input_path("folder")?.to_path_buf();
-        let cameras: Vec<String> =
-            col_str(&cx.read_table("meta")?, "cameras")?[0].split(',').map(str::to_string).collect();
+        let cameras: Vec<String> = col_str(&cx.read_table("meta")?, "cameras")?[0]
+            .split(',')
+            .map(str::to_string)
+            .collect();
         let files = cx.read_table("video_files")?;
-        let (cam, frame, path, hash) =
-            (col_str(&files, "camera")?, col_i64(&files, "frame")?, col_str(&files, "path")?, col_str(&files, "hash")?);
+        let (cam, frame, path, hash) = (
+            col_str(&files, "camera")?,
+            col_i64(&files, "frame")?,
+            col_str(&files, "path")?,
+            col_str(&files, "hash")?,
+        );
         // Chunks of `chunk` consecutive frames of one camera.
         let mut chunks: Vec<(String, Vec<usize>)> = Vec::new();
         for c in &cameras {
             let rows: Vec<usize> = (0..cam.len()).filter(|&i| &cam[i] == c).collect();
             if rows.is_empty() {
-                return Err(anyhow!("camera `{c}` has no video frames in {}", root.join("video").join(c).display()));
+                return Err(anyhow!(
+                    "camera `{c}` has no video frames in {}",
+                    root.join("video").join(c).display()
+                ));
             }
             for part in rows.chunks(chunk.max(1)) {
                 chunks.push((c.clone(), part.to_vec()));
@@ -75,16 +118,32 @@ impl Stage for Synchronisation {
                 for &i in rows {
                     k.str(&frame[i].to_string()).str(&hash[i]);
                 }
-                Item { id: format!("{c} frames {}..{}", frame[rows[0]], frame[*rows.last().unwrap()]), key: k.finish() }
+                Item {
+                    id: format!(
+                        "{c} frames {}..{}",
+                        frame[rows[0]],
+                        frame[*rows.last().unwrap()]
+                    ),
+                    key: k.finish(),
+                }
             })
             .collect();
         let results = cx.items(&items, |it| {
-            let (_, rows) = &chunks[items.iter().position(|x| x.id == it.id).expect("item of this run")];
+            let (_, rows) = &chunks[items
+                .iter()
+                .position(|x| x.id == it.id)
+                .expect("item of this run")];
             let mut means = Vec::with_capacity(rows.len());
             for &i in rows {
-                means.push(jawkit_sync::mean_intensity(&root.join(&path[i]), transfer).with_context(|| path[i].clone())?);
+                means.push(
+                    jawkit_sync::mean_intensity(&root.join(&path[i]), transfer)
+                        .with_context(|| path[i].clone())?,
+                );
             }
-            TableBuilder::new().i64("frame", rows.iter().map(|&i| frame[i]).collect()).f64("mean", means).build()
+            TableBuilder::new()
+                .i64("frame", rows.iter().map(|&i| frame[i]).collect())
+                .f64("mean", means)
+                .build()
         })?;
         let mut series: BTreeMap<String, Vec<f64>> = BTreeMap::new();
         let (mut ic, mut ifr, mut im) = (vec![], vec![], vec![]);
@@ -97,8 +156,12 @@ impl Stage for Synchronisation {
                 im.push(m);
             }
         }
-        let r = jawkit_sync::offsets_with_reference(&series, &cameras[0], &jawkit_sync::FlashParams::default())
-            .map_err(|e| anyhow!("synchronising {}: {e}", root.display()))?;
+        let r = jawkit_sync::offsets_with_reference(
+            &series,
+            &cameras[0],
+            &jawkit_sync::FlashParams::default(),
+        )
+        .map_err(|e| anyhow!("synchronising {}: {e}", root.display()))?;
         let g = |m: &BTreeMap<String, f64>, c: &String| m.get(c).copied().unwrap_or(0.0);
         cx.write_table(
             "offsets",
@@ -112,18 +175,36 @@ impl Stage for Synchronisation {
                 .meta("convention", "synchronised frame k = camera frame k + offset; continuous offset = offset + subframe")
                 .build()?,
         )?;
-        cx.write_table("intensity", &TableBuilder::new().str("camera", &ic).i64("frame", ifr).f64("mean", im).build()?)?;
+        cx.write_table(
+            "intensity",
+            &TableBuilder::new()
+                .str("camera", &ic)
+                .i64("frame", ifr)
+                .f64("mean", im)
+                .build()?,
+        )?;
 
-        let truth_yaml =
-            if cx.has_input("truth") { col_str(&cx.read_table("truth")?, "sync_yaml")?[0].clone() } else { String::new() };
+        let truth_yaml = if cx.has_input("truth") {
+            col_str(&cx.read_table("truth")?, "sync_yaml")?[0].clone()
+        } else {
+            String::new()
+        };
         let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
         if !truth_yaml.is_empty() {
             let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
             // Offsets are defined up to a common shift; compare relative to the first camera.
-            let (r0, t0) = (r.offsets[&cameras[0]], t.offsets.get(&cameras[0]).copied().unwrap_or(0));
-            let (rc0, tc0) = (r.continuous_offset(&cameras[0]).unwrap_or(0.0), t.continuous_offset(&cameras[0]).unwrap_or(0.0));
+            let (r0, t0) = (
+                r.offsets[&cameras[0]],
+                t.offsets.get(&cameras[0]).copied().unwrap_or(0),
+            );
+            let (rc0, tc0) = (
+                r.continuous_offset(&cameras[0]).unwrap_or(0.0),
+                t.continuous_offset(&cameras[0]).unwrap_or(0.0),
+            );
             for c in &cameras {
-                let Some(&to) = t.offsets.get(c) else { continue };
+                let Some(&to) = t.offsets.get(c) else {
+                    continue;
+                };
                 tc.push(c.clone());
                 tt.push(to);
                 tf.push(r.offsets[c]);
@@ -144,7 +225,10 @@ impl Stage for Synchronisation {
                 .i64("offset", tf)
                 .bool("exact", te)
                 .f64("subframe_err", ts)
-                .meta("note", "subframe_err is NaN where the capture simulates no sub-frame offsets")
+                .meta(
+                    "note",
+                    "subframe_err is NaN where the capture simulates no sub-frame offsets",
+                )
                 .build()?,
         )
     }

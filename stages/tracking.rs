@@ -13,17 +13,43 @@ static SPEC: StageSpec = StageSpec {
     version: 1,
     doc: "per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering",
     inputs: &[
-        InputSpec { name: "mask_files", doc: "capture.mask_files", optional: false },
-        InputSpec { name: "meshes", doc: "capture.meshes", optional: false },
-        InputSpec { name: "init", doc: "capture.init", optional: false },
-        InputSpec { name: "cameras", doc: "calibration.cameras", optional: false },
-        InputSpec { name: "offsets", doc: "synchronisation.offsets", optional: false },
-        InputSpec { name: "folder", doc: "the capture folder (location only)", optional: false },
+        InputSpec {
+            name: "mask_files",
+            doc: "capture.mask_files",
+            optional: false,
+        },
+        InputSpec {
+            name: "meshes",
+            doc: "capture.meshes",
+            optional: false,
+        },
+        InputSpec {
+            name: "init",
+            doc: "capture.init",
+            optional: false,
+        },
+        InputSpec {
+            name: "cameras",
+            doc: "calibration.cameras",
+            optional: false,
+        },
+        InputSpec {
+            name: "offsets",
+            doc: "synchronisation.offsets",
+            optional: false,
+        },
+        InputSpec {
+            name: "folder",
+            doc: "the capture folder (location only)",
+            optional: false,
+        },
     ],
     params: &[],
-    outputs: &[
-        OutputSpec { name: "poses", kind: OutputKind::Table, doc: "T_world_from_mesh per frame and jaw" },
-    ],
+    outputs: &[OutputSpec {
+        name: "poses",
+        kind: OutputKind::Table,
+        doc: "T_world_from_mesh per frame and jaw",
+    }],
 };
 
 impl Stage for Tracking {

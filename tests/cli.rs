@@ -37,14 +37,21 @@ fn run(wf: &Path, extra: &[&str]) -> (Output, serde_json::Value) {
         .args(extra)
         .output()
         .unwrap();
-    let json = std::fs::read(&summary).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+    let json = std::fs::read(&summary)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
     (out, json)
 }
 
 fn rand_suffix() -> String {
     use std::sync::atomic::{AtomicUsize, Ordering};
     static N: AtomicUsize = AtomicUsize::new(0);
-    format!("{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst))
+    format!(
+        "{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    )
 }
 
 fn statuses(summary: &serde_json::Value) -> BTreeMap<String, String> {
@@ -52,12 +59,21 @@ fn statuses(summary: &serde_json::Value) -> BTreeMap<String, String> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|r| (r["stage"].as_str().unwrap().to_string(), r["status"].as_str().unwrap().to_string()))
+        .map(|r| {
+            (
+                r["stage"].as_str().unwrap().to_string(),
+                r["status"].as_str().unwrap().to_string(),
+            )
+        })
         .collect()
 }
 
 fn ok(o: &Output) {
-    assert!(o.status.success(), "jawkit failed:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "jawkit failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 /// Every node's latest output hashes, from the store's records.
@@ -65,10 +81,14 @@ fn artefacts(store: &Path) -> BTreeMap<String, serde_json::Value> {
     let mut out = BTreeMap::new();
     for e in std::fs::read_dir(store.join("latest")).unwrap() {
         let key = std::fs::read_to_string(e.unwrap().path()).unwrap();
-        let rec: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(store.join("runs").join(format!("{}.json", key.trim()))).unwrap())
-                .unwrap();
-        out.insert(rec["node"].as_str().unwrap().to_string(), rec["outputs"].clone());
+        let rec: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(store.join("runs").join(format!("{}.json", key.trim()))).unwrap(),
+        )
+        .unwrap();
+        out.insert(
+            rec["node"].as_str().unwrap().to_string(),
+            rec["outputs"].clone(),
+        );
     }
     out
 }
@@ -105,7 +125,11 @@ fn killed_run_resumes_without_redoing_finished_items() {
     let deadline = Instant::now() + Duration::from_secs(120);
     let count_items = || -> usize {
         std::fs::read_dir(store.join("items"))
-            .map(|d| d.flatten().map(|s| std::fs::read_dir(s.path()).map(|x| x.count()).unwrap_or(0)).sum())
+            .map(|d| {
+                d.flatten()
+                    .map(|s| std::fs::read_dir(s.path()).map(|x| x.count()).unwrap_or(0))
+                    .sum()
+            })
             .unwrap_or(0)
     };
     while count_items() < 10 {
@@ -125,14 +149,23 @@ fn killed_run_resumes_without_redoing_finished_items() {
     let cached = sim["items_cached"].as_u64().unwrap() as usize;
     let ran = sim["items_ran"].as_u64().unwrap() as usize;
     // Every item recorded before the kill is reused; only the rest is computed.
-    assert!(cached >= before, "cached {cached}, but {before} items were recorded before the kill");
-    assert!(ran > 0, "the killed run had already finished every item ({cached}); make the test actor bigger");
+    assert!(
+        cached >= before,
+        "cached {cached}, but {before} items were recorded before the kill"
+    );
+    assert!(
+        ran > 0,
+        "the killed run had already finished every item ({cached}); make the test actor bigger"
+    );
     // The resumed folder is the same as one made in one go.
     let dir2 = tempfile::tempdir().unwrap();
     let wf2 = workflow(dir2.path(), 160, "");
     let (o, _) = run(&wf2, &["--until", "simulate", "--quiet"]);
     ok(&o);
-    assert_eq!(artefacts(&store)["tiny/simulate"], artefacts(&dir2.path().join(".jawkit/store"))["tiny/simulate"]);
+    assert_eq!(
+        artefacts(&store)["tiny/simulate"],
+        artefacts(&dir2.path().join(".jawkit/store"))["tiny/simulate"]
+    );
 }
 
 #[test]
@@ -155,12 +188,18 @@ fn concurrent_runs_share_the_store_safely() {
     });
     ok(&a);
     ok(&b);
-    let read = |n: &str| -> serde_json::Value { serde_json::from_slice(&std::fs::read(dir.path().join(n)).unwrap()).unwrap() };
+    let read = |n: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.path().join(n)).unwrap()).unwrap()
+    };
     let (sa, sb) = (statuses(&read("a.json")), statuses(&read("b.json")));
     // One did the work; the other waited for the lock and then found it all cached.
     let all = |m: &BTreeMap<String, String>, v: &str| m.values().all(|s| s == v);
-    assert!((all(&sa, "ran") && all(&sb, "cached")) || (all(&sb, "ran") && all(&sa, "cached")), "{sa:?} {sb:?}");
-    let waited = String::from_utf8_lossy(&a.stderr).to_string() + &String::from_utf8_lossy(&b.stderr);
+    assert!(
+        (all(&sa, "ran") && all(&sb, "cached")) || (all(&sb, "ran") && all(&sa, "cached")),
+        "{sa:?} {sb:?}"
+    );
+    let waited =
+        String::from_utf8_lossy(&a.stderr).to_string() + &String::from_utf8_lossy(&b.stderr);
     assert!(waited.contains("another jawkit process"), "{waited}");
 }
 
@@ -169,16 +208,28 @@ fn two_stores_give_byte_identical_artefacts_and_damage_is_recomputed() {
     let d1 = tempfile::tempdir().unwrap();
     let d2 = tempfile::tempdir().unwrap();
     for d in [&d1, &d2] {
-        let (o, _) = run(&workflow(d.path(), 24, ""), &["--until", "capture", "--quiet"]);
+        let (o, _) = run(
+            &workflow(d.path(), 24, ""),
+            &["--until", "capture", "--quiet"],
+        );
         ok(&o);
     }
-    let (s1, s2) = (d1.path().join(".jawkit/store"), d2.path().join(".jawkit/store"));
+    let (s1, s2) = (
+        d1.path().join(".jawkit/store"),
+        d2.path().join(".jawkit/store"),
+    );
     let a1 = artefacts(&s1);
     assert_eq!(a1, artefacts(&s2));
     // Damage one table of the capture stage: the next run notices, recomputes it, and the
     // stages after it stay cached because the recomputed bytes are the same (early cutoff).
-    let h = a1["tiny/capture"]["meta"]["hash"].as_str().unwrap().to_string();
-    let p = s1.join("objects").join(&h[..2]).join(format!("{h}.parquet"));
+    let h = a1["tiny/capture"]["meta"]["hash"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let p = s1
+        .join("objects")
+        .join(&h[..2])
+        .join(format!("{h}.parquet"));
     std::fs::write(&p, b"not parquet").unwrap();
     let (o, s) = run(&d1.path().join("workflow.yaml"), &["--until", "capture"]);
     ok(&o);
@@ -194,18 +245,34 @@ fn bad_input_and_usage_errors_name_what_to_fix() {
     let cap = dir.path().join("cap");
     std::fs::create_dir_all(cap.join("video")).unwrap();
     let wf = dir.path().join("workflow.yaml");
-    std::fs::write(&wf, format!("actors:\n  someone: {{capture: {}}}\n", cap.display())).unwrap();
+    std::fs::write(
+        &wf,
+        format!("actors:\n  someone: {{capture: {}}}\n", cap.display()),
+    )
+    .unwrap();
     let (o, _) = run(&wf, &["--until", "capture"]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("capture.yaml"), "{err}");
 
-    let o = jawkit().args(["run", "--actor", "nobody", "--workflow"]).arg(&wf).output().unwrap();
+    let o = jawkit()
+        .args(["run", "--actor", "nobody", "--workflow"])
+        .arg(&wf)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("nobody"));
 
-    std::fs::write(&wf, "actors:\n  a: {simulate: {preset: tiny}}\nparams:\n  bounds: {alhpa: 0.2}\n").unwrap();
-    let o = jawkit().args(["status", "--workflow"]).arg(&wf).output().unwrap();
+    std::fs::write(
+        &wf,
+        "actors:\n  a: {simulate: {preset: tiny}}\nparams:\n  bounds: {alhpa: 0.2}\n",
+    )
+    .unwrap();
+    let o = jawkit()
+        .args(["status", "--workflow"])
+        .arg(&wf)
+        .output()
+        .unwrap();
     let out = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
     assert!(out.contains("params.bounds.alhpa"), "{out}");
 }

@@ -36,14 +36,20 @@ impl Binding {
     /// A keyed binding to another node's output.
     pub fn output(node: &str, output: &str) -> Self {
         Binding {
-            source: Source::Output { node: node.into(), output: output.into() },
+            source: Source::Output {
+                node: node.into(),
+                output: output.into(),
+            },
             keyed: true,
         }
     }
 
     /// A keyed binding to an external file or folder.
     pub fn external(path: impl Into<PathBuf>) -> Self {
-        Binding { source: Source::External(path.into()), keyed: true }
+        Binding {
+            source: Source::External(path.into()),
+            keyed: true,
+        }
     }
 
     /// The same binding, as a location only.
@@ -104,7 +110,11 @@ impl Node {
         let mut out = serde_json::Map::new();
         for p in spec.params {
             let v: serde_json::Value = serde_json::from_str(p.default).map_err(|e| {
-                anyhow::anyhow!("stage {}: default of `{}` is not JSON: {e}", spec.name, p.name)
+                anyhow::anyhow!(
+                    "stage {}: default of `{}` is not JSON: {e}",
+                    spec.name,
+                    p.name
+                )
             })?;
             out.insert(p.name.to_string(), v);
         }
@@ -115,7 +125,11 @@ impl Node {
                     "params.{}.{k} is not a parameter of stage `{}` (its parameters: {})",
                     spec.name,
                     spec.name,
-                    if known.is_empty() { "none".to_string() } else { known.join(", ") }
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
                 );
             }
             out.insert(k.clone(), v.clone());
@@ -127,7 +141,10 @@ impl Node {
 /// Whether a bound input name belongs to a declared input: the name itself, or `name.KEY` for
 /// an input that takes one binding per key (e.g. `summary.actor-a`, `summary.actor-b`).
 pub fn input_matches(bound: &str, declared: &str) -> bool {
-    bound == declared || bound.strip_prefix(declared).is_some_and(|r| r.starts_with('.') && r.len() > 1)
+    bound == declared
+        || bound
+            .strip_prefix(declared)
+            .is_some_and(|r| r.starts_with('.') && r.len() > 1)
 }
 
 /// A set of nodes with acyclic bindings.
@@ -168,16 +185,28 @@ impl Graph {
             let spec = n.stage.spec();
             for i in spec.inputs {
                 if !i.optional && !n.inputs.keys().any(|k| input_matches(k, i.name)) {
-                    bail!("node `{}`: input `{}` of stage `{}` is not bound", n.id, i.name, spec.name);
+                    bail!(
+                        "node `{}`: input `{}` of stage `{}` is not bound",
+                        n.id,
+                        i.name,
+                        spec.name
+                    );
                 }
             }
             for (name, b) in &n.inputs {
                 if !spec.inputs.iter().any(|i| input_matches(name, i.name)) {
-                    bail!("node `{}`: stage `{}` declares no input `{name}`", n.id, spec.name);
+                    bail!(
+                        "node `{}`: stage `{}` declares no input `{name}`",
+                        n.id,
+                        spec.name
+                    );
                 }
                 if let Source::Output { node, output } = &b.source {
                     let Some(p) = self.node(node) else {
-                        bail!("node `{}`: input `{name}` reads from unknown node `{node}`", n.id);
+                        bail!(
+                            "node `{}`: input `{name}` reads from unknown node `{node}`",
+                            n.id
+                        );
                     };
                     if !p.stage.spec().outputs.iter().any(|o| o.name == output) {
                         bail!("node `{}`: node `{node}` has no output `{output}`", n.id);
@@ -215,9 +244,10 @@ impl Graph {
         loop {
             let before = set.len();
             for n in &self.nodes {
-                if n.inputs.values().any(|b| {
-                    matches!(&b.source, Source::Output { node, .. } if set.contains(node))
-                }) {
+                if n.inputs
+                    .values()
+                    .any(|b| matches!(&b.source, Source::Output { node, .. } if set.contains(node)))
+                {
                     set.insert(n.id.clone());
                 }
             }

@@ -24,7 +24,9 @@ impl Hash {
         let mut h = blake3::Hasher::new();
         let mut buf = vec![0u8; 1 << 16];
         loop {
-            let n = f.read(&mut buf).with_context(|| format!("reading {}", path.display()))?;
+            let n = f
+                .read(&mut buf)
+                .with_context(|| format!("reading {}", path.display()))?;
             if n == 0 {
                 break;
             }
@@ -123,7 +125,10 @@ mod tests {
     #[test]
     fn hex_round_trip_and_known_value() {
         let h = Hash::of_bytes(b"");
-        assert_eq!(h.hex(), "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262");
+        assert_eq!(
+            h.hex(),
+            "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262"
+        );
         assert_eq!(Hash::from_hex(&h.hex()), Some(h));
         assert_eq!(Hash::from_hex("zz"), None);
     }

@@ -10,10 +10,16 @@ use crate::stage::{InputKind, OutputKind, ResolvedInput};
 use crate::store::{Artefact, Store, tree_hash};
 
 /// The key of a node run: stage name, code version, canonical parameters, keyed input hashes.
-pub(crate) fn node_key(node: &Node, params: &serde_json::Value, inputs: &BTreeMap<String, ResolvedInput>) -> Hash {
+pub(crate) fn node_key(
+    node: &Node,
+    params: &serde_json::Value,
+    inputs: &BTreeMap<String, ResolvedInput>,
+) -> Hash {
     let spec = node.stage.spec();
     let mut h = KeyHasher::new("jawkit-engine/node/1");
-    h.str(spec.name).part(&spec.version.to_le_bytes()).str(&canonical(params));
+    h.str(spec.name)
+        .part(&spec.version.to_le_bytes())
+        .str(&canonical(params));
     for (name, i) in inputs {
         if let Some(ih) = &i.hash {
             h.str(name).hash(ih);
@@ -38,7 +44,9 @@ pub(crate) fn resolve_inputs(
     for (name, b) in &node.inputs {
         let r = match &b.source {
             Source::Output { node: up, output } => {
-                let Some(outs) = done.get(up) else { return Ok(Err(up.clone())) };
+                let Some(outs) = done.get(up) else {
+                    return Ok(Err(up.clone()));
+                };
                 let a = outs
                     .get(output)
                     .ok_or_else(|| anyhow!("node `{up}` did not produce output `{output}`"))?;
@@ -54,17 +62,30 @@ pub(crate) fn resolve_inputs(
             }
             Source::External(p) => {
                 let md = std::fs::metadata(p).with_context(|| {
-                    format!("node `{}`: input `{name}`: {} does not exist", node.id, p.display())
+                    format!(
+                        "node `{}`: input `{name}`: {} does not exist",
+                        node.id,
+                        p.display()
+                    )
                 })?;
                 let (kind, content) = if !b.keyed {
-                    let kind = if md.is_dir() { InputKind::Folder } else { InputKind::File };
+                    let kind = if md.is_dir() {
+                        InputKind::Folder
+                    } else {
+                        InputKind::File
+                    };
                     (kind, Hash::of_bytes(p.to_string_lossy().as_bytes()))
                 } else if md.is_dir() {
                     (InputKind::Folder, tree_hash(&store.external_tree(p)?))
                 } else {
                     (InputKind::File, store.file_hash(p)?)
                 };
-                ResolvedInput { hash: b.keyed.then_some(content), content_hash: content, path: p.clone(), kind }
+                ResolvedInput {
+                    hash: b.keyed.then_some(content),
+                    content_hash: content,
+                    path: p.clone(),
+                    kind,
+                }
             }
         };
         out.insert(name.clone(), r);

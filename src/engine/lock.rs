@@ -38,7 +38,11 @@ pub fn lock(store_root: &Path, when_busy: WhenBusy, say: impl Fn(&str)) -> Resul
         Err(TryLockError::WouldBlock) => {
             let holder = std::fs::read_to_string(&p).unwrap_or_default();
             let holder = holder.trim();
-            let who = if holder.is_empty() { String::new() } else { format!(" (pid {holder})") };
+            let who = if holder.is_empty() {
+                String::new()
+            } else {
+                format!(" (pid {holder})")
+            };
             if when_busy == WhenBusy::Fail {
                 bail!(
                     "another jawkit process{who} is using the store {}; wait for it to finish",

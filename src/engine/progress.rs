@@ -18,13 +18,17 @@ impl Reporter {
     /// only warnings.
     pub fn new(quiet: bool) -> Self {
         let tty = std::io::stderr().is_terminal();
-        let multi = (tty && !quiet).then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr()));
+        let multi =
+            (tty && !quiet).then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr()));
         Reporter { quiet, multi }
     }
 
     /// A reporter that prints nothing (for tests).
     pub fn silent() -> Self {
-        Reporter { quiet: true, multi: None }
+        Reporter {
+            quiet: true,
+            multi: None,
+        }
     }
 
     /// Prints a line unless quiet.
@@ -55,9 +59,11 @@ impl Reporter {
         let pb = self.multi.as_ref().map(|m| {
             let pb = m.add(ProgressBar::new(total));
             pb.set_style(
-                ProgressStyle::with_template("{msg:32} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}")
-                    .unwrap()
-                    .progress_chars("=> "),
+                ProgressStyle::with_template(
+                    "{msg:32} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}",
+                )
+                .unwrap()
+                .progress_chars("=> "),
             );
             pb.set_message(label.to_string());
             pb

@@ -70,12 +70,20 @@ impl Engine {
     pub fn open(root: &Path, reporter: Reporter, when_busy: WhenBusy) -> Result<Engine> {
         std::fs::create_dir_all(root)?;
         let l = lock(root, when_busy, |m| reporter.warn(m))?;
-        Ok(Engine { store: Store::open(root)?, reporter, _lock: Some(l) })
+        Ok(Engine {
+            store: Store::open(root)?,
+            reporter,
+            _lock: Some(l),
+        })
     }
 
     /// Opens a store without its lock, for read-only questions (status, explain).
     pub fn open_read_only(root: &Path, reporter: Reporter) -> Result<Engine> {
-        Ok(Engine { store: Store::open(root)?, reporter, _lock: None })
+        Ok(Engine {
+            store: Store::open(root)?,
+            reporter,
+            _lock: None,
+        })
     }
 
     /// Runs the graph (or the selected nodes) and returns one summary per node run.
@@ -100,14 +108,26 @@ impl Engine {
                 error: None,
             };
             match self.run_node(node, &done) {
-                Ok(NodeOutcome::Done { outputs, cached, items_ran, items_cached }) => {
-                    line.status = if cached { NodeStatus::Cached } else { NodeStatus::Ran };
+                Ok(NodeOutcome::Done {
+                    outputs,
+                    cached,
+                    items_ran,
+                    items_cached,
+                }) => {
+                    line.status = if cached {
+                        NodeStatus::Cached
+                    } else {
+                        NodeStatus::Ran
+                    };
                     line.items_ran = items_ran;
                     line.items_cached = items_cached;
                     done.insert(node.id.clone(), outputs);
                 }
                 Ok(NodeOutcome::Blocked(up)) => {
-                    let why = failed.get(&up).cloned().unwrap_or_else(|| "was not run".into());
+                    let why = failed
+                        .get(&up)
+                        .cloned()
+                        .unwrap_or_else(|| "was not run".into());
                     line.error = Some(format!("skipped: `{up}` {why}"));
                     failed.insert(node.id.clone(), format!("was skipped ({up})"));
                 }
@@ -120,7 +140,8 @@ impl Engine {
             }
             line.seconds = t0.elapsed().as_secs_f64();
             if line.status == NodeStatus::Ran {
-                self.reporter.line(&format!("{}: ran in {:.2} s", node.id, line.seconds));
+                self.reporter
+                    .line(&format!("{}: ran in {:.2} s", node.id, line.seconds));
             }
             out.push(line);
         }
@@ -128,7 +149,11 @@ impl Engine {
         Ok(out)
     }
 
-    fn run_node(&self, node: &Node, done: &BTreeMap<String, BTreeMap<String, Artefact>>) -> Result<NodeOutcome> {
+    fn run_node(
+        &self,
+        node: &Node,
+        done: &BTreeMap<String, BTreeMap<String, Artefact>>,
+    ) -> Result<NodeOutcome> {
         let spec = node.stage.spec();
         let params = node.resolved_params()?;
         let inputs = match resolve_inputs(&self.store, node, done)? {
@@ -137,12 +162,24 @@ impl Engine {
         };
         let key = node_key(node, &params, &inputs);
         if let Some(rec) = self.store.run_record(&key) {
-            let complete = spec.outputs.iter().all(|o| rec.outputs.contains_key(o.name));
-            let damaged: Vec<&String> =
-                rec.outputs.iter().filter(|(_, a)| !self.store.verify(a)).map(|(n, _)| n).collect();
+            let complete = spec
+                .outputs
+                .iter()
+                .all(|o| rec.outputs.contains_key(o.name));
+            let damaged: Vec<&String> = rec
+                .outputs
+                .iter()
+                .filter(|(_, a)| !self.store.verify(a))
+                .map(|(n, _)| n)
+                .collect();
             if complete && damaged.is_empty() {
                 self.store.set_latest(&node.id, &key)?;
-                return Ok(NodeOutcome::Done { outputs: rec.outputs, cached: true, items_ran: 0, items_cached: 0 });
+                return Ok(NodeOutcome::Done {
+                    outputs: rec.outputs,
+                    cached: true,
+                    items_ran: 0,
+                    items_cached: 0,
+                });
             }
             for n in damaged {
                 self.reporter.warn(&format!(
@@ -179,7 +216,11 @@ impl Engine {
         }
         for o in spec.outputs {
             if !cx.outputs.contains_key(o.name) {
-                return Err(anyhow!("stage `{}` did not write its output `{}`", spec.name, o.name));
+                return Err(anyhow!(
+                    "stage `{}` did not write its output `{}`",
+                    spec.name,
+                    o.name
+                ));
             }
         }
         let rec = RunRecord {
@@ -188,7 +229,11 @@ impl Engine {
             stage: spec.name.to_string(),
             version: spec.version,
             params,
-            inputs: cx.inputs.iter().filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h))).collect(),
+            inputs: cx
+                .inputs
+                .iter()
+                .filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h)))
+                .collect(),
             outputs: cx.outputs.clone(),
             items: cx.items_used.clone(),
             seconds: t0.elapsed().as_secs_f64(),
@@ -205,6 +250,11 @@ impl Engine {
 }
 
 enum NodeOutcome {
-    Done { outputs: BTreeMap<String, Artefact>, cached: bool, items_ran: usize, items_cached: usize },
+    Done {
+        outputs: BTreeMap<String, Artefact>,
+        cached: bool,
+        items_ran: usize,
+        items_cached: usize,
+    },
     Blocked(String),
 }

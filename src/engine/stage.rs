@@ -125,10 +125,16 @@ impl<'a> Context<'a> {
     /// A parameter, deserialised; the error names `params.<stage>.<name>`.
     pub fn param<T: DeserializeOwned>(&self, name: &str) -> Result<T> {
         let v = self.params.get(name).ok_or_else(|| {
-            anyhow!("stage `{}` reads undeclared parameter `{name}`", self.spec.name)
+            anyhow!(
+                "stage `{}` reads undeclared parameter `{name}`",
+                self.spec.name
+            )
         })?;
         serde_json::from_value(v.clone()).map_err(|e| {
-            anyhow!("params.{}.{name} = {v}: {e}; fix it in workflow.yaml", self.spec.name)
+            anyhow!(
+                "params.{}.{name} = {v}: {e}; fix it in workflow.yaml",
+                self.spec.name
+            )
         })
     }
 
@@ -153,7 +159,11 @@ impl<'a> Context<'a> {
     pub fn input_keys(&self, name: &str) -> Vec<String> {
         self.inputs
             .keys()
-            .filter_map(|k| k.strip_prefix(name).and_then(|r| r.strip_prefix('.')).map(str::to_string))
+            .filter_map(|k| {
+                k.strip_prefix(name)
+                    .and_then(|r| r.strip_prefix('.'))
+                    .map(str::to_string)
+            })
             .collect()
     }
 
@@ -203,7 +213,13 @@ impl<'a> Context<'a> {
         self.declared_output(name, OutputKind::Table)?;
         let bytes = jawkit_table::to_parquet_bytes(batch)?;
         let hash = self.engine.store.put_object(&bytes)?;
-        self.outputs.insert(name.to_string(), Artefact { kind: OutputKind::Table, hash });
+        self.outputs.insert(
+            name.to_string(),
+            Artefact {
+                kind: OutputKind::Table,
+                hash,
+            },
+        );
         Ok(())
     }
 
@@ -217,18 +233,28 @@ impl<'a> Context<'a> {
     pub fn finish_folder(&mut self, name: &str, w: TreeWriter) -> Result<()> {
         self.declared_output(name, OutputKind::Folder)?;
         let hash = self.engine.store.put_tree(w)?;
-        self.outputs.insert(name.to_string(), Artefact { kind: OutputKind::Folder, hash });
+        self.outputs.insert(
+            name.to_string(),
+            Artefact {
+                kind: OutputKind::Folder,
+                hash,
+            },
+        );
         Ok(())
     }
 
     /// A progress bar for long work that is not split into items.
     pub fn progress(&self, what: &str, total: u64) -> Bar {
-        self.engine.reporter.bar(&format!("{} {what}", self.node_id), total)
+        self.engine
+            .reporter
+            .bar(&format!("{} {what}", self.node_id), total)
     }
 
     /// Prints a line (kept out of the way of progress bars).
     pub fn note(&self, msg: &str) {
-        self.engine.reporter.line(&format!("{}: {msg}", self.node_id));
+        self.engine
+            .reporter
+            .line(&format!("{}: {msg}", self.node_id));
     }
 
     /// Runs `work` on every item that has no cached result, in parallel, storing each result
@@ -254,11 +280,16 @@ impl<'a> Context<'a> {
                     .finish()
             })
             .collect();
-        let cached: Vec<Option<Hash>> =
-            keys.par_iter().map(|k| store.cached_item(k)).collect::<Vec<_>>();
+        let cached: Vec<Option<Hash>> = keys
+            .par_iter()
+            .map(|k| store.cached_item(k))
+            .collect::<Vec<_>>();
         let todo: Vec<usize> = (0..items.len()).filter(|&i| cached[i].is_none()).collect();
         let n_cached = items.len() - todo.len();
-        let bar = self.engine.reporter.bar(&format!("{} items", self.node_id), items.len() as u64);
+        let bar = self
+            .engine
+            .reporter
+            .bar(&format!("{} items", self.node_id), items.len() as u64);
         bar.inc(n_cached as u64);
         let fresh: Vec<(usize, Result<Hash>)> = todo
             .par_iter()
@@ -294,6 +325,9 @@ impl<'a> Context<'a> {
             return Err(e);
         }
         self.items_used.extend(keys.iter().copied());
-        Ok(out.into_iter().map(|h| store.object_path(&h.expect("every item done"))).collect())
+        Ok(out
+            .into_iter()
+            .map(|h| store.object_path(&h.expect("every item done")))
+            .collect())
     }
 }

@@ -77,12 +77,16 @@ pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
         let key = node_key(node, &params, &inputs);
         st.key = Some(key);
         let rec = store.run_record(&key);
-        let intact = rec.as_ref().is_some_and(|r| r.outputs.values().all(|a| store.verify(a)));
+        let intact = rec
+            .as_ref()
+            .is_some_and(|r| r.outputs.values().all(|a| store.verify(a)));
         if let (Some(r), true) = (rec, intact) {
             done.insert(node.id.clone(), r.outputs);
         } else {
-            let inputs: BTreeMap<String, Hash> =
-                inputs.iter().filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h))).collect();
+            let inputs: BTreeMap<String, Hash> = inputs
+                .iter()
+                .filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h)))
+                .collect();
             st.state = Staleness::Stale(reasons(
                 store.run_record(&key).is_some(),
                 latest.as_ref(),
@@ -106,10 +110,15 @@ fn reasons(
     if record_exists {
         return vec!["a stored artefact is missing or no longer matches its hash".into()];
     }
-    let Some(l) = latest else { return vec!["it has never run in this store".into()] };
+    let Some(l) = latest else {
+        return vec!["it has never run in this store".into()];
+    };
     let mut r = Vec::new();
     if l.version != version {
-        r.push(format!("the stage's code version changed ({} → {version})", l.version));
+        r.push(format!(
+            "the stage's code version changed ({} → {version})",
+            l.version
+        ));
     }
     let empty = serde_json::Map::new();
     let old = l.params.as_object().unwrap_or(&empty);
@@ -118,16 +127,25 @@ fn reasons(
     for n in names {
         let (a, b) = (old.get(n), new.get(n));
         if a != b {
-            let show = |v: Option<&serde_json::Value>| v.map(canonical).unwrap_or_else(|| "(unset)".into());
-            r.push(format!("parameter `{}` changed: {} → {}", n, show(a), show(b)));
+            let show = |v: Option<&serde_json::Value>| {
+                v.map(canonical).unwrap_or_else(|| "(unset)".into())
+            };
+            r.push(format!(
+                "parameter `{}` changed: {} → {}",
+                n,
+                show(a),
+                show(b)
+            ));
         }
     }
     let names: std::collections::BTreeSet<&String> = l.inputs.keys().chain(inputs.keys()).collect();
     for n in names {
         match (l.inputs.get(n), inputs.get(n)) {
-            (Some(a), Some(b)) if a != b => {
-                r.push(format!("input `{n}` changed (content {} → {})", a.short(), b.short()))
-            }
+            (Some(a), Some(b)) if a != b => r.push(format!(
+                "input `{n}` changed (content {} → {})",
+                a.short(),
+                b.short()
+            )),
             (None, Some(_)) => r.push(format!("input `{n}` is new")),
             (Some(_), None) => r.push(format!("input `{n}` is no longer bound")),
             _ => {}
@@ -147,7 +165,9 @@ pub fn explain(store: &Store, graph: &Graph, node: &str) -> Result<Vec<String>> 
     };
     let mut lines = vec![format!("{}: stage `{}`", st.node, st.stage)];
     match &st.state {
-        Staleness::UpToDate => lines.push("up to date: a cached run with the current key exists and its artefacts verify".into()),
+        Staleness::UpToDate => lines.push(
+            "up to date: a cached run with the current key exists and its artefacts verify".into(),
+        ),
         Staleness::Stale(rs) => {
             lines.push("stale, because:".into());
             lines.extend(rs.iter().map(|r| format!("  - {r}")));
@@ -160,9 +180,16 @@ pub fn explain(store: &Store, graph: &Graph, node: &str) -> Result<Vec<String>> 
         Some(k) => {
             lines.push(format!("latest run:  {}", k.hex()));
             if let Some(r) = store.run_record(&k) {
-                lines.push(format!("  took {:.2} s; parameters {}", r.seconds, canonical(&r.params)));
+                lines.push(format!(
+                    "  took {:.2} s; parameters {}",
+                    r.seconds,
+                    canonical(&r.params)
+                ));
                 for (n, a) in &r.outputs {
-                    lines.push(format!("  output `{n}` → {}", store.artefact_path(a).display()));
+                    lines.push(format!(
+                        "  output `{n}` → {}",
+                        store.artefact_path(a).display()
+                    ));
                 }
             }
         }

@@ -83,7 +83,11 @@ impl TreeWriter {
             std::fs::create_dir_all(parent)?;
         }
         std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
-        let e = TreeEntry { path: rel.to_string(), hash: Hash::of_bytes(bytes), size: bytes.len() as u64 };
+        let e = TreeEntry {
+            path: rel.to_string(),
+            hash: Hash::of_bytes(bytes),
+            size: bytes.len() as u64,
+        };
         self.entries.lock().unwrap().insert(rel.to_string(), e);
         Ok(())
     }
@@ -126,7 +130,10 @@ impl Store {
                 .with_context(|| format!("creating the store folder {}", root.join(d).display()))?;
         }
         let stat_cache = StatCache::load(&root.join("statcache.json"));
-        Ok(Store { root: root.to_path_buf(), stat_cache: Mutex::new(stat_cache) })
+        Ok(Store {
+            root: root.to_path_buf(),
+            stat_cache: Mutex::new(stat_cache),
+        })
     }
 
     /// The store's folder.
@@ -137,7 +144,10 @@ impl Store {
     /// Where a table artefact lives.
     pub fn object_path(&self, h: &Hash) -> PathBuf {
         let hex = h.hex();
-        self.root.join("objects").join(&hex[..2]).join(format!("{hex}.parquet"))
+        self.root
+            .join("objects")
+            .join(&hex[..2])
+            .join(format!("{hex}.parquet"))
     }
 
     /// Stores bytes under their hash (no-op if already there and intact).
@@ -177,7 +187,10 @@ impl Store {
 
     /// Starts writing a folder artefact.
     pub fn tree_writer(&self) -> Result<TreeWriter> {
-        Ok(TreeWriter { dir: self.tmp_dir()?, entries: Mutex::new(BTreeMap::new()) })
+        Ok(TreeWriter {
+            dir: self.tmp_dir()?,
+            entries: Mutex::new(BTreeMap::new()),
+        })
     }
 
     /// Finishes a folder: syncs its files, moves it to `trees/<hash>`, writes its manifest.
@@ -198,7 +211,10 @@ impl Store {
         }
         std::fs::rename(&w.dir, &dest)
             .with_context(|| format!("moving a finished folder to {}", dest.display()))?;
-        write_atomic(&self.tree_manifest_path(&h), &serde_json::to_vec_pretty(&entries)?)?;
+        write_atomic(
+            &self.tree_manifest_path(&h),
+            &serde_json::to_vec_pretty(&entries)?,
+        )?;
         Ok(h)
     }
 
@@ -212,7 +228,9 @@ impl Store {
     /// Whether a folder is intact: manifest present and hashing to its name, every file present
     /// with its recorded content (re-hashed when its size or modification time changed).
     pub fn verify_tree(&self, h: &Hash) -> bool {
-        let Ok(entries) = self.tree_manifest(h) else { return false };
+        let Ok(entries) = self.tree_manifest(h) else {
+            return false;
+        };
         if tree_hash(&entries) != *h {
             return false;
         }
@@ -244,10 +262,10 @@ impl Store {
         let md = std::fs::metadata(p).with_context(|| format!("reading {}", p.display()))?;
         let stamp = Stamp::of(&md);
         let key = p.to_string_lossy().to_string();
-        if let Some((s, h)) = self.stat_cache.lock().unwrap().map.get(&key) {
-            if *s == stamp {
-                return Ok(*h);
-            }
+        if let Some((s, h)) = self.stat_cache.lock().unwrap().map.get(&key)
+            && *s == stamp
+        {
+            return Ok(*h);
         }
         let h = Hash::of_file(p)?;
         let mut c = self.stat_cache.lock().unwrap();
@@ -267,7 +285,11 @@ impl Store {
             .map(|rel| {
                 let p = root.join(rel);
                 let size = std::fs::metadata(&p)?.len();
-                Ok(TreeEntry { path: rel.clone(), hash: self.file_hash(&p)?, size })
+                Ok(TreeEntry {
+                    path: rel.clone(),
+                    hash: self.file_hash(&p)?,
+                    size,
+                })
             })
             .collect()
     }
@@ -276,7 +298,10 @@ impl Store {
     pub fn flush(&self) -> Result<()> {
         let mut c = self.stat_cache.lock().unwrap();
         if c.dirty {
-            write_atomic(&self.root.join("statcache.json"), &serde_json::to_vec(&c.map)?)?;
+            write_atomic(
+                &self.root.join("statcache.json"),
+                &serde_json::to_vec(&c.map)?,
+            )?;
             c.dirty = false;
         }
         Ok(())
@@ -320,7 +345,9 @@ impl Store {
     }
 
     fn latest_path(&self, node: &str) -> PathBuf {
-        self.root.join("latest").join(format!("{}.json", node.replace('/', "__")))
+        self.root
+            .join("latest")
+            .join(format!("{}.json", node.replace('/', "__")))
     }
 
     /// The latest run record of a node, if any.
@@ -343,8 +370,12 @@ impl Store {
         let mut live_items = BTreeSet::new();
         for e in std::fs::read_dir(self.root.join("latest"))? {
             let s = std::fs::read_to_string(e?.path())?;
-            let Some(k) = Hash::from_hex(s.trim()) else { continue };
-            let Some(r) = self.run_record(&k) else { continue };
+            let Some(k) = Hash::from_hex(s.trim()) else {
+                continue;
+            };
+            let Some(r) = self.run_record(&k) else {
+                continue;
+            };
             live_runs.insert(k);
             for a in r.outputs.values() {
                 match a.kind {
@@ -365,13 +396,18 @@ impl Store {
         let mut rep = GcReport::default();
         for e in std::fs::read_dir(self.root.join("runs"))? {
             let p = e?.path();
-            let k = p.file_stem().and_then(|s| Hash::from_hex(&s.to_string_lossy()));
+            let k = p
+                .file_stem()
+                .and_then(|s| Hash::from_hex(&s.to_string_lossy()));
             if !k.is_some_and(|k| live_runs.contains(&k)) {
                 std::fs::remove_file(&p)?;
                 rep.runs += 1;
             }
         }
-        for (dir, live, ext) in [("items", &live_items, ""), ("objects", &live_objects, ".parquet")] {
+        for (dir, live, ext) in [
+            ("items", &live_items, ""),
+            ("objects", &live_objects, ".parquet"),
+        ] {
             for sub in std::fs::read_dir(self.root.join(dir))? {
                 let sub = sub?.path();
                 for e in std::fs::read_dir(&sub)? {
@@ -381,7 +417,11 @@ impl Store {
                     if !h.is_some_and(|h| live.contains(&h)) {
                         rep.bytes += std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
                         std::fs::remove_file(&p)?;
-                        if dir == "items" { rep.items += 1 } else { rep.objects += 1 }
+                        if dir == "items" {
+                            rep.items += 1
+                        } else {
+                            rep.objects += 1
+                        }
                     }
                 }
             }
@@ -401,7 +441,11 @@ impl Store {
         }
         for e in std::fs::read_dir(self.root.join("tmp"))? {
             let p = e?.path();
-            if p.is_dir() { std::fs::remove_dir_all(&p)? } else { std::fs::remove_file(&p)? }
+            if p.is_dir() {
+                std::fs::remove_dir_all(&p)?
+            } else {
+                std::fs::remove_file(&p)?
+            }
         }
         Ok(rep)
     }
@@ -435,7 +479,12 @@ fn walk(root: &Path, dir: &Path, out: &mut Vec<String>) -> Result<()> {
             walk(root, &p, out)?;
         } else {
             let rel = p.strip_prefix(root).unwrap();
-            out.push(rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/"));
+            out.push(
+                rel.components()
+                    .map(|c| c.as_os_str().to_string_lossy())
+                    .collect::<Vec<_>>()
+                    .join("/"),
+            );
         }
     }
     Ok(())
@@ -467,7 +516,10 @@ struct StatCache {
 
 impl StatCache {
     fn load(p: &Path) -> StatCache {
-        let map = std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+        let map = std::fs::read(p)
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default();
         StatCache { map, dirty: false }
     }
 }

@@ -18,12 +18,18 @@ pub const ALL: &str = "all";
 
 /// Builds the graph of every actor of the workflow.
 pub fn build(wf: &Workflow) -> Result<Graph> {
-    let stages: BTreeMap<&'static str, Arc<dyn Stage>> =
-        stages::all().into_iter().map(|s| (s.spec().name, s)).collect();
+    let stages: BTreeMap<&'static str, Arc<dyn Stage>> = stages::all()
+        .into_iter()
+        .map(|s| (s.spec().name, s))
+        .collect();
     for name in wf.params.keys() {
         if !stages.contains_key(name.as_str()) {
             let known: Vec<&str> = stages.keys().copied().collect();
-            bail!("{}: params.{name}: there is no stage `{name}` (stages: {})", wf.path.display(), known.join(", "));
+            bail!(
+                "{}: params.{name}: there is no stage `{name}` (stages: {})",
+                wf.path.display(),
+                known.join(", ")
+            );
         }
     }
     let b = Builder { wf, stages };
@@ -45,7 +51,11 @@ pub struct Builder<'a> {
 impl Builder<'_> {
     /// A node of `stage` for `group`, with `params.<stage>` from the workflow.
     pub fn node(&self, group: &str, stage: &str) -> Node {
-        let s = self.stages.get(stage).unwrap_or_else(|| panic!("no stage `{stage}`")).clone();
+        let s = self
+            .stages
+            .get(stage)
+            .unwrap_or_else(|| panic!("no stage `{stage}`"))
+            .clone();
         let p = self.wf.params.get(stage).cloned().unwrap_or_default();
         Node::new(group, s).with_params(p)
     }
@@ -112,7 +122,10 @@ impl Builder<'_> {
                         .input("meshes", cap("meshes"))
                         .input("init", cap("init"))
                         .input("cameras", Binding::output(&id("calibration"), "cameras"))
-                        .input("offsets", Binding::output(&id("synchronisation"), "offsets"))
+                        .input(
+                            "offsets",
+                            Binding::output(&id("synchronisation"), "offsets"),
+                        )
                         .input("folder", loc),
                 )?;
                 Binding::output(&id("tracking"), "poses")
@@ -127,7 +140,10 @@ impl Builder<'_> {
             truth_poses: synthetic.then(|| cap("truth_poses")),
             truth: synthetic.then(|| cap("truth")),
             vs_truth: synthetic.then(|| {
-                (Binding::output(&id("calibration"), "vs_truth"), Binding::output(&id("synchronisation"), "vs_truth"))
+                (
+                    Binding::output(&id("calibration"), "vs_truth"),
+                    Binding::output(&id("synchronisation"), "vs_truth"),
+                )
             }),
         };
         model::add_model(self, g, &src)
@@ -136,5 +152,9 @@ impl Builder<'_> {
 
 /// Where a report node's folder is published, relative to the workflow's `reports:` folder.
 pub fn publish_dir(wf: &Workflow, group: &str) -> PathBuf {
-    if group == ALL { wf.reports.clone() } else { wf.reports.join(group) }
+    if group == ALL {
+        wf.reports.clone()
+    } else {
+        wf.reports.join(group)
+    }
 }

@@ -101,7 +101,9 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
     g.add(e)?;
     let mut report = b.node(group, "report");
     if let Some((c, y)) = &s.vs_truth {
-        report = report.input("calibration_vs_truth", c.clone()).input("synchronisation_vs_truth", y.clone());
+        report = report
+            .input("calibration_vs_truth", c.clone())
+            .input("synchronisation_vs_truth", y.clone());
     }
     g.add(
         report

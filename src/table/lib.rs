@@ -14,8 +14,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
 use arrow_array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch,
-    StringArray, UInt32Array,
+    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
+    UInt32Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
@@ -49,7 +49,8 @@ impl TableBuilder {
     }
 
     fn push(mut self, name: &str, array: ArrayRef) -> Self {
-        self.fields.push(Field::new(name, array.data_type().clone(), false));
+        self.fields
+            .push(Field::new(name, array.data_type().clone(), false));
         self.columns.push(array);
         self
     }
@@ -147,9 +148,14 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
 /// then fsync of the folder. A crash leaves either the old file or the new one, never half.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let name = path.file_name().ok_or_else(|| anyhow!("no file name in {}", path.display()))?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| anyhow!("no file name in {}", path.display()))?;
     let tmp = dir.join(format!(
         ".{}.tmp-{}-{}",
         name.to_string_lossy(),
@@ -176,8 +182,16 @@ static TMP_COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64:
 
 fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef> {
     batch.column_by_name(name).ok_or_else(|| {
-        let have: Vec<String> = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
-        anyhow!("the table has no column `{name}` (it has: {})", have.join(", "))
+        let have: Vec<String> = batch
+            .schema()
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect();
+        anyhow!(
+            "the table has no column `{name}` (it has: {})",
+            have.join(", ")
+        )
     })
 }
 
@@ -266,7 +280,10 @@ mod tests {
         let b = sample();
         let back = from_parquet_bytes(&to_parquet_bytes(&b).unwrap()).unwrap();
         assert_eq!(col_i64(&back, "frame").unwrap(), vec![0, 1, 2]);
-        assert_eq!(col_str(&back, "jaw").unwrap(), vec!["upper", "lower", "upper"]);
+        assert_eq!(
+            col_str(&back, "jaw").unwrap(),
+            vec!["upper", "lower", "upper"]
+        );
         assert_eq!(col_f64(&back, "x").unwrap(), vec![0.25, -1.0, 1e-300]);
         assert_eq!(col_bool(&back, "ok").unwrap(), vec![true, false, true]);
         assert_eq!(col_binary(&back, "blob").unwrap()[2], b"xyz");
@@ -275,7 +292,10 @@ mod tests {
 
     #[test]
     fn same_data_gives_same_bytes() {
-        assert_eq!(to_parquet_bytes(&sample()).unwrap(), to_parquet_bytes(&sample()).unwrap());
+        assert_eq!(
+            to_parquet_bytes(&sample()).unwrap(),
+            to_parquet_bytes(&sample()).unwrap()
+        );
         let bytes = to_parquet_bytes(&sample()).unwrap();
         // No writer-version noise: the crate version must not appear in the file.
         let text = String::from_utf8_lossy(&bytes);

@@ -14,8 +14,16 @@ static SOURCE: StageSpec = StageSpec {
     version: 1,
     doc: "emits a number",
     inputs: &[],
-    params: &[ParamSpec { name: "value", default: "1.0", doc: "the number" }],
-    outputs: &[OutputSpec { name: "x", kind: OutputKind::Table, doc: "one number" }],
+    params: &[ParamSpec {
+        name: "value",
+        default: "1.0",
+        doc: "the number",
+    }],
+    outputs: &[OutputSpec {
+        name: "x",
+        kind: OutputKind::Table,
+        doc: "one number",
+    }],
 };
 impl Stage for Source_ {
     fn spec(&self) -> &'static StageSpec {
@@ -33,9 +41,17 @@ static ROUND: StageSpec = StageSpec {
     name: "round",
     version: 1,
     doc: "rounds",
-    inputs: &[InputSpec { name: "x", doc: "a number", optional: false }],
+    inputs: &[InputSpec {
+        name: "x",
+        doc: "a number",
+        optional: false,
+    }],
     params: &[],
-    outputs: &[OutputSpec { name: "y", kind: OutputKind::Table, doc: "rounded" }],
+    outputs: &[OutputSpec {
+        name: "y",
+        kind: OutputKind::Table,
+        doc: "rounded",
+    }],
 };
 impl Stage for Round {
     fn spec(&self) -> &'static StageSpec {
@@ -54,9 +70,21 @@ static ITEMS: StageSpec = StageSpec {
     name: "items",
     version: 1,
     doc: "per-item work",
-    inputs: &[InputSpec { name: "y", doc: "a number", optional: false }],
-    params: &[ParamSpec { name: "n", default: "8", doc: "how many items" }],
-    outputs: &[OutputSpec { name: "z", kind: OutputKind::Table, doc: "all items" }],
+    inputs: &[InputSpec {
+        name: "y",
+        doc: "a number",
+        optional: false,
+    }],
+    params: &[ParamSpec {
+        name: "n",
+        default: "8",
+        doc: "how many items",
+    }],
+    outputs: &[OutputSpec {
+        name: "z",
+        kind: OutputKind::Table,
+        doc: "all items",
+    }],
 };
 impl Stage for Items {
     fn spec(&self) -> &'static StageSpec {
@@ -69,7 +97,10 @@ impl Stage for Items {
         let items: Vec<Item> = (0..n)
             .map(|i| Item {
                 id: format!("item {i}"),
-                key: jawkit_engine::hash::KeyHasher::new("t").hash(&yh).str(&i.to_string()).finish(),
+                key: jawkit_engine::hash::KeyHasher::new("t")
+                    .hash(&yh)
+                    .str(&i.to_string())
+                    .finish(),
             })
             .collect();
         let count = self.0.clone();
@@ -95,9 +126,13 @@ fn graph(f: &Fixture, value: f64, n: usize) -> Graph {
     let mut g = Graph::new();
     let mut p = serde_json::Map::new();
     p.insert("value".into(), value.into());
-    g.add(Node::new("a", Arc::new(Source_)).with_params(p)).unwrap();
-    g.add(Node::new("a", Arc::new(Round(f.round_runs.clone()))).input("x", Binding::output("a/source", "x")))
+    g.add(Node::new("a", Arc::new(Source_)).with_params(p))
         .unwrap();
+    g.add(
+        Node::new("a", Arc::new(Round(f.round_runs.clone())))
+            .input("x", Binding::output("a/source", "x")),
+    )
+    .unwrap();
     let mut p = serde_json::Map::new();
     p.insert("n".into(), n.into());
     g.add(
@@ -110,11 +145,16 @@ fn graph(f: &Fixture, value: f64, n: usize) -> Graph {
 }
 
 fn statuses(s: &[RunSummary]) -> Vec<(String, NodeStatus)> {
-    s.iter().map(|r| (r.stage.clone(), r.status.clone())).collect()
+    s.iter()
+        .map(|r| (r.stage.clone(), r.status.clone()))
+        .collect()
 }
 
 fn fixture() -> Fixture {
-    Fixture { round_runs: Arc::new(AtomicUsize::new(0)), item_runs: Arc::new(AtomicUsize::new(0)) }
+    Fixture {
+        round_runs: Arc::new(AtomicUsize::new(0)),
+        item_runs: Arc::new(AtomicUsize::new(0)),
+    }
 }
 
 #[test]
@@ -130,7 +170,11 @@ fn second_run_is_cached_and_parameter_change_reruns_dependents() {
     let s = e.run(&graph(&f, 1.2, 6), &RunOptions::default()).unwrap();
     assert_eq!(
         statuses(&s),
-        vec![("source".into(), NodeStatus::Cached), ("round".into(), NodeStatus::Cached), ("items".into(), NodeStatus::Ran)]
+        vec![
+            ("source".into(), NodeStatus::Cached),
+            ("round".into(), NodeStatus::Cached),
+            ("items".into(), NodeStatus::Ran)
+        ]
     );
     assert_eq!(s[2].items_ran, 6, "the parameter is part of the item key");
 }
@@ -145,7 +189,11 @@ fn same_output_cuts_the_rerun_off() {
     let s = e.run(&graph(&f, 1.3, 3), &RunOptions::default()).unwrap();
     assert_eq!(
         statuses(&s),
-        vec![("source".into(), NodeStatus::Ran), ("round".into(), NodeStatus::Ran), ("items".into(), NodeStatus::Cached)]
+        vec![
+            ("source".into(), NodeStatus::Ran),
+            ("round".into(), NodeStatus::Ran),
+            ("items".into(), NodeStatus::Cached)
+        ]
     );
     assert_eq!(f.round_runs.load(Ordering::SeqCst), 2);
     assert_eq!(f.item_runs.load(Ordering::SeqCst), 3);
@@ -165,7 +213,11 @@ fn damaged_artefact_is_recomputed() {
     std::fs::write(&p, bytes).unwrap();
     let s = e.run(&graph(&f, 2.0, 2), &RunOptions::default()).unwrap();
     assert_eq!(s[1].status, NodeStatus::Ran, "{s:?}");
-    assert_eq!(s[2].status, NodeStatus::Cached, "same bytes again: downstream stays cached");
+    assert_eq!(
+        s[2].status,
+        NodeStatus::Cached,
+        "same bytes again: downstream stays cached"
+    );
     assert!(e.store.verify_object(&rec.outputs["y"].hash));
 }
 
@@ -181,8 +233,13 @@ fn status_and_explain_name_the_changed_parameter() {
         s => panic!("{s:?}"),
     }
     assert!(matches!(&st[1].state, Staleness::Stale(r) if r[0].contains("a/source")));
-    let lines = explain(&e.store, &graph(&f, 5.0, 2), "a/source").unwrap().join("\n");
-    assert!(lines.contains("stale") && lines.contains("value"), "{lines}");
+    let lines = explain(&e.store, &graph(&f, 5.0, 2), "a/source")
+        .unwrap()
+        .join("\n");
+    assert!(
+        lines.contains("stale") && lines.contains("value"),
+        "{lines}"
+    );
 }
 
 #[test]
@@ -191,12 +248,16 @@ fn unknown_parameter_is_named() {
     let mut g = Graph::new();
     let mut p = serde_json::Map::new();
     p.insert("vaule".into(), 1.into());
-    g.add(Node::new("a", Arc::new(Source_)).with_params(p)).unwrap();
+    g.add(Node::new("a", Arc::new(Source_)).with_params(p))
+        .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
     let s = e.run(&g, &RunOptions::default()).unwrap();
     let err = s[0].error.clone().unwrap();
-    assert!(err.contains("params.source.vaule") && err.contains("value"), "{err}");
+    assert!(
+        err.contains("params.source.vaule") && err.contains("value"),
+        "{err}"
+    );
     let _ = f;
 }
 
@@ -209,7 +270,11 @@ fn failed_item_keeps_finished_items() {
         doc: "fails on item 3 the first time",
         inputs: &[],
         params: &[],
-        outputs: &[OutputSpec { name: "z", kind: OutputKind::Table, doc: "" }],
+        outputs: &[OutputSpec {
+            name: "z",
+            kind: OutputKind::Table,
+            doc: "",
+        }],
     };
     impl Stage for Flaky {
         fn spec(&self) -> &'static StageSpec {
@@ -217,7 +282,10 @@ fn failed_item_keeps_finished_items() {
         }
         fn run(&self, cx: &mut Context<'_>) -> Result<()> {
             let items: Vec<Item> = (0..6)
-                .map(|i| Item { id: format!("{i}"), key: Hash::of_bytes(&[i as u8]) })
+                .map(|i| Item {
+                    id: format!("{i}"),
+                    key: Hash::of_bytes(&[i as u8]),
+                })
                 .collect();
             let fail = self.1;
             let c = self.0.clone();
@@ -226,7 +294,9 @@ fn failed_item_keeps_finished_items() {
                     anyhow::bail!("boom");
                 }
                 c.fetch_add(1, Ordering::SeqCst);
-                TableBuilder::new().str("id", &[it.id.clone()]).build()
+                TableBuilder::new()
+                    .str("id", std::slice::from_ref(&it.id))
+                    .build()
             })?;
             cx.write_table("z", &TableBuilder::new().f64("z", vec![0.0]).build()?)
         }
@@ -235,13 +305,15 @@ fn failed_item_keeps_finished_items() {
     let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
     let count = Arc::new(AtomicUsize::new(0));
     let mut g = Graph::new();
-    g.add(Node::new("a", Arc::new(Flaky(count.clone(), true)))).unwrap();
+    g.add(Node::new("a", Arc::new(Flaky(count.clone(), true))))
+        .unwrap();
     let s = e.run(&g, &RunOptions::default()).unwrap();
     assert_eq!(s[0].status, NodeStatus::Failed);
     assert!(s[0].error.as_ref().unwrap().contains("boom"));
     assert_eq!(count.load(Ordering::SeqCst), 5);
     let mut g = Graph::new();
-    g.add(Node::new("a", Arc::new(Flaky(count.clone(), false)))).unwrap();
+    g.add(Node::new("a", Arc::new(Flaky(count.clone(), false))))
+        .unwrap();
     let s = e.run(&g, &RunOptions::default()).unwrap();
     assert_eq!((s[0].items_ran, s[0].items_cached), (1, 5));
 }
