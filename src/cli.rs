@@ -287,8 +287,13 @@ fn run(a: RunArgs) -> Result<i32> {
         .iter()
         .filter(|s| s.status == NodeStatus::Failed)
         .collect();
-    for f in &failed {
-        eprintln!("error: {}: {}", f.node, f.error.as_deref().unwrap_or(""));
+    if !failed.is_empty() {
+        let names: Vec<&str> = failed.iter().map(|f| f.node.as_str()).collect();
+        eprintln!(
+            "error: {} stage(s) failed: {} (the reasons are above)",
+            failed.len(),
+            names.join(", ")
+        );
     }
     Ok(if failed.is_empty() { 0 } else { 1 })
 }
