@@ -83,11 +83,7 @@ impl Stage for Simulate {
                     .finish(),
             })
             .collect();
-        let results = cx.items(&items, |it| {
-            let i = items
-                .iter()
-                .position(|x| x.id == it.id)
-                .expect("item of this run");
+        let results = cx.items(&items, |i, _| {
             let files = sim.item_files(i)?;
             let paths: Vec<&str> = files.iter().map(|(p, _)| p.as_str()).collect();
             let bytes: Vec<&[u8]> = files.iter().map(|(_, b)| b.as_slice()).collect();

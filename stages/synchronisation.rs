@@ -128,11 +128,8 @@ impl Stage for Synchronisation {
                 }
             })
             .collect();
-        let results = cx.items(&items, |it| {
-            let (_, rows) = &chunks[items
-                .iter()
-                .position(|x| x.id == it.id)
-                .expect("item of this run")];
+        let results = cx.items(&items, |i, _| {
+            let (_, rows) = &chunks[i];
             let mut means = Vec::with_capacity(rows.len());
             for &i in rows {
                 means.push(

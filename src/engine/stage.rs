@@ -257,14 +257,14 @@ impl<'a> Context<'a> {
             .line(&format!("{}: {msg}", self.node_id));
     }
 
-    /// Runs `work` on every item that has no cached result, in parallel, storing each result
-    /// the moment it is done; returns the result tables' paths in item order.
+    /// Runs `work(index, item)` on every item that has no cached result, in parallel, storing
+    /// each result the moment it is done; returns the result tables' paths in item order.
     ///
     /// An item's cache key hashes the stage name and version, the parameters, and `item.key`:
     /// the item key must cover every input the item reads.
     pub fn items<F>(&mut self, items: &[Item], work: F) -> Result<Vec<PathBuf>>
     where
-        F: Fn(&Item) -> Result<RecordBatch> + Sync,
+        F: Fn(usize, &Item) -> Result<RecordBatch> + Sync,
     {
         use rayon::prelude::*;
         let store = &self.engine.store;
@@ -295,7 +295,7 @@ impl<'a> Context<'a> {
             .par_iter()
             .map(|&i| {
                 let r = (|| {
-                    let batch = work(&items[i])
+                    let batch = work(i, &items[i])
                         .with_context(|| format!("{}: {}", self.node_id, items[i].id))?;
                     let bytes = jawkit_table::to_parquet_bytes(&batch)?;
                     let h = store.put_object(&bytes)?;

@@ -104,7 +104,7 @@ impl Stage for Items {
             })
             .collect();
         let count = self.0.clone();
-        let paths = cx.items(&items, |it| {
+        let paths = cx.items(&items, |_, it| {
             count.fetch_add(1, Ordering::SeqCst);
             let i: f64 = it.id[5..].parse().unwrap();
             TableBuilder::new().f64("z", vec![y * i]).build()
@@ -289,7 +289,7 @@ fn failed_item_keeps_finished_items() {
                 .collect();
             let fail = self.1;
             let c = self.0.clone();
-            cx.items(&items, |it| {
+            cx.items(&items, |_, it| {
                 if fail && it.id == "3" {
                     anyhow::bail!("boom");
                 }
