@@ -226,11 +226,7 @@ impl Stage for Calibration {
         )?;
 
         // Against the truth, where there is one.
-        let truth_yaml = if cx.has_input("truth") {
-            col_str(&cx.read_table("truth")?, "cameras_yaml")?[0].clone()
-        } else {
-            String::new()
-        };
+        let truth_yaml = super::truth_text(cx, "cameras_yaml")?;
         let (mut tc, mut ti, mut tr, mut tcen) = (vec![], vec![], vec![], vec![]);
         if !truth_yaml.is_empty() {
             let truth: TruthCameras = serde_norway::from_str(&truth_yaml)?;

@@ -49,3 +49,12 @@ pub(crate) fn not_implemented(stage: &str, issue: &str) -> anyhow::Error {
         "stage `{stage}` is not implemented yet ({issue}); for a synthetic actor set `poses: truth` in workflow.yaml to skip it"
     )
 }
+
+/// One text column of `capture.truth` (e.g. `cameras_yaml`), or an empty string when the
+/// optional `truth` input is not bound or the capture has no truth (a real capture).
+pub(crate) fn truth_text(cx: &jawkit_engine::Context<'_>, column: &str) -> anyhow::Result<String> {
+    if !cx.has_input("truth") {
+        return Ok(String::new());
+    }
+    Ok(jawkit_table::col_str(&cx.read_table("truth")?, column)?.swap_remove(0))
+}

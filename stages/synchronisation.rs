@@ -181,11 +181,7 @@ impl Stage for Synchronisation {
                 .build()?,
         )?;
 
-        let truth_yaml = if cx.has_input("truth") {
-            col_str(&cx.read_table("truth")?, "sync_yaml")?[0].clone()
-        } else {
-            String::new()
-        };
+        let truth_yaml = super::truth_text(cx, "sync_yaml")?;
         let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
         if !truth_yaml.is_empty() {
             let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;

@@ -58,6 +58,8 @@ pub(crate) fn resolve_inputs(
                         OutputKind::Table => InputKind::Table,
                         OutputKind::Folder => InputKind::Folder,
                     },
+                    tree: None,
+                    stored: true,
                 }
             }
             Source::External(p) => {
@@ -68,23 +70,26 @@ pub(crate) fn resolve_inputs(
                         p.display()
                     )
                 })?;
-                let (kind, content) = if !b.keyed {
+                let (kind, content, tree) = if !b.keyed {
                     let kind = if md.is_dir() {
                         InputKind::Folder
                     } else {
                         InputKind::File
                     };
-                    (kind, Hash::of_bytes(p.to_string_lossy().as_bytes()))
+                    (kind, Hash::of_bytes(p.to_string_lossy().as_bytes()), None)
                 } else if md.is_dir() {
-                    (InputKind::Folder, tree_hash(&store.external_tree(p)?))
+                    let tree = store.external_tree(p)?;
+                    (InputKind::Folder, tree_hash(&tree), Some(tree))
                 } else {
-                    (InputKind::File, store.file_hash(p)?)
+                    (InputKind::File, store.file_hash(p)?, None)
                 };
                 ResolvedInput {
                     hash: b.keyed.then_some(content),
                     content_hash: content,
                     path: p.clone(),
                     kind,
+                    tree,
+                    stored: false,
                 }
             }
         };

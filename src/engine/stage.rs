@@ -94,6 +94,10 @@ pub(crate) struct ResolvedInput {
     pub content_hash: Hash,
     pub path: PathBuf,
     pub kind: InputKind,
+    /// The manifest of a keyed external folder, kept from hashing it for the key.
+    pub tree: Option<Vec<crate::store::TreeEntry>>,
+    /// Whether the input is an artefact of the store (rather than an external path).
+    pub stored: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -183,10 +187,10 @@ impl<'a> Context<'a> {
         if i.kind != InputKind::Folder {
             bail!("input `{name}` of `{}` is not a folder", self.spec.name);
         }
-        if i.path.starts_with(self.engine.store.root()) {
-            self.engine.store.tree_manifest(&i.content_hash)
-        } else {
-            self.engine.store.external_tree(&i.path)
+        match (&i.tree, i.stored) {
+            (Some(t), _) => Ok(t.clone()),
+            (None, true) => self.engine.store.tree_manifest(&i.content_hash),
+            (None, false) => self.engine.store.external_tree(&i.path),
         }
     }
 

@@ -77,6 +77,7 @@ pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
         let key = node_key(node, &params, &inputs);
         st.key = Some(key);
         let rec = store.run_record(&key);
+        let record_exists = rec.is_some();
         let intact = rec
             .as_ref()
             .is_some_and(|r| r.outputs.values().all(|a| store.verify(a)));
@@ -88,7 +89,7 @@ pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
                 .filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h)))
                 .collect();
             st.state = Staleness::Stale(reasons(
-                store.run_record(&key).is_some(),
+                record_exists,
                 latest.as_ref(),
                 node.stage.spec().version,
                 &params,
