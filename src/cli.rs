@@ -247,15 +247,9 @@ fn select(
             Some(st) => {
                 let id = format!("{grp}/{st}");
                 if g.node(&id).is_none() {
-                    let have: Vec<&str> = g
-                        .nodes()
-                        .iter()
-                        .filter(|n| &n.group == grp)
-                        .map(|n| n.stage_name())
-                        .collect();
                     return Err(usage(format!(
                         "--until {st}: actor `{grp}` has no stage `{st}` (its stages: {})",
-                        have.join(", ")
+                        stages_of(g, grp)
                     )));
                 }
                 set.extend(g.upstream(&id));
@@ -269,6 +263,17 @@ fn select(
         }
     }
     Ok(Some(set))
+}
+
+/// The stages of one actor's graph, comma-separated, for error messages.
+fn stages_of(g: &Graph, actor: &str) -> String {
+    let names: Vec<&str> = g
+        .nodes()
+        .iter()
+        .filter(|n| n.group == actor)
+        .map(|n| n.stage_name())
+        .collect();
+    names.join(", ")
 }
 
 fn run(a: RunArgs) -> Result<i32> {
@@ -404,15 +409,9 @@ fn node_id(w: &Workflow, g: &Graph, stage: &str, actor: Option<&str>) -> Result<
     };
     let id = format!("{actor}/{stage}");
     if g.node(&id).is_none() {
-        let have: Vec<&str> = g
-            .nodes()
-            .iter()
-            .filter(|n| n.group == actor)
-            .map(|n| n.stage_name())
-            .collect();
         return Err(usage(format!(
             "actor `{actor}` has no stage `{stage}` (its stages: {})",
-            have.join(", ")
+            stages_of(g, &actor)
         )));
     }
     Ok(id)
