@@ -9,6 +9,7 @@ use anyhow::Result;
 use anyhow::anyhow;
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
 use jawkit_model::Bounds as AlphaBounds;
+use jawkit_model::bounds::Shape;
 use jawkit_table::{Batch, TableBuilder};
 
 /// The stage.
@@ -24,7 +25,7 @@ pub(crate) fn shapes(bounds: &Batch, params: &[[f64; 3]]) -> Result<AlphaBounds>
 
 static SPEC: StageSpec = StageSpec {
     name: "bounds",
-    version: 2,
+    version: 3,
     doc: "alpha-shape bounds of (d1, d2) and (d1, d3)",
     inputs: &[InputSpec {
         name: "params",
@@ -33,8 +34,8 @@ static SPEC: StageSpec = StageSpec {
     }],
     params: &[ParamSpec {
         name: "alpha",
-        default: "0.12",
-        doc: "alpha radius in the d (NLPCA component) units; a Delaunay triangle is kept when its circumradius is at most alpha (the paper: 0.12)",
+        default: "0.23",
+        doc: "alpha radius with each axis divided by its captured span; a Delaunay triangle is kept when its circumradius is at most alpha (the paper's 0.12 on its d1 span of about 0.52)",
     }],
     outputs: &[OutputSpec {
         name: "bounds",
@@ -54,8 +55,8 @@ impl Stage for Bounds {
         let b = AlphaBounds::new(&d, alpha)?;
         let (mut shape, mut lp, mut vx, mut xs, mut ys) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (name, s) in [("d1d2", &b.lateral), ("d1d3", &b.protrusive)] {
-            for (li, l) in s.boundary().iter().enumerate() {
+        for (name, s) in [("d1d2", Shape::Lateral), ("d1d3", Shape::Protrusive)] {
+            for (li, l) in b.boundary(s).iter().enumerate() {
                 for (vi, p) in l.iter().enumerate() {
                     shape.push(name);
                     lp.push(li as i64);
@@ -68,8 +69,8 @@ impl Stage for Bounds {
         let (lo, hi) = b.d1_range();
         cx.note(&format!(
             "d1 range {lo:.3} .. {hi:.3}, areas {:.4} and {:.4}",
-            b.lateral.area(),
-            b.protrusive.area()
+            b.area(Shape::Lateral),
+            b.area(Shape::Protrusive)
         ));
         let t = TableBuilder::new()
             .str("shape", &shape)

@@ -24,7 +24,7 @@ pub const RIG_K: usize = 5;
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 2,
+    version: 3,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {
@@ -75,6 +75,11 @@ static SPEC: StageSpec = StageSpec {
             doc: "optimiser iterations per training",
         },
         ParamSpec {
+            name: "rotation_lever",
+            default: "\"mesh\"",
+            doc: "mm per radian weighing the rotation part of the se(3) vectors in the training error: `mesh` is the RMS distance of the mandible's vertices from the origin, so the error is a squared displacement in mm; 1 is the paper's raw vectors (1 rad counted as 1 mm)",
+        },
+        ParamSpec {
             name: "optimiser",
             default: "\"lbfgs\"",
             doc: "`lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)",
@@ -84,7 +89,7 @@ static SPEC: StageSpec = StageSpec {
         OutputSpec {
             name: "models",
             kind: OutputKind::Table,
-            doc: "set, k, seed, nu, kept, objective, hierarchical_error, iterations, params (JSON weights)",
+            doc: "set, k, seed, nu, kept, objective, hierarchical_error, iterations, lever_mm, params (JSON weights)",
         },
         OutputSpec {
             name: "nu_selection",
@@ -101,6 +106,8 @@ pub(crate) struct ModelRow {
     pub seed: u64,
     pub nu: f64,
     pub kept: bool,
+    /// The rotation lever (mm per radian) the model was trained with.
+    pub lever_mm: f64,
     pub model: Nlpca,
 }
 
@@ -112,6 +119,7 @@ pub(crate) fn read_models(t: &Batch) -> Result<Vec<ModelRow>> {
     let kept = col_bool(t, "kept")?;
     let nu = col_f64(t, "nu")?;
     let params = col_str(t, "params")?;
+    let lever = col_f64(t, "lever_mm")?;
     (0..k.len())
         .map(|i| {
             let p: NlpcaParams = serde_json::from_str(&params[i])
@@ -122,6 +130,7 @@ pub(crate) fn read_models(t: &Batch) -> Result<Vec<ModelRow>> {
                 seed: seed[i] as u64,
                 nu: nu[i],
                 kept: kept[i],
+                lever_mm: lever[i],
                 model: Nlpca::from_params(&p).map_err(|e| anyhow!("models row {i}: {e}"))?,
             })
         })
@@ -161,6 +170,21 @@ pub(crate) fn select(frames: &[i64], xs: &[Xi], ranges: &[(i64, i64)]) -> (Vec<i
         .unzip()
 }
 
+/// The `rotation_lever` parameter: "mesh" or a positive number (mm per radian).
+fn rotation_lever(cx: &Context<'_>, mandible: &[glam::DVec3]) -> Result<f64> {
+    let v: serde_json::Value = cx.param("rotation_lever")?;
+    match &v {
+        serde_json::Value::String(s) if s == "mesh" => {
+            Ok(jawkit_model::metric::lever_arm(mandible))
+        }
+        serde_json::Value::Number(n) => match n.as_f64() {
+            Some(l) if l > 0.0 && l.is_finite() => Ok(l),
+            _ => bail!("params.nlpca.rotation_lever = {n}: use a number > 0 (mm per radian) or \"mesh\""),
+        },
+        _ => bail!("params.nlpca.rotation_lever = {v}: use \"mesh\" or a number > 0 (mm per radian; 1 = the paper's raw se(3) vectors)"),
+    }
+}
+
 fn optimiser(cx: &Context<'_>) -> Result<Optimiser> {
     let s: String = cx.param("optimiser")?;
     match s.as_str() {
@@ -186,9 +210,15 @@ impl Stage for NlpcaStage {
             holdout_every: cx.param("holdout_every")?,
             iterations: cx.param("iterations")?,
             optimiser: optimiser(cx)?,
+            lever_mm: None,
+        };
+        let mesh = super::reduction::eval_mesh(&cx.read_table("meshes")?)?;
+        let lever = rotation_lever(cx, &mesh.positions)?;
+        let plan = Plan {
+            lever_mm: Some(lever),
+            ..plan
         };
         let t0 = std::time::Instant::now();
-        let mesh = super::reduction::eval_mesh(&cx.read_table("meshes")?)?;
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);
         let out = plan.run(&xs, &score)?;
         let mut rows: Vec<(String, Trained)> = out
@@ -215,6 +245,7 @@ impl Stage for NlpcaStage {
                         iterations: plan.iterations,
                         seed,
                         optimiser: plan.optimiser,
+                        column_weights: plan.lever_mm.map(jawkit_model::metric::se3_weights),
                     })
                     .collect();
                 let mut trained: Vec<Trained> = Nlpca::train_all(&open, &configs)
@@ -248,7 +279,7 @@ impl Stage for NlpcaStage {
         }
         let secs = t0.elapsed().as_secs_f64();
         cx.note(&format!(
-            "{} NLPCA trainings in {secs:.2} s; nu = {}",
+            "{} NLPCA trainings in {secs:.2} s; nu = {}; rotation lever {lever:.1} mm/rad",
             rows.len(),
             out.nu
         ));
@@ -277,6 +308,7 @@ impl Stage for NlpcaStage {
                     .map(|(_, t)| t.model.report.iterations as i64)
                     .collect(),
             )
+            .f64("lever_mm", vec![lever; rows.len()])
             .str("params", &params)
             .build()?;
         cx.write_table("models", &models)?;

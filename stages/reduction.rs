@@ -8,8 +8,10 @@
 //! report the spread over seeds; the refined rig is fitted for the kept seed.
 //!
 //! Conventions (see `jawkit_model::rig`): Φ(d) = Φ1(d1) + Φ2(d2) + Φ3(d3) − 2 Φ_gen(0) (the rest
-//! offset once); d1 grows with opening, d2 towards the actor's left, d3 with protrusion; the d's
-//! are NLPCA component units.
+//! offset once); components 2–5 are grouped into lateral and protrusive by how they move the
+//! incisal point; d1 grows with opening and is a fraction of the captured range (0 closed,
+//! 1 widest), d2 is mm of incisal travel towards the actor's left, d3 mm forwards (both 0 at
+//! the rest pose).
 
 use anyhow::{Result, anyhow};
 use glam::DVec3;
@@ -27,7 +29,7 @@ pub struct Reduction;
 
 static SPEC: StageSpec = StageSpec {
     name: "reduction",
-    version: 2,
+    version: 4,
     doc: "D23/D45 reduction to the three-parameter rig (Eq. 5) plus a refined rig",
     inputs: &[
         InputSpec {
@@ -208,6 +210,7 @@ impl Stage for Reduction {
                         iterations: part_iterations,
                         seed: g.seed,
                         weight_decay: nu_of(&models, g.seed),
+                        column_weights: Some(jawkit_model::metric::se3_weights(g.lever_mm)),
                         ..NlpcaConfig::new(1)
                     };
                     Rig::build(&g.model, &xs, &part, incisal).map(|rig| RigRow {
@@ -235,7 +238,7 @@ impl Stage for Reduction {
             "rigs for {} seeds (kept seed {}), lateral pair {}",
             rigs.len(),
             kept.seed,
-            if kept.rig.swapped { "4-5" } else { "2-3" }
+            format!("{:?}", kept.rig.lateral_group.iter().map(|j| j + 1).collect::<Vec<_>>())
         ));
         let mut seeds: Vec<i64> = rigs.iter().map(|r| r.seed as i64).collect();
         let mut kept_col: Vec<bool> = rigs.iter().map(|r| r.kept).collect();

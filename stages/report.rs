@@ -656,8 +656,8 @@ impl Stage for Report {
         let by = col_f64(&bounds, "y")?;
         let alpha = jawkit_table::meta(&bounds, "alpha").unwrap_or_default();
         for (name, sh, j, ylab) in [
-            ("fig7a", "d1d2", 1usize, "d2 (towards the left)"),
-            ("fig7b", "d1d3", 2, "d3 (protrusion)"),
+            ("fig7a", "d1d2", 1usize, "d2: incisal travel to the left (mm)"),
+            ("fig7b", "d1d3", 2, "d3: incisal travel forwards (mm)"),
         ] {
             let mut s = vec![series(
                 "captured poses",
@@ -682,14 +682,14 @@ impl Stage for Report {
             figs.push(render_chart(&chart(
                 name,
                 &format!("Fig. 7: bounds of {ylab} against d1 (alpha = {alpha})"),
-                "d1 (opening)",
+                "d1: opening (0 closed, 1 widest captured)",
                 ylab,
                 s,
                 false,
             ))?);
         }
         body.push_str("<h2>Bounds</h2>\n");
-        body.push_str(&html::para(&format!("Alpha shapes (alpha radius {alpha} in the d units, NLPCA component units) of the captured parameters; the valid range of d2 or d3 at an opening d1 is where the vertical line cuts the shape.")));
+        body.push_str(&html::para(&format!("Alpha shapes (alpha radius {alpha}, with each axis divided by its captured span) of the captured parameters; the valid range of d2 or d3 at an opening d1 is where the vertical line cuts the shape. d1 is the opening as a fraction of the captured range; d2 and d3 are millimetres of incisal-point travel to the left and forwards, 0 at the rest pose.")));
         body.push_str(&html::figure(
             "fig7a",
             "Fig. 7a: (d1, d2) with its alpha shape",

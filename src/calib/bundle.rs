@@ -60,7 +60,8 @@ pub(crate) struct Solution {
 
 struct Layout {
     n_cams: usize,
-    fix_intrinsics: bool,
+    /// Per intrinsic parameter (fx, fy, cx, cy, k1, k2, p1, p2, k3): held fixed in every camera.
+    fixed: [bool; N_INTRINSICS],
 }
 
 impl Layout {
@@ -77,7 +78,7 @@ impl Layout {
         self.board(n_boards)
     }
     fn is_free(&self, i: usize) -> bool {
-        !(self.fix_intrinsics && i < self.n_cams * N_INTRINSICS)
+        i >= self.n_cams * N_INTRINSICS || !self.fixed[i % N_INTRINSICS]
     }
 }
 
@@ -210,14 +211,14 @@ fn perturb(p: &Pose, d: &[f64]) -> Pose {
 
 fn apply(st: &State, delta: &DVector<f64>, lay: &Layout) -> State {
     let mut s = st.clone();
-    if !lay.fix_intrinsics {
-        for (c, k) in s.intr.iter_mut().enumerate() {
-            let mut p = k.to_params();
-            for (i, v) in p.iter_mut().enumerate() {
+    for (c, k) in s.intr.iter_mut().enumerate() {
+        let mut p = k.to_params();
+        for (i, v) in p.iter_mut().enumerate() {
+            if !lay.fixed[i] {
                 *v += delta[lay.intr(c) + i];
             }
-            *k = Intrinsics::from_params(&p);
         }
+        *k = Intrinsics::from_params(&p);
     }
     for c in 1..s.cam_pose.len() {
         let o = lay.cam(c);
@@ -238,9 +239,21 @@ pub(crate) fn solve(
     fix_intrinsics: bool,
     max_iters: usize,
 ) -> Solution {
+    solve_masked(object, obs, st, [fix_intrinsics; N_INTRINSICS], max_iters)
+}
+
+/// [`solve`] with a choice of intrinsics held fixed: `fixed[i]` holds parameter `i`
+/// (fx, fy, cx, cy, k1, k2, p1, p2, k3) of every camera at its value in `st`.
+pub(crate) fn solve_masked(
+    object: &[DVec3],
+    obs: &[Observation],
+    st: &mut State,
+    fixed: [bool; N_INTRINSICS],
+    max_iters: usize,
+) -> Solution {
     let lay = Layout {
         n_cams: st.intr.len(),
-        fix_intrinsics,
+        fixed,
     };
     let n = lay.len(st.board.len());
     let free: Vec<bool> = (0..n).map(|i| lay.is_free(i)).collect();
@@ -402,7 +415,7 @@ mod tests {
         st.board[2].translation.x += 1.0;
         let lay = Layout {
             n_cams: 2,
-            fix_intrinsics: false,
+            fixed: [false; N_INTRINSICS],
         };
         let (_, g, rss) = linearize(&object, &obs, &st, &lay);
         assert!((rss - rss_of(&object, &obs, &st)).abs() < 1e-9 * rss);

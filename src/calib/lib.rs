@@ -23,11 +23,13 @@ pub mod corners;
 mod extrinsics;
 mod intrinsics;
 pub mod model;
+#[cfg(test)]
+mod sim_check;
 
 pub use corners::{CornerError, CornerOptions, find_corners};
 pub use extrinsics::{
-    RigCamera, RigResult, StereoPose, StereoResult, calibrate_rig, calibrate_rig_corners,
-    calibrate_stereo,
+    CameraViews, RigCamera, RigResult, ShotCorners, StereoPose, StereoResult, calibrate_rig,
+    calibrate_rig_corners, calibrate_stereo,
 };
 pub use model::Intrinsics;
 

@@ -1,11 +1,31 @@
 //! Branch-free, auto-vectorisable tanh for the NLPCA inner loop.
 //!
 //! `f64::tanh` calls libm (about 20 ns, one value at a time), and NLPCA spends most of its time
-//! in tanh. This version reduces 2x = n ln 2 + r with |r| ≤ ln 2 / 2, evaluates expm1(r) by a
-//! degree-13 Taylor polynomial, and forms tanh x = e / (e + 2) with e = expm1(2x) = 2^n (1 +
-//! expm1 r) − 1. It has no branches, so loops over it vectorise. Its error is a few ulp
-//! (tested against `f64::tanh`), far below what training can notice, and the backward pass uses
-//! the exact identity tanh' = 1 − tanh².
+//! in tanh. This version reduces 2x = n ln 2 + r with |r| ≤ ln 2 / 2, evaluates expm1(r) = r p(r)
+//! with p a degree-10 near-minimax (Chebyshev) polynomial of expm1(r)/r on that interval
+//! (approximation error 2e-17), and forms tanh x = e / (e + 2) with e = expm1(2x) = 2^n (1 +
+//! expm1 r) − 1. The polynomial is evaluated by Estrin's scheme (a tree of depth 4 instead of
+//! Horner's chain of 10), so the independent values of a loop overlap in the pipeline. It has
+//! no branches, so loops over it vectorise. Its error is a few ulp (tested against
+//! `f64::tanh`), far below what training can notice, and the backward pass uses the exact
+//! identity tanh' = 1 − tanh². The same operations in the same order run on every CPU (no
+//! fused multiply–add), so the results are reproducible bit for bit.
+
+/// Coefficients of p(r) ≈ expm1(r)/r on [−ln 2 / 2, ln 2 / 2], lowest degree first: the
+/// Chebyshev fit of degree 10 (mpmath `chebyfit`, error 2.0e-17 with these rounded values).
+const EXPM1_P: [f64; 11] = [
+    1.0,
+    0.500_000_000_000_000_6,
+    0.166_666_666_666_666_7,
+    0.041_666_666_666_573_14,
+    0.008_333_333_333_326_141,
+    0.001_388_888_893_248_859_9,
+    0.000_198_412_698_748_004_93,
+    2.480_150_434_699_768_6e-5,
+    2.755_725_542_574_643_5e-6,
+    2.762_635_724_144_722_3e-7,
+    2.510_520_637_395_701e-8,
+];
 
 /// tanh(x), accurate to a few ulp, branch-free. NaN in gives NaN out.
 #[inline(always)]
@@ -20,37 +40,21 @@ pub(crate) fn tanh(x: f64) -> f64 {
     let t = v * LOG2E + MAGIC;
     let n = t - MAGIC;
     let r = (v - n * LN2_HI) - n * LN2_LO;
-    // expm1(r) = r (1 + r (1/2! + r (1/3! + ...))) up to r^13 / 13!, by Horner (the
-    // coefficients are compile-time constants: no division in the loop).
-    const C: [f64; 13] = [
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362880.0,
-        1.0 / 3628800.0,
-        1.0 / 39916800.0,
-        1.0 / 479001600.0,
-        1.0 / 6227020800.0,
-    ];
-    let mut p = C[12];
-    p = p * r + C[11];
-    p = p * r + C[10];
-    p = p * r + C[9];
-    p = p * r + C[8];
-    p = p * r + C[7];
-    p = p * r + C[6];
-    p = p * r + C[5];
-    p = p * r + C[4];
-    p = p * r + C[3];
-    p = p * r + C[2];
-    p = p * r + C[1];
-    p = p * r + C[0];
-    let em1 = r * p;
+    // Estrin: pairs, then pairs of pairs, with r², r⁴, r⁸.
+    let c = &EXPM1_P;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = c[0] + c[1] * r;
+    let p23 = c[2] + c[3] * r;
+    let p45 = c[4] + c[5] * r;
+    let p67 = c[6] + c[7] * r;
+    let p89 = c[8] + c[9] * r;
+    let p03 = p01 + p23 * r2;
+    let p47 = p45 + p67 * r2;
+    let p8a = p89 + c[10] * r2;
+    let p07 = p03 + p47 * r4;
+    let em1 = r * (p07 + p8a * r8);
     // 2^n from the integer sitting in t's low mantissa bits.
     let bits = t
         .to_bits()

@@ -107,6 +107,14 @@ pub struct NlpcaConfig {
     pub seed: u64,
     /// The minimiser.
     pub optimiser: Optimiser,
+    /// Relative weight of each data column in the error (length d, all > 0); `None` weighs
+    /// every column alike, as Scholz does. The data are centred, multiplied column by column by
+    /// these weights, then by one factor so that the largest weighted column has a standard
+    /// deviation of 0.1. Use it when the columns have different units, for example the
+    /// radians and millimetres of an se(3) vector, where a lever arm in mm per radian makes
+    /// the squared error a squared displacement.
+    #[serde(default)]
+    pub column_weights: Option<Vec<f64>>,
 }
 
 impl NlpcaConfig {
@@ -120,6 +128,7 @@ impl NlpcaConfig {
             iterations: 3000,
             seed: 0,
             optimiser: Self::DEFAULT_OPTIMISER,
+            column_weights: None,
         }
     }
 
@@ -201,6 +210,15 @@ impl NlpcaConfig {
             }
             _ => {}
         }
+        if let Some(w) = &self.column_weights
+            && let Some(bad_w) = w.iter().find(|w| !(**w > 0.0 && w.is_finite()))
+        {
+            return bad(
+                "column_weights",
+                bad_w.to_string(),
+                "every column weight must be finite and > 0",
+            );
+        }
         Ok(())
     }
 }
@@ -233,8 +251,9 @@ pub struct NlpcaParams {
     pub weights: Vec<f64>,
     /// The mean subtracted from the data (length d).
     pub mean: Vec<f64>,
-    /// The factor applied after centring (0.1 / max std).
-    pub scale: f64,
+    /// The factor applied to each column after centring (length d): the column weight times
+    /// 0.1 / the largest weighted standard deviation.
+    pub scale: Vec<f64>,
 }
 
 /// Offsets of the layers in the flat parameter vector.
@@ -304,77 +323,129 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// Samples per tile of the evaluation. Every layer works on one tile at a time with its
+/// accumulators in registers (four AVX2 vectors), so a weight is loaded once per tile and the
+/// four independent vector chains hide the latency of tanh's polynomial.
+const TILE: usize = 16;
+
+/// Lanes of the gradient and error accumulators: each tile's sum over samples is folded into
+/// `LANES` partial sums (one vector), and the lanes are added once per evaluation.
+const LANES: usize = 4;
+
+/// One value per sample of a tile.
+type Tile = [f64; TILE];
+
+/// Partial sums over samples, one per lane.
+type Lanes = [f64; LANES];
+
+/// `acc += a · x`, element by element.
 #[inline(always)]
-fn sum(a: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let ca = a.chunks_exact(4);
-    let r = ca.remainder();
-    for x in ca {
-        for l in 0..4 {
-            acc[l] += x[l];
-        }
+fn axpy_tile(acc: &mut Tile, a: f64, x: &Tile) {
+    for (acc, x) in acc.iter_mut().zip(x) {
+        *acc += a * x;
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for x in r {
-        s += x;
-    }
-    s
 }
 
-/// Samples per block of the evaluation: the buffers of one block (h × CHUNK values each)
-/// stay in the L1 cache while each layer runs as a few vectorised loops.
-const CHUNK: usize = 128;
+/// `a · x`, element by element.
+#[inline(always)]
+fn scale_tile(a: f64, x: &Tile) -> Tile {
+    std::array::from_fn(|q| a * x[q])
+}
 
-/// The training data, cut into blocks of at most [`CHUNK`] samples, and every buffer of one
-/// evaluation. Within a block, data are feature-major (one contiguous run of samples per unit).
-/// Blocks are visited in a fixed order, so sums over samples are reproducible.
+/// Adds the tile's values, folded to `LANES` partial sums in a fixed order, to `acc`.
+#[inline(always)]
+fn add_fold(acc: &mut Lanes, t: &Tile) {
+    let mut s: Lanes = std::array::from_fn(|l| t[l]);
+    for c in 1..TILE / LANES {
+        for l in 0..LANES {
+            s[l] += t[c * LANES + l];
+        }
+    }
+    for l in 0..LANES {
+        acc[l] += s[l];
+    }
+}
+
+/// Adds the products `a · b`, folded to `LANES` partial sums in a fixed order, to `acc`.
+#[inline(always)]
+fn add_dot_fold(acc: &mut Lanes, a: &Tile, b: &Tile) {
+    let mut s: Lanes = std::array::from_fn(|l| a[l] * b[l]);
+    for c in 1..TILE / LANES {
+        for l in 0..LANES {
+            s[l] += a[c * LANES + l] * b[c * LANES + l];
+        }
+    }
+    for l in 0..LANES {
+        acc[l] += s[l];
+    }
+}
+
+/// The lanes' total, in a fixed order.
+#[inline(always)]
+fn reduce(l: &Lanes) -> f64 {
+    (l[0] + l[1]) + (l[2] + l[3])
+}
+
+/// The training data cut into tiles of [`TILE`] samples (the last one padded with zero samples
+/// that a mask removes from every sum), and every buffer of one evaluation. Within a tile the
+/// data are feature-major: one [`Tile`] per column. Tiles are visited in a fixed order and
+/// every sum over samples is folded into fixed lanes, so results are reproducible bit for bit.
 struct Batch {
     lay: Layout,
     nu: f64,
-    /// Per block: (number of samples m, scaled data d × m).
-    blocks: Vec<(usize, Vec<f64>)>,
-    a1: Vec<f64>,
-    c: Vec<f64>,
-    z: Vec<f64>,
-    zt: Vec<f64>,
-    a3: Vec<f64>,
-    r: Vec<f64>,
-    tmp: Vec<f64>,
-    acc: Vec<f64>,
-    dc: Vec<f64>,
+    /// Scaled data: `x[t * d + j]` is column j of tile t.
+    x: Vec<Tile>,
+    /// Per tile: 1 for a real sample, 0 for padding.
+    mask: Vec<Tile>,
+    /// Encoder hidden activations (h).
+    a1: Vec<Tile>,
+    /// Components (k).
+    c: Vec<Tile>,
+    /// The nested decoder pre-activation, one component added per sub-network (h).
+    z: Vec<Tile>,
+    /// Per sub-network: decoder hidden activations, overwritten by their δ (subnets × h).
+    a3: Vec<Tile>,
+    /// Output residuals of the current sub-network, times its weight in E_H (d).
+    r: Vec<Tile>,
+    /// Suffix sums of δ over the nested sub-networks (h).
+    dsum: Vec<Tile>,
+    /// ∂E/∂c (k).
+    dc: Vec<Tile>,
+    /// Gradient accumulators, one per parameter.
+    grad_lanes: Vec<Lanes>,
+    /// Σ r² accumulators, one per sub-network.
+    err_lanes: Vec<Lanes>,
+    /// E_S per sub-network after the last evaluation.
     errors: Vec<f64>,
 }
 
 impl Batch {
     fn new(lay: Layout, scaled_rows: &[Vec<f64>], nu: f64) -> Batch {
         let (d, h, k) = (lay.d, lay.h, lay.k);
-        let blocks = scaled_rows
-            .chunks(CHUNK)
-            .map(|rows| {
-                let m = rows.len();
-                let mut x = vec![0.0; d * m];
-                for (s, row) in rows.iter().enumerate() {
-                    for j in 0..d {
-                        x[j * m + s] = row[j];
-                    }
-                }
-                (m, x)
-            })
-            .collect();
-        let n = scaled_rows.len().min(CHUNK);
+        let tiles = scaled_rows.len().div_ceil(TILE);
+        let mut x = vec![[0.0; TILE]; tiles * d];
+        let mut mask = vec![[0.0; TILE]; tiles];
+        for (n, row) in scaled_rows.iter().enumerate() {
+            let (t, q) = (n / TILE, n % TILE);
+            for j in 0..d {
+                x[t * d + j][q] = row[j];
+            }
+            mask[t][q] = 1.0;
+        }
         Batch {
             lay,
             nu,
-            blocks,
-            a1: vec![0.0; h * n],
-            c: vec![0.0; k * n],
-            z: vec![0.0; h * n],
-            zt: vec![0.0; h * n],
-            a3: vec![0.0; lay.subnets() * h * n],
-            r: vec![0.0; d * n],
-            tmp: vec![0.0; h * n],
-            acc: vec![0.0; h * n],
-            dc: vec![0.0; k * n],
+            x,
+            mask,
+            a1: vec![[0.0; TILE]; h],
+            c: vec![[0.0; TILE]; k],
+            z: vec![[0.0; TILE]; h],
+            a3: vec![[0.0; TILE]; lay.subnets() * h],
+            r: vec![[0.0; TILE]; d],
+            dsum: vec![[0.0; TILE]; h],
+            dc: vec![[0.0; TILE]; k],
+            grad_lanes: vec![[0.0; LANES]; lay.len()],
+            err_lanes: vec![[0.0; LANES]; lay.subnets()],
             errors: vec![0.0; lay.subnets()],
         }
     }
@@ -383,9 +454,9 @@ impl Batch {
     /// and without gradient, so line searches see exactly the values the gradient belongs to.
     ///
     /// Back-propagation through all sub-networks at once: sub-network s keeps the component set
-    /// S_s; its decoder error δ_s (h × n, at the first decoder layer's pre-activation) reaches
-    /// component j iff j ∈ S_s, so component j receives D_j = Σ_{s ∋ j} δ_s, accumulated as a
-    /// suffix sum over the nested sets plus the 2..k set.
+    /// S_s; its decoder error δ_s (h per sample, at the first decoder layer's pre-activation)
+    /// reaches component j iff j ∈ S_s, so component j receives D_j = Σ_{s ∋ j} δ_s,
+    /// accumulated as a suffix sum over the nested sets plus the 2..k set.
     fn evaluate(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
@@ -404,172 +475,183 @@ impl Batch {
     }
 
     #[inline(always)]
-    fn evaluate_body(&mut self, w: &[f64], mut grad: Option<&mut [f64]>) -> f64 {
-        if let Some(g) = grad.as_deref_mut() {
-            g.iter_mut().for_each(|g| *g = 0.0);
+    fn evaluate_body(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let with_grad = grad.is_some();
+        if with_grad {
+            self.grad_lanes.fill([0.0; LANES]);
         }
-        self.errors.iter_mut().for_each(|e| *e = 0.0);
-        let blocks = std::mem::take(&mut self.blocks);
-        for (m, x) in &blocks {
-            self.block_pass(x, *m, w, grad.as_deref_mut());
+        self.err_lanes.fill([0.0; LANES]);
+        for t in 0..self.mask.len() {
+            self.tile_pass(t, w, with_grad);
         }
-        self.blocks = blocks;
         let k = self.lay.k;
         let mut total = 0.0;
-        for (s, e) in self.errors.iter().enumerate() {
-            total += if s < k { *e } else { TAIL_WEIGHT * e };
+        for (s, (e, l)) in self.errors.iter_mut().zip(&self.err_lanes).enumerate() {
+            *e = 0.5 * reduce(l);
+            total += if s < k { *e } else { TAIL_WEIGHT * *e };
         }
         if let Some(g) = grad {
-            for (g, w) in g.iter_mut().zip(w) {
-                *g += 2.0 * self.nu * w;
+            for ((g, l), w) in g.iter_mut().zip(&self.grad_lanes).zip(w) {
+                *g = reduce(l) + 2.0 * self.nu * w;
             }
         }
         total + self.nu * dot(w, w)
     }
 
-    /// Adds one block's errors to `self.errors` and its gradient (without weight decay) to
-    /// `grad`.
+    /// Adds tile `t`'s squared errors to `err_lanes` and, when `with_grad`, its gradient
+    /// (without weight decay) to `grad_lanes`.
     #[inline(always)]
-    fn block_pass(&mut self, x: &[f64], n: usize, w: &[f64], mut grad: Option<&mut [f64]>) {
+    fn tile_pass(&mut self, t: usize, w: &[f64], with_grad: bool) {
         let Layout { d, h, k } = self.lay;
         let lay = self.lay;
         let subnets = lay.subnets();
+        let Batch {
+            x,
+            mask,
+            a1,
+            c,
+            z,
+            a3,
+            r,
+            dsum,
+            dc,
+            grad_lanes: g,
+            err_lanes,
+            ..
+        } = self;
+        let x = &x[t * d..(t + 1) * d];
+        let mask = &mask[t];
+        let (w1, w2, w3, w4) = (
+            &w[lay.w1()..lay.b1()],
+            &w[lay.w2()..lay.b2()],
+            &w[lay.w3()..lay.b3()],
+            &w[lay.w4()..lay.b4()],
+        );
         // Encoder.
         for i in 0..h {
-            let row = &mut self.a1[i * n..(i + 1) * n];
-            row.fill(w[lay.b1() + i]);
+            let mut acc = [w[lay.b1() + i]; TILE];
             for j in 0..d {
-                axpy(w[lay.w1() + i * d + j], &x[j * n..(j + 1) * n], row);
+                axpy_tile(&mut acc, w1[i * d + j], &x[j]);
             }
-            tanh_in_place(row);
+            tanh_in_place(&mut acc);
+            a1[i] = acc;
         }
         for j in 0..k {
-            let row = &mut self.c[j * n..(j + 1) * n];
-            row.fill(w[lay.b2() + j]);
+            let mut acc = [w[lay.b2() + j]; TILE];
             for i in 0..h {
-                axpy(w[lay.w2() + j * h + i], &self.a1[i * n..(i + 1) * n], row);
+                axpy_tile(&mut acc, w2[j * h + i], &a1[i]);
             }
+            c[j] = acc;
         }
         // Decoder, once per sub-network.
         for i in 0..h {
-            self.z[i * n..(i + 1) * n].fill(w[lay.b3() + i]);
+            z[i] = [w[lay.b3() + i]; TILE];
         }
         for s in 0..subnets {
-            let (pre, coef) = if s < k {
+            let a3 = &mut a3[s * h..(s + 1) * h];
+            let coef = if s < k {
                 for i in 0..h {
-                    axpy(
-                        w[lay.w3() + i * k + s],
-                        &self.c[s * n..(s + 1) * n],
-                        &mut self.z[i * n..(i + 1) * n],
-                    );
+                    axpy_tile(&mut z[i], w3[i * k + s], &c[s]);
+                    let mut a = z[i];
+                    tanh_in_place(&mut a);
+                    a3[i] = a;
                 }
-                (&self.z, 1.0)
+                1.0
             } else {
                 // 2..k: the full pre-activation without component 1.
                 for i in 0..h {
-                    let w0 = w[lay.w3() + i * k];
-                    let zt = &mut self.zt[i * n..(i + 1) * n];
-                    let z = &self.z[i * n..(i + 1) * n];
-                    let c0 = &self.c[..n];
-                    for ((t, z), c) in zt.iter_mut().zip(z).zip(c0) {
-                        *t = z - w0 * c;
-                    }
+                    let w0 = w3[i * k];
+                    let mut a: Tile = std::array::from_fn(|q| z[i][q] - w0 * c[0][q]);
+                    tanh_in_place(&mut a);
+                    a3[i] = a;
                 }
-                (&self.zt, TAIL_WEIGHT)
+                TAIL_WEIGHT
             };
-            let a3 = &mut self.a3[s * h * n..(s + 1) * h * n];
-            a3.copy_from_slice(&pre[..h * n]);
-            tanh_in_place(a3);
-            let mut e = 0.0;
+            let err = &mut err_lanes[s];
             for o in 0..d {
-                let r = &mut self.r[o * n..(o + 1) * n];
-                r.fill(w[lay.b4() + o]);
+                let mut y = [w[lay.b4() + o]; TILE];
                 for i in 0..h {
-                    axpy(w[lay.w4() + o * h + i], &a3[i * n..(i + 1) * n], r);
+                    axpy_tile(&mut y, w4[o * h + i], &a3[i]);
                 }
-                for (r, x) in r.iter_mut().zip(&x[o * n..(o + 1) * n]) {
-                    *r -= x;
+                for q in 0..TILE {
+                    y[q] = (y[q] - x[o][q]) * mask[q];
                 }
-                e += 0.5 * dot(r, r);
+                add_dot_fold(err, &y, &y);
+                r[o] = scale_tile(coef, &y);
             }
-            self.errors[s] += e;
-            if let Some(g) = grad.as_deref_mut() {
-                self.r.iter_mut().for_each(|r| *r *= coef);
-                self.tmp.fill(0.0);
-                for o in 0..d {
-                    let dy = &self.r[o * n..(o + 1) * n];
-                    g[lay.b4() + o] += sum(dy);
-                    for i in 0..h {
-                        let a = &a3[i * n..(i + 1) * n];
-                        g[lay.w4() + o * h + i] += dot(dy, a);
-                        axpy(
-                            w[lay.w4() + o * h + i],
-                            dy,
-                            &mut self.tmp[i * n..(i + 1) * n],
-                        );
-                    }
+            if !with_grad {
+                continue;
+            }
+            for o in 0..d {
+                add_fold(&mut g[lay.b4() + o], &r[o]);
+            }
+            let g4 = &mut g[lay.w4()..lay.b4()];
+            for i in 0..h {
+                let a = a3[i];
+                let mut back = scale_tile(w4[i], &r[0]);
+                add_dot_fold(&mut g4[i], &r[0], &a);
+                for o in 1..d {
+                    add_dot_fold(&mut g4[o * h + i], &r[o], &a);
+                    axpy_tile(&mut back, w4[o * h + i], &r[o]);
                 }
                 // δ_s = (W4ᵀ dy) ⊙ (1 − a3²), stored over a3.
-                for (a, t) in a3.iter_mut().zip(&self.tmp) {
-                    *a = t * (1.0 - *a * *a);
-                }
+                a3[i] = std::array::from_fn(|q| back[q] * (1.0 - a[q] * a[q]));
             }
         }
-        if let Some(g) = grad {
-            let tail = if subnets > k { Some(k) } else { None };
+        if !with_grad {
+            return;
+        }
+        let tail = subnets > k;
+        let a3 = &*a3;
+        let g3 = &mut g[lay.w3()..lay.b3()];
+        for j in (0..k).rev() {
+            let mut dcj = [0.0; TILE];
             for i in 0..h {
-                let mut b = 0.0;
-                for s in 0..subnets {
-                    b += sum(&self.a3[(s * h + i) * n..(s * h + i + 1) * n]);
-                }
-                g[lay.b3() + i] += b;
-            }
-            self.acc.fill(0.0);
-            for j in (0..k).rev() {
-                let delta = &self.a3[j * h * n..(j + 1) * h * n];
-                self.acc.iter_mut().zip(delta).for_each(|(a, d)| *a += d);
-                let dj: &[f64] = match tail {
-                    Some(t) if j >= 1 => {
-                        let tail = &self.a3[t * h * n..(t + 1) * h * n];
-                        for ((o, a), t) in self.tmp.iter_mut().zip(&self.acc).zip(tail) {
-                            *o = a + t;
-                        }
-                        &self.tmp
+                let delta = &a3[j * h + i];
+                if j == k - 1 {
+                    dsum[i] = *delta;
+                } else {
+                    for q in 0..TILE {
+                        dsum[i][q] += delta[q];
                     }
-                    _ => &self.acc,
+                }
+                let dj: Tile = if tail && j >= 1 {
+                    let tail = &a3[k * h + i];
+                    std::array::from_fn(|q| dsum[i][q] + tail[q])
+                } else {
+                    dsum[i]
                 };
-                let cj = &self.c[j * n..(j + 1) * n];
-                let dcj = &mut self.dc[j * n..(j + 1) * n];
-                dcj.fill(0.0);
-                for i in 0..h {
-                    let di = &dj[i * n..(i + 1) * n];
-                    g[lay.w3() + i * k + j] += dot(di, cj);
-                    axpy(w[lay.w3() + i * k + j], di, dcj);
+                add_dot_fold(&mut g3[i * k + j], &dj, &c[j]);
+                axpy_tile(&mut dcj, w3[i * k + j], &dj);
+            }
+            dc[j] = dcj;
+        }
+        // ∂E/∂b3 = Σ_s δ_s: the nested sets' sum is the last suffix sum.
+        for i in 0..h {
+            let mut b = dsum[i];
+            if tail {
+                for q in 0..TILE {
+                    b[q] += a3[k * h + i][q];
                 }
             }
-            // Encoder.
-            self.tmp.fill(0.0);
-            for j in 0..k {
-                let dcj = &self.dc[j * n..(j + 1) * n];
-                g[lay.b2() + j] += sum(dcj);
-                for i in 0..h {
-                    g[lay.w2() + j * h + i] += dot(dcj, &self.a1[i * n..(i + 1) * n]);
-                    axpy(
-                        w[lay.w2() + j * h + i],
-                        dcj,
-                        &mut self.tmp[i * n..(i + 1) * n],
-                    );
-                }
+            add_fold(&mut g[lay.b3() + i], &b);
+        }
+        // Encoder.
+        for j in 0..k {
+            add_fold(&mut g[lay.b2() + j], &dc[j]);
+        }
+        for i in 0..h {
+            let a = a1[i];
+            let mut back = scale_tile(w2[i], &dc[0]);
+            add_dot_fold(&mut g[lay.w2() + i], &dc[0], &a);
+            for j in 1..k {
+                add_dot_fold(&mut g[lay.w2() + j * h + i], &dc[j], &a);
+                axpy_tile(&mut back, w2[j * h + i], &dc[j]);
             }
-            for i in 0..h {
-                let t = &mut self.tmp[i * n..(i + 1) * n];
-                for (t, a) in t.iter_mut().zip(&self.a1[i * n..(i + 1) * n]) {
-                    *t *= 1.0 - a * a;
-                }
-                g[lay.b1() + i] += sum(t);
-                for j in 0..d {
-                    g[lay.w1() + i * d + j] += dot(t, &x[j * n..(j + 1) * n]);
-                }
+            let delta: Tile = std::array::from_fn(|q| back[q] * (1.0 - a[q] * a[q]));
+            add_fold(&mut g[lay.b1() + i], &delta);
+            for j in 0..d {
+                add_dot_fold(&mut g[lay.w1() + i * d + j], &delta, &x[j]);
             }
         }
     }
@@ -590,7 +672,7 @@ pub struct Nlpca {
     lay: Layout,
     weights: Vec<f64>,
     mean: Vec<f64>,
-    scale: f64,
+    scale: Vec<f64>,
     /// How the training went (for a model made by [`Nlpca::from_params`], the report is empty:
     /// zero iterations and NaN errors).
     pub report: TrainReport,
@@ -621,23 +703,36 @@ impl Nlpca {
                 *v += (x - m) * (x - m);
             }
         }
+        let col_weights = match &config.column_weights {
+            None => vec![1.0; d],
+            Some(w) if w.len() == d => w.clone(),
+            Some(w) => {
+                return Err(LearnError::WrongLength {
+                    what: "NlpcaConfig column_weights (one per data column)".into(),
+                    expected: d,
+                    found: w.len(),
+                });
+            }
+        };
         let max_std = var
             .iter()
-            .map(|v| (v / (n - 1) as f64).sqrt())
+            .zip(&col_weights)
+            .map(|(v, w)| w * (v / (n - 1) as f64).sqrt())
             .fold(0.0, f64::max);
         if max_std.is_nan() || max_std <= 0.0 {
             return Err(LearnError::Degenerate(
                 "NLPCA input has zero spread in every column: nothing to learn".into(),
             ));
         }
-        let scale = 0.1 / max_std;
+        let scale: Vec<f64> = col_weights.iter().map(|w| w * 0.1 / max_std).collect();
         let scaled: Vec<Vec<f64>> = data
             .iter()
             .map(|row| {
                 row.as_ref()
                     .iter()
                     .zip(&mean)
-                    .map(|(x, m)| (x - m) * scale)
+                    .zip(&scale)
+                    .map(|((x, m), s)| (x - m) * s)
                     .collect()
             })
             .collect();
@@ -740,9 +835,10 @@ impl Nlpca {
         &self.mean
     }
 
-    /// The scale factor applied after centring (0.1 / max std).
-    pub fn scale(&self) -> f64 {
-        self.scale
+    /// The factor applied to each column after centring (column weight × 0.1 / largest
+    /// weighted std).
+    pub fn scale(&self) -> &[f64] {
+        &self.scale
     }
 
     /// Φ_extr: the k components of `x` (original units in).
@@ -760,7 +856,8 @@ impl Nlpca {
         let xs: Vec<f64> = x
             .iter()
             .zip(&self.mean)
-            .map(|(x, m)| (x - m) * self.scale)
+            .zip(&self.scale)
+            .map(|((x, m), s)| (x - m) * s)
             .collect();
         let a1: Vec<f64> = (0..h)
             .map(|i| {
@@ -795,7 +892,8 @@ impl Nlpca {
         Ok(decode_one(self.lay, &self.weights, c)
             .iter()
             .zip(&self.mean)
-            .map(|(y, m)| y / self.scale + m)
+            .zip(&self.scale)
+            .map(|((y, m), s)| y / s + m)
             .collect())
     }
 
@@ -916,7 +1014,7 @@ impl Nlpca {
             delta.fill(0.0);
             for o in 0..d {
                 // y = ys / scale + mean, so ∂L/∂ys = u / scale.
-                let dy = u[o] / self.scale;
+                let dy = u[o] / self.scale[o];
                 g[lay.b4() - start + o] += dy;
                 for i in 0..h {
                     g[lay.w4() - start + o * h + i] += dy * a[i];
@@ -972,7 +1070,7 @@ impl Nlpca {
             }
             fn value_and_gradient(&mut self, p: &[f64], grad: &mut [f64]) -> f64 {
                 self.model.set_decoder_params(p).expect("length checked");
-                let s = self.model.scale;
+                let s = self.model.scale.clone();
                 let mut e = 0.0;
                 let upstream: Vec<Vec<f64>> = self
                     .codes
@@ -982,7 +1080,8 @@ impl Nlpca {
                         let y = self.model.decode(c).expect("length checked");
                         y.iter()
                             .zip(t)
-                            .map(|(y, t)| {
+                            .zip(&s)
+                            .map(|((y, t), s)| {
                                 let r = (y - t) * s;
                                 e += 0.5 * r * r;
                                 // ∂(½ r²)/∂y = r · s.
@@ -1021,7 +1120,7 @@ impl Nlpca {
             layer_sizes: vec![d, h, k, h, d],
             weights: self.weights.clone(),
             mean: self.mean.clone(),
-            scale: self.scale,
+            scale: self.scale.clone(),
         }
     }
 
@@ -1054,7 +1153,14 @@ impl Nlpca {
                 found: params.mean.len(),
             });
         }
-        if !(params.scale > 0.0 && params.scale.is_finite())
+        if params.scale.len() != lay.d {
+            return Err(LearnError::WrongLength {
+                what: "NlpcaParams scale".into(),
+                expected: lay.d,
+                found: params.scale.len(),
+            });
+        }
+        if params.scale.iter().any(|s| !(*s > 0.0 && s.is_finite()))
             || params
                 .weights
                 .iter()
@@ -1069,7 +1175,7 @@ impl Nlpca {
             lay,
             weights: params.weights.clone(),
             mean: params.mean.clone(),
-            scale: params.scale,
+            scale: params.scale.clone(),
             report: TrainReport {
                 objective: f64::NAN,
                 hierarchical_error: f64::NAN,

@@ -1,10 +1,20 @@
 //! The d1-dependent bounds of d2 and d3 (paper §3.2.2, Fig. 7).
 //!
-//! The captured (d1, d2) and (d1, d3) points each get an alpha shape (`jawkit_learn::AlphaShape`,
-//! α an alpha *radius* in the d units, the paper uses 0.12). At a given opening d1, the valid d2
-//! values are where the vertical line x = d1 cuts the (d1, d2) shape, and likewise for d3; the
-//! valid d1 are those where both shapes exist. A rig parameter d is valid when (d1, d2) and
-//! (d1, d3) both lie in their shapes.
+//! The captured (d1, d2) and (d1, d3) points each get an alpha shape (`jawkit_learn::AlphaShape`).
+//! At a given opening d1, the valid d2 values are where the vertical line x = d1 cuts the
+//! (d1, d2) shape, and likewise for d3; the valid d1 are those where both shapes exist. A rig
+//! parameter d is valid when (d1, d2) and (d1, d3) both lie in their shapes.
+//!
+//! # The scale of α
+//!
+//! The rig's d1 is a fraction of the captured opening (0..1) while d2 and d3 are millimetres
+//! (`crate::rig`), so a disc of one radius in the raw (d1, d2) plane would be a thin ellipse
+//! in one axis and a fat one in the other. The shapes are therefore built on the points with
+//! each axis divided by its captured span (max − min), and α is an alpha *radius* in those
+//! units: α = 0.23 is a disc 23 % of the opening range across. The paper's α = 0.12 is in its
+//! NLPCA units, where the captured c1 spans about 0.52 (c1 ∈ [−0.19, 0.33], its Fig. 5), so
+//! 0.12 / 0.52 ≈ 0.23 is the same relative size. Every query and output of [`Bounds`] is in the
+//! rig's units.
 
 use anyhow::{Result, anyhow, bail};
 use jawkit_learn::AlphaShape;
@@ -16,10 +26,21 @@ pub type Params = [f64; 3];
 /// The two alpha shapes of the rig parameters.
 #[derive(Clone, Debug)]
 pub struct Bounds {
+    /// The (d1, d2) shape, in span-normalised units (see the module docs).
+    lateral: AlphaShape,
+    /// The (d1, d3) shape, in span-normalised units.
+    protrusive: AlphaShape,
+    /// Per axis: (minimum, span) of the captured parameters.
+    frame: [(f64, f64); 3],
+}
+
+/// One of the two shapes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
     /// The (d1, d2) shape.
-    pub lateral: AlphaShape,
+    Lateral,
     /// The (d1, d3) shape.
-    pub protrusive: AlphaShape,
+    Protrusive,
 }
 
 fn pick(intervals: &[(f64, f64)], u: f64) -> f64 {
@@ -38,37 +59,96 @@ fn pick(intervals: &[(f64, f64)], u: f64) -> f64 {
 }
 
 impl Bounds {
-    /// The alpha shapes of the captured parameters with alpha radius `alpha`.
+    /// The alpha shapes of the captured parameters with alpha radius `alpha` in span-normalised
+    /// units (module docs).
     pub fn new(params: &[[f64; 3]], alpha: f64) -> Result<Bounds> {
-        let lat: Vec<[f64; 2]> = params.iter().map(|d| [d[0], d[1]]).collect();
-        let pro: Vec<[f64; 2]> = params.iter().map(|d| [d[0], d[2]]).collect();
+        if params.is_empty() {
+            bail!("no rig parameters to bound");
+        }
+        let frame: [(f64, f64); 3] = std::array::from_fn(|j| {
+            let lo = params.iter().map(|d| d[j]).fold(f64::INFINITY, f64::min);
+            let hi = params.iter().map(|d| d[j]).fold(f64::NEG_INFINITY, f64::max);
+            let span = hi - lo;
+            (lo, if span > 0.0 && span.is_finite() { span } else { 1.0 })
+        });
+        let n = |d: &[f64; 3], j: usize| (d[j] - frame[j].0) / frame[j].1;
+        let lat: Vec<[f64; 2]> = params.iter().map(|d| [n(d, 0), n(d, 1)]).collect();
+        let pro: Vec<[f64; 2]> = params.iter().map(|d| [n(d, 0), n(d, 2)]).collect();
         Ok(Bounds {
             lateral: AlphaShape::new(&lat, alpha)
                 .map_err(|e| anyhow!("alpha shape of (d1, d2), α = {alpha}: {e}"))?,
             protrusive: AlphaShape::new(&pro, alpha)
                 .map_err(|e| anyhow!("alpha shape of (d1, d3), α = {alpha}: {e}"))?,
+            frame,
         })
+    }
+
+    fn shape(&self, s: Shape) -> (&AlphaShape, usize) {
+        match s {
+            Shape::Lateral => (&self.lateral, 1),
+            Shape::Protrusive => (&self.protrusive, 2),
+        }
+    }
+
+    fn to_unit(&self, j: usize, v: f64) -> f64 {
+        (v - self.frame[j].0) / self.frame[j].1
+    }
+
+    fn from_unit(&self, j: usize, u: f64) -> f64 {
+        self.frame[j].0 + u * self.frame[j].1
+    }
+
+    /// The boundary loops of a shape in rig units (x = d1, y = d2 or d3; outer loops
+    /// counter-clockwise, holes clockwise).
+    pub fn boundary(&self, s: Shape) -> Vec<Vec<[f64; 2]>> {
+        let (a, j) = self.shape(s);
+        a.boundary()
+            .into_iter()
+            .map(|l| {
+                l.into_iter()
+                    .map(|p| [self.from_unit(0, p[0]), self.from_unit(j, p[1])])
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The area of a shape in rig units (d1 × mm).
+    pub fn area(&self, s: Shape) -> f64 {
+        let (a, j) = self.shape(s);
+        a.area() * self.frame[0].1 * self.frame[j].1
     }
 
     /// The range of d1 where both shapes exist.
     pub fn d1_range(&self) -> (f64, f64) {
         let (a, b) = (self.lateral.x_range(), self.protrusive.x_range());
-        (a.0.max(b.0), a.1.min(b.1))
+        (
+            self.from_unit(0, a.0.max(b.0)),
+            self.from_unit(0, a.1.min(b.1)),
+        )
+    }
+
+    fn range(&self, s: Shape, d1: f64) -> Vec<(f64, f64)> {
+        let (a, j) = self.shape(s);
+        a.range_at_x(self.to_unit(0, d1))
+            .into_iter()
+            .map(|(lo, hi)| (self.from_unit(j, lo), self.from_unit(j, hi)))
+            .collect()
     }
 
     /// The valid d2 intervals at `d1`.
     pub fn d2_range(&self, d1: f64) -> Vec<(f64, f64)> {
-        self.lateral.range_at_x(d1)
+        self.range(Shape::Lateral, d1)
     }
 
     /// The valid d3 intervals at `d1`.
     pub fn d3_range(&self, d1: f64) -> Vec<(f64, f64)> {
-        self.protrusive.range_at_x(d1)
+        self.range(Shape::Protrusive, d1)
     }
 
     /// Whether `d` is a valid rig parameter.
     pub fn contains(&self, d: [f64; 3]) -> bool {
-        self.lateral.contains([d[0], d[1]]) && self.protrusive.contains([d[0], d[2]])
+        let u: [f64; 3] = std::array::from_fn(|j| self.to_unit(j, d[j]));
+        self.lateral.contains([u[0], u[1]]) && self.protrusive.contains([u[0], u[2]])
     }
 
     /// `n` parameters drawn within the bounds: d1 uniform on [`Bounds::d1_range`], then d2 and
@@ -167,6 +247,27 @@ mod tests {
         assert!(!b.contains([0.38, 0.19, 0.0]));
         let s2 = b.sample(&mut ChaCha8Rng::seed_from_u64(1), 200).unwrap();
         assert_eq!(s, s2);
+    }
+
+    #[test]
+    fn shapes_do_not_depend_on_the_units_of_an_axis() {
+        let c = cloud();
+        let mm: Vec<[f64; 3]> = c.iter().map(|d| [d[0], 50.0 * d[1], d[2]]).collect();
+        let (a, b) = (
+            Bounds::new(&c, 0.12).unwrap(),
+            Bounds::new(&mm, 0.12).unwrap(),
+        );
+        for d1 in [0.05, 0.2, 0.33] {
+            let (ra, rb) = (a.d2_range(d1), b.d2_range(d1));
+            assert_eq!(ra.len(), rb.len());
+            for (x, y) in ra.iter().zip(&rb) {
+                assert!((50.0 * x.0 - y.0).abs() < 1e-9 && (50.0 * x.1 - y.1).abs() < 1e-9);
+            }
+        }
+        assert!((50.0 * a.area(Shape::Lateral) - b.area(Shape::Lateral)).abs() < 1e-9);
+        let (la, lb) = (a.boundary(Shape::Lateral), b.boundary(Shape::Lateral));
+        assert_eq!(la[0].len(), lb[0].len());
+        assert!((50.0 * la[0][3][1] - lb[0][3][1]).abs() < 1e-9);
     }
 
     #[test]

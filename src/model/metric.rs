@@ -48,6 +48,25 @@ pub fn pose_error(points: &[DVec3], a: &Xi, b: &Xi) -> f64 {
     max_point_distance(points, &se3::exp(*a), &se3::exp(*b))
 }
 
+/// The lever arm (mm per radian) that makes a distance in se(3) a displacement of `points`: the
+/// root-mean-square distance of the points from the origin of their frame. A small change
+/// (δω, δv) of a pose moves a point p by δω × p + δv, so weighing the rotation part of an se(3)
+/// vector by this length puts rotations and translations in the same unit (mm) and on the scale
+/// of the mandible metric. Returns 1 for an empty or degenerate point set.
+pub fn lever_arm(points: &[DVec3]) -> f64 {
+    if points.is_empty() {
+        return 1.0;
+    }
+    let ms = points.iter().map(|p| p.length_squared()).sum::<f64>() / points.len() as f64;
+    if ms > 0.0 && ms.is_finite() { ms.sqrt() } else { 1.0 }
+}
+
+/// The column weights of an se(3) vector (ω, v) for a lever arm in mm per radian:
+/// `[l, l, l, 1, 1, 1]`.
+pub fn se3_weights(lever_mm: f64) -> Vec<f64> {
+    vec![lever_mm, lever_mm, lever_mm, 1.0, 1.0, 1.0]
+}
+
 /// [`pose_error`] of each pair `(a[i], b[i])`, computed in parallel (each value on its own, so
 /// the result does not depend on scheduling).
 pub fn pose_errors(points: &[DVec3], a: &[Xi], b: &[Xi]) -> Vec<f64> {
@@ -172,6 +191,25 @@ mod tests {
         let b = [0.0, 0.0, 0.0, 3.0, 4.0, 0.0];
         assert!((pose_error(&pts, &a, &b) - 5.0).abs() < 1e-12);
         assert_eq!(pose_error(&pts, &a, &a), 0.0);
+    }
+
+    #[test]
+    fn lever_arm_of_a_ring_is_its_radius_and_scales_rotations_to_mm() {
+        let ring: Vec<DVec3> = (0..36)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 36.0;
+                DVec3::new(30.0 * a.cos(), 30.0 * a.sin(), 0.0)
+            })
+            .collect();
+        let l = lever_arm(&ring);
+        assert!((l - 30.0).abs() < 1e-12);
+        // A small turn about z moves every ring point by l · θ: the weighted rotation is the
+        // displacement in mm.
+        let theta = 1e-4;
+        let e = pose_error(&ring, &[0.0; 6], &[0.0, 0.0, theta, 0.0, 0.0, 0.0]);
+        assert!((e - l * theta).abs() < 1e-9, "{e}");
+        assert_eq!(se3_weights(l), vec![l, l, l, 1.0, 1.0, 1.0]);
+        assert_eq!(lever_arm(&[]), 1.0);
     }
 
     #[test]

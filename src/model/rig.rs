@@ -18,21 +18,35 @@
 //!
 //! i.e. each part contributes its displacement from the rest pose ([`compose`], tested).
 //!
-//! # Which pair is lateral
+//! # Which components are lateral
 //!
-//! The paper's components 2–3 are lateral and 4–5 protrusive. On another actor the hierarchy may
-//! order them the other way (protrusion can have more variance), so the pair whose part moves
-//! the incisal point more along x (the actor's left–right) is taken as lateral
-//! ([`Rig::swapped`] records the swap).
+//! The paper's components 2–3 are lateral and 4–5 protrusive. That order is a fact of its data,
+//! not of the method: on another actor the hierarchy may give protrusion more variance than one
+//! of the lateral components, or put lateral and protrusive motion in one component each and
+//! leave 4–5 with little. So each of components 2–5 is assigned by what it does: the
+//! incisal point's spread along x (the actor's left–right) under Φ_gen with only that component
+//! set, against its spread along y (forwards–backwards). Components that move it more sideways
+//! form the lateral group, the others the protrusive group ([`Rig::lateral_group`],
+//! [`Rig::protrusive_group`]); D23 and D45 are Φ_gen of each group's codes. On
+//! data like the paper's, where 2–3 move the incisors sideways and 4–5 forwards, this gives its
+//! pairs. If one group would be empty, the paper's pairs are used.
 //!
 //! # Signs and units
 //!
 //! A component's sign is arbitrary, so each is oriented against the incisal point p in the
-//! lower-teeth frame, placed by each captured pose: d1 grows with opening (p moves down, −z),
-//! d2 towards the actor's left (+x) and d3 with protrusion (forward, −y); "grows" means a
-//! positive correlation over the captured poses. The d's are NLPCA component units: the raw
-//! component-layer outputs of networks trained on data centred and scaled by 0.1 / (largest
-//! per-column standard deviation), so they are dimensionless and of order ±0.3.
+//! lower-teeth frame: d1 grows with opening (over the captured poses, p moves down, −z, as d1
+//! grows: a positive correlation); d2 is oriented so that its part Φ2 moves p towards the actor's
+//! left (+x) and d3 so that Φ3 moves it forwards (−y), the direction a user driving the rig sees.
+//!
+//! The networks' own codes c are dimensionless and of arbitrary scale (the paper's c1 spans
+//! −0.19..0.33), so the rig maps each to a unit a user can read, by an affine map
+//! d = (c − offset) · gain ([`Unit`]):
+//! - **d1, the opening, is a fraction of the captured range**: 0 at the most closed captured
+//!   pose, 1 at the widest.
+//! - **d2 and d3 are millimetres of incisal-point travel**: 0 at the rest pose o, and one unit is
+//!   one millimetre of the incisal point's movement to the left (d2) or forwards (d3) under its
+//!   part Φ2 or Φ3, the least-squares slope over the captured poses (the map is linear in c, so
+//!   it is exact on average and within the parts' curvature elsewhere).
 //!
 //! # The refined rig
 //!
@@ -61,6 +75,48 @@ fn to_xi(v: Vec<f64>) -> Xi {
     v.try_into().expect("six values")
 }
 
+/// The affine map from a network code c to a rig parameter: d = (c − offset) · gain.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Unit {
+    /// The code at d = 0.
+    pub offset: f64,
+    /// Rig units per code unit (> 0).
+    pub gain: f64,
+}
+
+impl Unit {
+    /// The identity map.
+    pub const IDENTITY: Unit = Unit {
+        offset: 0.0,
+        gain: 1.0,
+    };
+
+    /// d of a code.
+    pub fn to_param(&self, c: f64) -> f64 {
+        (c - self.offset) * self.gain
+    }
+
+    /// The code of d.
+    pub fn to_code(&self, d: f64) -> f64 {
+        d / self.gain + self.offset
+    }
+}
+
+fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let v = correlation(x, x);
+    if v > 0.0 { correlation(x, y) / v } else { 0.0 }
+}
+
+/// The least-squares slope of the incisal point's travel along `axis` (mm) against the code of a
+/// one-component part `net`, over the codes `c`.
+fn part_slope(net: &Nlpca, c: &[f64], incisal: DVec3, axis: &dyn Fn(DVec3) -> f64) -> f64 {
+    let travel: Vec<f64> = c
+        .iter()
+        .map(|c| axis(se3::exp(to_xi(net.decode(&[*c]).expect("k = 1"))).transform_point(incisal)))
+        .collect();
+    slope(c, &travel)
+}
+
 /// The rig of Eq. 5.
 #[derive(Clone, Debug)]
 pub struct Rig {
@@ -70,8 +126,12 @@ pub struct Rig {
     pub lateral: Nlpca,
     /// The one-component NLPCA of the protrusive data set (Φ3).
     pub protrusive: Nlpca,
-    /// Whether components 4–5 (not 2–3) of the general model are the lateral pair.
-    pub swapped: bool,
+    /// The components (0-based: 1..=4 are the paper's c2..c5) of the lateral part.
+    pub lateral_group: Vec<usize>,
+    /// The components of the protrusive part.
+    pub protrusive_group: Vec<usize>,
+    /// The units of (d1, d2, d3) (module docs).
+    pub units: [Unit; 3],
 }
 
 /// The serialisable rig.
@@ -83,8 +143,12 @@ pub struct RigParams {
     pub lateral: NlpcaParams,
     /// [`Rig::protrusive`].
     pub protrusive: NlpcaParams,
-    /// [`Rig::swapped`].
-    pub swapped: bool,
+    /// [`Rig::lateral_group`].
+    pub lateral_group: Vec<usize>,
+    /// [`Rig::protrusive_group`].
+    pub protrusive_group: Vec<usize>,
+    /// [`Rig::units`].
+    pub units: [Unit; 3],
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
@@ -109,21 +173,40 @@ impl Rig {
         to_xi(self.general.decode(&[0.0; 5]).expect("k = 5"))
     }
 
-    fn pair(&self, lateral: bool) -> [usize; 2] {
-        if lateral != self.swapped {
-            [1, 2]
+    fn pair(&self, lateral: bool) -> &[usize] {
+        if lateral {
+            &self.lateral_group
         } else {
-            [3, 4]
+            &self.protrusive_group
         }
     }
 
-    /// Φ_gen with only the components of one pair kept from `codes`.
-    fn part_data(general: &Nlpca, codes: &[f64], pair: [usize; 2]) -> Xi {
+    /// Φ_gen with only the components of one group kept from `codes`.
+    fn part_data(general: &Nlpca, codes: &[f64], group: &[usize]) -> Xi {
         let mut c = [0.0; 5];
-        for j in pair {
+        for &j in group {
             c[j] = codes[j];
         }
         to_xi(general.decode(&c).expect("k = 5"))
+    }
+
+    /// The lateral and protrusive groups of components 2–5 (module docs).
+    pub fn groups(general: &Nlpca, codes: &[Vec<f64>], incisal: DVec3) -> [Vec<usize>; 2] {
+        let (mut lat, mut pro) = (Vec::new(), Vec::new());
+        for j in 1..5 {
+            let p: Vec<DVec3> = codes
+                .iter()
+                .map(|c| se3::exp(Self::part_data(general, c, &[j])).transform_point(incisal))
+                .collect();
+            let sx = std_dev(&p.iter().map(|p| p.x).collect::<Vec<_>>());
+            let sy = std_dev(&p.iter().map(|p| p.y).collect::<Vec<_>>());
+            if sx > sy { lat.push(j) } else { pro.push(j) }
+        }
+        if lat.is_empty() || pro.is_empty() {
+            [vec![1, 2], vec![3, 4]]
+        } else {
+            [lat, pro]
+        }
     }
 
     /// D23 (or D45 when swapped) of `x`: the lateral data point.
@@ -165,23 +248,15 @@ impl Rig {
             .iter()
             .map(|x| general.encode(x).expect("d = 6"))
             .collect();
-        let d23: Vec<Xi> = codes
+        let [lateral_group, protrusive_group] = Self::groups(general, &codes, incisal);
+        let lat_data: Vec<Xi> = codes
             .iter()
-            .map(|c| Self::part_data(general, c, [1, 2]))
+            .map(|c| Self::part_data(general, c, &lateral_group))
             .collect();
-        let d45: Vec<Xi> = codes
+        let pro_data: Vec<Xi> = codes
             .iter()
-            .map(|c| Self::part_data(general, c, [3, 4]))
+            .map(|c| Self::part_data(general, c, &protrusive_group))
             .collect();
-        let inc_x = |d: &[Xi]| {
-            std_dev(
-                &d.iter()
-                    .map(|x| se3::exp(*x).transform_point(incisal).x)
-                    .collect::<Vec<_>>(),
-            )
-        };
-        let swapped = inc_x(&d45) > inc_x(&d23);
-        let (lat_data, pro_data) = if swapped { (d45, d23) } else { (d23, d45) };
         let mut cfg = part.clone();
         cfg.components = 1;
         let (lat, pro) = rayon::join(
@@ -196,34 +271,47 @@ impl Rig {
             protrusive: pro.map_err(|e| {
                 anyhow!("training the protrusive part (one-component NLPCA of D45): {e}")
             })?,
-            swapped,
+            lateral_group,
+            protrusive_group,
+            units: [Unit::IDENTITY; 3],
         };
         rig.orient(data, incisal);
+        rig.units = rig.fit_units(data, incisal);
         Ok(rig)
     }
 
-    /// Flips d1, d2, d3 so that they grow with opening (incisal −z), towards the left (+x) and
-    /// with protrusion (−y).
-    fn orient(&mut self, data: &[Xi], incisal: DVec3) {
-        let d: Vec<[f64; 3]> = data.iter().map(|x| self.encode(x)).collect();
-        let p: Vec<DVec3> = data
+    /// The units of module docs, from the captured poses (after [`Rig::orient`]).
+    fn fit_units(&self, data: &[Xi], incisal: DVec3) -> [Unit; 3] {
+        let codes: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
+        let col = |j: usize| codes.iter().map(|c| c[j]).collect::<Vec<_>>();
+        let c1 = col(0);
+        let (lo, hi) = c1
             .iter()
-            .map(|x| se3::exp(*x).transform_point(incisal))
-            .collect();
-        let col = |j: usize| d.iter().map(|d| d[j]).collect::<Vec<_>>();
-        if correlation(&col(0), &p.iter().map(|p| -p.z).collect::<Vec<_>>()) < 0.0 {
-            self.general.flip_component(0);
-        }
-        if correlation(&col(1), &p.iter().map(|p| p.x).collect::<Vec<_>>()) < 0.0 {
-            self.lateral.flip_component(0);
-        }
-        if correlation(&col(2), &p.iter().map(|p| -p.y).collect::<Vec<_>>()) < 0.0 {
-            self.protrusive.flip_component(0);
-        }
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+                (a.min(*c), b.max(*c))
+            });
+        let d1 = Unit {
+            offset: lo,
+            gain: if hi > lo { 1.0 / (hi - lo) } else { 1.0 },
+        };
+        let o = self.offset();
+        let part_unit = |net: &Nlpca, c: Vec<f64>, axis: &dyn Fn(DVec3) -> f64| {
+            let g = part_slope(net, &c, incisal, axis).abs();
+            Unit {
+                offset: net.encode(&o).expect("d = 6")[0],
+                gain: if g > 0.0 && g.is_finite() { g } else { 1.0 },
+            }
+        };
+        [
+            d1,
+            part_unit(&self.lateral, col(1), &|p| p.x),
+            part_unit(&self.protrusive, col(2), &|p| -p.y),
+        ]
     }
 
-    /// (d1, d2, d3) of a pose.
-    pub fn encode(&self, x: &Xi) -> [f64; 3] {
+    /// The network codes (c1 of the general model, and the lateral and protrusive parts' codes)
+    /// of a pose, before [`Rig::units`].
+    pub fn codes(&self, x: &Xi) -> [f64; 3] {
         let c = self.general.encode(x).expect("d = 6");
         let lat = Self::part_data(&self.general, &c, self.pair(true));
         let pro = Self::part_data(&self.general, &c, self.pair(false));
@@ -234,8 +322,36 @@ impl Rig {
         ]
     }
 
+    /// Flips d1 so that it grows with opening (the captured poses' incisal point moves down,
+    /// −z), and d2 and d3 so that their parts move the incisal point towards the left (+x) and
+    /// forwards (−y): the direction a user driving the rig sees.
+    fn orient(&mut self, data: &[Xi], incisal: DVec3) {
+        let c: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
+        let col = |j: usize| c.iter().map(|c| c[j]).collect::<Vec<_>>();
+        let down: Vec<f64> = data
+            .iter()
+            .map(|x| -se3::exp(*x).transform_point(incisal).z)
+            .collect();
+        if correlation(&col(0), &down) < 0.0 {
+            self.general.flip_component(0);
+        }
+        if part_slope(&self.lateral, &col(1), incisal, &|p| p.x) < 0.0 {
+            self.lateral.flip_component(0);
+        }
+        if part_slope(&self.protrusive, &col(2), incisal, &|p| -p.y) < 0.0 {
+            self.protrusive.flip_component(0);
+        }
+    }
+
+    /// (d1, d2, d3) of a pose, in the rig's units.
+    pub fn encode(&self, x: &Xi) -> [f64; 3] {
+        let c = self.codes(x);
+        std::array::from_fn(|j| self.units[j].to_param(c[j]))
+    }
+
     /// Φ1(d1), Φ2(d2), Φ3(d3).
     pub fn parts(&self, d: [f64; 3]) -> [Xi; 3] {
+        let d: [f64; 3] = std::array::from_fn(|j| self.units[j].to_code(d[j]));
         [
             to_xi(
                 self.general
@@ -259,7 +375,9 @@ impl Rig {
             general: self.general.to_params(),
             lateral: self.lateral.to_params(),
             protrusive: self.protrusive.to_params(),
-            swapped: self.swapped,
+            lateral_group: self.lateral_group.clone(),
+            protrusive_group: self.protrusive_group.clone(),
+            units: self.units,
         }
     }
 
@@ -272,7 +390,9 @@ impl Rig {
             general: m(&p.general, "general")?,
             lateral: m(&p.lateral, "lateral")?,
             protrusive: m(&p.protrusive, "protrusive")?,
-            swapped: p.swapped,
+            lateral_group: p.lateral_group.clone(),
+            protrusive_group: p.protrusive_group.clone(),
+            units: p.units,
         })
     }
 }
@@ -327,15 +447,13 @@ impl RefinedRig {
         let mut weights = vec![0.0; enc_len];
         // Decoder: W3 (h × k) and b3 spread the tanh units over the codes' range; W4, b4 = 0 so
         // that R ≡ 0 at the start.
-        let spread = {
-            let mut s = 0.0f64;
-            for j in 0..3 {
-                s = s.max(std_dev(&codes.iter().map(|c| c[j]).collect::<Vec<_>>()));
-            }
+        // Per code: 1 / its spread, so that every d (a fraction, or mm) reaches the tanh's bend.
+        let spread: [f64; 3] = std::array::from_fn(|j| {
+            let s = std_dev(&codes.iter().map(|c| c[j]).collect::<Vec<_>>());
             if s > 0.0 { 1.0 / s } else { 1.0 }
-        };
-        for _ in 0..h * k {
-            weights.push((rng.random::<f64>() * 2.0 - 1.0) * spread);
+        });
+        for t in 0..h * k {
+            weights.push((rng.random::<f64>() * 2.0 - 1.0) * spread[t % k]);
         }
         for _ in 0..h {
             weights.push(rng.random::<f64>() * 2.0 - 1.0);
@@ -345,7 +463,7 @@ impl RefinedRig {
             layer_sizes: vec![d, h, k, h, d],
             weights,
             mean: vec![0.0; d],
-            scale: base.general.scale(),
+            scale: base.general.scale().to_vec(),
         };
         let mut residual =
             Nlpca::from_params(&params).map_err(|e| anyhow!("residual decoder: {e}"))?;
@@ -448,8 +566,39 @@ mod tests {
             )
         };
         assert!(c(0, &|p| -p.z) > 0.0);
-        assert!(c(1, &|p| p.x) > 0.0);
-        assert!(c(2, &|p| -p.y) > 0.0);
+        // The groups split components 2–5 (0-based 1..=4) between lateral and protrusive.
+        let mut all: Vec<usize> = rig
+            .lateral_group
+            .iter()
+            .chain(&rig.protrusive_group)
+            .copied()
+            .collect();
+        all.sort();
+        assert_eq!(all, vec![1, 2, 3, 4]);
+        assert!(!rig.lateral_group.is_empty() && !rig.protrusive_group.is_empty());
+        // Units: d1 spans 0..1 over the data; d2 and d3 are 0 at the rest pose, and one unit
+        // moves the incisal point by about 1 mm under its part.
+        let (lo, hi) = ds.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+            (a.min(d[0]), b.max(d[0]))
+        });
+        assert!(lo.abs() < 1e-12 && (hi - 1.0).abs() < 1e-12, "{lo} {hi}");
+        let rest = rig.units;
+        assert!((rig.lateral.encode(&o).unwrap()[0] - rest[1].offset).abs() < 1e-15);
+        let inc = |x: &Xi| se3::exp(*x).transform_point(testutil::INCISAL);
+        let x0 = inc(&rig.parts([0.0, 0.0, 0.0])[1]).x;
+        let x1 = inc(&rig.parts([0.0, 0.5, 0.0])[1]).x;
+        assert!(
+            ((x1 - x0) / 0.5 - 1.0).abs() < 0.25,
+            "0.5 units of d2 move the incisal point {} mm to the left",
+            x1 - x0
+        );
+        let y0 = -inc(&rig.parts([0.0, 0.0, 0.0])[2]).y;
+        let y1 = -inc(&rig.parts([0.0, 0.0, 0.5])[2]).y;
+        assert!(
+            ((y1 - y0) / 0.5 - 1.0).abs() < 0.25,
+            "0.5 units of d3 move the incisal point {} mm forwards",
+            y1 - y0
+        );
         // Round trip through params.
         let back = Rig::from_params(&rig.to_params()).unwrap();
         assert_eq!(back.decode(d), y);

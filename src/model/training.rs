@@ -40,6 +40,10 @@ pub struct Plan {
     pub iterations: usize,
     /// The optimiser.
     pub optimiser: Optimiser,
+    /// Lever arm in mm per radian that weighs the rotation part of the se(3) vectors in the
+    /// training error ([`crate::metric::lever_arm`]); `None` trains on the raw vectors (1 rad
+    /// counted like 1 mm), as the paper does.
+    pub lever_mm: Option<f64>,
 }
 
 /// The held-out score of one ν.
@@ -107,6 +111,7 @@ impl Plan {
             iterations: self.iterations,
             seed,
             optimiser: self.optimiser,
+            column_weights: self.lever_mm.map(crate::metric::se3_weights),
         }
     }
 
@@ -238,6 +243,7 @@ mod tests {
             holdout_every: 5,
             iterations: 40,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: Some(crate::metric::lever_arm(&testutil::mandible_points())),
         };
         let pts = testutil::mandible_points();
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);

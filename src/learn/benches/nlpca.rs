@@ -7,8 +7,11 @@
 //! parallel, as the stage does) and prints wall seconds, CPU seconds and E_H per k; then, one
 //! model at a time, compares the default, plain L-BFGS (`NlpcaConfig::fast`) and conjugate
 //! gradient. Run with `cargo bench -p jawkit-learn --bench nlpca` (release profile).
-//! `NLPCA_BENCH_CG=0` skips conjugate gradient, `NLPCA_BENCH_KS=2,5` limits the per-k part
-//! (`NLPCA_BENCH_KS=` skips it), `NLPCA_BENCH_SEED=1` changes the weight seed.
+//! `NLPCA_BENCH_CG=0` skips conjugate gradient, `NLPCA_BENCH_ALL=0` skips the all-k parallel
+//! part, `NLPCA_BENCH_FAST=0` skips plain L-BFGS in the per-k part, `NLPCA_BENCH_KS=2,5` limits
+//! the per-k part (`NLPCA_BENCH_KS=` skips it), `NLPCA_BENCH_SEED=1` changes the weight seed.
+//! The per-k table's "ms/eval" is CPU milliseconds per objective-and-gradient evaluation
+//! (optimiser bookkeeping included), the figure the evaluation code is tuned on.
 
 use std::time::Instant;
 
@@ -68,7 +71,8 @@ fn main() {
         "NLPCA bench: 833 x 6 jaw-like data, nu = 0.001, at most 3000 iterations, seed {seed}"
     );
     println!("rayon threads: {}", rayon::current_num_threads());
-    let with_cg = std::env::var("NLPCA_BENCH_CG").map_or(true, |v| v != "0");
+    let flag = |name: &str| std::env::var(name).map_or(true, |v| v != "0");
+    let with_cg = flag("NLPCA_BENCH_CG");
     let config = |k: usize, optimiser: Optimiser| NlpcaConfig {
         seed,
         optimiser,
@@ -83,6 +87,9 @@ fn main() {
             "conjugate gradient + golden section",
             Optimiser::ConjugateGradient,
         ));
+    }
+    if !flag("NLPCA_BENCH_ALL") {
+        sets.clear();
     }
     for (name, opt) in &sets {
         let configs: Vec<NlpcaConfig> = (1..=6).map(|k| config(k, *opt)).collect();
@@ -119,13 +126,13 @@ fn main() {
     println!();
     println!("optimisers compared, one training at a time (at most 3000 iterations each):");
     println!(
-        "{:>2} {:>24} {:>8} {:>8} {:>12} {:>6} {:>7}",
-        "k", "optimiser", "wall s", "CPU s", "E_H", "iters", "evals"
+        "{:>2} {:>24} {:>8} {:>8} {:>8} {:>12} {:>6} {:>7}",
+        "k", "optimiser", "wall s", "CPU s", "ms/eval", "E_H", "iters", "evals"
     );
-    let mut opts = vec![
-        ("default", NlpcaConfig::DEFAULT_OPTIMISER),
-        ("L-BFGS m = 10 (fast)", Optimiser::Lbfgs { memory: 10 }),
-    ];
+    let mut opts = vec![("default", NlpcaConfig::DEFAULT_OPTIMISER)];
+    if flag("NLPCA_BENCH_FAST") {
+        opts.push(("L-BFGS m = 10 (fast)", Optimiser::Lbfgs { memory: 10 }));
+    }
     if with_cg {
         opts.push(("CG + golden section", Optimiser::ConjugateGradient));
     }
@@ -138,8 +145,11 @@ fn main() {
             let s = t.elapsed().as_secs_f64();
             let cpu = thread_cpu_seconds() - cpu;
             println!(
-                "{k:>2} {name:>24} {s:>8.2} {cpu:>8.2} {:>12.6} {:>6} {:>7}",
-                m.report.hierarchical_error, m.report.iterations, m.report.evaluations
+                "{k:>2} {name:>24} {s:>8.2} {cpu:>8.2} {:>8.3} {:>12.6} {:>6} {:>7}",
+                1e3 * cpu / m.report.evaluations as f64,
+                m.report.hierarchical_error,
+                m.report.iterations,
+                m.report.evaluations
             );
         }
     }

@@ -112,7 +112,8 @@ fn hierarchical_error_is_the_sum_of_subnet_errors() {
                 0.5 * x
                     .iter()
                     .zip(&y)
-                    .map(|(a, b)| ((a - b) * m.scale()).powi(2))
+                    .zip(m.scale())
+                    .map(|((a, b), s)| ((a - b) * s).powi(2))
                     .sum::<f64>()
             })
             .sum()
@@ -184,9 +185,11 @@ fn same_seed_same_bits_other_seed_other_model() {
 
 #[test]
 fn hierarchy_keeps_the_first_component_of_smaller_models() {
+    // 600 iterations: at 300, 3 of 10 weight seeds of the k = 2 model are still on the plateau
+    // where component 2 explains nothing (with the old and the new evaluation code alike).
     let data = surface(150, 4, 21);
     let mut cfg = NlpcaConfig::new(1);
-    cfg.iterations = 300;
+    cfg.iterations = 600;
     let m1 = Nlpca::train(&data, &cfg).unwrap();
     cfg.components = 2;
     let m2 = Nlpca::train(&data, &cfg).unwrap();

@@ -47,7 +47,7 @@ fn main() -> anyhow::Result<()> {
 
     let pts = &truth.mandible.positions;
     let lm = truth.landmarks;
-    let plan = Plan {
+    let mut plan = Plan {
         max_k: 6,
         select_k: 5,
         seeds: vec![1, 2, 3, 4, 5],
@@ -56,7 +56,17 @@ fn main() -> anyhow::Result<()> {
         holdout_every: 5,
         iterations,
         optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+        lever_mm: match std::env::var("LEVER").as_deref() {
+            Ok("none") => None,
+            Ok(x) => Some(x.parse()?),
+            Err(_) => Some(jawkit_model::metric::lever_arm(pts)),
+        },
     };
+    println!("lever arm {:?} mm", plan.lever_mm);
+    let cw = plan.lever_mm.map(jawkit_model::metric::se3_weights);
+    if let Ok(nus) = std::env::var("NUS") {
+        plan.nu_candidates = nus.split(',').map(|x| x.parse().unwrap()).collect();
+    }
     let t = Instant::now();
     let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(pts, a, b);
     let out = plan.run(&xs, &score)?;
@@ -73,6 +83,10 @@ fn main() -> anyhow::Result<()> {
             s.nu, s.heldout, s.train
         );
     }
+    let lw = plan.lever_mm.unwrap_or(1.0);
+    let wx: Vec<Xi> = xs.iter().map(|x| [x[0]*lw,x[1]*lw,x[2]*lw,x[3],x[4],x[5]]).collect();
+    let wpca = Pca::fit(&wx)?;
+    println!("weighted singular values {:?}", wpca.singular_values);
     let pca = Pca::fit(&xs)?;
     println!("singular values {:?}", pca.singular_values);
     println!("std             {:?}", pca.standard_deviations());
@@ -87,9 +101,14 @@ fn main() -> anyhow::Result<()> {
             Stats::of(&pose_errors(pts, &xs, &rp)),
             Stats::of(&pose_errors(pts, &xs, &rn)),
         );
+        let rw: Vec<Xi> = wx
+            .iter()
+            .map(|x| { let y = wpca.reconstruct(x, k).unwrap(); [y[0]/lw,y[1]/lw,y[2]/lw,y[3],y[4],y[5]] })
+            .collect();
+        let c = Stats::of(&pose_errors(pts, &xs, &rw));
         println!(
-            "k={k}: PCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm",
-            a.mean, a.max, b.mean, b.max
+            "k={k}: PCA {:.3}/{:.3}  wPCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm",
+            a.mean, a.max, c.mean, c.max, b.mean, b.max
         );
     }
     let t = Instant::now();
@@ -99,14 +118,15 @@ fn main() -> anyhow::Result<()> {
             iterations,
             seed: tr.seed,
             weight_decay: out.nu,
+            column_weights: cw.clone(),
             ..NlpcaConfig::new(1)
         };
         let rig = Rig::build(&tr.model, &xs, &part, lm.incisal)?;
         let rec: Vec<Xi> = xs.iter().map(|x| rig.decode(rig.encode(x))).collect();
         let s = Stats::of(&pose_errors(pts, &xs, &rec));
         println!(
-            "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, swapped {}",
-            tr.seed, tr.kept, s.mean, s.max, tr.model.report.objective, rig.swapped
+            "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, groups {:?} {:?}",
+            tr.seed, tr.kept, s.mean, s.max, tr.model.report.objective, rig.lateral_group, rig.protrusive_group
         );
         if tr.kept {
             kept_rig = Some(rig);
@@ -114,7 +134,15 @@ fn main() -> anyhow::Result<()> {
     }
     println!("rigs in {:.2} s", t.elapsed().as_secs_f64());
     let rig = kept_rig.unwrap();
-    for (hidden, nu) in [(16, 1e-5), (24, 1e-6)] {
+    let variants: Vec<(usize, f64, usize)> = std::env::var("REFINE")
+        .unwrap_or_else(|_| "16,1e-5,2000;24,1e-6,2000".into())
+        .split(';')
+        .map(|v| {
+            let f: Vec<&str> = v.split(',').collect();
+            (f[0].parse().unwrap(), f[1].parse().unwrap(), f[2].parse().unwrap())
+        })
+        .collect();
+    for (hidden, nu, iterations) in variants {
         let t = Instant::now();
         let refined = RefinedRig::fit(
             &rig,
@@ -122,7 +150,7 @@ fn main() -> anyhow::Result<()> {
             &RefineConfig {
                 hidden,
                 weight_decay: nu,
-                iterations: 2000,
+                iterations,
                 seed: 1,
             },
         )?;
@@ -152,6 +180,7 @@ fn main() -> anyhow::Result<()> {
             iterations,
             seed: s,
             weight_decay: out.nu,
+            column_weights: cw.clone(),
             ..NlpcaConfig::new(1)
         })
         .collect();
@@ -201,12 +230,37 @@ fn main() -> anyhow::Result<()> {
 
     // Bounds and synthesis.
     let d: Vec<[f64; 3]> = xs.iter().map(|x| rig.encode(x)).collect();
-    let b = Bounds::new(&d, 0.12)?;
+    for j in 0..3 {
+        let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[j]), b.max(x[j])));
+        println!("d{} in {lo:.3} .. {hi:.3}; units {:?}", j + 1, rig.units[j]);
+    }
+    if std::env::var("DIAG").is_ok() {
+        let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
+        for j in 0..5 {
+            let ps: Vec<_> = xs.iter().map(|x| { let c = rig.general.encode(x).unwrap(); let mut z = [0.0; 5]; z[j] = c[j]; inc(&v(rig.general.decode(&z).unwrap())) }).collect();
+            let sd = |f: &dyn Fn(&glam::DVec3) -> f64| { let m = ps.iter().map(|p| f(p)).sum::<f64>() / ps.len() as f64; (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt() };
+            println!("component {}: incisal std x {:.2} y {:.2} z {:.2} mm", j + 1, sd(&|p| p.x), sd(&|p| p.y), sd(&|p| p.z));
+        }
+        let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
+        let mut rows: Vec<(f64, f64, f64, f64, f64)> = xs
+            .iter()
+            .map(|x| {
+                let c = rig.codes(x);
+                let [_, p2, p3] = rig.parts(rig.encode(x));
+                (c[1], inc(&p2).x, c[2], -inc(&p3).y, inc(x).x)
+            })
+            .collect();
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for r in rows.iter().step_by(40) {
+            println!("lat code {:8.3} part x {:7.2} | pro code {:8.3} part fwd {:7.2} | pose x {:7.2}", r.0, r.1, r.2, r.3, r.4);
+        }
+    }
+    let b = Bounds::new(&d, 0.23)?;
     println!(
         "d1 range {:?}, areas {:.4} {:.4}",
         b.d1_range(),
-        b.lateral.area(),
-        b.protrusive.area()
+        b.area(jawkit_model::bounds::Shape::Lateral),
+        b.area(jawkit_model::bounds::Shape::Protrusive)
     );
     let (with, without) = bounds::draw(&b, &d, 1000, 1)?;
     let nn = Nearest::new(pts, &xs);
