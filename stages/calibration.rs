@@ -21,7 +21,7 @@ pub struct Calibration;
 
 static SPEC: StageSpec = StageSpec {
     name: "calibration",
-    version: 1,
+    version: 2,
     doc: "intrinsics, distortion and extrinsics of every camera from the checkerboard views",
     inputs: &[
         InputSpec {
@@ -56,6 +56,11 @@ static SPEC: StageSpec = StageSpec {
             name: "views",
             kind: OutputKind::Table,
             doc: "per camera and view: RMS (px), outlier flag, or the reason it was rejected",
+        },
+        OutputSpec {
+            name: "cameras_yaml",
+            kind: OutputKind::Folder,
+            doc: "cameras.yaml: the calibration in the layout of a ready-made calibration/cameras.yaml, with per-camera RMS and standard deviations as comments",
         },
         OutputSpec {
             name: "vs_truth",
@@ -214,6 +219,26 @@ impl Stage for Calibration {
             .f64("cy_std", col(&|c| c.std[3]))
             .meta("units", "pixels; t in mm (the board square's unit); x_cam = R x_world + t; world = first camera");
         cx.write_table("cameras", &t.build()?)?;
+        let mut yaml = String::from(
+            "# jawkit calibration: OpenCV camera model, pixels; t in mm; x_cam = R x_world + t; world = first camera.\n\
+             # Usable as a capture's ready-made calibration/cameras.yaml.\n",
+        );
+        for c in &cams {
+            yaml.push_str(&if c.rms.is_finite() {
+                format!(
+                    "# {}: RMS {:.4} px; std fx {:.3}, fy {:.3}, cx {:.3}, cy {:.3} px\n",
+                    c.name, c.rms, c.std[0], c.std[1], c.std[2], c.std[3]
+                )
+            } else {
+                format!("# {}: from the capture's ready-made cameras.yaml\n", c.name)
+            });
+        }
+        yaml.push_str(&jawkit_capture::types::to_yaml(&TruthCameras {
+            cameras: cams.iter().map(|c| (c.name.clone(), c.y.clone())).collect(),
+        })?);
+        let w = cx.folder_writer("cameras_yaml")?;
+        w.add("cameras.yaml", yaml.as_bytes())?;
+        cx.finish_folder("cameras_yaml", w)?;
         cx.write_table(
             "views",
             &TableBuilder::new()

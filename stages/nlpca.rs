@@ -179,9 +179,13 @@ fn rotation_lever(cx: &Context<'_>, mandible: &[glam::DVec3]) -> Result<f64> {
         }
         serde_json::Value::Number(n) => match n.as_f64() {
             Some(l) if l > 0.0 && l.is_finite() => Ok(l),
-            _ => bail!("params.nlpca.rotation_lever = {n}: use a number > 0 (mm per radian) or \"mesh\""),
+            _ => bail!(
+                "params.nlpca.rotation_lever = {n}: use a number > 0 (mm per radian) or \"mesh\""
+            ),
         },
-        _ => bail!("params.nlpca.rotation_lever = {v}: use \"mesh\" or a number > 0 (mm per radian; 1 = the paper's raw se(3) vectors)"),
+        _ => bail!(
+            "params.nlpca.rotation_lever = {v}: use \"mesh\" or a number > 0 (mm per radian; 1 = the paper's raw se(3) vectors)"
+        ),
     }
 }
 

@@ -238,7 +238,14 @@ impl Stage for Reduction {
             "rigs for {} seeds (kept seed {}), lateral pair {}",
             rigs.len(),
             kept.seed,
-            format!("{:?}", kept.rig.lateral_group.iter().map(|j| j + 1).collect::<Vec<_>>())
+            format!(
+                "{:?}",
+                kept.rig
+                    .lateral_group
+                    .iter()
+                    .map(|j| j + 1)
+                    .collect::<Vec<_>>()
+            )
         ));
         let mut seeds: Vec<i64> = rigs.iter().map(|r| r.seed as i64).collect();
         let mut kept_col: Vec<bool> = rigs.iter().map(|r| r.kept).collect();

@@ -656,7 +656,12 @@ impl Stage for Report {
         let by = col_f64(&bounds, "y")?;
         let alpha = jawkit_table::meta(&bounds, "alpha").unwrap_or_default();
         for (name, sh, j, ylab) in [
-            ("fig7a", "d1d2", 1usize, "d2: incisal travel to the left (mm)"),
+            (
+                "fig7a",
+                "d1d2",
+                1usize,
+                "d2: incisal travel to the left (mm)",
+            ),
             ("fig7b", "d1d3", 2, "d3: incisal travel forwards (mm)"),
         ] {
             let mut s = vec![series(

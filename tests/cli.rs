@@ -276,3 +276,85 @@ fn bad_input_and_usage_errors_name_what_to_fix() {
     let out = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
     assert!(out.contains("params.bounds.alhpa"), "{out}");
 }
+
+/// The calibration stage writes `cameras.yaml` in the layout of a ready-made calibration; a
+/// capture that brings that file instead of checkerboard views gets the same cameras, and a
+/// broken one is refused with the file named.
+#[test]
+fn a_written_cameras_yaml_is_a_valid_ready_made_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let o = jawkit()
+        .args([
+            "simulate", "--preset", "tiny", "--frames", "8", "--seed", "5", "--quiet",
+        ])
+        .arg("--out")
+        .arg(&cap)
+        .output()
+        .unwrap();
+    ok(&o);
+    let write_wf = |name: &str, store: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "poses: tracking\nstore: {store}\nactors:\n  cap:\n    capture: {}\n",
+                cap.display()
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let show = |wf: &Path, output: &str| {
+        let o = jawkit()
+            .args(["show", "calibration", "--output", output, "--rows", "10"])
+            .arg("--workflow")
+            .arg(wf)
+            .output()
+            .unwrap();
+        ok(&o);
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let wf1 = write_wf("one.yaml", "s1");
+    let (o, _) = run(&wf1, &["--until", "calibration"]);
+    ok(&o);
+    let folder = show(&wf1, "cameras_yaml");
+    let yaml = std::fs::read_to_string(Path::new(folder.trim()).join("cameras.yaml")).unwrap();
+    assert!(yaml.contains("RMS") && yaml.contains("cam0:"), "{yaml}");
+    let first = show(&wf1, "cameras");
+
+    // Replace the views by the written file.
+    for e in std::fs::read_dir(cap.join("calibration")).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            std::fs::remove_dir_all(&p).unwrap();
+        }
+    }
+    std::fs::write(cap.join("calibration/cameras.yaml"), &yaml).unwrap();
+    let wf2 = write_wf("two.yaml", "s2");
+    let (o, _) = run(&wf2, &["--until", "calibration"]);
+    ok(&o);
+    let second = show(&wf2, "cameras");
+    // Same intrinsics and extrinsics (the table's first line names the file; compare columns
+    // up to the RMS, which a ready-made file does not have).
+    let cols = |t: &str| -> Vec<String> {
+        t.lines()
+            .skip(1)
+            .map(|l| l.split('\t').take(21).collect::<Vec<_>>().join("\t"))
+            .collect()
+    };
+    assert_eq!(cols(&first), cols(&second));
+
+    // A broken rotation is refused, naming the file and what to fix.
+    let bad = yaml.replacen("- - 1.0", "- - 2.0", 1);
+    assert_ne!(bad, yaml);
+    std::fs::write(cap.join("calibration/cameras.yaml"), &bad).unwrap();
+    let wf3 = write_wf("three.yaml", "s3");
+    let (o, _) = run(&wf3, &["--until", "calibration"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("cameras.yaml") && err.contains("not a rotation"),
+        "{err}"
+    );
+}

@@ -20,8 +20,8 @@
 use crate::bundle::{Observation, State, solve, solve_masked};
 use crate::model::N_INTRINSICS;
 use crate::{
-    CameraViews, CornerError, CornerOptions, Intrinsics, RigResult, ShotCorners, board_points, calibrate_rig,
-    calibrate_rig_corners, find_corners,
+    CameraViews, CornerError, CornerOptions, Intrinsics, RigResult, ShotCorners, board_points,
+    calibrate_rig, calibrate_rig_corners, find_corners,
 };
 use glam::DVec3;
 use image::GrayImage;
@@ -64,13 +64,12 @@ pub(crate) fn setup(preset: &str, seed: u64) -> Setup {
     let sim = Simulation::new(preset, &opts).unwrap();
     let cams = sim.cameras().to_vec();
     let tis = &sim.scene().tissue;
-    let target = sim
-        .true_poses(0)
-        .0
-        .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
+    let target =
+        sim.true_poses(0)
+            .0
+            .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, u64::MAX));
-    let boards =
-        jawkit_sim::calib::board_poses(&BOARD, &cams, target, CALIBRATION_SHOTS, &mut rng);
+    let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, CALIBRATION_SHOTS, &mut rng);
     let shots: Vec<Vec<(String, Vec<u8>)>> = (0..CALIBRATION_SHOTS)
         .into_par_iter()
         .map(|i| sim.item_files(i).unwrap())
@@ -133,7 +132,8 @@ pub(crate) fn detected_in_truth_order(s: &Setup) -> Corners {
                 .enumerate()
                 .map(|(k, (shot, img))| {
                     let found =
-                        find_corners(img, BOARD.cols, BOARD.rows, &CornerOptions::default()).ok()?;
+                        find_corners(img, BOARD.cols, BOARD.rows, &CornerOptions::default())
+                            .ok()?;
                     let truth = truth_corners(cam, &s.boards[k])?;
                     let mut out = vec![[f64::NAN; 2]; truth.len()];
                     for f in &found {
@@ -196,7 +196,11 @@ fn rotation_sigma(rig: &RigResult) -> String {
         .iter()
         .map(|c| {
             let s = c.rotation_std_deg;
-            format!("{} {:.4}", c.name, (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt())
+            format!(
+                "{} {:.4}",
+                c.name,
+                (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt()
+            )
         })
         .collect::<Vec<_>>()
         .join(", ")
@@ -295,7 +299,11 @@ fn masked_sigma(s: &Setup, pts: &Corners, fixed: [bool; N_INTRINSICS]) -> Vec<f6
     let sol = solve_masked(&object, &obs, &mut st, fixed, 100);
     sol.cam_std
         .iter()
-        .map(|s| (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt().to_degrees())
+        .map(|s| {
+            (s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+                .sqrt()
+                .to_degrees()
+        })
         .collect()
 }
 
@@ -408,11 +416,11 @@ pub(crate) fn check_preset(preset: &str, seed: u64) -> Vec<CamErrors> {
                 .collect()
         })
         .collect();
-    let r = calibrate_rig_corners(&as_views(&s, &exact), BOARD.cols, BOARD.rows, BOARD.square)
-        .unwrap();
+    let r =
+        calibrate_rig_corners(&as_views(&s, &exact), BOARD.cols, BOARD.rows, BOARD.square).unwrap();
     print_errors("exact corners", &names, &rig_errors(&r, &s.cams));
-    let r = calibrate_rig_corners(&as_views(&s, &det), BOARD.cols, BOARD.rows, BOARD.square)
-        .unwrap();
+    let r =
+        calibrate_rig_corners(&as_views(&s, &det), BOARD.cols, BOARD.rows, BOARD.square).unwrap();
     print_errors(
         "detected corners (sim order) -> calibrate_rig_corners",
         &names,
@@ -494,10 +502,10 @@ fn proxy(preset: &str, seed: u64, shots: usize, sigma: f64) {
     let sim = Simulation::new(preset, &opts).unwrap();
     let cams = sim.cameras().to_vec();
     let tis = &sim.scene().tissue;
-    let target = sim
-        .true_poses(0)
-        .0
-        .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
+    let target =
+        sim.true_poses(0)
+            .0
+            .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, u64::MAX));
     let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, shots, &mut rng);
     assert_eq!(boards.len(), shots, "placement gave too few shots");
@@ -563,7 +571,12 @@ fn proxy(preset: &str, seed: u64, shots: usize, sigma: f64) {
                 eprintln!("    {label:>16}: rotation σ {sig:.4?}");
             }
         }
-        worst.push(rig_errors(&r, &s.cams).iter().map(|e| e[4]).fold(0.0, f64::max));
+        worst.push(
+            rig_errors(&r, &s.cams)
+                .iter()
+                .map(|e| e[4])
+                .fold(0.0, f64::max),
+        );
     }
     let mean = worst.iter().sum::<f64>() / worst.len() as f64;
     eprintln!("    max rot over 6 noise draws: {worst:.4?} deg (mean {mean:.4})");

@@ -326,7 +326,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Samples per tile of the evaluation. Every layer works on one tile at a time with its
 /// accumulators in registers (four AVX2 vectors), so a weight is loaded once per tile and the
 /// four independent vector chains hide the latency of tanh's polynomial.
-const TILE: usize = 16;
+const TILE: usize = 32;
 
 /// Lanes of the gradient and error accumulators: each tile's sum over samples is folded into
 /// `LANES` partial sums (one vector), and the lanes are added once per evaluation.

@@ -67,9 +67,19 @@ impl Bounds {
         }
         let frame: [(f64, f64); 3] = std::array::from_fn(|j| {
             let lo = params.iter().map(|d| d[j]).fold(f64::INFINITY, f64::min);
-            let hi = params.iter().map(|d| d[j]).fold(f64::NEG_INFINITY, f64::max);
+            let hi = params
+                .iter()
+                .map(|d| d[j])
+                .fold(f64::NEG_INFINITY, f64::max);
             let span = hi - lo;
-            (lo, if span > 0.0 && span.is_finite() { span } else { 1.0 })
+            (
+                lo,
+                if span > 0.0 && span.is_finite() {
+                    span
+                } else {
+                    1.0
+                },
+            )
         });
         let n = |d: &[f64; 3], j: usize| (d[j] - frame[j].0) / frame[j].1;
         let lat: Vec<[f64; 2]> = params.iter().map(|d| [n(d, 0), n(d, 1)]).collect();

@@ -58,7 +58,11 @@ pub fn lever_arm(points: &[DVec3]) -> f64 {
         return 1.0;
     }
     let ms = points.iter().map(|p| p.length_squared()).sum::<f64>() / points.len() as f64;
-    if ms > 0.0 && ms.is_finite() { ms.sqrt() } else { 1.0 }
+    if ms > 0.0 && ms.is_finite() {
+        ms.sqrt()
+    } else {
+        1.0
+    }
 }
 
 /// The column weights of an se(3) vector (ω, v) for a lever arm in mm per radian:

@@ -578,9 +578,11 @@ mod tests {
         assert!(!rig.lateral_group.is_empty() && !rig.protrusive_group.is_empty());
         // Units: d1 spans 0..1 over the data; d2 and d3 are 0 at the rest pose, and one unit
         // moves the incisal point by about 1 mm under its part.
-        let (lo, hi) = ds.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
-            (a.min(d[0]), b.max(d[0]))
-        });
+        let (lo, hi) = ds
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+                (a.min(d[0]), b.max(d[0]))
+            });
         assert!(lo.abs() < 1e-12 && (hi - 1.0).abs() < 1e-12, "{lo} {hi}");
         let rest = rig.units;
         assert!((rig.lateral.encode(&o).unwrap()[0] - rest[1].offset).abs() < 1e-15);

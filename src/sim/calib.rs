@@ -152,7 +152,7 @@ pub fn board_poses(
 ) -> Vec<Pose> {
     let cos_max = MAX_VIEW_ANGLE_DEG.to_radians().cos();
     let shared = if cams.len() > 1 {
-        (count * 2).div_ceil(5)
+        (count * 3).div_ceil(10)
     } else {
         0
     };
@@ -183,56 +183,136 @@ pub fn board_poses(
             }
         }
     }
-    // Close-ups, camera after camera.
+    // Close-ups, camera after camera, each pushed into one corner of its image in turn
+    // (there the principal point and the tangential distortion are told apart): of up to
+    // `CANDIDATES` acceptable poses the one whose corners reach farthest from the centre.
+    const CANDIDATES: usize = 24;
+    const TRIES: usize = 4000;
     let mut k = 0usize;
-    let mut tries = 0usize;
-    while out.len() < count && tries < 200000 {
-        tries += 1;
+    let mut misses = 0usize;
+    while out.len() < count && misses < 4 * cams.len() {
         let c = k % cams.len();
         let round = k / cams.len();
+        k += 1;
         let cam = &cams[c];
-        // Where in the image the board centre goes, and from how far.
-        let px = rng.random_range(0.25..0.75) * cam.width as f64;
-        let py = rng.random_range(0.3..0.7) * cam.height as f64;
-        let dist = rng.random_range(105.0..160.0);
-        let dir_cam = cam.pixel_dir_camera(px, py).normalize();
-        let world_from_cam = cam.extrinsic.inverse();
-        let centre = world_from_cam.transform_point(dist * dir_cam);
-        // In the camera frame: facing the camera (board +z along the line of sight, so the
-        // printed −z side towards it), spun about its normal, then tilted about an axis in
-        // the image plane whose direction goes round the circle from close-up to close-up.
-        let face = DQuat::from_rotation_arc(DVec3::Z, dir_cam);
-        let spin = DQuat::from_rotation_z(rng.random_range(-0.5..0.5));
-        let phi = std::f64::consts::TAU * (round as f64 * 0.382 + 0.125 * c as f64)
-            + rng.random_range(-0.4..0.4);
-        let tilt = DQuat::from_axis_angle(
-            DVec3::new(phi.cos(), phi.sin(), 0.0),
-            rng.random_range(30f64..50.0).to_radians(),
-        );
-        let rot = (world_from_cam.rotation * tilt * face * spin).normalize();
-        let pose = Pose::new(rot, centre - rot * board.centre());
-        let usable = |o: &SimCamera| facing(board, o, &pose) > cos_max && sheet_in_view(board, o, &pose);
-        if !usable(cam) {
-            continue;
+        let quadrant = (round + c) % 4;
+        let mut best: Option<(f64, Pose)> = None;
+        let mut found = 0;
+        for _ in 0..TRIES {
+            if found == CANDIDATES {
+                break;
+            }
+            // In the camera frame: spun about the optical axis, tilted about an axis in the
+            // image plane whose direction goes round the circle, then moved into the corner.
+            let spin = DQuat::from_rotation_z(rng.random_range(-0.4..0.4));
+            let phi = std::f64::consts::TAU * (round as f64 * 0.382 + 0.125 * c as f64)
+                + rng.random_range(-0.5..0.5);
+            let tilt = DQuat::from_axis_angle(
+                DVec3::new(phi.cos(), phi.sin(), 0.0),
+                rng.random_range(25f64..50.0).to_radians(),
+            );
+            let dist = rng.random_range(110.0..200.0);
+            let Some(pose) = into_corner(board, cam, tilt * spin, dist, quadrant) else {
+                continue;
+            };
+            let usable =
+                |o: &SimCamera| facing(board, o, &pose) > cos_max && sheet_in_view(board, o, &pose);
+            if !usable(cam) {
+                continue;
+            }
+            // Every other camera sees the back, a board clearly cut by its image border, or
+            // a good whole view: never a view the detector might take at a grazing angle or
+            // with corners on the image border.
+            let others_ok = cams.iter().enumerate().all(|(o, other)| {
+                o == c
+                    || facing(board, other, &pose) < 0.0
+                    || match inner_corners_in_view(board, other, &pose, 10.0) {
+                        Some(false) => true,
+                        Some(true) => facing(board, other, &pose) > cos_max,
+                        None => false,
+                    }
+            });
+            if !others_ok {
+                continue;
+            }
+            found += 1;
+            let reach = reach(board, cam, &pose);
+            if best.is_none_or(|(b, _)| reach > b) {
+                best = Some((reach, pose));
+            }
         }
-        // Every other camera sees the back, a board clearly cut by its image border, or a
-        // good whole view: never a view the detector might take at a grazing angle or with
-        // corners on the image border.
-        let others_ok = cams.iter().enumerate().all(|(o, other)| {
-            o == c
-                || facing(board, other, &pose) < 0.0
-                || match inner_corners_in_view(board, other, &pose, 10.0) {
-                    Some(false) => true,
-                    Some(true) => facing(board, other, &pose) > cos_max,
-                    None => false,
-                }
-        });
-        if others_ok {
-            out.push(pose);
-            k += 1;
+        match best {
+            Some((_, pose)) => out.push(pose),
+            None => misses += 1,
         }
     }
     out
+}
+
+/// Mean squared distance of the board's inner corners from `cam`'s image centre, in units of
+/// the half width and half height.
+fn reach(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
+    let (hw, hh) = (cam.width as f64 / 2.0, cam.height as f64 / 2.0);
+    let mut sum = 0.0;
+    for j in 0..board.rows {
+        for i in 0..board.cols {
+            if let Some(p) = cam.pixel_of(pose.transform_point(board.corner(i, j))) {
+                sum += ((p.x - hw) / hw).powi(2) + ((p.y - hh) / hh).powi(2);
+            }
+        }
+    }
+    sum / (board.rows * board.cols) as f64
+}
+
+/// The board at `dist` mm in front of `cam`, turned by `rot` (camera frame; identity = the
+/// print facing the camera square on) and moved parallel to the image plane until its sheet
+/// touches the margin in image corner `quadrant` (0 top left, 1 top right, 2 bottom left,
+/// 3 bottom right). `None` when the sheet does not fit in the image at that distance.
+fn into_corner(
+    board: &Board,
+    cam: &SimCamera,
+    rot: DQuat,
+    dist: f64,
+    quadrant: usize,
+) -> Option<Pose> {
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let margin = (MARGIN + 0.01) * w;
+    let mut centre = DVec3::new(0.0, 0.0, dist);
+    let world_from_cam = cam.extrinsic.inverse();
+    let rot = world_from_cam.rotation * rot;
+    for _ in 0..6 {
+        let pose = Pose::new(
+            rot,
+            world_from_cam.transform_point(centre) - rot * board.centre(),
+        );
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for c in board.sheet_corners() {
+            let p = cam.pixel_of(pose.transform_point(c))?;
+            x0 = x0.min(p.x);
+            y0 = y0.min(p.y);
+            x1 = x1.max(p.x);
+            y1 = y1.max(p.y);
+        }
+        if x1 - x0 > w - 1.0 - 2.0 * margin || y1 - y0 > h - 1.0 - 2.0 * margin {
+            return None;
+        }
+        let dx = if quadrant % 2 == 0 {
+            margin - x0
+        } else {
+            w - 1.0 - margin - x1
+        };
+        let dy = if quadrant / 2 == 0 {
+            margin - y0
+        } else {
+            h - 1.0 - margin - y1
+        };
+        if dx.abs() < 0.5 && dy.abs() < 0.5 {
+            return Some(pose);
+        }
+        centre.x += dx * centre.z / cam.fx;
+        centre.y += dy * centre.z / cam.fy;
+    }
+    None
 }
 
 /// Renders one camera's view of the board as 8-bit grey (the printed side, or the plain back

@@ -29,7 +29,9 @@ fn main() {
             cfg.seed = seed;
             let m2 = Nlpca::train(&data, &cfg).unwrap();
             let e = &m2.report.subnet_errors;
-            if e[1] > 0.5 * e[0] { stuck += 1; }
+            if e[1] > 0.5 * e[0] {
+                stuck += 1;
+            }
             print!("{:.4}/{:.4} ", e[0], e[1]);
         }
         println!("\niters {iters}: stuck {stuck}/10");

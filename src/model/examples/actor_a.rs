@@ -84,7 +84,10 @@ fn main() -> anyhow::Result<()> {
         );
     }
     let lw = plan.lever_mm.unwrap_or(1.0);
-    let wx: Vec<Xi> = xs.iter().map(|x| [x[0]*lw,x[1]*lw,x[2]*lw,x[3],x[4],x[5]]).collect();
+    let wx: Vec<Xi> = xs
+        .iter()
+        .map(|x| [x[0] * lw, x[1] * lw, x[2] * lw, x[3], x[4], x[5]])
+        .collect();
     let wpca = Pca::fit(&wx)?;
     println!("weighted singular values {:?}", wpca.singular_values);
     let pca = Pca::fit(&xs)?;
@@ -103,7 +106,10 @@ fn main() -> anyhow::Result<()> {
         );
         let rw: Vec<Xi> = wx
             .iter()
-            .map(|x| { let y = wpca.reconstruct(x, k).unwrap(); [y[0]/lw,y[1]/lw,y[2]/lw,y[3],y[4],y[5]] })
+            .map(|x| {
+                let y = wpca.reconstruct(x, k).unwrap();
+                [y[0] / lw, y[1] / lw, y[2] / lw, y[3], y[4], y[5]]
+            })
             .collect();
         let c = Stats::of(&pose_errors(pts, &xs, &rw));
         println!(
@@ -126,7 +132,13 @@ fn main() -> anyhow::Result<()> {
         let s = Stats::of(&pose_errors(pts, &xs, &rec));
         println!(
             "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, groups {:?} {:?}",
-            tr.seed, tr.kept, s.mean, s.max, tr.model.report.objective, rig.lateral_group, rig.protrusive_group
+            tr.seed,
+            tr.kept,
+            s.mean,
+            s.max,
+            tr.model.report.objective,
+            rig.lateral_group,
+            rig.protrusive_group
         );
         if tr.kept {
             kept_rig = Some(rig);
@@ -139,7 +151,11 @@ fn main() -> anyhow::Result<()> {
         .split(';')
         .map(|v| {
             let f: Vec<&str> = v.split(',').collect();
-            (f[0].parse().unwrap(), f[1].parse().unwrap(), f[2].parse().unwrap())
+            (
+                f[0].parse().unwrap(),
+                f[1].parse().unwrap(),
+                f[2].parse().unwrap(),
+            )
         })
         .collect();
     for (hidden, nu, iterations) in variants {
@@ -231,15 +247,36 @@ fn main() -> anyhow::Result<()> {
     // Bounds and synthesis.
     let d: Vec<[f64; 3]> = xs.iter().map(|x| rig.encode(x)).collect();
     for j in 0..3 {
-        let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[j]), b.max(x[j])));
+        let (lo, hi) = d
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x[j]), b.max(x[j]))
+            });
         println!("d{} in {lo:.3} .. {hi:.3}; units {:?}", j + 1, rig.units[j]);
     }
     if std::env::var("DIAG").is_ok() {
         let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
         for j in 0..5 {
-            let ps: Vec<_> = xs.iter().map(|x| { let c = rig.general.encode(x).unwrap(); let mut z = [0.0; 5]; z[j] = c[j]; inc(&v(rig.general.decode(&z).unwrap())) }).collect();
-            let sd = |f: &dyn Fn(&glam::DVec3) -> f64| { let m = ps.iter().map(|p| f(p)).sum::<f64>() / ps.len() as f64; (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt() };
-            println!("component {}: incisal std x {:.2} y {:.2} z {:.2} mm", j + 1, sd(&|p| p.x), sd(&|p| p.y), sd(&|p| p.z));
+            let ps: Vec<_> = xs
+                .iter()
+                .map(|x| {
+                    let c = rig.general.encode(x).unwrap();
+                    let mut z = [0.0; 5];
+                    z[j] = c[j];
+                    inc(&v(rig.general.decode(&z).unwrap()))
+                })
+                .collect();
+            let sd = |f: &dyn Fn(&glam::DVec3) -> f64| {
+                let m = ps.iter().map(|p| f(p)).sum::<f64>() / ps.len() as f64;
+                (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt()
+            };
+            println!(
+                "component {}: incisal std x {:.2} y {:.2} z {:.2} mm",
+                j + 1,
+                sd(&|p| p.x),
+                sd(&|p| p.y),
+                sd(&|p| p.z)
+            );
         }
         let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
         let mut rows: Vec<(f64, f64, f64, f64, f64)> = xs
@@ -252,7 +289,10 @@ fn main() -> anyhow::Result<()> {
             .collect();
         rows.sort_by(|a, b| a.0.total_cmp(&b.0));
         for r in rows.iter().step_by(40) {
-            println!("lat code {:8.3} part x {:7.2} | pro code {:8.3} part fwd {:7.2} | pose x {:7.2}", r.0, r.1, r.2, r.3, r.4);
+            println!(
+                "lat code {:8.3} part x {:7.2} | pro code {:8.3} part fwd {:7.2} | pose x {:7.2}",
+                r.0, r.1, r.2, r.3, r.4
+            );
         }
     }
     let b = Bounds::new(&d, 0.23)?;
