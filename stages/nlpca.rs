@@ -6,7 +6,8 @@
 //! training report and the weights as JSON `NlpcaParams`) and `nu_selection` (the held-out
 //! error of each ν candidate). Work: `jawkit_model::training` on `jawkit_learn::Nlpca`
 //! ([6, 2+2k, k, 2+2k, 6], tanh hidden layers, E_H with the 0.01 tail term, weights in
-//! [−0.1, 0.1], data scaled by 0.1 / max std). All trainings run in parallel and are seeded.
+//! [−0.1, 0.1], rotations weighed by the `rotation_lever` in mm per radian, then the data scaled
+//! by 0.1 / max std). All trainings run in parallel and are seeded.
 
 use anyhow::{Result, anyhow, bail};
 use jawkit_capture::types::{Generator, PassageKind, from_yaml};

@@ -84,7 +84,7 @@ static SPEC: StageSpec = StageSpec {
         OutputSpec {
             name: "params",
             kind: OutputKind::Table,
-            doc: "frame, d1, d2, d3 (NLPCA component units) under the kept rig",
+            doc: "frame, d1 (fraction of the captured opening), d2, d3 (mm of incisal travel left and forwards) under the kept rig",
         },
     ],
 };
@@ -271,7 +271,7 @@ impl Stage for Reduction {
             .f64("d1", d.iter().map(|d| d[0]).collect())
             .f64("d2", d.iter().map(|d| d[1]).collect())
             .f64("d3", d.iter().map(|d| d[2]).collect())
-            .meta("units", "NLPCA component units; d1 grows with opening, d2 towards the actor's left, d3 with protrusion")
+            .meta("units", "d1: fraction of the captured opening (0 closed, 1 widest); d2: mm of incisal travel towards the actor's left; d3: mm of incisal travel forwards; d2 = d3 = 0 at the rest pose")
             .build()?;
         cx.write_table("params", &p)
     }

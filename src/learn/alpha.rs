@@ -5,8 +5,9 @@
 //!
 //! The paper computes its bounds in MATLAB ("α = 0.12"), whose `alphaShape(x, y, a)` takes the
 //! **alpha radius**: a Delaunay triangle belongs to the shape when its circumradius is at most
-//! a. We follow that: `alpha` is a radius in the units of the points (for jawkit, the NLPCA
-//! component units, where the paper's c1 spans about −0.2 … 0.33), not 1/radius. A larger α
+//! a. We follow that: `alpha` is a radius in the units of the points, not 1/radius (jawkit's
+//! rig bounds pass points with each axis divided by its captured span, see
+//! `jawkit_model::bounds`). A larger α
 //! gives a fuller shape; α → ∞ gives the convex hull.
 //!
 //! # What the shape is

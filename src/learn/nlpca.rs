@@ -54,7 +54,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::fastmath::{tanh, tanh_in_place};
+use crate::fastmath::{tanh, tanh_tile};
 use crate::optim::{self, Objective, OptimReport};
 use crate::{LearnError, check_rows};
 
@@ -326,7 +326,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Samples per tile of the evaluation. Every layer works on one tile at a time with its
 /// accumulators in registers (four AVX2 vectors), so a weight is loaded once per tile and the
 /// four independent vector chains hide the latency of tanh's polynomial.
-const TILE: usize = 32;
+const TILE: usize = 16;
 
 /// Lanes of the gradient and error accumulators: each tile's sum over samples is folded into
 /// `LANES` partial sums (one vector), and the lanes are added once per evaluation.
@@ -533,7 +533,7 @@ impl Batch {
             for j in 0..d {
                 axpy_tile(&mut acc, w1[i * d + j], &x[j]);
             }
-            tanh_in_place(&mut acc);
+            tanh_tile(&mut acc);
             a1[i] = acc;
         }
         for j in 0..k {
@@ -553,7 +553,7 @@ impl Batch {
                 for i in 0..h {
                     axpy_tile(&mut z[i], w3[i * k + s], &c[s]);
                     let mut a = z[i];
-                    tanh_in_place(&mut a);
+                    tanh_tile(&mut a);
                     a3[i] = a;
                 }
                 1.0
@@ -562,7 +562,7 @@ impl Batch {
                 for i in 0..h {
                     let w0 = w3[i * k];
                     let mut a: Tile = std::array::from_fn(|q| z[i][q] - w0 * c[0][q]);
-                    tanh_in_place(&mut a);
+                    tanh_tile(&mut a);
                     a3[i] = a;
                 }
                 TAIL_WEIGHT

@@ -15,7 +15,8 @@
 //! - [`anatomy`]: condyle paths of a mode and their gap to the eminence (Fig. 5 as a number).
 //!
 //! Units: rotations in radians, translations in mm; se(3) vectors are (ω, v). The rig
-//! parameters d1, d2, d3 are NLPCA component units (see [`rig`]).
+//! parameters are d1, a fraction of the captured opening, and d2, d3, millimetres of incisal
+//! travel to the left and forwards (see [`rig`]).
 
 pub mod anatomy;
 pub mod bounds;

@@ -209,7 +209,7 @@ impl Rig {
         }
     }
 
-    /// D23 (or D45 when swapped) of `x`: the lateral data point.
+    /// The lateral data point of `x` (D23 on the paper's data): Φ_gen of its lateral group.
     pub fn lateral_data(&self, x: &Xi) -> Xi {
         Self::part_data(
             &self.general,
@@ -218,7 +218,7 @@ impl Rig {
         )
     }
 
-    /// D45 (or D23 when swapped) of `x`: the protrusive data point.
+    /// The protrusive data point of `x` (D45 on the paper's data).
     pub fn protrusive_data(&self, x: &Xi) -> Xi {
         Self::part_data(
             &self.general,

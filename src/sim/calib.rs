@@ -67,82 +67,8 @@ impl Board {
     }
 }
 
-/// Largest angle between the board normal and the line of sight for a usable view.
-pub const MAX_VIEW_ANGLE_DEG: f64 = 55.0;
-
-/// Margin kept between a fully visible sheet and the image border, as a share of the width.
-const MARGIN: f64 = 0.04;
-
-/// The pixel bounding box test: the whole sheet inside `cam`'s image, `MARGIN` from the border.
-fn sheet_in_view(board: &Board, cam: &SimCamera, pose: &Pose) -> bool {
-    let margin = MARGIN * cam.width as f64;
-    board.sheet_corners().iter().all(|&c| {
-        cam.pixel_of(pose.transform_point(c)).is_some_and(|p| {
-            p.x > margin
-                && p.y > margin
-                && p.x < cam.width as f64 - 1.0 - margin
-                && p.y < cam.height as f64 - 1.0 - margin
-        })
-    })
-}
-
-/// Cosine of the angle between the line of sight from `cam` and the printed side's normal
-/// (board −z); negative when the camera looks at the back of the sheet.
-fn facing(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
-    let centre = pose.transform_point(board.centre());
-    let to_cam = (cam.centre() - centre).normalize();
-    -to_cam.dot(pose.transform_vector(DVec3::Z))
-}
-
-/// Where the inner corners fall in `cam`'s image: `Some(true)` when all are at least
-/// `inside` px within the border, `Some(false)` when some corner is clearly out of the image
-/// (a square or more beyond the border, or behind the camera) so that the detector cannot find
-/// the whole board, `None` in between (a view the detector might or might not accept).
-fn inner_corners_in_view(board: &Board, cam: &SimCamera, pose: &Pose, inside: f64) -> Option<bool> {
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let mut all_inside = true;
-    for j in 0..board.rows {
-        for i in 0..board.cols {
-            let p = pose.transform_point(board.corner(i, j));
-            if cam.extrinsic.transform_point(p).z <= 1.0 {
-                return Some(false);
-            }
-            let a = cam.pixel_of(p)?;
-            // One square's image length near this corner.
-            let s = cam
-                .pixel_of(pose.transform_point(board.corner(i, j) + DVec3::X * board.square))
-                .map_or(4.0, |b| (b - a).length().max(4.0));
-            if a.x < -s || a.y < -s || a.x > w - 1.0 + s || a.y > h - 1.0 + s {
-                return Some(false);
-            }
-            all_inside &= a.x >= inside
-                && a.y >= inside
-                && a.x <= w - 1.0 - inside
-                && a.y <= h - 1.0 - inside;
-        }
-    }
-    all_inside.then_some(true)
-}
-
-/// Draws `count` calibration shots (board poses T_world_from_board) around `target`, the way
-/// a rig is calibrated by hand, because their geometry decides how well the principal points
-/// and hence the camera rotations are determined (issue 5):
-///
-/// - about 40 % are **shared** shots that every camera sees whole: they tie the cameras
-///   together. They are spread across the images and tilted in turn up, down, left and right.
-/// - the rest are **close-ups** of one camera each, in turn: the board 105–160 mm away,
-///   filling a large part of that camera's image, at varied places in it, and tilted 30–50°
-///   in directions that go round the circle. Close-ups pin each camera's principal point and
-///   distortion, which boards that three converging cameras must all see whole cannot: those
-///   stay small (~9 % of the image) and near the centre, and the principal points then wander
-///   by ~0.4 px, which tilts a camera at f ≈ 330 px by ~0.07°. Another camera may see a
-///   close-up partly (its view is then rejected by the detector and the shot serves the one
-///   camera's intrinsics) or whole at a usable angle (then it is one more shared shot), never
-///   whole at a grazing angle.
-///
-/// Every view counted as usable shows the printed side (board −z towards the camera) at most
-/// [`MAX_VIEW_ANGLE_DEG`] obliquely, with the whole sheet in the image. With one camera,
-/// every shot is a close-up. Returns fewer than `count` poses only if the rig leaves no room.
+/// Draws `count` board poses (T_world_from_board) that every camera sees whole, from its
+/// printed side (board −z towards the cameras) and at most 55° obliquely, around `target`.
 pub fn board_poses(
     board: &Board,
     cams: &[SimCamera],
@@ -150,173 +76,46 @@ pub fn board_poses(
     count: usize,
     rng: &mut impl rand::Rng,
 ) -> Vec<Pose> {
-    let cos_max = MAX_VIEW_ANGLE_DEG.to_radians().cos();
-    let shared = if cams.len() > 1 {
-        (count * 3).div_ceil(10)
-    } else {
-        0
-    };
-    let mut out = Vec::with_capacity(count);
-    // Shared shots: tilt directions in turn, offsets drawn over the common field of view.
-    for k in 0..shared {
-        let tilt_dir = [(0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (-1.0, 0.0)][k % 4];
-        for _ in 0..20000 {
-            let (yaw, pitch, roll) = (
-                tilt_dir.0 * rng.random_range(0.05..0.3) + rng.random_range(-0.08..0.08),
-                tilt_dir.1 * rng.random_range(0.3..0.75) + rng.random_range(-0.1..0.1),
-                rng.random_range(-0.5..0.5),
+    let mut out = Vec::new();
+    let mut tries = 0;
+    while out.len() < count && tries < 20000 {
+        tries += 1;
+        let (yaw, pitch, roll) = (
+            rng.random_range(-0.45..0.45),
+            rng.random_range(-0.4..0.4),
+            rng.random_range(-0.5..0.5),
+        );
+        let rot = DQuat::from_euler(EulerRot::ZYX, roll, yaw, pitch);
+        let centre = target
+            + DVec3::new(
+                rng.random_range(-25.0..25.0),
+                rng.random_range(-20.0..20.0),
+                rng.random_range(-50.0..40.0),
             );
-            let rot = DQuat::from_euler(EulerRot::ZYX, roll, yaw, pitch);
-            let centre = target
-                + DVec3::new(
-                    rng.random_range(-70.0..70.0),
-                    rng.random_range(-50.0..50.0),
-                    rng.random_range(-110.0..20.0),
-                );
-            let pose = Pose::new(rot, centre - rot * board.centre());
-            if cams
-                .iter()
-                .all(|cam| facing(board, cam, &pose) > cos_max && sheet_in_view(board, cam, &pose))
-            {
-                out.push(pose);
-                break;
-            }
-        }
-    }
-    // Close-ups, camera after camera, each pushed into one corner of its image in turn
-    // (there the principal point and the tangential distortion are told apart): of up to
-    // `CANDIDATES` acceptable poses the one whose corners reach farthest from the centre.
-    const CANDIDATES: usize = 24;
-    const TRIES: usize = 4000;
-    let mut k = 0usize;
-    let mut misses = 0usize;
-    while out.len() < count && misses < 4 * cams.len() {
-        let c = k % cams.len();
-        let round = k / cams.len();
-        k += 1;
-        let cam = &cams[c];
-        let quadrant = (round + c) % 4;
-        let mut best: Option<(f64, Pose)> = None;
-        let mut found = 0;
-        for _ in 0..TRIES {
-            if found == CANDIDATES {
-                break;
-            }
-            // In the camera frame: spun about the optical axis, tilted about an axis in the
-            // image plane whose direction goes round the circle, then moved into the corner.
-            let spin = DQuat::from_rotation_z(rng.random_range(-0.4..0.4));
-            let phi = std::f64::consts::TAU * (round as f64 * 0.382 + 0.125 * c as f64)
-                + rng.random_range(-0.5..0.5);
-            let tilt = DQuat::from_axis_angle(
-                DVec3::new(phi.cos(), phi.sin(), 0.0),
-                rng.random_range(25f64..50.0).to_radians(),
-            );
-            let dist = rng.random_range(110.0..200.0);
-            let Some(pose) = into_corner(board, cam, tilt * spin, dist, quadrant) else {
-                continue;
-            };
-            let usable =
-                |o: &SimCamera| facing(board, o, &pose) > cos_max && sheet_in_view(board, o, &pose);
-            if !usable(cam) {
-                continue;
-            }
-            // Every other camera sees the back, a board clearly cut by its image border, or
-            // a good whole view: never a view the detector might take at a grazing angle or
-            // with corners on the image border.
-            let others_ok = cams.iter().enumerate().all(|(o, other)| {
-                o == c
-                    || facing(board, other, &pose) < 0.0
-                    || match inner_corners_in_view(board, other, &pose, 10.0) {
-                        Some(false) => true,
-                        Some(true) => facing(board, other, &pose) > cos_max,
-                        None => false,
-                    }
-            });
-            if !others_ok {
-                continue;
-            }
-            found += 1;
-            let reach = reach(board, cam, &pose);
-            if best.is_none_or(|(b, _)| reach > b) {
-                best = Some((reach, pose));
-            }
-        }
-        match best {
-            Some((_, pose)) => out.push(pose),
-            None => misses += 1,
+        let pose = Pose::new(rot, centre - rot * board.centre());
+        let normal = rot * DVec3::Z;
+        let ok = cams.iter().all(|cam| {
+            let to_cam = (cam.centre() - centre).normalize();
+            let facing = -to_cam.dot(normal); // cos of the viewing angle on the printed side
+            let margin = 0.04 * cam.width as f64;
+            facing > 55f64.to_radians().cos()
+                && board.sheet_corners().iter().all(|&c| {
+                    cam.pixel_of(pose.transform_point(c)).is_some_and(|p| {
+                        p.x > margin
+                            && p.y > margin
+                            && p.x < cam.width as f64 - 1.0 - margin
+                            && p.y < cam.height as f64 - 1.0 - margin
+                    })
+                })
+        });
+        if ok {
+            out.push(pose);
         }
     }
     out
 }
 
-/// Mean squared distance of the board's inner corners from `cam`'s image centre, in units of
-/// the half width and half height.
-fn reach(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
-    let (hw, hh) = (cam.width as f64 / 2.0, cam.height as f64 / 2.0);
-    let mut sum = 0.0;
-    for j in 0..board.rows {
-        for i in 0..board.cols {
-            if let Some(p) = cam.pixel_of(pose.transform_point(board.corner(i, j))) {
-                sum += ((p.x - hw) / hw).powi(2) + ((p.y - hh) / hh).powi(2);
-            }
-        }
-    }
-    sum / (board.rows * board.cols) as f64
-}
-
-/// The board at `dist` mm in front of `cam`, turned by `rot` (camera frame; identity = the
-/// print facing the camera square on) and moved parallel to the image plane until its sheet
-/// touches the margin in image corner `quadrant` (0 top left, 1 top right, 2 bottom left,
-/// 3 bottom right). `None` when the sheet does not fit in the image at that distance.
-fn into_corner(
-    board: &Board,
-    cam: &SimCamera,
-    rot: DQuat,
-    dist: f64,
-    quadrant: usize,
-) -> Option<Pose> {
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let margin = (MARGIN + 0.01) * w;
-    let mut centre = DVec3::new(0.0, 0.0, dist);
-    let world_from_cam = cam.extrinsic.inverse();
-    let rot = world_from_cam.rotation * rot;
-    for _ in 0..6 {
-        let pose = Pose::new(
-            rot,
-            world_from_cam.transform_point(centre) - rot * board.centre(),
-        );
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for c in board.sheet_corners() {
-            let p = cam.pixel_of(pose.transform_point(c))?;
-            x0 = x0.min(p.x);
-            y0 = y0.min(p.y);
-            x1 = x1.max(p.x);
-            y1 = y1.max(p.y);
-        }
-        if x1 - x0 > w - 1.0 - 2.0 * margin || y1 - y0 > h - 1.0 - 2.0 * margin {
-            return None;
-        }
-        let dx = if quadrant % 2 == 0 {
-            margin - x0
-        } else {
-            w - 1.0 - margin - x1
-        };
-        let dy = if quadrant / 2 == 0 {
-            margin - y0
-        } else {
-            h - 1.0 - margin - y1
-        };
-        if dx.abs() < 0.5 && dy.abs() < 0.5 {
-            return Some(pose);
-        }
-        centre.x += dx * centre.z / cam.fx;
-        centre.y += dy * centre.z / cam.fy;
-    }
-    None
-}
-
-/// Renders one camera's view of the board as 8-bit grey (the printed side, or the plain back
-/// of the sheet from behind), with 4×4 supersampling on edges,
+/// Renders one camera's view of the board as 8-bit grey, with 4×4 supersampling on edges,
 /// Gaussian blur `blur` (px), sensor noise `noise` (grey levels) and an exposure `gain`.
 pub fn render_board(
     board: &Board,
@@ -331,8 +130,6 @@ pub fn render_board(
     let cam_from_board = cam.extrinsic * *pose;
     let board_from_cam = cam_from_board.inverse();
     let origin = board_from_cam.translation;
-    // The print is on the board's −z side; a camera behind the sheet sees its plain back.
-    let back = origin.z > 0.0;
     let class_at = |px: f64, py: f64| -> u8 {
         let d = board_from_cam.transform_vector(cam.pixel_dir_camera(px, py));
         if d.z.abs() < 1e-12 {
@@ -343,17 +140,12 @@ pub fn render_board(
             return 2;
         }
         let p = origin + t * d;
-        match board.class(p.x, p.y) {
-            2 => 2,
-            _ if back => 3,
-            c => c,
-        }
+        board.class(p.x, p.y)
     };
     let level = |c: u8| -> f64 {
         match c {
             0 => 0.07,
             1 => 0.86,
-            3 => 0.55,
             _ => 0.30,
         }
     };
@@ -454,3 +246,5 @@ mod tests {
         );
     }
 }
+/// tmp
+pub const MAX_VIEW_ANGLE_DEG: f64 = 55.0;
