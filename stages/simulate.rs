@@ -16,7 +16,7 @@ pub struct Simulate;
 
 static SPEC: StageSpec = StageSpec {
     name: "simulate",
-    version: 1,
+    version: 2,
     doc: "renders a synthetic actor through three calibrated cameras into a capture folder",
     inputs: &[],
     params: &[

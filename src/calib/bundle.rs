@@ -490,4 +490,26 @@ mod tests {
                 < 1e-9
         );
     }
+
+    #[test]
+    fn masked_parameters_stay_and_the_rest_converge() {
+        let (object, obs, truth) = rig();
+        let mut st = truth.clone();
+        st.intr[0].fx += 4.0;
+        st.intr[1].dist[0] += 0.01;
+        st.board[1].translation.y += 0.5;
+        // cx, cy of every camera held (at the truth): the others come back.
+        let fixed = [false, false, true, true, false, false, false, false, false];
+        let sol = solve_masked(&object, &obs, &mut st, fixed, 100);
+        assert!(sol.rss < 1e-12, "rss {}", sol.rss);
+        for c in 0..2 {
+            assert_eq!(
+                (st.intr[c].cx, st.intr[c].cy),
+                (truth.intr[c].cx, truth.intr[c].cy)
+            );
+            assert_eq!((sol.intr_std[c][2], sol.intr_std[c][3]), (0.0, 0.0));
+        }
+        assert!((st.intr[0].fx - truth.intr[0].fx).abs() < 1e-6);
+        assert!((st.intr[1].dist[0] - truth.intr[1].dist[0]).abs() < 1e-9);
+    }
 }

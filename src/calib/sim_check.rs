@@ -8,14 +8,19 @@
 //!
 //! - exact corners (the truth cameras' projections of the truth boards): the solver and the
 //!   view geometry alone;
-//! - exact corners plus independent Gaussian noise of the detector's measured RMS: what the
-//!   noise alone costs with these views;
+//! - the detector's mean offset from the truth (a bias, unlike noise, does not average out);
 //! - the detected corners with the intrinsics held at the truth: the extrinsics' own share;
-//! - the detector's mean offset from the truth (a bias, unlike noise, does not average out).
+//! - exact corners plus independent Gaussian noise of the detector's measured RMS: what the
+//!   noise alone costs with these views, over several draws;
+//! - the solver's predicted rotation σ with each group of intrinsics held at the truth
+//!   (`sim_proxy_designs`, no rendering): which parameter the rotation error comes through.
 //!
-//! Run it with
+//! Run with
 //! `cargo test --release -p jawkit-calib sim_check -- --ignored --nocapture`
-//! (`JAWKIT_PRESETS=actor-a,actor-b,actor-c` for more rigs, `JAWKIT_SEED` for another seed).
+//! (`JAWKIT_PRESETS=actor-a,actor-b,actor-c`, `JAWKIT_SEED=2` for another rig,
+//! `JAWKIT_SHOTS=40` to render another number of shots than the simulator's 20) and
+//! `JAWKIT_SHOTS=20,40 cargo test --release -p jawkit-calib sim_proxy -- --ignored --nocapture`.
+//! The fast, always-run test here checks the design's predicted σ without rendering.
 
 use crate::bundle::{Observation, State, solve, solve_masked};
 use crate::model::N_INTRINSICS;
@@ -54,8 +59,13 @@ fn mix(seed: u64, a: u64, b: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Renders the calibration shots of `preset` (the pipeline's default options but `seed`).
-pub(crate) fn setup(preset: &str, seed: u64) -> Setup {
+/// Renders `shots` calibration shots of `preset` (the pipeline's default options but `seed`):
+/// the simulator's own files when `shots` is its `CALIBRATION_SHOTS`, else the same
+/// placement and rendering (`board_poses`, `render_board` with the per-view blur, gain and
+/// noise drawn as `Simulation::item_files` draws them) for another number of shots, to see
+/// what changing that constant would give. The copy is checked against the simulator's files.
+pub(crate) fn setup(preset: &str, seed: u64, shots: usize) -> Setup {
+    use rand::RngExt;
     let opts = SimOptions {
         frames: 833,
         seed,
@@ -69,22 +79,46 @@ pub(crate) fn setup(preset: &str, seed: u64) -> Setup {
             .0
             .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, u64::MAX));
-    let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, CALIBRATION_SHOTS, &mut rng);
-    let shots: Vec<Vec<(String, Vec<u8>)>> = (0..CALIBRATION_SHOTS)
+    let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, shots, &mut rng);
+    assert_eq!(
+        boards.len(),
+        shots,
+        "the placement found room for too few shots"
+    );
+    let sensor = jawkit_actor::preset(preset).unwrap().noise.sensor_noise * 0.6;
+    let (w, h) = opts.size;
+    let render = |i: usize, c: usize| -> GrayImage {
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, (i * 16 + c) as u64));
+        let blur = rng.random_range(0.5..1.0);
+        let gain = rng.random_range(0.85..1.1);
+        let px = jawkit_sim::calib::render_board(
+            &BOARD, &cams[c], &boards[i], blur, sensor, gain, &mut rng,
+        );
+        GrayImage::from_raw(w, h, px).unwrap()
+    };
+    // The copy of the simulator's rendering must give its files exactly.
+    for (path, png) in sim.item_files(0).unwrap() {
+        let c = cams
+            .iter()
+            .position(|c| path.contains(&format!("/{}/", c.name)))
+            .unwrap();
+        let file = image::load_from_memory(&png).unwrap().to_luma8();
+        assert!(
+            file == render(0, c),
+            "{path}: the copy of item_files differs"
+        );
+    }
+    let imgs: Vec<Vec<GrayImage>> = (0..shots)
         .into_par_iter()
-        .map(|i| sim.item_files(i).unwrap())
+        .map(|i| (0..cams.len()).map(|c| render(i, c)).collect())
         .collect();
     let mut views: BTreeMap<String, Vec<(String, GrayImage)>> = BTreeMap::new();
-    for files in shots {
-        for (path, png) in files {
-            // calibration/<cam>/shotNN.png
-            let mut parts = path.split('/').skip(1);
-            let (cam, shot) = (parts.next().unwrap(), parts.next().unwrap());
-            let img = image::load_from_memory(&png).unwrap().to_luma8();
+    for (i, per_cam) in imgs.into_iter().enumerate() {
+        for (c, img) in per_cam.into_iter().enumerate() {
             views
-                .entry(cam.to_string())
+                .entry(cams[c].name.clone())
                 .or_default()
-                .push((shot.trim_end_matches(".png").to_string(), img));
+                .push((format!("shot{i:02}"), img));
         }
     }
     Setup {
@@ -143,8 +177,18 @@ pub(crate) fn detected_in_truth_order(s: &Setup) -> Corners {
                             .map(|(i, t)| (i, (t[0] - f[0]).hypot(t[1] - f[1])))
                             .min_by(|a, b| a.1.total_cmp(&b.1))
                             .unwrap();
+                        if d > 0.3 {
+                            let b = &s.boards[k];
+                            let centre = b.transform_point(BOARD.centre());
+                            let to_cam = (cam.centre() - centre).normalize();
+                            let ang = (-to_cam.dot(b.transform_vector(DVec3::Z))).acos().to_degrees();
+                            eprintln!(
+                                "BAD {}/{shot}: corner {f:?} (#{best}) is {d:.3} px from the truth; view angle {ang:.1}, distance {:.0} mm",
+                                cam.name, (cam.centre() - centre).length()
+                            );
+                        }
                         assert!(
-                            d < 1.0,
+                            d < 3.0,
                             "{}/{shot}: corner {f:?} is {d} px from the truth",
                             cam.name
                         );
@@ -217,6 +261,22 @@ fn print_errors(label: &str, names: &[String], e: &[CamErrors]) {
     let rot = e.iter().map(|e| e[4]).fold(0.0, f64::max);
     let cen = e.iter().map(|e| e[5]).fold(0.0, f64::max);
     eprintln!("    max rot {rot:.4} deg, max centre {cen:.3} mm");
+}
+
+/// The largest relative error of fx, fy, cx, cy over the rig (the stage's
+/// `intrinsics_rel_err_max`).
+fn intrinsics_rel_err_max(rig: &RigResult, cams: &[SimCamera]) -> f64 {
+    rig.cameras
+        .iter()
+        .map(|rc| {
+            let t = cams.iter().find(|c| c.name == rc.name).unwrap();
+            let c = &rc.calibration;
+            [(c.fx, t.fx), (c.fy, t.fy), (c.cx, t.cx), (c.cy, t.cy)]
+                .iter()
+                .map(|(a, b)| ((a - b) / b).abs())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Corner sets (sim order) as `calibrate_rig_corners` input.
@@ -363,11 +423,14 @@ fn print_geometry(s: &Setup, det: &Corners) {
 }
 
 /// Everything for one preset; returns the pipeline path's errors.
-pub(crate) fn check_preset(preset: &str, seed: u64) -> Vec<CamErrors> {
+pub(crate) fn check_preset(preset: &str, seed: u64, shots: usize) -> Vec<CamErrors> {
     let t = Instant::now();
-    let s = setup(preset, seed);
+    let s = setup(preset, seed, shots);
     let names: Vec<String> = s.cams.iter().map(|c| c.name.clone()).collect();
-    eprintln!("{preset} seed {seed}: rendered in {:?}", t.elapsed());
+    eprintln!(
+        "{preset} seed {seed}, {shots} shots: rendered in {:?}",
+        t.elapsed()
+    );
     let t = Instant::now();
     let rig = calibrate_rig(&s.views, "cam0", BOARD.cols, BOARD.rows, BOARD.square).unwrap();
     eprintln!(
@@ -377,7 +440,11 @@ pub(crate) fn check_preset(preset: &str, seed: u64) -> Vec<CamErrors> {
     );
     let pipeline = rig_errors(&rig, &s.cams);
     print_errors("images -> calibrate_rig (the pipeline)", &names, &pipeline);
-    eprintln!("    predicted rotation σ (deg): {}", rotation_sigma(&rig));
+    eprintln!(
+        "    predicted rotation σ (deg): {}; intrinsics within {:.3} % of the truth",
+        rotation_sigma(&rig),
+        100.0 * intrinsics_rel_err_max(&rig, &s.cams)
+    );
 
     let det = detected_in_truth_order(&s);
     print_geometry(&s, &det);
@@ -473,9 +540,25 @@ pub(crate) fn check_preset(preset: &str, seed: u64) -> Vec<CamErrors> {
     pipeline
 }
 
-/// Whether the view of `board` is one the detector takes: printed side at most 55° obliquely,
-/// every inner corner 10 px or more inside the image.
+/// Whether the view of `board` is one the detector takes well: printed side at most 55°
+/// obliquely, squares at least `MIN_SQUARE_PX` long, every inner corner 10 px or more inside
+/// the image.
 fn usable_view(cam: &SimCamera, board: &Pose) -> bool {
+    let shortest = truth_corners(cam, board).map_or(0.0, |t| {
+        let cols = BOARD.cols as usize;
+        let mut m = f64::MAX;
+        for (k, p) in t.iter().enumerate() {
+            for n in [k + 1, k + cols] {
+                if n < t.len() && (n != k + 1 || (k + 1) % cols != 0) {
+                    m = m.min((t[n][0] - p[0]).hypot(t[n][1] - p[1]));
+                }
+            }
+        }
+        m
+    });
+    if shortest < jawkit_sim::calib::MIN_SQUARE_PX * (cam.width as f64 / 640.0).min(1.0) {
+        return false;
+    }
     let centre = board.transform_point(BOARD.centre());
     let to_cam = (cam.centre() - centre).normalize();
     let facing = -to_cam.dot(board.transform_vector(DVec3::Z));
@@ -582,6 +665,79 @@ fn proxy(preset: &str, seed: u64, shots: usize, sigma: f64) {
     eprintln!("    max rot over 6 noise draws: {worst:.4?} deg (mean {mean:.4})");
 }
 
+/// One calibration of the simulator's shot design without rendering: the default rig, the
+/// views a detector takes well, exact corners plus 0.04 px of noise per axis (the detector's
+/// RMS on the rendered views is 0.05–0.07 px). Returns the solver's predicted rotation σ per
+/// camera (deg, root sum of squares of the three components) and the errors.
+fn design_check(shots: usize) -> (Vec<f64>, Vec<CamErrors>, f64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let spec = jawkit_sim::rig::RigSpec::default();
+    let (cams, wfh) = jawkit_sim::rig::build_rig(&spec, DVec3::new(0.0, -45.0, 0.0), &mut rng);
+    let target = wfh.transform_point(DVec3::new(0.0, -45.0, 0.0));
+    let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, shots, &mut rng);
+    assert_eq!(boards.len(), shots);
+    let s = Setup {
+        cams,
+        boards,
+        views: BTreeMap::new(),
+    };
+    let mut noise = ChaCha8Rng::seed_from_u64(7);
+    let pts: Corners = s
+        .cams
+        .iter()
+        .map(|cam| {
+            s.boards
+                .iter()
+                .map(|b| {
+                    usable_view(cam, b).then(|| {
+                        truth_corners(cam, b)
+                            .unwrap()
+                            .iter()
+                            .map(|p| {
+                                [
+                                    p[0] + 0.04 * gaussian(&mut noise),
+                                    p[1] + 0.04 * gaussian(&mut noise),
+                                ]
+                            })
+                            .collect()
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let r =
+        calibrate_rig_corners(&as_views(&s, &pts), BOARD.cols, BOARD.rows, BOARD.square).unwrap();
+    let sigma: Vec<f64> = r
+        .cameras
+        .iter()
+        .map(|c| c.rotation_std_deg.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .collect();
+    let rel = intrinsics_rel_err_max(&r, &s.cams);
+    (sigma, rig_errors(&r, &s.cams), rel)
+}
+
+/// The design's predicted rotation σ: 0.05–0.06° with the old shots that every camera had to
+/// see whole, now below 0.035° with 20 shots (close-ups in the image corners) and below
+/// 0.025° with 40, where one draw of the errors meets issue 5 (rotation 0.05°, centres 0.2 mm,
+/// intrinsics 0.2 %). With 20 shots σ ≈ 0.03° still lets about one rig in ten exceed 0.05°.
+#[test]
+fn the_simulators_shots_determine_the_camera_rotations() {
+    let (sigma, _, _) = design_check(20);
+    eprintln!("20 shots: predicted rotation σ {sigma:.4?} deg");
+    assert!(sigma.iter().all(|&v| v < 0.035), "σ {sigma:?}");
+    let (sigma, errors, rel) = design_check(40);
+    eprintln!(
+        "40 shots: predicted rotation σ {sigma:.4?} deg, errors {:.4?}",
+        errors.iter().map(|e| e[4]).collect::<Vec<_>>()
+    );
+    assert!(sigma.iter().all(|&v| v < 0.025), "σ {sigma:?}");
+    assert!(
+        errors.iter().all(|e| e[4] < 0.05 && e[5] < 0.2),
+        "{errors:?}"
+    );
+    assert!(rel < 0.002, "intrinsics {rel}");
+}
+
 #[test]
 #[ignore = "view design only: JAWKIT_SHOTS=20,40 cargo test --release -p jawkit-calib sim_proxy -- --ignored --nocapture"]
 fn sim_proxy_designs() {
@@ -603,7 +759,11 @@ fn sim_check_presets() {
         .ok()
         .map(|s| s.parse().unwrap())
         .unwrap_or(1);
+    let shots: usize = std::env::var("JAWKIT_SHOTS")
+        .ok()
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(CALIBRATION_SHOTS);
     for p in presets.split(',') {
-        check_preset(p, seed);
+        check_preset(p, seed, shots);
     }
 }

@@ -54,7 +54,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::fastmath::{tanh, tanh_tile};
+use crate::fastmath::{tanh, tanh_fused_in_place};
 use crate::optim::{self, Objective, OptimReport};
 use crate::{LearnError, check_rows};
 
@@ -136,8 +136,8 @@ impl NlpcaConfig {
     /// when the objective falls by less than 1e-5 (relative) over 250 iterations, and no
     /// restarts. On the bench's 833 × 6 jaw-like data it reaches a hierarchical error E_H at or
     /// below Scholz's conjugate gradient's for every k = 1..6 (and for two other weight seeds)
-    /// in about a twelfth of the CPU time: 13.5 CPU-seconds for all six trainings instead of
-    /// 170 (`cargo bench -p jawkit-learn --bench nlpca`, table in this crate's README). The
+    /// in about a twelfth of the CPU time: 5.7 CPU-seconds for all six trainings instead of
+    /// 71 (`cargo bench -p jawkit-learn --bench nlpca`, tables in this crate's README). The
     /// long memory is what escapes the plateaus on which L-BFGS with 10 pairs stopped (k = 5:
     /// E_H 0.855 with m = 10, 0.7497 with m = 60, 0.7508 with conjugate gradient).
     pub const DEFAULT_OPTIMISER: Optimiser = Optimiser::LbfgsRestarting {
@@ -324,9 +324,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Samples per tile of the evaluation. Every layer works on one tile at a time with its
-/// accumulators in registers (four AVX2 vectors), so a weight is loaded once per tile and the
-/// four independent vector chains hide the latency of tanh's polynomial.
-const TILE: usize = 16;
+/// accumulators in registers (six AVX2 vectors), so a weight is loaded once per tile and the
+/// six independent vector chains hide the latency of the fused multiply–adds and of tanh.
+/// Measured at k = 5, n = 833 on the 2-core dev machine (ms per evaluation with gradient):
+/// 8 → 0.56, 16 → 0.47, 20 → 0.46, 24 → 0.44, 28 → 0.49, 32 → 0.51. (Changing it changes
+/// results in the last bits: sums over outputs and sub-networks interleave with the tiles.)
+const TILE: usize = 24;
 
 /// Lanes of the gradient and error accumulators: each tile's sum over samples is folded into
 /// `LANES` partial sums (one vector), and the lanes are added once per evaluation.
@@ -338,11 +341,11 @@ type Tile = [f64; TILE];
 /// Partial sums over samples, one per lane.
 type Lanes = [f64; LANES];
 
-/// `acc += a · x`, element by element.
+/// `acc += a · x`, element by element (fused).
 #[inline(always)]
 fn axpy_tile(acc: &mut Tile, a: f64, x: &Tile) {
     for (acc, x) in acc.iter_mut().zip(x) {
-        *acc += a * x;
+        *acc = a.mul_add(*x, *acc);
     }
 }
 
@@ -352,31 +355,51 @@ fn scale_tile(a: f64, x: &Tile) -> Tile {
     std::array::from_fn(|q| a * x[q])
 }
 
-/// Adds the tile's values, folded to `LANES` partial sums in a fixed order, to `acc`.
+/// `back ⊙ (1 − a²)`: a gradient through tanh, from tanh's output a.
+#[inline(always)]
+fn through_tanh(back: &Tile, a: &Tile) -> Tile {
+    std::array::from_fn(|q| back[q] * (-a[q]).mul_add(a[q], 1.0))
+}
+
+/// Adds the tile's values to the lanes: sample q goes to lane q mod `LANES`, in order.
 #[inline(always)]
 fn add_fold(acc: &mut Lanes, t: &Tile) {
-    let mut s: Lanes = std::array::from_fn(|l| t[l]);
-    for c in 1..TILE / LANES {
+    for c in 0..TILE / LANES {
         for l in 0..LANES {
-            s[l] += t[c * LANES + l];
+            acc[l] += t[c * LANES + l];
         }
-    }
-    for l in 0..LANES {
-        acc[l] += s[l];
     }
 }
 
-/// Adds the products `a · b`, folded to `LANES` partial sums in a fixed order, to `acc`.
+/// Adds the products `a · b` to the lanes (fused): sample q goes to lane q mod `LANES`, in
+/// order.
 #[inline(always)]
 fn add_dot_fold(acc: &mut Lanes, a: &Tile, b: &Tile) {
-    let mut s: Lanes = std::array::from_fn(|l| a[l] * b[l]);
-    for c in 1..TILE / LANES {
+    for c in 0..TILE / LANES {
         for l in 0..LANES {
-            s[l] += a[c * LANES + l] * b[c * LANES + l];
+            acc[l] = a[c * LANES + l].mul_add(b[c * LANES + l], acc[l]);
         }
     }
-    for l in 0..LANES {
-        acc[l] += s[l];
+}
+
+/// `out[o] = b[o] + Σ_i w[o · inputs.len() + i] · inputs[i]` (a row-major layer), summed over
+/// i in order with fused multiply–adds.
+#[inline(always)]
+fn affine_tiles(out: &mut [Tile], w: &[f64], b: &[f64], inputs: &[Tile]) {
+    for (o, (out, row)) in out.iter_mut().zip(w.chunks_exact(inputs.len())).enumerate() {
+        let mut acc = [b[o]; TILE];
+        for (w, x) in row.iter().zip(inputs) {
+            axpy_tile(&mut acc, *w, x);
+        }
+        *out = acc;
+    }
+}
+
+/// tanh of every value of `tiles`, one tile (six independent vector chains) at a time.
+#[inline(always)]
+fn tanh_tiles(tiles: &mut [Tile]) {
+    for t in tiles {
+        tanh_fused_in_place(t);
     }
 }
 
@@ -388,27 +411,29 @@ fn reduce(l: &Lanes) -> f64 {
 
 /// The training data cut into tiles of [`TILE`] samples (the last one padded with zero samples
 /// that a mask removes from every sum), and every buffer of one evaluation. Within a tile the
-/// data are feature-major: one [`Tile`] per column. Tiles are visited in a fixed order and
-/// every sum over samples is folded into fixed lanes, so results are reproducible bit for bit.
+/// data are feature-major: one [`Tile`] per column, so every layer is a few loops over whole
+/// tiles that the compiler turns into vector code, and nothing is allocated per evaluation.
+/// Tiles are visited in a fixed order and every sum over samples goes to fixed lanes in a fixed
+/// order, so results are reproducible bit for bit (and do not depend on the thread count: one
+/// training runs on one thread).
 struct Batch {
     lay: Layout,
     nu: f64,
     /// Scaled data: `x[t * d + j]` is column j of tile t.
     x: Vec<Tile>,
-    /// Per tile: 1 for a real sample, 0 for padding.
-    mask: Vec<Tile>,
+    /// 1 for a real sample of the last tile, 0 for padding; `None` when it is full.
+    last_mask: Option<Tile>,
     /// Encoder hidden activations (h).
     a1: Vec<Tile>,
     /// Components (k).
     c: Vec<Tile>,
     /// The nested decoder pre-activation, one component added per sub-network (h).
     z: Vec<Tile>,
-    /// Per sub-network: decoder hidden activations, overwritten by their δ (subnets × h).
+    /// Per sub-network (subnets × h): the decoder hidden activations, overwritten by their δ
+    /// once back-propagated through W4.
     a3: Vec<Tile>,
     /// Output residuals of the current sub-network, times its weight in E_H (d).
     r: Vec<Tile>,
-    /// Suffix sums of δ over the nested sub-networks (h).
-    dsum: Vec<Tile>,
     /// ∂E/∂c (k).
     dc: Vec<Tile>,
     /// Gradient accumulators, one per parameter.
@@ -422,27 +447,27 @@ struct Batch {
 impl Batch {
     fn new(lay: Layout, scaled_rows: &[Vec<f64>], nu: f64) -> Batch {
         let (d, h, k) = (lay.d, lay.h, lay.k);
-        let tiles = scaled_rows.len().div_ceil(TILE);
+        let n = scaled_rows.len();
+        let tiles = n.div_ceil(TILE);
         let mut x = vec![[0.0; TILE]; tiles * d];
-        let mut mask = vec![[0.0; TILE]; tiles];
-        for (n, row) in scaled_rows.iter().enumerate() {
-            let (t, q) = (n / TILE, n % TILE);
+        for (s, row) in scaled_rows.iter().enumerate() {
+            let (t, q) = (s / TILE, s % TILE);
             for j in 0..d {
                 x[t * d + j][q] = row[j];
             }
-            mask[t][q] = 1.0;
         }
+        let last_mask = (!n.is_multiple_of(TILE))
+            .then(|| std::array::from_fn(|q| if q < n % TILE { 1.0 } else { 0.0 }));
         Batch {
             lay,
             nu,
             x,
-            mask,
+            last_mask,
             a1: vec![[0.0; TILE]; h],
             c: vec![[0.0; TILE]; k],
             z: vec![[0.0; TILE]; h],
             a3: vec![[0.0; TILE]; lay.subnets() * h],
             r: vec![[0.0; TILE]; d],
-            dsum: vec![[0.0; TILE]; h],
             dc: vec![[0.0; TILE]; k],
             grad_lanes: vec![[0.0; LANES]; lay.len()],
             err_lanes: vec![[0.0; LANES]; lay.subnets()],
@@ -457,20 +482,26 @@ impl Batch {
     /// S_s; its decoder error δ_s (h per sample, at the first decoder layer's pre-activation)
     /// reaches component j iff j ∈ S_s, so component j receives D_j = Σ_{s ∋ j} δ_s,
     /// accumulated as a suffix sum over the nested sets plus the 2..k set.
+    ///
+    /// Multiply–adds are fused (`f64::mul_add`, one rounding), so the result is the same on
+    /// every CPU; where the CPU has AVX2 and FMA the code is compiled for them, elsewhere each
+    /// fused multiply–add is a libm call (same bits, about 15 times slower on this machine).
     fn evaluate(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { self.evaluate_avx2(w, grad) };
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { self.evaluate_avx2_fma(w, grad) };
         }
         self.evaluate_body(w, grad)
     }
 
-    /// The same code compiled for AVX2 (4 lanes instead of SSE2's 2). Rust never contracts
-    /// a·b + c into FMA nor reorders sums, so the results are bit-identical to the SSE2 path.
+    /// The same code compiled for AVX2 and FMA (4 lanes instead of SSE2's 2, and the FMA
+    /// instruction for `mul_add`). Rust never contracts a·b + c into FMA by itself nor reorders
+    /// sums, and `mul_add` is one IEEE rounding on either path, so the results are
+    /// bit-identical to the baseline path's.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn evaluate_avx2(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn evaluate_avx2_fma(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
         self.evaluate_body(w, grad)
     }
 
@@ -481,8 +512,10 @@ impl Batch {
             self.grad_lanes.fill([0.0; LANES]);
         }
         self.err_lanes.fill([0.0; LANES]);
-        for t in 0..self.mask.len() {
-            self.tile_pass(t, w, with_grad);
+        let tiles = self.x.len() / self.lay.d;
+        for t in 0..tiles {
+            let mask = if t + 1 == tiles { self.last_mask } else { None };
+            self.tile_pass(t, mask.as_ref(), w, with_grad);
         }
         let k = self.lay.k;
         let mut total = 0.0;
@@ -499,28 +532,25 @@ impl Batch {
     }
 
     /// Adds tile `t`'s squared errors to `err_lanes` and, when `with_grad`, its gradient
-    /// (without weight decay) to `grad_lanes`.
+    /// (without weight decay) to `grad_lanes`. `mask` zeroes the padding's residuals.
     #[inline(always)]
-    fn tile_pass(&mut self, t: usize, w: &[f64], with_grad: bool) {
+    fn tile_pass(&mut self, t: usize, mask: Option<&Tile>, w: &[f64], with_grad: bool) {
         let Layout { d, h, k } = self.lay;
         let lay = self.lay;
         let subnets = lay.subnets();
         let Batch {
             x,
-            mask,
             a1,
             c,
             z,
             a3,
             r,
-            dsum,
             dc,
             grad_lanes: g,
             err_lanes,
             ..
         } = self;
         let x = &x[t * d..(t + 1) * d];
-        let mask = &mask[t];
         let (w1, w2, w3, w4) = (
             &w[lay.w1()..lay.b1()],
             &w[lay.w2()..lay.b2()],
@@ -528,56 +558,42 @@ impl Batch {
             &w[lay.w4()..lay.b4()],
         );
         // Encoder.
-        for i in 0..h {
-            let mut acc = [w[lay.b1() + i]; TILE];
-            for j in 0..d {
-                axpy_tile(&mut acc, w1[i * d + j], &x[j]);
-            }
-            tanh_tile(&mut acc);
-            a1[i] = acc;
-        }
-        for j in 0..k {
-            let mut acc = [w[lay.b2() + j]; TILE];
-            for i in 0..h {
-                axpy_tile(&mut acc, w2[j * h + i], &a1[i]);
-            }
-            c[j] = acc;
-        }
-        // Decoder, once per sub-network.
+        affine_tiles(a1, w1, &w[lay.b1()..lay.w2()], x);
+        tanh_tiles(a1);
+        affine_tiles(c, w2, &w[lay.b2()..lay.w3()], a1);
+        // Decoder, once per sub-network: the nested ones add one component each to z.
         for i in 0..h {
             z[i] = [w[lay.b3() + i]; TILE];
         }
         for s in 0..subnets {
             let a3 = &mut a3[s * h..(s + 1) * h];
-            let coef = if s < k {
-                for i in 0..h {
+            for i in 0..h {
+                a3[i] = if s < k {
                     axpy_tile(&mut z[i], w3[i * k + s], &c[s]);
-                    let mut a = z[i];
-                    tanh_tile(&mut a);
-                    a3[i] = a;
-                }
-                1.0
-            } else {
-                // 2..k: the full pre-activation without component 1.
-                for i in 0..h {
+                    z[i]
+                } else {
+                    // 2..k: the full pre-activation without component 1.
                     let w0 = w3[i * k];
-                    let mut a: Tile = std::array::from_fn(|q| z[i][q] - w0 * c[0][q]);
-                    tanh_tile(&mut a);
-                    a3[i] = a;
-                }
-                TAIL_WEIGHT
-            };
+                    std::array::from_fn(|q| (-w0).mul_add(c[0][q], z[i][q]))
+                };
+            }
+            tanh_tiles(a3);
             let err = &mut err_lanes[s];
+            affine_tiles(r, w4, &w[lay.b4()..], a3);
             for o in 0..d {
-                let mut y = [w[lay.b4() + o]; TILE];
-                for i in 0..h {
-                    axpy_tile(&mut y, w4[o * h + i], &a3[i]);
-                }
+                let mut y = r[o];
                 for q in 0..TILE {
-                    y[q] = (y[q] - x[o][q]) * mask[q];
+                    y[q] -= x[o][q];
+                }
+                if let Some(m) = mask {
+                    y = std::array::from_fn(|q| y[q] * m[q]);
                 }
                 add_dot_fold(err, &y, &y);
-                r[o] = scale_tile(coef, &y);
+                r[o] = if s < k {
+                    y
+                } else {
+                    scale_tile(TAIL_WEIGHT, &y)
+                };
             }
             if !with_grad {
                 continue;
@@ -595,46 +611,44 @@ impl Batch {
                     axpy_tile(&mut back, w4[o * h + i], &r[o]);
                 }
                 // δ_s = (W4ᵀ dy) ⊙ (1 − a3²), stored over a3.
-                a3[i] = std::array::from_fn(|q| back[q] * (1.0 - a[q] * a[q]));
+                a3[i] = through_tanh(&back, &a);
             }
         }
         if !with_grad {
             return;
         }
+        // Component j receives D_j = Σ_{s ≥ j} δ_s (nested sets), plus δ_tail for j ≥ 1.
         let tail = subnets > k;
         let a3 = &*a3;
-        let g3 = &mut g[lay.w3()..lay.b3()];
-        for j in (0..k).rev() {
-            let mut dcj = [0.0; TILE];
-            for i in 0..h {
-                let delta = &a3[j * h + i];
-                if j == k - 1 {
-                    dsum[i] = *delta;
-                } else {
+        for i in 0..h {
+            let mut running = a3[(k - 1) * h + i];
+            for j in (0..k).rev() {
+                if j < k - 1 {
+                    let delta = &a3[j * h + i];
                     for q in 0..TILE {
-                        dsum[i][q] += delta[q];
+                        running[q] += delta[q];
                     }
                 }
                 let dj: Tile = if tail && j >= 1 {
                     let tail = &a3[k * h + i];
-                    std::array::from_fn(|q| dsum[i][q] + tail[q])
+                    std::array::from_fn(|q| running[q] + tail[q])
                 } else {
-                    dsum[i]
+                    running
                 };
-                add_dot_fold(&mut g3[i * k + j], &dj, &c[j]);
-                axpy_tile(&mut dcj, w3[i * k + j], &dj);
-            }
-            dc[j] = dcj;
-        }
-        // ∂E/∂b3 = Σ_s δ_s: the nested sets' sum is the last suffix sum.
-        for i in 0..h {
-            let mut b = dsum[i];
-            if tail {
-                for q in 0..TILE {
-                    b[q] += a3[k * h + i][q];
+                add_dot_fold(&mut g[lay.w3() + i * k + j], &dj, &c[j]);
+                if i == 0 {
+                    dc[j] = scale_tile(w3[j], &dj);
+                } else {
+                    axpy_tile(&mut dc[j], w3[i * k + j], &dj);
                 }
             }
-            add_fold(&mut g[lay.b3() + i], &b);
+            // ∂E/∂b3 = Σ_s δ_s: the nested sets' sum is the last running sum.
+            if tail {
+                for q in 0..TILE {
+                    running[q] += a3[k * h + i][q];
+                }
+            }
+            add_fold(&mut g[lay.b3() + i], &running);
         }
         // Encoder.
         for j in 0..k {
@@ -648,7 +662,7 @@ impl Batch {
                 add_dot_fold(&mut g[lay.w2() + j * h + i], &dc[j], &a);
                 axpy_tile(&mut back, w2[j * h + i], &dc[j]);
             }
-            let delta: Tile = std::array::from_fn(|q| back[q] * (1.0 - a[q] * a[q]));
+            let delta = through_tanh(&back, &a);
             add_fold(&mut g[lay.b1() + i], &delta);
             for j in 0..d {
                 add_dot_fold(&mut g[lay.w1() + i * d + j], &delta, &x[j]);

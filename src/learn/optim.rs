@@ -30,16 +30,19 @@ pub struct OptimReport {
     pub evaluations: usize,
 }
 
+/// Dot product with eight fixed partial sums: deterministic, vectorisable, and with enough
+/// independent additions in flight that the L-BFGS two-loop recursion (2m dot products per
+/// iteration) is not bound by the latency of one accumulator.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
+        for l in 0..8 {
             acc[l] += x[l] * y[l];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    let mut s = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
     for (x, y) in ra.iter().zip(rb) {
         s += x * y;
     }
@@ -264,6 +267,7 @@ pub fn lbfgs_restarting<O: Objective>(
     let mut y_hist: Vec<Vec<f64>> = Vec::with_capacity(memory);
     let mut rho_hist: Vec<f64> = Vec::with_capacity(memory);
     let mut alpha = vec![0.0; memory];
+    let (mut s_new, mut y_new) = (vec![0.0; n], vec![0.0; n]);
     let mut f = obj.value_and_gradient(x, &mut g);
     let mut evaluations = 1;
     let mut iterations = 0;
@@ -306,25 +310,7 @@ pub fn lbfgs_restarting<O: Objective>(
             }
         }
         // Two-loop recursion: d = -H g.
-        d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
-        let m = s_hist.len();
-        for i in (0..m).rev() {
-            alpha[i] = rho_hist[i] * dot(&s_hist[i], &d);
-            let a = alpha[i];
-            d.iter_mut().zip(&y_hist[i]).for_each(|(d, y)| *d -= a * y);
-        }
-        if m > 0 {
-            let gamma = dot(&s_hist[m - 1], &y_hist[m - 1]) / dot(&y_hist[m - 1], &y_hist[m - 1]);
-            d.iter_mut().for_each(|d| *d *= gamma);
-        } else {
-            let scale = 1.0 / dot(&g, &g).sqrt().max(1e-300);
-            d.iter_mut().for_each(|d| *d *= scale.min(1.0));
-        }
-        for i in 0..m {
-            let b = rho_hist[i] * dot(&y_hist[i], &d);
-            let c = alpha[i] - b;
-            d.iter_mut().zip(&s_hist[i]).for_each(|(d, s)| *d += c * s);
-        }
+        two_loop(&mut d, &g, &s_hist, &y_hist, &rho_hist, &mut alpha);
         let mut slope = dot(&g, &d);
         if !(slope < 0.0) {
             d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
@@ -362,17 +348,24 @@ pub fn lbfgs_restarting<O: Objective>(
             continue;
         };
         failed_once = false;
-        let s: Vec<f64> = trial.iter().zip(x.iter()).map(|(t, x)| t - x).collect();
-        let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
-        let sy = dot(&s, &y);
-        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() {
-            if s_hist.len() == memory {
-                s_hist.remove(0);
-                y_hist.remove(0);
+        for ((s, t), x) in s_new.iter_mut().zip(&trial).zip(x.iter()) {
+            *s = t - x;
+        }
+        for ((y, a), b) in y_new.iter_mut().zip(&g_new).zip(&g) {
+            *y = a - b;
+        }
+        let sy = dot(&s_new, &y_new);
+        if sy > 1e-12 * dot(&s_new, &s_new).sqrt() * dot(&y_new, &y_new).sqrt() {
+            // Once the memory is full, the oldest pair's buffers become the next scratch
+            // buffers (no allocation per iteration).
+            let (s_spare, y_spare) = if s_hist.len() == memory {
                 rho_hist.remove(0);
-            }
-            s_hist.push(s);
-            y_hist.push(y);
+                (s_hist.remove(0), y_hist.remove(0))
+            } else {
+                (vec![0.0; n], vec![0.0; n])
+            };
+            s_hist.push(std::mem::replace(&mut s_new, s_spare));
+            y_hist.push(std::mem::replace(&mut y_new, y_spare));
             rho_hist.push(1.0 / sy);
         }
         x.copy_from_slice(&trial);
@@ -387,6 +380,38 @@ pub fn lbfgs_restarting<O: Objective>(
         value: f,
         iterations,
         evaluations,
+    }
+}
+
+/// The L-BFGS two-loop recursion (Nocedal and Wright, Algorithm 7.4): d = −H g with the
+/// inverse Hessian estimate H of the correction pairs (oldest first) and the initial scaling
+/// γ = sᵀy / yᵀy of the newest pair (with no pair: steepest descent of length at most 1).
+fn two_loop(
+    d: &mut [f64],
+    g: &[f64],
+    s_hist: &[Vec<f64>],
+    y_hist: &[Vec<f64>],
+    rho_hist: &[f64],
+    alpha: &mut [f64],
+) {
+    d.iter_mut().zip(g).for_each(|(d, g)| *d = -g);
+    let m = s_hist.len();
+    for i in (0..m).rev() {
+        alpha[i] = rho_hist[i] * dot(&s_hist[i], d);
+        let a = alpha[i];
+        d.iter_mut().zip(&y_hist[i]).for_each(|(d, y)| *d -= a * y);
+    }
+    if m > 0 {
+        let gamma = dot(&s_hist[m - 1], &y_hist[m - 1]) / dot(&y_hist[m - 1], &y_hist[m - 1]);
+        d.iter_mut().for_each(|d| *d *= gamma);
+    } else {
+        let scale = 1.0 / dot(g, g).sqrt().max(1e-300);
+        d.iter_mut().for_each(|d| *d *= scale.min(1.0));
+    }
+    for i in 0..m {
+        let b = rho_hist[i] * dot(&y_hist[i], d);
+        let c = alpha[i] - b;
+        d.iter_mut().zip(&s_hist[i]).for_each(|(d, s)| *d += c * s);
     }
 }
 

@@ -141,10 +141,14 @@ pub struct ActorInput {
     pub noise: Noise,
 }
 
-/// Number of calibration shots.
-pub const CALIBRATION_SHOTS: usize = 20;
-/// Checkerboard used for calibration: 9×6 inner corners of 12 mm squares (fills ~40 % of a
-/// view at 200 mm with a 88° lens).
+/// Number of calibration shots. 40 rather than 20: with 20, the principal point (and with it
+/// each camera's rotation) is determined to about 0.03° (1 σ), so about one rig in ten misses
+/// 0.05°; with 40 the worst rotation error over actor-a/b/c is 0.02–0.03°
+/// (`src/calib/sim_check.rs`).
+pub const CALIBRATION_SHOTS: usize = 40;
+/// Checkerboard used for calibration: 9×6 inner corners of 12 mm squares (the corners span
+/// about 9 % of a 640×360 view, the sheet about 17 %, when every camera sees it whole; the
+/// close-ups of `calib::board_poses` fill far more of one camera's view).
 pub const BOARD: calib::Board = calib::Board {
     cols: 9,
     rows: 6,

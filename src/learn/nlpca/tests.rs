@@ -374,8 +374,10 @@ fn both_optimisers_train() {
 
 #[test]
 fn vectorised_and_baseline_paths_agree_bitwise() {
-    // `evaluate` takes the AVX2 path where the CPU has it; `evaluate_body` called here is
-    // compiled for the baseline target. Same operations in the same order: same bits.
+    // `evaluate` takes the AVX2 + FMA path where the CPU has them; `evaluate_body` called here
+    // is compiled for the baseline target (its `mul_add`s are libm calls). Same operations in
+    // the same order, each fused multiply–add rounded once: same bits. 300 samples is 12 full
+    // tiles and a partial one, so the padding mask is covered too.
     let lay = Layout { d: 5, h: 8, k: 3 };
     let data = surface(300, 5, 17);
     let scaled: Vec<Vec<f64>> = data
@@ -459,5 +461,70 @@ fn restarting_settings_are_validated_and_deterministic() {
     ] {
         cfg.optimiser = bad;
         assert!(Nlpca::train(&data, &cfg).is_err(), "{bad:?} accepted");
+    }
+}
+
+#[test]
+fn column_weights_equal_pre_multiplied_columns() {
+    // Weighting column j by w_j is the same as multiplying the data's column j by w_j and
+    // training without weights: the scaled training data agree to rounding, so after a short
+    // training (before rounding differences grow) the models agree to rounding too.
+    let data = surface(80, 4, 6);
+    let weights = [2.0, 0.5, 1.0, 3.0];
+    let pre: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().zip(&weights).map(|(x, w)| x * w).collect())
+        .collect();
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 25;
+    let plain = Nlpca::train(&pre, &cfg).unwrap();
+    cfg.column_weights = Some(weights.to_vec());
+    let weighted = Nlpca::train(&data, &cfg).unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-12);
+    assert!(
+        rel(weighted.report.objective, plain.report.objective) < 1e-9,
+        "{:?} vs {:?}",
+        weighted.report,
+        plain.report
+    );
+    // The weighted model's scale is the plain model's times the weights.
+    for ((sw, sp), w) in weighted.scale().iter().zip(plain.scale()).zip(&weights) {
+        assert!(rel(*sw, sp * w) < 1e-12, "{sw} vs {sp} · {w}");
+    }
+    for (x, xp) in data.iter().zip(&pre) {
+        let (c, cp) = (weighted.encode(x).unwrap(), plain.encode(xp).unwrap());
+        for (a, b) in c.iter().zip(&cp) {
+            assert!((a - b).abs() < 1e-8, "components {c:?} vs {cp:?}");
+        }
+        // Reconstructions in original units: the plain model's divided by the weights.
+        let (y, yp) = (
+            weighted.reconstruct(x).unwrap(),
+            plain.reconstruct(xp).unwrap(),
+        );
+        for ((a, b), w) in y.iter().zip(&yp).zip(&weights) {
+            assert!(
+                (a - b / w).abs() < 1e-8 * (1.0 + a.abs()),
+                "{y:?} vs {yp:?}"
+            );
+        }
+    }
+    // The per-column scale survives the parameter round trip.
+    let back = Nlpca::from_params(&weighted.to_params()).unwrap();
+    assert_eq!(back.scale(), weighted.scale());
+    for x in &data {
+        assert_eq!(
+            back.reconstruct(x).unwrap(),
+            weighted.reconstruct(x).unwrap()
+        );
+    }
+    // Bad weights are refused, naming the setting.
+    for bad in [
+        vec![1.0, 1.0, 1.0],
+        vec![1.0, 0.0, 1.0, 1.0],
+        vec![1.0, f64::NAN, 1.0, 1.0],
+    ] {
+        cfg.column_weights = Some(bad.clone());
+        let err = Nlpca::train(&data, &cfg).unwrap_err();
+        assert!(err.to_string().contains("column_weights"), "{bad:?}: {err}");
     }
 }
