@@ -234,18 +234,13 @@ impl Stage for Reduction {
         };
         let refined = RefinedRig::fit(&kept.rig, &xs, &cfg)?;
         let d: Vec<[f64; 3]> = xs.iter().map(|x| kept.rig.encode(x)).collect();
+        let one_based = |g: &[usize]| g.iter().map(|j| j + 1).collect::<Vec<_>>();
         cx.note(&format!(
-            "rigs for {} seeds (kept seed {}), lateral pair {}",
+            "rigs for {} seeds (kept seed {}): lateral components {:?}, protrusive {:?}",
             rigs.len(),
             kept.seed,
-            format!(
-                "{:?}",
-                kept.rig
-                    .lateral_group
-                    .iter()
-                    .map(|j| j + 1)
-                    .collect::<Vec<_>>()
-            )
+            one_based(&kept.rig.lateral_group),
+            one_based(&kept.rig.protrusive_group),
         ));
         let mut seeds: Vec<i64> = rigs.iter().map(|r| r.seed as i64).collect();
         let mut kept_col: Vec<bool> = rigs.iter().map(|r| r.kept).collect();

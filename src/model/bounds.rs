@@ -100,11 +100,11 @@ impl Bounds {
         }
     }
 
-    fn to_unit(&self, j: usize, v: f64) -> f64 {
+    fn param_to_unit(&self, j: usize, v: f64) -> f64 {
         (v - self.frame[j].0) / self.frame[j].1
     }
 
-    fn from_unit(&self, j: usize, u: f64) -> f64 {
+    fn unit_to_param(&self, j: usize, u: f64) -> f64 {
         self.frame[j].0 + u * self.frame[j].1
     }
 
@@ -116,7 +116,7 @@ impl Bounds {
             .into_iter()
             .map(|l| {
                 l.into_iter()
-                    .map(|p| [self.from_unit(0, p[0]), self.from_unit(j, p[1])])
+                    .map(|p| [self.unit_to_param(0, p[0]), self.unit_to_param(j, p[1])])
                     .collect()
             })
             .collect()
@@ -132,16 +132,16 @@ impl Bounds {
     pub fn d1_range(&self) -> (f64, f64) {
         let (a, b) = (self.lateral.x_range(), self.protrusive.x_range());
         (
-            self.from_unit(0, a.0.max(b.0)),
-            self.from_unit(0, a.1.min(b.1)),
+            self.unit_to_param(0, a.0.max(b.0)),
+            self.unit_to_param(0, a.1.min(b.1)),
         )
     }
 
     fn range(&self, s: Shape, d1: f64) -> Vec<(f64, f64)> {
         let (a, j) = self.shape(s);
-        a.range_at_x(self.to_unit(0, d1))
+        a.range_at_x(self.param_to_unit(0, d1))
             .into_iter()
-            .map(|(lo, hi)| (self.from_unit(j, lo), self.from_unit(j, hi)))
+            .map(|(lo, hi)| (self.unit_to_param(j, lo), self.unit_to_param(j, hi)))
             .collect()
     }
 
@@ -157,7 +157,7 @@ impl Bounds {
 
     /// Whether `d` is a valid rig parameter.
     pub fn contains(&self, d: [f64; 3]) -> bool {
-        let u: [f64; 3] = std::array::from_fn(|j| self.to_unit(j, d[j]));
+        let u: [f64; 3] = std::array::from_fn(|j| self.param_to_unit(j, d[j]));
         self.lateral.contains([u[0], u[1]]) && self.protrusive.contains([u[0], u[2]])
     }
 

@@ -267,7 +267,7 @@ fn main() -> anyhow::Result<()> {
                 })
                 .collect();
             let sd = |f: &dyn Fn(&glam::DVec3) -> f64| {
-                let m = ps.iter().map(|p| f(p)).sum::<f64>() / ps.len() as f64;
+                let m = ps.iter().map(f).sum::<f64>() / ps.len() as f64;
                 (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt()
             };
             println!(
