@@ -130,6 +130,33 @@ fn main() -> anyhow::Result<()> {
         let rig = Rig::build(&tr.model, &xs, &part, lm.incisal)?;
         let rec: Vec<Xi> = xs.iter().map(|x| rig.decode(rig.encode(x))).collect();
         let s = Stats::of(&pose_errors(pts, &xs, &rec));
+        if std::env::var("DIAG").is_ok() {
+            // Additivity alone: the exact parts of the general model, no 1-D reductions.
+            let o = rig.offset();
+            let add: Vec<Xi> = xs
+                .iter()
+                .map(|x| {
+                    let c = rig.general.encode(x).unwrap();
+                    let p1 = v(rig.general.decode(&[c[0], 0.0, 0.0, 0.0, 0.0]).unwrap());
+                    jawkit_model::rig::compose(&p1, &rig.lateral_data(x), &rig.protrusive_data(x), &o)
+                })
+                .collect();
+            let a = Stats::of(&pose_errors(pts, &xs, &add));
+            // The 1-D reductions alone: each part against its own data.
+            let lat: Vec<Xi> = xs.iter().map(|x| rig.lateral_data(x)).collect();
+            let latr: Vec<Xi> = lat.iter().map(|x| v(rig.lateral.reconstruct(x).unwrap())).collect();
+            let pro: Vec<Xi> = xs.iter().map(|x| rig.protrusive_data(x)).collect();
+            let pror: Vec<Xi> = pro.iter().map(|x| v(rig.protrusive.reconstruct(x).unwrap())).collect();
+            println!(
+                "    additive parts {:.3}/{:.3}; lateral 1-D {:.3}/{:.3}; protrusive 1-D {:.3}/{:.3} mm",
+                a.mean,
+                a.max,
+                Stats::of(&pose_errors(pts, &lat, &latr)).mean,
+                Stats::of(&pose_errors(pts, &lat, &latr)).max,
+                Stats::of(&pose_errors(pts, &pro, &pror)).mean,
+                Stats::of(&pose_errors(pts, &pro, &pror)).max
+            );
+        }
         println!(
             "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, groups {:?} {:?}",
             tr.seed,
