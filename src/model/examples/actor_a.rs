@@ -138,15 +138,26 @@ fn main() -> anyhow::Result<()> {
                 .map(|x| {
                     let c = rig.general.encode(x).unwrap();
                     let p1 = v(rig.general.decode(&[c[0], 0.0, 0.0, 0.0, 0.0]).unwrap());
-                    jawkit_model::rig::compose(&p1, &rig.lateral_data(x), &rig.protrusive_data(x), &o)
+                    jawkit_model::rig::compose(
+                        &p1,
+                        &rig.lateral_data(x),
+                        &rig.protrusive_data(x),
+                        &o,
+                    )
                 })
                 .collect();
             let a = Stats::of(&pose_errors(pts, &xs, &add));
             // The 1-D reductions alone: each part against its own data.
             let lat: Vec<Xi> = xs.iter().map(|x| rig.lateral_data(x)).collect();
-            let latr: Vec<Xi> = lat.iter().map(|x| v(rig.lateral.reconstruct(x).unwrap())).collect();
+            let latr: Vec<Xi> = lat
+                .iter()
+                .map(|x| v(rig.lateral.reconstruct(x).unwrap()))
+                .collect();
             let pro: Vec<Xi> = xs.iter().map(|x| rig.protrusive_data(x)).collect();
-            let pror: Vec<Xi> = pro.iter().map(|x| v(rig.protrusive.reconstruct(x).unwrap())).collect();
+            let pror: Vec<Xi> = pro
+                .iter()
+                .map(|x| v(rig.protrusive.reconstruct(x).unwrap()))
+                .collect();
             println!(
                 "    additive parts {:.3}/{:.3}; lateral 1-D {:.3}/{:.3}; protrusive 1-D {:.3}/{:.3} mm",
                 a.mean,
