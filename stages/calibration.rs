@@ -21,7 +21,7 @@ pub struct Calibration;
 
 static SPEC: StageSpec = StageSpec {
     name: "calibration",
-    version: 2,
+    version: 3,
     doc: "intrinsics, distortion and extrinsics of every camera from the checkerboard views",
     inputs: &[
         InputSpec {
@@ -50,7 +50,7 @@ static SPEC: StageSpec = StageSpec {
         OutputSpec {
             name: "cameras",
             kind: OutputKind::Table,
-            doc: "per camera: fx, fy, cx, cy, k1..k3, R, t (mm), RMS (px), standard deviations",
+            doc: "per camera: fx, fy, cx, cy, k1..k3, R, t (mm), RMS (px), and the solver's standard deviations of the intrinsics, distortion, rotation (deg) and translation (mm)",
         },
         OutputSpec {
             name: "views",
@@ -75,7 +75,13 @@ struct Cam {
     name: String,
     y: CameraYaml,
     rms: f64,
+    /// σ of fx, fy, cx, cy (px).
     std: [f64; 4],
+    /// σ of k1, k2, p1, p2, k3.
+    dist_std: [f64; 5],
+    /// σ of the extrinsic rotation (rotation vector, degrees, camera frame) and translation (mm).
+    rot_std_deg: [f64; 3],
+    t_std: [f64; 3],
 }
 
 impl Stage for Calibration {
@@ -113,6 +119,9 @@ impl Stage for Calibration {
                     y: t.cameras[c].clone(),
                     rms: f64::NAN,
                     std: [f64::NAN; 4],
+                    dist_std: [f64::NAN; 5],
+                    rot_std_deg: [f64::NAN; 3],
+                    t_std: [f64::NAN; 3],
                 })
                 .collect()
         } else {
@@ -184,6 +193,9 @@ impl Stage for Calibration {
                         },
                         rms: c.rms,
                         std: [c.std.fx, c.std.fy, c.std.cx, c.std.cy],
+                        dist_std: c.std.dist,
+                        rot_std_deg: rc.rotation_std_deg,
+                        t_std: rc.translation_std,
                     }
                 })
                 .collect()
@@ -216,7 +228,17 @@ impl Stage for Calibration {
             .f64("fx_std", col(&|c| c.std[0]))
             .f64("fy_std", col(&|c| c.std[1]))
             .f64("cx_std", col(&|c| c.std[2]))
-            .f64("cy_std", col(&|c| c.std[3]))
+            .f64("cy_std", col(&|c| c.std[3]));
+        for (k, name) in ["k1", "k2", "p1", "p2", "k3"].iter().enumerate() {
+            t = t.f64(&format!("{name}_std"), col(&|c| c.dist_std[k]));
+        }
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            t = t.f64(&format!("r{axis}_std_deg"), col(&|c| c.rot_std_deg[i]));
+        }
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            t = t.f64(&format!("t{axis}_std"), col(&|c| c.t_std[i]));
+        }
+        t = t
             .meta("units", "pixels; t in mm (the board square's unit); x_cam = R x_world + t; world = first camera");
         cx.write_table("cameras", &t.build()?)?;
         let mut yaml = String::from(
@@ -225,8 +247,10 @@ impl Stage for Calibration {
         );
         for c in &cams {
             yaml.push_str(&if c.rms.is_finite() {
+                let rot = c.rot_std_deg.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let tr = c.t_std.iter().map(|v| v * v).sum::<f64>().sqrt();
                 format!(
-                    "# {}: RMS {:.4} px; std fx {:.3}, fy {:.3}, cx {:.3}, cy {:.3} px\n",
+                    "# {}: RMS {:.4} px; std fx {:.3}, fy {:.3}, cx {:.3}, cy {:.3} px; rotation {rot:.4} deg, translation {tr:.3} mm\n",
                     c.name, c.rms, c.std[0], c.std[1], c.std[2], c.std[3]
                 )
             } else {

@@ -340,7 +340,7 @@ fn a_written_cameras_yaml_is_a_valid_ready_made_calibration() {
     let cols = |t: &str| -> Vec<String> {
         t.lines()
             .skip(1)
-            .map(|l| l.split('\t').take(21).collect::<Vec<_>>().join("\t"))
+            .map(|l| l.split('\t').take(24).collect::<Vec<_>>().join("\t"))
             .collect()
     };
     assert_eq!(cols(&first), cols(&second));
