@@ -155,10 +155,19 @@ impl Stage for Calibration {
             let rig =
                 jawkit_calib::calibrate_rig(&views, &cfg.cameras[0], cols, rows, cfg.board.square)
                     .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
-            for w in &rig.seen_by_one_camera {
+            if !rig.seen_by_one_camera.is_empty() {
+                // One line, not one per shot: close-ups that one camera sees whole are normal;
+                // why the other cameras missed the board is in the `views` table.
+                let shots: Vec<&str> = rig
+                    .seen_by_one_camera
+                    .iter()
+                    .map(|w| w.view.as_str())
+                    .collect();
                 cx.note(&format!(
-                    "{}: {} (used for that camera's intrinsics only)",
-                    w.view, w.reason
+                    "{} of {} shots had the whole board in one camera only and serve that camera's intrinsics, not the extrinsics: {} (reasons: `jawkit show calibration --output views`)",
+                    shots.len(),
+                    rig.shots_used.len(),
+                    shots.join(", ")
                 ));
             }
             rig.cameras
