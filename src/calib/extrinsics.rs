@@ -506,10 +506,11 @@ mod tests {
     use super::*;
     use crate::Intrinsics;
 
-    /// Three cameras on an arc, 8 shots; camera 2 sees only the shots camera 1 sees, so it is
-    /// placed through camera 1. Exact corners: the rig must come back exactly.
-    #[test]
-    fn recovers_a_three_camera_rig_through_a_chain() {
+    /// Exact corners of 8 board shots seen by three cameras on an arc; `visible(c, s)` says
+    /// whether camera c sees shot s. Returns the views and the true intrinsics and poses.
+    fn synthetic_rig(
+        visible: impl Fn(usize, usize) -> bool,
+    ) -> (Vec<CameraViews>, [crate::Intrinsics; 3], [Pose; 3]) {
         let object = board_points(9, 6, 10.0);
         let truth_k = [
             Intrinsics {
@@ -556,10 +557,7 @@ mod tests {
         let mut cams = Vec::new();
         for c in 0..3 {
             let shots = (0..8)
-                .filter(|&s| match c {
-                    0 => s < 5,
-                    _ => s >= 3,
-                })
+                .filter(|&s| visible(c, s))
                 .map(|s| {
                     let pts = object
                         .iter()
@@ -582,6 +580,14 @@ mod tests {
                 shots,
             });
         }
+        (cams, truth_k, truth_pose)
+    }
+
+    /// Three cameras on an arc, 8 shots; camera 2 sees only the shots camera 1 sees, so it is
+    /// placed through camera 1. Exact corners: the rig must come back exactly.
+    #[test]
+    fn recovers_a_three_camera_rig_through_a_chain() {
+        let (cams, truth_k, truth_pose) = synthetic_rig(|c, s| if c == 0 { s < 5 } else { s >= 3 });
         let r = calibrate_rig_corners(&cams, 9, 6, 10.0).unwrap();
         assert!(r.rms < 1e-6, "rms {}", r.rms);
         assert_eq!(r.shots_used.len(), 8);
@@ -604,5 +610,21 @@ mod tests {
             .map(|v| v.view.as_str())
             .collect();
         assert_eq!(alone, ["cam0/shot0", "cam0/shot1", "cam0/shot2"]);
+    }
+
+    /// A camera that shares no shot with the others cannot be placed: the error names it, the
+    /// shots it saw alone, and what to add.
+    #[test]
+    fn a_camera_sharing_no_shot_is_named() {
+        let (cams, _, _) = synthetic_rig(|c, s| if c == 2 { s >= 4 } else { s < 4 });
+        let e = calibrate_rig_corners(&cams, 9, 6, 10.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("camera cam2")
+                && e.contains("shot4, shot5, shot6, shot7")
+                && e.contains("add"),
+            "{e}"
+        );
     }
 }

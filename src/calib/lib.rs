@@ -104,7 +104,7 @@ pub enum CalibError {
     },
     /// A camera shares no shot with the cameras already placed.
     #[error(
-        "camera {camera} shares no accepted checkerboard shot with camera {world} or any camera linked to it, so its pose is unknown; shots it saw alone: {alone}"
+        "camera {camera} shares no accepted checkerboard shot with camera {world} or any camera linked to it, so its pose is unknown; shots it saw alone: {alone}; add shots in which {camera} and another camera both see the whole board"
     )]
     Unlinked {
         /// Camera name.
