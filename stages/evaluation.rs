@@ -315,13 +315,26 @@ impl Stage for Evaluation {
             .map(|x| refined.decode(refined.encode(x)))
             .collect();
         add("refined", &frames, pose_errors(pts, &xs, &refined_rec));
+        let mut seed_means = Vec::new();
         for r in &rigs {
             let rec: Vec<Xi> = xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
-            add(
-                &format!("final-seed-{}", r.seed),
-                &frames,
-                pose_errors(pts, &xs, &rec),
-            );
+            let e = pose_errors(pts, &xs, &rec);
+            seed_means.push(e.iter().sum::<f64>() / e.len().max(1) as f64);
+            add(&format!("final-seed-{}", r.seed), &frames, e);
+        }
+        // The kept rig is the seed whose Eq. 5 rig fits best (`reduction`); when the median seed
+        // is far worse, the rig depends on the seed, which a user must hear (seen after very
+        // long trainings: the components of some seeds interact and do not add up).
+        if seed_means.len() >= 3 {
+            let mut sorted = seed_means.clone();
+            sorted.sort_by(f64::total_cmp);
+            let median = sorted[sorted.len() / 2];
+            let kept_mean = final_err.iter().sum::<f64>() / final_err.len().max(1) as f64;
+            if median > 2.0 * kept_mean {
+                cx.note(&format!(
+                    "warning: the rig depends on the seed: the kept Eq. 5 rig has a mean error of {kept_mean:.2} mm, the median over seeds {median:.2} mm (the other seeds' NLPCA components do not add up as Eq. 5 assumes); try fewer params.nlpca.iterations or more seeds"
+                ));
+            }
         }
 
         // Against the truth.

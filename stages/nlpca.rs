@@ -53,7 +53,7 @@ static SPEC: StageSpec = StageSpec {
         ParamSpec {
             name: "seeds",
             default: "[1, 2, 3, 4, 5]",
-            doc: "seeds of the k = 5 trainings; the one with the lowest training objective is kept",
+            doc: "seeds of the k = 5 trainings; the lowest training objective is the kept NLPCA-5 (Fig. 12), and `reduction` keeps the seed whose Eq. 5 rig fits the poses best",
         },
         ParamSpec {
             name: "other_k_seeds",

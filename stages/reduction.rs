@@ -5,7 +5,8 @@
 //! there are no landmarks), optionally `truth` (landmarks). Writes: `rig` (one row per network
 //! set: seed, kept, kind `eq5` or `refined`, JSON weights) and `params` ((d1, d2, d3) of every
 //! captured pose under the kept rig). A rig is built for every seed so that the evaluation can
-//! report the spread over seeds; the refined rig is fitted for the kept seed.
+//! report the spread over seeds; the kept rig is the seed whose Eq. 5 rig reconstructs the
+//! captured poses best, and the refined rig is fitted for it.
 //!
 //! Conventions (see `jawkit_model::rig`): Φ(d) = Φ1(d1) + Φ2(d2) + Φ3(d3) − 2 Φ_gen(0) (the rest
 //! offset once); components 2–5 are grouped into lateral and protrusive by how they move the
@@ -29,7 +30,7 @@ pub struct Reduction;
 
 static SPEC: StageSpec = StageSpec {
     name: "reduction",
-    version: 4,
+    version: 5,
     doc: "D23/D45 reduction to the three-parameter rig (Eq. 5) plus a refined rig",
     inputs: &[
         InputSpec {
@@ -215,17 +216,31 @@ impl Stage for Reduction {
                     };
                     Rig::build(&g.model, &xs, &part, incisal).map(|rig| RigRow {
                         seed: g.seed,
-                        kept: g.kept,
+                        kept: false,
                         rig,
                     })
                 })
                 .collect()
         };
-        let rigs: Vec<RigRow> = built.into_iter().collect::<Result<_>>()?;
-        let kept = rigs
+        let mut rigs: Vec<RigRow> = built.into_iter().collect::<Result<_>>()?;
+        // The kept rig: the seed whose Eq. 5 rig reconstructs the captured poses best (mean of
+        // the mandible metric). Not the NLPCA's lowest objective: that objective cannot see
+        // whether the five components add up as Eq. 5 assumes, and after long trainings the
+        // lowest objective can come with the worst rig. Every seed's error is reported.
+        let fit: Vec<f64> = rigs
             .iter()
-            .find(|r| r.kept)
-            .ok_or_else(|| anyhow!("no kept k = {RIG_K} model"))?;
+            .map(|r| {
+                let rec: Vec<jawkit_model::Xi> =
+                    xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
+                let e = jawkit_model::metric::pose_errors(&mesh.positions, &xs, &rec);
+                e.iter().sum::<f64>() / e.len().max(1) as f64
+            })
+            .collect();
+        let best = (0..rigs.len())
+            .min_by(|&a, &b| fit[a].total_cmp(&fit[b]))
+            .ok_or_else(|| anyhow!("no k = {RIG_K} model"))?;
+        rigs[best].kept = true;
+        let kept = &rigs[best];
         let cfg = RefineConfig {
             hidden: cx.param("refine_hidden")?,
             weight_decay: cx.param("refine_nu")?,
