@@ -48,24 +48,13 @@ pub(crate) struct Setup {
     pub views: BTreeMap<String, Vec<(String, GrayImage)>>,
 }
 
-/// The simulator's per-stream seed (a copy of `jawkit_sim::mix`, private there): used only to
-/// recover the truth board poses, which the simulation does not expose. The corners projected
-/// from them are checked against the detected ones, so a drift here cannot go unnoticed.
-fn mix(seed: u64, a: u64, b: u64) -> u64 {
-    let mut z =
-        seed ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Renders `shots` calibration shots of `preset` (the pipeline's default options but `seed`):
-/// the simulator's own files when `shots` is its `CALIBRATION_SHOTS`, else the same
-/// placement and rendering (`board_poses`, `render_board` with the per-view blur, gain and
-/// noise drawn as `Simulation::item_files` draws them) for another number of shots, to see
-/// what changing that constant would give. The copy is checked against the simulator's files.
-pub(crate) fn setup(preset: &str, seed: u64, shots: usize) -> Setup {
-    use rand::RngExt;
+/// The simulation of `preset` (the pipeline's default options but `seed`), its cameras, and
+/// `shots` board poses from the simulator's own placement and random stream.
+fn placement(
+    preset: &str,
+    seed: u64,
+    shots: usize,
+) -> (Simulation, SimOptions, Vec<SimCamera>, Vec<Pose>) {
     let opts = SimOptions {
         frames: 833,
         seed,
@@ -78,17 +67,28 @@ pub(crate) fn setup(preset: &str, seed: u64, shots: usize) -> Setup {
         sim.true_poses(0)
             .0
             .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
-    let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, u64::MAX));
+    let mut rng = jawkit_sim::calibration_rng(seed, u64::MAX);
     let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, shots, &mut rng);
     assert_eq!(
         boards.len(),
         shots,
         "the placement found room for too few shots"
     );
+    (sim, opts, cams, boards)
+}
+
+/// Renders `shots` calibration shots of `preset` (the pipeline's default options but `seed`):
+/// the simulator's own files when `shots` is its `CALIBRATION_SHOTS`, else the same
+/// placement and rendering (`board_poses`, `render_board` with the per-view blur, gain and
+/// noise drawn as `Simulation::item_files` draws them) for another number of shots, to see
+/// what changing that constant would give. The copy is checked against the simulator's files.
+pub(crate) fn setup(preset: &str, seed: u64, shots: usize) -> Setup {
+    use rand::RngExt;
+    let (sim, opts, cams, boards) = placement(preset, seed, shots);
     let sensor = jawkit_actor::preset(preset).unwrap().noise.sensor_noise * 0.6;
     let (w, h) = opts.size;
     let render = |i: usize, c: usize| -> GrayImage {
-        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, (i * 16 + c) as u64));
+        let mut rng = jawkit_sim::calibration_rng(seed, (i * 16 + c) as u64);
         let blur = rng.random_range(0.5..1.0);
         let gain = rng.random_range(0.85..1.1);
         let px = jawkit_sim::calib::render_board(
@@ -367,6 +367,23 @@ fn masked_sigma(s: &Setup, pts: &Corners, fixed: [bool; N_INTRINSICS]) -> Vec<f6
         .collect()
 }
 
+/// `pts` with independent Gaussian noise of `sigma` px on each coordinate.
+fn with_noise(pts: &Corners, sigma: f64, rng: &mut ChaCha8Rng) -> Corners {
+    pts.iter()
+        .map(|cam| {
+            cam.iter()
+                .map(|shot| {
+                    shot.as_ref().map(|shot| {
+                        shot.iter()
+                            .map(|p| [p[0] + sigma * gaussian(rng), p[1] + sigma * gaussian(rng)])
+                            .collect()
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     use rand::RngExt;
     let u1: f64 = rng.random::<f64>().max(1e-300);
@@ -503,25 +520,7 @@ pub(crate) fn check_preset(preset: &str, seed: u64, shots: usize) -> Vec<CamErro
     let mut worst = Vec::new();
     for trial in 0..8u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(1000 + trial);
-        let noisy: Corners = exact
-            .iter()
-            .map(|cam| {
-                cam.iter()
-                    .map(|shot| {
-                        shot.as_ref().map(|shot| {
-                            shot.iter()
-                                .map(|p| {
-                                    [
-                                        p[0] + sigma * gaussian(&mut rng),
-                                        p[1] + sigma * gaussian(&mut rng),
-                                    ]
-                                })
-                                .collect()
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
+        let noisy = with_noise(&exact, sigma, &mut rng);
         let r = calibrate_rig_corners(&as_views(&s, &noisy), BOARD.cols, BOARD.rows, BOARD.square)
             .unwrap();
         let e = rig_errors(&r, &s.cams);
@@ -577,21 +576,7 @@ fn usable_view(cam: &SimCamera, board: &Pose) -> bool {
 /// placement, the views a detector would take, exact corners plus noise of `sigma` px per
 /// axis; prints the solver's predicted rotation σ and the errors of a few noise draws.
 fn proxy(preset: &str, seed: u64, shots: usize, sigma: f64) {
-    let opts = SimOptions {
-        frames: 833,
-        seed,
-        ..Default::default()
-    };
-    let sim = Simulation::new(preset, &opts).unwrap();
-    let cams = sim.cameras().to_vec();
-    let tis = &sim.scene().tissue;
-    let target =
-        sim.true_poses(0)
-            .0
-            .transform_point(DVec3::new(tis.xc, tis.y_front + 8.0, tis.z_corner));
-    let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 3, u64::MAX));
-    let boards = jawkit_sim::calib::board_poses(&BOARD, &cams, target, shots, &mut rng);
-    assert_eq!(boards.len(), shots, "placement gave too few shots");
+    let (_, _, cams, boards) = placement(preset, seed, shots);
     let s = Setup {
         cams,
         boards,
@@ -614,25 +599,7 @@ fn proxy(preset: &str, seed: u64, shots: usize, sigma: f64) {
     let mut worst = Vec::new();
     for trial in 0..6u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(1000 + trial);
-        let noisy: Corners = exact
-            .iter()
-            .map(|cam| {
-                cam.iter()
-                    .map(|shot| {
-                        shot.as_ref().map(|shot| {
-                            shot.iter()
-                                .map(|p| {
-                                    [
-                                        p[0] + sigma * gaussian(&mut rng),
-                                        p[1] + sigma * gaussian(&mut rng),
-                                    ]
-                                })
-                                .collect()
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
+        let noisy = with_noise(&exact, sigma, &mut rng);
         let r = calibrate_rig_corners(&as_views(&s, &noisy), BOARD.cols, BOARD.rows, BOARD.square)
             .unwrap();
         if trial == 0 {

@@ -231,6 +231,14 @@ fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
 const STREAM_RIG: u64 = 1;
 const STREAM_TIMELINE: u64 = 2;
 const STREAM_CALIB: u64 = 3;
+
+/// The random stream from which [`Simulation`] places the calibration board (`index` =
+/// `u64::MAX`) and renders shot s in camera c (`index` = 16 s + c: blur, gain, then the sensor
+/// noise of `calib::render_board`). Public for tools that re-render the views with another
+/// number of shots (`jawkit-calib`'s `sim_check`).
+pub fn calibration_rng(seed: u64, index: u64) -> ChaCha8Rng {
+    rng_for(seed, STREAM_CALIB, index)
+}
 const STREAM_VIDEO: u64 = 4;
 const STREAM_INIT: u64 = 5;
 const STREAM_TISSUE: u64 = 6;
@@ -373,7 +381,7 @@ impl Simulation {
             world_lower.push(world_from_head * actor.lower_poses[f]);
         }
         let board_target = world_from_head.transform_point(target_head);
-        let mut crng = rng_for(opts.seed, STREAM_CALIB, u64::MAX);
+        let mut crng = calibration_rng(opts.seed, u64::MAX);
         let board_poses =
             calib::board_poses(&BOARD, &cams, board_target, CALIBRATION_SHOTS, &mut crng);
         if board_poses.len() < CALIBRATION_SHOTS {
@@ -848,7 +856,7 @@ impl Simulation {
         let mut files = Vec::new();
         if i < CALIBRATION_SHOTS {
             for (c, cam) in self.cams.iter().enumerate() {
-                let mut rng = rng_for(self.opts.seed, STREAM_CALIB, (i * 16 + c) as u64);
+                let mut rng = calibration_rng(self.opts.seed, (i * 16 + c) as u64);
                 let blur = rng.random_range(0.5..1.0);
                 let gain = rng.random_range(0.85..1.1);
                 let px = calib::render_board(
