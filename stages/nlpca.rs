@@ -225,7 +225,9 @@ impl Stage for NlpcaStage {
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);
-        let out = plan.run(&xs, &score)?;
+        let bar = cx.progress("NLPCA trainings", plan.trainings() as u64);
+        let out = plan.run_with_progress(&xs, &score, &|| bar.inc(1))?;
+        bar.finish();
         let mut rows: Vec<(String, Trained)> = out
             .models
             .iter()

@@ -83,6 +83,24 @@ pub struct Outcome {
     pub models: Vec<Trained>,
 }
 
+/// [`Nlpca::train_all`], calling `done` after each training.
+fn train_all(
+    data: &[Xi],
+    configs: &[NlpcaConfig],
+    done: &(dyn Fn() + Sync),
+) -> Vec<Result<Nlpca, jawkit_learn::LearnError>> {
+    use rayon::prelude::*;
+    configs
+        .par_iter()
+        .with_max_len(1)
+        .map(|c| {
+            let m = Nlpca::train(data, c);
+            done();
+            m
+        })
+        .collect()
+}
+
 /// A pose error: (captured, reconstructed) → error.
 pub type Score<'a> = &'a (dyn Fn(&Xi, &Xi) -> f64 + Sync);
 
@@ -118,6 +136,24 @@ impl Plan {
     /// Runs the plan on `data` (all captured se(3) vectors, in frame order); `score` measures a
     /// reconstruction for the held-out choice of ν.
     pub fn run(&self, data: &[Xi], score: Score<'_>) -> Result<Outcome> {
+        self.run_with_progress(data, score, &|| {})
+    }
+
+    /// The number of trainings [`Plan::run`] does: the ν candidates, then every k's seeds.
+    pub fn trainings(&self) -> usize {
+        let k_max = self.max_k.max(self.select_k);
+        let others = self.other_k_seeds.clamp(1, self.seeds.len().max(1));
+        self.nu_candidates.len() + self.seeds.len() + (k_max - 1) * others
+    }
+
+    /// [`Plan::run`], calling `done` after each of the [`Plan::trainings`] trainings (from the
+    /// worker threads, in no fixed order: for a progress bar).
+    pub fn run_with_progress(
+        &self,
+        data: &[Xi],
+        score: Score<'_>,
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Outcome> {
         if self.max_k == 0 || self.select_k == 0 {
             return Err(anyhow!(
                 "nlpca: need max_k ≥ 1 and select_k ≥ 1 (got {} and {})",
@@ -151,7 +187,7 @@ impl Plan {
             .iter()
             .map(|&nu| self.config(self.select_k, self.seeds[0], nu))
             .collect();
-        let nu_runs = Nlpca::train_all(&train, &configs);
+        let nu_runs = train_all(&train, &configs, done);
         let mut nu_scores = Vec::new();
         for (nu, m) in self.nu_candidates.iter().zip(nu_runs) {
             let m = m.map_err(|e| {
@@ -182,7 +218,7 @@ impl Plan {
                 configs.push(self.config(k, seed, nu));
             }
         }
-        let runs = Nlpca::train_all(data, &configs);
+        let runs = train_all(data, &configs, done);
         let mut models = Vec::new();
         for (c, m) in configs.iter().zip(runs) {
             let m = m.map_err(|e| {
@@ -263,7 +299,14 @@ mod tests {
             );
             assert_eq!(a.models.iter().filter(|t| t.k == k && t.kept).count(), 1);
         }
-        let b = plan.run(&data, &score).unwrap();
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let b = plan
+            .run_with_progress(&data, &score, &|| {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            })
+            .unwrap();
+        assert_eq!(count.into_inner(), plan.trainings());
+        assert_eq!(plan.trainings(), 2 + 2 + 1);
         for (x, y) in a.models.iter().zip(&b.models) {
             assert_eq!(x.model.to_params(), y.model.to_params());
         }
