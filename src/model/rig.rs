@@ -173,7 +173,7 @@ impl Rig {
         to_xi(self.general.decode(&[0.0; 5]).expect("k = 5"))
     }
 
-    fn pair(&self, lateral: bool) -> &[usize] {
+    fn group(&self, lateral: bool) -> &[usize] {
         if lateral {
             &self.lateral_group
         } else {
@@ -214,7 +214,7 @@ impl Rig {
         Self::part_data(
             &self.general,
             &self.general.encode(x).expect("d = 6"),
-            self.pair(true),
+            self.group(true),
         )
     }
 
@@ -223,7 +223,7 @@ impl Rig {
         Self::part_data(
             &self.general,
             &self.general.encode(x).expect("d = 6"),
-            self.pair(false),
+            self.group(false),
         )
     }
 
@@ -275,16 +275,41 @@ impl Rig {
             protrusive_group,
             units: [Unit::IDENTITY; 3],
         };
-        rig.orient(data, incisal);
-        rig.units = rig.fit_units(data, incisal);
+        rig.orient_and_scale(data, incisal);
         Ok(rig)
     }
 
-    /// The units of module docs, from the captured poses (after [`Rig::orient`]).
-    fn fit_units(&self, data: &[Xi], incisal: DVec3) -> [Unit; 3] {
+    /// The network codes (c1 of the general model, and the lateral and protrusive parts' codes)
+    /// of a pose, before [`Rig::units`].
+    pub fn codes(&self, x: &Xi) -> [f64; 3] {
+        let c = self.general.encode(x).expect("d = 6");
+        let lat = Self::part_data(&self.general, &c, self.group(true));
+        let pro = Self::part_data(&self.general, &c, self.group(false));
+        [
+            c[0],
+            self.lateral.encode(&lat).expect("d = 6")[0],
+            self.protrusive.encode(&pro).expect("d = 6")[0],
+        ]
+    }
+
+    /// Orients d1, d2 and d3 and fits their units (module docs) in one pass over the captured
+    /// poses: d1 is flipped so that it grows with opening (the incisal point moves down, −z), d2
+    /// and d3 so that their parts move the incisal point towards the left (+x) and forwards
+    /// (−y), the direction a user driving the rig sees. Flipping a component negates its code
+    /// exactly, so the codes and slopes taken before a flip serve after it with their sign
+    /// changed.
+    fn orient_and_scale(&mut self, data: &[Xi], incisal: DVec3) {
         let codes: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
         let col = |j: usize| codes.iter().map(|c| c[j]).collect::<Vec<_>>();
-        let c1 = col(0);
+        let down: Vec<f64> = data
+            .iter()
+            .map(|x| -se3::exp(*x).transform_point(incisal).z)
+            .collect();
+        let mut c1 = col(0);
+        if correlation(&c1, &down) < 0.0 {
+            self.general.flip_component(0);
+            c1.iter_mut().for_each(|c| *c = -*c);
+        }
         let (lo, hi) = c1
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
@@ -295,52 +320,20 @@ impl Rig {
             gain: if hi > lo { 1.0 / (hi - lo) } else { 1.0 },
         };
         let o = self.offset();
-        let part_unit = |net: &Nlpca, c: Vec<f64>, axis: &dyn Fn(DVec3) -> f64| {
-            let g = part_slope(net, &c, incisal, axis).abs();
+        let part_unit = |net: &mut Nlpca, c: &[f64], axis: &dyn Fn(DVec3) -> f64| {
+            let s = part_slope(net, c, incisal, axis);
+            if s < 0.0 {
+                net.flip_component(0);
+            }
+            let g = s.abs();
             Unit {
                 offset: net.encode(&o).expect("d = 6")[0],
                 gain: if g > 0.0 && g.is_finite() { g } else { 1.0 },
             }
         };
-        [
-            d1,
-            part_unit(&self.lateral, col(1), &|p| p.x),
-            part_unit(&self.protrusive, col(2), &|p| -p.y),
-        ]
-    }
-
-    /// The network codes (c1 of the general model, and the lateral and protrusive parts' codes)
-    /// of a pose, before [`Rig::units`].
-    pub fn codes(&self, x: &Xi) -> [f64; 3] {
-        let c = self.general.encode(x).expect("d = 6");
-        let lat = Self::part_data(&self.general, &c, self.pair(true));
-        let pro = Self::part_data(&self.general, &c, self.pair(false));
-        [
-            c[0],
-            self.lateral.encode(&lat).expect("d = 6")[0],
-            self.protrusive.encode(&pro).expect("d = 6")[0],
-        ]
-    }
-
-    /// Flips d1 so that it grows with opening (the captured poses' incisal point moves down,
-    /// −z), and d2 and d3 so that their parts move the incisal point towards the left (+x) and
-    /// forwards (−y): the direction a user driving the rig sees.
-    fn orient(&mut self, data: &[Xi], incisal: DVec3) {
-        let c: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
-        let col = |j: usize| c.iter().map(|c| c[j]).collect::<Vec<_>>();
-        let down: Vec<f64> = data
-            .iter()
-            .map(|x| -se3::exp(*x).transform_point(incisal).z)
-            .collect();
-        if correlation(&col(0), &down) < 0.0 {
-            self.general.flip_component(0);
-        }
-        if part_slope(&self.lateral, &col(1), incisal, &|p| p.x) < 0.0 {
-            self.lateral.flip_component(0);
-        }
-        if part_slope(&self.protrusive, &col(2), incisal, &|p| -p.y) < 0.0 {
-            self.protrusive.flip_component(0);
-        }
+        let d2 = part_unit(&mut self.lateral, &col(1), &|p| p.x);
+        let d3 = part_unit(&mut self.protrusive, &col(2), &|p| -p.y);
+        self.units = [d1, d2, d3];
     }
 
     /// (d1, d2, d3) of a pose, in the rig's units.
