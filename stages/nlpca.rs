@@ -206,6 +206,8 @@ impl Stage for NlpcaStage {
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let (frames, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
+        let mesh = super::reduction::eval_mesh(&cx.read_table("meshes")?)?;
+        let lever = rotation_lever(cx, &mesh.positions)?;
         let plan = Plan {
             max_k: cx.param("max_k")?,
             select_k: RIG_K,
@@ -215,13 +217,7 @@ impl Stage for NlpcaStage {
             holdout_every: cx.param("holdout_every")?,
             iterations: cx.param("iterations")?,
             optimiser: optimiser(cx)?,
-            lever_mm: None,
-        };
-        let mesh = super::reduction::eval_mesh(&cx.read_table("meshes")?)?;
-        let lever = rotation_lever(cx, &mesh.positions)?;
-        let plan = Plan {
             lever_mm: Some(lever),
-            ..plan
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);
@@ -245,15 +241,7 @@ impl Stage for NlpcaStage {
                 let configs: Vec<NlpcaConfig> = plan
                     .seeds
                     .iter()
-                    .map(|&seed| NlpcaConfig {
-                        components: 1,
-                        hidden: None,
-                        weight_decay: out.nu,
-                        iterations: plan.iterations,
-                        seed,
-                        optimiser: plan.optimiser,
-                        column_weights: plan.lever_mm.map(jawkit_model::metric::se3_weights),
-                    })
+                    .map(|&seed| plan.config(1, seed, out.nu))
                     .collect();
                 let mut trained: Vec<Trained> = Nlpca::train_all(&open, &configs)
                     .into_iter()

@@ -121,7 +121,8 @@ fn mean_score(model: &Nlpca, rows: &[Xi], score: Score<'_>) -> f64 {
 }
 
 impl Plan {
-    fn config(&self, k: usize, seed: u64, nu: f64) -> NlpcaConfig {
+    /// The configuration of one training of this plan: k components, a seed and a weight decay.
+    pub fn config(&self, k: usize, seed: u64, nu: f64) -> NlpcaConfig {
         NlpcaConfig {
             components: k,
             hidden: None,
