@@ -65,15 +65,11 @@ impl Bounds {
         if params.is_empty() {
             bail!("no rig parameters to bound");
         }
+        let (lo, hi) = extent(params);
         let frame: [(f64, f64); 3] = std::array::from_fn(|j| {
-            let lo = params.iter().map(|d| d[j]).fold(f64::INFINITY, f64::min);
-            let hi = params
-                .iter()
-                .map(|d| d[j])
-                .fold(f64::NEG_INFINITY, f64::max);
-            let span = hi - lo;
+            let span = hi[j] - lo[j];
             (
-                lo,
+                lo[j],
                 if span > 0.0 && span.is_finite() {
                     span
                 } else {
@@ -187,8 +183,8 @@ impl Bounds {
     }
 }
 
-/// `n` parameters uniform in the bounding box of `params` (the "without bounds" synthesis).
-pub fn sample_box<R: Rng>(params: &[[f64; 3]], rng: &mut R, n: usize) -> Vec<[f64; 3]> {
+/// Per axis, the smallest and largest value of `params` (±∞ when empty).
+fn extent(params: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for d in params {
@@ -197,6 +193,12 @@ pub fn sample_box<R: Rng>(params: &[[f64; 3]], rng: &mut R, n: usize) -> Vec<[f6
             hi[j] = hi[j].max(d[j]);
         }
     }
+    (lo, hi)
+}
+
+/// `n` parameters uniform in the bounding box of `params` (the "without bounds" synthesis).
+pub fn sample_box<R: Rng>(params: &[[f64; 3]], rng: &mut R, n: usize) -> Vec<[f64; 3]> {
+    let (lo, hi) = extent(params);
     (0..n)
         .map(|_| std::array::from_fn(|j| lo[j] + rng.random::<f64>() * (hi[j] - lo[j])))
         .collect()
