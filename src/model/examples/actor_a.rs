@@ -158,14 +158,11 @@ fn main() -> anyhow::Result<()> {
                 .iter()
                 .map(|x| v(rig.protrusive.reconstruct(x).unwrap()))
                 .collect();
+            let l = Stats::of(&pose_errors(pts, &lat, &latr));
+            let p = Stats::of(&pose_errors(pts, &pro, &pror));
             println!(
                 "    additive parts {:.3}/{:.3}; lateral 1-D {:.3}/{:.3}; protrusive 1-D {:.3}/{:.3} mm",
-                a.mean,
-                a.max,
-                Stats::of(&pose_errors(pts, &lat, &latr)).mean,
-                Stats::of(&pose_errors(pts, &lat, &latr)).max,
-                Stats::of(&pose_errors(pts, &pro, &pror)).mean,
-                Stats::of(&pose_errors(pts, &pro, &pror)).max
+                a.mean, a.max, l.mean, l.max, p.mean, p.max
             );
         }
         println!(
