@@ -353,44 +353,52 @@ fn png_bytes(rgb: Vec<u8>) -> Result<Vec<u8>> {
     Ok(out.into_inner())
 }
 
-/// Renders a chart to PNG and SVG.
-pub fn render_chart(c: &Chart) -> Result<Figure> {
+/// A figure that can be drawn on any plotters backend (once for the PNG, once for the SVG).
+trait Drawable {
+    fn name(&self) -> &str;
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>;
+}
+
+impl Drawable for Chart {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()> {
+        draw_chart(root, self)
+    }
+}
+
+impl Drawable for Histogram {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()> {
+        draw_histogram(root, self)
+    }
+}
+
+/// Draws `item` into a PNG and an SVG of [`SIZE`].
+fn render<T: Drawable>(item: &T) -> Result<Figure> {
     register_fonts()?;
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    draw_chart(
-        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
-        c,
-    )?;
+    item.draw(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area())?;
     let mut svg = String::new();
-    draw_chart(
-        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
-        c,
-    )?;
+    item.draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area())?;
     Ok(Figure {
-        name: c.name.clone(),
+        name: item.name().to_string(),
         png: png_bytes(rgb)?,
         svg,
     })
 }
 
+/// Renders a chart to PNG and SVG.
+pub fn render_chart(c: &Chart) -> Result<Figure> {
+    render(c)
+}
+
 /// Renders overlaid histograms to PNG and SVG.
 pub fn render_histogram(h: &Histogram) -> Result<Figure> {
-    register_fonts()?;
-    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    draw_histogram(
-        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
-        h,
-    )?;
-    let mut svg = String::new();
-    draw_histogram(
-        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
-        h,
-    )?;
-    Ok(Figure {
-        name: h.name.clone(),
-        png: png_bytes(rgb)?,
-        svg,
-    })
+    render(h)
 }
 
 #[cfg(test)]
