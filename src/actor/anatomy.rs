@@ -423,6 +423,11 @@ pub const ARTISYNTH_CUT_UPPER: TeethCut = TeethCut {
     max_abs_x: 36.0,
 };
 
+/// `raw` with its boundary of interest marked, for the arch's own outward winding.
+fn marked(raw: &Mesh, arch: Arch) -> Result<Mesh> {
+    mark_boi(raw, arch, winds_outward(raw, arch)?)
+}
+
 fn build_artisynth() -> Result<Anatomy> {
     let jaw = assets::jaw()?;
     let maxilla = assets::maxilla()?;
@@ -435,16 +440,8 @@ fn build_artisynth() -> Result<Anatomy> {
     let shut = hinge(pivot, axis, closing);
     let mandible = jaw.transformed(&shut);
     let lower_raw = lower_open.transformed(&shut);
-    let upper = mark_boi(
-        &upper_raw,
-        Arch::Upper,
-        winds_outward(&upper_raw, Arch::Upper)?,
-    )?;
-    let lower = mark_boi(
-        &lower_raw,
-        Arch::Lower,
-        winds_outward(&lower_raw, Arch::Lower)?,
-    )?;
+    let upper = marked(&upper_raw, Arch::Upper)?;
+    let lower = marked(&lower_raw, Arch::Lower)?;
     let incisal = incisal_point(&lower)?;
     Ok(Anatomy {
         upper,
@@ -539,16 +536,8 @@ fn build_sjtu() -> Result<Anatomy> {
     let closing = close_into_occlusion(&upper_raw, &lower_placed, pivot, axis, 3f64.to_radians())?;
     let shut = hinge(pivot, axis, closing);
     let lower_raw = lower_placed.transformed(&shut);
-    let upper = mark_boi(
-        &upper_raw,
-        Arch::Upper,
-        winds_outward(&upper_raw, Arch::Upper)?,
-    )?;
-    let lower = mark_boi(
-        &lower_raw,
-        Arch::Lower,
-        winds_outward(&lower_raw, Arch::Lower)?,
-    )?;
+    let upper = marked(&upper_raw, Arch::Upper)?;
+    let lower = marked(&lower_raw, Arch::Lower)?;
     let incisal = incisal_point(&lower)?;
     let fit_json = |s: &Similarity, f: &IcpFit| {
         serde_json::json!({"scale": s.scale, "rms_mm": f.rms, "matched": f.matched,
