@@ -343,33 +343,10 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
 
-    /// A closed unit-ish box as 12 triangles.
+    /// A closed box of half-size `h` around `c` as 12 triangles (the scene tests' box mesh).
     fn cube(c: DVec3, h: f64) -> (Vec<DVec3>, Vec<[u32; 3]>) {
-        let mut p = Vec::new();
-        for i in 0..8 {
-            p.push(
-                c + h * DVec3::new(
-                    if i & 1 == 0 { -1.0 } else { 1.0 },
-                    if i & 2 == 0 { -1.0 } else { 1.0 },
-                    if i & 4 == 0 { -1.0 } else { 1.0 },
-                ),
-            );
-        }
-        let t = vec![
-            [0, 2, 1],
-            [1, 2, 3],
-            [4, 5, 6],
-            [5, 7, 6],
-            [0, 1, 4],
-            [1, 5, 4],
-            [2, 6, 3],
-            [3, 6, 7],
-            [0, 4, 2],
-            [2, 4, 6],
-            [1, 3, 5],
-            [3, 7, 5],
-        ];
-        (p, t)
+        let m = crate::scene::tests::box_mesh(c - DVec3::splat(h), c + DVec3::splat(h));
+        (m.positions, m.triangles)
     }
 
     fn brute(p: &[DVec3], t: &[[u32; 3]], o: DVec3, d: DVec3) -> Option<(f64, u32)> {

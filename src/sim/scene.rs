@@ -485,7 +485,7 @@ pub fn ellipsoid_hit(c: DVec3, r: DVec3, o: DVec3, d: DVec3) -> Option<(f64, DVe
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A closed box mesh.
