@@ -282,14 +282,12 @@ impl Scene {
         occ: Occluders,
     ) -> Hit {
         let tis = &self.tissue;
-        let mut best = Hit {
+        let mut best = Nearest {
             label: Label::Background,
             t: f64::INFINITY,
-            normal: -d,
-            depth: 0.0,
+            local_n: DVec3::ZERO,
+            lower: false,
         };
-        let mut local_n = DVec3::ZERO;
-        let mut best_frame_lower = false;
         let mut opening = false;
         if occ == Occluders::All {
             // Upper curtain (upper frame): cheeks everywhere beyond the corners, face above the
@@ -307,7 +305,8 @@ impl Scene {
                 let lip_z = tis.upper_lip_z(phi, place.tissue.upper_gap);
                 let cheek = phi.abs() > tis.corner_angle || p.y >= tis.yc;
                 if cheek || p.z > lip_z {
-                    let outside = ud.dot(cyl_normal(tis, p)) < 0.0;
+                    let normal = cyl_normal(tis, p);
+                    let outside = ud.dot(normal) < 0.0;
                     let label = if !outside {
                         Label::Cavity
                     } else if !cheek && p.z < lip_z + 6.0 {
@@ -315,14 +314,12 @@ impl Scene {
                     } else {
                         Label::Skin
                     };
-                    best = Hit {
+                    best = Nearest {
                         label,
                         t,
-                        normal: DVec3::ZERO,
-                        depth: 0.0,
+                        local_n: normal,
+                        lower: false,
                     };
-                    local_n = cyl_normal(tis, p);
-                    best_frame_lower = false;
                     break;
                 }
                 opening = true;
@@ -342,7 +339,8 @@ impl Scene {
                 }
                 let lip_z = tis.lower_lip_z(phi, place.tissue.lower_gap);
                 if p.z < lip_z {
-                    let outside = ld.dot(cyl_normal(tis, p)) < 0.0;
+                    let normal = cyl_normal(tis, p);
+                    let outside = ld.dot(normal) < 0.0;
                     let label = if !outside {
                         Label::Cavity
                     } else if p.z > lip_z - 6.0 {
@@ -350,14 +348,12 @@ impl Scene {
                     } else {
                         Label::Skin
                     };
-                    best = Hit {
+                    best = Nearest {
                         label,
                         t,
-                        normal: DVec3::ZERO,
-                        depth: 0.0,
+                        local_n: normal,
+                        lower: true,
                     };
-                    local_n = cyl_normal(tis, p);
-                    best_frame_lower = true;
                     break;
                 }
             }
@@ -366,65 +362,77 @@ impl Scene {
             if let Some((t, n)) = ellipsoid_hit(c, tis.tongue_radii, lo, ld)
                 && t < best.t
             {
-                best = Hit {
+                best = Nearest {
                     label: Label::Tongue,
                     t,
-                    normal: DVec3::ZERO,
-                    depth: 0.0,
+                    local_n: n,
+                    lower: true,
                 };
-                local_n = n;
-                best_frame_lower = true;
             }
         }
         // Teeth last: the soft tissue found so far bounds the BVH searches (t_max), so rays
         // that end on lips or skin leave the hierarchy at its root box.
         if let Some((t, n)) = self.mesh_hit(false, &inv.0, o, d, best.t) {
-            best = Hit {
+            best = Nearest {
                 label: Label::Upper,
                 t,
-                normal: n,
-                depth: 0.0,
+                local_n: n,
+                lower: false,
             };
-            local_n = n;
-            best_frame_lower = false;
         }
         if let Some((t, n)) = self.mesh_hit(true, &inv.1, o, d, best.t) {
-            best = Hit {
+            best = Nearest {
                 label: Label::Lower,
                 t,
-                normal: n,
-                depth: 0.0,
+                local_n: n,
+                lower: true,
             };
-            local_n = n;
-            best_frame_lower = true;
         }
         if best.label == Label::Background {
-            if opening {
+            return if opening {
                 // Through the mouth opening into the dark back of the mouth.
-                best = Hit {
+                Hit {
                     label: Label::Cavity,
                     t: f64::INFINITY,
                     normal: -d,
                     depth: 80.0,
-                };
-            }
-            return best;
+                }
+            } else {
+                Hit {
+                    label: Label::Background,
+                    t: f64::INFINITY,
+                    normal: -d,
+                    depth: 0.0,
+                }
+            };
         }
-        let pose = if best_frame_lower {
+        let pose = if best.lower {
             &place.lower
         } else {
             &place.upper
         };
-        let mut n = pose.transform_vector(local_n).normalize_or_zero();
+        let mut n = pose.transform_vector(best.local_n).normalize_or_zero();
         if n.dot(d) > 0.0 {
             n = -n;
         }
-        best.normal = n;
         // Depth behind the front of the mouth, measured in the upper frame.
         let p_up = inv.0.transform_point(o + best.t * d);
-        best.depth = (p_up.y - (tis.y_front - 3.0)).max(0.0);
-        best
+        Hit {
+            label: best.label,
+            t: best.t,
+            normal: n,
+            depth: (p_up.y - (tis.y_front - 3.0)).max(0.0),
+        }
     }
+}
+
+/// The nearest surface found so far along a ray in [`Scene::trace`]: what it is, where, and
+/// its normal in the frame it was found in (the lower teeth's or the upper teeth's).
+struct Nearest {
+    label: Label,
+    t: f64,
+    local_n: DVec3,
+    lower: bool,
 }
 
 /// Both intersections (t > 0, increasing) of a ray with the curtain's infinite elliptic
