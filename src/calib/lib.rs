@@ -409,6 +409,21 @@ pub(crate) mod testutil {
             .join(name)
     }
 
+    /// OpenCV's own calibration of its 13 left images (9x6 board, square 1), from the reference
+    /// results listed in `../shared/data/README.md`: RMS (px).
+    pub const OPENCV_LEFT_RMS: f64 = 0.196334638034;
+    /// The same: fx, fy, cx, cy (px).
+    pub const OPENCV_LEFT_INTRINSICS: [f64; 4] =
+        [532.80992189, 532.93346422, 342.4952186, 233.8879292];
+    /// The same: distortion (k1, k2, p1, p2, k3).
+    pub const OPENCV_LEFT_DIST: [f64; 5] = [
+        -0.281325576,
+        0.0291130406,
+        0.00121234330,
+        -0.000140825372,
+        0.154865844,
+    ];
+
     /// The OpenCV sample images of one side, `left` or `right`.
     pub fn opencv_images(side: &str) -> Vec<PathBuf> {
         [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14]
@@ -430,23 +445,15 @@ mod tests {
         eprintln!("left: {:?}", t.elapsed());
         eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
         assert_eq!(r.views_used, 13);
-        assert!((r.rms - 0.196334638034).abs() < 0.01, "rms {}", r.rms);
-        for (got, want) in [
-            (r.fx, 532.80992189),
-            (r.fy, 532.93346422),
-            (r.cx, 342.4952186),
-            (r.cy, 233.8879292),
-        ] {
+        assert!((r.rms - OPENCV_LEFT_RMS).abs() < 0.01, "rms {}", r.rms);
+        for (got, want) in [r.fx, r.fy, r.cx, r.cy]
+            .into_iter()
+            .zip(OPENCV_LEFT_INTRINSICS)
+        {
             assert!((got - want).abs() < 1.0, "{got} vs {want}");
         }
         // Distortion: k2 and k3 are strongly correlated, so compare against their σ.
-        let want = [
-            -0.281325576,
-            0.0291130406,
-            0.00121234330,
-            -0.000140825372,
-            0.154865844,
-        ];
+        let want = OPENCV_LEFT_DIST;
         for (i, w) in want.iter().enumerate() {
             let (got, sd) = (r.dist[i], r.std.dist[i]);
             assert!(
@@ -515,23 +522,15 @@ mod tests {
         );
         let rms = (s.solution.rss / s.solution.n_points as f64).sqrt();
         eprintln!("rms {rms} {:?}", s.intr);
-        assert!((rms - 0.196334638034).abs() < 0.002, "rms {rms}");
+        assert!((rms - OPENCV_LEFT_RMS).abs() < 0.002, "rms {rms}");
         let k = s.intr;
-        for (got, want) in [
-            (k.fx, 532.80992189),
-            (k.fy, 532.93346422),
-            (k.cx, 342.4952186),
-            (k.cy, 233.8879292),
-        ] {
+        for (got, want) in [k.fx, k.fy, k.cx, k.cy]
+            .into_iter()
+            .zip(OPENCV_LEFT_INTRINSICS)
+        {
             assert!((got - want).abs() < 0.2, "{got} vs {want}");
         }
-        let want = [
-            -0.281325576,
-            0.0291130406,
-            0.00121234330,
-            -0.000140825372,
-            0.154865844,
-        ];
+        let want = OPENCV_LEFT_DIST;
         let l1: f64 = k.dist.iter().zip(want).map(|(a, b)| (a - b).abs()).sum();
         assert!(l1 < 0.01, "dist {:?}, L1 {l1}", k.dist);
         // Deterministic: a second run is bit-identical.
