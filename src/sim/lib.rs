@@ -250,6 +250,19 @@ fn lerp_pose(a: &Pose, b: &Pose, f: f64) -> Pose {
     )
 }
 
+/// The capture format's name of an actor passage kind (the actor crate does not know the
+/// format, so the two enums are kept apart and matched here, checked by the compiler).
+fn passage_kind(k: jawkit_actor::PassageKind) -> cap::PassageKind {
+    use jawkit_actor::PassageKind as A;
+    match k {
+        A::Opening => cap::PassageKind::Opening,
+        A::Lateral => cap::PassageKind::Lateral,
+        A::Protrusion => cap::PassageKind::Protrusion,
+        A::Chewing => cap::PassageKind::Chewing,
+        A::Free => cap::PassageKind::Free,
+    }
+}
+
 /// Maps the actor crate's truth into the sim's input.
 fn actor_input(preset: &str, frames: usize, seed: u64) -> Result<ActorInput> {
     let p = jawkit_actor::preset(preset)?;
@@ -257,16 +270,12 @@ fn actor_input(preset: &str, frames: usize, seed: u64) -> Result<ActorInput> {
     let passages = t
         .passages
         .iter()
-        .map(|ps| -> Result<cap::Passage> {
-            let kind: cap::PassageKind = serde_json::from_value(serde_json::to_value(ps.kind)?)
-                .with_context(|| format!("unknown passage kind in preset {preset}"))?;
-            Ok(cap::Passage {
-                kind,
-                first: ps.first as i64,
-                last: ps.last as i64,
-            })
+        .map(|ps| cap::Passage {
+            kind: passage_kind(ps.kind),
+            first: ps.first as i64,
+            last: ps.last as i64,
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
     let noise = Noise {
         mask_boundary_px: t.noise.mask_boundary_px,
         mask_error_rate: t.noise.segmentation_error_rate,
