@@ -142,9 +142,24 @@ impl Plan {
 
     /// The number of trainings [`Plan::run`] does: the ν candidates, then every k's seeds.
     pub fn trainings(&self) -> usize {
-        let k_max = self.max_k.max(self.select_k);
-        let others = self.other_k_seeds.clamp(1, self.seeds.len().max(1));
-        self.nu_candidates.len() + self.seeds.len() + (k_max - 1) * others
+        self.nu_candidates.len() + self.model_configs(0.0).len()
+    }
+
+    /// The trainings on all frames once ν is chosen: k = 1..=max_k, the rig's k with every
+    /// seed, the other k with the first `other_k_seeds`.
+    fn model_configs(&self, nu: f64) -> Vec<NlpcaConfig> {
+        let mut configs = Vec::new();
+        for k in 1..=self.max_k.max(self.select_k) {
+            let n = if k == self.select_k {
+                self.seeds.len()
+            } else {
+                self.other_k_seeds.max(1).min(self.seeds.len())
+            };
+            for &seed in &self.seeds[..n] {
+                configs.push(self.config(k, seed, nu));
+            }
+        }
+        configs
     }
 
     /// [`Plan::run`], calling `done` after each of the [`Plan::trainings`] trainings (from the
@@ -183,7 +198,7 @@ impl Plan {
             .filter(|(i, _)| i % self.holdout_every == 0)
             .map(|(_, x)| *x)
             .collect();
-        let mut configs: Vec<NlpcaConfig> = self
+        let configs: Vec<NlpcaConfig> = self
             .nu_candidates
             .iter()
             .map(|&nu| self.config(self.select_k, self.seeds[0], nu))
@@ -208,17 +223,7 @@ impl Plan {
             .min_by(|a, b| a.heldout.total_cmp(&b.heldout))
             .map(|s| s.nu)
             .expect("at least one candidate");
-        configs.clear();
-        for k in 1..=self.max_k.max(self.select_k) {
-            let n = if k == self.select_k {
-                self.seeds.len()
-            } else {
-                self.other_k_seeds.clamp(1, self.seeds.len())
-            };
-            for &seed in &self.seeds[..n] {
-                configs.push(self.config(k, seed, nu));
-            }
-        }
+        let configs = self.model_configs(nu);
         let runs = train_all(data, &configs, done);
         let mut models = Vec::new();
         for (c, m) in configs.iter().zip(runs) {
