@@ -25,7 +25,7 @@ use jawkit_geometry::se3;
 use jawkit_learn::{Nlpca, Pca};
 use jawkit_model::anatomy::{Condyles, GapStats, SampledEminence, mode_gaps};
 use jawkit_model::metric::{Nearest, pose_errors};
-use jawkit_model::{Xi, bounds};
+use jawkit_model::{Stats, Xi, bounds};
 use jawkit_table::{Batch, TableBuilder};
 
 use super::nlpca::{kept, opening_frames, read_models, select};
@@ -268,11 +268,11 @@ impl Stage for Evaluation {
                 DVec3::from_array(l.condyle_right),
             ]
         });
-        let final_rig = &rigs
+        let kept_rig = rigs
             .iter()
-            .find(|r| r.kept)
-            .ok_or_else(|| anyhow!("the rig table has no kept rig"))?
-            .rig;
+            .position(|r| r.kept)
+            .ok_or_else(|| anyhow!("the rig table has no kept rig"))?;
+        let final_rig = &rigs[kept_rig].rig;
 
         let mut e_model: Vec<String> = Vec::new();
         let mut e_frame: Vec<i64> = Vec::new();
@@ -304,24 +304,27 @@ impl Stage for Evaluation {
                 .collect();
             add(&format!("nlpca-{k}"), &frames, pose_errors(pts, &xs, &rec));
         }
-        let final_rec: Vec<Xi> = xs
+        // Eq. 5 of every seed; the kept seed's is the final model.
+        let seed_recs: Vec<Vec<Xi>> = rigs
             .iter()
-            .map(|x| final_rig.decode(final_rig.encode(x)))
+            .map(|r| xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect())
             .collect();
-        let final_err = pose_errors(pts, &xs, &final_rec);
+        let seed_errs: Vec<Vec<f64>> = seed_recs
+            .iter()
+            .map(|rec| pose_errors(pts, &xs, rec))
+            .collect();
+        let final_rec = &seed_recs[kept_rig];
+        let final_err = &seed_errs[kept_rig];
         add("final", &frames, final_err.clone());
         let refined_rec: Vec<Xi> = xs
             .iter()
             .map(|x| refined.decode(refined.encode(x)))
             .collect();
         add("refined", &frames, pose_errors(pts, &xs, &refined_rec));
-        let mut seed_means = Vec::new();
-        for r in &rigs {
-            let rec: Vec<Xi> = xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
-            let e = pose_errors(pts, &xs, &rec);
-            seed_means.push(e.iter().sum::<f64>() / e.len().max(1) as f64);
-            add(&format!("final-seed-{}", r.seed), &frames, e);
+        for (r, e) in rigs.iter().zip(&seed_errs) {
+            add(&format!("final-seed-{}", r.seed), &frames, e.clone());
         }
+        let seed_means: Vec<f64> = seed_errs.iter().map(|e| Stats::of(e).mean).collect();
         // The kept rig is the seed whose Eq. 5 rig fits best (`reduction`); when the median seed
         // is far worse, the rig depends on the seed, which a user must hear (seen after very
         // long trainings: the components of some seeds interact and do not add up).
@@ -329,7 +332,7 @@ impl Stage for Evaluation {
             let mut sorted = seed_means.clone();
             sorted.sort_by(f64::total_cmp);
             let median = sorted[sorted.len() / 2];
-            let kept_mean = final_err.iter().sum::<f64>() / final_err.len().max(1) as f64;
+            let kept_mean = seed_means[kept_rig];
             if median > 2.0 * kept_mean {
                 cx.note(&format!(
                     "warning: the rig depends on the seed: the kept Eq. 5 rig has a mean error of {kept_mean:.2} mm, the median over seeds {median:.2} mm (the other seeds' NLPCA components do not add up as Eq. 5 assumes); try fewer params.nlpca.iterations or more seeds"

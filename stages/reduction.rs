@@ -232,8 +232,12 @@ impl Stage for Reduction {
             .map(|r| {
                 let rec: Vec<jawkit_model::Xi> =
                     xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
-                let e = jawkit_model::metric::pose_errors(&mesh.positions, &xs, &rec);
-                e.iter().sum::<f64>() / e.len().max(1) as f64
+                jawkit_model::Stats::of(&jawkit_model::metric::pose_errors(
+                    &mesh.positions,
+                    &xs,
+                    &rec,
+                ))
+                .mean
             })
             .collect();
         let best = (0..rigs.len())
