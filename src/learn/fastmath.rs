@@ -1,4 +1,5 @@
-//! Branch-free, auto-vectorisable tanh for the NLPCA inner loop.
+//! Branch-free, auto-vectorisable tanh for the NLPCA inner loop, and the crate's deterministic
+//! dot product ([`dot_lanes`]).
 //!
 //! `f64::tanh` calls libm (about 20 ns, one value at a time), and NLPCA spends most of its time
 //! in tanh. This version reduces x = n ln 2 / 2 + u with |u| ≤ ln 2 / 4, so that
@@ -94,6 +95,38 @@ pub(crate) fn tanh_fused_in_place(values: &mut [f64]) {
     }
 }
 
+/// Dot product with `L` fixed partial sums (L a power of two), added pairwise (the first half
+/// of the lanes, then the second, recursively), then the remainder in order: deterministic and
+/// vectorisable. NLPCA's weight penalty uses 4 lanes, the L-BFGS two-loop recursion 8, so that
+/// many independent additions are in flight.
+#[inline(always)]
+pub(crate) fn dot_lanes<const L: usize>(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; L];
+    let (ca, cb) = (a.chunks_exact(L), b.chunks_exact(L));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..L {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut s = pairwise_sum(&acc);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// v[0] for one value, else the pairwise sum of the two halves.
+#[inline(always)]
+fn pairwise_sum(v: &[f64]) -> f64 {
+    if v.len() == 1 {
+        v[0]
+    } else {
+        let h = v.len() / 2;
+        pairwise_sum(&v[..h]) + pairwise_sum(&v[h..])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,5 +188,34 @@ mod tests {
             })
             .fold(0.0, f64::max);
         assert!(worst <= 4.0 * f64::EPSILON, "{worst}");
+    }
+
+    #[test]
+    fn dot_lanes_sums_its_lanes_pairwise_then_the_remainder() {
+        let a: Vec<f64> = (0..19).map(|i| (i as f64 * 0.37).sin()).collect();
+        let b: Vec<f64> = (0..19).map(|i| (i as f64 * 0.91).cos()).collect();
+        let lanes = |l: usize| {
+            let mut acc = vec![0.0; l];
+            let whole = a.len() / l * l;
+            for i in 0..whole {
+                acc[i % l] += a[i] * b[i];
+            }
+            (acc, whole)
+        };
+        let (acc, whole) = lanes(4);
+        let mut want4 = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        let (acc, whole8) = lanes(8);
+        let mut want8 =
+            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+        for i in whole..a.len() {
+            want4 += a[i] * b[i];
+        }
+        for i in whole8..a.len() {
+            want8 += a[i] * b[i];
+        }
+        assert_eq!(dot_lanes::<4>(&a, &b).to_bits(), want4.to_bits());
+        assert_eq!(dot_lanes::<8>(&a, &b).to_bits(), want8.to_bits());
+        let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((dot_lanes::<8>(&a, &b) - naive).abs() < 1e-14);
     }
 }

@@ -308,19 +308,7 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 /// Dot product with four fixed partial sums (deterministic, vectorisable).
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
+    crate::fastmath::dot_lanes::<4>(a, b)
 }
 
 /// Samples per tile of the evaluation. Every layer works on one tile at a time with its

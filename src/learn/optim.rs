@@ -34,19 +34,7 @@ pub struct OptimReport {
 /// independent additions in flight that the L-BFGS two-loop recursion (2m dot products per
 /// iteration) is not bound by the latency of one accumulator.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut s = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
+    crate::fastmath::dot_lanes::<8>(a, b)
 }
 
 fn step_to(out: &mut [f64], x: &[f64], a: f64, d: &[f64]) {
