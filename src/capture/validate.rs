@@ -386,6 +386,12 @@ fn check_cameras_yaml(c: &Capture, rel: &str, cams: &TruthCameras, issues: &mut 
                 ),
             ));
         }
+        if cam == &c.cameras()[0] && !is_world_frame(p) {
+            issues.push(Issue::error(
+                rel,
+                format!("camera `{cam}` is cameras[0], which defines the world frame: its R must be the identity and its t zero (to 1e-6)"),
+            ));
+        }
     }
     for cam in cams.cameras.keys() {
         if !c.cameras().contains(cam) {
@@ -397,6 +403,13 @@ fn check_cameras_yaml(c: &Capture, rel: &str, cams: &TruthCameras, issues: &mut 
     }
 }
 
+/// Whether a camera's extrinsic is the identity (to 1e-6), as `cameras[0]`'s must be.
+fn is_world_frame(p: &crate::types::CameraYaml) -> bool {
+    let r = crate::types::mat3_from_rows(&p.r) - glam::DMat3::IDENTITY;
+    let t = glam::DVec3::from_array(p.t);
+    r.to_cols_array().iter().all(|v| v.abs() <= 1e-6) && t.abs().max_element() <= 1e-6
+}
+
 fn check_calibration_cameras(c: &Capture, issues: &mut Vec<Issue>) {
     let Some(rel) = &c.calibration_cameras else {
         return;
@@ -404,6 +417,28 @@ fn check_calibration_cameras(c: &Capture, issues: &mut Vec<Issue>) {
     match read_yaml::<TruthCameras>(&c.path(rel)) {
         Ok(cams) => check_cameras_yaml(c, rel, &cams, issues),
         Err(e) => issues.push(Issue::error(rel, format!("cannot parse: {e:#}"))),
+    }
+}
+
+/// `truth/sync.yaml`'s offsets are shifted so the smallest is 0, and `cameras[0]`'s sub-frame
+/// part is 0 by definition.
+fn check_sync_origin(c: &Capture, rel: &str, s: &TruthSync, issues: &mut Vec<Issue>) {
+    if let Some(min) = s.offsets.values().min()
+        && *min != 0
+    {
+        issues.push(Issue::error(
+            rel,
+            format!("the smallest of `offsets` is {min}: shift them so that the smallest is 0"),
+        ));
+    }
+    let first = &c.cameras()[0];
+    if let Some(v) = s.subframe.as_ref().and_then(|m| m.get(first))
+        && *v != 0.0
+    {
+        issues.push(Issue::error(
+            rel,
+            format!("`subframe.{first}` is {v}: cameras[0] defines the clock, so its sub-frame part is 0"),
+        ));
     }
 }
 
@@ -419,6 +454,7 @@ fn check_truth(c: &Capture, issues: &mut Vec<Issue>) {
     if present(&t.sync) {
         match read_yaml::<TruthSync>(&c.path(&t.sync)) {
             Ok(s) => {
+                check_sync_origin(c, &t.sync, &s, issues);
                 for cam in c.cameras() {
                     match s.offsets.get(cam) {
                         None => issues.push(Issue::error(
@@ -434,7 +470,7 @@ fn check_truth(c: &Capture, issues: &mut Vec<Issue>) {
                     if let Some(sub) = &s.subframe {
                         match sub.get(cam) {
                             None => issues.push(Issue::error(&t.sync, format!("`subframe` has no entry for camera `{cam}`"))),
-                            Some(v) if !(v.is_finite() && (-0.5..=0.5).contains(v)) => issues.push(Issue::error(
+                            Some(v) if !(v.is_finite() && (-0.5..0.5).contains(v)) => issues.push(Issue::error(
                                 &t.sync,
                                 format!("`subframe.{cam}` is {v}: the sub-frame part lies in [-0.5, 0.5)"),
                             )),
