@@ -261,6 +261,40 @@ impl<'a> Context<'a> {
             .line(&format!("{}: {msg}", self.node_id));
     }
 
+    /// The cache key of an item: the stage name and version, the parameters and `item.key`.
+    fn item_key(&self, item: &Item) -> Result<Hash> {
+        let params = serde_json::to_string(&self.params)?;
+        Ok(KeyHasher::new("jawkit-engine/item/1")
+            .str(self.spec.name)
+            .part(&self.spec.version.to_le_bytes())
+            .str(&params)
+            .hash(&item.key)
+            .finish())
+    }
+
+    /// One item at a time, for chains in which an item's key depends on the result of the item
+    /// before (e.g. a frame that starts where the previous frame ended): returns the item's
+    /// result table and whether `work` ran (false: it was cached). The result is stored the
+    /// moment it is done, so a killed run resumes after the last finished item.
+    pub fn item<F>(&mut self, item: &Item, work: F) -> Result<(RecordBatch, bool)>
+    where
+        F: FnOnce() -> Result<RecordBatch>,
+    {
+        let key = self.item_key(item)?;
+        let store = &self.engine.store;
+        if let Some(h) = store.cached_item(&key) {
+            self.items_cached += 1;
+            self.items_used.push(key);
+            return Ok((jawkit_table::read_parquet(&store.object_path(&h))?, false));
+        }
+        let batch = work().with_context(|| format!("{}: {}", self.node_id, item.id))?;
+        let h = store.put_object(&jawkit_table::to_parquet_bytes(&batch)?)?;
+        store.record_item(&key, &h)?;
+        self.items_ran += 1;
+        self.items_used.push(key);
+        Ok((batch, true))
+    }
+
     /// Runs `work(index, item)` on every item that has no cached result, in parallel, storing
     /// each result the moment it is done; returns the result tables' paths in item order.
     ///
@@ -271,19 +305,11 @@ impl<'a> Context<'a> {
         F: Fn(usize, &Item) -> Result<RecordBatch> + Sync,
     {
         use rayon::prelude::*;
-        let store = &self.engine.store;
-        let params = serde_json::to_string(&self.params)?;
-        let keys: Vec<Hash> = items
+        let keys = items
             .iter()
-            .map(|it| {
-                KeyHasher::new("jawkit-engine/item/1")
-                    .str(self.spec.name)
-                    .part(&self.spec.version.to_le_bytes())
-                    .str(&params)
-                    .hash(&it.key)
-                    .finish()
-            })
-            .collect();
+            .map(|it| self.item_key(it))
+            .collect::<Result<Vec<Hash>>>()?;
+        let store = &self.engine.store;
         let cached: Vec<Option<Hash>> = keys
             .par_iter()
             .map(|k| store.cached_item(k))
