@@ -215,6 +215,7 @@ pub fn main(cli: Cli) -> Result<i32> {
 fn load(wf: &WorkflowArgs) -> Result<(Workflow, Graph)> {
     let w = Workflow::load(&wf.workflow, &wf.sets)?;
     let g = pipeline::build(&w)?;
+    pipeline::check_params(&w, &g).map_err(|e| usage(format!("{e:#}")))?;
     Ok((w, g))
 }
 
@@ -461,56 +462,9 @@ fn show(
         return Ok(0);
     }
     let t = jawkit_table::read_parquet(&p)?;
-    let shown = t.slice(0, rows.min(t.num_rows()));
-    let text = arrow_cast_display(&shown)?;
+    let text = jawkit_table::to_text(&t, rows);
     println!("{} ({} rows)\n{text}", p.display(), t.num_rows());
     Ok(0)
-}
-
-fn arrow_cast_display(t: &arrow_array::RecordBatch) -> Result<String> {
-    use arrow_array::Array;
-    let mut out = String::new();
-    let names: Vec<String> = t
-        .schema()
-        .fields()
-        .iter()
-        .map(|f| f.name().clone())
-        .collect();
-    out.push_str(&names.join("\t"));
-    out.push('\n');
-    for r in 0..t.num_rows() {
-        let cells: Vec<String> = t
-            .columns()
-            .iter()
-            .map(|c| {
-                let any = c.as_any();
-                if let Some(a) = any.downcast_ref::<arrow_array::Float64Array>() {
-                    format!("{:.6}", a.value(r))
-                } else if let Some(a) = any.downcast_ref::<arrow_array::Int64Array>() {
-                    a.value(r).to_string()
-                } else if let Some(a) = any.downcast_ref::<arrow_array::UInt32Array>() {
-                    a.value(r).to_string()
-                } else if let Some(a) = any.downcast_ref::<arrow_array::BooleanArray>() {
-                    a.value(r).to_string()
-                } else if let Some(a) = any.downcast_ref::<arrow_array::StringArray>() {
-                    let v = a.value(r);
-                    if v.len() > 40 {
-                        format!(
-                            "{}…",
-                            &v[..v.char_indices().nth(40).map_or(v.len(), |x| x.0)]
-                        )
-                    } else {
-                        v.to_string()
-                    }
-                } else {
-                    format!("<{} bytes>", c.get_array_memory_size() / c.len().max(1))
-                }
-            })
-            .collect();
-        out.push_str(&cells.join("\t"));
-        out.push('\n');
-    }
-    Ok(out)
 }
 
 fn simulate(a: SimulateArgs) -> Result<i32> {
@@ -622,17 +576,32 @@ pub fn stages_markdown() -> String {
             outs.join(", ")
         ));
     }
-    s.push_str("\n| parameter | default | meaning |\n|---|---|---|\n");
+    s.push_str("\n| parameter | default | valid | meaning |\n|---|---|---|---|\n");
     for st in crate::stages::all() {
         let sp = st.spec();
-        for p in sp.params {
+        for p in sp.declared_params() {
             s.push_str(&format!(
-                "| `params.{}.{}` | `{}` | {} |\n",
-                sp.name, p.name, p.default, p.doc
+                "| `params.{}.{}` | `{}` | {} | {} |\n",
+                sp.name,
+                p.name,
+                json_text(&p.default),
+                p.range,
+                p.doc
             ));
         }
     }
     s
+}
+
+/// A parameter's default as the README shows it: JSON, with `, ` between list elements.
+fn json_text(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Array(a) => {
+            let items: Vec<String> = a.iter().map(json_text).collect();
+            format!("[{}]", items.join(", "))
+        }
+        v => v.to_string(),
+    }
 }
 
 fn stages_text() -> String {
@@ -648,10 +617,13 @@ fn stages_text() -> String {
                 if i.optional { " (optional)" } else { "" }
             ));
         }
-        for p in sp.params {
+        for p in sp.declared_params() {
             s.push_str(&format!(
-                "  param  {:<18} = {:<10} {}\n",
-                p.name, p.default, p.doc
+                "  param  {:<18} = {:<10} ({}) {}\n",
+                p.name,
+                json_text(&p.default),
+                p.range,
+                p.doc
             ));
         }
         for o in sp.outputs {

@@ -6,21 +6,38 @@
 //! ([`shapes`]). Work: `jawkit_model::bounds` on `jawkit_learn::AlphaShape` (spade's Delaunay).
 
 use anyhow::Result;
-use anyhow::anyhow;
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
+use jawkit_engine::{
+    Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+};
 use jawkit_model::Bounds as AlphaBounds;
 use jawkit_model::bounds::Shape;
-use jawkit_table::{Batch, TableBuilder};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
-pub struct Bounds;
+pub struct BoundsStage;
 
-/// The alpha shapes of a bounds table, rebuilt from the captured parameters and its α.
-pub(crate) fn shapes(bounds: &Batch, params: &[[f64; 3]]) -> Result<AlphaBounds> {
-    let alpha: f64 = jawkit_table::meta(bounds, "alpha")
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| anyhow!("the bounds table has no `alpha` metadata"))?;
-    AlphaBounds::new(params, alpha)
+/// The parameters of `bounds`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoundsParams {
+    /// alpha radius with each axis divided by its captured span; a Delaunay triangle is kept when its circumradius is at most alpha (the paper's 0.12 on its d1 span of about 0.52)
+    pub alpha: f64,
+}
+
+impl Default for BoundsParams {
+    fn default() -> Self {
+        BoundsParams { alpha: 0.23 }
+    }
+}
+
+impl ParamSet for BoundsParams {
+    fn fields() -> Vec<Field> {
+        vec![Field::new(
+            "alpha",
+            Range::positive(),
+            "alpha radius with each axis divided by its captured span; a Delaunay triangle is kept when its circumradius is at most alpha (the paper's 0.12 on its d1 span of about 0.52)",
+        )]
+    }
 }
 
 static SPEC: StageSpec = StageSpec {
@@ -32,11 +49,7 @@ static SPEC: StageSpec = StageSpec {
         doc: "(d1, d2, d3) per pose",
         optional: false,
     }],
-    params: &[ParamSpec {
-        name: "alpha",
-        default: "0.23",
-        doc: "alpha radius with each axis divided by its captured span; a Delaunay triangle is kept when its circumradius is at most alpha (the paper's 0.12 on its d1 span of about 0.52)",
-    }],
+    params: Params::of::<BoundsParams>(),
     outputs: &[OutputSpec {
         name: "bounds",
         kind: OutputKind::Table,
@@ -44,42 +57,22 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
-impl Stage for Bounds {
+impl Stage for BoundsStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let (_, d) = super::reduction::read_params(&cx.read_table("params")?)?;
-        let alpha: f64 = cx.param("alpha")?;
+        let d = jawkit_tables::rig::read_params(&cx.read_table("params")?)?.d;
+        let alpha = cx.params::<BoundsParams>()?.alpha;
         let b = AlphaBounds::new(&d, alpha)?;
-        let (mut shape, mut lp, mut vx, mut xs, mut ys) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (name, s) in [("d1d2", Shape::Lateral), ("d1d3", Shape::Protrusive)] {
-            for (li, l) in b.boundary(s).iter().enumerate() {
-                for (vi, p) in l.iter().enumerate() {
-                    shape.push(name);
-                    lp.push(li as i64);
-                    vx.push(vi as i64);
-                    xs.push(p[0]);
-                    ys.push(p[1]);
-                }
-            }
-        }
         let (lo, hi) = b.d1_range();
         cx.note(&format!(
             "d1 range {lo:.3} .. {hi:.3}, areas {:.4} and {:.4}",
             b.area(Shape::Lateral),
             b.area(Shape::Protrusive)
         ));
-        let t = TableBuilder::new()
-            .str("shape", &shape)
-            .i64("loop", lp)
-            .i64("vertex", vx)
-            .f64("x", xs)
-            .f64("y", ys)
-            .meta("alpha", &alpha.to_string())
-            .build()?;
+        let t = jawkit_tables::bounds::write(&b, alpha)?;
         cx.write_table("bounds", &t)
     }
 }

@@ -8,8 +8,10 @@
 
 use anyhow::{Context as _, Result, anyhow};
 use jawkit_capture::{Capture, validate};
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
-use jawkit_table::TableBuilder;
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
+use jawkit_table::{Batch, TableBuilder};
+use jawkit_tables::{meshes, truth};
+use std::path::Path;
 
 /// The stage.
 pub struct CaptureStage;
@@ -23,7 +25,7 @@ static SPEC: StageSpec = StageSpec {
         doc: "the capture folder",
         optional: false,
     }],
-    params: &[],
+    params: Params::NONE,
     outputs: &[
         OutputSpec {
             name: "meta",
@@ -68,6 +70,135 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
+/// The content hashes of the capture folder's files, by relative path.
+struct Hashes(Vec<jawkit_engine::store::TreeEntry>);
+
+impl Hashes {
+    fn of(&self, rel: &str) -> Result<String> {
+        let tree = &self.0;
+        tree.binary_search_by(|e| e.path.as_str().cmp(rel))
+            .map(|i| tree[i].hash.hex())
+            .map_err(|_| anyhow!("{rel} is listed by the capture but was not hashed"))
+    }
+}
+
+/// `meta`: capture.yaml's actor, fps, cameras and image size, and its text.
+fn meta_table(cap: &Capture, root: &Path) -> Result<Batch> {
+    let cfg = &cap.config;
+    let yaml = std::fs::read_to_string(root.join("capture.yaml"))?;
+    TableBuilder::new()
+        .str("actor", &[&cfg.actor])
+        .f64("fps", vec![cfg.fps])
+        .str("cameras", &[cfg.cameras.join(",")])
+        .u32("width", vec![cfg.image_size[0]])
+        .u32("height", vec![cfg.image_size[1]])
+        .str("capture_yaml", &[yaml])
+        .build()
+}
+
+/// `calibration_files`: camera, shot, path, hash of each checkerboard view, and a ready-made
+/// `cameras.yaml` (camera empty) where the capture has one.
+fn calibration_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
+    let (mut cam, mut shot, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
+    for (c, shots) in &cap.calibration {
+        for s in shots {
+            cam.push(c.clone());
+            shot.push(s.shot.clone());
+            hash.push(h.of(&s.path)?);
+            path.push(s.path.clone());
+        }
+    }
+    if let Some(p) = &cap.calibration_cameras {
+        cam.push(String::new());
+        shot.push("cameras.yaml".into());
+        hash.push(h.of(p)?);
+        path.push(p.clone());
+    }
+    TableBuilder::new()
+        .str("camera", &cam)
+        .str("shot", &shot)
+        .str("path", &path)
+        .str("hash", &hash)
+        .build()
+}
+
+/// `video_files`: camera, frame, path, hash of each video frame.
+fn video_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
+    let (mut cam, mut frame, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
+    for (c, frames) in &cap.video {
+        for f in frames {
+            cam.push(c.clone());
+            frame.push(f.frame as i64);
+            hash.push(h.of(&f.path)?);
+            path.push(f.path.clone());
+        }
+    }
+    TableBuilder::new()
+        .str("camera", &cam)
+        .i64("frame", frame)
+        .str("path", &path)
+        .str("hash", &hash)
+        .build()
+}
+
+/// `mask_files`: camera, jaw, frame, path, hash of each mask.
+fn mask_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
+    let (mut cam, mut jaw, mut frame, mut path, mut hash) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for (c, jaws) in &cap.masks {
+        for (j, frames) in jaws {
+            for f in frames {
+                cam.push(c.clone());
+                jaw.push(format!("{j}"));
+                frame.push(f.frame as i64);
+                hash.push(h.of(&f.path)?);
+                path.push(f.path.clone());
+            }
+        }
+    }
+    TableBuilder::new()
+        .str("camera", &cam)
+        .str("jaw", &jaw)
+        .i64("frame", frame)
+        .str("path", &path)
+        .str("hash", &hash)
+        .build()
+}
+
+/// `meshes`: upper, lower, the metric's mesh (mandible, else lower) and the skull if present.
+fn meshes_table(cap: &Capture, root: &Path) -> Result<Batch> {
+    let m = &cap.meshes;
+    let mut names = vec!["upper", "lower", meshes::METRIC];
+    let mut objs = vec![
+        std::fs::read(root.join(&m.upper))?,
+        std::fs::read(root.join(&m.lower))?,
+        std::fs::read(root.join(m.metric()))?,
+    ];
+    if let Some(s) = &m.skull {
+        names.push("skull");
+        objs.push(std::fs::read(root.join(s))?);
+    }
+    meshes::write(&names, &objs)
+}
+
+/// `truth`: the texts of `truth/*.yaml` (empty for a real capture).
+fn truth_table(cap: &Capture, root: &Path) -> Result<Batch> {
+    let read = |p: Option<&String>| -> Result<String> {
+        Ok(match p {
+            Some(p) => std::fs::read_to_string(root.join(p))?,
+            None => String::new(),
+        })
+    };
+    let t = cap.truth.as_ref();
+    let truth = truth::Truth {
+        cameras_yaml: read(t.map(|t| &t.cameras))?,
+        sync_yaml: read(t.map(|t| &t.sync))?,
+        landmarks_yaml: read(t.map(|t| &t.landmarks))?,
+        generator_yaml: read(t.map(|t| &t.generator))?,
+    };
+    truth::write(&truth)
+}
+
 impl Stage for CaptureStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
@@ -81,142 +212,24 @@ impl Stage for CaptureStage {
             cx.note(&w.to_string());
         }
         let cap = Capture::open(&root).map_err(|e| anyhow!("{e}"))?;
-        let tree = cx.input_tree("folder")?;
-        let hash_of = |rel: &str| -> Result<String> {
-            tree.binary_search_by(|e| e.path.as_str().cmp(rel))
-                .map(|i| tree[i].hash.hex())
-                .map_err(|_| anyhow!("{rel} is listed by the capture but was not hashed"))
-        };
-        let cfg = &cap.config;
-        let yaml = std::fs::read_to_string(root.join("capture.yaml"))?;
-        cx.write_table(
-            "meta",
-            &TableBuilder::new()
-                .str("actor", &[&cfg.actor])
-                .f64("fps", vec![cfg.fps])
-                .str("cameras", &[cfg.cameras.join(",")])
-                .u32("width", vec![cfg.image_size[0]])
-                .u32("height", vec![cfg.image_size[1]])
-                .str("capture_yaml", &[yaml])
-                .build()?,
-        )?;
-
-        let (mut cam, mut shot, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
-        for (c, shots) in &cap.calibration {
-            for s in shots {
-                cam.push(c.clone());
-                shot.push(s.shot.clone());
-                hash.push(hash_of(&s.path)?);
-                path.push(s.path.clone());
-            }
-        }
-        if let Some(p) = &cap.calibration_cameras {
-            cam.push(String::new());
-            shot.push("cameras.yaml".into());
-            hash.push(hash_of(p)?);
-            path.push(p.clone());
-        }
-        cx.write_table(
-            "calibration_files",
-            &TableBuilder::new()
-                .str("camera", &cam)
-                .str("shot", &shot)
-                .str("path", &path)
-                .str("hash", &hash)
-                .build()?,
-        )?;
-
-        let (mut cam, mut frame, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
-        for (c, frames) in &cap.video {
-            for f in frames {
-                cam.push(c.clone());
-                frame.push(f.frame as i64);
-                hash.push(hash_of(&f.path)?);
-                path.push(f.path.clone());
-            }
-        }
-        cx.write_table(
-            "video_files",
-            &TableBuilder::new()
-                .str("camera", &cam)
-                .i64("frame", frame)
-                .str("path", &path)
-                .str("hash", &hash)
-                .build()?,
-        )?;
-
-        let (mut cam, mut jaw, mut frame, mut path, mut hash) =
-            (vec![], vec![], vec![], vec![], vec![]);
-        for (c, jaws) in &cap.masks {
-            for (j, frames) in jaws {
-                for f in frames {
-                    cam.push(c.clone());
-                    jaw.push(format!("{j}"));
-                    frame.push(f.frame as i64);
-                    hash.push(hash_of(&f.path)?);
-                    path.push(f.path.clone());
-                }
-            }
-        }
-        cx.write_table(
-            "mask_files",
-            &TableBuilder::new()
-                .str("camera", &cam)
-                .str("jaw", &jaw)
-                .i64("frame", frame)
-                .str("path", &path)
-                .str("hash", &hash)
-                .build()?,
-        )?;
-
-        let m = &cap.meshes;
-        let mut names = vec!["upper", "lower", "mandible"];
-        let mut objs = vec![
-            std::fs::read(root.join(&m.upper))?,
-            std::fs::read(root.join(&m.lower))?,
-            std::fs::read(root.join(m.mandible.as_ref().unwrap_or(&m.lower)))?,
-        ];
-        if let Some(s) = &m.skull {
-            names.push("skull");
-            objs.push(std::fs::read(root.join(s))?);
-        }
-        cx.write_table(
-            "meshes",
-            &TableBuilder::new()
-                .str("name", &names)
-                .binary("obj", &objs)
-                .build()?,
-        )?;
-
+        let h = Hashes(cx.input_tree("folder")?);
+        cx.write_table("meta", &meta_table(&cap, &root)?)?;
+        cx.write_table("calibration_files", &calibration_files_table(&cap, &h)?)?;
+        cx.write_table("video_files", &video_files_table(&cap, &h)?)?;
+        cx.write_table("mask_files", &mask_files_table(&cap, &h)?)?;
+        cx.write_table("meshes", &meshes_table(&cap, &root)?)?;
         let init =
             std::fs::read_to_string(root.join(&cap.init)).with_context(|| cap.init.clone())?;
         cx.write_table(
             "init",
             &TableBuilder::new().str("init_yaml", &[init]).build()?,
         )?;
-
         let rows = match &cap.truth {
             Some(t) => jawkit_capture::read_poses_parquet(&root.join(&t.poses))?,
             None => vec![],
         };
         let bytes = jawkit_capture::poses_to_parquet_bytes(&rows)?;
         cx.write_table("truth_poses", &jawkit_table::from_parquet_bytes(&bytes)?)?;
-
-        let read = |p: Option<&String>| -> Result<String> {
-            Ok(match p {
-                Some(p) => std::fs::read_to_string(root.join(p))?,
-                None => String::new(),
-            })
-        };
-        let t = cap.truth.as_ref();
-        cx.write_table(
-            "truth",
-            &TableBuilder::new()
-                .str("cameras_yaml", &[read(t.map(|t| &t.cameras))?])
-                .str("sync_yaml", &[read(t.map(|t| &t.sync))?])
-                .str("landmarks_yaml", &[read(t.map(|t| &t.landmarks))?])
-                .str("generator_yaml", &[read(t.map(|t| &t.generator))?])
-                .build()?,
-        )
+        cx.write_table("truth", &truth_table(&cap, &root)?)
     }
 }

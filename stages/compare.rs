@@ -5,12 +5,12 @@
 //! (index.html, compare_k.png/svg, compare_final.png/svg), published to `reports/`.
 
 use anyhow::Result;
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_model::Stats;
 use jawkit_report::{Chart, Histogram, Mark, Series, html, render_chart, render_histogram};
 
 /// The stage.
-pub struct Compare;
+pub struct CompareStage;
 
 static SPEC: StageSpec = StageSpec {
     name: "compare",
@@ -21,7 +21,7 @@ static SPEC: StageSpec = StageSpec {
         doc: "errors.<actor>: each actor's evaluation errors",
         optional: false,
     }],
-    params: &[],
+    params: Params::NONE,
     outputs: &[OutputSpec {
         name: "report",
         kind: OutputKind::Folder,
@@ -29,7 +29,7 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
-impl Stage for Compare {
+impl Stage for CompareStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
@@ -40,7 +40,8 @@ impl Stage for Compare {
         let mut lines = Vec::new();
         let mut finals = Vec::new();
         for (ai, a) in actors.iter().enumerate() {
-            let e = super::report::errors_by_model(&cx.read_table(&format!("errors.{a}"))?)?;
+            let e =
+                jawkit_tables::evaluation::read_errors(&cx.read_table(&format!("errors.{a}"))?)?;
             let st = |k: &str| e.get(k).map(|v| Stats::of(v));
             let cell = |s: Option<Stats>| {
                 s.map(|s| format!("{:.3} / {:.3}", s.mean, s.max))

@@ -20,19 +20,71 @@ use std::collections::BTreeMap;
 
 use anyhow::{Result, anyhow};
 use glam::DVec3;
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
-use jawkit_geometry::se3;
+use jawkit_engine::{
+    Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+};
+use jawkit_geometry::{Mesh, se3};
 use jawkit_learn::{Nlpca, Pca};
-use jawkit_model::anatomy::{Condyles, GapStats, SampledEminence, mode_gaps};
+use jawkit_model::anatomy::{Condyles, GapStats, SampledEminence, incisal_point, mode_gaps};
 use jawkit_model::metric::{Nearest, pose_errors};
-use jawkit_model::{Stats, Xi, bounds};
-use jawkit_table::{Batch, TableBuilder};
-
-use super::nlpca::{kept, opening_frames, read_models, select};
-use super::reduction::{eval_mesh, incisal_point, landmarks, read_params, read_rigs};
+use jawkit_model::{Bounds, Rig, Stats, Xi, bounds};
+use jawkit_tables::evaluation::{self as tables, Errors, Key, Paths, SynthRow};
+use jawkit_tables::models::{self, ModelRow};
+use jawkit_tables::rig::Rigs;
+use jawkit_tables::se3::{self as se3_table, Se3};
+use jawkit_tables::{meshes, pca, relative, rig, truth};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
-pub struct Evaluation;
+pub struct EvaluationStage;
+
+/// The parameters of `evaluation`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvaluationParams {
+    /// random rig poses synthesised with and without bounds (Fig. 13)
+    pub synthesis_poses: usize,
+    /// seed of the synthesis draws
+    pub synthesis_seed: u64,
+    /// mesh vertices kept for the worst-pose figure (Fig. 12d)
+    pub worst_vertices: usize,
+    /// samples along each mode drawn in Fig. 5 and Fig. 6
+    pub mode_steps: usize,
+}
+
+impl Default for EvaluationParams {
+    fn default() -> Self {
+        EvaluationParams {
+            synthesis_poses: 1000,
+            synthesis_seed: 1,
+            worst_vertices: 600,
+            mode_steps: 41,
+        }
+    }
+}
+
+impl ParamSet for EvaluationParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "synthesis_poses",
+                Range::at_least(1.0),
+                "random rig poses synthesised with and without bounds (Fig. 13)",
+            ),
+            Field::new("synthesis_seed", Range::Any, "seed of the synthesis draws"),
+            Field::new(
+                "worst_vertices",
+                Range::at_least(1.0),
+                "mesh vertices kept for the worst-pose figure (Fig. 12d)",
+            ),
+            Field::new(
+                "mode_steps",
+                Range::at_least(2.0),
+                "samples along each mode drawn in Fig. 5 and Fig. 6",
+            ),
+        ]
+    }
+}
 
 static SPEC: StageSpec = StageSpec {
     name: "evaluation",
@@ -85,28 +137,7 @@ static SPEC: StageSpec = StageSpec {
             optional: true,
         },
     ],
-    params: &[
-        ParamSpec {
-            name: "synthesis_poses",
-            default: "1000",
-            doc: "random rig poses synthesised with and without bounds (Fig. 13)",
-        },
-        ParamSpec {
-            name: "synthesis_seed",
-            default: "1",
-            doc: "seed of the synthesis draws",
-        },
-        ParamSpec {
-            name: "worst_vertices",
-            default: "600",
-            doc: "mesh vertices kept for the worst-pose figure (Fig. 12d)",
-        },
-        ParamSpec {
-            name: "mode_steps",
-            default: "41",
-            doc: "samples along each mode drawn in Fig. 5 and Fig. 6",
-        },
-    ],
+    params: Params::of::<EvaluationParams>(),
     outputs: &[
         OutputSpec {
             name: "errors",
@@ -131,97 +162,75 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-#[derive(Default)]
-struct Paths {
-    figure: Vec<String>,
-    series: Vec<String>,
-    point: Vec<String>,
-    frame: Vec<i64>,
-    t: Vec<f64>,
-    p: Vec<DVec3>,
-    gap: Vec<f64>,
+/// Everything the evaluation reads, parsed.
+struct Inputs {
+    se3: Se3,
+    pca: Pca,
+    models: Vec<ModelRow>,
+    rigs: Rigs,
+    /// The index of the kept rig in `rigs.rigs`.
+    kept: usize,
+    /// (d1, d2, d3) of every captured pose under the kept rig.
+    d: Vec<[f64; 3]>,
+    shapes: Bounds,
+    mesh: Mesh,
+    /// The true relative poses by frame (synthetic actors).
+    truth_xi: Option<BTreeMap<i64, Xi>>,
+    /// The frame ranges of the opening passage (synthetic actors).
+    opening: Option<Vec<(i64, i64)>>,
+    incisal: DVec3,
+    condyles: Option<Condyles>,
 }
 
-impl Paths {
-    #[allow(clippy::too_many_arguments)]
-    fn push(
-        &mut self,
-        figure: &str,
-        series: &str,
-        point: &str,
-        frame: i64,
-        t: f64,
-        p: DVec3,
-        gap: f64,
-    ) {
-        self.figure.push(figure.into());
-        self.series.push(series.into());
-        self.point.push(point.into());
-        self.frame.push(frame);
-        self.t.push(t);
-        self.p.push(p);
-        self.gap.push(gap);
-    }
-
-    /// The incisal point and both condyles of every pose, with gaps where an eminence is known.
-    #[allow(clippy::too_many_arguments)]
-    fn pose_points(
-        &mut self,
-        figure: &str,
-        series: &str,
-        frames: &[i64],
-        ts: &[f64],
-        xs: &[Xi],
-        incisal: DVec3,
-        condyles: Option<&Condyles>,
-        em: Option<&SampledEminence>,
-    ) {
-        let gaps = match (condyles, em) {
-            (Some(c), Some(e)) => Some(mode_gaps(xs, c, e)),
+impl Inputs {
+    fn read(cx: &Context<'_>) -> Result<Inputs> {
+        let se3 = se3_table::read(&cx.read_table("se3")?)?;
+        let d = rig::read_params(&cx.read_table("params")?)?.d;
+        let shapes = jawkit_tables::bounds::read(&cx.read_table("bounds")?)?.shapes(&d)?;
+        let mesh = meshes::read_metric(&cx.read_table("meshes")?)?;
+        let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
+        let lm = truth.landmarks()?;
+        let rigs = rig::read(&cx.read_table("rig")?)?;
+        let truth_xi = match cx.read_optional_table("truth_poses")? {
+            Some(t) if t.num_rows() > 0 => Some(
+                relative::read_world(&t)?
+                    .iter()
+                    .map(|(f, p)| (*f, se3::log(p)))
+                    .collect(),
+            ),
             _ => None,
         };
-        for (i, x) in xs.iter().enumerate() {
-            let p = se3::exp(*x);
-            self.push(
-                figure,
-                series,
-                "incisal",
-                frames[i],
-                ts[i],
-                p.transform_point(incisal),
-                f64::NAN,
-            );
-            if let Some(c) = condyles {
-                for (s, name) in ["condyle_left", "condyle_right"].iter().enumerate() {
-                    let g = gaps.as_ref().map(|g| g[i][s]).unwrap_or(f64::NAN);
-                    self.push(
-                        figure,
-                        series,
-                        name,
-                        frames[i],
-                        ts[i],
-                        p.transform_point(c[s]),
-                        g,
-                    );
-                }
-            }
-        }
+        Ok(Inputs {
+            pca: pca::read(&cx.read_table("pca")?)?.pca,
+            models: models::read(&cx.read_table("models")?)?,
+            kept: rigs.kept()?,
+            rigs,
+            d,
+            shapes,
+            incisal: incisal_point(&mesh.positions, lm.as_ref().map(|l| l.incisal)),
+            condyles: lm.as_ref().map(|l| {
+                [
+                    DVec3::from_array(l.condyle_left),
+                    DVec3::from_array(l.condyle_right),
+                ]
+            }),
+            mesh,
+            truth_xi,
+            opening: truth.opening_frames()?,
+            se3,
+        })
     }
 
-    fn table(&self) -> Result<Batch> {
-        TableBuilder::new()
-            .str("figure", &self.figure)
-            .str("series", &self.series)
-            .str("point", &self.point)
-            .i64("frame", self.frame.clone())
-            .f64("t", self.t.clone())
-            .f64("x", self.p.iter().map(|p| p.x).collect())
-            .f64("y", self.p.iter().map(|p| p.y).collect())
-            .f64("z", self.p.iter().map(|p| p.z).collect())
-            .f64("gap", self.gap.clone())
-            .meta("frame", "points in the upper-teeth frame, mm; gap: signed condyle distance to the eminence (mm)")
-            .build()
+    fn final_rig(&self) -> &Rig {
+        &self.rigs.rigs[self.kept].rig
     }
+}
+
+/// The final model's reconstruction and errors, and each seed's mean error.
+struct FinalFit {
+    rec: Vec<Xi>,
+    err: Vec<f64>,
+    seed_means: Vec<f64>,
 }
 
 fn sweep(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -241,337 +250,358 @@ fn to_xi(v: Vec<f64>) -> Xi {
     v.try_into().expect("six values")
 }
 
-impl Stage for Evaluation {
+/// PCA-k, NLPCA-k (kept networks), Eq. 5 of the kept seed (`final`), the refined rig, and Eq. 5
+/// of every seed (`final-seed-S`).
+fn reconstruction_errors(inp: &Inputs, errors: &mut Errors) -> Result<FinalFit> {
+    let (frames, xs, pts) = (&inp.se3.frames, &inp.se3.xs, &inp.mesh.positions);
+    for k in 1..=inp.pca.components.len() {
+        let rec: Vec<Xi> = xs
+            .iter()
+            .map(|x| to_xi(inp.pca.reconstruct(x, k).expect("k ≤ 6")))
+            .collect();
+        errors.add(&format!("pca-{k}"), frames, pose_errors(pts, xs, &rec));
+    }
+    let mut ks: Vec<usize> = inp
+        .models
+        .iter()
+        .filter(|m| m.set == models::ALL)
+        .map(|m| m.k)
+        .collect();
+    ks.dedup();
+    for k in ks {
+        let m = &models::kept(&inp.models, models::ALL, k)?.model;
+        let rec: Vec<Xi> = xs
+            .iter()
+            .map(|x| to_xi(m.reconstruct(x).expect("d = 6")))
+            .collect();
+        errors.add(&format!("nlpca-{k}"), frames, pose_errors(pts, xs, &rec));
+    }
+    let seed_recs: Vec<Vec<Xi>> = inp
+        .rigs
+        .rigs
+        .iter()
+        .map(|r| xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect())
+        .collect();
+    let seed_errs: Vec<Vec<f64>> = seed_recs
+        .iter()
+        .map(|rec| pose_errors(pts, xs, rec))
+        .collect();
+    errors.add("final", frames, seed_errs[inp.kept].clone());
+    let refined = &inp.rigs.refined;
+    let refined_rec: Vec<Xi> = xs
+        .iter()
+        .map(|x| refined.decode(refined.encode(x)))
+        .collect();
+    errors.add("refined", frames, pose_errors(pts, xs, &refined_rec));
+    for (r, e) in inp.rigs.rigs.iter().zip(&seed_errs) {
+        errors.add(&format!("final-seed-{}", r.seed), frames, e.clone());
+    }
+    Ok(FinalFit {
+        seed_means: seed_errs.iter().map(|e| Stats::of(e).mean).collect(),
+        rec: seed_recs[inp.kept].clone(),
+        err: seed_errs[inp.kept].clone(),
+    })
+}
+
+/// The kept rig is the seed whose Eq. 5 rig fits best (`reduction`); when the median seed is
+/// far worse, the rig depends on the seed, which a user must hear (seen after very long
+/// trainings: the components of some seeds interact and do not add up).
+fn seed_warning(seed_means: &[f64], kept: usize) -> Option<String> {
+    if seed_means.len() < 3 {
+        return None;
+    }
+    let mut sorted = seed_means.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let kept_mean = seed_means[kept];
+    (median > 2.0 * kept_mean).then(|| format!(
+        "warning: the rig depends on the seed: the kept Eq. 5 rig has a mean error of {kept_mean:.2} mm, the median over seeds {median:.2} mm (the other seeds' NLPCA components do not add up as Eq. 5 assumes); try fewer params.nlpca.iterations or more seeds"
+    ))
+}
+
+/// `final-vs-truth`: the final model against the true poses of the frames that have them.
+fn truth_errors(inp: &Inputs, fit: &FinalFit, errors: &mut Errors) {
+    let Some(tx) = &inp.truth_xi else { return };
+    let (mut fr, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, f) in inp.se3.frames.iter().enumerate() {
+        if let Some(t) = tx.get(f) {
+            fr.push(*f);
+            a.push(*t);
+            b.push(fit.rec[i]);
+        }
+    }
+    errors.add(
+        "final-vs-truth",
+        &fr,
+        pose_errors(&inp.mesh.positions, &a, &b),
+    );
+}
+
+/// Writes the points the report draws: the incisal point and both condyles of every pose, with
+/// their gaps to the eminence where it is known.
+struct Figures<'a> {
+    paths: Paths,
+    incisal: DVec3,
+    condyles: Option<&'a Condyles>,
+    eminence: Option<SampledEminence>,
+}
+
+impl Figures<'_> {
+    /// The incisal point and both condyles of every pose, with gaps where an eminence is known.
+    fn pose_points(&mut self, figure: &str, series: &str, frames: &[i64], ts: &[f64], xs: &[Xi]) {
+        let gaps = match (self.condyles, &self.eminence) {
+            (Some(c), Some(e)) => Some(mode_gaps(xs, c, e)),
+            _ => None,
+        };
+        let key = |point| Key {
+            figure,
+            series,
+            point,
+        };
+        for (i, x) in xs.iter().enumerate() {
+            let p = se3::exp(*x);
+            let inc = p.transform_point(self.incisal);
+            self.paths
+                .push(key("incisal"), frames[i], ts[i], inc, f64::NAN);
+            if let Some(c) = self.condyles {
+                for (s, name) in ["condyle_left", "condyle_right"].iter().enumerate() {
+                    let g = gaps.as_ref().map(|g| g[i][s]).unwrap_or(f64::NAN);
+                    let q = p.transform_point(c[s]);
+                    self.paths.push(key(name), frames[i], ts[i], q, g);
+                }
+            }
+        }
+    }
+
+    /// A one-parameter mode drawn as a curve of `steps` samples over `ts`.
+    fn mode(&mut self, figure: &str, series: &str, ts: &[f64], mode: &[Xi]) {
+        let nf = vec![-1i64; ts.len()];
+        self.pose_points(figure, series, &nf, ts, mode);
+    }
+}
+
+/// The opening models of Fig. 5: PCA-1 and NLPCA-1 fitted on the opening passage alone (or on
+/// all poses when the actor has no known opening passage).
+struct OpeningModels {
+    frames: Vec<i64>,
+    xs: Vec<Xi>,
+    pca1: Pca,
+    nl1: Nlpca,
+}
+
+fn opening_models(inp: &Inputs) -> Result<OpeningModels> {
+    Ok(
+        match (&inp.opening, models::kept(&inp.models, models::OPENING, 1)) {
+            (Some(r), Ok(m)) => {
+                let o = se3_table::select(&inp.se3, r);
+                let p =
+                    Pca::fit(&o.xs).map_err(|e| anyhow!("PCA-1 of the opening passage: {e}"))?;
+                OpeningModels {
+                    frames: o.frames,
+                    xs: o.xs,
+                    pca1: p,
+                    nl1: m.model.clone(),
+                }
+            }
+            _ => OpeningModels {
+                frames: inp.se3.frames.clone(),
+                xs: inp.se3.xs.clone(),
+                pca1: inp.pca.clone(),
+                nl1: models::kept(&inp.models, models::ALL, 1)?.model.clone(),
+            },
+        },
+    )
+}
+
+/// The condyle-gap statistics of the PCA-1 and NLPCA-1 reconstructions of the opening.
+fn gap_metrics(figs: &Figures<'_>, recs: [(&str, &[Xi]); 2]) -> Vec<(String, f64)> {
+    let mut metrics = Vec::new();
+    let (Some(c), Some(e)) = (figs.condyles, &figs.eminence) else {
+        return metrics;
+    };
+    for (name, rec) in recs {
+        let g: Vec<f64> = mode_gaps(rec, c, e).into_iter().flatten().collect();
+        let s = GapStats::of(&g);
+        for (stat, v) in [
+            ("mean_abs", s.mean_abs),
+            ("max_abs", s.max_abs),
+            ("max_above", s.max_above),
+            ("max_below", s.max_below),
+        ] {
+            metrics.push((format!("anatomy.condyle_gap_mm.{name}.{stat}"), v));
+        }
+    }
+    metrics
+}
+
+/// Fig. 5: the captured opening poses and the PCA-1 and NLPCA-1 modes as curves over their code
+/// range; the opening models' errors where the passage is known; the condyle-gap metrics.
+fn opening_figure(
+    inp: &Inputs,
+    figs: &mut Figures<'_>,
+    errors: &mut Errors,
+    steps: usize,
+) -> Result<Vec<(String, f64)>> {
+    let o = opening_models(inp)?;
+    let pts = &inp.mesh.positions;
+    let rec_p: Vec<Xi> =
+        o.xs.iter()
+            .map(|x| to_xi(o.pca1.reconstruct(x, 1).expect("k = 1")))
+            .collect();
+    let rec_n: Vec<Xi> =
+        o.xs.iter()
+            .map(|x| to_xi(o.nl1.reconstruct(x).expect("d = 6")))
+            .collect();
+    if inp.opening.is_some() {
+        errors.add("opening-pca1", &o.frames, pose_errors(pts, &o.xs, &rec_p));
+        errors.add("opening-nlpca1", &o.frames, pose_errors(pts, &o.xs, &rec_n));
+    }
+    figs.pose_points("fig5", "captured", &o.frames, &vec![0.0; o.xs.len()], &o.xs);
+    let metrics = gap_metrics(figs, [("pca", &rec_p), ("nlpca", &rec_n)]);
+    let w: Vec<f64> =
+        o.xs.iter()
+            .map(|x| o.pca1.encode(x).expect("d = 6")[0])
+            .collect();
+    let (lo, hi) = range(w.iter().copied());
+    let ts = sweep(lo, hi, steps);
+    let mode_p: Vec<Xi> = ts
+        .iter()
+        .map(|t| to_xi(o.pca1.decode(&[*t]).expect("k = 1")))
+        .collect();
+    figs.mode("fig5", "pca1", &ts, &mode_p);
+    let c: Vec<f64> =
+        o.xs.iter()
+            .map(|x| o.nl1.encode(x).expect("d = 6")[0])
+            .collect();
+    let (lo, hi) = range(c.iter().copied());
+    let ts = sweep(lo, hi, steps);
+    let mode_n: Vec<Xi> = ts
+        .iter()
+        .map(|t| to_xi(o.nl1.decode(&[*t]).expect("k = 1")))
+        .collect();
+    figs.mode("fig5", "nlpca1", &ts, &mode_n);
+    Ok(metrics)
+}
+
+/// Fig. 6: the lateral and protrusive parts of the rig over the captured d2 and d3 ranges.
+fn side_modes_figure(inp: &Inputs, figs: &mut Figures<'_>, steps: usize) {
+    for (j, name) in [(1usize, "lateral"), (2, "protrusive")] {
+        let (lo, hi) = range(inp.d.iter().map(|d| d[j]));
+        let ts = sweep(lo, hi, steps);
+        let mode: Vec<Xi> = ts
+            .iter()
+            .map(|t| {
+                let mut dd = [0.0; 3];
+                dd[j] = *t;
+                inp.final_rig().parts(dd)[j]
+            })
+            .collect();
+        figs.mode("fig6", name, &ts, &mode);
+    }
+}
+
+/// Fig. 12d: every `stride`-th mandible vertex of the final model's worst pose, captured and
+/// reconstructed.
+fn worst_pose_figure(inp: &Inputs, fit: &FinalFit, paths: &mut Paths, vertices: usize) {
+    let err = &fit.err;
+    let worst = (0..err.len())
+        .max_by(|&a, &b| err[a].total_cmp(&err[b]).then(b.cmp(&a)))
+        .expect("poses");
+    let pts = &inp.mesh.positions;
+    let stride = pts.len().div_ceil(vertices.max(1)).max(1);
+    for (series, x) in [("captured", inp.se3.xs[worst]), ("final", fit.rec[worst])] {
+        let p = se3::exp(x);
+        let key = Key {
+            figure: "fig12d",
+            series,
+            point: "vertex",
+        };
+        for v in pts.iter().step_by(stride) {
+            let q = p.transform_point(*v);
+            paths.push(key, inp.se3.frames[worst], err[worst], q, f64::NAN);
+        }
+    }
+}
+
+/// Fig. 13: `n` rig poses drawn with and without the bounds, each with its closest captured
+/// pose.
+fn synthesis(inp: &Inputs, n: usize, seed: u64) -> Result<Vec<SynthRow>> {
+    let (with, without) = bounds::draw(&inp.shapes, &inp.d, n, seed)?;
+    let nn = Nearest::new(&inp.mesh.positions, &inp.se3.xs);
+    let mut rows = Vec::new();
+    for (bounded, set) in [(true, &with), (false, &without)] {
+        let poses: Vec<Xi> = set.iter().map(|d| inp.final_rig().decode(*d)).collect();
+        for (dd, (i, dist)) in set.iter().zip(nn.nearest_many(&poses)) {
+            rows.push(SynthRow {
+                bounded,
+                d: *dd,
+                nearest_frame: inp.se3.frames[i],
+                nearest_mm: dist,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+impl Stage for EvaluationStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let (frames, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
-        let pca = super::pca::read_pca(&cx.read_table("pca")?)?;
-        let models = read_models(&cx.read_table("models")?)?;
-        let (rigs, refined) = read_rigs(&cx.read_table("rig")?)?;
-        let (_, d) = read_params(&cx.read_table("params")?)?;
-        let shapes = super::bounds::shapes(&cx.read_table("bounds")?, &d)?;
-        let mesh = eval_mesh(&cx.read_table("meshes")?)?;
-        let pts = &mesh.positions;
-        let truth = if cx.has_input("truth") {
-            Some(cx.read_table("truth")?)
-        } else {
-            None
-        };
-        let lm = landmarks(truth.as_ref())?;
-        let incisal = incisal_point(&mesh, lm.as_ref());
-        let condyles: Option<Condyles> = lm.as_ref().map(|l| {
-            [
-                DVec3::from_array(l.condyle_left),
-                DVec3::from_array(l.condyle_right),
-            ]
-        });
-        let kept_rig = rigs
-            .iter()
-            .position(|r| r.kept)
-            .ok_or_else(|| anyhow!("the rig table has no kept rig"))?;
-        let final_rig = &rigs[kept_rig].rig;
-
-        let mut e_model: Vec<String> = Vec::new();
-        let mut e_frame: Vec<i64> = Vec::new();
-        let mut e_val: Vec<f64> = Vec::new();
-        let mut add = |name: &str, fr: &[i64], errs: Vec<f64>| {
-            e_model.extend(std::iter::repeat_n(name.to_string(), errs.len()));
-            e_frame.extend_from_slice(fr);
-            e_val.extend(errs);
-        };
+        let prm = cx.params::<EvaluationParams>()?;
+        let inp = Inputs::read(cx)?;
         let t0 = std::time::Instant::now();
-        for k in 1..=pca.components.len() {
-            let rec: Vec<Xi> = xs
-                .iter()
-                .map(|x| to_xi(pca.reconstruct(x, k).expect("k ≤ 6")))
-                .collect();
-            add(&format!("pca-{k}"), &frames, pose_errors(pts, &xs, &rec));
+        let mut errors = Errors::default();
+        let fit = reconstruction_errors(&inp, &mut errors)?;
+        if let Some(w) = seed_warning(&fit.seed_means, inp.kept) {
+            cx.note(&w);
         }
-        let mut ks: Vec<usize> = models
-            .iter()
-            .filter(|m| m.set == "all")
-            .map(|m| m.k)
-            .collect();
-        ks.dedup();
-        for k in ks {
-            let m = &kept(&models, "all", k)?.model;
-            let rec: Vec<Xi> = xs
-                .iter()
-                .map(|x| to_xi(m.reconstruct(x).expect("d = 6")))
-                .collect();
-            add(&format!("nlpca-{k}"), &frames, pose_errors(pts, &xs, &rec));
-        }
-        // Eq. 5 of every seed; the kept seed's is the final model.
-        let seed_recs: Vec<Vec<Xi>> = rigs
-            .iter()
-            .map(|r| xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect())
-            .collect();
-        let seed_errs: Vec<Vec<f64>> = seed_recs
-            .iter()
-            .map(|rec| pose_errors(pts, &xs, rec))
-            .collect();
-        let final_rec = &seed_recs[kept_rig];
-        let final_err = &seed_errs[kept_rig];
-        add("final", &frames, final_err.clone());
-        let refined_rec: Vec<Xi> = xs
-            .iter()
-            .map(|x| refined.decode(refined.encode(x)))
-            .collect();
-        add("refined", &frames, pose_errors(pts, &xs, &refined_rec));
-        for (r, e) in rigs.iter().zip(&seed_errs) {
-            add(&format!("final-seed-{}", r.seed), &frames, e.clone());
-        }
-        let seed_means: Vec<f64> = seed_errs.iter().map(|e| Stats::of(e).mean).collect();
-        // The kept rig is the seed whose Eq. 5 rig fits best (`reduction`); when the median seed
-        // is far worse, the rig depends on the seed, which a user must hear (seen after very
-        // long trainings: the components of some seeds interact and do not add up).
-        if seed_means.len() >= 3 {
-            let mut sorted = seed_means.clone();
-            sorted.sort_by(f64::total_cmp);
-            let median = sorted[sorted.len() / 2];
-            let kept_mean = seed_means[kept_rig];
-            if median > 2.0 * kept_mean {
-                cx.note(&format!(
-                    "warning: the rig depends on the seed: the kept Eq. 5 rig has a mean error of {kept_mean:.2} mm, the median over seeds {median:.2} mm (the other seeds' NLPCA components do not add up as Eq. 5 assumes); try fewer params.nlpca.iterations or more seeds"
-                ));
-            }
-        }
-
-        // Against the truth.
-        let truth_xi: Option<BTreeMap<i64, Xi>> = if cx.has_input("truth_poses") {
-            let t = cx.read_table("truth_poses")?;
-            if t.num_rows() > 0 {
-                let rel = super::relative::relative_from_world_table(&t)?;
-                Some(rel.iter().map(|(f, p)| (*f, se3::log(p))).collect())
-            } else {
-                None
-            }
-        } else {
-            None
-        };
-        if let Some(tx) = &truth_xi {
-            let (mut fr, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
-            for (i, f) in frames.iter().enumerate() {
-                if let Some(t) = tx.get(f) {
-                    fr.push(*f);
-                    a.push(*t);
-                    b.push(final_rec[i]);
-                }
-            }
-            add("final-vs-truth", &fr, pose_errors(pts, &a, &b));
-        }
-
-        // The opening passage: PCA-1 and NLPCA-1 fitted on it alone.
-        let mut paths = Paths::default();
-        let mut metrics: Vec<(String, f64)> = Vec::new();
-        let eminence = match (&truth_xi, &condyles) {
+        truth_errors(&inp, &fit, &mut errors);
+        let eminence = match (&inp.truth_xi, &inp.condyles) {
             (Some(tx), Some(c)) => Some(SampledEminence::from_truth(
                 &tx.values().copied().collect::<Vec<_>>(),
                 c,
             )),
             _ => None,
         };
-        let opening = match &truth {
-            Some(t) => opening_frames(t)?,
-            None => None,
+        let mut figs = Figures {
+            paths: Paths::default(),
+            incisal: inp.incisal,
+            condyles: inp.condyles.as_ref(),
+            eminence,
         };
-        let steps: usize = cx.param("mode_steps")?;
-        let (of, ox, pca1, nl1): (Vec<i64>, Vec<Xi>, Pca, Nlpca) =
-            match (&opening, kept(&models, "opening", 1)) {
-                (Some(r), Ok(m)) => {
-                    let (of, ox) = select(&frames, &xs, r);
-                    let p =
-                        Pca::fit(&ox).map_err(|e| anyhow!("PCA-1 of the opening passage: {e}"))?;
-                    (of, ox, p, m.model.clone())
-                }
-                _ => (
-                    frames.clone(),
-                    xs.clone(),
-                    pca.clone(),
-                    kept(&models, "all", 1)?.model.clone(),
-                ),
-            };
-        let rec_p: Vec<Xi> = ox
-            .iter()
-            .map(|x| to_xi(pca1.reconstruct(x, 1).expect("k = 1")))
-            .collect();
-        let rec_n: Vec<Xi> = ox
-            .iter()
-            .map(|x| to_xi(nl1.reconstruct(x).expect("d = 6")))
-            .collect();
-        if opening.is_some() {
-            add("opening-pca1", &of, pose_errors(pts, &ox, &rec_p));
-            add("opening-nlpca1", &of, pose_errors(pts, &ox, &rec_n));
-        }
-        let zeros = vec![0.0; ox.len()];
-        paths.pose_points(
-            "fig5",
-            "captured",
-            &of,
-            &zeros,
-            &ox,
-            incisal,
-            condyles.as_ref(),
-            eminence.as_ref(),
-        );
-        if let (Some(c), Some(e)) = (&condyles, &eminence) {
-            for (name, rec) in [("pca", &rec_p), ("nlpca", &rec_n)] {
-                let g: Vec<f64> = mode_gaps(rec, c, e).into_iter().flatten().collect();
-                let s = GapStats::of(&g);
-                metrics.push((
-                    format!("anatomy.condyle_gap_mm.{name}.mean_abs"),
-                    s.mean_abs,
-                ));
-                metrics.push((format!("anatomy.condyle_gap_mm.{name}.max_abs"), s.max_abs));
-                metrics.push((
-                    format!("anatomy.condyle_gap_mm.{name}.max_above"),
-                    s.max_above,
-                ));
-                metrics.push((
-                    format!("anatomy.condyle_gap_mm.{name}.max_below"),
-                    s.max_below,
-                ));
-            }
-        }
-        // The modes as curves over their code range.
-        let w: Vec<f64> = ox
-            .iter()
-            .map(|x| pca1.encode(x).expect("d = 6")[0])
-            .collect();
-        let (lo, hi) = range(w.iter().copied());
-        let ts = sweep(lo, hi, steps);
-        let mode_p: Vec<Xi> = ts
-            .iter()
-            .map(|t| to_xi(pca1.decode(&[*t]).expect("k = 1")))
-            .collect();
-        let nf = vec![-1i64; ts.len()];
-        paths.pose_points(
-            "fig5",
-            "pca1",
-            &nf,
-            &ts,
-            &mode_p,
-            incisal,
-            condyles.as_ref(),
-            eminence.as_ref(),
-        );
-        let c: Vec<f64> = ox
-            .iter()
-            .map(|x| nl1.encode(x).expect("d = 6")[0])
-            .collect();
-        let (lo, hi) = range(c.iter().copied());
-        let ts = sweep(lo, hi, steps);
-        let mode_n: Vec<Xi> = ts
-            .iter()
-            .map(|t| to_xi(nl1.decode(&[*t]).expect("k = 1")))
-            .collect();
-        paths.pose_points(
-            "fig5",
-            "nlpca1",
-            &nf,
-            &ts,
-            &mode_n,
-            incisal,
-            condyles.as_ref(),
-            eminence.as_ref(),
-        );
-
-        // Fig. 6: the lateral and protrusive parts of the rig.
-        for (j, name) in [(1usize, "lateral"), (2, "protrusive")] {
-            let (lo, hi) = range(d.iter().map(|d| d[j]));
-            let ts = sweep(lo, hi, steps);
-            let mode: Vec<Xi> = ts
-                .iter()
-                .map(|t| {
-                    let mut dd = [0.0; 3];
-                    dd[j] = *t;
-                    final_rig.parts(dd)[j]
-                })
-                .collect();
-            paths.pose_points(
-                "fig6",
-                name,
-                &nf,
-                &ts,
-                &mode,
-                incisal,
-                condyles.as_ref(),
-                eminence.as_ref(),
-            );
-        }
-
-        // Fig. 12d: the worst pose of the final model.
-        let worst = (0..final_err.len())
-            .max_by(|&a, &b| final_err[a].total_cmp(&final_err[b]).then(b.cmp(&a)))
-            .expect("poses");
-        let nv: usize = cx.param("worst_vertices")?;
-        let stride = pts.len().div_ceil(nv.max(1)).max(1);
-        for (series, x) in [("captured", xs[worst]), ("final", final_rec[worst])] {
-            let p = se3::exp(x);
-            for v in pts.iter().step_by(stride) {
-                paths.push(
-                    "fig12d",
-                    series,
-                    "vertex",
-                    frames[worst],
-                    final_err[worst],
-                    p.transform_point(*v),
-                    f64::NAN,
-                );
-            }
-        }
-
-        // Fig. 13: synthesis with and without bounds.
-        let n: usize = cx.param("synthesis_poses")?;
-        let seed: u64 = cx.param("synthesis_seed")?;
-        let (with, without) = bounds::draw(&shapes, &d, n, seed)?;
-        let nn = Nearest::new(pts, &xs);
-        let mut sb = (Vec::new(), Vec::new(), Vec::new());
-        for (bounded, set) in [(true, &with), (false, &without)] {
-            let poses: Vec<Xi> = set.iter().map(|d| final_rig.decode(*d)).collect();
-            for (dd, (i, dist)) in set.iter().zip(nn.nearest_many(&poses)) {
-                sb.0.push(bounded);
-                sb.1.push((*dd, frames[i]));
-                sb.2.push(dist);
-            }
-        }
+        let metrics = opening_figure(&inp, &mut figs, &mut errors, prm.mode_steps)?;
+        side_modes_figure(&inp, &mut figs, prm.mode_steps);
+        worst_pose_figure(&inp, &fit, &mut figs.paths, prm.worst_vertices);
+        let synth = synthesis(&inp, prm.synthesis_poses, prm.synthesis_seed)?;
         cx.note(&format!(
             "evaluation maths in {:.2} s",
             t0.elapsed().as_secs_f64()
         ));
+        cx.write_table("errors", &errors.write()?)?;
+        cx.write_table("synthesis", &tables::write_synthesis(&synth)?)?;
+        cx.write_table("paths", &figs.paths.write()?)?;
+        cx.write_table("metrics", &tables::write_metrics(&metrics)?)
+    }
+}
 
-        cx.write_table(
-            "errors",
-            &TableBuilder::new()
-                .str("model", &e_model)
-                .i64("frame", e_frame)
-                .f64("error_mm", e_val)
-                .build()?,
-        )?;
-        cx.write_table(
-            "synthesis",
-            &TableBuilder::new()
-                .bool("bounded", sb.0)
-                .f64("d1", sb.1.iter().map(|r| r.0[0]).collect())
-                .f64("d2", sb.1.iter().map(|r| r.0[1]).collect())
-                .f64("d3", sb.1.iter().map(|r| r.0[2]).collect())
-                .i64("nearest_frame", sb.1.iter().map(|r| r.1).collect())
-                .f64("nearest_mm", sb.2)
-                .build()?,
-        )?;
-        cx.write_table("paths", &paths.table()?)?;
-        cx.write_table(
-            "metrics",
-            &TableBuilder::new()
-                .str(
-                    "key",
-                    &metrics.iter().map(|m| m.0.as_str()).collect::<Vec<_>>(),
-                )
-                .f64("value", metrics.iter().map(|m| m.1).collect())
-                .build()?,
-        )
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_seed_warning_needs_three_seeds_and_a_median_twice_the_kept() {
+        assert!(seed_warning(&[1.0, 5.0], 0).is_none());
+        assert!(seed_warning(&[1.0, 1.5, 1.9], 0).is_none());
+        let w = seed_warning(&[1.0, 2.5, 3.0], 0).unwrap();
+        assert!(w.contains("1.00 mm") && w.contains("2.50 mm"), "{w}");
+    }
+
+    #[test]
+    fn sweeps_span_the_range() {
+        assert_eq!(sweep(0.0, 1.0, 3), [0.0, 0.5, 1.0]);
+        assert_eq!(sweep(2.0, 4.0, 1), [2.0, 4.0]);
+        assert_eq!(range([3.0, -1.0, 2.0].into_iter()), (-1.0, 3.0));
     }
 }

@@ -9,13 +9,12 @@
 //! gives them back to rounding) and `meshes` (name `mandible`, OBJ bytes).
 
 use anyhow::{Context as _, Result};
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_geometry::{Mesh, se3};
 use jawkit_model::poses::parse_se3_text;
-use jawkit_table::TableBuilder;
 
 /// The stage.
-pub struct Import;
+pub struct ImportStage;
 
 static SPEC: StageSpec = StageSpec {
     name: "import",
@@ -33,7 +32,7 @@ static SPEC: StageSpec = StageSpec {
             optional: false,
         },
     ],
-    params: &[],
+    params: Params::NONE,
     outputs: &[
         OutputSpec {
             name: "relative",
@@ -48,7 +47,7 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-impl Stage for Import {
+impl Stage for ImportStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
@@ -60,7 +59,7 @@ impl Stage for Import {
         let rel = if bytes.starts_with(b"PAR1") {
             let t = jawkit_table::from_parquet_bytes(&bytes)
                 .with_context(|| format!("{}", path.display()))?;
-            super::relative::read_relative(&t)
+            jawkit_tables::relative::read(&t)
                 .with_context(|| format!("pose file {}", path.display()))?
         } else {
             let text = String::from_utf8(bytes).with_context(|| {
@@ -85,13 +84,10 @@ impl Stage for Import {
             rel.len(),
             mesh.positions.len()
         ));
-        cx.write_table("relative", &super::relative::relative_table(&rel)?)?;
+        cx.write_table("relative", &jawkit_tables::relative::write(&rel)?)?;
         cx.write_table(
             "meshes",
-            &TableBuilder::new()
-                .str("name", &["mandible"])
-                .binary("obj", &[obj.as_bytes()])
-                .build()?,
+            &jawkit_tables::meshes::write(&[jawkit_tables::meshes::METRIC], &[obj.as_bytes()])?,
         )
     }
 }

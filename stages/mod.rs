@@ -25,21 +25,21 @@ pub mod tracking;
 /// Every stage, in pipeline order.
 pub fn all() -> Vec<Arc<dyn Stage>> {
     vec![
-        Arc::new(simulate::Simulate),
+        Arc::new(simulate::SimulateStage),
         Arc::new(capture::CaptureStage),
-        Arc::new(calibration::Calibration),
-        Arc::new(synchronisation::Synchronisation),
-        Arc::new(tracking::Tracking),
-        Arc::new(import::Import),
-        Arc::new(relative::Relative),
-        Arc::new(log::Log),
+        Arc::new(calibration::CalibrationStage),
+        Arc::new(synchronisation::SynchronisationStage),
+        Arc::new(tracking::TrackingStage),
+        Arc::new(import::ImportStage),
+        Arc::new(relative::RelativeStage),
+        Arc::new(log::LogStage),
         Arc::new(pca::PcaStage),
         Arc::new(nlpca::NlpcaStage),
-        Arc::new(reduction::Reduction),
-        Arc::new(bounds::Bounds),
-        Arc::new(evaluation::Evaluation),
-        Arc::new(report::Report),
-        Arc::new(compare::Compare),
+        Arc::new(reduction::ReductionStage),
+        Arc::new(bounds::BoundsStage),
+        Arc::new(evaluation::EvaluationStage),
+        Arc::new(report::ReportStage),
+        Arc::new(compare::CompareStage),
     ]
 }
 
@@ -50,11 +50,90 @@ pub(crate) fn not_implemented(stage: &str, issue: &str) -> anyhow::Error {
     )
 }
 
-/// One text column of `capture.truth` (e.g. `cameras_yaml`), or an empty string when the
-/// optional `truth` input is not bound or the capture has no truth (a real capture).
-pub(crate) fn truth_text(cx: &jawkit_engine::Context<'_>, column: &str) -> anyhow::Result<String> {
-    if !cx.has_input("truth") {
-        return Ok(String::new());
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The defaults as JSON literals before the parameters were typed: the resolved parameters
+    /// enter every key, so the typed defaults must give the same JSON values.
+    const DEFAULTS_BEFORE: &[(&str, &str, &str)] = &[
+        ("simulate", "preset", "\"actor-a\""),
+        ("simulate", "frames", "833"),
+        ("simulate", "seed", "1"),
+        ("simulate", "size", "[640, 360]"),
+        ("simulate", "subframe", "true"),
+        ("synchronisation", "chunk", "64"),
+        ("synchronisation", "gamma", "2.2"),
+        ("nlpca", "max_k", "6"),
+        ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
+        ("nlpca", "other_k_seeds", "1"),
+        ("nlpca", "nu_candidates", "[0.01, 0.001, 0.0001]"),
+        ("nlpca", "holdout_every", "5"),
+        ("nlpca", "iterations", "3000"),
+        ("nlpca", "rotation_lever", "\"mesh\""),
+        ("nlpca", "optimiser", "\"lbfgs\""),
+        ("reduction", "part_iterations", "3000"),
+        ("reduction", "refine_hidden", "24"),
+        ("reduction", "refine_nu", "0.000001"),
+        ("reduction", "refine_iterations", "2000"),
+        ("bounds", "alpha", "0.23"),
+        ("evaluation", "synthesis_poses", "1000"),
+        ("evaluation", "synthesis_seed", "1"),
+        ("evaluation", "worst_vertices", "600"),
+        ("evaluation", "mode_steps", "41"),
+    ];
+
+    #[test]
+    fn typed_defaults_are_the_json_of_before_and_pass_their_own_check() {
+        let mut seen = Vec::new();
+        for st in all() {
+            let sp = st.spec();
+            let declared = sp.declared_params();
+            let obj: serde_json::Map<String, serde_json::Value> = declared
+                .iter()
+                .map(|p| (p.name.to_string(), p.default.clone()))
+                .collect();
+            sp.check_params(&serde_json::Value::Object(obj))
+                .unwrap_or_else(|e| panic!("{}: {e:#}", sp.name));
+            for p in declared {
+                seen.push((sp.name, p.name, p.default));
+            }
+        }
+        let want: Vec<(&str, &str, serde_json::Value)> = DEFAULTS_BEFORE
+            .iter()
+            .map(|(s, n, d)| (*s, *n, serde_json::from_str(d).unwrap()))
+            .collect();
+        assert_eq!(seen, want);
+        // Same canonical text too (integers stay integers, floats floats).
+        for ((_, _, a), (_, _, b)) in seen.iter().zip(&want) {
+            assert_eq!(a.to_string(), b.to_string());
+        }
     }
-    Ok(jawkit_table::col_str(&cx.read_table("truth")?, column)?.swap_remove(0))
+
+    #[test]
+    fn the_issue_examples_are_refused_with_key_and_range() {
+        let check = |stage: &str, key: &str, v: serde_json::Value| {
+            let st = all().into_iter().find(|s| s.spec().name == stage).unwrap();
+            let mut obj = serde_json::Map::new();
+            obj.insert(key.to_string(), v);
+            st.spec()
+                .check_params(&serde_json::Value::Object(obj))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = check("nlpca", "iterations", serde_json::json!(0));
+        assert!(
+            e.contains("params.nlpca.iterations = 0 is out of range: expected ≥ 1"),
+            "{e}"
+        );
+        let e = check("synchronisation", "gamma", serde_json::json!(0));
+        assert!(
+            e.contains("params.synchronisation.gamma = 0 is out of range: expected > 0"),
+            "{e}"
+        );
+        let e = check("nlpca", "rotation_lever", serde_json::json!("bone"));
+        assert!(e.contains("`mesh` or > 0"), "{e}");
+        let e = check("nlpca", "rotation_lever", serde_json::json!(-1));
+        assert!(e.contains("out of range"), "{e}");
+    }
 }

@@ -9,19 +9,103 @@
 //! [−0.1, 0.1], rotations weighed by the `rotation_lever` in mm per radian, then the data scaled
 //! by 0.1 / max std). All trainings run in parallel and are seeded.
 
-use anyhow::{Result, anyhow, bail};
-use jawkit_capture::types::{Generator, PassageKind, from_yaml};
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
-use jawkit_learn::{Nlpca, NlpcaConfig, NlpcaParams, Optimiser};
+use anyhow::Result;
+use jawkit_engine::{
+    Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+};
+use jawkit_learn::{NlpcaConfig, Optimiser};
 use jawkit_model::Xi;
+use jawkit_model::rig::RIG_K;
 use jawkit_model::training::{Plan, Trained};
-use jawkit_table::{Batch, TableBuilder, col_bool, col_f64, col_i64, col_str};
+use jawkit_tables::{meshes, models, se3, truth};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
 pub struct NlpcaStage;
 
-/// The k of the rig (the paper's five components: opening, two lateral, two protrusive).
-pub const RIG_K: usize = 5;
+/// The parameters of `nlpca`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NlpcaParams {
+    /// models k = 1..max_k are trained (Fig. 12); k = 5 is kept for the rig
+    pub max_k: usize,
+    /// seeds of the k = 5 trainings; the lowest training objective is the kept NLPCA-5 (Fig. 12), and `reduction` keeps the seed whose Eq. 5 rig fits the poses best
+    pub seeds: Vec<u64>,
+    /// how many of `seeds` the other k use
+    pub other_k_seeds: usize,
+    /// weight decays tried; the one with the lowest held-out error (k = 5, mean mandible-vertex metric in mm) is used
+    pub nu_candidates: Vec<f64>,
+    /// every n-th frame is held out when choosing nu
+    pub holdout_every: usize,
+    /// optimiser iterations per training
+    pub iterations: usize,
+    /// mm per radian weighing the rotation part of the se(3) vectors in the training error: `mesh` is the RMS distance of the mandible's vertices from the origin, so the error is a squared displacement in mm; 1 is the paper's raw vectors (1 rad counted as 1 mm)
+    pub rotation_lever: RotationLever,
+    /// `lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)
+    pub optimiser: OptimiserName,
+}
+
+impl Default for NlpcaParams {
+    fn default() -> Self {
+        NlpcaParams {
+            max_k: 6,
+            seeds: vec![1, 2, 3, 4, 5],
+            other_k_seeds: 1,
+            nu_candidates: vec![0.01, 0.001, 0.0001],
+            holdout_every: 5,
+            iterations: 3000,
+            rotation_lever: RotationLever::Mesh(MeshWord::Mesh),
+            optimiser: OptimiserName::Lbfgs,
+        }
+    }
+}
+
+impl ParamSet for NlpcaParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "max_k",
+                Range::between(1.0, 6.0),
+                "models k = 1..max_k are trained (Fig. 12); k = 5 is kept for the rig",
+            ),
+            Field::new(
+                "seeds",
+                Range::each(Range::Any),
+                "seeds of the k = 5 trainings; the lowest training objective is the kept NLPCA-5 (Fig. 12), and `reduction` keeps the seed whose Eq. 5 rig fits the poses best",
+            ),
+            Field::new(
+                "other_k_seeds",
+                Range::at_least(1.0),
+                "how many of `seeds` the other k use",
+            ),
+            Field::new(
+                "nu_candidates",
+                Range::each(Range::at_least(0.0)),
+                "weight decays tried; the one with the lowest held-out error (k = 5, mean mandible-vertex metric in mm) is used",
+            ),
+            Field::new(
+                "holdout_every",
+                Range::at_least(2.0),
+                "every n-th frame is held out when choosing nu",
+            ),
+            Field::new(
+                "iterations",
+                Range::at_least(1.0),
+                "optimiser iterations per training",
+            ),
+            Field::new(
+                "rotation_lever",
+                Range::OneOf(&["mesh"]).or(Range::positive()),
+                "mm per radian weighing the rotation part of the se(3) vectors in the training error: `mesh` is the RMS distance of the mandible's vertices from the origin, so the error is a squared displacement in mm; 1 is the paper's raw vectors (1 rad counted as 1 mm)",
+            ),
+            Field::new(
+                "optimiser",
+                Range::OneOf(&["lbfgs", "cg"]),
+                "`lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)",
+            ),
+        ]
+    }
+}
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
@@ -44,48 +128,7 @@ static SPEC: StageSpec = StageSpec {
             optional: true,
         },
     ],
-    params: &[
-        ParamSpec {
-            name: "max_k",
-            default: "6",
-            doc: "models k = 1..max_k are trained (Fig. 12); k = 5 is kept for the rig",
-        },
-        ParamSpec {
-            name: "seeds",
-            default: "[1, 2, 3, 4, 5]",
-            doc: "seeds of the k = 5 trainings; the lowest training objective is the kept NLPCA-5 (Fig. 12), and `reduction` keeps the seed whose Eq. 5 rig fits the poses best",
-        },
-        ParamSpec {
-            name: "other_k_seeds",
-            default: "1",
-            doc: "how many of `seeds` the other k use",
-        },
-        ParamSpec {
-            name: "nu_candidates",
-            default: "[0.01, 0.001, 0.0001]",
-            doc: "weight decays tried; the one with the lowest held-out error (k = 5, mean mandible-vertex metric in mm) is used",
-        },
-        ParamSpec {
-            name: "holdout_every",
-            default: "5",
-            doc: "every n-th frame is held out when choosing nu",
-        },
-        ParamSpec {
-            name: "iterations",
-            default: "3000",
-            doc: "optimiser iterations per training",
-        },
-        ParamSpec {
-            name: "rotation_lever",
-            default: "\"mesh\"",
-            doc: "mm per radian weighing the rotation part of the se(3) vectors in the training error: `mesh` is the RMS distance of the mandible's vertices from the origin, so the error is a squared displacement in mm; 1 is the paper's raw vectors (1 rad counted as 1 mm)",
-        },
-        ParamSpec {
-            name: "optimiser",
-            default: "\"lbfgs\"",
-            doc: "`lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)",
-        },
-    ],
+    params: Params::of::<NlpcaParams>(),
     outputs: &[
         OutputSpec {
             name: "models",
@@ -100,102 +143,51 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-/// One row of the models table.
-pub(crate) struct ModelRow {
-    pub set: String,
-    pub k: usize,
-    pub seed: u64,
-    pub nu: f64,
-    pub kept: bool,
-    /// The rotation lever (mm per radian) the model was trained with.
-    pub lever_mm: f64,
-    pub model: Nlpca,
+/// The `rotation_lever` parameter: `"mesh"` or a number of mm per radian.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RotationLever {
+    /// The RMS distance of the mandible's vertices from the origin.
+    Mesh(MeshWord),
+    /// Millimetres per radian (1 = the paper's raw se(3) vectors).
+    Mm(f64),
 }
 
-/// Reads the models table.
-pub(crate) fn read_models(t: &Batch) -> Result<Vec<ModelRow>> {
-    let set = col_str(t, "set")?;
-    let k = col_i64(t, "k")?;
-    let seed = col_i64(t, "seed")?;
-    let kept = col_bool(t, "kept")?;
-    let nu = col_f64(t, "nu")?;
-    let params = col_str(t, "params")?;
-    let lever = col_f64(t, "lever_mm")?;
-    (0..k.len())
-        .map(|i| {
-            let p: NlpcaParams = serde_json::from_str(&params[i])
-                .map_err(|e| anyhow!("models row {i}: weights JSON: {e}"))?;
-            Ok(ModelRow {
-                set: set[i].clone(),
-                k: k[i] as usize,
-                seed: seed[i] as u64,
-                nu: nu[i],
-                kept: kept[i],
-                lever_mm: lever[i],
-                model: Nlpca::from_params(&p).map_err(|e| anyhow!("models row {i}: {e}"))?,
-            })
-        })
-        .collect()
-}
-
-/// The kept model of a set and k.
-pub(crate) fn kept<'a>(rows: &'a [ModelRow], set: &str, k: usize) -> Result<&'a ModelRow> {
-    rows.iter()
-        .find(|r| r.set == set && r.k == k && r.kept)
-        .ok_or_else(|| anyhow!("the nlpca models have no kept k = {k} model of set `{set}`"))
-}
-
-/// The frames of the opening passage, from a truth table (None when it has no generator).
-pub(crate) fn opening_frames(truth: &Batch) -> Result<Option<Vec<(i64, i64)>>> {
-    let g = col_str(truth, "generator_yaml")?;
-    let Some(text) = g.first().filter(|s| !s.trim().is_empty()) else {
-        return Ok(None);
-    };
-    let generator: Generator = from_yaml(text, "truth/generator.yaml")?;
-    let r: Vec<(i64, i64)> = generator
-        .passages
-        .iter()
-        .filter(|p| p.kind == PassageKind::Opening)
-        .map(|p| (p.first, p.last))
-        .collect();
-    Ok(if r.is_empty() { None } else { Some(r) })
-}
-
-/// The rows of `xs` whose frame is in one of the ranges.
-pub(crate) fn select(frames: &[i64], xs: &[Xi], ranges: &[(i64, i64)]) -> (Vec<i64>, Vec<Xi>) {
-    frames
-        .iter()
-        .zip(xs)
-        .filter(|(f, _)| ranges.iter().any(|(a, b)| *f >= a && *f <= b))
-        .map(|(f, x)| (*f, *x))
-        .unzip()
-}
-
-/// The `rotation_lever` parameter: "mesh" or a positive number (mm per radian).
-fn rotation_lever(cx: &Context<'_>, mandible: &[glam::DVec3]) -> Result<f64> {
-    let v: serde_json::Value = cx.param("rotation_lever")?;
-    match &v {
-        serde_json::Value::String(s) if s == "mesh" => {
-            Ok(jawkit_model::metric::lever_arm(mandible))
+impl RotationLever {
+    /// The lever in mm per radian for this mandible.
+    pub fn mm(self, mandible: &[glam::DVec3]) -> f64 {
+        match self {
+            RotationLever::Mesh(_) => jawkit_model::metric::lever_arm(mandible),
+            RotationLever::Mm(l) => l,
         }
-        serde_json::Value::Number(n) => match n.as_f64() {
-            Some(l) if l > 0.0 && l.is_finite() => Ok(l),
-            _ => bail!(
-                "params.nlpca.rotation_lever = {n}: use a number > 0 (mm per radian) or \"mesh\""
-            ),
-        },
-        _ => bail!(
-            "params.nlpca.rotation_lever = {v}: use \"mesh\" or a number > 0 (mm per radian; 1 = the paper's raw se(3) vectors)"
-        ),
     }
 }
 
-fn optimiser(cx: &Context<'_>) -> Result<Optimiser> {
-    let s: String = cx.param("optimiser")?;
-    match s.as_str() {
-        "lbfgs" => Ok(NlpcaConfig::DEFAULT_OPTIMISER),
-        "cg" => Ok(Optimiser::ConjugateGradient),
-        _ => bail!("params.nlpca.optimiser = {s:?}: use \"lbfgs\" or \"cg\""),
+/// The word `mesh` of [`RotationLever`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshWord {
+    /// `"mesh"`.
+    Mesh,
+}
+
+/// The `optimiser` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimiserName {
+    /// L-BFGS (reaches a lower E_H).
+    Lbfgs,
+    /// Scholz's conjugate gradient with golden-section line search.
+    Cg,
+}
+
+impl OptimiserName {
+    /// The learner's optimiser.
+    pub fn optimiser(self) -> Optimiser {
+        match self {
+            OptimiserName::Lbfgs => NlpcaConfig::DEFAULT_OPTIMISER,
+            OptimiserName::Cg => Optimiser::ConjugateGradient,
+        }
     }
 }
 
@@ -205,117 +197,51 @@ impl Stage for NlpcaStage {
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let (frames, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
-        let mesh = super::reduction::eval_mesh(&cx.read_table("meshes")?)?;
-        let lever = rotation_lever(cx, &mesh.positions)?;
+        let se3 = se3::read(&cx.read_table("se3")?)?;
+        let mesh = meshes::read_metric(&cx.read_table("meshes")?)?;
+        let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
+        let prm = cx.params::<NlpcaParams>()?;
+        let lever = prm.rotation_lever.mm(&mesh.positions);
         let plan = Plan {
-            max_k: cx.param("max_k")?,
+            max_k: prm.max_k,
             select_k: RIG_K,
-            seeds: cx.param("seeds")?,
-            other_k_seeds: cx.param("other_k_seeds")?,
-            nu_candidates: cx.param("nu_candidates")?,
-            holdout_every: cx.param("holdout_every")?,
-            iterations: cx.param("iterations")?,
-            optimiser: optimiser(cx)?,
+            seeds: prm.seeds,
+            other_k_seeds: prm.other_k_seeds,
+            nu_candidates: prm.nu_candidates,
+            holdout_every: prm.holdout_every,
+            iterations: prm.iterations,
+            optimiser: prm.optimiser.optimiser(),
             lever_mm: Some(lever),
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);
         let bar = cx.progress("NLPCA trainings", plan.trainings() as u64);
-        let out = plan.run_with_progress(&xs, &score, &|| bar.inc(1))?;
+        let out = plan.run_with_progress(&se3.xs, &score, &|| bar.inc(1))?;
         bar.finish();
         let mut rows: Vec<(String, Trained)> = out
             .models
             .iter()
             .cloned()
-            .map(|t| ("all".to_string(), t))
+            .map(|t| (models::ALL.to_string(), t))
             .collect();
-        let opening = if cx.has_input("truth") {
-            opening_frames(&cx.read_table("truth")?)?
-        } else {
-            None
-        };
-        if let Some(ranges) = opening {
-            let (_, open) = select(&frames, &xs, &ranges);
-            if open.len() >= 3 {
-                let configs: Vec<NlpcaConfig> = plan
-                    .seeds
-                    .iter()
-                    .map(|&seed| plan.config(1, seed, out.nu))
-                    .collect();
-                let mut trained: Vec<Trained> = Nlpca::train_all(&open, &configs)
-                    .into_iter()
-                    .zip(&configs)
-                    .map(|(m, c)| {
-                        m.map(|model| Trained {
-                            k: 1,
-                            seed: c.seed,
-                            nu: out.nu,
-                            kept: false,
-                            model,
-                        })
-                        .map_err(|e| {
-                            anyhow!("NLPCA-1 of the opening passage, seed {}: {e}", c.seed)
-                        })
-                    })
-                    .collect::<Result<_>>()?;
-                let best = (0..trained.len())
-                    .min_by(|&a, &b| {
-                        trained[a]
-                            .model
-                            .report
-                            .objective
-                            .total_cmp(&trained[b].model.report.objective)
-                    })
-                    .expect("one seed");
-                trained[best].kept = true;
-                rows.extend(trained.into_iter().map(|t| ("opening".to_string(), t)));
+        // The opening passage's own NLPCA-1, for the comparison with PCA-1 (Fig. 5).
+        if let Some(ranges) = truth.opening_frames()? {
+            let open = se3::select(&se3, &ranges);
+            if let Some(trained) = plan.train_passage(&open.xs, out.nu)? {
+                rows.extend(
+                    trained
+                        .into_iter()
+                        .map(|t| (models::OPENING.to_string(), t)),
+                );
             }
         }
-        let secs = t0.elapsed().as_secs_f64();
         cx.note(&format!(
-            "{} NLPCA trainings in {secs:.2} s; nu = {}; rotation lever {lever:.1} mm/rad",
+            "{} NLPCA trainings in {:.2} s; nu = {}; rotation lever {lever:.1} mm/rad",
             rows.len(),
+            t0.elapsed().as_secs_f64(),
             out.nu
         ));
-        let g = |f: &dyn Fn(&Trained) -> f64| rows.iter().map(|(_, t)| f(t)).collect::<Vec<f64>>();
-        let params: Vec<String> = rows
-            .iter()
-            .map(|(_, t)| serde_json::to_string(&t.model.to_params()))
-            .collect::<Result<_, _>>()?;
-        let models = TableBuilder::new()
-            .str(
-                "set",
-                &rows.iter().map(|r| r.0.as_str()).collect::<Vec<_>>(),
-            )
-            .i64("k", rows.iter().map(|(_, t)| t.k as i64).collect())
-            .i64("seed", rows.iter().map(|(_, t)| t.seed as i64).collect())
-            .f64("nu", g(&|t| t.nu))
-            .bool("kept", rows.iter().map(|(_, t)| t.kept).collect())
-            .f64("objective", g(&|t| t.model.report.objective))
-            .f64(
-                "hierarchical_error",
-                g(&|t| t.model.report.hierarchical_error),
-            )
-            .i64(
-                "iterations",
-                rows.iter()
-                    .map(|(_, t)| t.model.report.iterations as i64)
-                    .collect(),
-            )
-            .f64("lever_mm", vec![lever; rows.len()])
-            .str("params", &params)
-            .build()?;
-        cx.write_table("models", &models)?;
-        let nu = TableBuilder::new()
-            .f64("nu", out.nu_scores.iter().map(|s| s.nu).collect())
-            .f64("heldout", out.nu_scores.iter().map(|s| s.heldout).collect())
-            .f64("train", out.nu_scores.iter().map(|s| s.train).collect())
-            .bool(
-                "chosen",
-                out.nu_scores.iter().map(|s| s.nu == out.nu).collect(),
-            )
-            .build()?;
-        cx.write_table("nu_selection", &nu)
+        cx.write_table("models", &models::write(&rows, lever)?)?;
+        cx.write_table("nu_selection", &models::write_nu(&out.nu_scores, out.nu)?)
     }
 }

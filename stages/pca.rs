@@ -6,11 +6,8 @@
 //! 0.25, 0.07 without saying which normalisation; the report shows both. Work: `jawkit_learn::Pca`.
 
 use anyhow::{Result, anyhow};
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_learn::Pca;
-use jawkit_table::{Batch, TableBuilder, col_f64, col_str};
-
-use super::log::SE3_COLUMNS;
 
 /// The stage.
 pub struct PcaStage;
@@ -24,7 +21,7 @@ static SPEC: StageSpec = StageSpec {
         doc: "se(3) vectors",
         optional: false,
     }],
-    params: &[],
+    params: Params::NONE,
     outputs: &[OutputSpec {
         name: "pca",
         kind: OutputKind::Table,
@@ -32,72 +29,13 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
-/// Writes a PCA model as a table.
-pub(crate) fn pca_table(p: &Pca) -> Result<Batch> {
-    let mut names = vec!["mean".to_string()];
-    let mut rows = vec![p.mean.clone()];
-    let mut sv = vec![f64::NAN];
-    let mut sd = vec![f64::NAN];
-    let stds = p.standard_deviations();
-    for (i, c) in p.components.iter().enumerate() {
-        names.push(format!("pc{}", i + 1));
-        rows.push(c.clone());
-        sv.push(p.singular_values[i]);
-        sd.push(stds[i]);
-    }
-    let mut b = TableBuilder::new().str("row", &names);
-    for (j, c) in SE3_COLUMNS.iter().enumerate() {
-        b = b.f64(c, rows.iter().map(|r| r[j]).collect());
-    }
-    b.f64("singular_value", sv)
-        .f64("std", sd)
-        .meta("samples", &p.samples.to_string())
-        .meta(
-            "normalisation",
-            "singular_value: raw sigma of the centred n x 6 matrix; std: sigma / sqrt(n - 1)",
-        )
-        .build()
-}
-
-/// Reads a PCA table back.
-pub(crate) fn read_pca(t: &Batch) -> Result<Pca> {
-    let names = col_str(t, "row")?;
-    let cols: Vec<Vec<f64>> = SE3_COLUMNS
-        .iter()
-        .map(|c| col_f64(t, c))
-        .collect::<Result<_>>()?;
-    let sv = col_f64(t, "singular_value")?;
-    let sd = col_f64(t, "std")?;
-    let samples: usize = jawkit_table::meta(t, "samples")
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| anyhow!("pca table: no `samples` metadata"))?;
-    let row = |i: usize| (0..6).map(|j| cols[j][i]).collect::<Vec<f64>>();
-    let mut p = Pca {
-        mean: vec![],
-        components: vec![],
-        singular_values: vec![],
-        explained_variance: vec![],
-        samples,
-    };
-    for (i, n) in names.iter().enumerate() {
-        if n == "mean" {
-            p.mean = row(i);
-        } else {
-            p.components.push(row(i));
-            p.singular_values.push(sv[i]);
-            p.explained_variance.push(sd[i] * sd[i]);
-        }
-    }
-    Ok(p)
-}
-
 impl Stage for PcaStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let (_, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
+        let xs = jawkit_tables::se3::read(&cx.read_table("se3")?)?.xs;
         let p = Pca::fit(&xs).map_err(|e| anyhow!("PCA of the se(3) vectors: {e}"))?;
         cx.note(&format!(
             "singular values {:?}",
@@ -106,6 +44,6 @@ impl Stage for PcaStage {
                 .map(|v| (v * 100.0).round() / 100.0)
                 .collect::<Vec<_>>()
         ));
-        cx.write_table("pca", &pca_table(&p)?)
+        cx.write_table("pca", &jawkit_tables::pca::write(&p)?)
     }
 }

@@ -15,18 +15,71 @@
 //! the rest pose).
 
 use anyhow::{Result, anyhow};
-use glam::DVec3;
-use jawkit_capture::types::{Landmarks, from_yaml};
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
-use jawkit_geometry::Mesh;
+use jawkit_engine::{
+    Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+};
 use jawkit_learn::NlpcaConfig;
-use jawkit_model::rig::{RefineConfig, RefinedParams, RefinedRig, Rig, RigParams};
-use jawkit_table::{Batch, TableBuilder, col_binary, col_bool, col_f64, col_i64, col_str};
-
-use super::nlpca::{RIG_K, read_models};
+use jawkit_model::anatomy::incisal_point;
+use jawkit_model::rig::{RIG_K, RefineConfig, RefinedRig, Rig, kept_rig};
+use jawkit_tables::models::{self, ModelRow};
+use jawkit_tables::rig::{self, RigRow};
+use jawkit_tables::{meshes, se3, truth};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
-pub struct Reduction;
+pub struct ReductionStage;
+
+/// The parameters of `reduction`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReductionParams {
+    /// optimiser iterations of the two one-component NLPCAs (D23, D45)
+    pub part_iterations: usize,
+    /// hidden units of the refined rig's residual decoder
+    pub refine_hidden: usize,
+    /// weight decay of the residual decoder
+    pub refine_nu: f64,
+    /// L-BFGS iterations fitting the residual decoder
+    pub refine_iterations: usize,
+}
+
+impl Default for ReductionParams {
+    fn default() -> Self {
+        ReductionParams {
+            part_iterations: 3000,
+            refine_hidden: 24,
+            refine_nu: 0.000001,
+            refine_iterations: 2000,
+        }
+    }
+}
+
+impl ParamSet for ReductionParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "part_iterations",
+                Range::at_least(1.0),
+                "optimiser iterations of the two one-component NLPCAs (D23, D45)",
+            ),
+            Field::new(
+                "refine_hidden",
+                Range::at_least(1.0),
+                "hidden units of the refined rig's residual decoder",
+            ),
+            Field::new(
+                "refine_nu",
+                Range::at_least(0.0),
+                "weight decay of the residual decoder",
+            ),
+            Field::new(
+                "refine_iterations",
+                Range::at_least(1.0),
+                "L-BFGS iterations fitting the residual decoder",
+            ),
+        ]
+    }
+}
 
 static SPEC: StageSpec = StageSpec {
     name: "reduction",
@@ -54,28 +107,7 @@ static SPEC: StageSpec = StageSpec {
             optional: true,
         },
     ],
-    params: &[
-        ParamSpec {
-            name: "part_iterations",
-            default: "3000",
-            doc: "optimiser iterations of the two one-component NLPCAs (D23, D45)",
-        },
-        ParamSpec {
-            name: "refine_hidden",
-            default: "24",
-            doc: "hidden units of the refined rig's residual decoder",
-        },
-        ParamSpec {
-            name: "refine_nu",
-            default: "0.000001",
-            doc: "weight decay of the residual decoder",
-        },
-        ParamSpec {
-            name: "refine_iterations",
-            default: "2000",
-            doc: "L-BFGS iterations fitting the residual decoder",
-        },
-    ],
+    params: Params::of::<ReductionParams>(),
     outputs: &[
         OutputSpec {
             name: "rig",
@@ -90,169 +122,33 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-/// The mesh of the error metric: `mandible` if present, else `lower`.
-pub(crate) fn eval_mesh(t: &Batch) -> Result<Mesh> {
-    let names = col_str(t, "name")?;
-    let objs = col_binary(t, "obj")?;
-    let i = names
-        .iter()
-        .position(|n| n == "mandible")
-        .or_else(|| names.iter().position(|n| n == "lower"))
-        .ok_or_else(|| {
-            anyhow!(
-                "the meshes table has no `mandible` or `lower` mesh (it has: {})",
-                names.join(", ")
-            )
-        })?;
-    let text = String::from_utf8(objs[i].clone())
-        .map_err(|_| anyhow!("mesh `{}` is not UTF-8 OBJ text", names[i]))?;
-    Mesh::parse_obj(&text).map_err(|e| anyhow!("mesh `{}`: {e}", names[i]))
-}
-
-/// The landmarks of a truth table, when it has them.
-pub(crate) fn landmarks(truth: Option<&Batch>) -> Result<Option<Landmarks>> {
-    let Some(t) = truth else { return Ok(None) };
-    let l = col_str(t, "landmarks_yaml")?;
-    match l.first().filter(|s| !s.trim().is_empty()) {
-        Some(text) => Ok(Some(from_yaml(text, "truth/landmarks.yaml")?)),
-        None => Ok(None),
-    }
-}
-
-/// The incisal point: the landmark if known, else the mesh's most anterior (−y) vertex.
-pub(crate) fn incisal_point(mesh: &Mesh, lm: Option<&Landmarks>) -> DVec3 {
-    match lm {
-        Some(l) => DVec3::from_array(l.incisal),
-        None => mesh
-            .positions
-            .iter()
-            .copied()
-            .min_by(|a, b| a.y.total_cmp(&b.y))
-            .unwrap_or(DVec3::ZERO),
-    }
-}
-
-/// One rig row.
-pub(crate) struct RigRow {
-    pub seed: u64,
-    pub kept: bool,
-    pub rig: Rig,
-}
-
-/// Reads the rig table: every Eq. 5 rig and the refined rig of the kept seed.
-pub(crate) fn read_rigs(t: &Batch) -> Result<(Vec<RigRow>, RefinedRig)> {
-    let seed = col_i64(t, "seed")?;
-    let kept = col_bool(t, "kept")?;
-    let kind = col_str(t, "kind")?;
-    let params = col_str(t, "params")?;
-    let mut rigs = Vec::new();
-    let mut refined = None;
-    for i in 0..seed.len() {
-        if kind[i] == "refined" {
-            let p: RefinedParams =
-                serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
-            refined = Some(RefinedRig::from_params(&p)?);
-        } else {
-            let p: RigParams =
-                serde_json::from_str(&params[i]).map_err(|e| anyhow!("rig row {i}: {e}"))?;
-            rigs.push(RigRow {
-                seed: seed[i] as u64,
-                kept: kept[i],
-                rig: Rig::from_params(&p)?,
-            });
-        }
-    }
-    Ok((
-        rigs,
-        refined.ok_or_else(|| anyhow!("the rig table has no refined rig"))?,
-    ))
-}
-
-/// Reads the params table: frames and (d1, d2, d3).
-pub(crate) fn read_params(t: &Batch) -> Result<(Vec<i64>, Vec<[f64; 3]>)> {
-    let f = col_i64(t, "frame")?;
-    let (a, b, c) = (col_f64(t, "d1")?, col_f64(t, "d2")?, col_f64(t, "d3")?);
-    Ok((f, (0..a.len()).map(|i| [a[i], b[i], c[i]]).collect()))
-}
-
-impl Stage for Reduction {
+impl Stage for ReductionStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let (frames, xs) = super::log::read_se3(&cx.read_table("se3")?)?;
-        let models = read_models(&cx.read_table("models")?)?;
-        let mesh = eval_mesh(&cx.read_table("meshes")?)?;
-        let truth = if cx.has_input("truth") {
-            Some(cx.read_table("truth")?)
-        } else {
-            None
-        };
-        let lm = landmarks(truth.as_ref())?;
-        let incisal = incisal_point(&mesh, lm.as_ref());
-        let generals: Vec<_> = models
-            .iter()
-            .filter(|m| m.set == "all" && m.k == RIG_K)
-            .collect();
-        if generals.is_empty() {
-            return Err(anyhow!(
-                "the nlpca models have no k = {RIG_K} network: the rig needs it"
-            ));
-        }
-        let part_iterations: usize = cx.param("part_iterations")?;
-        let built: Vec<Result<RigRow>> = {
-            use rayon::prelude::*;
-            generals
-                .par_iter()
-                .with_max_len(1)
-                .map(|g| {
-                    let part = NlpcaConfig {
-                        iterations: part_iterations,
-                        seed: g.seed,
-                        weight_decay: nu_of(&models, g.seed),
-                        column_weights: Some(jawkit_model::metric::se3_weights(g.lever_mm)),
-                        ..NlpcaConfig::new(1)
-                    };
-                    Rig::build(&g.model, &xs, &part, incisal).map(|rig| RigRow {
-                        seed: g.seed,
-                        kept: false,
-                        rig,
-                    })
-                })
-                .collect()
-        };
-        let mut rigs: Vec<RigRow> = built.into_iter().collect::<Result<_>>()?;
-        // The kept rig: the seed whose Eq. 5 rig reconstructs the captured poses best (mean of
-        // the mandible metric). Not the NLPCA's lowest objective: that objective cannot see
-        // whether the five components add up as Eq. 5 assumes, and after long trainings the
-        // lowest objective can come with the worst rig. Every seed's error is reported.
-        let fit: Vec<f64> = rigs
-            .iter()
-            .map(|r| {
-                let rec: Vec<jawkit_model::Xi> =
-                    xs.iter().map(|x| r.rig.decode(r.rig.encode(x))).collect();
-                jawkit_model::Stats::of(&jawkit_model::metric::pose_errors(
-                    &mesh.positions,
-                    &xs,
-                    &rec,
-                ))
-                .mean
-            })
-            .collect();
-        let best = (0..rigs.len())
-            .min_by(|&a, &b| fit[a].total_cmp(&fit[b]))
+        let prm = cx.params::<ReductionParams>()?;
+        let se3 = se3::read(&cx.read_table("se3")?)?;
+        let models = models::read(&cx.read_table("models")?)?;
+        let mesh = meshes::read_metric(&cx.read_table("meshes")?)?;
+        let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
+        let landmark = truth.landmarks()?.map(|l| l.incisal);
+        let incisal = incisal_point(&mesh.positions, landmark);
+        let mut rigs = build_rigs(&models, &se3.xs, prm.part_iterations, incisal)?;
+        let all: Vec<&Rig> = rigs.iter().map(|r| &r.rig).collect();
+        let best = kept_rig(&all, &se3.xs, &mesh.positions)
             .ok_or_else(|| anyhow!("no k = {RIG_K} model"))?;
         rigs[best].kept = true;
         let kept = &rigs[best];
         let cfg = RefineConfig {
-            hidden: cx.param("refine_hidden")?,
-            weight_decay: cx.param("refine_nu")?,
-            iterations: cx.param("refine_iterations")?,
+            hidden: prm.refine_hidden,
+            weight_decay: prm.refine_nu,
+            iterations: prm.refine_iterations,
             seed: kept.seed,
         };
-        let refined = RefinedRig::fit(&kept.rig, &xs, &cfg)?;
-        let d: Vec<[f64; 3]> = xs.iter().map(|x| kept.rig.encode(x)).collect();
+        let refined = RefinedRig::fit(&kept.rig, &se3.xs, &cfg)?;
+        let d: Vec<[f64; 3]> = se3.xs.iter().map(|x| kept.rig.encode(x)).collect();
         let one_based = |g: &[usize]| g.iter().map(|j| j + 1).collect::<Vec<_>>();
         cx.note(&format!(
             "rigs for {} seeds (kept seed {}): lateral components {:?}, protrusive {:?}",
@@ -261,41 +157,46 @@ impl Stage for Reduction {
             one_based(&kept.rig.lateral_group),
             one_based(&kept.rig.protrusive_group),
         ));
-        let mut seeds: Vec<i64> = rigs.iter().map(|r| r.seed as i64).collect();
-        let mut kept_col: Vec<bool> = rigs.iter().map(|r| r.kept).collect();
-        let mut kinds: Vec<&str> = vec!["eq5"; rigs.len()];
-        let mut params: Vec<String> = rigs
-            .iter()
-            .map(|r| serde_json::to_string(&r.rig.to_params()))
-            .collect::<Result<_, _>>()?;
-        seeds.push(kept.seed as i64);
-        kept_col.push(true);
-        kinds.push("refined");
-        params.push(serde_json::to_string(&refined.to_params())?);
-        let rig = TableBuilder::new()
-            .i64("seed", seeds)
-            .bool("kept", kept_col)
-            .str("kind", &kinds)
-            .str("params", &params)
-            .meta("incisal", &format!("{:?}", incisal.to_array()))
-            .build()?;
-        cx.write_table("rig", &rig)?;
-        let p = TableBuilder::new()
-            .i64("frame", frames)
-            .f64("d1", d.iter().map(|d| d[0]).collect())
-            .f64("d2", d.iter().map(|d| d[1]).collect())
-            .f64("d3", d.iter().map(|d| d[2]).collect())
-            .meta("units", "d1: fraction of the captured opening (0 closed, 1 widest); d2: mm of incisal travel towards the actor's left; d3: mm of incisal travel forwards; d2 = d3 = 0 at the rest pose")
-            .build()?;
-        cx.write_table("params", &p)
+        cx.write_table("rig", &rig::write(&rigs, &refined, incisal)?)?;
+        cx.write_table("params", &rig::write_params(&se3.frames, &d)?)
     }
 }
 
-/// The ν the k = 5 model of `seed` was trained with (the parts use the same).
-fn nu_of(models: &[super::nlpca::ModelRow], seed: u64) -> f64 {
-    models
+/// The Eq. 5 rig of every seed's k = 5 network, in parallel (none kept yet). The two
+/// one-component parts of a rig are trained with the ν and rotation lever of the network they
+/// split (the documented rule; every row of the models table carries both).
+fn build_rigs(
+    models: &[ModelRow],
+    xs: &[jawkit_model::Xi],
+    part_iterations: usize,
+    incisal: glam::DVec3,
+) -> Result<Vec<RigRow>> {
+    use rayon::prelude::*;
+    let generals: Vec<&ModelRow> = models
         .iter()
-        .find(|m| m.set == "all" && m.k == RIG_K && m.seed == seed)
-        .map(|m| m.nu)
-        .unwrap_or(0.001)
+        .filter(|m| m.set == models::ALL && m.k == RIG_K)
+        .collect();
+    if generals.is_empty() {
+        return Err(anyhow!(
+            "the nlpca models have no k = {RIG_K} network: the rig needs it"
+        ));
+    }
+    generals
+        .par_iter()
+        .with_max_len(1)
+        .map(|g| {
+            let part = NlpcaConfig {
+                iterations: part_iterations,
+                seed: g.seed,
+                weight_decay: g.nu,
+                column_weights: Some(jawkit_model::metric::se3_weights(g.lever_mm)),
+                ..NlpcaConfig::new(1)
+            };
+            Rig::build(&g.model, xs, &part, incisal).map(|rig| RigRow {
+                seed: g.seed,
+                kept: false,
+                rig,
+            })
+        })
+        .collect()
 }

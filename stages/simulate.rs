@@ -7,45 +7,81 @@
 
 use anyhow::Result;
 use jawkit_engine::{
-    Context, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec, hash::KeyHasher,
+    Context, Field, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+    hash::KeyHasher,
 };
 use jawkit_table::{TableBuilder, col_binary, col_str, read_parquet};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
-pub struct Simulate;
+pub struct SimulateStage;
+
+/// The parameters of `simulate`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulateParams {
+    /// actor preset: actor-a, actor-b, actor-c, tiny
+    pub preset: String,
+    /// synchronised frames of the motion script (it always covers the whole range)
+    pub frames: usize,
+    /// random seed (noise, clicks, segmentation errors)
+    pub seed: u64,
+    /// video and mask size [width, height] in pixels
+    pub size: [u32; 2],
+    /// simulate sub-frame camera offsets by exposure integration of the flash
+    pub subframe: bool,
+}
+
+impl Default for SimulateParams {
+    fn default() -> Self {
+        SimulateParams {
+            preset: "actor-a".into(),
+            frames: 833,
+            seed: 1,
+            size: [640, 360],
+            subframe: true,
+        }
+    }
+}
+
+impl ParamSet for SimulateParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "preset",
+                Range::OneOf(jawkit_actor::preset_names()),
+                "actor preset: actor-a, actor-b, actor-c, tiny",
+            ),
+            Field::new(
+                "frames",
+                Range::at_least(1.0),
+                "synchronised frames of the motion script (it always covers the whole range)",
+            ),
+            Field::new(
+                "seed",
+                Range::Any,
+                "random seed (noise, clicks, segmentation errors)",
+            ),
+            Field::new(
+                "size",
+                Range::each(Range::at_least(1.0)),
+                "video and mask size [width, height] in pixels",
+            ),
+            Field::new(
+                "subframe",
+                Range::Any,
+                "simulate sub-frame camera offsets by exposure integration of the flash",
+            ),
+        ]
+    }
+}
 
 static SPEC: StageSpec = StageSpec {
     name: "simulate",
     version: 2,
     doc: "renders a synthetic actor through three calibrated cameras into a capture folder",
     inputs: &[],
-    params: &[
-        ParamSpec {
-            name: "preset",
-            default: "\"actor-a\"",
-            doc: "actor preset: actor-a, actor-b, actor-c, tiny",
-        },
-        ParamSpec {
-            name: "frames",
-            default: "833",
-            doc: "synchronised frames of the motion script (it always covers the whole range)",
-        },
-        ParamSpec {
-            name: "seed",
-            default: "1",
-            doc: "random seed (noise, clicks, segmentation errors)",
-        },
-        ParamSpec {
-            name: "size",
-            default: "[640, 360]",
-            doc: "video and mask size [width, height] in pixels",
-        },
-        ParamSpec {
-            name: "subframe",
-            default: "true",
-            doc: "simulate sub-frame camera offsets by exposure integration of the flash",
-        },
-    ],
+    params: Params::of::<SimulateParams>(),
     outputs: &[OutputSpec {
         name: "folder",
         kind: OutputKind::Folder,
@@ -55,19 +91,19 @@ static SPEC: StageSpec = StageSpec {
 
 /// The simulator's options from the stage parameters.
 pub fn options(cx: &Context<'_>) -> Result<(String, jawkit_sim::SimOptions)> {
-    let size: [u32; 2] = cx.param("size")?;
+    let p = cx.params::<SimulateParams>()?;
     Ok((
-        cx.param("preset")?,
+        p.preset,
         jawkit_sim::SimOptions {
-            frames: cx.param("frames")?,
-            seed: cx.param("seed")?,
-            size: (size[0], size[1]),
-            subframe: cx.param("subframe")?,
+            frames: p.frames,
+            seed: p.seed,
+            size: (p.size[0], p.size[1]),
+            subframe: p.subframe,
         },
     ))
 }
 
-impl Stage for Simulate {
+impl Stage for SimulateStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }

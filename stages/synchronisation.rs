@@ -12,12 +12,51 @@ use std::collections::BTreeMap;
 use anyhow::{Context as _, Result, anyhow};
 use jawkit_engine::hash::KeyHasher;
 use jawkit_engine::{
-    Context, InputSpec, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec,
+    Context, Field, InputSpec, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage,
+    StageSpec,
 };
 use jawkit_table::{TableBuilder, col_f64, col_i64, col_str, read_parquet};
+use jawkit_tables::truth;
+use serde::{Deserialize, Serialize};
 
 /// The stage.
-pub struct Synchronisation;
+pub struct SynchronisationStage;
+
+/// The parameters of `synchronisation`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SynchronisationParams {
+    /// frames per cached chunk of intensity reads
+    pub chunk: usize,
+    /// the cameras' transfer curve (light = value^gamma); means are taken in linear light
+    pub gamma: f64,
+}
+
+impl Default for SynchronisationParams {
+    fn default() -> Self {
+        SynchronisationParams {
+            chunk: 64,
+            gamma: 2.2,
+        }
+    }
+}
+
+impl ParamSet for SynchronisationParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "chunk",
+                Range::at_least(1.0),
+                "frames per cached chunk of intensity reads",
+            ),
+            Field::new(
+                "gamma",
+                Range::positive(),
+                "the cameras' transfer curve (light = value^gamma); means are taken in linear light",
+            ),
+        ]
+    }
+}
 
 static SPEC: StageSpec = StageSpec {
     name: "synchronisation",
@@ -45,18 +84,7 @@ static SPEC: StageSpec = StageSpec {
             optional: true,
         },
     ],
-    params: &[
-        ParamSpec {
-            name: "chunk",
-            default: "64",
-            doc: "frames per cached chunk of intensity reads",
-        },
-        ParamSpec {
-            name: "gamma",
-            default: "2.2",
-            doc: "the cameras' transfer curve (light = value^gamma); means are taken in linear light",
-        },
-    ],
+    params: Params::of::<SynchronisationParams>(),
     outputs: &[
         OutputSpec {
             name: "offsets",
@@ -76,14 +104,14 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-impl Stage for Synchronisation {
+impl Stage for SynchronisationStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let chunk: usize = cx.param("chunk")?;
-        let transfer = jawkit_sync::intensity::Transfer::Gamma(cx.param("gamma")?);
+        let prm = cx.params::<SynchronisationParams>()?;
+        let transfer = jawkit_sync::intensity::Transfer::Gamma(prm.gamma);
         let root = cx.input_path("folder")?.to_path_buf();
         let cameras: Vec<String> = col_str(&cx.read_table("meta")?, "cameras")?[0]
             .split(',')
@@ -96,38 +124,8 @@ impl Stage for Synchronisation {
             col_str(&files, "path")?,
             col_str(&files, "hash")?,
         );
-        // Chunks of `chunk` consecutive frames of one camera.
-        let mut chunks: Vec<(String, Vec<usize>)> = Vec::new();
-        for c in &cameras {
-            let rows: Vec<usize> = (0..cam.len()).filter(|&i| &cam[i] == c).collect();
-            if rows.is_empty() {
-                return Err(anyhow!(
-                    "camera `{c}` has no video frames in {}",
-                    root.join("video").join(c).display()
-                ));
-            }
-            for part in rows.chunks(chunk.max(1)) {
-                chunks.push((c.clone(), part.to_vec()));
-            }
-        }
-        let items: Vec<Item> = chunks
-            .iter()
-            .map(|(c, rows)| {
-                let mut k = KeyHasher::new("synchronisation/chunk");
-                k.str(c);
-                for &i in rows {
-                    k.str(&frame[i].to_string()).str(&hash[i]);
-                }
-                Item {
-                    id: format!(
-                        "{c} frames {}..{}",
-                        frame[rows[0]],
-                        frame[*rows.last().unwrap()]
-                    ),
-                    key: k.finish(),
-                }
-            })
-            .collect();
+        let chunks = chunks(&cameras, &cam, prm.chunk, &root)?;
+        let items = chunk_items(&chunks, &frame, &hash);
         let results = cx.items(&items, |i, _| {
             let (_, rows) = &chunks[i];
             let mut means = Vec::with_capacity(rows.len());
@@ -159,19 +157,7 @@ impl Stage for Synchronisation {
             &jawkit_sync::FlashParams::default(),
         )
         .map_err(|e| anyhow!("synchronising {}: {e}", root.display()))?;
-        let g = |m: &BTreeMap<String, f64>, c: &String| m.get(c).copied().unwrap_or(0.0);
-        cx.write_table(
-            "offsets",
-            &TableBuilder::new()
-                .str("camera", &cameras)
-                .i64("offset", cameras.iter().map(|c| r.offsets[c]).collect())
-                .f64("subframe", cameras.iter().map(|c| g(&r.subframe, c)).collect())
-                .i64("flashes", cameras.iter().map(|c| r.flashes.get(c).map_or(0, |f| f.len() as i64)).collect())
-                .i64("matched", cameras.iter().map(|c| r.matched.get(c).copied().unwrap_or(0) as i64).collect())
-                .f64("residual", cameras.iter().map(|c| g(&r.residual, c)).collect())
-                .meta("convention", "synchronised frame k = camera frame k + offset; continuous offset = offset + subframe")
-                .build()?,
-        )?;
+        cx.write_table("offsets", &offsets_table(&cameras, &r)?)?;
         cx.write_table(
             "intensity",
             &TableBuilder::new()
@@ -181,48 +167,136 @@ impl Stage for Synchronisation {
                 .build()?,
         )?;
 
-        let truth_yaml = super::truth_text(cx, "sync_yaml")?;
-        let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
-        if !truth_yaml.is_empty() {
-            let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
-            // Offsets are defined up to a common shift; compare relative to the first camera.
-            let (r0, t0) = (
-                r.offsets[&cameras[0]],
-                t.offsets.get(&cameras[0]).copied().unwrap_or(0),
-            );
-            let (rc0, tc0) = (
-                r.continuous_offset(&cameras[0]).unwrap_or(0.0),
-                t.continuous_offset(&cameras[0]).unwrap_or(0.0),
-            );
-            for c in &cameras {
-                let Some(&to) = t.offsets.get(c) else {
-                    continue;
-                };
-                tc.push(c.clone());
-                tt.push(to);
-                tf.push(r.offsets[c]);
-                te.push(r.offsets[c] - r0 == to - t0);
-                let sub = t.subframe.is_some().then(|| {
-                    let found = r.continuous_offset(c).unwrap_or(0.0) - rc0;
-                    let truth = t.continuous_offset(c).unwrap_or(0.0) - tc0;
-                    (found - truth).abs()
-                });
-                ts.push(sub.unwrap_or(f64::NAN));
-            }
-        }
-        cx.write_table(
-            "vs_truth",
-            &TableBuilder::new()
-                .str("camera", &tc)
-                .i64("true_offset", tt)
-                .i64("offset", tf)
-                .bool("exact", te)
-                .f64("subframe_err", ts)
-                .meta(
-                    "note",
-                    "subframe_err is NaN where the capture simulates no sub-frame offsets",
-                )
-                .build()?,
-        )
+        let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
+        cx.write_table("vs_truth", &vs_truth(&cameras, &r, &truth.sync_yaml)?)
     }
+}
+
+/// Chunks of `chunk` consecutive video frames of one camera (row indices of `video_files`).
+type Chunks = Vec<(String, Vec<usize>)>;
+
+fn chunks(
+    cameras: &[String],
+    cam: &[String],
+    chunk: usize,
+    root: &std::path::Path,
+) -> Result<Chunks> {
+    let mut chunks: Chunks = Vec::new();
+    for c in cameras {
+        let rows: Vec<usize> = (0..cam.len()).filter(|&i| &cam[i] == c).collect();
+        if rows.is_empty() {
+            return Err(anyhow!(
+                "camera `{c}` has no video frames in {}",
+                root.join("video").join(c).display()
+            ));
+        }
+        for part in rows.chunks(chunk.max(1)) {
+            chunks.push((c.clone(), part.to_vec()));
+        }
+    }
+    Ok(chunks)
+}
+
+/// One item per chunk, keyed by its camera and its frames' numbers and content hashes.
+fn chunk_items(chunks: &Chunks, frame: &[i64], hash: &[String]) -> Vec<Item> {
+    chunks
+        .iter()
+        .map(|(c, rows)| {
+            let mut k = KeyHasher::new("synchronisation/chunk");
+            k.str(c);
+            for &i in rows {
+                k.str(&frame[i].to_string()).str(&hash[i]);
+            }
+            Item {
+                id: format!(
+                    "{c} frames {}..{}",
+                    frame[rows[0]],
+                    frame[*rows.last().unwrap()]
+                ),
+                key: k.finish(),
+            }
+        })
+        .collect()
+}
+
+/// The `offsets` table: each camera's offset and how it was found.
+fn offsets_table(cameras: &[String], r: &jawkit_sync::SyncResult) -> Result<jawkit_table::Batch> {
+    let g = |m: &BTreeMap<String, f64>, c: &String| m.get(c).copied().unwrap_or(0.0);
+    TableBuilder::new()
+        .str("camera", &cameras)
+        .i64("offset", cameras.iter().map(|c| r.offsets[c]).collect())
+        .f64(
+            "subframe",
+            cameras.iter().map(|c| g(&r.subframe, c)).collect(),
+        )
+        .i64(
+            "flashes",
+            cameras
+                .iter()
+                .map(|c| r.flashes.get(c).map_or(0, |f| f.len() as i64))
+                .collect(),
+        )
+        .i64(
+            "matched",
+            cameras
+                .iter()
+                .map(|c| r.matched.get(c).copied().unwrap_or(0) as i64)
+                .collect(),
+        )
+        .f64(
+            "residual",
+            cameras.iter().map(|c| g(&r.residual, c)).collect(),
+        )
+        .meta(
+            "convention",
+            "synchronised frame k = camera frame k + offset; continuous offset = offset + subframe",
+        )
+        .build()
+}
+
+/// Each camera's offset against the truth (`truth/sync.yaml`; no rows for a real capture).
+fn vs_truth(
+    cameras: &[String],
+    r: &jawkit_sync::SyncResult,
+    truth_yaml: &str,
+) -> Result<jawkit_table::Batch> {
+    let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
+    if !truth_yaml.is_empty() {
+        let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
+        // Offsets are defined up to a common shift; compare relative to the first camera.
+        let (r0, t0) = (
+            r.offsets[&cameras[0]],
+            t.offsets.get(&cameras[0]).copied().unwrap_or(0),
+        );
+        let (rc0, tc0) = (
+            r.continuous_offset(&cameras[0]).unwrap_or(0.0),
+            t.continuous_offset(&cameras[0]).unwrap_or(0.0),
+        );
+        for c in cameras {
+            let Some(&to) = t.offsets.get(c) else {
+                continue;
+            };
+            tc.push(c.clone());
+            tt.push(to);
+            tf.push(r.offsets[c]);
+            te.push(r.offsets[c] - r0 == to - t0);
+            let sub = t.subframe.is_some().then(|| {
+                let found = r.continuous_offset(c).unwrap_or(0.0) - rc0;
+                let truth = t.continuous_offset(c).unwrap_or(0.0) - tc0;
+                (found - truth).abs()
+            });
+            ts.push(sub.unwrap_or(f64::NAN));
+        }
+    }
+    TableBuilder::new()
+        .str("camera", &tc)
+        .i64("true_offset", tt)
+        .i64("offset", tf)
+        .bool("exact", te)
+        .f64("subframe_err", ts)
+        .meta(
+            "note",
+            "subframe_err is NaN where the capture simulates no sub-frame offsets",
+        )
+        .build()
 }

@@ -3,10 +3,10 @@
 //! Declared now so that workflows and `jawkit status` know it; the tracking issue implements it.
 
 use anyhow::Result;
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Stage, StageSpec};
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 
 /// The stage.
-pub struct Tracking;
+pub struct TrackingStage;
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking",
@@ -44,7 +44,7 @@ static SPEC: StageSpec = StageSpec {
             optional: false,
         },
     ],
-    params: &[],
+    params: Params::NONE,
     outputs: &[OutputSpec {
         name: "poses",
         kind: OutputKind::Table,
@@ -52,7 +52,7 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
-impl Stage for Tracking {
+impl Stage for TrackingStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }

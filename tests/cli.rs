@@ -275,6 +275,48 @@ fn bad_input_and_usage_errors_name_what_to_fix() {
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
     assert!(out.contains("params.bounds.alhpa"), "{out}");
+    assert_eq!(o.status.code(), Some(2), "{out}");
+}
+
+/// A wrong type or an out-of-range parameter is refused when the workflow is loaded, before
+/// any stage runs, with the key and the range named, as a usage error (exit code 2).
+#[test]
+fn out_of_range_parameters_are_refused_at_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let wf = workflow(dir.path(), 8, "");
+    for (set, want) in [
+        (
+            "params.nlpca.iterations=0",
+            "params.nlpca.iterations = 0 is out of range: expected ≥ 1",
+        ),
+        (
+            "params.synchronisation.gamma=0",
+            "params.synchronisation.gamma = 0 is out of range: expected > 0",
+        ),
+        (
+            "params.bounds.alpha=wide",
+            "params.bounds.alpha = \"wide\": invalid type",
+        ),
+        ("params.nlpca.optimiser=adam", "expected `lbfgs` or `cg`"),
+        (
+            "actors.tiny.simulate.preset=nobody",
+            "params.simulate.preset = \"nobody\"",
+        ),
+    ] {
+        let o = jawkit()
+            .args(["run", "--quiet", "--workflow"])
+            .arg(&wf)
+            .args(["--set", set])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(want), "{set}: {err}");
+        assert!(
+            !dir.path().join(".jawkit").exists(),
+            "{set}: the store was opened"
+        );
+    }
 }
 
 /// The calibration stage writes `cameras.yaml` in the layout of a ready-made calibration; a

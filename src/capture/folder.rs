@@ -60,6 +60,14 @@ pub struct MeshFiles {
     pub skull: Option<String>,
 }
 
+impl MeshFiles {
+    /// The mesh of the error metric: `mandible.obj`, or `lower.obj` where it is absent (the
+    /// lower teeth are rigid with the mandible). The one place that makes this choice.
+    pub fn metric(&self) -> &str {
+        self.mandible.as_deref().unwrap_or(&self.lower)
+    }
+}
+
 /// The files of `truth/` (relative paths), present only in synthetic captures.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TruthFiles {
@@ -271,10 +279,7 @@ impl Capture {
 
     /// Loads the mesh for the error metric: `mandible.obj`, or `lower.obj` where it is absent.
     pub fn load_mandible_or_lower(&self) -> anyhow::Result<Mesh> {
-        match &self.meshes.mandible {
-            Some(p) => Ok(Mesh::load_obj(self.path(p))?),
-            None => self.load_mesh(Jaw::Lower),
-        }
+        Ok(Mesh::load_obj(self.path(self.meshes.metric()))?)
     }
 
     /// Parses a ready-made `calibration/cameras.yaml`, if the capture has one.

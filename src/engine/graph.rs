@@ -103,24 +103,18 @@ impl Node {
         self.stage.spec().name
     }
 
-    /// The parameters with the stage's defaults filled in. Unknown names are an error that
-    /// names the key and lists the stage's parameters.
+    /// The parameters with the stage's defaults filled in, checked against the stage's
+    /// parameter struct: an unknown name, a wrong type or an out-of-range value is an error
+    /// that names the key and its range.
     pub fn resolved_params(&self) -> Result<serde_json::Value> {
         let spec = self.stage.spec();
         let mut out = serde_json::Map::new();
-        for p in spec.params {
-            let v: serde_json::Value = serde_json::from_str(p.default).map_err(|e| {
-                anyhow::anyhow!(
-                    "stage {}: default of `{}` is not JSON: {e}",
-                    spec.name,
-                    p.name
-                )
-            })?;
-            out.insert(p.name.to_string(), v);
+        for p in spec.declared_params() {
+            out.insert(p.name.to_string(), p.default);
         }
         for (k, v) in &self.params {
             if !out.contains_key(k) {
-                let known: Vec<&str> = spec.params.iter().map(|p| p.name).collect();
+                let known: Vec<&str> = spec.declared_params().iter().map(|p| p.name).collect();
                 bail!(
                     "params.{}.{k} is not a parameter of stage `{}` (its parameters: {})",
                     spec.name,
@@ -134,7 +128,9 @@ impl Node {
             }
             out.insert(k.clone(), v.clone());
         }
-        Ok(serde_json::Value::Object(out))
+        let v = serde_json::Value::Object(out);
+        spec.check_params(&v)?;
+        Ok(v)
     }
 }
 

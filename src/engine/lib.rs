@@ -19,6 +19,7 @@ pub mod graph;
 pub mod hash;
 mod key;
 pub mod lock;
+pub mod params;
 pub mod progress;
 pub mod run;
 pub mod stage;
@@ -27,8 +28,9 @@ pub mod store;
 
 pub use graph::{Binding, Graph, Node, Source};
 pub use hash::Hash;
+pub use params::{Field, NoParams, ParamSet, ParamSpec, Params, Range};
 pub use progress::Reporter;
 pub use run::{Engine, NodeStatus, RunOptions, RunSummary};
-pub use stage::{Context, InputSpec, Item, OutputKind, OutputSpec, ParamSpec, Stage, StageSpec};
+pub use stage::{Context, InputSpec, Item, OutputKind, OutputSpec, Stage, StageSpec};
 pub use status::{Staleness, explain, status};
 pub use store::Store;

@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use jawkit_table::Batch as RecordBatch;
-use serde::de::DeserializeOwned;
 
 use crate::hash::{Hash, KeyHasher};
+use crate::params::{ParamSet, ParamSpec, Params};
 use crate::progress::Bar;
 use crate::run::Engine;
 use crate::store::{Artefact, TreeWriter};
@@ -31,8 +31,9 @@ pub struct StageSpec {
     pub doc: &'static str,
     /// Inputs the stage reads.
     pub inputs: &'static [InputSpec],
-    /// Parameters with defaults.
-    pub params: &'static [ParamSpec],
+    /// The typed parameters: declarations (with defaults and ranges) and their check, made
+    /// from the stage's parameter struct by [`Params::of`].
+    pub params: Params,
     /// Outputs it writes.
     pub outputs: &'static [OutputSpec],
 }
@@ -48,15 +49,17 @@ pub struct InputSpec {
     pub optional: bool,
 }
 
-/// A declared parameter.
-#[derive(Debug)]
-pub struct ParamSpec {
-    /// Name, set in workflow.yaml as `params.<stage>.<name>`.
-    pub name: &'static str,
-    /// Default as a JSON literal.
-    pub default: &'static str,
-    /// What it means, with units.
-    pub doc: &'static str,
+impl StageSpec {
+    /// The declared parameters (name, default, doc, range), in declaration order.
+    pub fn declared_params(&self) -> Vec<ParamSpec> {
+        (self.params.declared)()
+    }
+
+    /// Checks resolved parameters; the error names `params.<stage>.<key>` and the range.
+    pub fn check_params(&self, v: &serde_json::Value) -> Result<()> {
+        (self.params.validate)(v)
+            .map_err(|e| anyhow!("params.{}.{e}; fix it in workflow.yaml", self.name))
+    }
 }
 
 /// What kind of artefact an output is.
@@ -126,24 +129,19 @@ impl<'a> Context<'a> {
         &self.node_id
     }
 
-    /// A parameter, deserialised; the error names `params.<stage>.<name>`.
-    pub fn param<T: DeserializeOwned>(&self, name: &str) -> Result<T> {
-        let v = self.params.get(name).ok_or_else(|| {
+    /// The parameters as the stage's typed struct (checked when the workflow was loaded).
+    pub fn params<P: ParamSet>(&self) -> Result<P> {
+        crate::params::parse(&self.params).map_err(|e| {
             anyhow!(
-                "stage `{}` reads undeclared parameter `{name}`",
-                self.spec.name
-            )
-        })?;
-        serde_json::from_value(v.clone()).map_err(|e| {
-            anyhow!(
-                "params.{}.{name} = {v}: {e}; fix it in workflow.yaml",
-                self.spec.name
+                "stage `{}`: parameters {}: {e}",
+                self.spec.name,
+                self.params
             )
         })
     }
 
-    /// All parameters as JSON.
-    pub fn params(&self) -> &serde_json::Value {
+    /// All parameters as JSON (defaults merged with the user's values).
+    pub fn params_json(&self) -> &serde_json::Value {
         &self.params
     }
 
@@ -192,6 +190,14 @@ impl<'a> Context<'a> {
             (None, true) => self.engine.store.tree_manifest(&i.content_hash),
             (None, false) => self.engine.store.external_tree(&i.path),
         }
+    }
+
+    /// Reads an optional table input: None when it is not bound.
+    pub fn read_optional_table(&self, name: &str) -> Result<Option<RecordBatch>> {
+        if !self.has_input(name) {
+            return Ok(None);
+        }
+        self.read_table(name).map(Some)
     }
 
     /// Reads a table input.

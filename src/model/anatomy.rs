@@ -104,6 +104,19 @@ pub fn mode_gaps(path: &[Xi], condyles: &Condyles, eminence: &SampledEminence) -
         .collect()
 }
 
+/// The incisal point in the lower-teeth frame: the landmark where it is known, else the
+/// mesh's most anterior vertex (lowest y; anterior is −y), else the origin for an empty mesh.
+pub fn incisal_point(mesh: &[DVec3], landmark: Option<[f64; 3]>) -> DVec3 {
+    match landmark {
+        Some(l) => DVec3::from_array(l),
+        None => mesh
+            .iter()
+            .copied()
+            .min_by(|a, b| a.y.total_cmp(&b.y))
+            .unwrap_or(DVec3::ZERO),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,5 +141,20 @@ mod tests {
         let s = GapStats::of(&[1.0, -3.0, 0.5]);
         assert_eq!((s.max_abs, s.max_above, s.max_below), (3.0, 1.0, 3.0));
         assert!((s.mean_abs - 1.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn incisal_point_is_the_landmark_else_the_most_anterior_vertex() {
+        let mesh = [
+            DVec3::new(0.0, 5.0, 0.0),
+            DVec3::new(1.0, -40.0, 2.0),
+            DVec3::new(2.0, -3.0, 0.0),
+        ];
+        assert_eq!(incisal_point(&mesh, None), DVec3::new(1.0, -40.0, 2.0));
+        assert_eq!(
+            incisal_point(&mesh, Some([0.5, -41.0, 1.0])),
+            DVec3::new(0.5, -41.0, 1.0)
+        );
+        assert_eq!(incisal_point(&[], None), DVec3::ZERO);
     }
 }

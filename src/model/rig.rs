@@ -500,6 +500,33 @@ impl RefinedRig {
     }
 }
 
+/// The number of NLPCA components the rig is reduced from (the paper's five: opening, two
+/// lateral, two protrusive).
+pub const RIG_K: usize = 5;
+
+/// Which seed's rig is kept: the one whose Eq. 5 rig reconstructs the captured poses best
+/// (lowest mean of the mandible-vertex metric over `data`; the first on a tie). Not the NLPCA's
+/// lowest objective: that objective cannot see whether the five components add up as Eq. 5
+/// assumes, and after long trainings the lowest objective can come with the worst rig.
+/// None when there are no rigs.
+pub fn kept_rig(rigs: &[&Rig], data: &[Xi], points: &[DVec3]) -> Option<usize> {
+    let recs: Vec<Vec<Xi>> = rigs
+        .iter()
+        .map(|r| data.iter().map(|x| r.decode(r.encode(x))).collect())
+        .collect();
+    lowest_mean_error(&recs, data, points)
+}
+
+/// The index of the reconstruction of `data` with the lowest mean pose error over `points`
+/// (the first on a tie); None when there are none.
+pub fn lowest_mean_error(recs: &[Vec<Xi>], data: &[Xi], points: &[DVec3]) -> Option<usize> {
+    let fit: Vec<f64> = recs
+        .iter()
+        .map(|rec| crate::Stats::of(&crate::metric::pose_errors(points, data, rec)).mean)
+        .collect();
+    (0..recs.len()).min_by(|&a, &b| fit[a].total_cmp(&fit[b]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -629,5 +656,24 @@ mod tests {
         let back = RefinedRig::from_params(&refined.to_params()).unwrap();
         let d = refined.encode(&data[0]);
         assert_eq!(back.decode(d), refined.decode(d));
+    }
+
+    #[test]
+    fn the_kept_reconstruction_has_the_lowest_mean_error_first_on_ties() {
+        let data = testutil::jaw_poses(30, 2);
+        let pts = testutil::mandible_points();
+        let shift = |d: f64| -> Vec<Xi> {
+            data.iter()
+                .map(|x| {
+                    let mut y = *x;
+                    y[3] += d;
+                    y
+                })
+                .collect()
+        };
+        let recs = vec![shift(0.5), shift(0.1), shift(0.1), shift(2.0)];
+        assert_eq!(lowest_mean_error(&recs, &data, &pts), Some(1));
+        assert_eq!(lowest_mean_error(&[], &data, &pts), None);
+        assert_eq!(kept_rig(&[], &data, &pts), None);
     }
 }

@@ -162,6 +162,46 @@ impl Plan {
         configs
     }
 
+    /// The NLPCA-1 of one passage (e.g. the opening passage of a synthetic actor, for the
+    /// comparison with PCA-1 in Fig. 5): one training per seed of the plan with the chosen ν,
+    /// the lowest objective kept (as for every k). None when the passage has fewer than three
+    /// poses, too few to fit a curve.
+    pub fn train_passage(&self, passage: &[Xi], nu: f64) -> Result<Option<Vec<Trained>>> {
+        if passage.len() < 3 {
+            return Ok(None);
+        }
+        let configs: Vec<NlpcaConfig> = self
+            .seeds
+            .iter()
+            .map(|&seed| self.config(1, seed, nu))
+            .collect();
+        let mut trained: Vec<Trained> = Nlpca::train_all(passage, &configs)
+            .into_iter()
+            .zip(&configs)
+            .map(|(m, c)| {
+                m.map(|model| Trained {
+                    k: 1,
+                    seed: c.seed,
+                    nu,
+                    kept: false,
+                    model,
+                })
+                .map_err(|e| anyhow!("NLPCA-1 of the passage, seed {}: {e}", c.seed))
+            })
+            .collect::<Result<_>>()?;
+        let best = (0..trained.len())
+            .min_by(|&a, &b| {
+                trained[a]
+                    .model
+                    .report
+                    .objective
+                    .total_cmp(&trained[b].model.report.objective)
+            })
+            .ok_or_else(|| anyhow!("the plan has no seeds"))?;
+        trained[best].kept = true;
+        Ok(Some(trained))
+    }
+
     /// [`Plan::run`], calling `done` after each of the [`Plan::trainings`] trainings (from the
     /// worker threads, in no fixed order: for a progress bar).
     pub fn run_with_progress(
@@ -316,5 +356,32 @@ mod tests {
         for (x, y) in a.models.iter().zip(&b.models) {
             assert_eq!(x.model.to_params(), y.model.to_params());
         }
+    }
+
+    #[test]
+    fn a_passage_keeps_its_lowest_objective_seed() {
+        let data = testutil::jaw_poses(60, 4);
+        let plan = Plan {
+            max_k: 1,
+            select_k: 1,
+            seeds: vec![1, 2, 3],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-3],
+            holdout_every: 5,
+            iterations: 30,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: None,
+        };
+        let t = plan.train_passage(&data[..30], 1e-3).unwrap().unwrap();
+        assert_eq!(t.len(), 3);
+        assert!(t.iter().all(|m| m.k == 1 && m.nu == 1e-3));
+        let kept: Vec<&Trained> = t.iter().filter(|m| m.kept).collect();
+        assert_eq!(kept.len(), 1);
+        let low = t
+            .iter()
+            .map(|m| m.model.report.objective)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(kept[0].model.report.objective, low);
+        assert!(plan.train_passage(&data[..2], 1e-3).unwrap().is_none());
     }
 }

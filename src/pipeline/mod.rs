@@ -42,6 +42,16 @@ pub fn build(wf: &Workflow) -> Result<Graph> {
     Ok(g)
 }
 
+/// Resolves and checks every node's parameters against its stage's parameter struct, so that
+/// an unknown name, a wrong type or an out-of-range value is refused before any stage runs.
+pub fn check_params(wf: &Workflow, g: &Graph) -> Result<()> {
+    for n in g.nodes() {
+        n.resolved_params()
+            .map_err(|e| anyhow::anyhow!("{}: node `{}`: {e:#}", wf.path.display(), n.id))?;
+    }
+    Ok(())
+}
+
 /// Makes nodes with the workflow's parameters.
 pub struct Builder<'a> {
     wf: &'a Workflow,

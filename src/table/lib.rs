@@ -259,6 +259,54 @@ pub fn require_column(batch: &RecordBatch, name: &str, dt: &DataType) -> Result<
     Ok(())
 }
 
+/// The first `rows` rows of a table as tab-separated text with a header line: floats with six
+/// decimals, strings cut to 40 characters, other columns as their size in bytes per row (for
+/// `jawkit show`).
+pub fn to_text(batch: &RecordBatch, rows: usize) -> String {
+    let t = batch.slice(0, rows.min(batch.num_rows()));
+    let mut out = String::new();
+    let names: Vec<String> = t
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect();
+    out.push_str(&names.join("\t"));
+    out.push('\n');
+    for r in 0..t.num_rows() {
+        let cells: Vec<String> = t.columns().iter().map(|c| cell_text(c, r)).collect();
+        out.push_str(&cells.join("\t"));
+        out.push('\n');
+    }
+    out
+}
+
+/// One cell of [`to_text`].
+fn cell_text(c: &ArrayRef, r: usize) -> String {
+    let any = c.as_any();
+    if let Some(a) = any.downcast_ref::<Float64Array>() {
+        format!("{:.6}", a.value(r))
+    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
+        a.value(r).to_string()
+    } else if let Some(a) = any.downcast_ref::<UInt32Array>() {
+        a.value(r).to_string()
+    } else if let Some(a) = any.downcast_ref::<BooleanArray>() {
+        a.value(r).to_string()
+    } else if let Some(a) = any.downcast_ref::<StringArray>() {
+        let v = a.value(r);
+        if v.len() > 40 {
+            format!(
+                "{}…",
+                &v[..v.char_indices().nth(40).map_or(v.len(), |x| x.0)]
+            )
+        } else {
+            v.to_string()
+        }
+    } else {
+        format!("<{} bytes>", c.get_array_memory_size() / c.len().max(1))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,5 +368,21 @@ mod tests {
         assert_eq!(read_parquet(&p).unwrap().num_rows(), 3);
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
         assert_eq!(names.len(), 1);
+    }
+
+    #[test]
+    fn to_text_prints_a_header_and_the_first_rows() {
+        let t = TableBuilder::new()
+            .i64("frame", vec![1, 2, 3])
+            .f64("x", vec![0.5, 1.0, 2.0])
+            .str("name", &["a", &"b".repeat(50), "c"])
+            .build()
+            .unwrap();
+        let text = to_text(&t, 2);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "frame\tx\tname");
+        assert_eq!(lines[1], "1\t0.500000\ta");
+        assert_eq!(lines[2], format!("2\t1.000000\t{}…", "b".repeat(40)));
+        assert_eq!(lines.len(), 3);
     }
 }

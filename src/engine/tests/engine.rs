@@ -7,6 +7,40 @@ use anyhow::Result;
 use jawkit_engine::*;
 use jawkit_table::{TableBuilder, col_f64};
 
+/// The parameters of `source`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct SourceParams {
+    value: f64,
+}
+impl Default for SourceParams {
+    fn default() -> Self {
+        SourceParams { value: 1.0 }
+    }
+}
+impl ParamSet for SourceParams {
+    fn fields() -> Vec<Field> {
+        vec![Field::new("value", Range::Any, "the number")]
+    }
+}
+
+/// The parameters of `items`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ItemsParams {
+    n: usize,
+}
+impl Default for ItemsParams {
+    fn default() -> Self {
+        ItemsParams { n: 8 }
+    }
+}
+impl ParamSet for ItemsParams {
+    fn fields() -> Vec<Field> {
+        vec![Field::new("n", Range::at_least(1.0), "how many items")]
+    }
+}
+
 /// Writes `[x]` where x is the parameter `value`.
 struct Source_;
 static SOURCE: StageSpec = StageSpec {
@@ -14,11 +48,7 @@ static SOURCE: StageSpec = StageSpec {
     version: 1,
     doc: "emits a number",
     inputs: &[],
-    params: &[ParamSpec {
-        name: "value",
-        default: "1.0",
-        doc: "the number",
-    }],
+    params: Params::of::<SourceParams>(),
     outputs: &[OutputSpec {
         name: "x",
         kind: OutputKind::Table,
@@ -30,7 +60,7 @@ impl Stage for Source_ {
         &SOURCE
     }
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let v: f64 = cx.param("value")?;
+        let v = cx.params::<SourceParams>()?.value;
         cx.write_table("x", &TableBuilder::new().f64("x", vec![v]).build()?)
     }
 }
@@ -46,7 +76,7 @@ static ROUND: StageSpec = StageSpec {
         doc: "a number",
         optional: false,
     }],
-    params: &[],
+    params: Params::NONE,
     outputs: &[OutputSpec {
         name: "y",
         kind: OutputKind::Table,
@@ -75,11 +105,7 @@ static ITEMS: StageSpec = StageSpec {
         doc: "a number",
         optional: false,
     }],
-    params: &[ParamSpec {
-        name: "n",
-        default: "8",
-        doc: "how many items",
-    }],
+    params: Params::of::<ItemsParams>(),
     outputs: &[OutputSpec {
         name: "z",
         kind: OutputKind::Table,
@@ -91,7 +117,7 @@ impl Stage for Items {
         &ITEMS
     }
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let n: usize = cx.param("n")?;
+        let n = cx.params::<ItemsParams>()?.n;
         let y = col_f64(&cx.read_table("y")?, "y")?[0];
         let yh = cx.input_hash("y")?;
         let items: Vec<Item> = (0..n)
@@ -269,7 +295,7 @@ fn failed_item_keeps_finished_items() {
         version: 1,
         doc: "fails on item 3 the first time",
         inputs: &[],
-        params: &[],
+        params: Params::NONE,
         outputs: &[OutputSpec {
             name: "z",
             kind: OutputKind::Table,

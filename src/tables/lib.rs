@@ -1,0 +1,29 @@
+//! The pipeline's tables. Each module owns one table (or one family of tables written by the
+//! same stage): its schema, its writer and its reader, so that a stage reads and writes typed
+//! rows and no stage needs another stage's code to read what that stage wrote.
+//!
+//! | module | table(s) | written by | read by |
+//! |---|---|---|---|
+//! | [`meshes`] | `meshes` | capture, import | nlpca, reduction, evaluation |
+//! | [`truth`] | `truth` | capture | calibration, synchronisation, nlpca, reduction, evaluation |
+//! | [`relative`] | `relative`, and world poses (`truth_poses`, `tracking.poses`) read as relative | relative, import | log, evaluation |
+//! | [`se3`] | `se3` | log | pca, nlpca, reduction, evaluation |
+//! | [`pca`] | `pca` | pca | evaluation, report |
+//! | [`models`] | `models`, `nu_selection` | nlpca | reduction, evaluation, report |
+//! | [`rig`] | `rig`, `params` | reduction | bounds, evaluation, report |
+//! | [`bounds`] | `bounds` | bounds | evaluation, report |
+//! | [`evaluation`] | `errors`, `synthesis`, `paths`, `metrics` | evaluation | report, compare |
+//! | [`vs_truth`] | `calibration.vs_truth`, `synchronisation.vs_truth` | calibration, synchronisation | report |
+
+pub mod bounds;
+pub mod evaluation;
+pub mod meshes;
+pub mod models;
+pub mod pca;
+pub mod relative;
+pub mod rig;
+pub mod se3;
+pub mod truth;
+pub mod vs_truth;
+
+pub use jawkit_table::Batch;
