@@ -152,9 +152,14 @@ impl Stage for Calibration {
                     );
                 }
             }
-            let rig =
-                jawkit_calib::calibrate_rig(&views, &cfg.cameras[0], cols, rows, cfg.board.square)
-                    .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
+            let rig = jawkit_calib::calibrate_camera_set(
+                &views,
+                &cfg.cameras[0],
+                cols,
+                rows,
+                cfg.board.square,
+            )
+            .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
             if !rig.seen_by_one_camera.is_empty() {
                 // One line, not one per shot: close-ups that one camera sees whole are normal;
                 // why the other cameras missed the board is in the `views` table.

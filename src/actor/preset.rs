@@ -9,21 +9,26 @@ use crate::anatomy::TeethSource;
 use crate::joint::{EminenceShape, JointParams};
 use crate::motion::MotionParams;
 
-/// Noise amounts the image formation (jawkit-sim) applies for this actor.
+/// Noise amounts the image formation (jawkit-sim) applies for this actor. The simulator
+/// scales the pixel amounts with the image width (they are given at 1920 px).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NoiseLevels {
-    /// Standard deviation of the mask boundary jitter (pixels at 1920 px image width; the sim
-    /// scales it with the image width).
+    /// Amplitude of the smooth, wavy displacement of the mask boundary (pixels at 1920 px
+    /// image width; at least 1 px after scaling).
     pub mask_boundary_px: f64,
     /// Probability that a mask has a segmentation error (a blob added or cut away), per mask.
     pub segmentation_error_rate: f64,
-    /// Probability that a mask is missing (not segmented), per camera and frame.
+    /// Probability that a camera frame was not segmented (both its mask files missing), per
+    /// camera and frame; the init frame is always segmented.
     pub missing_mask_rate: f64,
-    /// How much lips and tongue cover the teeth, 0 (never) to 1 (heavily, often over the BOI).
+    /// How much lips and tongue cover the teeth: 0 (lips held well apart) to 1 (often over the
+    /// incisal edges and the boundary of interest).
     pub occlusion: f64,
-    /// Standard deviation of the init.yaml click positions (pixels at 1920 px width).
+    /// Standard deviation of the init.yaml click positions (pixels at 1920 px width; at least
+    /// 0.75 px after scaling).
     pub click_noise_px: f64,
-    /// Standard deviation of the sensor noise (grey levels of 255).
+    /// Standard deviation of the sensor noise (grey levels of 255; calibration views get 0.6
+    /// of it).
     pub sensor_noise: f64,
 }
 

@@ -10,7 +10,7 @@
 //! pulls in a sparse-matrix stack (faer) that costs more build time than this whole crate. Here
 //! the normal equations `JᵀJ` are accumulated block by block straight from the 2x21 local
 //! Jacobians (no Jacobian matrix is ever stored) and solved densely with nalgebra's Cholesky:
-//! for 13 views that is an 87x87 system, a few microseconds, and a 3-camera rig with 40 shots is
+//! for 13 views that is an 87x87 system, a few microseconds, and a set of 3 cameras with 40 shots is
 //! still only ~270 parameters. The same accumulation gives `(JᵀJ)⁻¹` for the standard deviations.
 //!
 //! Poses are updated on the manifold by left perturbation: `x ↦ exp(δω) x + δv`, so the
@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 
 /// One camera's view of one board placement (shot).
 #[derive(Clone, Debug)]
-pub(crate) struct Observation {
+pub struct Observation {
     /// Camera index.
     pub cam: usize,
     /// Board placement (shot) index.
@@ -34,7 +34,7 @@ pub(crate) struct Observation {
 
 /// Everything the solver changes.
 #[derive(Clone, Debug)]
-pub(crate) struct State {
+pub struct State {
     /// Per camera.
     pub intr: Vec<Intrinsics>,
     /// `T_cam_from_world` per camera; camera 0 is held at the identity.
@@ -45,7 +45,7 @@ pub(crate) struct State {
 
 /// What the solver reports.
 #[derive(Clone, Debug)]
-pub(crate) struct Solution {
+pub struct Solution {
     /// Residual sum of squares, px².
     pub rss: f64,
     /// Number of residual pairs (points).
@@ -92,7 +92,7 @@ fn skew_neg(x: DVec3) -> DMat3 {
 }
 
 /// Residuals of every observation (predicted − measured), in observation then point order.
-pub(crate) fn residuals(object: &[DVec3], obs: &[Observation], st: &State) -> Vec<[f64; 2]> {
+pub fn residuals(object: &[DVec3], obs: &[Observation], st: &State) -> Vec<[f64; 2]> {
     let mut out = Vec::new();
     for o in obs {
         for (xb, m) in object.iter().zip(&o.pts) {
@@ -232,7 +232,7 @@ fn apply(st: &State, delta: &DVector<f64>, lay: &Layout) -> State {
 }
 
 /// Minimises the reprojection error over `st` (in place). With `fix_intrinsics` only poses move.
-pub(crate) fn solve(
+pub fn solve(
     object: &[DVec3],
     obs: &[Observation],
     st: &mut State,
@@ -244,7 +244,7 @@ pub(crate) fn solve(
 
 /// [`solve`] with a choice of intrinsics held fixed: `fixed[i]` holds parameter `i`
 /// (fx, fy, cx, cy, k1, k2, p1, p2, k3) of every camera at its value in `st`.
-pub(crate) fn solve_masked(
+pub fn solve_masked(
     object: &[DVec3],
     obs: &[Observation],
     st: &mut State,
@@ -346,9 +346,9 @@ pub(crate) fn solve_masked(
 mod tests {
     use super::*;
 
-    /// A synthetic two-camera rig: the solver must recover it from perturbed starts, and the
+    /// A synthetic pair of cameras: the solver must recover it from perturbed starts, and the
     /// analytic normal equations must match finite differences of the RSS.
-    fn rig() -> (Vec<DVec3>, Vec<Observation>, State) {
+    fn camera_pair() -> (Vec<DVec3>, Vec<Observation>, State) {
         let object: Vec<DVec3> = (0..6)
             .flat_map(|j| (0..9).map(move |i| DVec3::new(i as f64 * 20.0, j as f64 * 20.0, 0.0)))
             .collect();
@@ -409,7 +409,7 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let (object, obs, mut st) = rig();
+        let (object, obs, mut st) = camera_pair();
         st.intr[0].fx += 3.0;
         st.intr[1].dist[0] += 0.01;
         st.board[2].translation.x += 1.0;
@@ -448,8 +448,8 @@ mod tests {
     }
 
     #[test]
-    fn recovers_a_rig_from_a_perturbed_start() {
-        let (object, obs, truth) = rig();
+    fn recovers_a_camera_pair_from_a_perturbed_start() {
+        let (object, obs, truth) = camera_pair();
         let mut st = truth.clone();
         st.intr[0] = Intrinsics {
             fx: 780.0,
@@ -493,7 +493,7 @@ mod tests {
 
     #[test]
     fn masked_parameters_stay_and_the_rest_converge() {
-        let (object, obs, truth) = rig();
+        let (object, obs, truth) = camera_pair();
         let mut st = truth.clone();
         st.intr[0].fx += 4.0;
         st.intr[1].dist[0] += 0.01;

@@ -9,8 +9,8 @@
 //! by a single camera stay in the adjustment (they constrain that camera's intrinsics) and are
 //! listed so the user knows they did not help the extrinsics.
 
-use crate::bundle::{Observation, State, solve};
-use crate::intrinsics::{calibrate_single, per_view_rms};
+use crate::bundle::{Observation, Solution, State, solve};
+use crate::intrinsics::{Single, calibrate_single, per_view_rms};
 use crate::{
     CalibError, CalibrationResult, CornerError, MIN_VIEWS, RejectedView, board_points, check_sizes,
     detect_all, read_gray, too_few,
@@ -23,9 +23,9 @@ use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
-/// One camera of a calibrated rig.
+/// One camera of a calibrated camera set.
 #[derive(Clone, Debug, Serialize)]
-pub struct RigCamera {
+pub struct CalibratedCamera {
     /// Camera name.
     pub name: String,
     /// Intrinsics, distortion and fit of this camera from the joint adjustment.
@@ -45,7 +45,7 @@ pub struct RigCamera {
     pub extrinsic: Pose,
 }
 
-impl RigCamera {
+impl CalibratedCamera {
     /// The camera as jawkit's camera type.
     pub fn to_camera(&self) -> jawkit_geometry::camera::Camera {
         let c = &self.calibration;
@@ -62,15 +62,15 @@ impl RigCamera {
     }
 }
 
-/// A calibrated rig: cameras in the order given (the world camera first).
+/// A calibrated camera set: cameras in the order given (the world camera first).
 #[derive(Clone, Debug, Serialize)]
-pub struct RigResult {
+pub struct CameraSetResult {
     /// The camera whose frame is the world.
     pub world_camera: String,
     /// RMS reprojection error over all cameras' corners, px.
     pub rms: f64,
     /// Cameras, world camera first.
-    pub cameras: Vec<RigCamera>,
+    pub cameras: Vec<CalibratedCamera>,
     /// Shots used (seen by at least one camera).
     pub shots_used: Vec<String>,
     /// Shots whose board only one camera saw: used for that camera's intrinsics only.
@@ -122,7 +122,7 @@ pub struct ShotCorners {
     pub corners: Result<Vec<[f64; 2]>, CornerError>,
 }
 
-/// Corner detections of one camera, ready for [`calibrate_rig_corners`].
+/// Corner detections of one camera, ready for [`calibrate_camera_set_corners`].
 #[derive(Clone, Debug)]
 pub struct CameraViews {
     /// Camera name.
@@ -174,8 +174,8 @@ pub fn calibrate_stereo(
             shots,
         });
     }
-    let rig = calibrate_rig_corners(&cams, cols, rows, square)?;
-    let mut it = rig.cameras.into_iter();
+    let set = calibrate_camera_set_corners(&cams, cols, rows, square)?;
+    let mut it = set.cameras.into_iter();
     let (a, b) = (
         it.next().expect("two cameras"),
         it.next().expect("two cameras"),
@@ -186,26 +186,26 @@ pub fn calibrate_stereo(
         t: rel.translation.to_array(),
         baseline: rel.translation.length(),
         rotation_deg: rel.rotation.angle_between(DQuat::IDENTITY).to_degrees(),
-        rms: rig.rms,
+        rms: set.rms,
     };
     Ok(StereoResult {
         first: a.calibration,
         second: b.calibration,
         stereo,
-        seen_by_one_camera: rig.seen_by_one_camera,
+        seen_by_one_camera: set.seen_by_one_camera,
     })
 }
 
-/// Calibrates a rig from images: per camera, `(shot, image)`; shots with the same name are
+/// Calibrates a set of cameras from images: per camera, `(shot, image)`; shots with the same name are
 /// the same board placement. `world_camera` names the camera whose frame is the world; the
 /// other cameras follow in map order.
-pub fn calibrate_rig(
+pub fn calibrate_camera_set(
     views: &BTreeMap<String, Vec<(String, GrayImage)>>,
     world_camera: &str,
     cols: u32,
     rows: u32,
     square: f64,
-) -> Result<RigResult, CalibError> {
+) -> Result<CameraSetResult, CalibError> {
     if !views.contains_key(world_camera) {
         return Err(CalibError::Input(format!(
             "world camera {world_camera} has no calibration views (cameras: {})",
@@ -243,7 +243,7 @@ pub fn calibrate_rig(
             shots,
         });
     }
-    calibrate_rig_corners(&cams, cols, rows, square)
+    calibrate_camera_set_corners(&cams, cols, rows, square)
 }
 
 fn rows_of(p: &Pose) -> [[f64; 3]; 3] {
@@ -272,62 +272,20 @@ fn mean_pose(ps: &[Pose]) -> Pose {
     Pose::new(q.normalize(), t / ps.len() as f64)
 }
 
-/// Calibrates a rig from detected corners; the first camera is the world.
-pub fn calibrate_rig_corners(
+/// Calibrates a set of cameras from detected corners; the first camera is the world.
+pub fn calibrate_camera_set_corners(
     cams: &[CameraViews],
     cols: u32,
     rows: u32,
     square: f64,
-) -> Result<RigResult, CalibError> {
+) -> Result<CameraSetResult, CalibError> {
     if cams.is_empty() {
         return Err(CalibError::Input("no cameras given".into()));
     }
     let object = board_points(cols, rows, square);
-    // Accepted views per camera.
-    struct Accepted {
-        shots: Vec<String>,
-        labels: Vec<String>,
-        corners: Vec<Vec<[f64; 2]>>,
-        rejected: Vec<RejectedView>,
-    }
-    let mut acc = Vec::new();
-    for cam in cams {
-        let mut a = Accepted {
-            shots: vec![],
-            labels: vec![],
-            corners: vec![],
-            rejected: vec![],
-        };
-        for ShotCorners {
-            shot,
-            label,
-            corners,
-        } in &cam.shots
-        {
-            match corners {
-                Ok(c) => {
-                    a.shots.push(shot.clone());
-                    a.labels.push(label.clone());
-                    a.corners.push(c.clone());
-                }
-                Err(e) => a.rejected.push(RejectedView {
-                    view: label.clone(),
-                    reason: e.to_string(),
-                }),
-            }
-        }
-        if a.corners.len() < MIN_VIEWS {
-            return Err(too_few(
-                &format!("camera {}", cam.name),
-                a.corners.len(),
-                cam.shots.len(),
-                &a.rejected,
-            ));
-        }
-        acc.push(a);
-    }
+    let acc = cams.iter().map(accepted).collect::<Result<Vec<_>, _>>()?;
     // Each camera alone.
-    let singles: Vec<_> = cams
+    let singles: Vec<Single> = cams
         .par_iter()
         .zip(acc.par_iter())
         .map(|(cam, a)| {
@@ -338,34 +296,132 @@ pub fn calibrate_rig_corners(
             })
         })
         .collect::<Result<_, _>>()?;
-    // Shots.
-    let shot_names: Vec<String> = acc
-        .iter()
-        .flat_map(|a| a.shots.iter().cloned())
-        .collect::<BTreeSet<_>>()
-        .into_iter()
-        .collect();
-    let shot_index: BTreeMap<&str, usize> = shot_names
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.as_str(), i))
-        .collect();
-    let seen_by: Vec<Vec<usize>> = shot_names
-        .iter()
-        .map(|s| {
-            (0..cams.len())
-                .filter(|&c| acc[c].shots.iter().any(|x| x == s))
-                .collect()
-        })
-        .collect();
+    let shots = Shots::of(&acc);
     let pose_of = |c: usize, s: usize| -> Option<Pose> {
         acc[c]
             .shots
             .iter()
-            .position(|x| *x == shot_names[s])
+            .position(|x| *x == shots.names[s])
             .map(|i| singles[c].poses[i])
     };
-    // Place the cameras.
+    let cam_pose = place_cameras(cams, &shots, &pose_of)?;
+    // Board poses in the world from the first camera that saw each shot.
+    let board: Vec<Pose> = shots
+        .seen_by
+        .iter()
+        .enumerate()
+        .map(|(s, by)| cam_pose[by[0]].inverse() * pose_of(by[0], s).unwrap())
+        .collect();
+    let obs = observations(&acc, &shots);
+    let mut st = State {
+        intr: singles.iter().map(|s| s.intr).collect(),
+        cam_pose,
+        board,
+    };
+    let sol = solve(&object, &obs, &mut st, false, 200);
+    let view_rms = per_view_rms(&object, &obs, &st);
+    Ok(CameraSetResult {
+        world_camera: cams[0].name.clone(),
+        rms: (sol.rss / sol.n_points.max(1) as f64).sqrt(),
+        cameras: calibrated_cameras(cams, &acc, &st, &sol, &view_rms, object.len()),
+        seen_by_one_camera: seen_by_one_camera(cams, &acc, &shots),
+        shots_used: shots.names,
+        iterations: sol.iterations,
+    })
+}
+
+/// One camera's accepted views (in input order) and its rejected ones.
+struct Accepted {
+    shots: Vec<String>,
+    labels: Vec<String>,
+    corners: Vec<Vec<[f64; 2]>>,
+    rejected: Vec<RejectedView>,
+}
+
+/// Splits a camera's views into accepted and rejected; fewer than [`MIN_VIEWS`] accepted is
+/// an error that lists the reasons.
+fn accepted(cam: &CameraViews) -> Result<Accepted, CalibError> {
+    let mut a = Accepted {
+        shots: vec![],
+        labels: vec![],
+        corners: vec![],
+        rejected: vec![],
+    };
+    for ShotCorners {
+        shot,
+        label,
+        corners,
+    } in &cam.shots
+    {
+        match corners {
+            Ok(c) => {
+                a.shots.push(shot.clone());
+                a.labels.push(label.clone());
+                a.corners.push(c.clone());
+            }
+            Err(e) => a.rejected.push(RejectedView {
+                view: label.clone(),
+                reason: e.to_string(),
+            }),
+        }
+    }
+    if a.corners.len() < MIN_VIEWS {
+        return Err(too_few(
+            &format!("camera {}", cam.name),
+            a.corners.len(),
+            cam.shots.len(),
+            &a.rejected,
+        ));
+    }
+    Ok(a)
+}
+
+/// The shots that some camera accepted, in name order, and which cameras accepted each.
+struct Shots {
+    names: Vec<String>,
+    index: BTreeMap<String, usize>,
+    seen_by: Vec<Vec<usize>>,
+}
+
+impl Shots {
+    fn of(acc: &[Accepted]) -> Shots {
+        let names: Vec<String> = acc
+            .iter()
+            .flat_map(|a| a.shots.iter().cloned())
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let index = names
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.clone(), i))
+            .collect();
+        let seen_by = names
+            .iter()
+            .map(|s| {
+                (0..acc.len())
+                    .filter(|&c| acc[c].shots.iter().any(|x| x == s))
+                    .collect()
+            })
+            .collect();
+        Shots {
+            names,
+            index,
+            seen_by,
+        }
+    }
+}
+
+/// T_cam_from_world of every camera: the world camera at the identity, then, round after
+/// round, each camera that shares shots with placed cameras at the mean of
+/// `T_cam_from_board · T_world_from_board` over those shots. A camera that is never linked is
+/// an error naming the shots it saw alone. `pose_of(c, s)` is camera c's T_cam_from_board of
+/// shot s from its own calibration.
+fn place_cameras(
+    cams: &[CameraViews],
+    shots: &Shots,
+    pose_of: &dyn Fn(usize, usize) -> Option<Pose>,
+) -> Result<Vec<Pose>, CalibError> {
     let mut cam_pose: Vec<Option<Pose>> = vec![None; cams.len()];
     cam_pose[0] = Some(Pose::IDENTITY);
     loop {
@@ -375,7 +431,7 @@ pub fn calibrate_rig_corners(
                 continue;
             }
             let mut est = Vec::new();
-            for (s, by) in seen_by.iter().enumerate() {
+            for (s, by) in shots.seen_by.iter().enumerate() {
                 if !by.contains(&c) {
                     continue;
                 }
@@ -394,11 +450,12 @@ pub fn calibrate_rig_corners(
         }
     }
     if let Some(c) = cam_pose.iter().position(|p| p.is_none()) {
-        let alone: Vec<String> = seen_by
+        let alone: Vec<String> = shots
+            .seen_by
             .iter()
             .enumerate()
             .filter(|(_, by)| by.as_slice() == [c])
-            .map(|(s, _)| shot_names[s].clone())
+            .map(|(s, _)| shots.names[s].clone())
             .collect();
         return Err(CalibError::Unlinked {
             camera: cams[c].name.clone(),
@@ -406,82 +463,88 @@ pub fn calibrate_rig_corners(
             alone: alone.join(", "),
         });
     }
-    let cam_pose: Vec<Pose> = cam_pose.into_iter().map(|p| p.unwrap()).collect();
-    // Board poses in the world from the first camera that saw each shot.
-    let board: Vec<Pose> = seen_by
-        .iter()
-        .enumerate()
-        .map(|(s, by)| cam_pose[by[0]].inverse() * pose_of(by[0], s).unwrap())
-        .collect();
+    Ok(cam_pose.into_iter().map(|p| p.unwrap()).collect())
+}
+
+/// The solver's observations: every accepted view, camera by camera in input order.
+fn observations(acc: &[Accepted], shots: &Shots) -> Vec<Observation> {
     let mut obs = Vec::new();
     for (c, a) in acc.iter().enumerate() {
         for (shot, pts) in a.shots.iter().zip(&a.corners) {
             obs.push(Observation {
                 cam: c,
-                board: shot_index[shot.as_str()],
+                board: shots.index[shot],
                 pts: pts.clone(),
             });
         }
     }
-    let mut st = State {
-        intr: singles.iter().map(|s| s.intr).collect(),
-        cam_pose,
-        board,
-    };
-    let sol = solve(&object, &obs, &mut st, false, 200);
-    let view_rms = per_view_rms(&object, &obs, &st);
-    let mut seen_by_one_camera = Vec::new();
-    for (s, by) in seen_by.iter().enumerate() {
-        if by.len() == 1 && cams.len() > 1 {
-            let c = by[0];
-            let others: Vec<String> = (0..cams.len())
-                .filter(|&o| o != c)
-                .map(
-                    |o| match cams[o].shots.iter().find(|x| x.shot == shot_names[s]) {
-                        Some(ShotCorners {
-                            label,
-                            corners: Err(e),
-                            ..
-                        }) => format!("{label}: {e}"),
-                        Some(_) => format!("{}: not used", cams[o].name),
-                        None => format!("{}: no such shot", cams[o].name),
-                    },
-                )
-                .collect();
-            let label = &acc[c].labels[acc[c]
-                .shots
-                .iter()
-                .position(|x| *x == shot_names[s])
-                .unwrap()];
-            seen_by_one_camera.push(RejectedView {
-                view: label.clone(),
-                reason: format!(
-                    "board seen by camera {} only (used for its intrinsics, not for the extrinsics); {}",
-                    cams[c].name,
-                    others.join("; ")
-                ),
-            });
+    obs
+}
+
+/// The shots that only one camera accepted (with more than one camera), each with what the
+/// other cameras made of it.
+fn seen_by_one_camera(cams: &[CameraViews], acc: &[Accepted], shots: &Shots) -> Vec<RejectedView> {
+    let mut out = Vec::new();
+    for (s, by) in shots.seen_by.iter().enumerate() {
+        if by.len() != 1 || cams.len() < 2 {
+            continue;
         }
+        let c = by[0];
+        let name = &shots.names[s];
+        let others: Vec<String> = (0..cams.len())
+            .filter(|&o| o != c)
+            .map(|o| match cams[o].shots.iter().find(|x| x.shot == *name) {
+                Some(ShotCorners {
+                    label,
+                    corners: Err(e),
+                    ..
+                }) => format!("{label}: {e}"),
+                Some(_) => format!("{}: not used", cams[o].name),
+                None => format!("{}: no such shot", cams[o].name),
+            })
+            .collect();
+        let label = &acc[c].labels[acc[c].shots.iter().position(|x| x == name).unwrap()];
+        out.push(RejectedView {
+            view: label.clone(),
+            reason: format!(
+                "board seen by camera {} only (used for its intrinsics, not for the extrinsics); {}",
+                cams[c].name,
+                others.join("; ")
+            ),
+        });
     }
+    out
+}
+
+/// Every camera's result from the joint adjustment: intrinsics with their σ and per-view
+/// fit (`view_rms` in observation order), and the extrinsic with its σ.
+fn calibrated_cameras(
+    cams: &[CameraViews],
+    acc: &[Accepted],
+    st: &State,
+    sol: &Solution,
+    view_rms: &[f64],
+    corners_per_view: usize,
+) -> Vec<CalibratedCamera> {
     let mut cameras = Vec::new();
     let mut at = 0;
     for (c, a) in acc.iter().enumerate() {
         let n = a.corners.len();
         let rms = &view_rms[at..at + n];
         at += n;
-        let rss: f64 = rms.iter().map(|r| r * r * object.len() as f64).sum();
+        let rss: f64 = rms.iter().map(|r| r * r * corners_per_view as f64).sum();
         let fits = a.labels.iter().cloned().zip(rms.iter().copied()).collect();
         let calibration = CalibrationResult::build(
             st.intr[c],
             &sol.intr_std[c],
             rss,
-            n * object.len(),
+            n * corners_per_view,
             cams[c].size,
             fits,
             a.rejected.clone(),
         );
         let s = sol.cam_std[c];
-        cameras.push(RigCamera {
+        cameras.push(CalibratedCamera {
             name: cams[c].name.clone(),
             calibration,
             r: rows_of(&st.cam_pose[c]),
@@ -491,14 +554,7 @@ pub fn calibrate_rig_corners(
             extrinsic: st.cam_pose[c],
         });
     }
-    Ok(RigResult {
-        world_camera: cams[0].name.clone(),
-        rms: (sol.rss / sol.n_points.max(1) as f64).sqrt(),
-        cameras,
-        shots_used: shot_names,
-        seen_by_one_camera,
-        iterations: sol.iterations,
-    })
+    cameras
 }
 
 #[cfg(test)]
@@ -508,7 +564,7 @@ mod tests {
 
     /// Exact corners of 8 board shots seen by three cameras on an arc; `visible(c, s)` says
     /// whether camera c sees shot s. Returns the views and the true intrinsics and poses.
-    fn synthetic_rig(
+    fn synthetic_camera_set(
         visible: impl Fn(usize, usize) -> bool,
     ) -> (Vec<CameraViews>, [crate::Intrinsics; 3], [Pose; 3]) {
         let object = board_points(9, 6, 10.0);
@@ -584,11 +640,12 @@ mod tests {
     }
 
     /// Three cameras on an arc, 8 shots; camera 2 sees only the shots camera 1 sees, so it is
-    /// placed through camera 1. Exact corners: the rig must come back exactly.
+    /// placed through camera 1. Exact corners: the cameras must come back exactly.
     #[test]
-    fn recovers_a_three_camera_rig_through_a_chain() {
-        let (cams, truth_k, truth_pose) = synthetic_rig(|c, s| if c == 0 { s < 5 } else { s >= 3 });
-        let r = calibrate_rig_corners(&cams, 9, 6, 10.0).unwrap();
+    fn recovers_three_cameras_through_a_chain() {
+        let (cams, truth_k, truth_pose) =
+            synthetic_camera_set(|c, s| if c == 0 { s < 5 } else { s >= 3 });
+        let r = calibrate_camera_set_corners(&cams, 9, 6, 10.0).unwrap();
         assert!(r.rms < 1e-6, "rms {}", r.rms);
         assert_eq!(r.shots_used.len(), 8);
         for c in 0..3 {
@@ -616,8 +673,8 @@ mod tests {
     /// shots it saw alone, and what to add.
     #[test]
     fn a_camera_sharing_no_shot_is_named() {
-        let (cams, _, _) = synthetic_rig(|c, s| if c == 2 { s >= 4 } else { s < 4 });
-        let e = calibrate_rig_corners(&cams, 9, 6, 10.0)
+        let (cams, _, _) = synthetic_camera_set(|c, s| if c == 2 { s >= 4 } else { s < 4 });
+        let e = calibrate_camera_set_corners(&cams, 9, 6, 10.0)
             .unwrap_err()
             .to_string();
         assert!(

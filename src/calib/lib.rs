@@ -1,4 +1,4 @@
-//! Checkerboard calibration of one camera, a stereo pair or a multi-camera rig (paper §5).
+//! Checkerboard calibration of one camera, a stereo pair or a set of cameras (paper §5).
 //!
 //! The pipeline is OpenCV's, reimplemented so that results compare one to one with
 //! `findChessboardCorners` + `cornerSubPix` + `calibrateCamera` / `stereoCalibrate`:
@@ -9,7 +9,8 @@
 //! - `extrinsics`: relative camera poses from shots sharing a name, then one bundle adjustment
 //!   over every camera's intrinsics, the camera extrinsics (world = first camera) and the board
 //!   poses;
-//! - `bundle`: the sparse-aware Levenberg–Marquardt solver both use.
+//! - [`bundle`]: the sparse-aware Levenberg–Marquardt solver both use (public for diagnostics
+//!   such as `examples/calib_sim_check.rs`, which holds some intrinsics at the truth).
 //!
 //! Besides OpenCV's outputs, the results carry per-view RMS with outlier views named, the
 //! parameters' standard deviations (`σ² = RSS/(2N − p) · (JᵀJ)⁻¹`), and the views that were
@@ -18,18 +19,16 @@
 
 #![warn(missing_docs)]
 
-mod bundle;
+pub mod bundle;
 pub mod corners;
 mod extrinsics;
 mod intrinsics;
 pub mod model;
-#[cfg(test)]
-mod sim_check;
 
 pub use corners::{CornerError, CornerOptions, find_corners};
 pub use extrinsics::{
-    CameraViews, RigCamera, RigResult, ShotCorners, StereoPose, StereoResult, calibrate_rig,
-    calibrate_rig_corners, calibrate_stereo,
+    CalibratedCamera, CameraSetResult, CameraViews, ShotCorners, StereoPose, StereoResult,
+    calibrate_camera_set, calibrate_camera_set_corners, calibrate_stereo,
 };
 pub use model::Intrinsics;
 
@@ -691,7 +690,7 @@ mod tests {
         let mut views = std::collections::BTreeMap::new();
         views.insert("cam0".to_string(), load("left", "shot"));
         views.insert("cam1".to_string(), load("right", "other"));
-        let e = calibrate_rig(&views, "cam0", 9, 6, 1.0)
+        let e = calibrate_camera_set(&views, "cam0", 9, 6, 1.0)
             .unwrap_err()
             .to_string();
         assert!(

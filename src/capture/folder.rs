@@ -599,7 +599,7 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
     let mut issues = Vec::new();
     let config = read_config(root, &mut issues);
     // Without a usable capture.yaml, still check the camera folders that exist.
-    let cameras: Vec<String> = match &config {
+    let cameras = Cameras(match &config {
         Some(c) => c.cameras.clone(),
         None => list(root, "video", &mut Vec::new())
             .unwrap_or_default()
@@ -607,13 +607,57 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
             .filter(|e| e.is_dir)
             .map(|e| e.name)
             .collect(),
-    };
-    let listed = |name: &str| cameras.iter().any(|c| c == name);
-    let cams_text = format!("[{}]", cameras.join(", "));
+    });
+    let video = scan_video(root, &cameras, &mut issues);
+    let masks = scan_masks(root, &cameras, &video, &mut issues);
+    let (calibration, calibration_cameras) = scan_calibration(root, &cameras, &mut issues);
+    let meshes = scan_meshes(root, &mut issues);
+    if !root.join("init.yaml").is_file() {
+        issues.push(Issue::error(
+            "init.yaml",
+            "missing: first-frame correspondences (>= 4 clicked vertices per jaw) are required",
+        ));
+    }
+    let truth = scan_truth(root, &mut issues);
+    let capture = config.map(|config| Capture {
+        root: root.to_path_buf(),
+        config,
+        video,
+        masks,
+        calibration,
+        calibration_cameras,
+        meshes,
+        init: "init.yaml".into(),
+        truth,
+    });
+    Ok((capture, issues))
+}
 
-    // video/
+/// The cameras the folder is checked against: capture.yaml's, or without one the folders of
+/// `video/`.
+struct Cameras(Vec<String>);
+
+impl Cameras {
+    /// Whether `name` is one of them.
+    fn listed(&self, name: &str) -> bool {
+        self.0.iter().any(|c| c == name)
+    }
+
+    /// `[cam0, cam1, ...]` for messages.
+    fn text(&self) -> String {
+        format!("[{}]", self.0.join(", "))
+    }
+}
+
+/// `video/`: one folder per listed camera with frames numbered from 000000 without gaps.
+fn scan_video(
+    root: &Path,
+    cameras: &Cameras,
+    issues: &mut Vec<Issue>,
+) -> BTreeMap<String, Vec<FrameFile>> {
+    let cams_text = cameras.text();
     let mut video = BTreeMap::new();
-    match list(root, "video", &mut issues) {
+    match list(root, "video", issues) {
         None => issues.push(Issue::error(
             "video",
             "missing: expected video/<cam>/<NNNNNN>.png|jpg for every camera",
@@ -626,7 +670,7 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
                         &rel,
                         "unexpected file: video/ holds one folder per camera",
                     ));
-                } else if !listed(&e.name) {
+                } else if !cameras.listed(&e.name) {
                     issues.push(Issue::error(
                         &rel,
                         format!("camera folder not listed in capture.yaml cameras {cams_text}: add `{}` there or remove the folder", e.name),
@@ -635,9 +679,9 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
             }
         }
     }
-    for cam in &cameras {
+    for cam in &cameras.0 {
         let rel = format!("video/{cam}");
-        let Some(frames) = numbered_files(root, &rel, VIDEO_EXTS, &mut issues) else {
+        let Some(frames) = numbered_files(root, &rel, VIDEO_EXTS, issues) else {
             issues.push(Issue::error(
                 &rel,
                 format!("missing: capture.yaml lists camera `{cam}` but it has no video folder"),
@@ -665,163 +709,228 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
         }
         video.insert(cam.clone(), frames);
     }
+    video
+}
 
-    // masks/
-    let mut masks: BTreeMap<String, BTreeMap<Jaw, Vec<FrameFile>>> = BTreeMap::new();
-    match list(root, "masks", &mut issues) {
-        None => issues.push(Issue::error(
+/// `masks/`: per listed camera the folders upper/ and lower/, a mask per video frame at most.
+fn scan_masks(
+    root: &Path,
+    cameras: &Cameras,
+    video: &BTreeMap<String, Vec<FrameFile>>,
+    issues: &mut Vec<Issue>,
+) -> BTreeMap<String, BTreeMap<Jaw, Vec<FrameFile>>> {
+    let mut masks = BTreeMap::new();
+    let Some(entries) = list(root, "masks", issues) else {
+        issues.push(Issue::error(
             "masks",
             "missing: tracking needs teeth masks masks/<cam>/upper|lower/<NNNNNN>.png",
-        )),
-        Some(entries) => {
-            for e in &entries {
-                let rel = format!("masks/{}", e.name);
-                if !e.is_dir {
-                    issues.push(Issue::error(
-                        &rel,
-                        "unexpected file: masks/ holds one folder per camera",
-                    ));
-                } else if !listed(&e.name) {
-                    issues.push(Issue::error(
-                        &rel,
-                        format!("camera folder not listed in capture.yaml cameras {cams_text}"),
-                    ));
-                }
-            }
-            for cam in &cameras {
-                let rel = format!("masks/{cam}");
-                let Some(sub) = list(root, &rel, &mut issues) else {
-                    issues.push(Issue::warning(
-                        &rel,
-                        format!(
-                            "missing: camera `{cam}` has no masks, so it is not used for tracking"
-                        ),
-                    ));
-                    continue;
-                };
-                for e in &sub {
-                    if Jaw::parse(&e.name).is_none() || !e.is_dir {
-                        issues.push(Issue::error(
-                            format!("{rel}/{}", e.name),
-                            "unexpected entry: masks/<cam>/ holds the folders upper/ and lower/",
-                        ));
-                    }
-                }
-                let n_video = video.get(cam).map_or(0, |v| v.len()) as u32;
-                for jaw in Jaw::BOTH {
-                    let jrel = format!("{rel}/{jaw}");
-                    let Some(files) = numbered_files(root, &jrel, MASK_EXTS, &mut issues) else {
-                        issues.push(Issue::warning(
-                            &jrel,
-                            format!("missing: no {jaw} masks for camera `{cam}`"),
-                        ));
-                        continue;
-                    };
-                    let mut missing = Vec::new();
-                    let have: BTreeSet<u32> = files.iter().map(|f| f.frame).collect();
-                    for i in 0..n_video {
-                        if !have.contains(&i) {
-                            missing.push(i);
-                        }
-                    }
-                    for f in files.iter().filter(|f| f.frame >= n_video) {
-                        issues.push(Issue::error(
-                            &f.path,
-                            format!(
-                                "mask for frame {:06} but video/{cam} has no such frame ({n_video} frames): remove the mask or add the frame",
-                                f.frame
-                            ),
-                        ));
-                    }
-                    if !missing.is_empty() && n_video > 0 {
-                        issues.push(Issue::warning(
-                            &jrel,
-                            format!(
-                                "{} of {n_video} frames have no mask ({}): those frames count as not segmented in `{cam}`",
-                                missing.len(),
-                                format_frames(&missing, 8)
-                            ),
-                        ));
-                    }
-                    masks.entry(cam.clone()).or_default().insert(jaw, files);
-                }
-            }
+        ));
+        return masks;
+    };
+    for e in &entries {
+        let rel = format!("masks/{}", e.name);
+        if !e.is_dir {
+            issues.push(Issue::error(
+                &rel,
+                "unexpected file: masks/ holds one folder per camera",
+            ));
+        } else if !cameras.listed(&e.name) {
+            issues.push(Issue::error(
+                &rel,
+                format!(
+                    "camera folder not listed in capture.yaml cameras {}",
+                    cameras.text()
+                ),
+            ));
         }
     }
+    for cam in &cameras.0 {
+        let n_video = video.get(cam).map_or(0, |v| v.len()) as u32;
+        let jaws = camera_masks(root, cam, n_video, issues);
+        if !jaws.is_empty() {
+            masks.insert(cam.clone(), jaws);
+        }
+    }
+    masks
+}
 
-    // calibration/
+/// `masks/<cam>/upper|lower`: the mask files of one camera's jaws that have a folder.
+fn camera_masks(
+    root: &Path,
+    cam: &str,
+    n_video: u32,
+    issues: &mut Vec<Issue>,
+) -> BTreeMap<Jaw, Vec<FrameFile>> {
+    let mut jaws = BTreeMap::new();
+    let rel = format!("masks/{cam}");
+    let Some(sub) = list(root, &rel, issues) else {
+        issues.push(Issue::warning(
+            &rel,
+            format!("missing: camera `{cam}` has no masks, so it is not used for tracking"),
+        ));
+        return jaws;
+    };
+    for e in &sub {
+        if Jaw::parse(&e.name).is_none() || !e.is_dir {
+            issues.push(Issue::error(
+                format!("{rel}/{}", e.name),
+                "unexpected entry: masks/<cam>/ holds the folders upper/ and lower/",
+            ));
+        }
+    }
+    for jaw in Jaw::BOTH {
+        let jrel = format!("{rel}/{jaw}");
+        let Some(files) = numbered_files(root, &jrel, MASK_EXTS, issues) else {
+            issues.push(Issue::warning(
+                &jrel,
+                format!("missing: no {jaw} masks for camera `{cam}`"),
+            ));
+            continue;
+        };
+        let have: BTreeSet<u32> = files.iter().map(|f| f.frame).collect();
+        let missing: Vec<u32> = (0..n_video).filter(|i| !have.contains(i)).collect();
+        for f in files.iter().filter(|f| f.frame >= n_video) {
+            issues.push(Issue::error(
+                &f.path,
+                format!(
+                    "mask for frame {:06} but video/{cam} has no such frame ({n_video} frames): remove the mask or add the frame",
+                    f.frame
+                ),
+            ));
+        }
+        if !missing.is_empty() && n_video > 0 {
+            issues.push(Issue::warning(
+                &jrel,
+                format!(
+                    "{} of {n_video} frames have no mask ({}): those frames count as not segmented in `{cam}`",
+                    missing.len(),
+                    format_frames(&missing, 8)
+                ),
+            ));
+        }
+        jaws.insert(jaw, files);
+    }
+    jaws
+}
+
+/// `calibration/`: per listed camera its checkerboard shots (at least 3, sharing names with
+/// another camera's), or `calibration/cameras.yaml`; returns the shots and that file.
+fn scan_calibration(
+    root: &Path,
+    cameras: &Cameras,
+    issues: &mut Vec<Issue>,
+) -> (BTreeMap<String, Vec<ShotFile>>, Option<String>) {
     let mut calibration: BTreeMap<String, Vec<ShotFile>> = BTreeMap::new();
     let mut calibration_cameras = None;
-    match list(root, "calibration", &mut issues) {
-        None => issues.push(Issue::error(
+    let Some(entries) = list(root, "calibration", issues) else {
+        issues.push(Issue::error(
             "calibration",
             "missing: expected calibration/<cam>/<shot>.png|jpg checkerboard views (or calibration/cameras.yaml)",
-        )),
-        Some(entries) => {
-            for e in &entries {
-                let rel = format!("calibration/{}", e.name);
-                if !e.is_dir {
-                    if e.name == "cameras.yaml" {
-                        calibration_cameras = Some(rel);
-                    } else {
-                        issues.push(Issue::error(
-                            &rel,
-                            "unexpected file: calibration/ holds one folder per camera and optionally cameras.yaml",
-                        ));
-                    }
-                } else if !listed(&e.name) {
-                    issues.push(Issue::error(&rel, format!("camera folder not listed in capture.yaml cameras {cams_text}")));
-                }
+        ));
+        return (calibration, calibration_cameras);
+    };
+    for e in &entries {
+        let rel = format!("calibration/{}", e.name);
+        if !e.is_dir {
+            if e.name == "cameras.yaml" {
+                calibration_cameras = Some(rel);
+            } else {
+                issues.push(Issue::error(
+                    &rel,
+                    "unexpected file: calibration/ holds one folder per camera and optionally cameras.yaml",
+                ));
             }
-            for cam in &cameras {
-                let rel = format!("calibration/{cam}");
-                let mut shots = Vec::new();
-                if let Some(files) = list(root, &rel, &mut issues) {
-                    let mut stems = BTreeSet::new();
-                    for e in files {
-                        let path = format!("{rel}/{}", e.name);
-                        match split_ext(&e.name) {
-                            Some((stem, ext)) if !e.is_dir && VIDEO_EXTS.contains(&ext.as_str()) && !stem.is_empty() => {
-                                if !stems.insert(stem.to_string()) {
-                                    issues.push(Issue::error(&path, format!("shot `{stem}` appears twice: keep one file")));
-                                    continue;
-                                }
-                                shots.push(ShotFile { shot: stem.to_string(), path });
-                            }
-                            _ => issues.push(Issue::error(&path, "unexpected entry: expected <shot>.png or <shot>.jpg")),
-                        }
-                    }
-                }
-                if calibration_cameras.is_none() && shots.len() < 3 {
-                    issues.push(Issue::error(
-                        &rel,
-                        format!(
-                            "{} checkerboard shot(s) for camera `{cam}`: calibration needs at least 3 (15-25 recommended)",
-                            shots.len()
-                        ),
-                    ));
-                }
-                calibration.insert(cam.clone(), shots);
-            }
-            if calibration_cameras.is_none() && cameras.len() > 1 {
-                for cam in &cameras {
-                    let mine: BTreeSet<&str> = calibration[cam].iter().map(|s| s.shot.as_str()).collect();
-                    if mine.is_empty() {
-                        continue;
-                    }
-                    let shared = cameras.iter().filter(|o| *o != cam).any(|o| calibration[o].iter().any(|s| mine.contains(s.shot.as_str())));
-                    if !shared {
-                        issues.push(Issue::error(
-                            format!("calibration/{cam}"),
-                            format!("no shot of camera `{cam}` shares its name with another camera's shot: extrinsics need views taken together, named alike"),
-                        ));
-                    }
-                }
-            }
+        } else if !cameras.listed(&e.name) {
+            issues.push(Issue::error(
+                &rel,
+                format!(
+                    "camera folder not listed in capture.yaml cameras {}",
+                    cameras.text()
+                ),
+            ));
         }
     }
+    for cam in &cameras.0 {
+        let rel = format!("calibration/{cam}");
+        let shots = camera_shots(root, &rel, issues);
+        if calibration_cameras.is_none() && shots.len() < 3 {
+            issues.push(Issue::error(
+                &rel,
+                format!(
+                    "{} checkerboard shot(s) for camera `{cam}`: calibration needs at least 3 (15-25 recommended)",
+                    shots.len()
+                ),
+            ));
+        }
+        calibration.insert(cam.clone(), shots);
+    }
+    if calibration_cameras.is_none() && cameras.0.len() > 1 {
+        unshared_shots(&cameras.0, &calibration, issues);
+    }
+    (calibration, calibration_cameras)
+}
 
-    // meshes/
+/// The shot files of one camera folder `rel` (`<shot>.png` or `<shot>.jpg`, each shot once).
+fn camera_shots(root: &Path, rel: &str, issues: &mut Vec<Issue>) -> Vec<ShotFile> {
+    let mut shots = Vec::new();
+    let Some(files) = list(root, rel, issues) else {
+        return shots;
+    };
+    let mut stems = BTreeSet::new();
+    for e in files {
+        let path = format!("{rel}/{}", e.name);
+        match split_ext(&e.name) {
+            Some((stem, ext))
+                if !e.is_dir && VIDEO_EXTS.contains(&ext.as_str()) && !stem.is_empty() =>
+            {
+                if !stems.insert(stem.to_string()) {
+                    issues.push(Issue::error(
+                        &path,
+                        format!("shot `{stem}` appears twice: keep one file"),
+                    ));
+                    continue;
+                }
+                shots.push(ShotFile {
+                    shot: stem.to_string(),
+                    path,
+                });
+            }
+            _ => issues.push(Issue::error(
+                &path,
+                "unexpected entry: expected <shot>.png or <shot>.jpg",
+            )),
+        }
+    }
+    shots
+}
+
+/// An error for every camera none of whose shots shares its name with another camera's shot.
+fn unshared_shots(
+    cameras: &[String],
+    calibration: &BTreeMap<String, Vec<ShotFile>>,
+    issues: &mut Vec<Issue>,
+) {
+    for cam in cameras {
+        let mine: BTreeSet<&str> = calibration[cam].iter().map(|s| s.shot.as_str()).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let shared = cameras.iter().filter(|o| *o != cam).any(|o| {
+            calibration[o]
+                .iter()
+                .any(|s| mine.contains(s.shot.as_str()))
+        });
+        if !shared {
+            issues.push(Issue::error(
+                format!("calibration/{cam}"),
+                format!("no shot of camera `{cam}` shares its name with another camera's shot: extrinsics need views taken together, named alike"),
+            ));
+        }
+    }
+}
+
+/// `meshes/`: the upper and lower scans are required, mandible and skull optional.
+fn scan_meshes(root: &Path, issues: &mut Vec<Issue>) -> MeshFiles {
     let mesh = |name: &str| {
         let rel = format!("meshes/{name}.obj");
         root.join(&rel).is_file().then_some(rel)
@@ -836,23 +945,17 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
             ));
         }
     }
-    let meshes = MeshFiles {
+    MeshFiles {
         upper: upper.unwrap_or_else(|| "meshes/upper.obj".into()),
         lower: lower.unwrap_or_else(|| "meshes/lower.obj".into()),
         mandible: mesh("mandible"),
         skull: mesh("skull"),
-    };
-
-    // init.yaml
-    if !root.join("init.yaml").is_file() {
-        issues.push(Issue::error(
-            "init.yaml",
-            "missing: first-frame correspondences (>= 4 clicked vertices per jaw) are required",
-        ));
     }
+}
 
-    // truth/
-    let truth = if root.join("truth").is_dir() {
+/// `truth/` of a synthetic capture: every truth file is required when the folder exists.
+fn scan_truth(root: &Path, issues: &mut Vec<Issue>) -> Option<TruthFiles> {
+    if root.join("truth").is_dir() {
         let names = [
             "cameras.yaml",
             "sync.yaml",
@@ -875,18 +978,5 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
         })
     } else {
         None
-    };
-
-    let capture = config.map(|config| Capture {
-        root: root.to_path_buf(),
-        config,
-        video,
-        masks,
-        calibration,
-        calibration_cameras,
-        meshes,
-        init: "init.yaml".into(),
-        truth,
-    });
-    Ok((capture, issues))
+    }
 }

@@ -243,19 +243,13 @@ pub fn lbfgs_restarting<O: Objective>(
     x: &mut [f64],
     settings: &LbfgsSettings,
 ) -> OptimReport {
-    use rand::{RngExt, SeedableRng};
     let n = x.len();
-    let memory = settings.memory.max(1);
     let max_iterations = settings.max_iterations;
     let mut g = vec![0.0; n];
     let mut g_new = vec![0.0; n];
     let mut trial = vec![0.0; n];
     let mut d = vec![0.0; n];
-    let mut s_hist: Vec<Vec<f64>> = Vec::with_capacity(memory);
-    let mut y_hist: Vec<Vec<f64>> = Vec::with_capacity(memory);
-    let mut rho_hist: Vec<f64> = Vec::with_capacity(memory);
-    let mut alpha = vec![0.0; memory];
-    let (mut s_new, mut y_new) = (vec![0.0; n], vec![0.0; n]);
+    let mut mem = Corrections::new(settings.memory.max(1), n);
     let mut f = obj.value_and_gradient(x, &mut g);
     let mut evaluations = 1;
     let mut iterations = 0;
@@ -280,17 +274,9 @@ pub fn lbfgs_restarting<O: Objective>(
                 }
                 // Restart from the best point seen, kicked.
                 x.copy_from_slice(&best_x);
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-                    settings.seed.wrapping_add(restarts_done as u64),
-                );
-                for v in x.iter_mut() {
-                    let u = rng.random::<f64>() * 2.0 - 1.0;
-                    *v += settings.kick * (v.abs() + 0.01) * u;
-                }
+                kick(x, settings, restarts_done);
                 restarts_done += 1;
-                s_hist.clear();
-                y_hist.clear();
-                rho_hist.clear();
+                mem.clear();
                 failed_once = false;
                 f = obj.value_and_gradient(x, &mut g);
                 evaluations += 1;
@@ -298,7 +284,7 @@ pub fn lbfgs_restarting<O: Objective>(
             }
         }
         // Two-loop recursion: d = -H g.
-        two_loop(&mut d, &g, &s_hist, &y_hist, &rho_hist, &mut alpha);
+        mem.direction(&mut d, &g);
         let mut slope = dot(&g, &d);
         if !(slope < 0.0) {
             d.iter_mut().zip(&g).for_each(|(d, g)| *d = -g);
@@ -320,7 +306,7 @@ pub fn lbfgs_restarting<O: Objective>(
             &mut evaluations,
         );
         let Some(f_new) = accepted else {
-            if failed_once || s_hist.is_empty() {
+            if failed_once || mem.is_empty() {
                 if settings.window > 0 && restarts_done < settings.restarts {
                     // Converged to rounding here: let the next check restart.
                     since_check = settings.window;
@@ -330,32 +316,11 @@ pub fn lbfgs_restarting<O: Objective>(
                 break;
             }
             failed_once = true;
-            s_hist.clear();
-            y_hist.clear();
-            rho_hist.clear();
+            mem.clear();
             continue;
         };
         failed_once = false;
-        for ((s, t), x) in s_new.iter_mut().zip(&trial).zip(x.iter()) {
-            *s = t - x;
-        }
-        for ((y, a), b) in y_new.iter_mut().zip(&g_new).zip(&g) {
-            *y = a - b;
-        }
-        let sy = dot(&s_new, &y_new);
-        if sy > 1e-12 * dot(&s_new, &s_new).sqrt() * dot(&y_new, &y_new).sqrt() {
-            // Once the memory is full, the oldest pair's buffers become the next scratch
-            // buffers (no allocation per iteration).
-            let (s_spare, y_spare) = if s_hist.len() == memory {
-                rho_hist.remove(0);
-                (s_hist.remove(0), y_hist.remove(0))
-            } else {
-                (vec![0.0; n], vec![0.0; n])
-            };
-            s_hist.push(std::mem::replace(&mut s_new, s_spare));
-            y_hist.push(std::mem::replace(&mut y_new, y_spare));
-            rho_hist.push(1.0 / sy);
-        }
+        mem.update(x, &trial, &g, &g_new);
         x.copy_from_slice(&trial);
         std::mem::swap(&mut g, &mut g_new);
         f = f_new;
@@ -368,6 +333,96 @@ pub fn lbfgs_restarting<O: Objective>(
         value: f,
         iterations,
         evaluations,
+    }
+}
+
+/// Moves every parameter by the restart kick `kick · (|x_i| + 0.01) · u_i`, u_i uniform in
+/// [−1, 1] from `ChaCha8Rng::seed_from_u64(seed + restart)`.
+fn kick(x: &mut [f64], settings: &LbfgsSettings, restart: usize) {
+    use rand::{RngExt, SeedableRng};
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(restart as u64));
+    for v in x.iter_mut() {
+        let u = rng.random::<f64>() * 2.0 - 1.0;
+        *v += settings.kick * (v.abs() + 0.01) * u;
+    }
+}
+
+/// The L-BFGS correction pairs (s = x_new − x, y = g_new − g, ρ = 1 / sᵀy), oldest first, at
+/// most `memory` of them, with the scratch buffers of the next pair and of the recursion.
+struct Corrections {
+    memory: usize,
+    s_hist: Vec<Vec<f64>>,
+    y_hist: Vec<Vec<f64>>,
+    rho_hist: Vec<f64>,
+    alpha: Vec<f64>,
+    s_new: Vec<f64>,
+    y_new: Vec<f64>,
+}
+
+impl Corrections {
+    fn new(memory: usize, n: usize) -> Corrections {
+        Corrections {
+            memory,
+            s_hist: Vec::with_capacity(memory),
+            y_hist: Vec::with_capacity(memory),
+            rho_hist: Vec::with_capacity(memory),
+            alpha: vec![0.0; memory],
+            s_new: vec![0.0; n],
+            y_new: vec![0.0; n],
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.s_hist.is_empty()
+    }
+
+    /// Forgets every pair (the next direction is steepest descent).
+    fn clear(&mut self) {
+        self.s_hist.clear();
+        self.y_hist.clear();
+        self.rho_hist.clear();
+    }
+
+    /// d = −H g ([`two_loop`]).
+    fn direction(&mut self, d: &mut [f64], g: &[f64]) {
+        two_loop(
+            d,
+            g,
+            &self.s_hist,
+            &self.y_hist,
+            &self.rho_hist,
+            &mut self.alpha,
+        );
+    }
+
+    /// Adds the pair of the step from `x` to `trial` (gradients `g`, `g_new`) when its
+    /// curvature sᵀy is clearly positive.
+    fn update(&mut self, x: &[f64], trial: &[f64], g: &[f64], g_new: &[f64]) {
+        for ((s, t), x) in self.s_new.iter_mut().zip(trial).zip(x) {
+            *s = t - x;
+        }
+        for ((y, a), b) in self.y_new.iter_mut().zip(g_new).zip(g) {
+            *y = a - b;
+        }
+        let (s_new, y_new) = (&self.s_new, &self.y_new);
+        let sy = dot(s_new, y_new);
+        if sy > 1e-12 * dot(s_new, s_new).sqrt() * dot(y_new, y_new).sqrt() {
+            // Once the memory is full, the oldest pair's buffers become the next scratch
+            // buffers (no allocation per iteration).
+            let n = self.s_new.len();
+            let (s_spare, y_spare) = if self.s_hist.len() == self.memory {
+                self.rho_hist.remove(0);
+                (self.s_hist.remove(0), self.y_hist.remove(0))
+            } else {
+                (vec![0.0; n], vec![0.0; n])
+            };
+            self.s_hist
+                .push(std::mem::replace(&mut self.s_new, s_spare));
+            self.y_hist
+                .push(std::mem::replace(&mut self.y_new, y_spare));
+            self.rho_hist.push(1.0 / sy);
+        }
     }
 }
 

@@ -10,7 +10,7 @@
 //! and interpolated bilinearly.
 
 use crate::bvh::Aabb;
-use crate::rig::SimCamera;
+use crate::cameras::SimCamera;
 use crate::scene::{Hit, Label, Occluders, Placement, Scene};
 use glam::DVec3;
 use jawkit_geometry::Pose;
@@ -68,7 +68,7 @@ pub fn region_of_interest(
         f64::NEG_INFINITY,
         f64::NEG_INFINITY,
     );
-    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (w, h) = (cam.camera.width as f64, cam.camera.height as f64);
     for (b, pose) in boxes {
         // Pad the box: projected corners bound a pinhole image of the box; the padding and the
         // pixel margin below absorb the (mild) curvature that lens distortion adds.
@@ -85,7 +85,7 @@ pub fn region_of_interest(
                     x1 = x1.max(p.x);
                     y1 = y1.max(p.y);
                 }
-                _ => return (0, 0, cam.width, cam.height),
+                _ => return (0, 0, cam.camera.width, cam.camera.height),
             }
         }
     }
@@ -151,145 +151,206 @@ pub fn render_view(
     video: bool,
     occ: Occluders,
 ) -> View {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let inv = (place.upper.inverse(), place.lower.inverse());
+    let (w, h) = (cam.camera.width as usize, cam.camera.height as usize);
     let roi = region_of_interest(scene, cam, place);
-    let (x0, y0, x1, y1) = (
-        roi.0 as usize,
-        roi.1 as usize,
-        roi.2 as usize,
-        roi.3 as usize,
-    );
     let mut view = View {
-        width: cam.width,
-        height: cam.height,
+        width: cam.camera.width,
+        height: cam.camera.height,
         roi,
         ..Default::default()
     };
     view.upper = vec![false; w * h];
     view.lower = vec![false; w * h];
-    let mut rays = 0usize;
-    let sample = |px: f64, py: f64| -> (Label, DVec3) {
-        let (o, d) = cam.pixel_ray(px, py);
-        let hit = scene.trace(place, &inv, o, d, occ);
-        let c = if video {
-            shade(&hit, o, d, lights)
+    let sampler = Sampler {
+        scene,
+        cam,
+        place,
+        inv: (place.upper.inverse(), place.lower.inverse()),
+        lights,
+        video,
+        occ,
+    };
+    if video {
+        view.rgb = vec![[0.0; 3]; w * h];
+        view.rays += shade_outside(&sampler, &mut view);
+    }
+    view.rays += render_region(&sampler, &mut view);
+    view
+}
+
+/// Casts the rays of one view: label and (for video) colour of the first surface.
+struct Sampler<'a> {
+    scene: &'a Scene,
+    cam: &'a SimCamera,
+    place: &'a Placement,
+    /// T_upper_from_world and T_lower_from_world.
+    inv: (Pose, Pose),
+    lights: &'a Lights,
+    video: bool,
+    occ: Occluders,
+}
+
+impl Sampler<'_> {
+    /// Label and colour (zero without video) through the pixel position `(px, py)`.
+    #[inline]
+    fn sample(&self, px: f64, py: f64) -> (Label, DVec3) {
+        let (o, d) = self.cam.pixel_ray(px, py);
+        let hit = self.scene.trace(self.place, &self.inv, o, d, self.occ);
+        let c = if self.video {
+            shade(&hit, o, d, self.lights)
         } else {
             DVec3::ZERO
         };
         (hit.label, c)
-    };
-    if video {
-        view.rgb = vec![[0.0; 3]; w * h];
-        // Coarse grid for the smooth outside; nodes at multiples of STEP plus the last pixel.
-        const STEP: usize = 4;
-        let gx: Vec<usize> = (0..w).step_by(STEP).chain(std::iter::once(w - 1)).collect();
-        let gy: Vec<usize> = (0..h).step_by(STEP).chain(std::iter::once(h - 1)).collect();
-        let mut grid = vec![DVec3::ZERO; gx.len() * gy.len()];
-        let mut grid_label = vec![Label::Background; gx.len() * gy.len()];
-        for (j, &py) in gy.iter().enumerate() {
-            for (i, &px) in gx.iter().enumerate() {
-                let (l, c) = sample(px as f64, py as f64);
-                grid[j * gx.len() + i] = c;
-                grid_label[j * gx.len() + i] = l;
-                rays += 1;
-            }
+    }
+}
+
+/// Shades the video outside the region of interest: a coarse grid (nodes at multiples of 4
+/// px plus the last pixel) interpolated bilinearly, except in cells that a silhouette (face
+/// outline) crosses, whose pixels are shaded themselves. Returns the rays cast.
+fn shade_outside(sampler: &Sampler, view: &mut View) -> usize {
+    const STEP: usize = 4;
+    let (w, h) = (view.width as usize, view.height as usize);
+    let (x0, y0, x1, y1) = (
+        view.roi.0 as usize,
+        view.roi.1 as usize,
+        view.roi.2 as usize,
+        view.roi.3 as usize,
+    );
+    let mut rays = 0;
+    let gx: Vec<usize> = (0..w).step_by(STEP).chain(std::iter::once(w - 1)).collect();
+    let gy: Vec<usize> = (0..h).step_by(STEP).chain(std::iter::once(h - 1)).collect();
+    let mut grid = vec![DVec3::ZERO; gx.len() * gy.len()];
+    let mut grid_label = vec![Label::Background; gx.len() * gy.len()];
+    for (j, &py) in gy.iter().enumerate() {
+        for (i, &px) in gx.iter().enumerate() {
+            let (l, c) = sampler.sample(px as f64, py as f64);
+            grid[j * gx.len() + i] = c;
+            grid_label[j * gx.len() + i] = l;
+            rays += 1;
         }
-        for y in 0..h {
-            let j = (y / STEP).min(gy.len() - 2);
-            let fy = (y - gy[j]) as f64 / (gy[j + 1] - gy[j]).max(1) as f64;
-            for x in 0..w {
-                if (x0..x1).contains(&x) && (y0..y1).contains(&y) {
-                    continue;
-                }
-                let i = (x / STEP).min(gx.len() - 2);
-                let gl = |ii: usize, jj: usize| grid_label[jj * gx.len() + ii];
-                let l = gl(i, j);
-                if gl(i + 1, j) != l || gl(i, j + 1) != l || gl(i + 1, j + 1) != l {
-                    // A silhouette (face outline) crosses this cell: shade the pixel itself.
-                    let c = sample(x as f64, y as f64).1;
-                    rays += 1;
-                    view.rgb[y * w + x] = [c.x as f32, c.y as f32, c.z as f32];
-                    continue;
-                }
-                let fx = (x - gx[i]) as f64 / (gx[i + 1] - gx[i]).max(1) as f64;
-                let g = |ii: usize, jj: usize| grid[jj * gx.len() + ii];
-                let c = (g(i, j) * (1.0 - fx) + g(i + 1, j) * fx) * (1.0 - fy)
-                    + (g(i, j + 1) * (1.0 - fx) + g(i + 1, j + 1) * fx) * fy;
+    }
+    for y in 0..h {
+        let j = (y / STEP).min(gy.len() - 2);
+        let fy = (y - gy[j]) as f64 / (gy[j + 1] - gy[j]).max(1) as f64;
+        for x in 0..w {
+            if (x0..x1).contains(&x) && (y0..y1).contains(&y) {
+                continue;
+            }
+            let i = (x / STEP).min(gx.len() - 2);
+            let gl = |ii: usize, jj: usize| grid_label[jj * gx.len() + ii];
+            let l = gl(i, j);
+            if gl(i + 1, j) != l || gl(i, j + 1) != l || gl(i + 1, j + 1) != l {
+                // A silhouette (face outline) crosses this cell: shade the pixel itself.
+                let c = sampler.sample(x as f64, y as f64).1;
+                rays += 1;
                 view.rgb[y * w + x] = [c.x as f32, c.y as f32, c.z as f32];
+                continue;
+            }
+            let fx = (x - gx[i]) as f64 / (gx[i + 1] - gx[i]).max(1) as f64;
+            let g = |ii: usize, jj: usize| grid[jj * gx.len() + ii];
+            let c = (g(i, j) * (1.0 - fx) + g(i + 1, j) * fx) * (1.0 - fy)
+                + (g(i, j + 1) * (1.0 - fx) + g(i + 1, j + 1) * fx) * fy;
+            view.rgb[y * w + x] = [c.x as f32, c.y as f32, c.z as f32];
+        }
+    }
+    rays
+}
+
+/// Ray casts every pixel of the region of interest, then supersamples the pixels whose label
+/// differs from a 4-neighbour's ([`SUB`]×[`SUB`] next to teeth, 2×2 elsewhere in the video):
+/// masks and (for video) colours. Returns the rays cast.
+fn render_region(sampler: &Sampler, view: &mut View) -> usize {
+    let (x0, y0, x1, y1) = (
+        view.roi.0 as usize,
+        view.roi.1 as usize,
+        view.roi.2 as usize,
+        view.roi.3 as usize,
+    );
+    if x1 <= x0 || y1 <= y0 {
+        return 0;
+    }
+    let video = sampler.video;
+    let w = view.width as usize;
+    let rw = x1 - x0;
+    let rh = y1 - y0;
+    let mut labels = vec![Label::Background; rw * rh];
+    let mut colours = vec![DVec3::ZERO; if video { rw * rh } else { 0 }];
+    for y in 0..rh {
+        for x in 0..rw {
+            let (l, c) = sampler.sample((x0 + x) as f64, (y0 + y) as f64);
+            labels[y * rw + x] = l;
+            if video {
+                colours[y * rw + x] = c;
             }
         }
     }
-    if x1 > x0 && y1 > y0 {
-        let rw = x1 - x0;
-        let rh = y1 - y0;
-        let mut labels = vec![Label::Background; rw * rh];
-        let mut colours = vec![DVec3::ZERO; if video { rw * rh } else { 0 }];
-        for y in 0..rh {
-            for x in 0..rw {
-                let (l, c) = sample((x0 + x) as f64, (y0 + y) as f64);
-                labels[y * rw + x] = l;
+    let mut rays = rw * rh;
+    for y in 0..rh {
+        for x in 0..rw {
+            let l = labels[y * rw + x];
+            let edge = (x > 0 && labels[y * rw + x - 1] != l)
+                || (x + 1 < rw && labels[y * rw + x + 1] != l)
+                || (y > 0 && labels[(y - 1) * rw + x] != l)
+                || (y + 1 < rh && labels[(y + 1) * rw + x] != l);
+            let idx = (y0 + y) * w + x0 + x;
+            if !edge {
+                view.upper[idx] = l == Label::Upper;
+                view.lower[idx] = l == Label::Lower;
                 if video {
-                    colours[y * rw + x] = c;
-                }
-            }
-        }
-        rays += rw * rh;
-        for y in 0..rh {
-            for x in 0..rw {
-                let l = labels[y * rw + x];
-                let edge = (x > 0 && labels[y * rw + x - 1] != l)
-                    || (x + 1 < rw && labels[y * rw + x + 1] != l)
-                    || (y > 0 && labels[(y - 1) * rw + x] != l)
-                    || (y + 1 < rh && labels[(y + 1) * rw + x] != l);
-                let idx = (y0 + y) * w + x0 + x;
-                if !edge {
-                    view.upper[idx] = l == Label::Upper;
-                    view.lower[idx] = l == Label::Lower;
-                    if video {
-                        let c = colours[y * rw + x];
-                        view.rgb[idx] = [c.x as f32, c.y as f32, c.z as f32];
-                    }
-                    continue;
-                }
-                // Edges that touch teeth decide mask pixels: 3×3 samples. Other edges (lip,
-                // skin, tongue) only need anti-aliasing in the video: 2×2, or none for masks.
-                let teeth = |l: Label| matches!(l, Label::Upper | Label::Lower);
-                let near_teeth = teeth(l)
-                    || (x > 0 && teeth(labels[y * rw + x - 1]))
-                    || (x + 1 < rw && teeth(labels[y * rw + x + 1]))
-                    || (y > 0 && teeth(labels[(y - 1) * rw + x]))
-                    || (y + 1 < rh && teeth(labels[(y + 1) * rw + x]));
-                let sub = if near_teeth {
-                    SUB
-                } else if video {
-                    2
-                } else {
-                    view.upper[idx] = false;
-                    view.lower[idx] = false;
-                    continue;
-                };
-                let (mut nu, mut nl, mut acc) = (0, 0, DVec3::ZERO);
-                for sy in 0..sub {
-                    for sx in 0..sub {
-                        let px = (x0 + x) as f64 + (sx as f64 + 0.5) / sub as f64 - 0.5;
-                        let py = (y0 + y) as f64 + (sy as f64 + 0.5) / sub as f64 - 0.5;
-                        let (sl, c) = sample(px, py);
-                        nu += (sl == Label::Upper) as usize;
-                        nl += (sl == Label::Lower) as usize;
-                        acc += c;
-                    }
-                }
-                rays += sub * sub;
-                view.upper[idx] = 2 * nu > sub * sub;
-                view.lower[idx] = 2 * nl > sub * sub;
-                if video {
-                    let c = acc / (sub * sub) as f64;
+                    let c = colours[y * rw + x];
                     view.rgb[idx] = [c.x as f32, c.y as f32, c.z as f32];
                 }
+                continue;
             }
+            // Edges that touch teeth decide mask pixels: 3×3 samples. Other edges (lip,
+            // skin, tongue) only need anti-aliasing in the video: 2×2, or none for masks.
+            let teeth = |l: Label| matches!(l, Label::Upper | Label::Lower);
+            let near_teeth = teeth(l)
+                || (x > 0 && teeth(labels[y * rw + x - 1]))
+                || (x + 1 < rw && teeth(labels[y * rw + x + 1]))
+                || (y > 0 && teeth(labels[(y - 1) * rw + x]))
+                || (y + 1 < rh && teeth(labels[(y + 1) * rw + x]));
+            let sub = if near_teeth {
+                SUB
+            } else if video {
+                2
+            } else {
+                view.upper[idx] = false;
+                view.lower[idx] = false;
+                continue;
+            };
+            rays += supersample(sampler, view, idx, ((x0 + x) as f64, (y0 + y) as f64), sub);
         }
     }
-    view.rays = rays;
-    view
+    rays
+}
+
+/// Sets pixel `idx` at `(px, py)` from `sub`×`sub` samples: teeth in the masks where more
+/// than half the samples are, the mean colour in the video. Returns the rays cast.
+fn supersample(
+    sampler: &Sampler,
+    view: &mut View,
+    idx: usize,
+    (px, py): (f64, f64),
+    sub: usize,
+) -> usize {
+    let (mut nu, mut nl, mut acc) = (0, 0, DVec3::ZERO);
+    for sy in 0..sub {
+        for sx in 0..sub {
+            let qx = px + (sx as f64 + 0.5) / sub as f64 - 0.5;
+            let qy = py + (sy as f64 + 0.5) / sub as f64 - 0.5;
+            let (sl, c) = sampler.sample(qx, qy);
+            nu += (sl == Label::Upper) as usize;
+            nl += (sl == Label::Lower) as usize;
+            acc += c;
+        }
+    }
+    view.upper[idx] = 2 * nu > sub * sub;
+    view.lower[idx] = 2 * nl > sub * sub;
+    if sampler.video {
+        let c = acc / (sub * sub) as f64;
+        view.rgb[idx] = [c.x as f32, c.y as f32, c.z as f32];
+    }
+    sub * sub
 }

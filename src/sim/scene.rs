@@ -281,95 +281,11 @@ impl Scene {
         d: DVec3,
         occ: Occluders,
     ) -> Hit {
-        let tis = &self.tissue;
-        let mut best = Nearest {
-            label: Label::Background,
-            t: f64::INFINITY,
-            local_n: DVec3::ZERO,
-            lower: false,
+        let (mut best, opening) = if occ == Occluders::All {
+            self.soft_tissue_hit(place, inv, o, d)
+        } else {
+            (Nearest::NONE, false)
         };
-        let mut opening = false;
-        if occ == Occluders::All {
-            // Upper curtain (upper frame): cheeks everywhere beyond the corners, face above the
-            // upper lip line.
-            let (uo, ud) = (inv.0.transform_point(o), inv.0.transform_vector(d));
-            for (t, p) in cylinder_hits(tis, uo, ud) {
-                if t >= best.t {
-                    break;
-                }
-                if p.z > tis.z_top || p.z < tis.z_bottom {
-                    continue;
-                }
-                // The back half of the cylinder is all cheek and head.
-                let phi = tis.angle(p);
-                let lip_z = tis.upper_lip_z(phi, place.tissue.upper_gap);
-                let cheek = phi.abs() > tis.corner_angle || p.y >= tis.yc;
-                if cheek || p.z > lip_z {
-                    let normal = cyl_normal(tis, p);
-                    let outside = ud.dot(normal) < 0.0;
-                    let label = if !outside {
-                        Label::Cavity
-                    } else if !cheek && p.z < lip_z + 6.0 {
-                        Label::Lip
-                    } else {
-                        Label::Skin
-                    };
-                    best = Nearest {
-                        label,
-                        t,
-                        local_n: normal,
-                        lower: false,
-                    };
-                    break;
-                }
-                opening = true;
-            }
-            // Lower curtain (lower frame): chin and lower lip below the lower lip line.
-            let (lo, ld) = (inv.1.transform_point(o), inv.1.transform_vector(d));
-            for (t, p) in cylinder_hits(tis, lo, ld) {
-                if t >= best.t {
-                    break;
-                }
-                if p.y >= tis.yc || p.z < tis.z_bottom || p.z > tis.z_corner + 1.0 {
-                    continue;
-                }
-                let phi = tis.angle(p);
-                if phi.abs() > tis.corner_angle {
-                    continue;
-                }
-                let lip_z = tis.lower_lip_z(phi, place.tissue.lower_gap);
-                if p.z < lip_z {
-                    let normal = cyl_normal(tis, p);
-                    let outside = ld.dot(normal) < 0.0;
-                    let label = if !outside {
-                        Label::Cavity
-                    } else if p.z > lip_z - 6.0 {
-                        Label::Lip
-                    } else {
-                        Label::Skin
-                    };
-                    best = Nearest {
-                        label,
-                        t,
-                        local_n: normal,
-                        lower: true,
-                    };
-                    break;
-                }
-            }
-            // Tongue (lower frame).
-            let c = tis.tongue_centre + place.tissue.tongue_offset;
-            if let Some((t, n)) = ellipsoid_hit(c, tis.tongue_radii, lo, ld)
-                && t < best.t
-            {
-                best = Nearest {
-                    label: Label::Tongue,
-                    t,
-                    local_n: n,
-                    lower: true,
-                };
-            }
-        }
         // Teeth last: the soft tissue found so far bounds the BVH searches (t_max), so rays
         // that end on lips or skin leave the hierarchy at its root box.
         if let Some((t, n)) = self.mesh_hit(false, &inv.0, o, d, best.t) {
@@ -388,22 +304,64 @@ impl Scene {
                 lower: true,
             };
         }
+        self.hit_of(&best, opening, place, inv, o, d)
+    }
+
+    /// The nearest soft-tissue surface (curtains and tongue) along the world ray, and whether
+    /// the ray passed through the mouth opening on the way.
+    fn soft_tissue_hit(
+        &self,
+        place: &Placement,
+        inv: &(Pose, Pose),
+        o: DVec3,
+        d: DVec3,
+    ) -> (Nearest, bool) {
+        let tis = &self.tissue;
+        let (uo, ud) = (inv.0.transform_point(o), inv.0.transform_vector(d));
+        let (upper, opening) = upper_curtain_hit(tis, place.tissue.upper_gap, uo, ud);
+        let mut best = upper.unwrap_or(Nearest::NONE);
+        let (lo, ld) = (inv.1.transform_point(o), inv.1.transform_vector(d));
+        if let Some(lower) = lower_curtain_hit(tis, place.tissue.lower_gap, lo, ld, best.t) {
+            best = lower;
+        }
+        // Tongue (lower frame).
+        let c = tis.tongue_centre + place.tissue.tongue_offset;
+        if let Some((t, n)) = ellipsoid_hit(c, tis.tongue_radii, lo, ld)
+            && t < best.t
+        {
+            best = Nearest {
+                label: Label::Tongue,
+                t,
+                local_n: n,
+                lower: true,
+            };
+        }
+        (best, opening)
+    }
+
+    /// The [`Hit`] of the nearest surface: world normal facing the ray and depth behind the
+    /// front of the mouth; with nothing hit, the dark back of the mouth if the ray went
+    /// through the opening, else the background.
+    fn hit_of(
+        &self,
+        best: &Nearest,
+        opening: bool,
+        place: &Placement,
+        inv: &(Pose, Pose),
+        o: DVec3,
+        d: DVec3,
+    ) -> Hit {
         if best.label == Label::Background {
-            return if opening {
-                // Through the mouth opening into the dark back of the mouth.
-                Hit {
-                    label: Label::Cavity,
-                    t: f64::INFINITY,
-                    normal: -d,
-                    depth: 80.0,
-                }
+            let (label, depth) = if opening {
+                (Label::Cavity, 80.0)
             } else {
-                Hit {
-                    label: Label::Background,
-                    t: f64::INFINITY,
-                    normal: -d,
-                    depth: 0.0,
-                }
+                (Label::Background, 0.0)
+            };
+            return Hit {
+                label,
+                t: f64::INFINITY,
+                normal: -d,
+                depth,
             };
         }
         let pose = if best.lower {
@@ -421,9 +379,81 @@ impl Scene {
             label: best.label,
             t: best.t,
             normal: n,
-            depth: (p_up.y - (tis.y_front - 3.0)).max(0.0),
+            depth: (p_up.y - (self.tissue.y_front - 3.0)).max(0.0),
         }
     }
+}
+
+/// The upper curtain (upper frame; ray `(uo, ud)`): cheeks everywhere beyond the corners, face
+/// above the upper lip line `gap` from the incisal edge. Returns its first surface, and
+/// whether the ray crossed the curtain's opening before it.
+fn upper_curtain_hit(tis: &Tissue, gap: f64, uo: DVec3, ud: DVec3) -> (Option<Nearest>, bool) {
+    let mut opening = false;
+    for (t, p) in cylinder_hits(tis, uo, ud) {
+        if p.z > tis.z_top || p.z < tis.z_bottom {
+            continue;
+        }
+        // The back half of the cylinder is all cheek and head.
+        let phi = tis.angle(p);
+        let lip_z = tis.upper_lip_z(phi, gap);
+        let cheek = phi.abs() > tis.corner_angle || p.y >= tis.yc;
+        if cheek || p.z > lip_z {
+            let normal = cyl_normal(tis, p);
+            let outside = ud.dot(normal) < 0.0;
+            let label = if !outside {
+                Label::Cavity
+            } else if !cheek && p.z < lip_z + 6.0 {
+                Label::Lip
+            } else {
+                Label::Skin
+            };
+            let hit = Nearest {
+                label,
+                t,
+                local_n: normal,
+                lower: false,
+            };
+            return (Some(hit), opening);
+        }
+        opening = true;
+    }
+    (None, opening)
+}
+
+/// The lower curtain (lower frame; ray `(lo, ld)`): chin and lower lip below the lower lip
+/// line `gap` from the incisal edge; its first surface nearer than `t_max`.
+fn lower_curtain_hit(tis: &Tissue, gap: f64, lo: DVec3, ld: DVec3, t_max: f64) -> Option<Nearest> {
+    for (t, p) in cylinder_hits(tis, lo, ld) {
+        if t >= t_max {
+            break;
+        }
+        if p.y >= tis.yc || p.z < tis.z_bottom || p.z > tis.z_corner + 1.0 {
+            continue;
+        }
+        let phi = tis.angle(p);
+        if phi.abs() > tis.corner_angle {
+            continue;
+        }
+        let lip_z = tis.lower_lip_z(phi, gap);
+        if p.z < lip_z {
+            let normal = cyl_normal(tis, p);
+            let outside = ld.dot(normal) < 0.0;
+            let label = if !outside {
+                Label::Cavity
+            } else if p.z > lip_z - 6.0 {
+                Label::Lip
+            } else {
+                Label::Skin
+            };
+            return Some(Nearest {
+                label,
+                t,
+                local_n: normal,
+                lower: true,
+            });
+        }
+    }
+    None
 }
 
 /// The nearest surface found so far along a ray in [`Scene::trace`]: what it is, where, and
@@ -433,6 +463,16 @@ struct Nearest {
     t: f64,
     local_n: DVec3,
     lower: bool,
+}
+
+impl Nearest {
+    /// Nothing found yet.
+    const NONE: Nearest = Nearest {
+        label: Label::Background,
+        t: f64::INFINITY,
+        local_n: DVec3::ZERO,
+        lower: false,
+    };
 }
 
 /// Both intersections (t > 0, increasing) of a ray with the curtain's infinite elliptic

@@ -55,7 +55,7 @@ fn max_error<R: AsRef<[f64]>>(data: &[R], f: impl Fn(&[f64]) -> Vec<f64>) -> f64
 fn check_gradient(k: usize, h: usize) {
     let lay = Layout { d: 4, h, k };
     let data = surface(15, 4, 3);
-    let mut batch = Batch::new(
+    let mut batch = TiledObjective::new(
         lay,
         &data
             .iter()
@@ -384,7 +384,7 @@ fn vectorised_and_baseline_paths_agree_bitwise() {
         .iter()
         .map(|r| r.iter().map(|v| v * 0.05).collect())
         .collect();
-    let mut batch = Batch::new(lay, &scaled, 0.001);
+    let mut batch = TiledObjective::new(lay, &scaled, 0.001);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
     let (mut g1, mut g2) = (vec![0.0; w.len()], vec![0.0; w.len()]);

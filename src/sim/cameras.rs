@@ -1,53 +1,50 @@
-//! The simulated camera rig: three GoPro-like cameras (front, left, right) about 200 mm from
-//! the mouth, each with its own intrinsics and a slight Brown–Conrady distortion.
+//! The simulated cameras: three GoPro-like cameras (front, left, right) about 200 mm from the
+//! mouth, each with its own intrinsics and a slight Brown–Conrady distortion.
 //!
-//! [`SimCamera`] carries the same numbers as `jawkit_geometry::camera::Camera` but its own
+//! [`SimCamera`] holds a `jawkit_geometry::Camera` (the numbers) but projects with its own
 //! pixel↔ray code (through [`crate::distortion`]), so that simulation and tracking share no
 //! projection code (issue 3, "independent image formation").
 
 use crate::distortion::BrownConrady;
 use glam::{DMat3, DVec2, DVec3};
-use jawkit_geometry::Pose;
+use jawkit_geometry::{Camera, Pose};
 use rand::RngExt;
 
-/// One pinhole camera with OpenCV conventions (x right, y down, z forward; pixel centres at
-/// integer coordinates) and an extrinsic that maps world to camera: `x_cam = R x_world + t`.
+/// One named pinhole camera with OpenCV conventions (x right, y down, z forward; pixel centres
+/// at integer coordinates; `x_cam = R x_world + t`). The numbers are `camera`'s; the
+/// projection is this crate's own.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimCamera {
     /// Camera name as written in capture.yaml (`cam0`, ...).
     pub name: String,
-    /// Image width in pixels.
-    pub width: u32,
-    /// Image height in pixels.
-    pub height: u32,
-    /// Focal length along x, pixels.
-    pub fx: f64,
-    /// Focal length along y, pixels.
-    pub fy: f64,
-    /// Principal point x, pixels.
-    pub cx: f64,
-    /// Principal point y, pixels.
-    pub cy: f64,
-    /// Lens distortion.
-    pub dist: BrownConrady,
-    /// World → camera transform.
-    pub extrinsic: Pose,
+    /// Image size, intrinsics, distortion and world → camera transform.
+    pub camera: Camera,
 }
 
 impl SimCamera {
+    /// The lens distortion, evaluated by this crate's own code.
+    fn distortion(&self) -> BrownConrady {
+        BrownConrady::new(self.camera.dist)
+    }
+
+    /// Distorted normalised coordinates of a pixel.
+    fn normalised(&self, px: f64, py: f64) -> DVec2 {
+        let c = &self.camera;
+        DVec2::new((px - c.cx) / c.fx, (py - c.cy) / c.fy)
+    }
+
     /// The camera centre in world coordinates.
     pub fn centre(&self) -> DVec3 {
-        self.extrinsic.inverse().translation
+        self.camera.extrinsic.inverse().translation
     }
 
     /// Ray through a (distorted) pixel position: origin (camera centre) and unit direction, in
     /// world coordinates. The pixel is converted to distorted normalised coordinates,
     /// undistorted by this crate's own Newton iteration and turned into a direction.
     pub fn pixel_ray(&self, px: f64, py: f64) -> (DVec3, DVec3) {
-        let xd = DVec2::new((px - self.cx) / self.fx, (py - self.cy) / self.fy);
-        let xn = self.dist.undistort(xd);
+        let xn = self.distortion().undistort(self.normalised(px, py));
         let dir_cam = DVec3::new(xn.x, xn.y, 1.0).normalize();
-        let world_from_cam = self.extrinsic.inverse();
+        let world_from_cam = self.camera.extrinsic.inverse();
         (
             world_from_cam.translation,
             world_from_cam.transform_vector(dir_cam),
@@ -56,20 +53,20 @@ impl SimCamera {
 
     /// Camera-frame ray direction (not normalised, z = 1) for a pixel.
     pub fn pixel_dir_camera(&self, px: f64, py: f64) -> DVec3 {
-        let xd = DVec2::new((px - self.cx) / self.fx, (py - self.cy) / self.fy);
-        let xn = self.dist.undistort(xd);
+        let xn = self.distortion().undistort(self.normalised(px, py));
         DVec3::new(xn.x, xn.y, 1.0)
     }
 
     /// Pixel position of a world point (this crate's own forward model), or `None` behind the
     /// camera. Used for init.yaml clicks and for the conservative region of interest.
     pub fn pixel_of(&self, p_world: DVec3) -> Option<DVec2> {
-        let p = self.extrinsic.transform_point(p_world);
+        let c = &self.camera;
+        let p = c.extrinsic.transform_point(p_world);
         if p.z <= 1e-9 {
             return None;
         }
-        let d = self.dist.distort(DVec2::new(p.x / p.z, p.y / p.z));
-        Some(DVec2::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
+        let d = self.distortion().distort(DVec2::new(p.x / p.z, p.y / p.z));
+        Some(DVec2::new(c.fx * d.x + c.cx, c.fy * d.y + c.cy))
     }
 }
 
@@ -83,9 +80,9 @@ pub fn look_rotation(forward: DVec3, down: DVec3) -> DMat3 {
     DMat3::from_cols(x, y, z).transpose()
 }
 
-/// Rig layout parameters (angles in radians, distances in mm).
+/// Layout of the three cameras (angles in radians, distances in mm).
 #[derive(Clone, Debug, PartialEq)]
-pub struct RigSpec {
+pub struct CameraLayout {
     /// Image size (width, height), pixels.
     pub size: (u32, u32),
     /// Distance from each camera to the mouth target, mm.
@@ -96,7 +93,7 @@ pub struct RigSpec {
     pub hfov: f64,
 }
 
-impl Default for RigSpec {
+impl Default for CameraLayout {
     fn default() -> Self {
         Self {
             size: (640, 360),
@@ -113,8 +110,8 @@ impl Default for RigSpec {
 ///
 /// Each camera gets its own small variation of field of view, principal point, distortion,
 /// distance and aim, drawn from `rng`.
-pub fn build_rig(
-    spec: &RigSpec,
+pub fn place_cameras(
+    spec: &CameraLayout,
     target_head: DVec3,
     rng: &mut impl rand::Rng,
 ) -> (Vec<SimCamera>, Pose) {
@@ -158,23 +155,25 @@ pub fn build_rig(
         let fy = fx * u(0.998, 1.002);
         let cx = (w as f64 - 1.0) / 2.0 + u(-0.01, 0.01) * w as f64;
         let cy = (h as f64 - 1.0) / 2.0 + u(-0.01, 0.01) * h as f64;
-        let dist = BrownConrady::new([
+        let dist = [
             u(-0.08, -0.02),
             u(0.0, 0.03),
             u(-5e-4, 5e-4),
             u(-5e-4, 5e-4),
             u(-0.01, 0.0),
-        ]);
+        ];
         cams.push(SimCamera {
             name: names[i].to_string(),
-            width: w,
-            height: h,
-            fx,
-            fy,
-            cx,
-            cy,
-            dist,
-            extrinsic,
+            camera: Camera {
+                width: w,
+                height: h,
+                fx,
+                fy,
+                cx,
+                cy,
+                dist,
+                extrinsic,
+            },
         });
     }
     (cams, world_from_head)
@@ -185,14 +184,18 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    fn rig() -> (Vec<SimCamera>, Pose) {
+    fn cameras() -> (Vec<SimCamera>, Pose) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        build_rig(&RigSpec::default(), DVec3::new(0.0, -45.0, 0.0), &mut rng)
+        place_cameras(
+            &CameraLayout::default(),
+            DVec3::new(0.0, -45.0, 0.0),
+            &mut rng,
+        )
     }
 
     #[test]
     fn pixel_ray_and_pixel_of_are_inverse() {
-        let (cams, _) = rig();
+        let (cams, _) = cameras();
         for cam in &cams {
             for &(px, py) in &[(0.0, 0.0), (320.0, 180.0), (639.0, 359.0), (17.5, 301.25)] {
                 let (o, d) = cam.pixel_ray(px, py);
@@ -209,8 +212,8 @@ mod tests {
 
     #[test]
     fn world_is_cam0_and_all_cameras_see_the_mouth_at_about_200_mm() {
-        let (cams, world_from_head) = rig();
-        assert_eq!(cams[0].extrinsic, Pose::IDENTITY);
+        let (cams, world_from_head) = cameras();
+        assert_eq!(cams[0].camera.extrinsic, Pose::IDENTITY);
         let mouth = world_from_head.transform_point(DVec3::new(0.0, -45.0, 0.0));
         for cam in &cams {
             let d = (cam.centre() - mouth).length();
@@ -235,10 +238,10 @@ mod tests {
 
     #[test]
     fn field_of_view_is_gopro_linear_like() {
-        let (cams, _) = rig();
+        let (cams, _) = cameras();
         for cam in &cams {
-            let (_, a) = cam.pixel_ray(0.0, cam.cy);
-            let (_, b) = cam.pixel_ray(cam.width as f64 - 1.0, cam.cy);
+            let (_, a) = cam.pixel_ray(0.0, cam.camera.cy);
+            let (_, b) = cam.pixel_ray(cam.camera.width as f64 - 1.0, cam.camera.cy);
             let fov = a.angle_between(b).to_degrees();
             assert!((80.0..98.0).contains(&fov), "{}: {fov}°", cam.name);
         }

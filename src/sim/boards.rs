@@ -3,13 +3,13 @@
 //! supersampled 4×4 where a pixel straddles a square edge, then blurred and noised.
 //!
 //! The shots ([`board_poses`]) mix boards that every camera sees whole with close-ups that
-//! fill one camera's image corners, as a rig is calibrated by hand; the close-ups are what
+//! fill one camera's image corners, as a set of cameras is calibrated by hand; the close-ups are what
 //! pin the principal points, and so the camera rotations, to the accuracy issue 5 asks for.
 //! A camera that sees a close-up only partly, or from behind (the plain back of the sheet),
 //! gets a view the detector rejects, as a real one would.
 
+use crate::cameras::SimCamera;
 use crate::image_ops::{gaussian, gaussian_blur};
-use crate::rig::SimCamera;
 use glam::{DQuat, DVec3, EulerRot};
 use jawkit_geometry::Pose;
 use rand::RngExt;
@@ -81,13 +81,13 @@ const MARGIN: f64 = 0.04;
 
 /// The pixel bounding box test: the whole sheet inside `cam`'s image, `MARGIN` from the border.
 fn sheet_in_view(board: &Board, cam: &SimCamera, pose: &Pose) -> bool {
-    let margin = MARGIN * cam.width as f64;
+    let margin = MARGIN * cam.camera.width as f64;
     board.sheet_corners().iter().all(|&c| {
         cam.pixel_of(pose.transform_point(c)).is_some_and(|p| {
             p.x > margin
                 && p.y > margin
-                && p.x < cam.width as f64 - 1.0 - margin
-                && p.y < cam.height as f64 - 1.0 - margin
+                && p.x < cam.camera.width as f64 - 1.0 - margin
+                && p.y < cam.camera.height as f64 - 1.0 - margin
         })
     })
 }
@@ -120,7 +120,7 @@ fn shortest_square_edge(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
 /// A view the detector takes well: the printed side at most [`MAX_VIEW_ANGLE_DEG`]
 /// obliquely, squares at least [`MIN_SQUARE_PX`] long.
 fn good_angle_and_size(board: &Board, cam: &SimCamera, pose: &Pose) -> bool {
-    let min_px = MIN_SQUARE_PX * (cam.width as f64 / 640.0).min(1.0);
+    let min_px = MIN_SQUARE_PX * (cam.camera.width as f64 / 640.0).min(1.0);
     facing(board, cam, pose) > MAX_VIEW_ANGLE_DEG.to_radians().cos()
         && shortest_square_edge(board, cam, pose) >= min_px
 }
@@ -138,12 +138,12 @@ fn facing(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
 /// (a square or more beyond the border, or behind the camera) so that the detector cannot find
 /// the whole board, `None` in between (a view the detector might or might not accept).
 fn inner_corners_in_view(board: &Board, cam: &SimCamera, pose: &Pose, inside: f64) -> Option<bool> {
-    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (w, h) = (cam.camera.width as f64, cam.camera.height as f64);
     let mut all_inside = true;
     for j in 0..board.rows {
         for i in 0..board.cols {
             let p = pose.transform_point(board.corner(i, j));
-            if cam.extrinsic.transform_point(p).z <= 1.0 {
+            if cam.camera.extrinsic.transform_point(p).z <= 1.0 {
                 return Some(false);
             }
             let a = cam.pixel_of(p)?;
@@ -164,7 +164,7 @@ fn inner_corners_in_view(board: &Board, cam: &SimCamera, pose: &Pose, inside: f6
 }
 
 /// Draws `count` calibration shots (board poses T_world_from_board) around `target` the way
-/// a rig is calibrated by hand, because their geometry decides how well the principal points,
+/// a set of cameras is calibrated by hand, because their geometry decides how well the principal points,
 /// and through them the camera rotations, are determined (issue 5):
 ///
 /// - 20 % are **shared** shots that every camera sees whole: they tie the cameras together.
@@ -173,13 +173,13 @@ fn inner_corners_in_view(board: &Board, cam: &SimCamera, pose: &Pose, inside: f6
 ///   tilted 35–55° from the image plane about a random axis, and pushed into one corner of
 ///   its image after another (of up to 24 acceptable draws, the one whose corners reach
 ///   farthest out; where a corner has no room, the next corner).
-/// - if close-ups find no room at all (a cramped rig), more shared shots.
+/// - if close-ups find no room at all (cameras close together), more shared shots.
 ///
 /// Why: boards that three converging cameras must all see whole stay small (~9 % of the
 /// image) and central, where a principal-point shift is almost indistinguishable from a board
 /// rotation plus tangential distortion (p1, p2); with 20 such shots the principal points
 /// wander by ~0.4 px, which at f ≈ 330 px turns a camera by ~0.07°. Corners far out in the
-/// image tell them apart (`jawkit-calib`'s `sim_check` measures σ(rotation) 0.05–0.06° before,
+/// image tell them apart (`examples/calib_sim_check.rs` measures σ(rotation) 0.05–0.06° before,
 /// 0.02–0.03° after).
 ///
 /// A usable view shows the printed side (board −z towards the camera) at most
@@ -188,8 +188,8 @@ fn inner_corners_in_view(board: &Board, cam: &SimCamera, pose: &Pose, inside: f6
 /// size (whole: one more shared shot; cut by its border: the detector rejects the view and the
 /// shot serves the one camera's intrinsics), or clearly cut by its border, but never as a
 /// grazing or tiny whole board the detector might take with corners off by up to a pixel.
-/// With one camera every shot is a close-up. Returns fewer than `count` poses only if the rig
-/// leaves no room even for shared shots.
+/// With one camera every shot is a close-up. Returns fewer than `count` poses only if the
+/// cameras leave no room even for shared shots.
 pub fn board_poses(
     board: &Board,
     cams: &[SimCamera],
@@ -269,7 +269,7 @@ pub fn board_poses(
             }
         }
     }
-    // Where close-ups found no room (a cramped rig), more shared shots.
+    // Where close-ups found no room (cameras close together), more shared shots.
     let mut k = shared;
     while out.len() < count && k < 4 * count {
         out.extend(shared_shot(board, cams, target, k, rng));
@@ -316,7 +316,10 @@ fn shared_shot(
 /// Mean squared distance of the board's inner corners from `cam`'s image centre, in units of
 /// the half width and half height.
 fn reach(board: &Board, cam: &SimCamera, pose: &Pose) -> f64 {
-    let (hw, hh) = (cam.width as f64 / 2.0, cam.height as f64 / 2.0);
+    let (hw, hh) = (
+        cam.camera.width as f64 / 2.0,
+        cam.camera.height as f64 / 2.0,
+    );
     let mut sum = 0.0;
     for j in 0..board.rows {
         for i in 0..board.cols {
@@ -339,10 +342,10 @@ fn into_corner(
     dist: f64,
     quadrant: usize,
 ) -> Option<Pose> {
-    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (w, h) = (cam.camera.width as f64, cam.camera.height as f64);
     let margin = (MARGIN + 0.01) * w;
     let mut centre = DVec3::new(0.0, 0.0, dist);
-    let world_from_cam = cam.extrinsic.inverse();
+    let world_from_cam = cam.camera.extrinsic.inverse();
     let rot = world_from_cam.rotation * rot;
     for _ in 0..6 {
         let pose = Pose::new(
@@ -373,8 +376,8 @@ fn into_corner(
         if dx.abs() < 0.5 && dy.abs() < 0.5 {
             return Some(pose);
         }
-        centre.x += dx * centre.z / cam.fx;
-        centre.y += dy * centre.z / cam.fy;
+        centre.x += dx * centre.z / cam.camera.fx;
+        centre.y += dy * centre.z / cam.camera.fy;
     }
     None
 }
@@ -391,8 +394,8 @@ pub fn render_board(
     gain: f64,
     rng: &mut impl rand::Rng,
 ) -> Vec<u8> {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let cam_from_board = cam.extrinsic * *pose;
+    let (w, h) = (cam.camera.width as usize, cam.camera.height as usize);
+    let cam_from_board = cam.camera.extrinsic * *pose;
     let board_from_cam = cam_from_board.inverse();
     let origin = board_from_cam.translation;
     // The print is on the board's −z side; a camera behind the sheet sees its plain back.
@@ -452,8 +455,8 @@ pub fn render_board(
                 acc / 16.0
             };
             // Gentle vignetting.
-            let rx = (x as f64 - cam.cx) / cam.fx;
-            let ry = (y as f64 - cam.cy) / cam.fy;
+            let rx = (x as f64 - cam.camera.cx) / cam.camera.fx;
+            let ry = (y as f64 - cam.camera.cy) / cam.camera.fy;
             let vig = 1.0 - 0.12 * (rx * rx + ry * ry);
             img[y * w + x] = (v * vig * gain) as f32;
         }
@@ -470,7 +473,7 @@ pub fn render_board(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rig::{RigSpec, build_rig};
+    use crate::cameras::{CameraLayout, place_cameras};
     use rand::SeedableRng;
 
     #[test]
@@ -494,11 +497,15 @@ mod tests {
         square: 12.0,
     };
 
-    /// The default rig around a mouth at (0, −45, 0) of the head frame, and the target in the
+    /// The default cameras around a mouth at (0, −45, 0) of the head frame, and the target in the
     /// world frame.
-    fn rig(seed: u64) -> (Vec<SimCamera>, DVec3, rand_chacha::ChaCha8Rng) {
+    fn cameras(seed: u64) -> (Vec<SimCamera>, DVec3, rand_chacha::ChaCha8Rng) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let (cams, wfh) = build_rig(&RigSpec::default(), DVec3::new(0.0, -45.0, 0.0), &mut rng);
+        let (cams, wfh) = place_cameras(
+            &CameraLayout::default(),
+            DVec3::new(0.0, -45.0, 0.0),
+            &mut rng,
+        );
         let target = wfh.transform_point(DVec3::new(0.0, -45.0, 0.0));
         (cams, target, rng)
     }
@@ -510,7 +517,7 @@ mod tests {
     #[test]
     fn shots_are_shared_views_then_close_ups_reaching_the_image_corners() {
         for seed in [1, 2] {
-            let (cams, target, mut rng) = rig(seed);
+            let (cams, target, mut rng) = cameras(seed);
             let poses = board_poses(&BOARD, &cams, target, 20, &mut rng);
             assert_eq!(poses.len(), 20);
             // The first 20 % every camera sees whole.
@@ -518,7 +525,7 @@ mod tests {
                 assert!(cams.iter().all(|c| usable(c, p)));
             }
             for cam in &cams {
-                let (w, h) = (cam.width as f64, cam.height as f64);
+                let (w, h) = (cam.camera.width as f64, cam.camera.height as f64);
                 // At least three image corners have a usable view with an inner corner within
                 // 30 % of the image size from it (the sheet's margin and outer squares keep
                 // inner corners some 70–90 px from the border at these distances; a corner can
@@ -551,7 +558,7 @@ mod tests {
                 }
             }
             // Same seed, same shots.
-            let (cams2, target2, mut rng2) = rig(seed);
+            let (cams2, target2, mut rng2) = cameras(seed);
             assert_eq!(board_poses(&BOARD, &cams2, target2, 20, &mut rng2), poses);
         }
     }
@@ -560,11 +567,11 @@ mod tests {
     fn every_image_size_gets_its_shots() {
         for size in [(320, 180), (1280, 720), (640, 480)] {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-            let spec = RigSpec {
+            let spec = CameraLayout {
                 size,
                 ..Default::default()
             };
-            let (cams, wfh) = build_rig(&spec, DVec3::new(0.0, -45.0, 0.0), &mut rng);
+            let (cams, wfh) = place_cameras(&spec, DVec3::new(0.0, -45.0, 0.0), &mut rng);
             let target = wfh.transform_point(DVec3::new(0.0, -45.0, 0.0));
             let poses = board_poses(&BOARD, &cams, target, 20, &mut rng);
             assert_eq!(poses.len(), 20, "{size:?}");
@@ -577,7 +584,7 @@ mod tests {
 
     #[test]
     fn the_back_of_the_sheet_is_plain() {
-        let (cams, _, mut rng) = rig(1);
+        let (cams, _, mut rng) = cameras(1);
         // The board 150 mm in front of cam0, square on; seen from the front, then turned
         // round (the print away from the camera).
         let front = Pose::new(DQuat::IDENTITY, DVec3::new(-48.0, -30.0, 150.0));
@@ -595,7 +602,7 @@ mod tests {
 
     #[test]
     fn a_view_has_contrast_and_its_corners_where_projected() {
-        let (cams, target, mut rng) = rig(1);
+        let (cams, target, mut rng) = cameras(1);
         let poses = board_poses(&BOARD, &cams, target, 20, &mut rng);
         let board = BOARD;
         let img = render_board(&board, &cams[1], &poses[0], 0.7, 1.5, 1.0, &mut rng);
