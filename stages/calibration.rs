@@ -183,7 +183,7 @@ fn calibrate(
         }
     }
     let [cols, rows] = cfg.board.inner_corners;
-    let rig = jawkit_calib::calibrate_rig(views, &cfg.cameras[0], cols, rows, cfg.board.square)
+    let rig = jawkit_calib::calibrate_camera_set(views, &cfg.cameras[0], cols, rows, cfg.board.square)
         .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
     if !rig.seen_by_one_camera.is_empty() {
         let shots: Vec<&str> = rig
@@ -202,7 +202,7 @@ fn calibrate(
 }
 
 /// One calibrated camera, with its views added to `out`.
-fn camera(rc: &jawkit_calib::RigCamera, out: &mut Views) -> Cam {
+fn camera(rc: &jawkit_calib::CalibratedCamera, out: &mut Views) -> Cam {
     let c = &rc.calibration;
     for v in &c.views {
         out.camera.push(rc.name.clone());
