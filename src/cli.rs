@@ -506,11 +506,20 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     Ok(0)
 }
 
+/// Reads checkerboard images as grey views named by their paths (in parallel, in order).
+fn read_views(paths: &[PathBuf]) -> Result<Vec<(String, image::GrayImage)>> {
+    use rayon::prelude::*;
+    paths
+        .par_iter()
+        .map(|p| Ok((p.display().to_string(), jawkit_capture::load_gray8(p)?)))
+        .collect()
+}
+
 fn calibrate(a: CalibrateArgs) -> Result<i32> {
     let (cols, rows) = a.board;
     let t0 = std::time::Instant::now();
     let json = if a.stereo.is_empty() {
-        let r = jawkit_calib::calibrate_images(&a.images, cols, rows, a.square)?;
+        let r = jawkit_calib::calibrate_images(&read_views(&a.images)?, cols, rows, a.square)?;
         eprintln!(
             "RMS {:.4} px over {} views; fx {:.3} fy {:.3} cx {:.3} cy {:.3}; dist {:?}",
             r.rms, r.views_used, r.fx, r.fy, r.cx, r.cy, r.dist
@@ -523,7 +532,8 @@ fn calibrate(a: CalibrateArgs) -> Result<i32> {
         }
         serde_json::to_value(&r)?
     } else {
-        let r = jawkit_calib::calibrate_stereo(&a.images, &a.stereo, cols, rows, a.square)?;
+        let (first, second) = (read_views(&a.images)?, read_views(&a.stereo)?);
+        let r = jawkit_calib::calibrate_stereo(&first, &second, cols, rows, a.square)?;
         let t = r.stereo.t;
         eprintln!(
             "first RMS {:.4} px, second RMS {:.4} px; baseline T = [{:.4}, {:.4}, {:.4}] (|T| = {:.4})",

@@ -153,7 +153,7 @@ fn read_views(
             Ok((
                 cam[i].clone(),
                 shot[i].clone(),
-                jawkit_calib::read_gray(&p)?,
+                jawkit_capture::load_gray8(&p)?,
             ))
         })
         .collect::<Result<_>>()?;
@@ -183,8 +183,9 @@ fn calibrate(
         }
     }
     let [cols, rows] = cfg.board.inner_corners;
-    let rig = jawkit_calib::calibrate_camera_set(views, &cfg.cameras[0], cols, rows, cfg.board.square)
-        .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
+    let rig =
+        jawkit_calib::calibrate_camera_set(views, &cfg.cameras[0], cols, rows, cfg.board.square)
+            .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
     if !rig.seen_by_one_camera.is_empty() {
         let shots: Vec<&str> = rig
             .seen_by_one_camera

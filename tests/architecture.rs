@@ -138,17 +138,41 @@ fn sources(dir: &Path) -> Vec<(PathBuf, String)> {
     out
 }
 
+/// Whether `code` has `word` as a token (split at anything but letters and digits, so
+/// `jawkit` is not `jaw` but `jaw_pose` is), also as a plural (`jaws`, `meshes`).
+fn has_word(code: &str, word: &str) -> bool {
+    code.to_lowercase()
+        .split(|c: char| !c.is_ascii_alphanumeric())
+        .any(|t| {
+            t.strip_prefix(word)
+                .is_some_and(|r| ["", "s", "es"].contains(&r))
+        })
+}
+
+/// Fails naming the file when a crate's code has one of the words (`::`-paths are matched as
+/// text).
 fn assert_absent(dir: &str, words: &[&str], rule: &str) {
     for (path, code) in sources(&root().join(dir)) {
-        let lower = code.to_lowercase();
         for w in words {
+            let found = if w.contains(':') {
+                code.to_lowercase().contains(w)
+            } else {
+                has_word(&code, w)
+            };
             assert!(
-                !lower.contains(w),
+                !found,
                 "{} contains `{w}`, breaking the rule \"{rule}\"",
                 path.display()
             );
         }
     }
+}
+
+#[test]
+fn words_are_matched_as_tokens() {
+    assert!(has_word("let jaw_pose = 1;", "jaw"));
+    assert!(has_word("two Meshes", "mesh"));
+    assert!(!has_word("jawkit-engine/node/1", "jaw"));
 }
 
 #[test]

@@ -224,21 +224,20 @@ fn motion_is_not_three_linear_components() {
     assert!(ev[4] > 0.0);
 }
 
+/// Writes a mesh as OBJ (this crate's meshes are made in memory; only this dump writes files).
+fn save(mesh: &jawkit_geometry::Mesh, path: std::path::PathBuf) {
+    std::fs::write(path, mesh.to_obj_string()).unwrap();
+}
+
 #[test]
 #[ignore = "writes the anatomy to $JAWKIT_ACTOR_DUMP for looking at"]
 fn dump_anatomy() {
     let dir = std::path::PathBuf::from(std::env::var("JAWKIT_ACTOR_DUMP").unwrap());
     for name in ["actor-a", "actor-b"] {
         let t = generate(&preset(name).unwrap(), 2, 1).unwrap();
-        t.upper
-            .save_obj(dir.join(format!("{name}-upper.obj")))
-            .unwrap();
-        t.lower
-            .save_obj(dir.join(format!("{name}-lower.obj")))
-            .unwrap();
-        t.mandible
-            .save_obj(dir.join(format!("{name}-mandible.obj")))
-            .unwrap();
+        save(&t.upper, dir.join(format!("{name}-upper.obj")));
+        save(&t.lower, dir.join(format!("{name}-lower.obj")));
+        save(&t.mandible, dir.join(format!("{name}-mandible.obj")));
         // The most open and the most lateral frame of a longer recording.
         let long = generate(&preset(name).unwrap(), 200, 1).unwrap();
         let rel = long.relative_poses();
@@ -256,14 +255,10 @@ fn dump_anatomy() {
                     .total_cmp(&long.controls[b].lateral)
             })
             .unwrap();
-        long.mandible
-            .transformed(&rel[open])
-            .save_obj(dir.join(format!("{name}-open.obj")))
-            .unwrap();
-        long.lower
-            .transformed(&rel[side])
-            .save_obj(dir.join(format!("{name}-lateral.obj")))
-            .unwrap();
+        let open_mesh = long.mandible.transformed(&rel[open]);
+        save(&open_mesh, dir.join(format!("{name}-open.obj")));
+        let side_mesh = long.lower.transformed(&rel[side]);
+        save(&side_mesh, dir.join(format!("{name}-lateral.obj")));
     }
 }
 

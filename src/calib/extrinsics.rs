@@ -13,7 +13,7 @@ use crate::bundle::{Observation, Solution, State, solve};
 use crate::intrinsics::{Single, calibrate_single, per_view_rms};
 use crate::{
     CalibError, CalibrationResult, CornerError, MIN_VIEWS, RejectedView, board_points, check_sizes,
-    detect_all, read_gray, too_few,
+    detect_all, too_few,
 };
 use glam::{DQuat, DVec3};
 use image::GrayImage;
@@ -21,7 +21,6 @@ use jawkit_geometry::Pose;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
 
 /// One camera of a calibrated camera set.
 #[derive(Clone, Debug, Serialize)]
@@ -135,8 +134,8 @@ pub struct CameraViews {
 
 /// Calibrates a stereo pair; `first[i]` and `second[i]` are the same board placement.
 pub fn calibrate_stereo(
-    first: &[PathBuf],
-    second: &[PathBuf],
+    first: &[(String, GrayImage)],
+    second: &[(String, GrayImage)],
     cols: u32,
     rows: u32,
     square: f64,
@@ -149,13 +148,9 @@ pub fn calibrate_stereo(
         )));
     }
     let mut cams = Vec::new();
-    for (name, paths) in [("first", first), ("second", second)] {
-        let imgs: Vec<GrayImage> = paths
-            .par_iter()
-            .map(|p| read_gray(p))
-            .collect::<Result<_, _>>()?;
-        let labels: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
-        let named: Vec<(String, &GrayImage)> = labels.iter().cloned().zip(imgs.iter()).collect();
+    for (name, views) in [("first", first), ("second", second)] {
+        let labels: Vec<String> = views.iter().map(|(n, _)| n.clone()).collect();
+        let named: Vec<(String, &GrayImage)> = views.iter().map(|(n, i)| (n.clone(), i)).collect();
         let size = check_sizes(&named)?;
         let found = detect_all(&named, cols, rows);
         let shots = labels

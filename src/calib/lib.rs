@@ -36,7 +36,6 @@ use glam::DVec3;
 use image::GrayImage;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
 
 /// Minimum number of accepted views to calibrate one camera's intrinsics.
 pub const MIN_VIEWS: usize = 3;
@@ -47,14 +46,6 @@ pub const OUTLIER_FACTOR: f64 = 3.0;
 /// Everything that stops a calibration, naming the image, camera or shot at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibError {
-    /// An image could not be read or decoded.
-    #[error("{path}: cannot read the image: {message}")]
-    Read {
-        /// The image.
-        path: String,
-        /// The decoder's message.
-        message: String,
-    },
     /// The board was not accepted in a view.
     #[error("{path}: {reason}")]
     View {
@@ -260,16 +251,6 @@ pub fn board_points(cols: u32, rows: u32, square: f64) -> Vec<DVec3> {
         .collect()
 }
 
-/// Reads an image as 8-bit grey.
-pub fn read_gray(path: &Path) -> Result<GrayImage, CalibError> {
-    image::open(path)
-        .map(|i| i.to_luma8())
-        .map_err(|e| CalibError::Read {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })
-}
-
 /// Corner detection of many views in parallel (results in input order, so deterministic).
 pub(crate) fn detect_all(
     images: &[(String, &GrayImage)],
@@ -286,21 +267,16 @@ pub(crate) fn detect_all(
 /// Calibrates one camera from checkerboard images (`cols x rows` inner corners, `square` in
 /// the unit wanted for the poses). Views where the whole board is not found are listed in
 /// `rejected`; fewer than [`MIN_VIEWS`] accepted views is an error that lists the reasons.
+///
+/// Each view is `(name, image)`, the name (e.g. the file it was read from) labelling it in
+/// messages; reading the images is the caller's job, since this crate reads no files.
 pub fn calibrate_images(
-    paths: &[PathBuf],
+    views: &[(String, GrayImage)],
     cols: u32,
     rows: u32,
     square: f64,
 ) -> Result<CalibrationResult, CalibError> {
-    let imgs: Vec<GrayImage> = paths
-        .par_iter()
-        .map(|p| read_gray(p))
-        .collect::<Result<_, _>>()?;
-    let named: Vec<(String, &GrayImage)> = paths
-        .iter()
-        .map(|p| p.display().to_string())
-        .zip(imgs.iter())
-        .collect();
+    let named: Vec<(String, &GrayImage)> = views.iter().map(|(n, i)| (n.clone(), i)).collect();
     calibrate_gray("calibration images", &named, cols, rows, square)
 }
 
@@ -399,7 +375,22 @@ pub(crate) fn check_sizes(views: &[(String, &GrayImage)]) -> Result<(u32, u32), 
 
 #[cfg(test)]
 pub(crate) mod testutil {
-    use std::path::PathBuf;
+    use std::path::{Path, PathBuf};
+
+    use image::GrayImage;
+
+    /// Reads an image as 8-bit grey (tests only: the crate itself reads no files).
+    pub fn read_gray(path: &Path) -> Result<GrayImage, image::ImageError> {
+        image::open(path).map(|i| i.to_luma8())
+    }
+
+    /// Reads images as named views, each named by its path.
+    pub fn load(paths: &[PathBuf]) -> Vec<(String, GrayImage)> {
+        paths
+            .iter()
+            .map(|p| (p.display().to_string(), read_gray(p).unwrap()))
+            .collect()
+    }
 
     /// A file of this crate's `testdata/`.
     pub fn testdata(name: &str) -> PathBuf {
@@ -434,13 +425,15 @@ pub(crate) mod testutil {
 
 #[cfg(test)]
 mod tests {
+    use std::path::{Path, PathBuf};
+
     use super::testutil::*;
     use super::*;
 
     #[test]
     fn left_images_match_opencv() {
         let t = std::time::Instant::now();
-        let r = calibrate_images(&opencv_images("left"), 9, 6, 1.0).unwrap();
+        let r = calibrate_images(&load(&opencv_images("left")), 9, 6, 1.0).unwrap();
         eprintln!("left: {:?}", t.elapsed());
         eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
         assert_eq!(r.views_used, 13);
@@ -471,7 +464,7 @@ mod tests {
 
     #[test]
     fn right_images_match_opencv() {
-        let r = calibrate_images(&opencv_images("right"), 9, 6, 1.0).unwrap();
+        let r = calibrate_images(&load(&opencv_images("right")), 9, 6, 1.0).unwrap();
         eprintln!(
             "right: rms {} fx {} fy {} cx {} cy {} dist {:?}",
             r.rms, r.fx, r.fy, r.cx, r.cy, r.dist
@@ -576,7 +569,7 @@ mod tests {
         assert!(worst < 0.3, "mild blur moved a corner by {worst} px");
         let mut paths = opencv_images("left");
         paths[2] = path.clone();
-        let r = calibrate_images(&paths, 9, 6, 1.0).unwrap();
+        let r = calibrate_images(&load(&paths), 9, 6, 1.0).unwrap();
         assert_eq!(r.views_used, 12);
         assert_eq!(r.rejected.len(), 1);
         assert_eq!(r.rejected[0].view, path.display().to_string());
@@ -586,7 +579,9 @@ mod tests {
             .enumerate()
             .map(|(i, p)| if i < 2 { blurred(p, 4.0) } else { p.clone() })
             .collect();
-        let e = calibrate_images(&few, 9, 6, 1.0).unwrap_err().to_string();
+        let e = calibrate_images(&load(&few), 9, 6, 1.0)
+            .unwrap_err()
+            .to_string();
         eprintln!("{e}");
         assert!(
             e.starts_with("calibration images: only 2 of 4")
@@ -614,7 +609,7 @@ mod tests {
             );
             assert!(e.to_string().contains("9x6"), "{e}");
         }
-        let e = calibrate_images(&opencv_images("left")[..3], 8, 6, 1.0)
+        let e = calibrate_images(&load(&opencv_images("left")[..3]), 8, 6, 1.0)
             .unwrap_err()
             .to_string();
         assert!(
@@ -629,8 +624,14 @@ mod tests {
     #[test]
     fn stereo_pair_matches_the_reference_geometry() {
         let t = std::time::Instant::now();
-        let r =
-            calibrate_stereo(&opencv_images("left"), &opencv_images("right"), 9, 6, 1.0).unwrap();
+        let r = calibrate_stereo(
+            &load(&opencv_images("left")),
+            &load(&opencv_images("right")),
+            9,
+            6,
+            1.0,
+        )
+        .unwrap();
         eprintln!(
             "stereo {:?}: {}",
             t.elapsed(),
@@ -670,7 +671,7 @@ mod tests {
         let left = opencv_images("left");
         let mut right = opencv_images("right");
         right[4] = blurred(&right[4], 4.0);
-        let r = calibrate_stereo(&left, &right, 9, 6, 1.0).unwrap();
+        let r = calibrate_stereo(&load(&left), &load(&right), 9, 6, 1.0).unwrap();
         assert_eq!(r.seen_by_one_camera.len(), 1);
         let v = &r.seen_by_one_camera[0];
         assert!(

@@ -274,12 +274,12 @@ impl Capture {
             Jaw::Upper => &self.meshes.upper,
             Jaw::Lower => &self.meshes.lower,
         };
-        Ok(Mesh::load_obj(self.path(rel))?)
+        crate::obj::read_obj(&self.path(rel))
     }
 
     /// Loads the mesh for the error metric: `mandible.obj`, or `lower.obj` where it is absent.
     pub fn load_mandible_or_lower(&self) -> anyhow::Result<Mesh> {
-        Ok(Mesh::load_obj(self.path(self.meshes.metric()))?)
+        crate::obj::read_obj(&self.path(self.meshes.metric()))
     }
 
     /// Parses a ready-made `calibration/cameras.yaml`, if the capture has one.

@@ -12,6 +12,7 @@
 pub mod folder;
 pub mod images;
 pub mod issue;
+pub mod obj;
 pub mod poses;
 pub mod types;
 mod validate;
@@ -23,6 +24,7 @@ pub use images::{
     GrayF32Image, ImageHeader, Mask, load_gray_f32, load_gray8, load_mask, read_header,
 };
 pub use issue::{Issue, Severity, ValidationErrors, ValidationReport};
+pub use obj::read_obj;
 pub use poses::{
     JawPoses, PoseRow, poses_from_parquet_bytes, poses_to_parquet_bytes, read_poses_parquet,
     write_poses_parquet,

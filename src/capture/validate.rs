@@ -5,7 +5,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use image::ColorType;
-use jawkit_geometry::Mesh;
 use rayon::prelude::*;
 
 use crate::folder::{Capture, CaptureError, scan};
@@ -101,10 +100,10 @@ fn check_meshes(root: &Path, capture: Option<&Capture>, issues: &mut Vec<Issue>)
         if !path.is_file() {
             continue; // reported by the scan
         }
-        let mesh = match Mesh::load_obj(&path) {
+        let mesh = match crate::obj::read_obj(&path) {
             Ok(m) => m,
             Err(e) => {
-                issues.push(Issue::error(&rel, format!("cannot parse the mesh: {e}")));
+                issues.push(Issue::error(&rel, format!("cannot parse the mesh: {e:#}")));
                 continue;
             }
         };

@@ -13,7 +13,6 @@
 //! module parses it directly, and keeps every `v` line, used or not, in file order.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use glam::{DMat3, DVec3};
 use thiserror::Error;
@@ -34,14 +33,6 @@ pub struct Mesh {
 /// Why an OBJ could not be read.
 #[derive(Debug, Error)]
 pub enum MeshError {
-    /// The file could not be read at all.
-    #[error("cannot read mesh file {file}: {source}")]
-    Io {
-        /// The path as given.
-        file: String,
-        /// The underlying error.
-        source: std::io::Error,
-    },
     /// A line of the file is malformed.
     #[error("{file}:{line}: {message}")]
     Parse {
@@ -55,17 +46,6 @@ pub enum MeshError {
 }
 
 impl Mesh {
-    /// Reads an OBJ file. See [`Mesh::parse_obj`] for what is understood.
-    pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
-        let path = path.as_ref();
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| MeshError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        parse_obj_named(&text, &file)
-    }
-
     /// Parses OBJ text.
     ///
     /// - `v x y z [...]`: a vertex; its id is the count of `v` lines before it. Extra values
@@ -79,6 +59,12 @@ impl Mesh {
     ///   are ignored.
     pub fn parse_obj(text: &str) -> Result<Mesh, MeshError> {
         parse_obj_named(text, "<text>")
+    }
+
+    /// Parses OBJ text read from `file`, which errors name (`file:line: message`). Reading the
+    /// file is the caller's job (`jawkit_capture::read_obj`): this crate reads no files.
+    pub fn parse_obj_named(text: &str, file: &str) -> Result<Mesh, MeshError> {
+        parse_obj_named(text, file)
     }
 
     /// Writes OBJ text: all `v` lines in order (shortest representation that reads back to the
@@ -105,11 +91,6 @@ impl Mesh {
             }
         }
         out
-    }
-
-    /// Writes [`Mesh::to_obj_string`] to a file.
-    pub fn save_obj(&self, path: impl AsRef<Path>) -> std::io::Result<()> {
-        std::fs::write(path, self.to_obj_string())
     }
 
     /// Whether triangle `i` is a boundary-of-interest face (false where `boi` is shorter).
@@ -491,16 +472,11 @@ mod tests {
     }
 
     #[test]
-    fn load_obj_names_the_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("bad.obj");
-        std::fs::write(&path, "v 0 0 0\nf 1 1\n").unwrap();
-        let err = Mesh::load_obj(&path).unwrap_err().to_string();
-        assert!(err.contains("bad.obj:2:"), "{err}");
-        let err = Mesh::load_obj(dir.path().join("missing.obj"))
+    fn parse_errors_name_the_file_and_line() {
+        let err = Mesh::parse_obj_named("v 0 0 0\nf 1 1\n", "bad.obj")
             .unwrap_err()
             .to_string();
-        assert!(err.contains("missing.obj"), "{err}");
+        assert!(err.contains("bad.obj:2:"), "{err}");
     }
 
     #[test]
@@ -521,10 +497,6 @@ mod tests {
                 b.to_array().map(f64::to_bits)
             );
         }
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("t.obj");
-        m.save_obj(&path).unwrap();
-        assert_eq!(Mesh::load_obj(&path).unwrap(), m);
     }
 
     #[test]

@@ -52,7 +52,11 @@ fn main() {
     // tube (the dental arch and body, about 100 mm across) with two rami rising to condyles.
     // Set JAWKIT_BENCH_MESH to an OBJ (e.g. the CT mandible) to measure on a real mesh.
     let mesh = match std::env::var("JAWKIT_BENCH_MESH") {
-        Ok(path) => Mesh::load_obj(&path).expect("JAWKIT_BENCH_MESH must name a readable OBJ"),
+        Ok(path) => {
+            let text =
+                std::fs::read_to_string(&path).expect("JAWKIT_BENCH_MESH must name a readable OBJ");
+            Mesh::parse_obj_named(&text, &path).expect("JAWKIT_BENCH_MESH must name a valid OBJ")
+        }
         Err(_) => mandible_like(6775),
     };
     let n = mesh.positions.len();
