@@ -172,9 +172,17 @@ pub fn triangle_spans(v: [[f32; 2]; 3], rect: Rect, mut span: impl FnMut(u32, u3
     }
     let edges = [Edge::new(a, b), Edge::new(b, c), Edge::new(c, a)];
     let ymin = ceil_div(a[1].min(b[1]).min(c[1]), ONE).max(i64::from(rect.y0));
-    let ymax = a[1].max(b[1]).max(c[1]).div_euclid(ONE).min(i64::from(rect.y1) - 1);
+    let ymax = a[1]
+        .max(b[1])
+        .max(c[1])
+        .div_euclid(ONE)
+        .min(i64::from(rect.y1) - 1);
     let xmin = ceil_div(a[0].min(b[0]).min(c[0]), ONE).max(i64::from(rect.x0));
-    let xmax = a[0].max(b[0]).max(c[0]).div_euclid(ONE).min(i64::from(rect.x1) - 1);
+    let xmax = a[0]
+        .max(b[0])
+        .max(c[0])
+        .div_euclid(ONE)
+        .min(i64::from(rect.x1) - 1);
     if xmin > xmax {
         return;
     }
@@ -287,7 +295,8 @@ pub fn count_view(view: &View<'_>) -> Result<Counts> {
                 flags[base + x0 as usize..=base + x1 as usize]
                     .iter_mut()
                     .for_each(|f| *f |= bits);
-                (rmin, rmax, cmin, cmax) = (rmin.min(row), rmax.max(row), cmin.min(x0), cmax.max(x1));
+                (rmin, rmax, cmin, cmax) =
+                    (rmin.min(row), rmax.max(row), cmin.min(x0), cmax.max(x1));
             });
         }
         let mut counts = Counts {
@@ -347,11 +356,15 @@ impl IdBuffer {
     /// The triangle at image pixel (x, y), if any (`None` also outside the region).
     pub fn get(&self, x: i64, y: i64) -> Option<u32> {
         let r = &self.rect;
-        if x < i64::from(r.x0) || y < i64::from(r.y0) || x >= i64::from(r.x1) || y >= i64::from(r.y1)
+        if x < i64::from(r.x0)
+            || y < i64::from(r.y0)
+            || x >= i64::from(r.x1)
+            || y >= i64::from(r.y1)
         {
             return None;
         }
-        let i = (y - i64::from(r.y0)) as usize * r.width() as usize + (x - i64::from(r.x0)) as usize;
+        let i =
+            (y - i64::from(r.y0)) as usize * r.width() as usize + (x - i64::from(r.x0)) as usize;
         let id = self.ids[i];
         (id != Self::NONE).then_some(id)
     }
@@ -382,4 +395,3 @@ pub fn rasterise_ids(mesh: &ProjectedMesh, vertex_depth: &[f32], rect: Rect) -> 
 #[cfg(test)]
 #[path = "cpu_tests.rs"]
 mod tests;
-

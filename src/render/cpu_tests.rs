@@ -67,7 +67,10 @@ fn empty_mask(w: u32, h: u32) -> Mask {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
 }
@@ -126,7 +129,11 @@ fn spans_equal_the_rule_pixel_by_pixel() {
                 *p = [p[0].round(), p[1].round()];
             }
         }
-        assert_eq!(pixels(v, Rect::full(20, 16)), brute_force(v, 20, 16), "{v:?}");
+        assert_eq!(
+            pixels(v, Rect::full(20, 16)),
+            brute_force(v, 20, 16),
+            "{v:?}"
+        );
     }
 }
 
@@ -158,7 +165,8 @@ fn a_fan_tiles_without_gaps_or_double_counts() {
 fn whole_pixel_translation_shifts_coverage_exactly() {
     let mut rng = Lcg(3);
     for _ in 0..100 {
-        let v: [[f32; 2]; 3] = std::array::from_fn(|_| [5.0 + rng.next() * 20.0, 5.0 + rng.next() * 20.0]);
+        let v: [[f32; 2]; 3] =
+            std::array::from_fn(|_| [5.0 + rng.next() * 20.0, 5.0 + rng.next() * 20.0]);
         let moved = v.map(|p| [p[0] + 3.0, p[1] - 2.0]);
         let a: BTreeSet<_> = pixels(v, Rect::full(40, 40))
             .into_iter()
@@ -184,7 +192,10 @@ fn counts_against_the_mask() {
         }
     }
     let counts = CpuRasteriser::new()
-        .count(&[View { mesh: &m, mask: &mask }])
+        .count(&[View {
+            mesh: &m,
+            mask: &mask,
+        }])
         .unwrap()[0];
     let cov = pixels(triangle_vertices(&m, 0), Rect::full(12, 10));
     let boi = pixels(triangle_vertices(&m, 1), Rect::full(12, 10));
@@ -192,8 +203,14 @@ fn counts_against_the_mask() {
     let in_mask = |&(x, y): &(u32, u32)| (4..10).contains(&x) && y < 6;
     assert_eq!(counts.covered, 20);
     assert_eq!(counts.mask, 36);
-    assert_eq!(counts.uncovered, 36 - covered.iter().filter(|p| in_mask(p)).count() as u64);
-    assert_eq!(counts.boi_outside, boi.iter().filter(|p| !in_mask(p)).count() as u64);
+    assert_eq!(
+        counts.uncovered,
+        36 - covered.iter().filter(|p| in_mask(p)).count() as u64
+    );
+    assert_eq!(
+        counts.boi_outside,
+        boi.iter().filter(|p| !in_mask(p)).count() as u64
+    );
     assert!(counts.boi_outside > 0 && counts.uncovered > 0);
 }
 
@@ -214,7 +231,13 @@ fn overlapping_triangles_count_once_and_parallel_equals_serial() {
     for (i, d) in mask.data.iter_mut().enumerate() {
         *d = u8::from((i % 320) > 120 && (i / 320) < 70);
     }
-    let views = vec![View { mesh: &m, mask: &mask }; 3];
+    let views = vec![
+        View {
+            mesh: &m,
+            mask: &mask
+        };
+        3
+    ];
     let par = CpuRasteriser::new().count(&views).unwrap();
     let ser = CpuRasteriser {
         single_threaded: true,
@@ -237,18 +260,35 @@ fn a_mask_of_the_wrong_size_is_an_error() {
         height: 4,
         data: vec![0; 15],
     };
-    let err = count_view(&View { mesh: &m, mask: &mask }).unwrap_err();
+    let err = count_view(&View {
+        mesh: &m,
+        mask: &mask,
+    })
+    .unwrap_err();
     assert!(err.to_string().contains("4x4"), "{err}");
     let bad = mesh(vec![[0.0, 0.0]; 3], vec![[0, 1, 3]], vec![false]);
     let mask = empty_mask(4, 4);
-    assert!(count_view(&View { mesh: &bad, mask: &mask }).is_err());
+    assert!(
+        count_view(&View {
+            mesh: &bad,
+            mask: &mask
+        })
+        .is_err()
+    );
 }
 
 #[test]
 fn id_buffer_keeps_the_front_triangle() {
     // Two overlapping squares' worth of triangles: the nearer (depth 1) wins where they overlap.
     let m = mesh(
-        vec![[1.0, 1.0], [9.0, 1.0], [1.0, 9.0], [3.0, 3.0], [12.0, 3.0], [3.0, 12.0]],
+        vec![
+            [1.0, 1.0],
+            [9.0, 1.0],
+            [1.0, 9.0],
+            [3.0, 3.0],
+            [12.0, 3.0],
+            [3.0, 12.0],
+        ],
         vec![[0, 1, 2], [3, 4, 5]],
         vec![false, false],
     );
@@ -263,7 +303,16 @@ fn id_buffer_keeps_the_front_triangle() {
     assert_eq!(ids.get(4, 4), Some(1));
     assert_eq!(ids.get(1, 1), Some(0));
     assert_eq!(ids.get(13, 13), None);
-    let sub = rasterise_ids(&m, &depth, Rect { x0: 2, y0: 2, x1: 6, y1: 6 });
+    let sub = rasterise_ids(
+        &m,
+        &depth,
+        Rect {
+            x0: 2,
+            y0: 2,
+            x1: 6,
+            y1: 6,
+        },
+    );
     assert_eq!(sub.ids.len(), 16);
     assert_eq!(sub.get(4, 4), Some(1));
     assert_eq!(sub.get(1, 1), None);

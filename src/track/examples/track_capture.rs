@@ -1,0 +1,365 @@
+//! Tracks the first frames of a synthetic capture folder with both modes, using the TRUE
+//! cameras and sync offsets from `truth/` (calibration and sync are measured elsewhere), and
+//! measures the result against the true poses.
+//!
+//! ```text
+//! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
+//!     [--paper-frames M] [--polish EVALS]
+//! ```
+//!
+//! Prints per mode: ms per frame (thread CPU time, both jaws, all cameras, one core), mean area
+//! error, the relative pose error `relative_mm` (max mandible-vertex distance between the true
+//! and tracked T_upper⁻¹ T_lower) median and p95, per-jaw rotation/translation errors, the
+//! flags; and the floor: the area error at the true poses. Frames where less than 80 % of a
+//! jaw's projected model is mask at the true pose (lips or tongue in front) are also reported
+//! on their own as "occluded".
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result, bail};
+use jawkit_capture::images::load_mask;
+use jawkit_capture::types::Jaw;
+use jawkit_capture::{Capture, Truth};
+use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
+use jawkit_render::timing::Stopwatch;
+use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_track::{
+    Flag, InitClick, JawFrame, JawModel, Mode, Params, TrackCamera, Tracker, initial_pose,
+};
+
+struct Args {
+    dir: String,
+    frames: usize,
+    paper_frames: usize,
+    polish: u32,
+}
+
+fn parse_args() -> Result<Args> {
+    let mut it = std::env::args().skip(1);
+    let mut a = Args {
+        dir: it
+            .next()
+            .context("usage: track_capture DIR [--frames N] [--paper-frames M] [--polish EVALS]")?,
+        frames: 60,
+        paper_frames: 6,
+        polish: 0,
+    };
+    while let Some(flag) = it.next() {
+        let value = it.next().with_context(|| format!("{flag} needs a value"))?;
+        match flag.as_str() {
+            "--frames" => a.frames = value.parse()?,
+            "--paper-frames" => a.paper_frames = value.parse()?,
+            "--polish" => a.polish = value.parse()?,
+            _ => bail!("unknown option {flag}"),
+        }
+    }
+    Ok(a)
+}
+
+/// Everything loaded: cameras, jaws, masks per frame (camera order), true poses.
+struct Scene {
+    cameras: Vec<TrackCamera>,
+    jaws: [JawModel; 2],
+    init: [Pose; 2],
+    /// `masks[jaw][k][camera]`, frame k counted from the init frame.
+    masks: [Vec<Vec<Option<Mask>>>; 2],
+    truth: [Vec<Pose>; 2],
+    mandible: Mesh,
+}
+
+fn load(dir: &str, frames: usize) -> Result<Scene> {
+    let capture = Capture::open(dir)?;
+    let truth: Truth = capture
+        .load_truth()?
+        .context("the capture has no truth/ folder")?;
+    let names = capture.cameras().to_vec();
+    let cams = truth.cameras.cameras_in_order(&names)?;
+    let cameras: Vec<TrackCamera> = names
+        .iter()
+        .zip(cams)
+        .map(|(name, camera)| TrackCamera {
+            name: name.clone(),
+            camera,
+        })
+        .collect();
+    let init = capture.load_init()?;
+    let first = init.frame;
+    let available =
+        (truth.poses.first_frame + truth.poses.upper.len() as i64 - first).max(0) as usize;
+    let frames = frames.min(available);
+    let mut masks: [Vec<Vec<Option<Mask>>>; 2] = Default::default();
+    let mut true_poses: [Vec<Pose>; 2] = Default::default();
+    let mut jaws = Vec::new();
+    let mut init_poses = Vec::new();
+    for (j, jaw) in Jaw::BOTH.iter().enumerate() {
+        let model = JawModel::new(jaw.as_str(), capture.load_mesh(*jaw)?);
+        let clicks = match jaw {
+            Jaw::Upper => &init.upper,
+            Jaw::Lower => &init.lower,
+        };
+        let clicks: Vec<InitClick> = clicks
+            .iter()
+            .map(|c| InitClick {
+                vertex: c.vertex,
+                pixels: c.pixels.iter().map(|(n, p)| (n.clone(), *p)).collect(),
+            })
+            .collect();
+        init_poses.push(initial_pose(&model.mesh, jaw.as_str(), &clicks, &cameras)?);
+        for k in 0..frames as i64 {
+            let sync = first + k;
+            let mut row = Vec::new();
+            for name in &names {
+                let own = sync + truth.sync.offsets.get(name).copied().unwrap_or(0);
+                let file = u32::try_from(own)
+                    .ok()
+                    .and_then(|f| capture.mask_file(name, *jaw, f));
+                row.push(match file {
+                    Some(rel) => Some(to_render_mask(&load_mask(&capture.path(rel))?)),
+                    None => None,
+                });
+            }
+            masks[j].push(row);
+            let pose_of = |v: &Vec<Pose>| v[(sync - truth.poses.first_frame) as usize];
+            true_poses[j].push(match jaw {
+                Jaw::Upper => pose_of(&truth.poses.upper),
+                Jaw::Lower => pose_of(&truth.poses.lower),
+            });
+        }
+        jaws.push(model);
+    }
+    let [upper, lower]: [JawModel; 2] = jaws.try_into().map_err(|_| anyhow::anyhow!("two jaws"))?;
+    Ok(Scene {
+        cameras,
+        jaws: [upper, lower],
+        init: [init_poses[0], init_poses[1]],
+        masks,
+        truth: true_poses,
+        mandible: capture.load_mandible_or_lower()?,
+    })
+}
+
+fn to_render_mask(m: &jawkit_capture::images::Mask) -> Mask {
+    Mask {
+        width: m.width,
+        height: m.height,
+        data: m.to_bytes(),
+    }
+}
+
+fn refs(row: &[Option<Mask>]) -> Vec<Option<&Mask>> {
+    row.iter().map(Option::as_ref).collect()
+}
+
+fn tracker(scene: &Scene, mode: Mode, polish: u32) -> Tracker {
+    let mut params = Params {
+        mode,
+        ..Params::default()
+    };
+    params.fast.polish_evaluations = polish;
+    Tracker::new(
+        scene.cameras.clone(),
+        params,
+        Box::new(CpuRasteriser {
+            single_threaded: true,
+        }),
+    )
+}
+
+/// Tracks both jaws over the first `n` frames; returns the results and thread-CPU ms per frame.
+fn run(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)> {
+    let sw = Stopwatch::start();
+    let mut out: [Vec<JawFrame>; 2] = Default::default();
+    for j in 0..2 {
+        let frames: Vec<Vec<Option<&Mask>>> = scene.masks[j][..n].iter().map(|r| refs(r)).collect();
+        let others: Vec<Vec<Option<&Mask>>> =
+            scene.masks[1 - j][..n].iter().map(|r| refs(r)).collect();
+        out[j] = t.track_sequence(&scene.jaws[j], &frames, &others, scene.init[j])?;
+    }
+    Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+fn mean(v: &[f64]) -> f64 {
+    let s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    s.iter().sum::<f64>() / s.len().max(1) as f64
+}
+
+/// The area error at the true poses per jaw and frame, and whether the frame is occluded.
+fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
+    let n = scene.truth[0].len();
+    let mut area = Vec::new();
+    let mut occluded = vec![false; n];
+    for j in 0..2 {
+        for k in 0..n {
+            let eval = t.evaluator(&scene.jaws[j], &refs(&scene.masks[j][k]))?;
+            if eval.views().is_empty() {
+                continue;
+            }
+            let e = eval.energy(&scene.truth[j][k])?;
+            area.push(e.area_error_pct());
+            let covered = covered_pixels(scene, j, k)?;
+            occluded[k] |= ((e.mask - e.uncovered) as f64) < 0.8 * covered as f64;
+        }
+    }
+    Ok((area, occluded))
+}
+
+fn covered_pixels(scene: &Scene, j: usize, k: usize) -> Result<u64> {
+    use jawkit_render::{Rasteriser, View, project_mesh};
+    let mut total = 0;
+    for (cam, mask) in scene.cameras.iter().zip(&scene.masks[j][k]) {
+        let Some(mask) = mask else { continue };
+        let pm = project_mesh(&scene.jaws[j].mesh, &scene.truth[j][k], &cam.camera);
+        total += CpuRasteriser::new().count(&[View { mesh: &pm, mask }])?[0].covered;
+    }
+    Ok(total)
+}
+
+fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded: &[bool]) {
+    let n = res[0].len();
+    let rel: Vec<f64> = (0..n)
+        .map(|k| {
+            let truth = scene.truth[0][k].inverse().compose(&scene.truth[1][k]);
+            let got = res[0][k].pose.inverse().compose(&res[1][k].pose);
+            max_vertex_distance(&scene.mandible, &truth, &got)
+        })
+        .collect();
+    let area: Vec<f64> = res.iter().flatten().map(|f| f.area_error_pct).collect();
+    let evals: u64 = res.iter().flatten().map(|f| f.evaluations).sum();
+    println!(
+        "{name}: {n} frames, {ms:.1} ms per frame, {:.1} paper-energy evaluations per frame and jaw",
+        evals as f64 / (2 * n) as f64
+    );
+    println!("  area_error_pct mean {:.3}", mean(&area));
+    println!(
+        "  relative_mm median {:.3} p95 {:.3} max {:.3}",
+        quantile(&rel, 0.5),
+        quantile(&rel, 0.95),
+        quantile(&rel, 1.0)
+    );
+    let split = |want: bool| -> Vec<f64> {
+        rel.iter()
+            .zip(occluded)
+            .filter(|(_, o)| **o == want)
+            .map(|(r, _)| *r)
+            .collect()
+    };
+    let (occ, clear) = (split(true), split(false));
+    println!(
+        "  relative_mm occluded ({} frames) median {:.3} p95 {:.3}; clear ({} frames) median {:.3} p95 {:.3}",
+        occ.len(),
+        quantile(&occ, 0.5),
+        quantile(&occ, 0.95),
+        clear.len(),
+        quantile(&clear, 0.5),
+        quantile(&clear, 0.95)
+    );
+    for (j, jaw) in ["upper", "lower"].iter().enumerate() {
+        let (rot, trans): (Vec<f64>, Vec<f64>) = (0..n)
+            .map(|k| {
+                let d = scene.truth[j][k].inverse().compose(&res[j][k].pose);
+                let angle = 2.0 * d.rotation.w.abs().min(1.0).acos();
+                (
+                    angle.to_degrees(),
+                    (scene.truth[j][k].translation - res[j][k].pose.translation).length(),
+                )
+            })
+            .unzip();
+        let mut flags: BTreeMap<&str, usize> = BTreeMap::new();
+        res[j]
+            .iter()
+            .for_each(|f| *flags.entry(f.flag.as_str()).or_default() += 1);
+        println!(
+            "  {jaw}: rotation deg median {:.3} p95 {:.3}; translation mm median {:.3} p95 {:.3}; flags {flags:?}",
+            quantile(&rot, 0.5),
+            quantile(&rot, 0.95),
+            quantile(&trans, 0.5),
+            quantile(&trans, 0.95)
+        );
+    }
+    if std::env::var("JAWKIT_TRACK_DEBUG").is_ok() {
+        for k in 0..n {
+            let et: Vec<f64> = (0..2)
+                .map(|j| {
+                    let t = tracker(scene, Mode::Fast, 0);
+                    let ev = t
+                        .evaluator(&scene.jaws[j], &refs(&scene.masks[j][k]))
+                        .unwrap();
+                    ev.energy(&scene.truth[j][k]).unwrap().energy
+                })
+                .collect();
+            println!(
+                "    frame {k}: energy at truth {:.1} / {:.1}, tracked {:.1} / {:.1}",
+                et[0], et[1], res[0][k].energy, res[1][k].energy
+            );
+            println!(
+                "    frame {k}: rel {:.3} mm, area {:.2} / {:.2} %, flags {} / {}",
+                rel[k],
+                res[0][k].area_error_pct,
+                res[1][k].area_error_pct,
+                res[0][k].flag.as_str(),
+                res[1][k].flag.as_str()
+            );
+        }
+    }
+    let worst = (0..n)
+        .max_by(|&a, &b| rel[a].total_cmp(&rel[b]))
+        .unwrap_or(0);
+    let lost = res
+        .iter()
+        .flatten()
+        .filter(|f| f.flag == Flag::Lost)
+        .count();
+    println!(
+        "  worst frame {worst} ({:.3} mm); lost jaw-frames {lost}",
+        rel[worst]
+    );
+}
+
+fn main() -> Result<()> {
+    let args = parse_args()?;
+    let scene = load(&args.dir, args.frames)?;
+    let n = scene.truth[0].len();
+    for (j, jaw) in ["upper", "lower"].iter().enumerate() {
+        let e = max_vertex_distance(&scene.jaws[j].mesh, &scene.init[j], &scene.truth[j][0]);
+        println!("{jaw}: the clicked initial pose is {e:.3} mm (max vertex) from the truth");
+    }
+    let fast = tracker(&scene, Mode::Fast, args.polish);
+    let (floor_area, occluded) = floor(&scene, &fast)?;
+    println!(
+        "{} frames from the init frame; {} cameras; floor (area error at the true poses): mean {:.3} %, median {:.3} %",
+        n,
+        scene.cameras.len(),
+        mean(&floor_area),
+        quantile(&floor_area, 0.5)
+    );
+    let (res, ms) = run(&scene, &fast, n)?;
+    report(&scene, "fast", &res, ms, &occluded);
+    let m = args.paper_frames.min(n);
+    if m > 0 {
+        let (fast_m, fast_ms) = run(&scene, &fast, m)?;
+        let paper = tracker(&scene, Mode::Paper, 0);
+        let (res, ms) = run(&scene, &paper, m)?;
+        report(&scene, "paper", &res, ms, &occluded[..m]);
+        report(
+            &scene,
+            "fast (same frames as paper)",
+            &fast_m,
+            fast_ms,
+            &occluded[..m],
+        );
+        println!(
+            "speed-up fast vs paper on the same {m} frames: {:.0}x",
+            ms / fast_ms
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,554 @@
+//! The fast optimiser: Gauss–Newton on a smooth version of the paper's energy, as region-based
+//! trackers do, in a region of interest around the projected model.
+//!
+//! Per camera and iteration the model is rasterised once (front-most triangle per pixel), and
+//! two one-sided terms, the smooth counterparts of E_SP and E_BND, give residuals:
+//!
+//! - every mask pixel `p` that the model does not cover pulls the nearest covered pixel `q`
+//!   (exact Euclidean feature transform of the silhouette) towards it: residual
+//!   `|q − p| − ½` (the distance from `p` to the silhouette's edge) along `n = (q − p)/|q − p|`;
+//! - every boundary-of-interest pixel `b` outside the mask is pulled towards the nearest mask
+//!   pixel `m` (feature transform of the mask, once per frame), weighted λ.
+//!
+//! Over-coverage is not penalised except through the boundary of interest, exactly as in the
+//! paper's energy: lips and tongue make the mask smaller than the model. Each residual's
+//! Jacobian is analytic: the camera's projection Jacobian (distortion included) at the 3D
+//! centre of the triangle seen at the pixel, times the rigid motion's. Residuals are weighted
+//! `1/max(d, 1)` (iteratively reweighted least squares), so that the cost grows like the area
+//! between the contours, as the paper's pixel counts do, and a far blob does not dominate.
+//! The step is Levenberg-damped; the iteration stops when the step is below the thresholds,
+//! and the pose of lowest smooth cost is kept.
+
+use anyhow::Result;
+use glam::{DVec2, DVec3};
+use jawkit_geometry::{Camera, Pose};
+use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh};
+use nalgebra::{Matrix6, Vector6};
+
+use crate::edt::FeatureTransform;
+use crate::energy::Evaluator;
+use crate::euler::{perturb, perturb_rotvec};
+use crate::paper::Outcome;
+use crate::{JawModel, TrackCamera};
+
+/// Settings of the fast optimiser.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FastParams {
+    /// At most this many Gauss–Newton steps.
+    pub max_iterations: u32,
+    /// Converged when the rotation step is below this (degrees) ...
+    pub min_step_deg: f64,
+    /// ... and the translation step below this (mm).
+    pub min_step_mm: f64,
+    /// A step is scaled down to at most this rotation (degrees) ...
+    pub max_step_deg: f64,
+    /// ... and this translation (mm).
+    pub max_step_mm: f64,
+    /// Margin around the projected model of the region of interest (px).
+    pub roi_pad_px: u32,
+    /// Margin around the mask of the region where the mask's feature transform is kept (px).
+    pub mask_pad_px: u32,
+    /// Levenberg damping, relative to the diagonal of the normal equations.
+    pub damping: f64,
+    /// Scale (px) of the robust weight of over-coverage near the mask boundary, from the
+    /// first iteration to the last (coarse to fine).
+    pub robust_px: (f64, f64),
+    /// Weight of the over-coverage term relative to the under-coverage term (0: one-sided,
+    /// as the paper's E_SP).
+    pub over_coverage_weight: f64,
+    /// Paper-energy evaluations of the final compass-search polish (0: none).
+    pub polish_evaluations: u32,
+    /// Initial polish steps: rotation (degrees) and translation (mm).
+    pub polish_step: (f64, f64),
+}
+
+impl Default for FastParams {
+    fn default() -> Self {
+        FastParams {
+            max_iterations: 12,
+            min_step_deg: 0.003,
+            min_step_mm: 0.003,
+            max_step_deg: 3.0,
+            max_step_mm: 3.0,
+            roi_pad_px: 4,
+            mask_pad_px: 32,
+            damping: 1e-3,
+            robust_px: (4.0, 1.5),
+            over_coverage_weight: 1.0,
+            polish_evaluations: 0,
+            polish_step: (0.05, 0.05),
+        }
+    }
+}
+
+/// One camera's mask with what the fast optimiser derives from it once per frame.
+pub struct PreparedView<'a> {
+    camera: &'a TrackCamera,
+    mask: &'a Mask,
+    /// The mask's bounding box (`None` for an empty mask).
+    mask_box: Option<Rect>,
+    /// The mask's signed distance around the mask.
+    sdt: SignedDistance,
+    /// The signed distance of the mask united with the occluder mask (the other jaw's teeth,
+    /// which may hide this jaw's boundary of interest): where the boundary of interest may be.
+    boi_sdt: SignedDistance,
+}
+
+/// The frame's views, prepared. `occluders[c]` (empty: none) is the mask of what may hide
+/// this jaw in camera `c` (the other jaw's teeth), in the order of the evaluator's cameras.
+pub fn prepare<'a>(
+    eval: &Evaluator<'a>,
+    occluders: &[Option<&Mask>],
+    p: &FastParams,
+) -> Vec<PreparedView<'a>> {
+    eval.views()
+        .iter()
+        .map(|&(camera, mask)| {
+            let occluder = eval
+                .camera_index(camera)
+                .and_then(|c| occluders.get(c).copied().flatten())
+                .filter(|o| (o.width, o.height) == (mask.width, mask.height));
+            let mask_box = mask_bounds(mask);
+            let region = mask_box
+                .map(|b| pad(b, p.mask_pad_px, mask.width, mask.height))
+                .unwrap_or(Rect {
+                    x0: 0,
+                    y0: 0,
+                    x1: 0,
+                    y1: 0,
+                });
+            let boi_sdt = match occluder {
+                Some(o) => {
+                    let data = mask
+                        .data
+                        .iter()
+                        .zip(&o.data)
+                        .map(|(&a, &b)| u8::from(a != 0 || b != 0))
+                        .collect();
+                    SignedDistance::new(
+                        &Mask {
+                            width: mask.width,
+                            height: mask.height,
+                            data,
+                        },
+                        region,
+                    )
+                }
+                None => SignedDistance::new(mask, region),
+            };
+            PreparedView {
+                camera,
+                mask,
+                mask_box,
+                sdt: SignedDistance::new(mask, region),
+                boi_sdt,
+            }
+        })
+        .collect()
+}
+
+/// The signed distance of a mask's boundary at pixel centres (negative inside, the boundary
+/// half way between an inside and an outside centre), bilinear in between.
+pub struct SignedDistance {
+    rect: Rect,
+    values: Vec<f32>,
+}
+
+impl SignedDistance {
+    /// The signed distance over `rect` (exact Euclidean, through two feature transforms).
+    pub fn new(mask: &Mask, rect: Rect) -> SignedDistance {
+        let inside = |x: u32, y: u32| mask.get(i64::from(x), i64::from(y));
+        let to_mask = FeatureTransform::new(rect, inside);
+        let to_rest = FeatureTransform::new(rect, |x, y| !inside(x, y));
+        let far = (rect.width() + rect.height()) as f32;
+        let dist = |s: Option<(u32, u32)>, x: u32, y: u32| match s {
+            Some((sx, sy)) => {
+                ((sx as f32 - x as f32).powi(2) + (sy as f32 - y as f32).powi(2)).sqrt() - 0.5
+            }
+            None => far,
+        };
+        let mut values = Vec::with_capacity(rect.width() as usize * rect.height() as usize);
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                values.push(if inside(x, y) {
+                    -dist(to_rest.nearest(x, y), x, y)
+                } else {
+                    dist(to_mask.nearest(x, y), x, y)
+                });
+            }
+        }
+        SignedDistance { rect, values }
+    }
+
+    /// The bilinear value and gradient at image point `p`; `None` outside the region.
+    pub fn sample(&self, p: DVec2) -> Option<(f64, DVec2)> {
+        let r = &self.rect;
+        let (fx, fy) = (p.x - f64::from(r.x0), p.y - f64::from(r.y0));
+        let (w, h) = (r.width() as usize, r.height() as usize);
+        if !(fx >= 0.0 && fy >= 0.0) || fx + 1.0 >= w as f64 || fy + 1.0 >= h as f64 {
+            return None;
+        }
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
+        let v = |x: usize, y: usize| f64::from(self.values[y * w + x]);
+        let (v00, v10, v01, v11) = (v(x0, y0), v(x0 + 1, y0), v(x0, y0 + 1), v(x0 + 1, y0 + 1));
+        let top = v00 + ax * (v10 - v00);
+        let bottom = v01 + ax * (v11 - v01);
+        let value = top + ay * (bottom - top);
+        let gx = (1.0 - ay) * (v10 - v00) + ay * (v11 - v01);
+        let gy = bottom - top;
+        Some((value, DVec2::new(gx, gy)))
+    }
+}
+
+/// Runs the fast optimiser from `start`; `views` from [`prepare`] on the same evaluator.
+pub fn optimise(
+    eval: &Evaluator<'_>,
+    views: &[PreparedView<'_>],
+    start: &Pose,
+    p: &FastParams,
+) -> Result<Outcome> {
+    let jaw = eval.jaw();
+    let mut pose = *start;
+    let mut best = (f64::INFINITY, pose);
+    let mut iterations = 0;
+    let deg = std::f64::consts::PI / 180.0;
+    while iterations < p.max_iterations {
+        iterations += 1;
+        let centre = pose.transform_point(jaw.centroid);
+        let mut normal = Normal::default();
+        for v in views {
+            let sigma = p.robust_px.0
+                + (p.robust_px.1 - p.robust_px.0) * f64::from(iterations - 1)
+                    / f64::from(p.max_iterations.max(2) - 1);
+            accumulate_view(
+                v,
+                jaw,
+                &pose,
+                centre,
+                eval.lambda(),
+                (p.roi_pad_px, sigma, p.over_coverage_weight),
+                &mut normal,
+            );
+        }
+        if std::env::var("JAWKIT_TRACK_DEBUG").is_ok() {
+            eprintln!(
+                "it {iterations} cost {:.2} residuals {} energy {:?}",
+                normal.cost,
+                normal.residuals,
+                eval.energy(&pose).map(|e| e.energy)
+            );
+        }
+        // The robust scale changes the cost from step to step: keep the last pose, not the
+        // cheapest.
+        best = (normal.cost, pose);
+        let Some((omega, t)) = normal.solve(p.damping) else {
+            break;
+        };
+        let scale = (p.max_step_deg * deg / omega.length())
+            .min(p.max_step_mm / t.length())
+            .min(1.0);
+        pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
+        if omega.length() < p.min_step_deg * deg && t.length() < p.min_step_mm {
+            break;
+        }
+    }
+    let mut pose = best.1;
+    let mut energy = eval.energy(&pose)?;
+    // A safeguard: the smooth energy only stands in for the paper's; where the paper energy
+    // ends higher than it started, the start is kept.
+    let at_start = eval.energy(start)?;
+    if at_start.energy < energy.energy {
+        (pose, energy) = (*start, at_start);
+    }
+    if p.polish_evaluations > 0 {
+        (pose, energy) = polish(eval, pose, energy, p)?;
+    }
+    Ok(Outcome {
+        pose,
+        energy,
+        iterations,
+    })
+}
+
+/// A compass search on the paper energy: each of the six parameters ±step, the step halved
+/// when nothing improves, until the evaluation budget is spent.
+fn polish(
+    eval: &Evaluator<'_>,
+    pose: Pose,
+    energy: crate::Energy,
+    p: &FastParams,
+) -> Result<(Pose, crate::Energy)> {
+    let centre = pose.transform_point(eval.jaw().centroid);
+    let deg = std::f64::consts::PI / 180.0;
+    let mut steps = [p.polish_step.0 * deg, p.polish_step.1];
+    let mut best = (energy, [0.0; 6]);
+    let mut spent = 0;
+    while spent < p.polish_evaluations {
+        let mut moved = false;
+        for k in 0..12 {
+            if spent >= p.polish_evaluations {
+                break;
+            }
+            let mut x = best.1;
+            x[k / 2] += if k % 2 == 0 { 1.0 } else { -1.0 } * steps[k / 6];
+            let e = eval.energy(&perturb(&pose, centre, &x))?;
+            spent += 1;
+            if e.energy < best.0.energy {
+                best = (e, x);
+                moved = true;
+            }
+        }
+        if !moved {
+            steps = steps.map(|s| s * 0.5);
+        }
+    }
+    Ok((perturb(&pose, centre, &best.1), best.0))
+}
+
+/// The Gauss–Newton normal equations in `(ω, t)` and the cost `Σ w r²`.
+#[derive(Default)]
+struct Normal {
+    h: Matrix6<f64>,
+    g: Vector6<f64>,
+    cost: f64,
+    residuals: usize,
+}
+
+impl Normal {
+    /// Adds the residual `r` along image direction `n` of world point `x` seen by `cam`.
+    fn add(&mut self, cam: &Camera, x: DVec3, centre: DVec3, n: DVec2, r: f64, w: f64) {
+        let Some((_, [du, dv])) = cam.project_with_jacobian(x) else {
+            return;
+        };
+        let jn = du * n.x + dv * n.y;
+        let rot = (x - centre).cross(jn);
+        let row = Vector6::new(rot.x, rot.y, rot.z, jn.x, jn.y, jn.z);
+        self.h += w * row * row.transpose();
+        self.g += w * r * row;
+        self.cost += w * r * r;
+        self.residuals += 1;
+    }
+
+    /// The damped Gauss–Newton step `(ω, t)`, or `None` without residuals.
+    fn solve(&self, damping: f64) -> Option<(DVec3, DVec3)> {
+        if self.residuals == 0 {
+            return None;
+        }
+        let mut a = self.h;
+        let trace = (0..6).map(|i| a[(i, i)]).sum::<f64>();
+        for i in 0..6 {
+            a[(i, i)] += damping * a[(i, i)] + 1e-9 * trace.max(1e-12);
+        }
+        let step = a.cholesky()?.solve(&(-self.g));
+        Some((
+            DVec3::new(step[0], step[1], step[2]),
+            DVec3::new(step[3], step[4], step[5]),
+        ))
+    }
+}
+
+/// The residuals of one camera at `pose`, added to `normal`: the outer silhouette contour
+/// where it lies inside the mask (E_SP's counterpart, pulled out to the mask's boundary), and
+/// the boundary-of-interest triangles outside the mask (E_BND's, pulled in), each by the
+/// mask's signed distance at its projection.
+fn accumulate_view(
+    v: &PreparedView<'_>,
+    jaw: &JawModel,
+    pose: &Pose,
+    centre: DVec3,
+    lambda: f64,
+    (roi_pad, sigma, over): (u32, f64, f64),
+    normal: &mut Normal,
+) {
+    let cam = &v.camera.camera;
+    let pm = project_mesh(&jaw.mesh, pose, cam);
+    let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
+        return;
+    };
+    let covered = coverage(&pm, roi);
+    let px = |i: u32| {
+        let [x, y] = pm.vertices[i as usize];
+        DVec2::new(f64::from(x), f64::from(y))
+    };
+    let tri = |t: u32| jaw.mesh.triangles[t as usize];
+    let area = |t: u32| {
+        let [a, b, c] = tri(t).map(px);
+        0.5 * (b - a).perp_dot(c - a)
+    };
+    let world = |p: DVec3| pose.transform_point(p);
+    for e in &jaw.edges {
+        let [t1, t2] = e.triangles;
+        let (s1, s2) = (area(t1), area(t2));
+        if !(s1.is_finite() && s2.is_finite()) || (t1 != t2 && (s1 > 0.0) == (s2 > 0.0)) {
+            continue; // not a contour generator (or not projected)
+        }
+        let (a, b) = (px(e.vertices[0]), px(e.vertices[1]));
+        let len = (b - a).length();
+        if len < 1e-6 {
+            continue;
+        }
+        let mid = (a + b) * 0.5;
+        let third = tri(t1)
+            .into_iter()
+            .find(|&i| !e.vertices.contains(&i))
+            .map(px)
+            .unwrap_or(mid);
+        let mut n = (b - a).perp() / len;
+        if n.dot(third - mid) > 0.0 {
+            n = -n;
+        }
+        if covered(mid + n * 1.5) {
+            continue; // an inner fold, hidden inside the silhouette
+        }
+        // Samples about a pixel apart along the edge, each standing for its length.
+        let m3 = &jaw.mesh.positions;
+        let (p0, p1) = (m3[e.vertices[0] as usize], m3[e.vertices[1] as usize]);
+        let k = len.ceil().max(1.0);
+        for i in 0..k as usize {
+            let f = (i as f64 + 0.5) / k;
+            let Some((s, grad)) = v.sdt.sample(a + (b - a) * f) else {
+                continue;
+            };
+            // Inside the mask: the mask extends beyond the model, always an error. Outside:
+            // over-coverage, which occlusion explains when it is large; near the mask's
+            // boundary it is a misalignment (Geman–McClure weight of scale `sigma`).
+            let w = if s < 0.0 {
+                len / k / s.abs().max(0.5)
+            } else {
+                let q = sigma * sigma + s * s;
+                over * len / k * sigma.powi(4) / (q * q) / s.max(0.5)
+            };
+            if w > 0.0 {
+                normal.add(cam, world(p0 + (p1 - p0) * f), centre, grad, s, w);
+            }
+        }
+    }
+    for (t, &boi) in jaw.mesh.boi.iter().enumerate() {
+        let t = t as u32;
+        if !boi {
+            continue;
+        }
+        let area_px = area(t).abs();
+        let k = (area_px / 2.0).sqrt().ceil().max(1.0) as usize;
+        let [ia, ib, ic] = tri(t);
+        let (a, b, c) = (px(ia), px(ib), px(ic));
+        let m3 = &jaw.mesh.positions;
+        let (pa, pb, pc) = (m3[ia as usize], m3[ib as usize], m3[ic as usize]);
+        // The centroids of the k² sub-triangles of a k-fold subdivision, each area/k².
+        for (u, w2) in subdivision_centroids(k) {
+            let Some((s, grad)) = v.boi_sdt.sample(a + (b - a) * u + (c - a) * w2) else {
+                continue;
+            };
+            if s > 0.0 {
+                let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
+                normal.add(
+                    cam,
+                    world(pa + (pb - pa) * u + (pc - pa) * w2),
+                    centre,
+                    grad,
+                    s,
+                    w,
+                );
+            }
+        }
+    }
+}
+
+/// The barycentric coordinates (along b − a, along c − a) of the centroids of the k² equal
+/// sub-triangles of a triangle cut k times along each side.
+fn subdivision_centroids(k: usize) -> impl Iterator<Item = (f64, f64)> {
+    let kf = k as f64;
+    (0..k).flat_map(move |i| {
+        (0..k - i).flat_map(move |j| {
+            let up = ((i as f64 + 1.0 / 3.0) / kf, (j as f64 + 1.0 / 3.0) / kf);
+            let down = ((i as f64 + 2.0 / 3.0) / kf, (j as f64 + 2.0 / 3.0) / kf);
+            std::iter::once(up).chain((i + j + 1 < k).then_some(down))
+        })
+    })
+}
+
+/// The model's coverage (union of its triangles) over `roi`, as a lookup of image points.
+fn coverage(pm: &ProjectedMesh, roi: Rect) -> impl Fn(DVec2) -> bool {
+    let w = roi.width() as usize;
+    let mut bits = vec![false; w * roi.height() as usize];
+    for t in 0..pm.triangles.len() {
+        triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
+            let base = (row - roi.y0) as usize * w;
+            bits[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(true);
+        });
+    }
+    move |p: DVec2| {
+        let (x, y) = (p.x.round(), p.y.round());
+        x >= f64::from(roi.x0)
+            && y >= f64::from(roi.y0)
+            && x < f64::from(roi.x1)
+            && y < f64::from(roi.y1)
+            && bits[(y as u32 - roi.y0) as usize * w + (x as u32 - roi.x0) as usize]
+    }
+}
+
+/// The region of interest: the projected model's bounding box and the mask's, padded, within
+/// the image; `None` if empty.
+fn region(pm: &ProjectedMesh, mask_box: Option<Rect>, pad_px: u32, mask: &Mask) -> Option<Rect> {
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f32::INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NEG_INFINITY,
+    );
+    for tri in &pm.triangles {
+        for &i in tri {
+            let [x, y] = pm.vertices[i as usize];
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+    }
+    let (w, h) = (mask.width, mask.height);
+    let clamp = |v: f32, hi: u32| v.clamp(0.0, hi as f32) as u32;
+    let mut r = if x0 <= x1 {
+        Rect {
+            x0: clamp(x0.floor(), w),
+            y0: clamp(y0.floor(), h),
+            x1: clamp(x1.ceil() + 1.0, w),
+            y1: clamp(y1.ceil() + 1.0, h),
+        }
+    } else {
+        mask_box?
+    };
+    if let Some(b) = mask_box {
+        r = Rect {
+            x0: r.x0.min(b.x0),
+            y0: r.y0.min(b.y0),
+            x1: r.x1.max(b.x1),
+            y1: r.y1.max(b.y1),
+        };
+    }
+    let r = pad(r, pad_px, w, h);
+    (!r.is_empty()).then_some(r)
+}
+
+/// `r` grown by `pad` pixels on every side, within a `w × h` image.
+fn pad(r: Rect, pad: u32, w: u32, h: u32) -> Rect {
+    Rect {
+        x0: r.x0.saturating_sub(pad),
+        y0: r.y0.saturating_sub(pad),
+        x1: (r.x1 + pad).min(w),
+        y1: (r.y1 + pad).min(h),
+    }
+}
+
+/// The bounding box of a mask's teeth pixels.
+fn mask_bounds(mask: &Mask) -> Option<Rect> {
+    let w = mask.width as usize;
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (y, row) in mask.data.chunks_exact(w.max(1)).enumerate() {
+        let Some(first) = row.iter().position(|&b| b != 0) else {
+            continue;
+        };
+        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
+        (x0, x1) = (x0.min(first as u32), x1.max(last as u32 + 1));
+        (y0, y1) = (y0.min(y as u32), y as u32 + 1);
+    }
+    (x0 != u32::MAX).then_some(Rect { x0, y0, x1, y1 })
+}

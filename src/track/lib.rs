@@ -1,0 +1,158 @@
+//! Per-frame 6-DoF tracking of the upper and lower teeth models from multi-camera masks: the
+//! paper's §4, in its own way ([`Mode::Paper`]) and a fast way ([`Mode::Fast`]).
+//!
+//! - [`init::initial_pose`]: the first frame's pose from clicked vertices (triangulation and
+//!   Kabsch).
+//! - [`energy::Evaluator`]: the paper's energy E = E_SP + λ·E_BND (Eq. 7–9) summed over the
+//!   cameras that have a mask for the frame, counted by a [`jawkit_render::Rasteriser`]; the
+//!   area error is E_SP over the mask pixels.
+//! - [`paper`]: finite-difference gradient and golden-section line search, rotation and
+//!   translation alternately, then dense sampling in a small neighbourhood.
+//! - [`fast`]: Gauss–Newton on a smooth version of the same energy (distance transforms of the
+//!   mask and of the rendered silhouette), in a region of interest, from a constant-velocity
+//!   prediction.
+//! - [`Tracker::track_frame`]: one jaw in one frame, with the lost-tracking checks and
+//!   re-initialisation; [`Tracker::track_sequence`] runs frames in order.
+//!
+//! The crate reads no files: meshes, cameras, masks and clicks come in memory.
+
+#![warn(missing_docs)]
+
+pub mod edt;
+pub mod energy;
+pub mod euler;
+pub mod fast;
+pub mod golden;
+pub mod init;
+pub mod paper;
+pub mod tracker;
+
+pub use energy::{Energy, Evaluator};
+pub use init::{InitClick, initial_pose};
+pub use tracker::{Flag, JawFrame, Start, Tracker};
+
+use glam::DVec3;
+use jawkit_geometry::{Camera, Mesh};
+
+/// A calibrated camera and its name (as in the capture's `cameras:`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackCamera {
+    /// The camera's name, for messages and the per-frame list of cameras used.
+    pub name: String,
+    /// Intrinsics, distortion and extrinsic.
+    pub camera: Camera,
+}
+
+/// One jaw's teeth model, with what the trackers precompute from it.
+#[derive(Clone, Debug)]
+pub struct JawModel {
+    /// "upper" or "lower", for messages.
+    pub name: String,
+    /// The teeth mesh, its boundary-of-interest triangles tagged.
+    pub mesh: Mesh,
+    /// The mean of the vertices (mesh coordinates): the centre of the rotations.
+    pub centroid: DVec3,
+    /// Per triangle, its centroid (mesh coordinates).
+    pub triangle_centres: Vec<DVec3>,
+    /// Every edge once: its two vertices and the one or two triangles that share it (the
+    /// candidates of the silhouette contour).
+    pub edges: Vec<Edge>,
+}
+
+/// A mesh edge and the triangles on either side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Edge {
+    /// The end vertices.
+    pub vertices: [u32; 2],
+    /// The triangle(s) sharing it; `[t, t]` for an edge of the mesh's border.
+    pub triangles: [u32; 2],
+}
+
+/// The edges of a triangle list, each once, in order of first appearance; an edge shared by
+/// more than two triangles (non-manifold) keeps its first two.
+pub fn mesh_edges(triangles: &[[u32; 3]]) -> Vec<Edge> {
+    let mut index: std::collections::HashMap<(u32, u32), usize> = std::collections::HashMap::new();
+    let mut edges: Vec<Edge> = Vec::new();
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let key = (a.min(b), a.max(b));
+            match index.get(&key) {
+                Some(&e) if edges[e].triangles[0] == edges[e].triangles[1] => {
+                    edges[e].triangles[1] = t as u32;
+                }
+                Some(_) => {}
+                None => {
+                    index.insert(key, edges.len());
+                    edges.push(Edge {
+                        vertices: [a, b],
+                        triangles: [t as u32; 2],
+                    });
+                }
+            }
+        }
+    }
+    edges
+}
+
+impl JawModel {
+    /// A model from its mesh.
+    pub fn new(name: impl Into<String>, mesh: Mesh) -> JawModel {
+        let n = mesh.positions.len().max(1) as f64;
+        let centroid = mesh.positions.iter().sum::<DVec3>() / n;
+        let triangle_centres = (0..mesh.triangles.len())
+            .map(|t| {
+                let [a, b, c] = mesh.triangle_positions(t);
+                (a + b + c) / 3.0
+            })
+            .collect();
+        let edges = mesh_edges(&mesh.triangles);
+        JawModel {
+            name: name.into(),
+            mesh,
+            centroid,
+            triangle_centres,
+            edges,
+        }
+    }
+}
+
+/// Which optimiser tracks a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Mode {
+    /// The paper's: finite differences, golden section, alternation, dense sampling.
+    Paper,
+    /// Gauss–Newton on the smooth energy, then a short paper-energy polish.
+    #[default]
+    Fast,
+}
+
+/// Everything that steers the tracking.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    /// Which optimiser.
+    pub mode: Mode,
+    /// λ of E = E_SP + λ·E_BND (the paper: 0.4).
+    pub lambda: f64,
+    /// The paper optimiser's steps.
+    pub paper: paper::PaperParams,
+    /// The fast optimiser's settings.
+    pub fast: fast::FastParams,
+    /// When a frame counts as lost.
+    pub lost: tracker::LostParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            mode: Mode::Fast,
+            lambda: 0.4,
+            paper: paper::PaperParams::default(),
+            fast: fast::FastParams::default(),
+            lost: tracker::LostParams::default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,337 @@
+//! Tracking on a small synthetic scene: an asymmetric arch of boxes seen by three pinhole
+//! cameras, its masks rendered by the CPU rasteriser's coverage rule at a known pose.
+
+use glam::{DQuat, DVec2, DVec3};
+use jawkit_geometry::{Camera, Mesh, Pose, max_vertex_distance};
+use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
+use jawkit_render::{CpuRasteriser, Mask, project_mesh};
+
+use crate::*;
+
+/// Seven boxes of different sizes along a curved arch (mm); the top faces of the three front
+/// boxes are the boundary of interest.
+fn arch() -> Mesh {
+    let mut mesh = Mesh::default();
+    for k in 0..7 {
+        let a = (k as f64 - 3.0) * 0.35;
+        let centre = DVec3::new(22.0 * a.sin(), 14.0 * a.cos(), 0.0);
+        let half = DVec3::new(3.0 + 0.4 * k as f64, 2.5, 4.0 + (k % 3) as f64);
+        add_box(&mut mesh, centre, half, (2..5).contains(&k));
+    }
+    mesh
+}
+
+fn add_box(mesh: &mut Mesh, c: DVec3, h: DVec3, boi_top: bool) {
+    let base = mesh.positions.len() as u32;
+    for i in 0..8 {
+        let s = |b: u32| if i & b != 0 { 1.0 } else { -1.0 };
+        mesh.positions
+            .push(c + DVec3::new(s(1) * h.x, s(2) * h.y, s(4) * h.z));
+    }
+    // Faces as quads of corner bits; the +z face (bits 4) is the top.
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    for (f, q) in quads.iter().enumerate() {
+        for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            mesh.triangles.push(tri.map(|v| base + v));
+            mesh.boi.push(boi_top && f == 1);
+        }
+    }
+}
+
+fn cameras() -> Vec<TrackCamera> {
+    [(-90.0, 0.0), (0.0, 40.0), (90.0, -10.0)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, z))| {
+            let eye = DVec3::new(x, -160.0, z);
+            let extrinsic = Camera::look_at(eye, DVec3::new(0.0, 10.0, 0.0), DVec3::Z);
+            TrackCamera {
+                name: format!("cam{i}"),
+                camera: Camera::pinhole(320, 240, 520.0, 520.0, 159.5, 119.5, extrinsic),
+            }
+        })
+        .collect()
+}
+
+fn truth() -> Pose {
+    Pose::new(
+        DQuat::from_rotation_z(0.15) * DQuat::from_rotation_x(-0.1),
+        DVec3::new(1.0, -2.0, 3.0),
+    )
+}
+
+/// The model's exact silhouette in a camera.
+fn render_mask(mesh: &Mesh, pose: &Pose, cam: &Camera) -> Mask {
+    let pm = project_mesh(mesh, pose, cam);
+    let (w, h) = (cam.width, cam.height);
+    let mut data = vec![0u8; (w * h) as usize];
+    for t in 0..pm.triangles.len() {
+        triangle_spans(
+            triangle_vertices(&pm, t),
+            Rect::full(w, h),
+            |row, x0, x1| {
+                data[(row * w + x0) as usize..=(row * w + x1) as usize].fill(255);
+            },
+        );
+    }
+    Mask {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+fn perturbed() -> Pose {
+    let centre = truth().transform_point(JawModel::new("lower", arch()).centroid);
+    euler::perturb(&truth(), centre, &[0.02, -0.015, 0.01, 0.6, -0.5, 0.4])
+}
+
+fn tracker(mode: Mode) -> Tracker {
+    let params = Params {
+        mode,
+        ..Params::default()
+    };
+    Tracker::new(cameras(), params, Box::new(CpuRasteriser::new()))
+}
+
+fn masks_at(pose: &Pose) -> Vec<Mask> {
+    let mesh = arch();
+    cameras()
+        .iter()
+        .map(|c| render_mask(&mesh, pose, &c.camera))
+        .collect()
+}
+
+#[test]
+fn fast_mode_recovers_a_perturbed_pose() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let start = perturbed();
+    assert!(max_vertex_distance(&jaw.mesh, &start, &truth()) > 1.0);
+    let f = tracker(Mode::Fast)
+        .track_frame(&jaw, &refs, &[], &Start::initial(start))
+        .unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    // About half a pixel (0.3 mm/px here): the binary masks' staircase limits the smooth term.
+    assert!(
+        err < 0.25,
+        "fast mode ends {err:.4} mm from the truth: {f:?}"
+    );
+    assert_eq!(f.flag, Flag::Ok);
+    assert!(f.area_error_pct < 0.5, "{f:?}");
+    assert_eq!(f.cameras, ["cam0", "cam1", "cam2"]);
+}
+
+#[test]
+fn paper_mode_recovers_a_perturbed_pose() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let f = tracker(Mode::Paper)
+        .track_frame(&jaw, &refs, &[], &Start::initial(perturbed()))
+        .unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    // The pixel counts are flat over sub-pixel moves: the paper's optimiser stops on a plateau
+    // within about two pixels (0.3 mm/px here) of a start more than 1 mm off.
+    assert!(
+        err < 0.75,
+        "paper mode ends {err:.4} mm from the truth: {f:?}"
+    );
+    let start = tracker(Mode::Paper)
+        .evaluator(&jaw, &refs)
+        .unwrap()
+        .energy(&perturbed())
+        .unwrap();
+    assert!(f.energy < 0.2 * start.energy, "{f:?} from {start:?}");
+    assert!(
+        f.evaluations > 729,
+        "dense sampling alone is 728 evaluations: {f:?}"
+    );
+    assert!(f.area_error_pct < 1.0, "{f:?}");
+}
+
+#[test]
+fn a_camera_without_a_mask_is_left_out_and_no_mask_skips() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs = vec![Some(&masks[0]), None, Some(&masks[2])];
+    let t = tracker(Mode::Fast);
+    let f = t
+        .track_frame(&jaw, &refs, &[], &Start::initial(perturbed()))
+        .unwrap();
+    assert_eq!(f.cameras, ["cam0", "cam2"]);
+    assert!(
+        max_vertex_distance(&jaw.mesh, &f.pose, &truth()) < 0.3,
+        "{f:?}"
+    );
+    let none = t
+        .track_frame(&jaw, &[None, None, None], &[], &Start::initial(perturbed()))
+        .unwrap();
+    assert_eq!(none.flag, Flag::Skipped);
+    assert!(none.cameras.is_empty() && none.energy.is_nan());
+    // A mask of the wrong size names the camera.
+    let small = Mask {
+        width: 10,
+        height: 10,
+        data: vec![0; 100],
+    };
+    let err = t
+        .track_frame(
+            &jaw,
+            &[Some(&masks[0]), Some(&small), None],
+            &[],
+            &Start::initial(truth()),
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("cam1"), "{err}");
+}
+
+#[test]
+fn lost_tracking_is_flagged_and_reinitialised() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    // A wild velocity puts the prediction 3 mm off; one short step cannot recover from there,
+    // but the restart from the previous pose can.
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.max_iterations = 2;
+    t.params.fast.max_step_mm = 0.4;
+    let previous = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 0.1, 0.0, 0.0]);
+    let before = euler::perturb(&previous, DVec3::ZERO, &[0.0, 0.0, 0.0, -3.0, 0.0, 0.0]);
+    let start = Start {
+        previous,
+        before: Some(before),
+        reference_area_error_pct: Some(0.3),
+    };
+    let f = t.track_frame(&jaw, &refs, &[], &start).unwrap();
+    assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
+    // The jaw teleported 15 mm: no plausible pose explains the masks.
+    let far = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 15.0, 0.0, 0.0]);
+    let far_masks = masks_at(&far);
+    let refs: Vec<Option<&Mask>> = far_masks.iter().map(Some).collect();
+    let start = Start {
+        previous: truth(),
+        before: Some(truth()),
+        reference_area_error_pct: Some(0.3),
+    };
+    let f = tracker(Mode::Fast)
+        .track_frame(&jaw, &refs, &[], &start)
+        .unwrap();
+    assert_eq!(f.flag, Flag::Lost, "{f:?}");
+}
+
+#[test]
+fn a_sequence_follows_a_moving_jaw() {
+    let jaw = JawModel::new("lower", arch());
+    let poses: Vec<Pose> = (0..5)
+        .map(|k| {
+            euler::perturb(
+                &truth(),
+                DVec3::ZERO,
+                &[0.0, 0.0, 0.01 * k as f64, 0.3 * k as f64, 0.0, 0.0],
+            )
+        })
+        .collect();
+    let masks: Vec<Vec<Mask>> = poses.iter().map(masks_at).collect();
+    let frames: Vec<Vec<Option<&Mask>>> =
+        masks.iter().map(|m| m.iter().map(Some).collect()).collect();
+    let out = tracker(Mode::Fast)
+        .track_sequence(&jaw, &frames, &[], poses[0])
+        .unwrap();
+    for (k, f) in out.iter().enumerate() {
+        assert_eq!(f.flag, Flag::Ok, "frame {k}");
+        assert!(
+            max_vertex_distance(&jaw.mesh, &f.pose, &poses[k]) < 0.25,
+            "frame {k}: {f:?}"
+        );
+    }
+}
+
+fn clicks(pose: &Pose, vertices: &[u32], noise: f64) -> Vec<InitClick> {
+    let mesh = arch();
+    let cams = cameras();
+    vertices
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| InitClick {
+            vertex: v,
+            pixels: cams
+                .iter()
+                .map(|c| {
+                    let px = c
+                        .camera
+                        .project(pose.transform_point(mesh.positions[v as usize]))
+                        .unwrap();
+                    let d = DVec2::new((i as f64 * 1.7).sin(), (i as f64 * 2.3).cos()) * noise;
+                    (c.name.clone(), [px.x + d.x, px.y + d.y])
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+#[test]
+fn initial_pose_from_clicks() {
+    let mesh = arch();
+    let vertices = [0, 13, 29, 44, 55];
+    let pose = initial_pose(
+        &mesh,
+        "lower",
+        &clicks(&truth(), &vertices, 0.3),
+        &cameras(),
+    )
+    .unwrap();
+    let err = max_vertex_distance(&mesh, &pose, &truth());
+    assert!(err < 0.5, "clicked pose {err:.3} mm from the truth");
+    let exact = initial_pose(
+        &mesh,
+        "lower",
+        &clicks(&truth(), &vertices, 0.0),
+        &cameras(),
+    )
+    .unwrap();
+    assert!(max_vertex_distance(&mesh, &exact, &truth()) < 1e-6);
+}
+
+#[test]
+fn clicks_that_do_not_triangulate_are_named() {
+    let mesh = arch();
+    let cams = cameras();
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[1].pixels.truncate(1);
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("click 1") && err.contains("cam0") && err.contains("2 or more"),
+        "{err}"
+    );
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[2].pixels[1].1[0] += 60.0;
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("click 2") && err.contains("cam1"), "{err}");
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[3].pixels[0].0 = "camX".into();
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("camX"), "{err}");
+    let c = clicks(&truth(), &[0, 13], 0.0);
+    assert!(initial_pose(&mesh, "lower", &c, &cams).is_err());
+    let mut c = clicks(&truth(), &[0, 13, 29], 0.0);
+    c[0].vertex = 10_000;
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("vertex 10000"), "{err}");
+}

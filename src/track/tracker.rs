@@ -1,0 +1,316 @@
+//! One jaw in one frame, start to flag: the start pose (the previous frame's, or a
+//! constant-velocity prediction from the two before), the mode's optimiser, the lost-tracking
+//! checks and, for a lost frame, a re-initialisation from the previous pose and from a wider
+//! ring of starts.
+
+use anyhow::{Context, Result};
+use jawkit_geometry::{Pose, max_vertex_distance};
+use jawkit_render::{Mask, Rasteriser};
+
+use crate::energy::Evaluator;
+use crate::euler::perturb;
+use crate::paper::Outcome;
+use crate::{JawModel, Mode, Params, TrackCamera, fast, paper};
+
+/// How a frame's pose came about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flag {
+    /// Tracked from its start pose and passed the checks.
+    Ok,
+    /// Failed the checks from its start pose; a re-initialisation passed them.
+    Reinitialised,
+    /// Failed the checks even after re-initialisation: the pose is the best found, not to be
+    /// trusted.
+    Lost,
+    /// No camera had a mask: not tracked; the pose is the start pose carried over.
+    Skipped,
+}
+
+impl Flag {
+    /// "ok", "reinitialised", "lost" or "skipped".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Flag::Ok => "ok",
+            Flag::Reinitialised => "reinitialised",
+            Flag::Lost => "lost",
+            Flag::Skipped => "skipped",
+        }
+    }
+
+    /// Whether the pose can seed the next frame and count as tracked.
+    pub fn is_tracked(self) -> bool {
+        matches!(self, Flag::Ok | Flag::Reinitialised)
+    }
+}
+
+/// The result for one jaw in one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JawFrame {
+    /// `T_world_from_mesh`.
+    pub pose: Pose,
+    /// The paper energy E = E_SP + λ·E_BND over the cameras used (NaN when skipped).
+    pub energy: f64,
+    /// E_SP over the mask pixels, in percent (NaN when skipped).
+    pub area_error_pct: f64,
+    /// Outer iterations of the optimiser (all starts together).
+    pub iterations: u32,
+    /// Paper-energy evaluations (all starts together).
+    pub evaluations: u64,
+    /// How the pose came about.
+    pub flag: Flag,
+    /// The cameras whose masks took part, in camera order.
+    pub cameras: Vec<String>,
+}
+
+/// Where a frame starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Start {
+    /// The previous frame's pose (for the first frame, the clicked initial pose).
+    pub previous: Pose,
+    /// The pose of the frame before that, for a constant-velocity prediction.
+    pub before: Option<Pose>,
+    /// A typical area error of the recent frames (%), for the jump check.
+    pub reference_area_error_pct: Option<f64>,
+}
+
+impl Start {
+    /// The first frame: from the initial pose, no velocity, no reference.
+    pub fn initial(pose: Pose) -> Start {
+        Start {
+            previous: pose,
+            before: None,
+            reference_area_error_pct: None,
+        }
+    }
+
+    /// The constant-velocity prediction `(T_prev T_before⁻¹) T_prev`, or the previous pose.
+    pub fn prediction(&self) -> Pose {
+        match self.before {
+            Some(b) => self.previous.compose(&b.inverse()).compose(&self.previous),
+            None => self.previous,
+        }
+    }
+}
+
+/// When a frame counts as lost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LostParams {
+    /// An area error above this (%) is lost whatever the recent frames did.
+    pub max_area_error_pct: f64,
+    /// An area error above this many times the recent reference is lost.
+    pub area_jump_factor: f64,
+    /// With a velocity known, a pose whose vertices end further than this (mm) from the
+    /// prediction's is lost.
+    pub max_jump_mm: f64,
+    /// Re-initialisation: the ring of extra starts, rotation (degrees) about each axis ...
+    pub ring_rot_deg: f64,
+    /// ... and translation (mm) along each axis, both signs.
+    pub ring_trans_mm: f64,
+}
+
+impl Default for LostParams {
+    fn default() -> Self {
+        LostParams {
+            max_area_error_pct: 5.0,
+            area_jump_factor: 3.0,
+            max_jump_mm: 4.0,
+            ring_rot_deg: 4.0,
+            ring_trans_mm: 2.5,
+        }
+    }
+}
+
+/// Tracks jaws frame by frame for one set of cameras.
+pub struct Tracker {
+    /// The cameras, in the order of every frame's masks.
+    pub cameras: Vec<TrackCamera>,
+    /// The settings.
+    pub params: Params,
+    rasteriser: Box<dyn Rasteriser>,
+}
+
+impl Tracker {
+    /// A tracker counting with `rasteriser`.
+    pub fn new(cameras: Vec<TrackCamera>, params: Params, rasteriser: Box<dyn Rasteriser>) -> Self {
+        Tracker {
+            cameras,
+            params,
+            rasteriser,
+        }
+    }
+
+    /// The rasteriser's name.
+    pub fn backend(&self) -> String {
+        self.rasteriser.name()
+    }
+
+    /// The energy evaluator of one jaw in one frame (`masks` in camera order, `None` where a
+    /// camera has no mask).
+    pub fn evaluator<'a>(
+        &'a self,
+        jaw: &'a JawModel,
+        masks: &[Option<&'a Mask>],
+    ) -> Result<Evaluator<'a>> {
+        Evaluator::new(
+            jaw,
+            &self.cameras,
+            masks,
+            self.rasteriser.as_ref(),
+            self.params.lambda,
+        )
+    }
+
+    /// Tracks one jaw in one frame. A camera without a mask is left out; with none the frame
+    /// is [`Flag::Skipped`]. A mask of the wrong size is an error naming the camera.
+    /// `occluders` (camera order; empty for none) are the other jaw's masks of the frame: the
+    /// fast mode lets them hide this jaw's boundary of interest (the paper energy, reported,
+    /// does not use them).
+    pub fn track_frame(
+        &self,
+        jaw: &JawModel,
+        masks: &[Option<&Mask>],
+        occluders: &[Option<&Mask>],
+        start: &Start,
+    ) -> Result<JawFrame> {
+        let eval = self.evaluator(jaw, masks)?;
+        let cameras: Vec<String> = eval.views().iter().map(|(c, _)| c.name.clone()).collect();
+        if cameras.is_empty() {
+            return Ok(JawFrame {
+                pose: start.prediction(),
+                energy: f64::NAN,
+                area_error_pct: f64::NAN,
+                iterations: 0,
+                evaluations: 0,
+                flag: Flag::Skipped,
+                cameras,
+            });
+        }
+        let prepared = match self.params.mode {
+            Mode::Fast => fast::prepare(&eval, occluders, &self.params.fast),
+            Mode::Paper => Vec::new(),
+        };
+        let run = |from: &Pose| -> Result<Outcome> {
+            match self.params.mode {
+                Mode::Paper => paper::optimise(&eval, from, &self.params.paper),
+                Mode::Fast => fast::optimise(&eval, &prepared, from, &self.params.fast),
+            }
+        };
+        let first = match self.params.mode {
+            Mode::Paper => start.previous,
+            Mode::Fast => start.prediction(),
+        };
+        let mut best = run(&first)?;
+        let mut iterations = best.iterations;
+        let mut flag = Flag::Ok;
+        if self.is_lost(jaw, &best, start) {
+            flag = Flag::Lost;
+            for from in self.restarts(jaw, start) {
+                let o = run(&from)?;
+                iterations += o.iterations;
+                if o.energy.energy < best.energy.energy {
+                    best = o;
+                }
+            }
+            if !self.is_lost(jaw, &best, start) {
+                flag = Flag::Reinitialised;
+            }
+        }
+        Ok(JawFrame {
+            pose: best.pose,
+            energy: best.energy.energy,
+            area_error_pct: best.energy.area_error_pct(),
+            iterations,
+            evaluations: eval.evaluations(),
+            flag,
+            cameras,
+        })
+    }
+
+    /// The lost-tracking checks: area error above the absolute limit or far above the recent
+    /// reference, or (with a velocity) a pose far from the prediction.
+    fn is_lost(&self, jaw: &JawModel, o: &Outcome, start: &Start) -> bool {
+        let l = &self.params.lost;
+        let area = o.energy.area_error_pct();
+        let limit = match start.reference_area_error_pct {
+            Some(r) => l.max_area_error_pct.min(l.area_jump_factor * r.max(0.1)),
+            None => l.max_area_error_pct,
+        };
+        let jumped = start.before.is_some()
+            && max_vertex_distance(&jaw.mesh, &o.pose, &start.prediction()) > l.max_jump_mm;
+        !(area <= limit) || jumped
+    }
+
+    /// The re-initialisation starts: the previous pose (no velocity), then a ring of rotations
+    /// about each axis and translations along each axis, both signs, around it.
+    fn restarts(&self, jaw: &JawModel, start: &Start) -> Vec<Pose> {
+        let l = &self.params.lost;
+        let centre = start.previous.transform_point(jaw.centroid);
+        let mut out = vec![start.previous];
+        let r = l.ring_rot_deg.to_radians();
+        for k in 0..12 {
+            let mut x = [0.0; 6];
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            x[k / 2] = sign * if k < 6 { r } else { l.ring_trans_mm };
+            out.push(perturb(&start.previous, centre, &x));
+        }
+        out
+    }
+
+    /// Tracks frames in order from `initial` (the first frame's start pose): `frames[k]` holds
+    /// frame k's masks in camera order. Each frame starts from the last tracked frames (lost
+    /// and skipped frames seed nothing). `occluders[k]` (or none where `occluders` is shorter)
+    /// are frame k's masks of the other jaw. An error names the frame (index into `frames`).
+    pub fn track_sequence(
+        &self,
+        jaw: &JawModel,
+        frames: &[Vec<Option<&Mask>>],
+        occluders: &[Vec<Option<&Mask>>],
+        initial: Pose,
+    ) -> Result<Vec<JawFrame>> {
+        let mut out: Vec<JawFrame> = Vec::with_capacity(frames.len());
+        for (k, masks) in frames.iter().enumerate() {
+            let start = start_from(&out, initial);
+            let frame = self
+                .track_frame(
+                    jaw,
+                    masks,
+                    occluders.get(k).map_or(&[][..], |o| &o[..]),
+                    &start,
+                )
+                .with_context(|| format!("frame {k}, {} jaw", jaw.name))?;
+            out.push(frame);
+        }
+        Ok(out)
+    }
+}
+
+/// The start of the next frame from the results so far: the last two tracked poses (if they
+/// are consecutive frames) and the median area error of the last ten tracked frames.
+pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
+    let tracked: Vec<(usize, &JawFrame)> = done
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.flag.is_tracked())
+        .collect();
+    let Some(&(last_k, last)) = tracked.last() else {
+        return Start::initial(initial);
+    };
+    let before = tracked
+        .len()
+        .checked_sub(2)
+        .map(|i| tracked[i])
+        .filter(|&(k, _)| k + 1 == last_k && last_k + 1 == done.len())
+        .map(|(_, f)| f.pose);
+    let mut recent: Vec<f64> = tracked
+        .iter()
+        .rev()
+        .take(10)
+        .map(|(_, f)| f.area_error_pct)
+        .collect();
+    recent.sort_by(f64::total_cmp);
+    Start {
+        previous: last.pose,
+        before,
+        reference_area_error_pct: recent.get(recent.len() / 2).copied(),
+    }
+}
