@@ -237,7 +237,7 @@ impl Tracker {
         };
         let jumped = start.before.is_some()
             && max_vertex_distance(&jaw.mesh, &o.pose, &start.prediction()) > l.max_jump_mm;
-        !(area <= limit) || jumped
+        area.is_nan() || area > limit || jumped
     }
 
     /// The re-initialisation starts: the previous pose (no velocity), then a ring of rotations

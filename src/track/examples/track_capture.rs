@@ -169,11 +169,11 @@ fn tracker(scene: &Scene, mode: Mode, polish: u32) -> Tracker {
 fn run(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)> {
     let sw = Stopwatch::start();
     let mut out: [Vec<JawFrame>; 2] = Default::default();
-    for j in 0..2 {
+    for (j, slot) in out.iter_mut().enumerate() {
         let frames: Vec<Vec<Option<&Mask>>> = scene.masks[j][..n].iter().map(|r| refs(r)).collect();
         let others: Vec<Vec<Option<&Mask>>> =
             scene.masks[1 - j][..n].iter().map(|r| refs(r)).collect();
-        out[j] = t.track_sequence(&scene.jaws[j], &frames, &others, scene.init[j])?;
+        *slot = t.track_sequence(&scene.jaws[j], &frames, &others, scene.init[j])?;
     }
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
 }
@@ -198,7 +198,7 @@ fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
     let mut area = Vec::new();
     let mut occluded = vec![false; n];
     for j in 0..2 {
-        for k in 0..n {
+        for (k, occ) in occluded.iter_mut().enumerate() {
             let eval = t.evaluator(&scene.jaws[j], &refs(&scene.masks[j][k]))?;
             if eval.views().is_empty() {
                 continue;
@@ -206,7 +206,7 @@ fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
             let e = eval.energy(&scene.truth[j][k])?;
             area.push(e.area_error_pct());
             let covered = covered_pixels(scene, j, k)?;
-            occluded[k] |= ((e.mask - e.uncovered) as f64) < 0.8 * covered as f64;
+            *occ |= ((e.mask - e.uncovered) as f64) < 0.8 * covered as f64;
         }
     }
     Ok((area, occluded))
