@@ -232,14 +232,6 @@ pub fn optimise(
                 &mut normal,
             );
         }
-        if std::env::var("JAWKIT_TRACK_DEBUG").is_ok() {
-            eprintln!(
-                "it {iterations} cost {:.2} residuals {} energy {:?}",
-                normal.cost,
-                normal.residuals,
-                eval.energy(&pose).map(|e| e.energy)
-            );
-        }
         // The robust scale changes the cost from step to step: keep the last pose, not the
         // cheapest.
         best = (normal.cost, pose);

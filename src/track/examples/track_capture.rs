@@ -178,6 +178,21 @@ fn run(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
 }
 
+/// A diagnostic: every frame started from its TRUE pose (no tracking): how far the optimiser
+/// walks from the truth shows whether the energy's minimum lies at the truth.
+fn run_from_truth(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)> {
+    let sw = Stopwatch::start();
+    let mut out: [Vec<JawFrame>; 2] = Default::default();
+    for (j, slot) in out.iter_mut().enumerate() {
+        for k in 0..n {
+            let start = jawkit_track::Start::initial(scene.truth[j][k]);
+            let others = refs(&scene.masks[1 - j][k]);
+            slot.push(t.track_frame(&scene.jaws[j], &refs(&scene.masks[j][k]), &others, &start)?);
+        }
+    }
+    Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
+}
+
 fn quantile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if s.is_empty() {
@@ -343,6 +358,14 @@ fn main() -> Result<()> {
     );
     let (res, ms) = run(&scene, &fast, n)?;
     report(&scene, "fast", &res, ms, &occluded);
+    let (res, ms) = run_from_truth(&scene, &fast, n)?;
+    report(
+        &scene,
+        "fast, every frame started at its true pose (diagnostic)",
+        &res,
+        ms,
+        &occluded,
+    );
     let m = args.paper_frames.min(n);
     if m > 0 {
         let (fast_m, fast_ms) = run(&scene, &fast, m)?;
