@@ -22,8 +22,8 @@
 use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
-use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
-use jawkit_render::{Mask, ProjectedMesh, project_mesh};
+use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::edt::FeatureTransform;
@@ -61,6 +61,14 @@ pub struct FastParams {
     pub polish_evaluations: u32,
     /// Initial polish steps: rotation (degrees) and translation (mm).
     pub polish_step: (f64, f64),
+    /// Weight of the motion prior: the cost of moving the model 1 mm away from its start
+    /// pose, in units of the data term's squared pixel residuals (0: none). It decides the pose
+    /// where the masks do not (a jaw hidden by the lips); with a few hundred mask pixels the
+    /// data term dominates.
+    pub prior_weight: f64,
+    /// Keep the start pose where the paper energy ends higher than it started (the smooth
+    /// energy's optimum is trusted less than the paper's energy).
+    pub paper_safeguard: bool,
 }
 
 impl Default for FastParams {
@@ -78,6 +86,8 @@ impl Default for FastParams {
             over_coverage_weight: 1.0,
             polish_evaluations: 0,
             polish_step: (0.05, 0.05),
+            prior_weight: 0.0,
+            paper_safeguard: true,
         }
     }
 }
@@ -93,13 +103,71 @@ pub struct PreparedView<'a> {
     /// The signed distance of the mask united with the occluder mask (the other jaw's teeth,
     /// which may hide this jaw's boundary of interest): where the boundary of interest may be.
     boi_sdt: SignedDistance,
+    /// The other jaw's model rendered with depth (where given): model points behind it are
+    /// hidden, so neither their over-coverage nor their boundary of interest counts.
+    occluder_depth: Option<DepthBuffer>,
+}
+
+/// The other jaw at its current pose: an occluder of this jaw, by depth.
+#[derive(Clone, Copy)]
+pub struct OtherJaw<'a> {
+    /// The other jaw's model.
+    pub model: &'a JawModel,
+    /// Its pose (`T_world_from_mesh`), e.g. its previous estimate in this frame.
+    pub pose: Pose,
+}
+
+/// The camera depth of the front-most surface of a mesh per pixel of a region (infinite where
+/// it covers nothing); a triangle's depth is its vertices' mean, as [`rasterise_ids`] takes.
+///
+/// [`rasterise_ids`]: jawkit_render::cpu::rasterise_ids
+pub struct DepthBuffer {
+    rect: Rect,
+    depth: Vec<f32>,
+}
+
+impl DepthBuffer {
+    /// `mesh` at `pose` seen by `camera`, over `rect`.
+    pub fn new(mesh: &jawkit_geometry::Mesh, pose: &Pose, camera: &Camera, rect: Rect) -> Self {
+        let (pm, vdepth) = project_mesh_with_depth(mesh, pose, camera);
+        let ids = rasterise_ids(&pm, &vdepth, rect);
+        let w = rect.width() as usize;
+        let mut depth = vec![f32::INFINITY; w * rect.height() as usize];
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                if let Some(t) = ids.get(i64::from(x), i64::from(y)) {
+                    let tri = pm.triangles[t as usize];
+                    let z = tri.iter().map(|&v| vdepth[v as usize]).sum::<f32>() / 3.0;
+                    depth[(y - rect.y0) as usize * w + (x - rect.x0) as usize] = z;
+                }
+            }
+        }
+        DepthBuffer { rect, depth }
+    }
+
+    /// The depth at the pixel nearest to image point `p` (infinite outside the region).
+    pub fn at(&self, p: DVec2) -> f32 {
+        let (x, y) = (p.x.round(), p.y.round());
+        let r = &self.rect;
+        if !(x >= f64::from(r.x0) && y >= f64::from(r.y0))
+            || x >= f64::from(r.x1)
+            || y >= f64::from(r.y1)
+        {
+            return f32::INFINITY;
+        }
+        let w = r.width() as usize;
+        self.depth[(y as u32 - r.y0) as usize * w + (x as u32 - r.x0) as usize]
+    }
 }
 
 /// The frame's views, prepared. `occluders[c]` (empty: none) is the mask of what may hide
 /// this jaw in camera `c` (the other jaw's teeth), in the order of the evaluator's cameras.
+/// `other` (if given) is the other jaw at its current pose: it hides this jaw by depth (see
+/// [`PreparedView`]), and then `occluders` should be empty.
 pub fn prepare<'a>(
     eval: &Evaluator<'a>,
     occluders: &[Option<&Mask>],
+    other: Option<&OtherJaw<'_>>,
     p: &FastParams,
 ) -> Vec<PreparedView<'a>> {
     eval.views()
@@ -137,12 +205,17 @@ pub fn prepare<'a>(
                 }
                 None => SignedDistance::new(mask, region),
             };
+            let occluder_depth = other.map(|o| {
+                let full = Rect::full(mask.width, mask.height);
+                DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, full)
+            });
             PreparedView {
                 camera,
                 mask,
                 mask_box,
                 sdt: SignedDistance::new(mask, region),
                 boi_sdt,
+                occluder_depth,
             }
         })
         .collect()
@@ -214,6 +287,7 @@ pub fn optimise(
     let mut best = (f64::INFINITY, pose);
     let mut iterations = 0;
     let deg = std::f64::consts::PI / 180.0;
+    let radius = rms_radius(jaw);
     while iterations < p.max_iterations {
         iterations += 1;
         let centre = pose.transform_point(jaw.centroid);
@@ -231,6 +305,9 @@ pub fn optimise(
                 (p.roi_pad_px, sigma, p.over_coverage_weight),
                 &mut normal,
             );
+        }
+        if p.prior_weight > 0.0 {
+            normal.add_prior(&pose, start, jaw.centroid, p.prior_weight, radius);
         }
         // The robust scale changes the cost from step to step: keep the last pose, not the
         // cheapest.
@@ -250,9 +327,11 @@ pub fn optimise(
     let mut energy = eval.energy(&pose)?;
     // A safeguard: the smooth energy only stands in for the paper's; where the paper energy
     // ends higher than it started, the start is kept.
-    let at_start = eval.energy(start)?;
-    if at_start.energy < energy.energy {
-        (pose, energy) = (*start, at_start);
+    if p.paper_safeguard {
+        let at_start = eval.energy(start)?;
+        if at_start.energy < energy.energy {
+            (pose, energy) = (*start, at_start);
+        }
     }
     if p.polish_evaluations > 0 {
         (pose, energy) = polish(eval, pose, energy, p)?;
@@ -323,6 +402,23 @@ impl Normal {
         self.residuals += 1;
     }
 
+    /// Adds the motion prior `w (|Δt|² + r² |Δω|²)`: `Δt` the move of the model's centroid
+    /// (mm) and `Δω` the rotation (rad) from `start` to `pose`, `r` the model's RMS radius.
+    /// To first order a step `(ω, t)` about the centroid changes them by `(ω, t)`.
+    fn add_prior(&mut self, pose: &Pose, start: &Pose, centroid: DVec3, w: f64, r: f64) {
+        let dw = jawkit_geometry::se3::so3_log(pose.rotation * start.rotation.inverse());
+        let dt = pose.transform_point(centroid) - start.transform_point(centroid);
+        let wr = w * r * r;
+        for i in 0..3 {
+            self.h[(i, i)] += wr;
+            self.h[(i + 3, i + 3)] += w;
+            self.g[i] += wr * dw[i];
+            self.g[i + 3] += w * dt[i];
+        }
+        self.cost += wr * dw.length_squared() + w * dt.length_squared();
+        self.residuals += 1;
+    }
+
     /// The damped Gauss–Newton step `(ω, t)`, or `None` without residuals.
     fn solve(&self, damping: f64) -> Option<(DVec3, DVec3)> {
         if self.residuals == 0 {
@@ -370,6 +466,24 @@ fn accumulate_view(
         0.5 * (b - a).perp_dot(c - a)
     };
     let world = |p: DVec3| pose.transform_point(p);
+    // Whether a model pixel outside the mask at `x` (world) whose distance grows along `grad`
+    // lies on the lip's side of the mask: then the lip explains it.
+    let lip = jaw.lip_side.map(|l| pose.transform_vector(l));
+    let lip_side = |x: DVec3, grad: DVec2| {
+        lip.is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
+            (Some(a), Some(b)) => {
+                let u = (b - a).normalize_or_zero();
+                grad.normalize_or_zero().dot(u) > -LIP_COS
+            }
+            _ => false,
+        })
+    };
+    // Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
+    let hidden = |q: DVec2, x: DVec3| {
+        v.occluder_depth.as_ref().is_some_and(|d| {
+            f64::from(d.at(q)) < cam.extrinsic.transform_point(x).z - OCCLUDER_MARGIN_MM
+        })
+    };
     for e in &jaw.edges {
         let [t1, t2] = e.triangles;
         let (s1, s2) = (area(t1), area(t2));
@@ -400,9 +514,14 @@ fn accumulate_view(
         let k = len.ceil().max(1.0);
         for i in 0..k as usize {
             let f = (i as f64 + 0.5) / k;
-            let Some((s, grad)) = v.sdt.sample(a + (b - a) * f) else {
+            let q = a + (b - a) * f;
+            let Some((s, grad)) = v.sdt.sample(q) else {
                 continue;
             };
+            let x = world(p0 + (p1 - p0) * f);
+            if s > 0.0 && (hidden(q, x) || lip_side(x, grad)) {
+                continue; // over-coverage behind the other jaw or the lip: explained
+            }
             // Inside the mask: the mask extends beyond the model, always an error. Outside:
             // over-coverage, which occlusion explains when it is large; near the mask's
             // boundary it is a misalignment (Geman–McClure weight of scale `sigma`).
@@ -413,7 +532,7 @@ fn accumulate_view(
                 over * len / k * sigma.powi(4) / (q * q) / s.max(0.5)
             };
             if w > 0.0 {
-                normal.add(cam, world(p0 + (p1 - p0) * f), centre, grad, s, w);
+                normal.add(cam, x, centre, grad, s, w);
             }
         }
     }
@@ -430,23 +549,25 @@ fn accumulate_view(
         let (pa, pb, pc) = (m3[ia as usize], m3[ib as usize], m3[ic as usize]);
         // The centroids of the k² sub-triangles of a k-fold subdivision, each area/k².
         for (u, w2) in subdivision_centroids(k) {
-            let Some((s, grad)) = v.boi_sdt.sample(a + (b - a) * u + (c - a) * w2) else {
+            let q = a + (b - a) * u + (c - a) * w2;
+            let Some((s, grad)) = v.boi_sdt.sample(q) else {
                 continue;
             };
-            if s > 0.0 {
+            let x = world(pa + (pb - pa) * u + (pc - pa) * w2);
+            if s > 0.0 && !hidden(q, x) && !lip_side(x, grad) {
                 let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
-                normal.add(
-                    cam,
-                    world(pa + (pb - pa) * u + (pc - pa) * w2),
-                    centre,
-                    grad,
-                    s,
-                    w,
-                );
+                normal.add(cam, x, centre, grad, s, w);
             }
         }
     }
 }
+
+/// A model pixel outside the mask counts only where its way out of the mask points towards
+/// the other jaw: the cosine between that way and the image of the lip side below `-LIP_COS`.
+const LIP_COS: f64 = 0.3;
+
+/// How far (mm) the other jaw's surface must lie in front of a model point to hide it.
+const OCCLUDER_MARGIN_MM: f64 = 0.2;
 
 /// The barycentric coordinates (along b − a, along c − a) of the centroids of the k² equal
 /// sub-triangles of a triangle cut k times along each side.
@@ -518,6 +639,18 @@ fn region(pm: &ProjectedMesh, mask_box: Option<Rect>, pad_px: u32, mask: &Mask) 
     }
     let r = pad(r, pad_px, w, h);
     (!r.is_empty()).then_some(r)
+}
+
+/// The RMS distance (mm) of the model's vertices from its centroid.
+fn rms_radius(jaw: &JawModel) -> f64 {
+    let n = jaw.mesh.positions.len().max(1) as f64;
+    let sum: f64 = jaw
+        .mesh
+        .positions
+        .iter()
+        .map(|p| (*p - jaw.centroid).length_squared())
+        .sum();
+    (sum / n).sqrt()
 }
 
 /// `r` grown by `pad` pixels on every side, within a `w × h` image.

@@ -28,8 +28,9 @@ pub mod paper;
 pub mod tracker;
 
 pub use energy::{Energy, Evaluator};
+pub use fast::OtherJaw;
 pub use init::{InitClick, initial_pose};
-pub use tracker::{Flag, JawFrame, Start, Tracker};
+pub use tracker::{Flag, JawFrame, Pair, Start, Tracker};
 
 use glam::DVec3;
 use jawkit_geometry::{Camera, Mesh};
@@ -57,6 +58,39 @@ pub struct JawModel {
     /// Every edge once: its two vertices and the one or two triangles that share it (the
     /// candidates of the silhouette contour).
     pub edges: Vec<Edge>,
+    /// The side of the lip (mesh coordinates, unit): away from the other jaw, along the
+    /// occlusal plane's normal (see [`occlusal_axis`]). Where given, the fast mode lets the
+    /// lip explain model pixels outside the mask on that side (boundary of interest and
+    /// over-coverage) and counts them only on the occlusal side.
+    pub lip_side: Option<DVec3>,
+}
+
+/// The normal of the occlusal plane, pointing from the lower teeth to the upper: the
+/// smallest principal axis of both meshes' vertices together (they share the scan frame,
+/// arches in occlusion), signed towards the upper mesh's centroid. `None` for empty meshes.
+pub fn occlusal_axis(upper: &Mesh, lower: &Mesh) -> Option<DVec3> {
+    let all: Vec<DVec3> = upper
+        .positions
+        .iter()
+        .chain(&lower.positions)
+        .copied()
+        .collect();
+    if upper.positions.is_empty() || lower.positions.is_empty() {
+        return None;
+    }
+    let mean = all.iter().sum::<DVec3>() / all.len() as f64;
+    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    for p in &all {
+        let d = nalgebra::Vector3::new(p.x - mean.x, p.y - mean.y, p.z - mean.z);
+        cov += d * d.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    let v = eig.eigenvectors.column(k);
+    let axis = DVec3::new(v[0], v[1], v[2]).normalize();
+    let centroid = |m: &Mesh| m.positions.iter().sum::<DVec3>() / m.positions.len() as f64;
+    let up = centroid(upper) - centroid(lower);
+    Some(if axis.dot(up) < 0.0 { -axis } else { axis })
 }
 
 /// A mesh edge and the triangles on either side.
@@ -113,6 +147,7 @@ impl JawModel {
             centroid,
             triangle_centres,
             edges,
+            lip_side: None,
         }
     }
 }

@@ -117,7 +117,7 @@ fn fast_mode_recovers_a_perturbed_pose() {
     let start = perturbed();
     assert!(max_vertex_distance(&jaw.mesh, &start, &truth()) > 1.0);
     let f = tracker(Mode::Fast)
-        .track_frame(&jaw, &refs, &[], &Start::initial(start))
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(start))
         .unwrap();
     let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
     // About half a pixel (0.3 mm/px here): the binary masks' staircase limits the smooth term.
@@ -136,7 +136,7 @@ fn paper_mode_recovers_a_perturbed_pose() {
     let masks = masks_at(&truth());
     let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
     let f = tracker(Mode::Paper)
-        .track_frame(&jaw, &refs, &[], &Start::initial(perturbed()))
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(perturbed()))
         .unwrap();
     let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
     // The pixel counts are flat over sub-pixel moves: the paper's optimiser stops on a plateau
@@ -165,7 +165,7 @@ fn a_camera_without_a_mask_is_left_out_and_no_mask_skips() {
     let refs = vec![Some(&masks[0]), None, Some(&masks[2])];
     let t = tracker(Mode::Fast);
     let f = t
-        .track_frame(&jaw, &refs, &[], &Start::initial(perturbed()))
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(perturbed()))
         .unwrap();
     assert_eq!(f.cameras, ["cam0", "cam2"]);
     assert!(
@@ -173,7 +173,13 @@ fn a_camera_without_a_mask_is_left_out_and_no_mask_skips() {
         "{f:?}"
     );
     let none = t
-        .track_frame(&jaw, &[None, None, None], &[], &Start::initial(perturbed()))
+        .track_frame(
+            &jaw,
+            &[None, None, None],
+            &[],
+            None,
+            &Start::initial(perturbed()),
+        )
         .unwrap();
     assert_eq!(none.flag, Flag::Skipped);
     assert!(none.cameras.is_empty() && none.energy.is_nan());
@@ -188,6 +194,7 @@ fn a_camera_without_a_mask_is_left_out_and_no_mask_skips() {
             &jaw,
             &[Some(&masks[0]), Some(&small), None],
             &[],
+            None,
             &Start::initial(truth()),
         )
         .unwrap_err();
@@ -211,7 +218,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         before: Some(before),
         reference_area_error_pct: Some(0.3),
     };
-    let f = t.track_frame(&jaw, &refs, &[], &start).unwrap();
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
     // The jaw teleported 15 mm: no plausible pose explains the masks.
     let far = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 15.0, 0.0, 0.0]);
@@ -223,7 +230,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         reference_area_error_pct: Some(0.3),
     };
     let f = tracker(Mode::Fast)
-        .track_frame(&jaw, &refs, &[], &start)
+        .track_frame(&jaw, &refs, &[], None, &start)
         .unwrap();
     assert_eq!(f.flag, Flag::Lost, "{f:?}");
 }

@@ -24,6 +24,9 @@ pub enum Flag {
     Lost,
     /// No camera had a mask: not tracked; the pose is the start pose carried over.
     Skipped,
+    /// The jaw is (nearly) hidden in every mask (fewer than [`LostParams::min_mask_px`] mask
+    /// pixels over all cameras, e.g. behind the lips): not tracked; the previous pose is held.
+    Hidden,
 }
 
 impl Flag {
@@ -34,6 +37,7 @@ impl Flag {
             Flag::Reinitialised => "reinitialised",
             Flag::Lost => "lost",
             Flag::Skipped => "skipped",
+            Flag::Hidden => "hidden",
         }
     }
 
@@ -106,6 +110,9 @@ pub struct LostParams {
     pub ring_rot_deg: f64,
     /// ... and translation (mm) along each axis, both signs.
     pub ring_trans_mm: f64,
+    /// A frame whose masks of the jaw have fewer pixels than this, all cameras together, is
+    /// [`Flag::Hidden`] (0: never).
+    pub min_mask_px: u64,
 }
 
 impl Default for LostParams {
@@ -116,6 +123,7 @@ impl Default for LostParams {
             max_jump_mm: 4.0,
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
+            min_mask_px: 0,
         }
     }
 }
@@ -164,12 +172,14 @@ impl Tracker {
     /// is [`Flag::Skipped`]. A mask of the wrong size is an error naming the camera.
     /// `occluders` (camera order; empty for none) are the other jaw's masks of the frame: the
     /// fast mode lets them hide this jaw's boundary of interest (the paper energy, reported,
-    /// does not use them).
+    /// does not use them). `other` (fast mode; then leave `occluders` empty) is the other jaw
+    /// at its current pose, which hides this jaw by depth.
     pub fn track_frame(
         &self,
         jaw: &JawModel,
         masks: &[Option<&Mask>],
         occluders: &[Option<&Mask>],
+        other: Option<&fast::OtherJaw<'_>>,
         start: &Start,
     ) -> Result<JawFrame> {
         let eval = self.evaluator(jaw, masks)?;
@@ -185,8 +195,21 @@ impl Tracker {
                 cameras,
             });
         }
+        let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
+        if mask_px < self.params.lost.min_mask_px {
+            let e = eval.energy(&start.previous)?;
+            return Ok(JawFrame {
+                pose: start.previous,
+                energy: e.energy,
+                area_error_pct: e.area_error_pct(),
+                iterations: 0,
+                evaluations: eval.evaluations(),
+                flag: Flag::Hidden,
+                cameras,
+            });
+        }
         let prepared = match self.params.mode {
-            Mode::Fast => fast::prepare(&eval, occluders, &self.params.fast),
+            Mode::Fast => fast::prepare(&eval, occluders, other, &self.params.fast),
             Mode::Paper => Vec::new(),
         };
         let run = |from: &Pose| -> Result<Outcome> {
@@ -275,6 +298,7 @@ impl Tracker {
                     jaw,
                     masks,
                     occluders.get(k).map_or(&[][..], |o| &o[..]),
+                    None,
                     &start,
                 )
                 .with_context(|| format!("frame {k}, {} jaw", jaw.name))?;
@@ -282,6 +306,68 @@ impl Tracker {
         }
         Ok(out)
     }
+}
+
+/// Both jaws of a frame sequence, tracked jointly: `frames[j][k]` holds frame k's masks of jaw j
+/// (0 upper, 1 lower) in camera order.
+pub struct Pair<'a, 'm> {
+    /// The upper and the lower model.
+    pub jaws: [&'a JawModel; 2],
+    /// Per jaw and frame, the masks in camera order.
+    pub frames: [&'a [Vec<Option<&'m Mask>>]; 2],
+    /// The first frame's start poses.
+    pub initial: [Pose; 2],
+}
+
+impl Tracker {
+    /// Tracks both jaws frame by frame; in each frame the jaws take turns `rounds` times (at
+    /// least once), each hidden by the other at the other's latest pose (by depth, fast mode;
+    /// paper mode ignores it). The first turn of the upper jaw sees the lower at its
+    /// prediction. Iterations and evaluations add up over the turns. An error names the frame.
+    pub fn track_pair(&self, pair: &Pair<'_, '_>, rounds: u32) -> Result<[Vec<JawFrame>; 2]> {
+        let n = pair.frames[0].len().min(pair.frames[1].len());
+        let mut out: [Vec<JawFrame>; 2] = [Vec::with_capacity(n), Vec::with_capacity(n)];
+        for k in 0..n {
+            let starts = [0, 1].map(|j| start_from(&out[j], pair.initial[j]));
+            let mut current = [starts[0].prediction(), starts[1].prediction()];
+            let mut result: [Option<JawFrame>; 2] = [None, None];
+            for round in 0..rounds.max(1) {
+                for j in 0..2 {
+                    let other = fast::OtherJaw {
+                        model: pair.jaws[1 - j],
+                        pose: current[1 - j],
+                    };
+                    let start = match (round, &result[j]) {
+                        (0, _) | (_, None) => starts[j],
+                        (_, Some(r)) => Start {
+                            previous: r.pose,
+                            before: None,
+                            reference_area_error_pct: starts[j].reference_area_error_pct,
+                        },
+                    };
+                    let masks = &pair.frames[j][k];
+                    let f = self
+                        .track_frame(pair.jaws[j], masks, &[], Some(&other), &start)
+                        .with_context(|| format!("frame {k}, {} jaw", pair.jaws[j].name))?;
+                    current[j] = f.pose;
+                    result[j] = Some(merge(result[j].take(), f));
+                }
+            }
+            for (j, r) in result.into_iter().enumerate() {
+                out[j].push(r.context("at least one round")?);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A later turn's result with the earlier turns' iterations and evaluations added.
+fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
+    if let Some(e) = earlier {
+        later.iterations += e.iterations;
+        later.evaluations += e.evaluations;
+    }
+    later
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they

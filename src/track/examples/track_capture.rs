@@ -24,7 +24,8 @@ use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::{
-    Flag, InitClick, JawFrame, JawModel, Mode, Params, TrackCamera, Tracker, initial_pose,
+    Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Pair, Params, TrackCamera, Tracker,
+    initial_pose, occlusal_axis,
 };
 
 struct Args {
@@ -32,6 +33,13 @@ struct Args {
     frames: usize,
     paper_frames: usize,
     polish: u32,
+    /// Joint rounds per frame (0: each jaw on its own, the other's masks as occluders).
+    rounds: u32,
+    prior: f64,
+    safeguard: bool,
+    min_px: u64,
+    over: f64,
+    lips: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -43,6 +51,12 @@ fn parse_args() -> Result<Args> {
         frames: 60,
         paper_frames: 6,
         polish: 0,
+        rounds: 2,
+        prior: 0.0,
+        safeguard: true,
+        min_px: 0,
+        over: 1.0,
+        lips: true,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -50,6 +64,12 @@ fn parse_args() -> Result<Args> {
             "--frames" => a.frames = value.parse()?,
             "--paper-frames" => a.paper_frames = value.parse()?,
             "--polish" => a.polish = value.parse()?,
+            "--rounds" => a.rounds = value.parse()?,
+            "--prior" => a.prior = value.parse()?,
+            "--safeguard" => a.safeguard = value.parse()?,
+            "--min-px" => a.min_px = value.parse()?,
+            "--over" => a.over = value.parse()?,
+            "--lips" => a.lips = value.parse()?,
             _ => bail!("unknown option {flag}"),
         }
     }
@@ -67,7 +87,7 @@ struct Scene {
     mandible: Mesh,
 }
 
-fn load(dir: &str, frames: usize) -> Result<Scene> {
+fn load(dir: &str, frames: usize, lips: bool) -> Result<Scene> {
     let capture = Capture::open(dir)?;
     let truth: Truth = capture
         .load_truth()?
@@ -127,7 +147,13 @@ fn load(dir: &str, frames: usize) -> Result<Scene> {
         }
         jaws.push(model);
     }
-    let [upper, lower]: [JawModel; 2] = jaws.try_into().map_err(|_| anyhow::anyhow!("two jaws"))?;
+    let [mut upper, mut lower]: [JawModel; 2] =
+        jaws.try_into().map_err(|_| anyhow::anyhow!("two jaws"))?;
+    if lips {
+        let axis = occlusal_axis(&upper.mesh, &lower.mesh);
+        upper.lip_side = axis;
+        lower.lip_side = axis.map(|a| -a);
+    }
     Ok(Scene {
         cameras,
         jaws: [upper, lower],
@@ -150,12 +176,16 @@ fn refs(row: &[Option<Mask>]) -> Vec<Option<&Mask>> {
     row.iter().map(Option::as_ref).collect()
 }
 
-fn tracker(scene: &Scene, mode: Mode, polish: u32) -> Tracker {
+fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     let mut params = Params {
         mode,
         ..Params::default()
     };
-    params.fast.polish_evaluations = polish;
+    params.fast.polish_evaluations = a.polish;
+    params.fast.prior_weight = a.prior;
+    params.fast.paper_safeguard = a.safeguard;
+    params.fast.over_coverage_weight = a.over;
+    params.lost.min_mask_px = a.min_px;
     Tracker::new(
         scene.cameras.clone(),
         params,
@@ -166,8 +196,19 @@ fn tracker(scene: &Scene, mode: Mode, polish: u32) -> Tracker {
 }
 
 /// Tracks both jaws over the first `n` frames; returns the results and thread-CPU ms per frame.
-fn run(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)> {
+fn run(scene: &Scene, t: &Tracker, n: usize, rounds: u32) -> Result<([Vec<JawFrame>; 2], f64)> {
     let sw = Stopwatch::start();
+    if rounds > 0 {
+        let frames: [Vec<Vec<Option<&Mask>>>; 2] =
+            [0, 1].map(|j| scene.masks[j][..n].iter().map(|r| refs(r)).collect());
+        let pair = Pair {
+            jaws: [&scene.jaws[0], &scene.jaws[1]],
+            frames: [&frames[0], &frames[1]],
+            initial: scene.init,
+        };
+        let out = t.track_pair(&pair, rounds)?;
+        return Ok((out, sw.cpu_seconds() * 1e3 / n as f64));
+    }
     let mut out: [Vec<JawFrame>; 2] = Default::default();
     for (j, slot) in out.iter_mut().enumerate() {
         let frames: Vec<Vec<Option<&Mask>>> = scene.masks[j][..n].iter().map(|r| refs(r)).collect();
@@ -180,14 +221,29 @@ fn run(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)
 
 /// A diagnostic: every frame started from its TRUE pose (no tracking): how far the optimiser
 /// walks from the truth shows whether the energy's minimum lies at the truth.
-fn run_from_truth(scene: &Scene, t: &Tracker, n: usize) -> Result<([Vec<JawFrame>; 2], f64)> {
+fn run_from_truth(
+    scene: &Scene,
+    t: &Tracker,
+    n: usize,
+    rounds: u32,
+) -> Result<([Vec<JawFrame>; 2], f64)> {
     let sw = Stopwatch::start();
     let mut out: [Vec<JawFrame>; 2] = Default::default();
     for (j, slot) in out.iter_mut().enumerate() {
         for k in 0..n {
             let start = jawkit_track::Start::initial(scene.truth[j][k]);
-            let others = refs(&scene.masks[1 - j][k]);
-            slot.push(t.track_frame(&scene.jaws[j], &refs(&scene.masks[j][k]), &others, &start)?);
+            let masks = refs(&scene.masks[j][k]);
+            let f = if rounds > 0 {
+                let other = OtherJaw {
+                    model: &scene.jaws[1 - j],
+                    pose: scene.truth[1 - j][k],
+                };
+                t.track_frame(&scene.jaws[j], &masks, &[], Some(&other), &start)?
+            } else {
+                let others = refs(&scene.masks[1 - j][k]);
+                t.track_frame(&scene.jaws[j], &masks, &others, None, &start)?
+            };
+            slot.push(f);
         }
     }
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
@@ -304,7 +360,7 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
         for k in 0..n {
             let et: Vec<f64> = (0..2)
                 .map(|j| {
-                    let t = tracker(scene, Mode::Fast, 0);
+                    let t = tracker(scene, Mode::Fast, &parse_args().unwrap());
                     let ev = t
                         .evaluator(&scene.jaws[j], &refs(&scene.masks[j][k]))
                         .unwrap();
@@ -314,6 +370,24 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
             println!(
                 "    frame {k}: energy at truth {:.1} / {:.1}, tracked {:.1} / {:.1}",
                 et[0], et[1], res[0][k].energy, res[1][k].energy
+            );
+            let err: Vec<f64> = (0..2)
+                .map(|j| {
+                    max_vertex_distance(&scene.jaws[j].mesh, &scene.truth[j][k], &res[j][k].pose)
+                })
+                .collect();
+            let px: Vec<u64> = (0..2)
+                .map(|j| scene.masks[j][k].iter().flatten().map(Mask::count).sum())
+                .collect();
+            let moved: Vec<f64> = (0..2)
+                .map(|j| {
+                    let prev = scene.truth[j][k.saturating_sub(1)];
+                    max_vertex_distance(&scene.jaws[j].mesh, &prev, &scene.truth[j][k])
+                })
+                .collect();
+            println!(
+                "    frame {k}: mask px {px:?}, true motion {:.2} / {:.2} mm, jaw error {:.2} / {:.2} mm",
+                moved[0], moved[1], err[0], err[1]
             );
             println!(
                 "    frame {k}: rel {:.3} mm, area {:.2} / {:.2} %, flags {} / {}",
@@ -341,13 +415,13 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
 
 fn main() -> Result<()> {
     let args = parse_args()?;
-    let scene = load(&args.dir, args.frames)?;
+    let scene = load(&args.dir, args.frames, args.lips)?;
     let n = scene.truth[0].len();
     for (j, jaw) in ["upper", "lower"].iter().enumerate() {
         let e = max_vertex_distance(&scene.jaws[j].mesh, &scene.init[j], &scene.truth[j][0]);
         println!("{jaw}: the clicked initial pose is {e:.3} mm (max vertex) from the truth");
     }
-    let fast = tracker(&scene, Mode::Fast, args.polish);
+    let fast = tracker(&scene, Mode::Fast, &args);
     let (floor_area, occluded) = floor(&scene, &fast)?;
     println!(
         "{} frames from the init frame; {} cameras; floor (area error at the true poses): mean {:.3} %, median {:.3} %",
@@ -356,9 +430,9 @@ fn main() -> Result<()> {
         mean(&floor_area),
         quantile(&floor_area, 0.5)
     );
-    let (res, ms) = run(&scene, &fast, n)?;
+    let (res, ms) = run(&scene, &fast, n, args.rounds)?;
     report(&scene, "fast", &res, ms, &occluded);
-    let (res, ms) = run_from_truth(&scene, &fast, n)?;
+    let (res, ms) = run_from_truth(&scene, &fast, n, args.rounds)?;
     report(
         &scene,
         "fast, every frame started at its true pose (diagnostic)",
@@ -368,9 +442,9 @@ fn main() -> Result<()> {
     );
     let m = args.paper_frames.min(n);
     if m > 0 {
-        let (fast_m, fast_ms) = run(&scene, &fast, m)?;
-        let paper = tracker(&scene, Mode::Paper, 0);
-        let (res, ms) = run(&scene, &paper, m)?;
+        let (fast_m, fast_ms) = run(&scene, &fast, m, args.rounds)?;
+        let paper = tracker(&scene, Mode::Paper, &args);
+        let (res, ms) = run(&scene, &paper, m, args.rounds)?;
         report(&scene, "paper", &res, ms, &occluded[..m]);
         report(
             &scene,
