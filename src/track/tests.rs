@@ -342,3 +342,139 @@ fn clicks_that_do_not_triangulate_are_named() {
         .to_string();
     assert!(err.contains("vertex 10000"), "{err}");
 }
+
+/// The arch moved by `dz` along z: a second "jaw" in a shared scan frame.
+fn shifted_arch(dz: f64) -> Mesh {
+    let mut m = arch();
+    m.positions.iter_mut().for_each(|p| p.z += dz);
+    m
+}
+
+#[test]
+fn occlusal_axis_is_the_flat_direction_towards_the_upper() {
+    // Two flat slabs (thin along z), the "upper" one above: the axis is +z.
+    let slab = |z: f64| {
+        let mut m = Mesh::default();
+        add_box(
+            &mut m,
+            DVec3::new(0.0, 0.0, z),
+            DVec3::new(20.0, 15.0, 1.0),
+            false,
+        );
+        m
+    };
+    let axis = occlusal_axis(&slab(3.0), &slab(-3.0)).unwrap();
+    assert!((axis - DVec3::Z).length() < 1e-9, "{axis}");
+    let axis = occlusal_axis(&slab(-3.0), &slab(3.0)).unwrap();
+    assert!((axis + DVec3::Z).length() < 1e-9, "{axis}");
+    assert!(occlusal_axis(&Mesh::default(), &slab(0.0)).is_none());
+}
+
+#[test]
+fn depth_buffer_holds_the_front_surface_depth() {
+    // A box 10 mm deep straight ahead of a camera at the origin looking along +z.
+    let mut m = Mesh::default();
+    add_box(
+        &mut m,
+        DVec3::new(0.0, 0.0, 100.0),
+        DVec3::new(10.0, 10.0, 5.0),
+        false,
+    );
+    let cam = Camera::pinhole(64, 48, 100.0, 100.0, 31.5, 23.5, Pose::IDENTITY);
+    let d = fast::DepthBuffer::new(&m, &Pose::IDENTITY, &cam, Rect::full(64, 48));
+    // At the centre the front face (z = 95) is seen; its triangles' mean depth is 95.
+    assert!((d.at(DVec2::new(31.5, 23.5)) - 95.0).abs() < 1e-4);
+    assert!(d.at(DVec2::new(1.0, 1.0)).is_infinite());
+    assert!(d.at(DVec2::new(-5.0, 1.0)).is_infinite());
+}
+
+#[test]
+fn a_jaw_without_mask_pixels_is_hidden_and_held() {
+    let jaw = JawModel::new("upper", arch());
+    let empty = Mask {
+        width: 320,
+        height: 240,
+        data: vec![0; 320 * 240],
+    };
+    let mut t = tracker(Mode::Fast);
+    t.params.lost.min_mask_px = 10;
+    let start = Start::initial(perturbed());
+    let f = t
+        .track_frame(&jaw, &[Some(&empty), Some(&empty), None], &[], None, &start)
+        .unwrap();
+    assert_eq!(f.flag, Flag::Hidden);
+    assert_eq!(f.pose, perturbed());
+    assert!(!f.flag.is_tracked());
+}
+
+#[test]
+fn the_motion_prior_holds_a_jaw_the_masks_do_not_see_and_yields_to_one_they_do() {
+    let jaw = JawModel::new("lower", arch());
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.prior_weight = 2.0;
+    t.params.fast.paper_safeguard = false;
+    // Empty masks: only the prior speaks, and it keeps the start.
+    let empty = Mask {
+        width: 320,
+        height: 240,
+        data: vec![0; 320 * 240],
+    };
+    let eval = t.evaluator(&jaw, &[Some(&empty); 3]).unwrap();
+    let views = fast::prepare(&eval, &[], None, &t.params.fast);
+    let o = fast::optimise(&eval, &views, &perturbed(), &t.params.fast).unwrap();
+    assert!(max_vertex_distance(&jaw.mesh, &o.pose, &perturbed()) < 1e-6);
+    let start = Start::initial(perturbed());
+    // Full masks: the data term wins against the prior.
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    assert!(err < 0.3, "{err} mm from the truth with the prior");
+}
+
+#[test]
+fn track_pair_tracks_two_jaws_that_hide_each_other() {
+    // Two arches, one 6 mm above the other; each jaw's mask is what is in front of the other.
+    let upper = JawModel::new("upper", shifted_arch(6.0));
+    let lower = JawModel::new("lower", arch());
+    let pose = truth();
+    let cams = cameras();
+    let mut masks: [Vec<Mask>; 2] = [Vec::new(), Vec::new()];
+    for c in &cams {
+        let [u, l] = [&upper, &lower].map(|j| render_mask(&j.mesh, &pose, &c.camera));
+        let du = fast::DepthBuffer::new(&upper.mesh, &pose, &c.camera, Rect::full(320, 240));
+        let dl = fast::DepthBuffer::new(&lower.mesh, &pose, &c.camera, Rect::full(320, 240));
+        let front = |upper_wins: bool, m: &Mask| {
+            let mut m = m.clone();
+            for y in 0..240u32 {
+                for x in 0..320u32 {
+                    let p = DVec2::new(f64::from(x), f64::from(y));
+                    let (a, b) = (du.at(p), dl.at(p));
+                    if (upper_wins && b < a) || (!upper_wins && a < b) {
+                        m.data[(y * 320 + x) as usize] = 0;
+                    }
+                }
+            }
+            m
+        };
+        masks[0].push(front(true, &u));
+        masks[1].push(front(false, &l));
+    }
+    let frames: [Vec<Vec<Option<&Mask>>>; 2] =
+        [0, 1].map(|j| vec![masks[j].iter().map(Some).collect()]);
+    let pair = Pair {
+        jaws: [&upper, &lower],
+        frames: [&frames[0], &frames[1]],
+        initial: [perturbed(), perturbed()],
+    };
+    let out = tracker(Mode::Fast).track_pair(&pair, 2).unwrap();
+    for (j, jaw) in [&upper, &lower].iter().enumerate() {
+        let err = max_vertex_distance(&jaw.mesh, &out[j][0].pose, &pose);
+        assert!(
+            err < 0.35,
+            "{} jaw ends {err:.3} mm from the truth",
+            jaw.name
+        );
+        assert!(out[j][0].iterations > 0);
+    }
+}

@@ -113,6 +113,8 @@ pub struct LostParams {
     /// A frame whose masks of the jaw have fewer pixels than this, all cameras together, is
     /// [`Flag::Hidden`] (0: never).
     pub min_mask_px: u64,
+    /// The ring is repeated at these multiples of its size (fast motion needs wide rings).
+    pub ring_scales: Vec<f64>,
 }
 
 impl Default for LostParams {
@@ -124,6 +126,7 @@ impl Default for LostParams {
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
             min_mask_px: 0,
+            ring_scales: vec![1.0],
         }
     }
 }
@@ -263,18 +266,21 @@ impl Tracker {
         area.is_nan() || area > limit || jumped
     }
 
-    /// The re-initialisation starts: the previous pose (no velocity), then a ring of rotations
-    /// about each axis and translations along each axis, both signs, around it.
+    /// The re-initialisation starts: the previous pose (no velocity), then rings of rotations
+    /// about each axis and translations along each axis, both signs, around it, one ring per
+    /// [`LostParams::ring_scales`].
     fn restarts(&self, jaw: &JawModel, start: &Start) -> Vec<Pose> {
         let l = &self.params.lost;
         let centre = start.previous.transform_point(jaw.centroid);
         let mut out = vec![start.previous];
         let r = l.ring_rot_deg.to_radians();
-        for k in 0..12 {
-            let mut x = [0.0; 6];
-            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-            x[k / 2] = sign * if k < 6 { r } else { l.ring_trans_mm };
-            out.push(perturb(&start.previous, centre, &x));
+        for &scale in &l.ring_scales {
+            for k in 0..12 {
+                let mut x = [0.0; 6];
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                x[k / 2] = sign * scale * if k < 6 { r } else { l.ring_trans_mm };
+                out.push(perturb(&start.previous, centre, &x));
+            }
         }
         out
     }

@@ -40,6 +40,7 @@ struct Args {
     min_px: u64,
     over: f64,
     lips: bool,
+    ring_scales: Vec<f64>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -57,6 +58,7 @@ fn parse_args() -> Result<Args> {
         min_px: 0,
         over: 1.0,
         lips: true,
+        ring_scales: vec![1.0],
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -70,6 +72,9 @@ fn parse_args() -> Result<Args> {
             "--min-px" => a.min_px = value.parse()?,
             "--over" => a.over = value.parse()?,
             "--lips" => a.lips = value.parse()?,
+            "--ring-scales" => {
+                a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
+            }
             _ => bail!("unknown option {flag}"),
         }
     }
@@ -186,6 +191,7 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.fast.paper_safeguard = a.safeguard;
     params.fast.over_coverage_weight = a.over;
     params.lost.min_mask_px = a.min_px;
+    params.lost.ring_scales = a.ring_scales.clone();
     Tracker::new(
         scene.cameras.clone(),
         params,
