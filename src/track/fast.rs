@@ -23,7 +23,7 @@ use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
 use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
-use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::edt::FeatureTransform;
@@ -69,6 +69,10 @@ pub struct FastParams {
     /// Keep the start pose where the paper energy ends higher than it started (the smooth
     /// energy's optimum is trusted less than the paper's energy).
     pub paper_safeguard: bool,
+    /// Weight of the attraction of uncovered mask pixels further than
+    /// [`ATTRACT_MIN_PX`] from the silhouette (0: none): each pulls the nearest covered pixel's
+    /// model point towards it, so that a model far from its mask (fast motion) is drawn in.
+    pub attraction_weight: f64,
 }
 
 impl Default for FastParams {
@@ -88,6 +92,7 @@ impl Default for FastParams {
             polish_step: (0.05, 0.05),
             prior_weight: 0.0,
             paper_safeguard: true,
+            attraction_weight: 0.0,
         }
     }
 }
@@ -302,7 +307,12 @@ pub fn optimise(
                 &pose,
                 centre,
                 eval.lambda(),
-                (p.roi_pad_px, sigma, p.over_coverage_weight),
+                (
+                    p.roi_pad_px,
+                    sigma,
+                    p.over_coverage_weight,
+                    p.attraction_weight,
+                ),
                 &mut normal,
             );
         }
@@ -447,14 +457,22 @@ fn accumulate_view(
     pose: &Pose,
     centre: DVec3,
     lambda: f64,
-    (roi_pad, sigma, over): (u32, f64, f64),
+    (roi_pad, sigma, over, attract): (u32, f64, f64, f64),
     normal: &mut Normal,
 ) {
     let cam = &v.camera.camera;
-    let pm = project_mesh(&jaw.mesh, pose, cam);
+    let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
     let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
         return;
     };
+    if attract > 0.0 {
+        let silhouette = Silhouette {
+            pm: &pm,
+            depth: &depth,
+            roi,
+        };
+        attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
+    }
     let covered = coverage(&pm, roi);
     let px = |i: u32| {
         let [x, y] = pm.vertices[i as usize];
@@ -558,6 +576,55 @@ fn accumulate_view(
                 let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
                 normal.add(cam, x, centre, grad, s, w);
             }
+        }
+    }
+}
+
+/// Uncovered mask pixels nearer than this (px) to the silhouette are left to the contour term.
+pub const ATTRACT_MIN_PX: f64 = 1.5;
+
+/// A jaw's projection with its vertex depths, and the region it is rasterised in.
+struct Silhouette<'p> {
+    pm: &'p ProjectedMesh,
+    depth: &'p [f32],
+    roi: Rect,
+}
+
+/// Adds, for every mask pixel `p` of the region that the model does not cover and that lies
+/// at least [`ATTRACT_MIN_PX`] from it, the residual `|q − p| − ½` along `(q − p)/|q − p|`
+/// of the model point seen at the nearest covered pixel `q` (the centre of the front-most
+/// triangle there), weighted `w / |q − p|` so that the cost grows like the uncovered area
+/// times its distance.
+fn attract_uncovered(
+    v: &PreparedView<'_>,
+    jaw: &JawModel,
+    pose: &Pose,
+    centre: DVec3,
+    s: &Silhouette<'_>,
+    w: f64,
+    normal: &mut Normal,
+) {
+    let ids = rasterise_ids(s.pm, s.depth, s.roi);
+    let at = |x: u32, y: u32| ids.get(i64::from(x), i64::from(y));
+    let nearest = FeatureTransform::new(s.roi, |x, y| at(x, y).is_some());
+    let cam = &v.camera.camera;
+    for y in s.roi.y0..s.roi.y1 {
+        for x in s.roi.x0..s.roi.x1 {
+            if !v.mask.get(i64::from(x), i64::from(y)) || at(x, y).is_some() {
+                continue;
+            }
+            let Some((qx, qy)) = nearest.nearest(x, y) else {
+                return; // nothing covered in the region
+            };
+            let d = DVec2::new(f64::from(qx) - f64::from(x), f64::from(qy) - f64::from(y));
+            let dist = d.length();
+            let Some(t) = at(qx, qy).filter(|_| dist >= ATTRACT_MIN_PX) else {
+                continue;
+            };
+            let tri = s.pm.triangles[t as usize];
+            let m = tri.map(|i| jaw.mesh.positions[i as usize]);
+            let point = pose.transform_point((m[0] + m[1] + m[2]) / 3.0);
+            normal.add(cam, point, centre, d / dist, dist - 0.5, w / dist);
         }
     }
 }

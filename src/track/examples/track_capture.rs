@@ -41,6 +41,8 @@ struct Args {
     over: f64,
     lips: bool,
     ring_scales: Vec<f64>,
+    attract: f64,
+    max_jump: f64,
 }
 
 fn parse_args() -> Result<Args> {
@@ -59,6 +61,8 @@ fn parse_args() -> Result<Args> {
         over: 1.0,
         lips: true,
         ring_scales: vec![1.0],
+        attract: 0.0,
+        max_jump: 4.0,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -72,6 +76,8 @@ fn parse_args() -> Result<Args> {
             "--min-px" => a.min_px = value.parse()?,
             "--over" => a.over = value.parse()?,
             "--lips" => a.lips = value.parse()?,
+            "--attract" => a.attract = value.parse()?,
+            "--max-jump" => a.max_jump = value.parse()?,
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -192,6 +198,8 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.fast.over_coverage_weight = a.over;
     params.lost.min_mask_px = a.min_px;
     params.lost.ring_scales = a.ring_scales.clone();
+    params.fast.attraction_weight = a.attract;
+    params.lost.max_jump_mm = a.max_jump;
     Tracker::new(
         scene.cameras.clone(),
         params,
