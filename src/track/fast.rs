@@ -10,8 +10,23 @@
 //! - every boundary-of-interest pixel `b` outside the mask is pulled towards the nearest mask
 //!   pixel `m` (feature transform of the mask, once per frame), weighted λ.
 //!
-//! Over-coverage is not penalised except through the boundary of interest, exactly as in the
-//! paper's energy: lips and tongue make the mask smaller than the model. Each residual's
+//! Over-coverage (model contour outside the mask) is penalised with a robust weight, and
+//! only where nothing explains it:
+//!
+//! - **the other jaw** ([`OtherJaw`], at its latest pose in the frame, rendered with depth):
+//!   model points behind it are hidden, so neither their over-coverage nor their boundary of
+//!   interest counts (the lower incisal edges behind the upper incisors, overbite);
+//! - **the lip** ([`crate::JawModel::lip_side`]): a model pixel outside the mask whose way
+//!   out of the mask points to the lip's side (away from the other jaw, along the occlusal
+//!   normal) may lie under the lip; only those on the occlusal side count. This is how the
+//!   masks are made (a jaw's mask is where its teeth are the first surface seen, lips and
+//!   cheeks come from beyond the teeth, the other jaw may be in front), and it removes the
+//!   paper energy's bias on such masks: covering more of the mask is free there, so the model
+//!   swells into the mask noise, and a boundary of interest under the lip drags it down.
+//!
+//! A third term draws a model that lies far from its mask (fast motion) in
+//! ([`FastParams::attraction_weight`]), and an optional motion prior holds a jaw the masks do
+//! not see ([`FastParams::prior_weight`]). Each residual's
 //! Jacobian is analytic: the camera's projection Jacobian (distortion included) at the 3D
 //! centre of the triangle seen at the pixel, times the rigid motion's. Residuals are weighted
 //! `1/max(d, 1)` (iteratively reweighted least squares), so that the cost grows like the area

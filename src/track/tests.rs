@@ -6,6 +6,7 @@ use jawkit_geometry::{Camera, Mesh, Pose, max_vertex_distance};
 use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
 use jawkit_render::{CpuRasteriser, Mask, project_mesh};
 
+use crate::tracker::fill_hidden;
 use crate::*;
 
 /// Seven boxes of different sizes along a curved arch (mm); the top faces of the three front
@@ -477,4 +478,35 @@ fn track_pair_tracks_two_jaws_that_hide_each_other() {
         );
         assert!(out[j][0].iterations > 0);
     }
+}
+
+#[test]
+fn hidden_frames_are_interpolated_between_tracked_neighbours() {
+    let jaw = JawModel::new("upper", arch());
+    let frame = |pose: Pose, flag: Flag| JawFrame {
+        pose,
+        energy: 0.0,
+        area_error_pct: 0.0,
+        iterations: 0,
+        evaluations: 0,
+        flag,
+        cameras: Vec::new(),
+    };
+    let c = jaw.centroid;
+    // Rotation by 0.2 rad about z through the centroid, plus 4 mm along x, over 4 frames.
+    let end = {
+        let r = DQuat::from_rotation_z(0.2);
+        Pose::new(r, c - r * c + DVec3::new(4.0, 0.0, 0.0))
+    };
+    let mut frames = vec![frame(Pose::IDENTITY, Flag::Ok)];
+    frames.extend((0..3).map(|_| frame(Pose::IDENTITY, Flag::Hidden)));
+    frames.push(frame(end, Flag::Ok));
+    frames.push(frame(end, Flag::Hidden));
+    fill_hidden(&mut frames, &jaw);
+    let r = DQuat::from_rotation_z(0.1);
+    let half = Pose::new(r, c - r * c + DVec3::new(2.0, 0.0, 0.0));
+    assert!(max_vertex_distance(&jaw.mesh, &frames[2].pose, &half) < 1e-9);
+    assert_eq!(frames[2].flag, Flag::Hidden);
+    // After the last tracked frame: held.
+    assert_eq!(frames[5].pose, end);
 }

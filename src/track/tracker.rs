@@ -25,7 +25,9 @@ pub enum Flag {
     /// No camera had a mask: not tracked; the pose is the start pose carried over.
     Skipped,
     /// The jaw is (nearly) hidden in every mask (fewer than [`LostParams::min_mask_px`] mask
-    /// pixels over all cameras, e.g. behind the lips): not tracked; the previous pose is held.
+    /// pixels over all cameras, e.g. behind the lips): not tracked; the previous pose is held
+    /// ([`Tracker::track_pair`] then interpolates it between the tracked frames around it,
+    /// [`fill_hidden`]).
     Hidden,
 }
 
@@ -363,7 +365,36 @@ impl Tracker {
                 out[j].push(r.context("at least one round")?);
             }
         }
+        for (j, frames) in out.iter_mut().enumerate() {
+            fill_hidden(frames, pair.jaws[j]);
+        }
         Ok(out)
+    }
+}
+
+/// Gives every run of [`Flag::Hidden`] frames that has tracked frames on both sides the poses
+/// interpolated between them (the centroid linearly, the rotation by slerp, in proportion to
+/// the frame number); a run without a tracked frame after it keeps the held pose.
+pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
+    let tracked: Vec<usize> = (0..frames.len())
+        .filter(|&k| frames[k].flag.is_tracked())
+        .collect();
+    for w in tracked.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b == a + 1 || !(a + 1..b).all(|k| frames[k].flag == Flag::Hidden) {
+            continue;
+        }
+        let (pa, pb) = (frames[a].pose, frames[b].pose);
+        let (ca, cb) = (
+            pa.transform_point(jaw.centroid),
+            pb.transform_point(jaw.centroid),
+        );
+        for k in a + 1..b {
+            let s = (k - a) as f64 / (b - a) as f64;
+            let rotation = pa.rotation.slerp(pb.rotation, s).normalize();
+            let c = ca.lerp(cb, s);
+            frames[k].pose = Pose::new(rotation, c - rotation * jaw.centroid);
+        }
     }
 }
 
