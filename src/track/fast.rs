@@ -463,9 +463,10 @@ impl Normal {
 }
 
 /// The residuals of one camera at `pose`, added to `normal`: the outer silhouette contour
-/// where it lies inside the mask (E_SP's counterpart, pulled out to the mask's boundary), and
-/// the boundary-of-interest triangles outside the mask (E_BND's, pulled in), each by the
-/// mask's signed distance at its projection.
+/// where it lies inside the mask (E_SP's counterpart, pulled out to the mask's boundary) or
+/// outside it unexplained (over-coverage), the boundary-of-interest triangles outside the mask
+/// (E_BND's, pulled in), each by the mask's signed distance at its projection, and the
+/// attraction of far uncovered mask pixels.
 fn accumulate_view(
     v: &PreparedView<'_>,
     jaw: &JawModel,
@@ -488,108 +489,159 @@ fn accumulate_view(
         };
         attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
     }
-    let covered = coverage(&pm, roi);
-    let px = |i: u32| {
-        let [x, y] = pm.vertices[i as usize];
+    let at = ViewAt {
+        v,
+        jaw,
+        pose,
+        centre,
+        pm: &pm,
+        lip: jaw.lip_side.map(|l| pose.transform_vector(l)),
+    };
+    at.contour_terms(&coverage(&pm, roi), sigma, over, normal);
+    at.boi_terms(lambda, normal);
+}
+
+/// One camera's view of the jaw at the current pose: what the residual terms share.
+struct ViewAt<'a, 'v> {
+    v: &'a PreparedView<'v>,
+    jaw: &'a JawModel,
+    pose: &'a Pose,
+    centre: DVec3,
+    pm: &'a ProjectedMesh,
+    /// The lip side in world axes.
+    lip: Option<DVec3>,
+}
+
+impl ViewAt<'_, '_> {
+    fn px(&self, i: u32) -> DVec2 {
+        let [x, y] = self.pm.vertices[i as usize];
         DVec2::new(f64::from(x), f64::from(y))
-    };
-    let tri = |t: u32| jaw.mesh.triangles[t as usize];
-    let area = |t: u32| {
-        let [a, b, c] = tri(t).map(px);
+    }
+
+    fn tri(&self, t: u32) -> [u32; 3] {
+        self.jaw.mesh.triangles[t as usize]
+    }
+
+    /// The signed image area of mesh triangle `t` (NaN if not projected).
+    fn area(&self, t: u32) -> f64 {
+        let [a, b, c] = self.tri(t).map(|i| self.px(i));
         0.5 * (b - a).perp_dot(c - a)
-    };
-    let world = |p: DVec3| pose.transform_point(p);
-    // Whether a model pixel outside the mask at `x` (world) whose distance grows along `grad`
-    // lies on the lip's side of the mask: then the lip explains it.
-    let lip = jaw.lip_side.map(|l| pose.transform_vector(l));
-    let lip_side = |x: DVec3, grad: DVec2| {
-        lip.is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
-            (Some(a), Some(b)) => {
-                let u = (b - a).normalize_or_zero();
-                grad.normalize_or_zero().dot(u) > -LIP_COS
-            }
-            _ => false,
-        })
-    };
-    // Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
-    let hidden = |q: DVec2, x: DVec3| {
-        v.occluder_depth.as_ref().is_some_and(|d| {
+    }
+
+    /// Whether a model pixel outside the mask at `x` (world) whose distance grows along
+    /// `grad` lies on the lip's side of the mask: then the lip explains it.
+    fn lip_side(&self, x: DVec3, grad: DVec2) -> bool {
+        let cam = &self.v.camera.camera;
+        self.lip
+            .is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
+                (Some(a), Some(b)) => {
+                    let u = (b - a).normalize_or_zero();
+                    grad.normalize_or_zero().dot(u) > -LIP_COS
+                }
+                _ => false,
+            })
+    }
+
+    /// Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
+    fn hidden(&self, q: DVec2, x: DVec3) -> bool {
+        let cam = &self.v.camera.camera;
+        self.v.occluder_depth.as_ref().is_some_and(|d| {
             f64::from(d.at(q)) < cam.extrinsic.transform_point(x).z - OCCLUDER_MARGIN_MM
         })
-    };
-    for e in &jaw.edges {
-        let [t1, t2] = e.triangles;
-        let (s1, s2) = (area(t1), area(t2));
-        if !(s1.is_finite() && s2.is_finite()) || (t1 != t2 && (s1 > 0.0) == (s2 > 0.0)) {
-            continue; // not a contour generator (or not projected)
-        }
-        let (a, b) = (px(e.vertices[0]), px(e.vertices[1]));
-        let len = (b - a).length();
-        if len < 1e-6 {
-            continue;
-        }
-        let mid = (a + b) * 0.5;
-        let third = tri(t1)
-            .into_iter()
-            .find(|&i| !e.vertices.contains(&i))
-            .map(px)
-            .unwrap_or(mid);
-        let mut n = (b - a).perp() / len;
-        if n.dot(third - mid) > 0.0 {
-            n = -n;
-        }
-        if covered(mid + n * 1.5) {
-            continue; // an inner fold, hidden inside the silhouette
-        }
-        // Samples about a pixel apart along the edge, each standing for its length.
-        let m3 = &jaw.mesh.positions;
-        let (p0, p1) = (m3[e.vertices[0] as usize], m3[e.vertices[1] as usize]);
-        let k = len.ceil().max(1.0);
-        for i in 0..k as usize {
-            let f = (i as f64 + 0.5) / k;
-            let q = a + (b - a) * f;
-            let Some((s, grad)) = v.sdt.sample(q) else {
-                continue;
-            };
-            let x = world(p0 + (p1 - p0) * f);
-            if s > 0.0 && (hidden(q, x) || lip_side(x, grad)) {
-                continue; // over-coverage behind the other jaw or the lip: explained
+    }
+
+    /// The silhouette contour's samples: inside the mask always, outside (robustly, scale
+    /// `sigma`, weight `over`) unless the other jaw or the lip explains it.
+    fn contour_terms(
+        &self,
+        covered: &impl Fn(DVec2) -> bool,
+        sigma: f64,
+        over: f64,
+        normal: &mut Normal,
+    ) {
+        let cam = &self.v.camera.camera;
+        for e in &self.jaw.edges {
+            let [t1, t2] = e.triangles;
+            let (s1, s2) = (self.area(t1), self.area(t2));
+            if !(s1.is_finite() && s2.is_finite()) || (t1 != t2 && (s1 > 0.0) == (s2 > 0.0)) {
+                continue; // not a contour generator (or not projected)
             }
-            // Inside the mask: the mask extends beyond the model, always an error. Outside:
-            // over-coverage, which occlusion explains when it is large; near the mask's
-            // boundary it is a misalignment (Geman–McClure weight of scale `sigma`).
-            let w = if s < 0.0 {
-                len / k / s.abs().max(0.5)
-            } else {
-                let q = sigma * sigma + s * s;
-                over * len / k * sigma.powi(4) / (q * q) / s.max(0.5)
-            };
-            if w > 0.0 {
-                normal.add(cam, x, centre, grad, s, w);
+            let (a, b) = (self.px(e.vertices[0]), self.px(e.vertices[1]));
+            let len = (b - a).length();
+            if len < 1e-6 {
+                continue;
+            }
+            let mid = (a + b) * 0.5;
+            let third = self
+                .tri(t1)
+                .into_iter()
+                .find(|&i| !e.vertices.contains(&i))
+                .map(|i| self.px(i))
+                .unwrap_or(mid);
+            let mut n = (b - a).perp() / len;
+            if n.dot(third - mid) > 0.0 {
+                n = -n;
+            }
+            if covered(mid + n * 1.5) {
+                continue; // an inner fold, hidden inside the silhouette
+            }
+            // Samples about a pixel apart along the edge, each standing for its length.
+            let m3 = &self.jaw.mesh.positions;
+            let (p0, p1) = (m3[e.vertices[0] as usize], m3[e.vertices[1] as usize]);
+            let k = len.ceil().max(1.0);
+            for i in 0..k as usize {
+                let f = (i as f64 + 0.5) / k;
+                let q = a + (b - a) * f;
+                let Some((s, grad)) = self.v.sdt.sample(q) else {
+                    continue;
+                };
+                let x = self.pose.transform_point(p0 + (p1 - p0) * f);
+                if s > 0.0 && (self.hidden(q, x) || self.lip_side(x, grad)) {
+                    continue; // over-coverage behind the other jaw or the lip: explained
+                }
+                // Inside the mask: the mask extends beyond the model, always an error.
+                // Outside: over-coverage, which occlusion explains when it is large; near the
+                // mask's boundary it is a misalignment (Geman–McClure weight, scale `sigma`).
+                let w = if s < 0.0 {
+                    len / k / s.abs().max(0.5)
+                } else {
+                    let q = sigma * sigma + s * s;
+                    over * len / k * sigma.powi(4) / (q * q) / s.max(0.5)
+                };
+                if w > 0.0 {
+                    normal.add(cam, x, self.centre, grad, s, w);
+                }
             }
         }
     }
-    for (t, &boi) in jaw.mesh.boi.iter().enumerate() {
-        let t = t as u32;
-        if !boi {
-            continue;
-        }
-        let area_px = area(t).abs();
-        let k = (area_px / 2.0).sqrt().ceil().max(1.0) as usize;
-        let [ia, ib, ic] = tri(t);
-        let (a, b, c) = (px(ia), px(ib), px(ic));
-        let m3 = &jaw.mesh.positions;
-        let (pa, pb, pc) = (m3[ia as usize], m3[ib as usize], m3[ic as usize]);
-        // The centroids of the k² sub-triangles of a k-fold subdivision, each area/k².
-        for (u, w2) in subdivision_centroids(k) {
-            let q = a + (b - a) * u + (c - a) * w2;
-            let Some((s, grad)) = v.boi_sdt.sample(q) else {
+
+    /// The boundary-of-interest samples outside the mask that nothing explains, weight λ.
+    fn boi_terms(&self, lambda: f64, normal: &mut Normal) {
+        let cam = &self.v.camera.camera;
+        for (t, &boi) in self.jaw.mesh.boi.iter().enumerate() {
+            let t = t as u32;
+            if !boi {
                 continue;
-            };
-            let x = world(pa + (pb - pa) * u + (pc - pa) * w2);
-            if s > 0.0 && !hidden(q, x) && !lip_side(x, grad) {
-                let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
-                normal.add(cam, x, centre, grad, s, w);
+            }
+            let area_px = self.area(t).abs();
+            let k = (area_px / 2.0).sqrt().ceil().max(1.0) as usize;
+            let [ia, ib, ic] = self.tri(t);
+            let (a, b, c) = (self.px(ia), self.px(ib), self.px(ic));
+            let m3 = &self.jaw.mesh.positions;
+            let (pa, pb, pc) = (m3[ia as usize], m3[ib as usize], m3[ic as usize]);
+            // The centroids of the k² sub-triangles of a k-fold subdivision, each area/k².
+            for (u, w2) in subdivision_centroids(k) {
+                let q = a + (b - a) * u + (c - a) * w2;
+                let Some((s, grad)) = self.v.boi_sdt.sample(q) else {
+                    continue;
+                };
+                let x = self
+                    .pose
+                    .transform_point(pa + (pb - pa) * u + (pc - pa) * w2);
+                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(x, grad) {
+                    let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
+                    normal.add(cam, x, self.centre, grad, s, w);
+                }
             }
         }
     }

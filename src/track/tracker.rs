@@ -389,11 +389,11 @@ pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
             pa.transform_point(jaw.centroid),
             pb.transform_point(jaw.centroid),
         );
-        for k in a + 1..b {
-            let s = (k - a) as f64 / (b - a) as f64;
+        for (i, f) in frames[a + 1..b].iter_mut().enumerate() {
+            let s = (i + 1) as f64 / (b - a) as f64;
             let rotation = pa.rotation.slerp(pb.rotation, s).normalize();
             let c = ca.lerp(cb, s);
-            frames[k].pose = Pose::new(rotation, c - rotation * jaw.centroid);
+            f.pose = Pose::new(rotation, c - rotation * jaw.centroid);
         }
     }
 }
