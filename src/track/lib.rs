@@ -152,6 +152,20 @@ impl JawModel {
     }
 }
 
+impl JawModel {
+    /// The upper and the lower model from their meshes (sharing the scan frame, arches in
+    /// occlusion), their lip sides set from the [`occlusal_axis`]: the upper lip above the
+    /// upper teeth, the lower lip below the lower.
+    pub fn pair(upper: Mesh, lower: Mesh) -> [JawModel; 2] {
+        let axis = occlusal_axis(&upper, &lower);
+        let mut upper = JawModel::new("upper", upper);
+        let mut lower = JawModel::new("lower", lower);
+        upper.lip_side = axis;
+        lower.lip_side = axis.map(|a| -a);
+        [upper, lower]
+    }
+}
+
 /// Which optimiser tracks a frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Mode {

@@ -369,6 +369,10 @@ fn occlusal_axis_is_the_flat_direction_towards_the_upper() {
     let axis = occlusal_axis(&slab(-3.0), &slab(3.0)).unwrap();
     assert!((axis + DVec3::Z).length() < 1e-9, "{axis}");
     assert!(occlusal_axis(&Mesh::default(), &slab(0.0)).is_none());
+    let [u, l] = JawModel::pair(slab(3.0), slab(-3.0));
+    assert!((u.lip_side.unwrap() - DVec3::Z).length() < 1e-9);
+    assert!((l.lip_side.unwrap() + DVec3::Z).length() < 1e-9);
+    assert_eq!((u.name.as_str(), l.name.as_str()), ("upper", "lower"));
 }
 
 #[test]
@@ -500,6 +504,7 @@ fn hidden_frames_are_interpolated_between_tracked_neighbours() {
     };
     let mut frames = vec![frame(Pose::IDENTITY, Flag::Ok)];
     frames.extend((0..3).map(|_| frame(Pose::IDENTITY, Flag::Hidden)));
+    frames[3].flag = Flag::Lost; // a lost frame between: keeps its pose
     frames.push(frame(end, Flag::Ok));
     frames.push(frame(end, Flag::Hidden));
     fill_hidden(&mut frames, &jaw);
@@ -507,6 +512,7 @@ fn hidden_frames_are_interpolated_between_tracked_neighbours() {
     let half = Pose::new(r, c - r * c + DVec3::new(2.0, 0.0, 0.0));
     assert!(max_vertex_distance(&jaw.mesh, &frames[2].pose, &half) < 1e-9);
     assert_eq!(frames[2].flag, Flag::Hidden);
+    assert_eq!(frames[3].pose, Pose::IDENTITY);
     // After the last tracked frame: held.
     assert_eq!(frames[5].pose, end);
 }

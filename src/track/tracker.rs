@@ -372,24 +372,25 @@ impl Tracker {
     }
 }
 
-/// Gives every run of [`Flag::Hidden`] frames that has tracked frames on both sides the poses
-/// interpolated between them (the centroid linearly, the rotation by slerp, in proportion to
-/// the frame number); a run without a tracked frame after it keeps the held pose.
+/// Gives every [`Flag::Hidden`] frame that has tracked frames before and after it (lost
+/// frames may lie between) the pose interpolated between the nearest ones (the centroid
+/// linearly, the rotation by slerp, in proportion to the frame number); a hidden frame without
+/// a tracked frame on both sides keeps the held pose.
 pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
     let tracked: Vec<usize> = (0..frames.len())
         .filter(|&k| frames[k].flag.is_tracked())
         .collect();
     for w in tracked.windows(2) {
         let (a, b) = (w[0], w[1]);
-        if b == a + 1 || !(a + 1..b).all(|k| frames[k].flag == Flag::Hidden) {
-            continue;
-        }
         let (pa, pb) = (frames[a].pose, frames[b].pose);
         let (ca, cb) = (
             pa.transform_point(jaw.centroid),
             pb.transform_point(jaw.centroid),
         );
         for (i, f) in frames[a + 1..b].iter_mut().enumerate() {
+            if f.flag != Flag::Hidden {
+                continue;
+            }
             let s = (i + 1) as f64 / (b - a) as f64;
             let rotation = pa.rotation.slerp(pb.rotation, s).normalize();
             let c = ca.lerp(cb, s);
