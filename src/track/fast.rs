@@ -1,0 +1,813 @@
+//! The fast optimiser: Gauss–Newton on a smooth version of the paper's energy, as region-based
+//! trackers do, in a region of interest around the projected model.
+//!
+//! Per camera and iteration the model is rasterised once (front-most triangle per pixel), and
+//! two one-sided terms, the smooth counterparts of E_SP and E_BND, give residuals:
+//!
+//! - every mask pixel `p` that the model does not cover pulls the nearest covered pixel `q`
+//!   (exact Euclidean feature transform of the silhouette) towards it: residual
+//!   `|q − p| − ½` (the distance from `p` to the silhouette's edge) along `n = (q − p)/|q − p|`;
+//! - every boundary-of-interest pixel `b` outside the mask is pulled towards the nearest mask
+//!   pixel `m` (feature transform of the mask, once per frame), weighted λ.
+//!
+//! Over-coverage (model contour outside the mask) is penalised with a robust weight, and
+//! only where nothing explains it:
+//!
+//! - **the other jaw** ([`OtherJaw`], at its latest pose in the frame, rendered with depth):
+//!   model points behind it are hidden, so neither their over-coverage nor their boundary of
+//!   interest counts (the lower incisal edges behind the upper incisors, overbite);
+//! - **the lip** ([`crate::JawModel::lip_side`]): a model pixel outside the mask whose way
+//!   out of the mask points to the lip's side (away from the other jaw, along the occlusal
+//!   normal) may lie under the lip; only those on the occlusal side count. This is how the
+//!   masks are made (a jaw's mask is where its teeth are the first surface seen, lips and
+//!   cheeks come from beyond the teeth, the other jaw may be in front), and it removes the
+//!   paper energy's bias on such masks: covering more of the mask is free there, so the model
+//!   swells into the mask noise, and a boundary of interest under the lip drags it down.
+//!
+//! A third term draws a model that lies far from its mask (fast motion) in
+//! ([`FastParams::attraction_weight`]), and an optional motion prior holds a jaw the masks do
+//! not see ([`FastParams::prior_weight`]). Each residual's
+//! Jacobian is analytic: the camera's projection Jacobian (distortion included) at the 3D
+//! centre of the triangle seen at the pixel, times the rigid motion's. Residuals are weighted
+//! `1/max(d, 1)` (iteratively reweighted least squares), so that the cost grows like the area
+//! between the contours, as the paper's pixel counts do, and a far blob does not dominate.
+//! The step is Levenberg-damped; the iteration stops when the step is below the thresholds,
+//! and the pose of lowest smooth cost is kept.
+
+use anyhow::Result;
+use glam::{DVec2, DVec3};
+use jawkit_geometry::{Camera, Pose};
+use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
+use nalgebra::{Matrix6, Vector6};
+
+use crate::edt::FeatureTransform;
+use crate::energy::Evaluator;
+use crate::euler::{perturb, perturb_rotvec};
+use crate::paper::Outcome;
+use crate::{JawModel, TrackCamera};
+
+/// Settings of the fast optimiser.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FastParams {
+    /// At most this many Gauss–Newton steps.
+    pub max_iterations: u32,
+    /// Converged when the rotation step is below this (degrees) ...
+    pub min_step_deg: f64,
+    /// ... and the translation step below this (mm).
+    pub min_step_mm: f64,
+    /// A step is scaled down to at most this rotation (degrees) ...
+    pub max_step_deg: f64,
+    /// ... and this translation (mm).
+    pub max_step_mm: f64,
+    /// Margin around the projected model of the region of interest (px).
+    pub roi_pad_px: u32,
+    /// Margin around the mask of the region where the mask's feature transform is kept (px).
+    pub mask_pad_px: u32,
+    /// Levenberg damping, relative to the diagonal of the normal equations.
+    pub damping: f64,
+    /// Scale (px) of the robust weight of over-coverage near the mask boundary, from the
+    /// first iteration to the last (coarse to fine).
+    pub robust_px: (f64, f64),
+    /// Weight of the over-coverage term relative to the under-coverage term (0: one-sided,
+    /// as the paper's E_SP).
+    pub over_coverage_weight: f64,
+    /// Paper-energy evaluations of the final compass-search polish (0: none).
+    pub polish_evaluations: u32,
+    /// Initial polish steps: rotation (degrees) and translation (mm).
+    pub polish_step: (f64, f64),
+    /// Weight of the motion prior: the cost of moving the model 1 mm away from its start
+    /// pose, in units of the data term's squared pixel residuals (0: none). It decides the pose
+    /// where the masks do not (a jaw hidden by the lips); with a few hundred mask pixels the
+    /// data term dominates.
+    pub prior_weight: f64,
+    /// Keep the start pose where the paper energy ends higher than it started (the smooth
+    /// energy's optimum is trusted less than the paper's energy).
+    pub paper_safeguard: bool,
+    /// Weight of the attraction of uncovered mask pixels further than
+    /// [`ATTRACT_MIN_PX`] from the silhouette (0: none): each pulls the nearest covered pixel's
+    /// model point towards it, so that a model far from its mask (fast motion) is drawn in.
+    pub attraction_weight: f64,
+}
+
+impl Default for FastParams {
+    fn default() -> Self {
+        FastParams {
+            max_iterations: 12,
+            min_step_deg: 0.003,
+            min_step_mm: 0.003,
+            max_step_deg: 3.0,
+            max_step_mm: 3.0,
+            roi_pad_px: 4,
+            mask_pad_px: 32,
+            damping: 1e-3,
+            robust_px: (4.0, 1.5),
+            over_coverage_weight: 1.0,
+            polish_evaluations: 0,
+            polish_step: (0.05, 0.05),
+            prior_weight: 0.0,
+            paper_safeguard: true,
+            attraction_weight: 0.0,
+        }
+    }
+}
+
+/// One camera's mask with what the fast optimiser derives from it once per frame.
+pub struct PreparedView<'a> {
+    camera: &'a TrackCamera,
+    mask: &'a Mask,
+    /// The mask's bounding box (`None` for an empty mask).
+    mask_box: Option<Rect>,
+    /// The mask's signed distance around the mask.
+    sdt: SignedDistance,
+    /// The signed distance of the mask united with the occluder mask (the other jaw's teeth,
+    /// which may hide this jaw's boundary of interest): where the boundary of interest may be.
+    boi_sdt: SignedDistance,
+    /// The other jaw's model rendered with depth (where given): model points behind it are
+    /// hidden, so neither their over-coverage nor their boundary of interest counts.
+    occluder_depth: Option<DepthBuffer>,
+}
+
+/// The other jaw at its current pose: an occluder of this jaw, by depth.
+#[derive(Clone, Copy)]
+pub struct OtherJaw<'a> {
+    /// The other jaw's model.
+    pub model: &'a JawModel,
+    /// Its pose (`T_world_from_mesh`), e.g. its previous estimate in this frame.
+    pub pose: Pose,
+}
+
+/// The camera depth of the front-most surface of a mesh per pixel of a region (infinite where
+/// it covers nothing); a triangle's depth is its vertices' mean, as [`rasterise_ids`] takes.
+///
+/// [`rasterise_ids`]: jawkit_render::cpu::rasterise_ids
+pub struct DepthBuffer {
+    rect: Rect,
+    depth: Vec<f32>,
+}
+
+impl DepthBuffer {
+    /// `mesh` at `pose` seen by `camera`, over `rect`.
+    pub fn new(mesh: &jawkit_geometry::Mesh, pose: &Pose, camera: &Camera, rect: Rect) -> Self {
+        let (pm, vdepth) = project_mesh_with_depth(mesh, pose, camera);
+        let ids = rasterise_ids(&pm, &vdepth, rect);
+        let w = rect.width() as usize;
+        let mut depth = vec![f32::INFINITY; w * rect.height() as usize];
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                if let Some(t) = ids.get(i64::from(x), i64::from(y)) {
+                    let tri = pm.triangles[t as usize];
+                    let z = tri.iter().map(|&v| vdepth[v as usize]).sum::<f32>() / 3.0;
+                    depth[(y - rect.y0) as usize * w + (x - rect.x0) as usize] = z;
+                }
+            }
+        }
+        DepthBuffer { rect, depth }
+    }
+
+    /// The depth at the pixel nearest to image point `p` (infinite outside the region).
+    pub fn at(&self, p: DVec2) -> f32 {
+        let (x, y) = (p.x.round(), p.y.round());
+        let r = &self.rect;
+        if !(x >= f64::from(r.x0) && y >= f64::from(r.y0))
+            || x >= f64::from(r.x1)
+            || y >= f64::from(r.y1)
+        {
+            return f32::INFINITY;
+        }
+        let w = r.width() as usize;
+        self.depth[(y as u32 - r.y0) as usize * w + (x as u32 - r.x0) as usize]
+    }
+}
+
+/// The frame's views, prepared. `occluders[c]` (empty: none) is the mask of what may hide
+/// this jaw in camera `c` (the other jaw's teeth), in the order of the evaluator's cameras.
+/// `other` (if given) is the other jaw at its current pose: it hides this jaw by depth (see
+/// [`PreparedView`]), and then `occluders` should be empty.
+pub fn prepare<'a>(
+    eval: &Evaluator<'a>,
+    occluders: &[Option<&Mask>],
+    other: Option<&OtherJaw<'_>>,
+    p: &FastParams,
+) -> Vec<PreparedView<'a>> {
+    eval.views()
+        .iter()
+        .map(|&(camera, mask)| {
+            let occluder = eval
+                .camera_index(camera)
+                .and_then(|c| occluders.get(c).copied().flatten())
+                .filter(|o| (o.width, o.height) == (mask.width, mask.height));
+            let mask_box = mask_bounds(mask);
+            let region = mask_box
+                .map(|b| pad(b, p.mask_pad_px, mask.width, mask.height))
+                .unwrap_or(Rect {
+                    x0: 0,
+                    y0: 0,
+                    x1: 0,
+                    y1: 0,
+                });
+            let boi_sdt = match occluder {
+                Some(o) => {
+                    let data = mask
+                        .data
+                        .iter()
+                        .zip(&o.data)
+                        .map(|(&a, &b)| u8::from(a != 0 || b != 0))
+                        .collect();
+                    SignedDistance::new(
+                        &Mask {
+                            width: mask.width,
+                            height: mask.height,
+                            data,
+                        },
+                        region,
+                    )
+                }
+                None => SignedDistance::new(mask, region),
+            };
+            let occluder_depth = other.map(|o| {
+                let full = Rect::full(mask.width, mask.height);
+                DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, full)
+            });
+            PreparedView {
+                camera,
+                mask,
+                mask_box,
+                sdt: SignedDistance::new(mask, region),
+                boi_sdt,
+                occluder_depth,
+            }
+        })
+        .collect()
+}
+
+/// The signed distance of a mask's boundary at pixel centres (negative inside, the boundary
+/// half way between an inside and an outside centre), bilinear in between.
+pub struct SignedDistance {
+    rect: Rect,
+    values: Vec<f32>,
+}
+
+impl SignedDistance {
+    /// The signed distance over `rect` (exact Euclidean, through two feature transforms).
+    pub fn new(mask: &Mask, rect: Rect) -> SignedDistance {
+        let inside = |x: u32, y: u32| mask.get(i64::from(x), i64::from(y));
+        let to_mask = FeatureTransform::new(rect, inside);
+        let to_rest = FeatureTransform::new(rect, |x, y| !inside(x, y));
+        let far = (rect.width() + rect.height()) as f32;
+        let dist = |s: Option<(u32, u32)>, x: u32, y: u32| match s {
+            Some((sx, sy)) => {
+                ((sx as f32 - x as f32).powi(2) + (sy as f32 - y as f32).powi(2)).sqrt() - 0.5
+            }
+            None => far,
+        };
+        let mut values = Vec::with_capacity(rect.width() as usize * rect.height() as usize);
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                values.push(if inside(x, y) {
+                    -dist(to_rest.nearest(x, y), x, y)
+                } else {
+                    dist(to_mask.nearest(x, y), x, y)
+                });
+            }
+        }
+        SignedDistance { rect, values }
+    }
+
+    /// The bilinear value and gradient at image point `p`; `None` outside the region.
+    pub fn sample(&self, p: DVec2) -> Option<(f64, DVec2)> {
+        let r = &self.rect;
+        let (fx, fy) = (p.x - f64::from(r.x0), p.y - f64::from(r.y0));
+        let (w, h) = (r.width() as usize, r.height() as usize);
+        if !(fx >= 0.0 && fy >= 0.0) || fx + 1.0 >= w as f64 || fy + 1.0 >= h as f64 {
+            return None;
+        }
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
+        let v = |x: usize, y: usize| f64::from(self.values[y * w + x]);
+        let (v00, v10, v01, v11) = (v(x0, y0), v(x0 + 1, y0), v(x0, y0 + 1), v(x0 + 1, y0 + 1));
+        let top = v00 + ax * (v10 - v00);
+        let bottom = v01 + ax * (v11 - v01);
+        let value = top + ay * (bottom - top);
+        let gx = (1.0 - ay) * (v10 - v00) + ay * (v11 - v01);
+        let gy = bottom - top;
+        Some((value, DVec2::new(gx, gy)))
+    }
+}
+
+/// Runs the fast optimiser from `start`; `views` from [`prepare`] on the same evaluator.
+pub fn optimise(
+    eval: &Evaluator<'_>,
+    views: &[PreparedView<'_>],
+    start: &Pose,
+    p: &FastParams,
+) -> Result<Outcome> {
+    let jaw = eval.jaw();
+    let mut pose = *start;
+    let mut best = (f64::INFINITY, pose);
+    let mut iterations = 0;
+    let deg = std::f64::consts::PI / 180.0;
+    let radius = rms_radius(jaw);
+    while iterations < p.max_iterations {
+        iterations += 1;
+        let centre = pose.transform_point(jaw.centroid);
+        let mut normal = Normal::default();
+        for v in views {
+            let sigma = p.robust_px.0
+                + (p.robust_px.1 - p.robust_px.0) * f64::from(iterations - 1)
+                    / f64::from(p.max_iterations.max(2) - 1);
+            accumulate_view(
+                v,
+                jaw,
+                &pose,
+                centre,
+                eval.lambda(),
+                (
+                    p.roi_pad_px,
+                    sigma,
+                    p.over_coverage_weight,
+                    p.attraction_weight,
+                ),
+                &mut normal,
+            );
+        }
+        if p.prior_weight > 0.0 {
+            normal.add_prior(&pose, start, jaw.centroid, p.prior_weight, radius);
+        }
+        // The robust scale changes the cost from step to step: keep the last pose, not the
+        // cheapest.
+        best = (normal.cost, pose);
+        let Some((omega, t)) = normal.solve(p.damping) else {
+            break;
+        };
+        let scale = (p.max_step_deg * deg / omega.length())
+            .min(p.max_step_mm / t.length())
+            .min(1.0);
+        pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
+        if omega.length() < p.min_step_deg * deg && t.length() < p.min_step_mm {
+            break;
+        }
+    }
+    let mut pose = best.1;
+    let mut energy = eval.energy(&pose)?;
+    // A safeguard: the smooth energy only stands in for the paper's; where the paper energy
+    // ends higher than it started, the start is kept.
+    if p.paper_safeguard {
+        let at_start = eval.energy(start)?;
+        if at_start.energy < energy.energy {
+            (pose, energy) = (*start, at_start);
+        }
+    }
+    if p.polish_evaluations > 0 {
+        (pose, energy) = polish(eval, pose, energy, p)?;
+    }
+    Ok(Outcome {
+        pose,
+        energy,
+        iterations,
+    })
+}
+
+/// A compass search on the paper energy: each of the six parameters ±step, the step halved
+/// when nothing improves, until the evaluation budget is spent.
+fn polish(
+    eval: &Evaluator<'_>,
+    pose: Pose,
+    energy: crate::Energy,
+    p: &FastParams,
+) -> Result<(Pose, crate::Energy)> {
+    let centre = pose.transform_point(eval.jaw().centroid);
+    let deg = std::f64::consts::PI / 180.0;
+    let mut steps = [p.polish_step.0 * deg, p.polish_step.1];
+    let mut best = (energy, [0.0; 6]);
+    let mut spent = 0;
+    while spent < p.polish_evaluations {
+        let mut moved = false;
+        for k in 0..12 {
+            if spent >= p.polish_evaluations {
+                break;
+            }
+            let mut x = best.1;
+            x[k / 2] += if k % 2 == 0 { 1.0 } else { -1.0 } * steps[k / 6];
+            let e = eval.energy(&perturb(&pose, centre, &x))?;
+            spent += 1;
+            if e.energy < best.0.energy {
+                best = (e, x);
+                moved = true;
+            }
+        }
+        if !moved {
+            steps = steps.map(|s| s * 0.5);
+        }
+    }
+    Ok((perturb(&pose, centre, &best.1), best.0))
+}
+
+/// The Gauss–Newton normal equations in `(ω, t)` and the cost `Σ w r²`.
+#[derive(Default)]
+struct Normal {
+    h: Matrix6<f64>,
+    g: Vector6<f64>,
+    cost: f64,
+    residuals: usize,
+}
+
+impl Normal {
+    /// Adds the residual `r` along image direction `n` of world point `x` seen by `cam`.
+    fn add(&mut self, cam: &Camera, x: DVec3, centre: DVec3, n: DVec2, r: f64, w: f64) {
+        let Some((_, [du, dv])) = cam.project_with_jacobian(x) else {
+            return;
+        };
+        let jn = du * n.x + dv * n.y;
+        let rot = (x - centre).cross(jn);
+        let row = Vector6::new(rot.x, rot.y, rot.z, jn.x, jn.y, jn.z);
+        self.h += w * row * row.transpose();
+        self.g += w * r * row;
+        self.cost += w * r * r;
+        self.residuals += 1;
+    }
+
+    /// Adds the motion prior `w (|Δt|² + r² |Δω|²)`: `Δt` the move of the model's centroid
+    /// (mm) and `Δω` the rotation (rad) from `start` to `pose`, `r` the model's RMS radius.
+    /// To first order a step `(ω, t)` about the centroid changes them by `(ω, t)`.
+    fn add_prior(&mut self, pose: &Pose, start: &Pose, centroid: DVec3, w: f64, r: f64) {
+        let dw = jawkit_geometry::se3::so3_log(pose.rotation * start.rotation.inverse());
+        let dt = pose.transform_point(centroid) - start.transform_point(centroid);
+        let wr = w * r * r;
+        for i in 0..3 {
+            self.h[(i, i)] += wr;
+            self.h[(i + 3, i + 3)] += w;
+            self.g[i] += wr * dw[i];
+            self.g[i + 3] += w * dt[i];
+        }
+        self.cost += wr * dw.length_squared() + w * dt.length_squared();
+        self.residuals += 1;
+    }
+
+    /// The damped Gauss–Newton step `(ω, t)`, or `None` without residuals.
+    fn solve(&self, damping: f64) -> Option<(DVec3, DVec3)> {
+        if self.residuals == 0 {
+            return None;
+        }
+        let mut a = self.h;
+        let trace = (0..6).map(|i| a[(i, i)]).sum::<f64>();
+        for i in 0..6 {
+            a[(i, i)] += damping * a[(i, i)] + 1e-9 * trace.max(1e-12);
+        }
+        let step = a.cholesky()?.solve(&(-self.g));
+        Some((
+            DVec3::new(step[0], step[1], step[2]),
+            DVec3::new(step[3], step[4], step[5]),
+        ))
+    }
+}
+
+/// The residuals of one camera at `pose`, added to `normal`: the outer silhouette contour
+/// where it lies inside the mask (E_SP's counterpart, pulled out to the mask's boundary) or
+/// outside it unexplained (over-coverage), the boundary-of-interest triangles outside the mask
+/// (E_BND's, pulled in), each by the mask's signed distance at its projection, and the
+/// attraction of far uncovered mask pixels.
+fn accumulate_view(
+    v: &PreparedView<'_>,
+    jaw: &JawModel,
+    pose: &Pose,
+    centre: DVec3,
+    lambda: f64,
+    (roi_pad, sigma, over, attract): (u32, f64, f64, f64),
+    normal: &mut Normal,
+) {
+    let cam = &v.camera.camera;
+    let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
+    let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
+        return;
+    };
+    if attract > 0.0 {
+        let silhouette = Silhouette {
+            pm: &pm,
+            depth: &depth,
+            roi,
+        };
+        attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
+    }
+    let at = ViewAt {
+        v,
+        jaw,
+        pose,
+        centre,
+        pm: &pm,
+        lip: jaw.lip_side.map(|l| pose.transform_vector(l)),
+    };
+    at.contour_terms(&coverage(&pm, roi), sigma, over, normal);
+    at.boi_terms(lambda, normal);
+}
+
+/// One camera's view of the jaw at the current pose: what the residual terms share.
+struct ViewAt<'a, 'v> {
+    v: &'a PreparedView<'v>,
+    jaw: &'a JawModel,
+    pose: &'a Pose,
+    centre: DVec3,
+    pm: &'a ProjectedMesh,
+    /// The lip side in world axes.
+    lip: Option<DVec3>,
+}
+
+impl ViewAt<'_, '_> {
+    fn px(&self, i: u32) -> DVec2 {
+        let [x, y] = self.pm.vertices[i as usize];
+        DVec2::new(f64::from(x), f64::from(y))
+    }
+
+    fn tri(&self, t: u32) -> [u32; 3] {
+        self.jaw.mesh.triangles[t as usize]
+    }
+
+    /// The signed image area of mesh triangle `t` (NaN if not projected).
+    fn area(&self, t: u32) -> f64 {
+        let [a, b, c] = self.tri(t).map(|i| self.px(i));
+        0.5 * (b - a).perp_dot(c - a)
+    }
+
+    /// Whether a model pixel outside the mask at `x` (world) whose distance grows along
+    /// `grad` lies on the lip's side of the mask: then the lip explains it.
+    fn lip_side(&self, x: DVec3, grad: DVec2) -> bool {
+        let cam = &self.v.camera.camera;
+        self.lip
+            .is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
+                (Some(a), Some(b)) => {
+                    let u = (b - a).normalize_or_zero();
+                    grad.normalize_or_zero().dot(u) > -LIP_COS
+                }
+                _ => false,
+            })
+    }
+
+    /// Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
+    fn hidden(&self, q: DVec2, x: DVec3) -> bool {
+        let cam = &self.v.camera.camera;
+        self.v.occluder_depth.as_ref().is_some_and(|d| {
+            f64::from(d.at(q)) < cam.extrinsic.transform_point(x).z - OCCLUDER_MARGIN_MM
+        })
+    }
+
+    /// The silhouette contour's samples: inside the mask always, outside (robustly, scale
+    /// `sigma`, weight `over`) unless the other jaw or the lip explains it.
+    fn contour_terms(
+        &self,
+        covered: &impl Fn(DVec2) -> bool,
+        sigma: f64,
+        over: f64,
+        normal: &mut Normal,
+    ) {
+        let cam = &self.v.camera.camera;
+        for e in &self.jaw.edges {
+            let [t1, t2] = e.triangles;
+            let (s1, s2) = (self.area(t1), self.area(t2));
+            if !(s1.is_finite() && s2.is_finite()) || (t1 != t2 && (s1 > 0.0) == (s2 > 0.0)) {
+                continue; // not a contour generator (or not projected)
+            }
+            let (a, b) = (self.px(e.vertices[0]), self.px(e.vertices[1]));
+            let len = (b - a).length();
+            if len < 1e-6 {
+                continue;
+            }
+            let mid = (a + b) * 0.5;
+            let third = self
+                .tri(t1)
+                .into_iter()
+                .find(|&i| !e.vertices.contains(&i))
+                .map(|i| self.px(i))
+                .unwrap_or(mid);
+            let mut n = (b - a).perp() / len;
+            if n.dot(third - mid) > 0.0 {
+                n = -n;
+            }
+            if covered(mid + n * 1.5) {
+                continue; // an inner fold, hidden inside the silhouette
+            }
+            // Samples about a pixel apart along the edge, each standing for its length.
+            let m3 = &self.jaw.mesh.positions;
+            let (p0, p1) = (m3[e.vertices[0] as usize], m3[e.vertices[1] as usize]);
+            let k = len.ceil().max(1.0);
+            for i in 0..k as usize {
+                let f = (i as f64 + 0.5) / k;
+                let q = a + (b - a) * f;
+                let Some((s, grad)) = self.v.sdt.sample(q) else {
+                    continue;
+                };
+                let x = self.pose.transform_point(p0 + (p1 - p0) * f);
+                if s > 0.0 && (self.hidden(q, x) || self.lip_side(x, grad)) {
+                    continue; // over-coverage behind the other jaw or the lip: explained
+                }
+                // Inside the mask: the mask extends beyond the model, always an error.
+                // Outside: over-coverage, which occlusion explains when it is large; near the
+                // mask's boundary it is a misalignment (Geman–McClure weight, scale `sigma`).
+                let w = if s < 0.0 {
+                    len / k / s.abs().max(0.5)
+                } else {
+                    let q = sigma * sigma + s * s;
+                    over * len / k * sigma.powi(4) / (q * q) / s.max(0.5)
+                };
+                if w > 0.0 {
+                    normal.add(cam, x, self.centre, grad, s, w);
+                }
+            }
+        }
+    }
+
+    /// The boundary-of-interest samples outside the mask that nothing explains, weight λ.
+    fn boi_terms(&self, lambda: f64, normal: &mut Normal) {
+        let cam = &self.v.camera.camera;
+        for (t, &boi) in self.jaw.mesh.boi.iter().enumerate() {
+            let t = t as u32;
+            if !boi {
+                continue;
+            }
+            let area_px = self.area(t).abs();
+            let k = (area_px / 2.0).sqrt().ceil().max(1.0) as usize;
+            let [ia, ib, ic] = self.tri(t);
+            let (a, b, c) = (self.px(ia), self.px(ib), self.px(ic));
+            let m3 = &self.jaw.mesh.positions;
+            let (pa, pb, pc) = (m3[ia as usize], m3[ib as usize], m3[ic as usize]);
+            // The centroids of the k² sub-triangles of a k-fold subdivision, each area/k².
+            for (u, w2) in subdivision_centroids(k) {
+                let q = a + (b - a) * u + (c - a) * w2;
+                let Some((s, grad)) = self.v.boi_sdt.sample(q) else {
+                    continue;
+                };
+                let x = self
+                    .pose
+                    .transform_point(pa + (pb - pa) * u + (pc - pa) * w2);
+                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(x, grad) {
+                    let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
+                    normal.add(cam, x, self.centre, grad, s, w);
+                }
+            }
+        }
+    }
+}
+
+/// Uncovered mask pixels nearer than this (px) to the silhouette are left to the contour term.
+pub const ATTRACT_MIN_PX: f64 = 1.5;
+
+/// A jaw's projection with its vertex depths, and the region it is rasterised in.
+struct Silhouette<'p> {
+    pm: &'p ProjectedMesh,
+    depth: &'p [f32],
+    roi: Rect,
+}
+
+/// Adds, for every mask pixel `p` of the region that the model does not cover and that lies
+/// at least [`ATTRACT_MIN_PX`] from it, the residual `|q − p| − ½` along `(q − p)/|q − p|`
+/// of the model point seen at the nearest covered pixel `q` (the centre of the front-most
+/// triangle there), weighted `w / |q − p|` so that the cost grows like the uncovered area
+/// times its distance.
+fn attract_uncovered(
+    v: &PreparedView<'_>,
+    jaw: &JawModel,
+    pose: &Pose,
+    centre: DVec3,
+    s: &Silhouette<'_>,
+    w: f64,
+    normal: &mut Normal,
+) {
+    let ids = rasterise_ids(s.pm, s.depth, s.roi);
+    let at = |x: u32, y: u32| ids.get(i64::from(x), i64::from(y));
+    let nearest = FeatureTransform::new(s.roi, |x, y| at(x, y).is_some());
+    let cam = &v.camera.camera;
+    for y in s.roi.y0..s.roi.y1 {
+        for x in s.roi.x0..s.roi.x1 {
+            if !v.mask.get(i64::from(x), i64::from(y)) || at(x, y).is_some() {
+                continue;
+            }
+            let Some((qx, qy)) = nearest.nearest(x, y) else {
+                return; // nothing covered in the region
+            };
+            let d = DVec2::new(f64::from(qx) - f64::from(x), f64::from(qy) - f64::from(y));
+            let dist = d.length();
+            let Some(t) = at(qx, qy).filter(|_| dist >= ATTRACT_MIN_PX) else {
+                continue;
+            };
+            let tri = s.pm.triangles[t as usize];
+            let m = tri.map(|i| jaw.mesh.positions[i as usize]);
+            let point = pose.transform_point((m[0] + m[1] + m[2]) / 3.0);
+            normal.add(cam, point, centre, d / dist, dist - 0.5, w / dist);
+        }
+    }
+}
+
+/// A model pixel outside the mask counts only where its way out of the mask points towards
+/// the other jaw: the cosine between that way and the image of the lip side below `-LIP_COS`.
+const LIP_COS: f64 = 0.3;
+
+/// How far (mm) the other jaw's surface must lie in front of a model point to hide it.
+const OCCLUDER_MARGIN_MM: f64 = 0.2;
+
+/// The barycentric coordinates (along b − a, along c − a) of the centroids of the k² equal
+/// sub-triangles of a triangle cut k times along each side.
+fn subdivision_centroids(k: usize) -> impl Iterator<Item = (f64, f64)> {
+    let kf = k as f64;
+    (0..k).flat_map(move |i| {
+        (0..k - i).flat_map(move |j| {
+            let up = ((i as f64 + 1.0 / 3.0) / kf, (j as f64 + 1.0 / 3.0) / kf);
+            let down = ((i as f64 + 2.0 / 3.0) / kf, (j as f64 + 2.0 / 3.0) / kf);
+            std::iter::once(up).chain((i + j + 1 < k).then_some(down))
+        })
+    })
+}
+
+/// The model's coverage (union of its triangles) over `roi`, as a lookup of image points.
+fn coverage(pm: &ProjectedMesh, roi: Rect) -> impl Fn(DVec2) -> bool {
+    let w = roi.width() as usize;
+    let mut bits = vec![false; w * roi.height() as usize];
+    for t in 0..pm.triangles.len() {
+        triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
+            let base = (row - roi.y0) as usize * w;
+            bits[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(true);
+        });
+    }
+    move |p: DVec2| {
+        let (x, y) = (p.x.round(), p.y.round());
+        x >= f64::from(roi.x0)
+            && y >= f64::from(roi.y0)
+            && x < f64::from(roi.x1)
+            && y < f64::from(roi.y1)
+            && bits[(y as u32 - roi.y0) as usize * w + (x as u32 - roi.x0) as usize]
+    }
+}
+
+/// The region of interest: the projected model's bounding box and the mask's, padded, within
+/// the image; `None` if empty.
+fn region(pm: &ProjectedMesh, mask_box: Option<Rect>, pad_px: u32, mask: &Mask) -> Option<Rect> {
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f32::INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NEG_INFINITY,
+    );
+    for tri in &pm.triangles {
+        for &i in tri {
+            let [x, y] = pm.vertices[i as usize];
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+    }
+    let (w, h) = (mask.width, mask.height);
+    let clamp = |v: f32, hi: u32| v.clamp(0.0, hi as f32) as u32;
+    let mut r = if x0 <= x1 {
+        Rect {
+            x0: clamp(x0.floor(), w),
+            y0: clamp(y0.floor(), h),
+            x1: clamp(x1.ceil() + 1.0, w),
+            y1: clamp(y1.ceil() + 1.0, h),
+        }
+    } else {
+        mask_box?
+    };
+    if let Some(b) = mask_box {
+        r = Rect {
+            x0: r.x0.min(b.x0),
+            y0: r.y0.min(b.y0),
+            x1: r.x1.max(b.x1),
+            y1: r.y1.max(b.y1),
+        };
+    }
+    let r = pad(r, pad_px, w, h);
+    (!r.is_empty()).then_some(r)
+}
+
+/// The RMS distance (mm) of the model's vertices from its centroid.
+fn rms_radius(jaw: &JawModel) -> f64 {
+    let n = jaw.mesh.positions.len().max(1) as f64;
+    let sum: f64 = jaw
+        .mesh
+        .positions
+        .iter()
+        .map(|p| (*p - jaw.centroid).length_squared())
+        .sum();
+    (sum / n).sqrt()
+}
+
+/// `r` grown by `pad` pixels on every side, within a `w × h` image.
+fn pad(r: Rect, pad: u32, w: u32, h: u32) -> Rect {
+    Rect {
+        x0: r.x0.saturating_sub(pad),
+        y0: r.y0.saturating_sub(pad),
+        x1: (r.x1 + pad).min(w),
+        y1: (r.y1 + pad).min(h),
+    }
+}
+
+/// The bounding box of a mask's teeth pixels.
+fn mask_bounds(mask: &Mask) -> Option<Rect> {
+    let w = mask.width as usize;
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (y, row) in mask.data.chunks_exact(w.max(1)).enumerate() {
+        let Some(first) = row.iter().position(|&b| b != 0) else {
+            continue;
+        };
+        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
+        (x0, x1) = (x0.min(first as u32), x1.max(last as u32 + 1));
+        (y0, y1) = (y0.min(y as u32), y as u32 + 1);
+    }
+    (x0 != u32::MAX).then_some(Rect { x0, y0, x1, y1 })
+}

@@ -1,0 +1,518 @@
+//! Tracking on a small synthetic scene: an asymmetric arch of boxes seen by three pinhole
+//! cameras, its masks rendered by the CPU rasteriser's coverage rule at a known pose.
+
+use glam::{DQuat, DVec2, DVec3};
+use jawkit_geometry::{Camera, Mesh, Pose, max_vertex_distance};
+use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
+use jawkit_render::{CpuRasteriser, Mask, project_mesh};
+
+use crate::tracker::fill_hidden;
+use crate::*;
+
+/// Seven boxes of different sizes along a curved arch (mm); the top faces of the three front
+/// boxes are the boundary of interest.
+fn arch() -> Mesh {
+    let mut mesh = Mesh::default();
+    for k in 0..7 {
+        let a = (k as f64 - 3.0) * 0.35;
+        let centre = DVec3::new(22.0 * a.sin(), 14.0 * a.cos(), 0.0);
+        let half = DVec3::new(3.0 + 0.4 * k as f64, 2.5, 4.0 + (k % 3) as f64);
+        add_box(&mut mesh, centre, half, (2..5).contains(&k));
+    }
+    mesh
+}
+
+fn add_box(mesh: &mut Mesh, c: DVec3, h: DVec3, boi_top: bool) {
+    let base = mesh.positions.len() as u32;
+    for i in 0..8 {
+        let s = |b: u32| if i & b != 0 { 1.0 } else { -1.0 };
+        mesh.positions
+            .push(c + DVec3::new(s(1) * h.x, s(2) * h.y, s(4) * h.z));
+    }
+    // Faces as quads of corner bits; the +z face (bits 4) is the top.
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    for (f, q) in quads.iter().enumerate() {
+        for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            mesh.triangles.push(tri.map(|v| base + v));
+            mesh.boi.push(boi_top && f == 1);
+        }
+    }
+}
+
+fn cameras() -> Vec<TrackCamera> {
+    [(-90.0, 0.0), (0.0, 40.0), (90.0, -10.0)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, z))| {
+            let eye = DVec3::new(x, -160.0, z);
+            let extrinsic = Camera::look_at(eye, DVec3::new(0.0, 10.0, 0.0), DVec3::Z);
+            TrackCamera {
+                name: format!("cam{i}"),
+                camera: Camera::pinhole(320, 240, 520.0, 520.0, 159.5, 119.5, extrinsic),
+            }
+        })
+        .collect()
+}
+
+fn truth() -> Pose {
+    Pose::new(
+        DQuat::from_rotation_z(0.15) * DQuat::from_rotation_x(-0.1),
+        DVec3::new(1.0, -2.0, 3.0),
+    )
+}
+
+/// The model's exact silhouette in a camera.
+fn render_mask(mesh: &Mesh, pose: &Pose, cam: &Camera) -> Mask {
+    let pm = project_mesh(mesh, pose, cam);
+    let (w, h) = (cam.width, cam.height);
+    let mut data = vec![0u8; (w * h) as usize];
+    for t in 0..pm.triangles.len() {
+        triangle_spans(
+            triangle_vertices(&pm, t),
+            Rect::full(w, h),
+            |row, x0, x1| {
+                data[(row * w + x0) as usize..=(row * w + x1) as usize].fill(255);
+            },
+        );
+    }
+    Mask {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+fn perturbed() -> Pose {
+    let centre = truth().transform_point(JawModel::new("lower", arch()).centroid);
+    euler::perturb(&truth(), centre, &[0.02, -0.015, 0.01, 0.6, -0.5, 0.4])
+}
+
+fn tracker(mode: Mode) -> Tracker {
+    let params = Params {
+        mode,
+        ..Params::default()
+    };
+    Tracker::new(cameras(), params, Box::new(CpuRasteriser::new()))
+}
+
+fn masks_at(pose: &Pose) -> Vec<Mask> {
+    let mesh = arch();
+    cameras()
+        .iter()
+        .map(|c| render_mask(&mesh, pose, &c.camera))
+        .collect()
+}
+
+#[test]
+fn fast_mode_recovers_a_perturbed_pose() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let start = perturbed();
+    assert!(max_vertex_distance(&jaw.mesh, &start, &truth()) > 1.0);
+    let f = tracker(Mode::Fast)
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(start))
+        .unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    // About half a pixel (0.3 mm/px here): the binary masks' staircase limits the smooth term.
+    assert!(
+        err < 0.25,
+        "fast mode ends {err:.4} mm from the truth: {f:?}"
+    );
+    assert_eq!(f.flag, Flag::Ok);
+    assert!(f.area_error_pct < 0.5, "{f:?}");
+    assert_eq!(f.cameras, ["cam0", "cam1", "cam2"]);
+}
+
+#[test]
+fn paper_mode_recovers_a_perturbed_pose() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let f = tracker(Mode::Paper)
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(perturbed()))
+        .unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    // The pixel counts are flat over sub-pixel moves: the paper's optimiser stops on a plateau
+    // within about two pixels (0.3 mm/px here) of a start more than 1 mm off.
+    assert!(
+        err < 0.75,
+        "paper mode ends {err:.4} mm from the truth: {f:?}"
+    );
+    let start = tracker(Mode::Paper)
+        .evaluator(&jaw, &refs)
+        .unwrap()
+        .energy(&perturbed())
+        .unwrap();
+    assert!(f.energy < 0.2 * start.energy, "{f:?} from {start:?}");
+    assert!(
+        f.evaluations > 729,
+        "dense sampling alone is 728 evaluations: {f:?}"
+    );
+    assert!(f.area_error_pct < 1.0, "{f:?}");
+}
+
+#[test]
+fn a_camera_without_a_mask_is_left_out_and_no_mask_skips() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs = vec![Some(&masks[0]), None, Some(&masks[2])];
+    let t = tracker(Mode::Fast);
+    let f = t
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(perturbed()))
+        .unwrap();
+    assert_eq!(f.cameras, ["cam0", "cam2"]);
+    assert!(
+        max_vertex_distance(&jaw.mesh, &f.pose, &truth()) < 0.3,
+        "{f:?}"
+    );
+    let none = t
+        .track_frame(
+            &jaw,
+            &[None, None, None],
+            &[],
+            None,
+            &Start::initial(perturbed()),
+        )
+        .unwrap();
+    assert_eq!(none.flag, Flag::Skipped);
+    assert!(none.cameras.is_empty() && none.energy.is_nan());
+    // A mask of the wrong size names the camera.
+    let small = Mask {
+        width: 10,
+        height: 10,
+        data: vec![0; 100],
+    };
+    let err = t
+        .track_frame(
+            &jaw,
+            &[Some(&masks[0]), Some(&small), None],
+            &[],
+            None,
+            &Start::initial(truth()),
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("cam1"), "{err}");
+}
+
+#[test]
+fn lost_tracking_is_flagged_and_reinitialised() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    // A wild velocity puts the prediction 3 mm off; one short step cannot recover from there,
+    // but the restart from the previous pose can.
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.max_iterations = 2;
+    t.params.fast.max_step_mm = 0.4;
+    let previous = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 0.1, 0.0, 0.0]);
+    let before = euler::perturb(&previous, DVec3::ZERO, &[0.0, 0.0, 0.0, -3.0, 0.0, 0.0]);
+    let start = Start {
+        previous,
+        before: Some(before),
+        reference_area_error_pct: Some(0.3),
+    };
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
+    // The jaw teleported 15 mm: no plausible pose explains the masks.
+    let far = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 15.0, 0.0, 0.0]);
+    let far_masks = masks_at(&far);
+    let refs: Vec<Option<&Mask>> = far_masks.iter().map(Some).collect();
+    let start = Start {
+        previous: truth(),
+        before: Some(truth()),
+        reference_area_error_pct: Some(0.3),
+    };
+    let f = tracker(Mode::Fast)
+        .track_frame(&jaw, &refs, &[], None, &start)
+        .unwrap();
+    assert_eq!(f.flag, Flag::Lost, "{f:?}");
+}
+
+#[test]
+fn a_sequence_follows_a_moving_jaw() {
+    let jaw = JawModel::new("lower", arch());
+    let poses: Vec<Pose> = (0..5)
+        .map(|k| {
+            euler::perturb(
+                &truth(),
+                DVec3::ZERO,
+                &[0.0, 0.0, 0.01 * k as f64, 0.3 * k as f64, 0.0, 0.0],
+            )
+        })
+        .collect();
+    let masks: Vec<Vec<Mask>> = poses.iter().map(masks_at).collect();
+    let frames: Vec<Vec<Option<&Mask>>> =
+        masks.iter().map(|m| m.iter().map(Some).collect()).collect();
+    let out = tracker(Mode::Fast)
+        .track_sequence(&jaw, &frames, &[], poses[0])
+        .unwrap();
+    for (k, f) in out.iter().enumerate() {
+        assert_eq!(f.flag, Flag::Ok, "frame {k}");
+        assert!(
+            max_vertex_distance(&jaw.mesh, &f.pose, &poses[k]) < 0.25,
+            "frame {k}: {f:?}"
+        );
+    }
+}
+
+fn clicks(pose: &Pose, vertices: &[u32], noise: f64) -> Vec<InitClick> {
+    let mesh = arch();
+    let cams = cameras();
+    vertices
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| InitClick {
+            vertex: v,
+            pixels: cams
+                .iter()
+                .map(|c| {
+                    let px = c
+                        .camera
+                        .project(pose.transform_point(mesh.positions[v as usize]))
+                        .unwrap();
+                    let d = DVec2::new((i as f64 * 1.7).sin(), (i as f64 * 2.3).cos()) * noise;
+                    (c.name.clone(), [px.x + d.x, px.y + d.y])
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+#[test]
+fn initial_pose_from_clicks() {
+    let mesh = arch();
+    let vertices = [0, 13, 29, 44, 55];
+    let pose = initial_pose(
+        &mesh,
+        "lower",
+        &clicks(&truth(), &vertices, 0.3),
+        &cameras(),
+    )
+    .unwrap();
+    let err = max_vertex_distance(&mesh, &pose, &truth());
+    assert!(err < 0.5, "clicked pose {err:.3} mm from the truth");
+    let exact = initial_pose(
+        &mesh,
+        "lower",
+        &clicks(&truth(), &vertices, 0.0),
+        &cameras(),
+    )
+    .unwrap();
+    assert!(max_vertex_distance(&mesh, &exact, &truth()) < 1e-6);
+}
+
+#[test]
+fn clicks_that_do_not_triangulate_are_named() {
+    let mesh = arch();
+    let cams = cameras();
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[1].pixels.truncate(1);
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("click 1") && err.contains("cam0") && err.contains("2 or more"),
+        "{err}"
+    );
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[2].pixels[1].1[0] += 60.0;
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("click 2") && err.contains("cam1"), "{err}");
+    let mut c = clicks(&truth(), &[0, 13, 29, 44], 0.0);
+    c[3].pixels[0].0 = "camX".into();
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("camX"), "{err}");
+    let c = clicks(&truth(), &[0, 13], 0.0);
+    assert!(initial_pose(&mesh, "lower", &c, &cams).is_err());
+    let mut c = clicks(&truth(), &[0, 13, 29], 0.0);
+    c[0].vertex = 10_000;
+    let err = initial_pose(&mesh, "lower", &c, &cams)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("vertex 10000"), "{err}");
+}
+
+/// The arch moved by `dz` along z: a second "jaw" in a shared scan frame.
+fn shifted_arch(dz: f64) -> Mesh {
+    let mut m = arch();
+    m.positions.iter_mut().for_each(|p| p.z += dz);
+    m
+}
+
+#[test]
+fn occlusal_axis_is_the_flat_direction_towards_the_upper() {
+    // Two flat slabs (thin along z), the "upper" one above: the axis is +z.
+    let slab = |z: f64| {
+        let mut m = Mesh::default();
+        add_box(
+            &mut m,
+            DVec3::new(0.0, 0.0, z),
+            DVec3::new(20.0, 15.0, 1.0),
+            false,
+        );
+        m
+    };
+    let axis = occlusal_axis(&slab(3.0), &slab(-3.0)).unwrap();
+    assert!((axis - DVec3::Z).length() < 1e-9, "{axis}");
+    let axis = occlusal_axis(&slab(-3.0), &slab(3.0)).unwrap();
+    assert!((axis + DVec3::Z).length() < 1e-9, "{axis}");
+    assert!(occlusal_axis(&Mesh::default(), &slab(0.0)).is_none());
+    let [u, l] = JawModel::pair(slab(3.0), slab(-3.0));
+    assert!((u.lip_side.unwrap() - DVec3::Z).length() < 1e-9);
+    assert!((l.lip_side.unwrap() + DVec3::Z).length() < 1e-9);
+    assert_eq!((u.name.as_str(), l.name.as_str()), ("upper", "lower"));
+}
+
+#[test]
+fn depth_buffer_holds_the_front_surface_depth() {
+    // A box 10 mm deep straight ahead of a camera at the origin looking along +z.
+    let mut m = Mesh::default();
+    add_box(
+        &mut m,
+        DVec3::new(0.0, 0.0, 100.0),
+        DVec3::new(10.0, 10.0, 5.0),
+        false,
+    );
+    let cam = Camera::pinhole(64, 48, 100.0, 100.0, 31.5, 23.5, Pose::IDENTITY);
+    let d = fast::DepthBuffer::new(&m, &Pose::IDENTITY, &cam, Rect::full(64, 48));
+    // At the centre the front face (z = 95) is seen; its triangles' mean depth is 95.
+    assert!((d.at(DVec2::new(31.5, 23.5)) - 95.0).abs() < 1e-4);
+    assert!(d.at(DVec2::new(1.0, 1.0)).is_infinite());
+    assert!(d.at(DVec2::new(-5.0, 1.0)).is_infinite());
+}
+
+#[test]
+fn a_jaw_without_mask_pixels_is_hidden_and_held() {
+    let jaw = JawModel::new("upper", arch());
+    let empty = Mask {
+        width: 320,
+        height: 240,
+        data: vec![0; 320 * 240],
+    };
+    let mut t = tracker(Mode::Fast);
+    t.params.lost.min_mask_px = 10;
+    let start = Start::initial(perturbed());
+    let f = t
+        .track_frame(&jaw, &[Some(&empty), Some(&empty), None], &[], None, &start)
+        .unwrap();
+    assert_eq!(f.flag, Flag::Hidden);
+    assert_eq!(f.pose, perturbed());
+    assert!(!f.flag.is_tracked());
+}
+
+#[test]
+fn the_motion_prior_holds_a_jaw_the_masks_do_not_see_and_yields_to_one_they_do() {
+    let jaw = JawModel::new("lower", arch());
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.prior_weight = 2.0;
+    t.params.fast.paper_safeguard = false;
+    // Empty masks: only the prior speaks, and it keeps the start.
+    let empty = Mask {
+        width: 320,
+        height: 240,
+        data: vec![0; 320 * 240],
+    };
+    let eval = t.evaluator(&jaw, &[Some(&empty); 3]).unwrap();
+    let views = fast::prepare(&eval, &[], None, &t.params.fast);
+    let o = fast::optimise(&eval, &views, &perturbed(), &t.params.fast).unwrap();
+    assert!(max_vertex_distance(&jaw.mesh, &o.pose, &perturbed()) < 1e-6);
+    let start = Start::initial(perturbed());
+    // Full masks: the data term wins against the prior.
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    let err = max_vertex_distance(&jaw.mesh, &f.pose, &truth());
+    assert!(err < 0.3, "{err} mm from the truth with the prior");
+}
+
+#[test]
+fn track_pair_tracks_two_jaws_that_hide_each_other() {
+    // Two arches, one 6 mm above the other; each jaw's mask is what is in front of the other.
+    let upper = JawModel::new("upper", shifted_arch(6.0));
+    let lower = JawModel::new("lower", arch());
+    let pose = truth();
+    let cams = cameras();
+    let mut masks: [Vec<Mask>; 2] = [Vec::new(), Vec::new()];
+    for c in &cams {
+        let [u, l] = [&upper, &lower].map(|j| render_mask(&j.mesh, &pose, &c.camera));
+        let du = fast::DepthBuffer::new(&upper.mesh, &pose, &c.camera, Rect::full(320, 240));
+        let dl = fast::DepthBuffer::new(&lower.mesh, &pose, &c.camera, Rect::full(320, 240));
+        let front = |upper_wins: bool, m: &Mask| {
+            let mut m = m.clone();
+            for y in 0..240u32 {
+                for x in 0..320u32 {
+                    let p = DVec2::new(f64::from(x), f64::from(y));
+                    let (a, b) = (du.at(p), dl.at(p));
+                    if (upper_wins && b < a) || (!upper_wins && a < b) {
+                        m.data[(y * 320 + x) as usize] = 0;
+                    }
+                }
+            }
+            m
+        };
+        masks[0].push(front(true, &u));
+        masks[1].push(front(false, &l));
+    }
+    let frames: [Vec<Vec<Option<&Mask>>>; 2] =
+        [0, 1].map(|j| vec![masks[j].iter().map(Some).collect()]);
+    let pair = Pair {
+        jaws: [&upper, &lower],
+        frames: [&frames[0], &frames[1]],
+        initial: [perturbed(), perturbed()],
+    };
+    let out = tracker(Mode::Fast).track_pair(&pair, 2).unwrap();
+    for (j, jaw) in [&upper, &lower].iter().enumerate() {
+        let err = max_vertex_distance(&jaw.mesh, &out[j][0].pose, &pose);
+        assert!(
+            err < 0.35,
+            "{} jaw ends {err:.3} mm from the truth",
+            jaw.name
+        );
+        assert!(out[j][0].iterations > 0);
+    }
+}
+
+#[test]
+fn hidden_frames_are_interpolated_between_tracked_neighbours() {
+    let jaw = JawModel::new("upper", arch());
+    let frame = |pose: Pose, flag: Flag| JawFrame {
+        pose,
+        energy: 0.0,
+        area_error_pct: 0.0,
+        iterations: 0,
+        evaluations: 0,
+        flag,
+        cameras: Vec::new(),
+    };
+    let c = jaw.centroid;
+    // Rotation by 0.2 rad about z through the centroid, plus 4 mm along x, over 4 frames.
+    let end = {
+        let r = DQuat::from_rotation_z(0.2);
+        Pose::new(r, c - r * c + DVec3::new(4.0, 0.0, 0.0))
+    };
+    let mut frames = vec![frame(Pose::IDENTITY, Flag::Ok)];
+    frames.extend((0..3).map(|_| frame(Pose::IDENTITY, Flag::Hidden)));
+    frames[3].flag = Flag::Lost; // a lost frame between: keeps its pose
+    frames.push(frame(end, Flag::Ok));
+    frames.push(frame(end, Flag::Hidden));
+    fill_hidden(&mut frames, &jaw);
+    let r = DQuat::from_rotation_z(0.1);
+    let half = Pose::new(r, c - r * c + DVec3::new(2.0, 0.0, 0.0));
+    assert!(max_vertex_distance(&jaw.mesh, &frames[2].pose, &half) < 1e-9);
+    assert_eq!(frames[2].flag, Flag::Hidden);
+    assert_eq!(frames[3].pose, Pose::IDENTITY);
+    // After the last tracked frame: held.
+    assert_eq!(frames[5].pose, end);
+}
