@@ -18,7 +18,7 @@ use crate::{Counts, Rasteriser, View};
 /// Sub-pixel precision of the snapped vertices: 8 bits, 1/256 px.
 const SUBPIXEL: f32 = 256.0;
 /// Pixels per counting invocation along a row (`RUN` in `count.wgsl`).
-const RUN: u32 = 4;
+const RUN: u32 = 16;
 /// Workgroup side of the counting pass (`@workgroup_size` in `count.wgsl`).
 const GROUP: u32 = 16;
 /// Counters per view: mask, uncovered, boi_outside, covered.
@@ -221,16 +221,17 @@ fn snap(v: f32) -> f32 {
 
 /// One view's place in the call's shared buffers.
 struct Draw {
-    /// Range of its triangles' indices in the index buffer.
+    /// Range of its other triangles' indices in the index buffer (drawn into red).
     teeth: std::ops::Range<u32>,
-    /// Range of its boundary-of-interest triangles' indices.
+    /// Range of its boundary-of-interest triangles' indices (drawn into red and green).
     boi: std::ops::Range<u32>,
     width: u32,
     height: u32,
 }
 
 /// Everything uploaded for one call: snapped vertices of all views, their indices (offset into
-/// the shared vertex buffer; all triangles, then the boi ones) and one uniform per view.
+/// the shared vertex buffer; per view the other triangles, then the boi ones, so each triangle
+/// is drawn once) and one uniform per view.
 struct Upload {
     vertices: Vec<[f32; 2]>,
     indices: Vec<u32>,
@@ -251,13 +252,15 @@ impl Upload {
             let mesh = view.mesh;
             up.vertices
                 .extend(mesh.vertices.iter().map(|p| [snap(p[0]), snap(p[1])]));
+            let tagged = |want: bool| {
+                let tris = mesh.triangles.iter().zip(&mesh.boi);
+                tris.filter(move |(_, b)| **b == want)
+                    .flat_map(move |(t, _)| t.iter().map(move |&v| v + base))
+            };
             let start = up.indices.len() as u32;
-            up.indices
-                .extend(mesh.triangles.iter().flatten().map(|&v| v + base));
+            up.indices.extend(tagged(false));
             let mid = up.indices.len() as u32;
-            let boi = mesh.triangles.iter().zip(&mesh.boi).filter(|(_, b)| **b);
-            up.indices
-                .extend(boi.flat_map(|(t, _)| t.iter().map(|&v| v + base)));
+            up.indices.extend(tagged(true));
             let (width, height) = (view.mask.width, view.mask.height);
             let at = i * params_stride as usize;
             up.params[at..at + 20].copy_from_slice(&view_params(width, height, i as u32));
@@ -548,7 +551,7 @@ impl Gpu {
         })
     }
 
-    /// The coverage pass of one view: all triangles into red, the boi ones into green.
+    /// The coverage pass of one view: every triangle into red, the boi ones also into green.
     fn record_raster(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -721,7 +724,7 @@ fn count_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
-/// The teeth and the boi pipelines: the same shaders, writing the red or the green channel.
+/// The teeth and the boi pipelines: the same shaders, writing red, or red and green.
 fn raster_pipelines(
     device: &wgpu::Device,
     params: &wgpu::BindGroupLayout,
@@ -768,7 +771,10 @@ fn raster_pipelines(
     };
     (
         pipeline("jawkit teeth coverage", wgpu::ColorWrites::RED),
-        pipeline("jawkit boi coverage", wgpu::ColorWrites::GREEN),
+        pipeline(
+            "jawkit boi coverage",
+            wgpu::ColorWrites::RED | wgpu::ColorWrites::GREEN,
+        ),
     )
 }
 

@@ -66,13 +66,27 @@ fn scene(seed: u64) -> (ProjectedMesh, Mask) {
     (mesh, mask)
 }
 
-/// Milliseconds per view of `calls` calls of `views`.
-fn time(gpu: &WgpuRasteriser, views: &[View<'_>], calls: usize) -> anyhow::Result<f64> {
-    let start = Instant::now();
+/// CPU time of this process, all threads (lavapipe's included), in ms: fields 14 and 15 of
+/// /proc/self/stat at 100 ticks per second. None off Linux.
+fn cpu_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks * 10.0)
+}
+
+/// Wall and CPU milliseconds per view of `calls` calls of `views`. The machine may be shared,
+/// so the CPU time (summed over threads) is the steadier measure of work.
+fn time(gpu: &WgpuRasteriser, views: &[View<'_>], calls: usize) -> anyhow::Result<(f64, f64)> {
+    let (start, cpu0) = (Instant::now(), cpu_ms());
     for _ in 0..calls {
         std::hint::black_box(gpu.count(views)?);
     }
-    Ok(start.elapsed().as_secs_f64() * 1e3 / (calls * views.len()) as f64)
+    let per_view = (calls * views.len()) as f64;
+    let cpu = cpu_ms()
+        .zip(cpu0)
+        .map_or(f64::NAN, |(b, a)| (b - a) / per_view);
+    Ok((start.elapsed().as_secs_f64() * 1e3 / per_view, cpu))
 }
 
 fn main() -> anyhow::Result<()> {
@@ -103,7 +117,11 @@ fn main() -> anyhow::Result<()> {
         counts[0]
     );
     println!("device open: {open_ms:.1} ms; first call (3 views, cold cache): {first_ms:.1} ms");
-    println!("one call with 3 views: {batched:.2} ms per view ({calls} calls)");
-    println!("repeated calls of 1 view: {single:.2} ms per view ({calls} calls)");
+    for (what, (wall, cpu)) in [
+        ("one call with 3 views", batched),
+        ("repeated calls of 1 view", single),
+    ] {
+        println!("{what}: {wall:.2} ms wall, {cpu:.2} ms CPU per view ({calls} calls)");
+    }
     Ok(())
 }

@@ -8,7 +8,7 @@ struct ViewParams {
     base: u32,
 }
 
-const RUN: u32 = 4u;
+const RUN: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> view: ViewParams;
 @group(1) @binding(0) var coverage: texture_2d<f32>;

@@ -1,6 +1,7 @@
-// Coverage pass: every triangle of a view is drawn into an Rg8Unorm target. The teeth pipeline
-// writes only the red channel, the boundary-of-interest pipeline only the green one, so the target
-// holds both silhouettes without blending or a depth test.
+// Coverage pass: every triangle of a view is drawn once into an Rg8Unorm target. The teeth
+// pipeline draws the triangles outside the boundary of interest and writes only the red channel,
+// the boi pipeline draws the boi ones and writes red and green, so the target holds both
+// silhouettes without blending or a depth test.
 
 struct ViewParams {
     // Buffer size in pixels, as floats for the vertex transform.

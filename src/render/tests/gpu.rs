@@ -99,8 +99,8 @@ fn reference(view: &View<'_>) -> (Counts, u64) {
 }
 
 /// Asserts that every count is within the view's tie pixels of the reference; returns the
-/// reference counts and the largest difference.
-fn assert_close(what: &str, got: Counts, view: &View<'_>) -> (Counts, u64) {
+/// reference counts, the largest difference and the number of tie pixels.
+fn assert_close(what: &str, got: Counts, view: &View<'_>) -> (Counts, u64, u64) {
     let (want, ties) = reference(view);
     let diff = [
         got.mask.abs_diff(want.mask),
@@ -118,7 +118,7 @@ fn assert_close(what: &str, got: Counts, view: &View<'_>) -> (Counts, u64) {
         "{what} on {}: {got:?} vs reference {want:?}, differences {diff:?} > {ties} tie pixels",
         gpu().name()
     );
-    (want, worst)
+    (want, worst, ties)
 }
 
 /// A mesh from triangles given by their corners, the ones listed in `boi` tagged boi.
@@ -245,7 +245,7 @@ fn a_fan_around_a_pixel_centre_matches_the_reference() {
     };
     let got = count_one(&mesh, &m);
     assert_eq!(got.covered, 144, "the 12x12 square [4,16)^2");
-    let (want, _) = assert_close("fan", got, &view);
+    let (want, _, _) = assert_close("fan", got, &view);
     assert_eq!(
         got,
         want,
@@ -270,7 +270,7 @@ fn thin_slivers_and_degenerate_triangles_match_the_reference() {
         mesh: &mesh,
         mask: &m,
     };
-    let (want, _) = assert_close("slivers", count_one(&mesh, &m), &view);
+    let (want, _, _) = assert_close("slivers", count_one(&mesh, &m), &view);
     assert!(
         want.covered > 40,
         "{want:?}: the slivers cover too little to test anything"
@@ -358,10 +358,10 @@ fn a_random_20k_triangle_mesh_at_940x480_matches_the_reference() {
         mask: &m,
     };
     let got = count_one(&mesh, &m);
-    let (want, worst) = assert_close("random 940x480", got, &view);
+    let (want, worst, ties) = assert_close("random 940x480", got, &view);
     assert!(want.uncovered > 1000 && want.boi_outside > 1000, "{want:?}");
     eprintln!(
-        "random 940x480 on {}: {got:?}, largest difference {worst} px",
+        "random 940x480 on {}: {got:?}, largest difference {worst} px ({ties} tie pixels)",
         gpu().name()
     );
 }
