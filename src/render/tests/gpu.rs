@@ -426,6 +426,47 @@ fn views_of_different_sizes_in_one_call_match_the_reference() {
 }
 
 #[test]
+fn a_view_without_triangles_leaves_the_whole_mask_uncovered() {
+    let empty = ProjectedMesh {
+        vertices: Vec::new(),
+        triangles: Vec::new(),
+        boi: Vec::new(),
+    };
+    let m = mask(30, 20, |i, j| i > j);
+    let square = soup(&rect(1.0, 1.0, 3.0, 3.0), &[0, 1]);
+    let got = gpu()
+        .count(&[
+            View {
+                mesh: &empty,
+                mask: &m,
+            },
+            View {
+                mesh: &square,
+                mask: &m,
+            },
+        ])
+        .expect("wgpu count");
+    let inside = m.data.iter().filter(|&&v| v != 0).count() as u64;
+    let want = Counts {
+        mask: inside,
+        uncovered: inside,
+        boi_outside: 0,
+        covered: 0,
+    };
+    assert_eq!(got[0], want);
+    // The square covers (1..3)^2, of which (2, 1) alone is in the mask.
+    assert_eq!(
+        got[1],
+        Counts {
+            uncovered: inside - 1,
+            boi_outside: 3,
+            covered: 4,
+            ..want
+        }
+    );
+}
+
+#[test]
 fn bad_views_are_refused_naming_the_view() {
     let mesh = soup(&rect(1.0, 1.0, 3.0, 3.0), &[]);
     let good = mask(8, 8, |_, _| true);
