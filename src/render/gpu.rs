@@ -6,7 +6,15 @@
 //!
 //! Adapter choice: [`hardware_adapter_available`] tells whether a non-CPU adapter exists, so a
 //! caller can pick this backend only where it pays; [`WgpuRasteriser::new`] takes any adapter
-//! (lavapipe and llvmpipe included). `WGPU_BACKEND=vulkan|gl` restricts the backends.
+//! (lavapipe and llvmpipe included). `WGPU_BACKEND=vulkan|gl` restricts the backends;
+//! `XDG_RUNTIME_DIR=/tmp` silences Mesa's warning on software drivers.
+//!
+//! Agreement with the coverage rule: vertices are snapped to 1/256 px here, and the vertex
+//! shader's transform to clip space rounds by far less than 1/256 px, so a rasteriser with 8
+//! sub-pixel bits sees the snapped vertices exactly; ties (pixel centres on an edge) then follow
+//! the device's rule, top-left on lavapipe, llvmpipe's GL and desktop GPUs. Measured on lavapipe
+//! and llvmpipe (GL): the counts equal a reference per-pixel counter exactly
+//! (`tests/gpu.rs`).
 
 use std::collections::HashMap;
 use std::sync::{Mutex, mpsc};
@@ -463,10 +471,19 @@ impl Gpu {
         })?;
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment);
         let params_stride = PARAMS_BYTES.div_ceil(align) * align;
+        // A driver that rejects a shader or pipeline is an error here, not a panic later.
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let params_layout = params_layout(&device);
         let count_layout = count_layout(&device);
         let (teeth_pipeline, boi_pipeline) = raster_pipelines(&device, &params_layout);
         let count_pipeline = count_pipeline(&device, &params_layout, &count_layout);
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            bail!(
+                "building the wgpu pipelines on {} ({:?}): {error}",
+                info.name,
+                info.backend
+            );
+        }
         Ok(Self {
             info,
             device,

@@ -426,6 +426,39 @@ fn views_of_different_sizes_in_one_call_match_the_reference() {
 }
 
 #[test]
+fn more_sizes_than_the_texture_cache_keeps_still_count_right() {
+    // 12 sizes, one call each, evict the first sizes from the cache (it keeps 8); counting the
+    // first again recreates its textures.
+    let scenes: Vec<_> = (0..12u32)
+        .map(|k| random_scene(300 + u64::from(k), 40 + 7 * k, 30 + 3 * k, 6, 5))
+        .collect();
+    let first: Vec<Counts> = scenes.iter().map(|(mesh, m)| count_one(mesh, m)).collect();
+    for (k, (mesh, m)) in scenes.iter().enumerate() {
+        assert_close(&format!("size {k}"), first[k], &View { mesh, mask: m });
+    }
+    assert_eq!(count_one(&scenes[0].0, &scenes[0].1), first[0]);
+}
+
+#[test]
+fn calls_from_several_threads_agree_with_one_thread() {
+    let scenes: Vec<_> = (0..4)
+        .map(|s| random_scene(400 + s, 200, 150, 20, 20))
+        .collect();
+    let alone: Vec<Counts> = scenes.iter().map(|(mesh, m)| count_one(mesh, m)).collect();
+    let threaded: Vec<Counts> = std::thread::scope(|scope| {
+        let handles: Vec<_> = scenes
+            .iter()
+            .map(|(mesh, m)| scope.spawn(move || count_one(mesh, m)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .collect()
+    });
+    assert_eq!(alone, threaded);
+}
+
+#[test]
 fn a_view_without_triangles_leaves_the_whole_mask_uncovered() {
     let empty = ProjectedMesh {
         vertices: Vec::new(),
