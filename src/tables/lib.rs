@@ -13,6 +13,7 @@
 //! | [`rig`] | `rig`, `params` | reduction | bounds, evaluation, report |
 //! | [`bounds`] | `bounds` | bounds | evaluation, report |
 //! | [`evaluation`] | `errors`, `synthesis`, `paths`, `metrics` | evaluation | report, compare |
+//! | [`tracking`] | `tracking.poses` (and its per-frame item results) | tracking | relative (as world poses) |
 //! | [`vs_truth`] | `calibration.vs_truth`, `synchronisation.vs_truth` | calibration, synchronisation | report |
 
 pub mod bounds;
@@ -23,6 +24,7 @@ pub mod pca;
 pub mod relative;
 pub mod rig;
 pub mod se3;
+pub mod tracking;
 pub mod truth;
 pub mod vs_truth;
 

@@ -18,6 +18,23 @@ pub fn write<B: AsRef<[u8]>>(names: &[&str], objs: &[B]) -> Result<Batch> {
         .build()
 }
 
+/// Reads the mesh of that name (`upper`, `lower`, [`METRIC`], `skull`); the error lists the
+/// names the table has.
+pub fn read(t: &Batch, name: &str) -> Result<Mesh> {
+    let names = col_str(t, "name")?;
+    let objs = col_binary(t, "obj")?;
+    let i = names.iter().position(|n| n == name).ok_or_else(|| {
+        anyhow!(
+            "the meshes table has no `{name}` mesh (it has: {})",
+            names.join(", ")
+        )
+    })?;
+    let text = String::from_utf8(objs[i].clone())
+        .map_err(|_| anyhow!("mesh `{name}` is not UTF-8 OBJ text"))?;
+    Mesh::parse_obj_named(&text, &format!("meshes/{name}.obj"))
+        .map_err(|e| anyhow!("mesh `{name}`: {e}"))
+}
+
 /// Reads the mesh of the error metric (the row named [`METRIC`]).
 pub fn read_metric(t: &Batch) -> Result<Mesh> {
     let names = col_str(t, "name")?;
@@ -47,6 +64,12 @@ mod tests {
         )
         .unwrap();
         assert_eq!(read_metric(&t).unwrap().positions.len(), 3);
+        assert_eq!(read(&t, METRIC).unwrap().positions.len(), 3);
+        let e = read(&t, "lower").unwrap_err().to_string();
+        assert!(
+            e.contains("no `lower` mesh (it has: upper, mandible)"),
+            "{e}"
+        );
         let e = read_metric(&write(&["upper"], &[TRI.as_bytes()]).unwrap()).unwrap_err();
         assert!(
             e.to_string().contains("no `mandible` mesh (it has: upper)"),

@@ -1,0 +1,142 @@
+//! `tracking.poses` (written by `tracking`, one table per frame as the stage's item results
+//! too): one row per synchronised frame and jaw, `frame`, `jaw`, `qw qx qy qz tx ty tz` of
+//! `T_world_from_mesh` (the layout of `truth/poses.parquet`, so [`crate::relative::read_world`]
+//! reads it unchanged), then `energy` (the paper's E = E_SP + λ·E_BND), `area_error_pct`
+//! (E_SP over the mask pixels, %), `iterations`, `flag` (`ok`, `reinitialised`, `lost`,
+//! `skipped`, `hidden`) and `cameras` (the cameras whose masks took part, comma-joined).
+
+use anyhow::{Result, anyhow};
+use glam::{DQuat, DVec3};
+use jawkit_capture::types::Jaw;
+use jawkit_geometry::Pose;
+use jawkit_table::{Batch, TableBuilder, col_f64, col_i64, col_str};
+
+/// One row: one jaw in one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseRow {
+    /// Synchronised frame index.
+    pub frame: i64,
+    /// Which arch.
+    pub jaw: Jaw,
+    /// `T_world_from_mesh`.
+    pub pose: Pose,
+    /// The paper energy over the cameras used (NaN when the frame was skipped).
+    pub energy: f64,
+    /// E_SP over the mask pixels, % (NaN when skipped).
+    pub area_error_pct: f64,
+    /// Outer iterations of the optimiser.
+    pub iterations: i64,
+    /// How the pose came about (`jawkit_track::Flag::as_str`).
+    pub flag: String,
+    /// The cameras whose masks took part, in camera order.
+    pub cameras: Vec<String>,
+}
+
+/// Writes the rows in the order given.
+pub fn write(rows: &[PoseRow]) -> Result<Batch> {
+    let col = |f: &dyn Fn(&PoseRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    let jaws: Vec<&str> = rows.iter().map(|r| r.jaw.as_str()).collect();
+    let cameras: Vec<String> = rows.iter().map(|r| r.cameras.join(",")).collect();
+    let flags: Vec<&str> = rows.iter().map(|r| r.flag.as_str()).collect();
+    TableBuilder::new()
+        .i64("frame", rows.iter().map(|r| r.frame).collect())
+        .str("jaw", &jaws)
+        .f64("qw", col(&|r| r.pose.rotation.w))
+        .f64("qx", col(&|r| r.pose.rotation.x))
+        .f64("qy", col(&|r| r.pose.rotation.y))
+        .f64("qz", col(&|r| r.pose.rotation.z))
+        .f64("tx", col(&|r| r.pose.translation.x))
+        .f64("ty", col(&|r| r.pose.translation.y))
+        .f64("tz", col(&|r| r.pose.translation.z))
+        .f64("energy", col(&|r| r.energy))
+        .f64("area_error_pct", col(&|r| r.area_error_pct))
+        .i64("iterations", rows.iter().map(|r| r.iterations).collect())
+        .str("flag", &flags)
+        .str("cameras", &cameras)
+        .meta(
+            "pose",
+            "T_world_from_mesh per synchronised frame and jaw; t in mm; energy = E_SP + lambda E_BND (px); area_error_pct = E_SP / mask px",
+        )
+        .build()
+}
+
+/// Reads the rows; an unknown jaw name is an error naming the row.
+pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
+    let c = |n: &str| col_f64(t, n);
+    let (qw, qx, qy, qz) = (c("qw")?, c("qx")?, c("qy")?, c("qz")?);
+    let (tx, ty, tz) = (c("tx")?, c("ty")?, c("tz")?);
+    let (energy, area) = (c("energy")?, c("area_error_pct")?);
+    let (frame, iterations) = (col_i64(t, "frame")?, col_i64(t, "iterations")?);
+    let (jaw, flag, cameras) = (
+        col_str(t, "jaw")?,
+        col_str(t, "flag")?,
+        col_str(t, "cameras")?,
+    );
+    (0..frame.len())
+        .map(|i| {
+            Ok(PoseRow {
+                frame: frame[i],
+                jaw: Jaw::parse(&jaw[i]).ok_or_else(|| {
+                    anyhow!(
+                        "tracking.poses row {i} (frame {}): jaw {:?} is neither upper nor lower",
+                        frame[i],
+                        jaw[i]
+                    )
+                })?,
+                pose: Pose::new(
+                    DQuat::from_xyzw(qx[i], qy[i], qz[i], qw[i]),
+                    DVec3::new(tx[i], ty[i], tz[i]),
+                ),
+                energy: energy[i],
+                area_error_pct: area[i],
+                iterations: iterations[i],
+                flag: flag[i].clone(),
+                cameras: if cameras[i].is_empty() {
+                    Vec::new()
+                } else {
+                    cameras[i].split(',').map(str::to_string).collect()
+                },
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trips_exactly_and_reads_as_world_poses() {
+        let p = Pose::new(DQuat::from_rotation_y(0.3), DVec3::new(1.0, 2.0, -3.0));
+        let rows = vec![
+            PoseRow {
+                frame: 4,
+                jaw: Jaw::Upper,
+                pose: Pose::IDENTITY,
+                energy: 12.5,
+                area_error_pct: 0.7,
+                iterations: 3,
+                flag: "ok".into(),
+                cameras: vec!["cam0".into(), "cam1".into()],
+            },
+            PoseRow {
+                frame: 4,
+                jaw: Jaw::Lower,
+                pose: p,
+                energy: f64::NAN,
+                area_error_pct: f64::NAN,
+                iterations: 0,
+                flag: "skipped".into(),
+                cameras: vec![],
+            },
+        ];
+        let t = write(&rows).unwrap();
+        let back = read(&t).unwrap();
+        assert_eq!(back[0], rows[0]);
+        assert_eq!(back[1].pose, p);
+        assert!(back[1].energy.is_nan() && back[1].cameras.is_empty());
+        let rel = crate::relative::read_world(&t).unwrap();
+        assert_eq!(rel.len(), 1);
+        assert!((rel[0].1.translation - p.translation).length() < 1e-12);
+    }
+}
