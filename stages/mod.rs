@@ -43,13 +43,6 @@ pub fn all() -> Vec<Arc<dyn Stage>> {
     ]
 }
 
-/// The error of a stage that a later issue fills.
-pub(crate) fn not_implemented(stage: &str, issue: &str) -> anyhow::Error {
-    anyhow::anyhow!(
-        "stage `{stage}` is not implemented yet ({issue}); for a synthetic actor set `poses: truth` in workflow.yaml to skip it"
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,6 +57,10 @@ mod tests {
         ("simulate", "subframe", "true"),
         ("synchronisation", "chunk", "64"),
         ("synchronisation", "gamma", "2.2"),
+        ("tracking", "mode", "\"fast\""),
+        ("tracking", "backend", "\"auto\""),
+        ("tracking", "lambda", "0.4"),
+        ("tracking", "rounds", "2"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),

@@ -1,16 +1,105 @@
-//! `tracking`: per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering.
+//! `tracking`: per synchronised frame, the upper and lower teeth poses fitted to the masks by
+//! silhouette rendering (paper §4).
 //!
-//! Declared now so that workflows and `jawkit status` know it; the tracking issue implements it.
+//! Reads: `mask_files`, `meshes` and `init` (capture), `cameras` (calibration), `offsets`
+//! (synchronisation) and the capture `folder` as a location. Writes `poses`
+//! ([`jawkit_tables::tracking`]): one row per frame and jaw. Work: `jawkit_track` (both jaws
+//! jointly in every frame, [`Tracker::track_frame`] in turns) counting with `jawkit_render`.
+//!
+//! # Frames and items
+//! Synchronised frame k of camera c is that camera's frame k + offset\[c\]; a camera without a
+//! mask there is left out of the frame. Frames run from `init.yaml`'s frame to the last one that
+//! any camera has a mask for, in order, one engine item per frame ([`Context::item`]). A
+//! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
+//! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
+//! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
+//! ([`quantise_pose`]: rotation vector to 1e-4 rad, translation to 1e-3 mm; the reference area
+//! error to quarter-octave buckets, [`quantise_reference`]). The tracker starts from exactly the
+//! quantised start, so an item's result is a function of its key: a fresh run and an
+//! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
+//! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
+//! frame whose quantised pose (and flag) come out as before.
 
-use anyhow::Result;
-use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use glam::{DQuat, DVec3};
+use jawkit_capture::types::{InitYaml, Jaw, from_yaml};
+use jawkit_engine::hash::{Hash, KeyHasher};
+use jawkit_engine::{
+    Context, Field, InputSpec, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage,
+    StageSpec,
+};
+use jawkit_geometry::{Camera, Pose};
+use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
+use jawkit_table::{Batch, col_f64, col_i64, col_str, col_u32};
+use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_track::tracker::{fill_hidden, start_from};
+use jawkit_track::{
+    Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Start, TrackCamera, Tracker, initial_pose,
+};
+use serde::{Deserialize, Serialize};
 
 /// The stage.
 pub struct TrackingStage;
 
+/// The parameters of `tracking`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingParams {
+    /// `fast` (Gauss–Newton on a smooth energy) or `paper` (the paper's optimiser)
+    pub mode: String,
+    /// `auto` (wgpu where a hardware adapter exists, else the CPU), `cpu` or `wgpu`
+    pub backend: String,
+    /// λ of E = E_SP + λ·E_BND
+    pub lambda: f64,
+    /// turns of upper and lower per frame, each jaw hidden by the other at its latest pose
+    pub rounds: u32,
+}
+
+impl Default for TrackingParams {
+    fn default() -> Self {
+        TrackingParams {
+            mode: "fast".into(),
+            backend: "auto".into(),
+            lambda: 0.4,
+            rounds: 2,
+        }
+    }
+}
+
+impl ParamSet for TrackingParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "mode",
+                Range::OneOf(&["fast", "paper"]),
+                "`fast` (Gauss–Newton on a smooth energy) or `paper` (the paper's optimiser)",
+            ),
+            Field::new(
+                "backend",
+                Range::OneOf(&["auto", "cpu", "wgpu"]),
+                "`auto` (wgpu where a hardware adapter exists, else the CPU), `cpu` or `wgpu`",
+            ),
+            Field::new(
+                "lambda",
+                Range::at_least(0.0),
+                "λ of E = E_SP + λ·E_BND (the paper: 0.4)",
+            ),
+            Field::new(
+                "rounds",
+                Range::between(1.0, 10.0),
+                "turns of upper and lower per frame, each jaw hidden by the other at its latest pose",
+            ),
+        ]
+    }
+}
+
 static SPEC: StageSpec = StageSpec {
     name: "tracking",
-    version: 1,
+    version: 2,
     doc: "per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering",
     inputs: &[
         InputSpec {
@@ -44,20 +133,644 @@ static SPEC: StageSpec = StageSpec {
             optional: false,
         },
     ],
-    params: Params::NONE,
+    params: Params::of::<TrackingParams>(),
     outputs: &[OutputSpec {
         name: "poses",
         kind: OutputKind::Table,
-        doc: "T_world_from_mesh per frame and jaw",
+        doc: "per frame and jaw: T_world_from_mesh (qw..tz), energy, area error %, iterations, flag, cameras",
     }],
 };
+
+/// One mask file of the capture.
+#[derive(Clone, Debug)]
+struct MaskFile {
+    path: String,
+    hash: String,
+}
+
+/// Everything the frames share, read from the inputs.
+struct Inputs {
+    root: PathBuf,
+    cameras: Vec<TrackCamera>,
+    /// Per camera (camera order), its offset: synchronised frame k is camera frame k + offset.
+    offsets: Vec<i64>,
+    jaws: [JawModel; 2],
+    init: InitYaml,
+    /// (camera index, jaw index, camera frame) → file.
+    masks: BTreeMap<(usize, usize, i64), MaskFile>,
+    /// The hashes of the cameras, offsets, meshes and init tables.
+    shared: [Hash; 4],
+}
+
+impl Inputs {
+    fn read(cx: &Context<'_>) -> Result<Inputs> {
+        let cameras = read_cameras(&cx.read_table("cameras")?)?;
+        let offsets = read_offsets(&cx.read_table("offsets")?, &cameras)?;
+        let meshes = cx.read_table("meshes")?;
+        let jaws = JawModel::pair(
+            jawkit_tables::meshes::read(&meshes, "upper")?,
+            jawkit_tables::meshes::read(&meshes, "lower")?,
+        );
+        let init_text = col_str(&cx.read_table("init")?, "init_yaml")?
+            .into_iter()
+            .next()
+            .context("the init table has no row")?;
+        let init: InitYaml = from_yaml(&init_text, "init.yaml")?;
+        let masks = read_masks(&cx.read_table("mask_files")?, &cameras)?;
+        Ok(Inputs {
+            root: cx.input_path("folder")?.to_path_buf(),
+            cameras,
+            offsets,
+            jaws,
+            init,
+            masks,
+            shared: [
+                cx.input_hash("cameras")?,
+                cx.input_hash("offsets")?,
+                cx.input_hash("meshes")?,
+                cx.input_hash("init")?,
+            ],
+        })
+    }
+
+    /// The synchronised frames to track: from init.yaml's frame to the last with any mask.
+    fn frames(&self) -> Result<std::ops::RangeInclusive<i64>> {
+        let first = self.init.frame;
+        let last = self
+            .masks
+            .keys()
+            .map(|&(c, _, f)| f - self.offsets[c])
+            .max()
+            .unwrap_or(i64::MIN);
+        if last < first {
+            bail!(
+                "no camera has a mask at or after init.yaml's frame {first} (synchronised); check init.yaml's `frame` and the masks/ folder"
+            );
+        }
+        Ok(first..=last)
+    }
+
+    /// The mask files of synchronised frame k: per jaw, per camera (None: no mask).
+    fn frame_masks(&self, k: i64) -> [Vec<Option<&MaskFile>>; 2] {
+        [0, 1].map(|j| {
+            (0..self.cameras.len())
+                .map(|c| self.masks.get(&(c, j, k + self.offsets[c])))
+                .collect()
+        })
+    }
+
+    /// The first frame's poses from the clicks, quantised.
+    fn initial_poses(&self) -> Result<[Pose; 2]> {
+        let clicks = [&self.init.upper, &self.init.lower];
+        let mut out = [Pose::IDENTITY; 2];
+        for j in 0..2 {
+            let c: Vec<InitClick> = clicks[j]
+                .iter()
+                .map(|c| InitClick {
+                    vertex: c.vertex,
+                    pixels: c.pixels.iter().map(|(n, p)| (n.clone(), *p)).collect(),
+                })
+                .collect();
+            let jaw = &self.jaws[j];
+            out[j] = quantised(
+                &initial_pose(&jaw.mesh, &jaw.name, &c, &self.cameras).with_context(|| {
+                    format!(
+                        "the initial pose of frame {} (init.yaml's frame)",
+                        self.init.frame
+                    )
+                })?,
+            );
+        }
+        Ok(out)
+    }
+}
+
+/// The calibrated cameras of the `calibration.cameras` table, in its row order.
+fn read_cameras(t: &Batch) -> Result<Vec<TrackCamera>> {
+    let names = col_str(t, "camera")?;
+    let f = |n: &str| col_f64(t, n);
+    let (fx, fy, cx, cy) = (f("fx")?, f("fy")?, f("cx")?, f("cy")?);
+    let dist: Vec<Vec<f64>> = ["k1", "k2", "p1", "p2", "k3"]
+        .iter()
+        .map(|n| f(n))
+        .collect::<Result<_>>()?;
+    let r: Vec<Vec<f64>> = (0..9)
+        .map(|k| f(&format!("r{}{}", k / 3, k % 3)))
+        .collect::<Result<_>>()?;
+    let tr: Vec<Vec<f64>> = ["tx", "ty", "tz"]
+        .iter()
+        .map(|n| f(n))
+        .collect::<Result<_>>()?;
+    let (w, h) = (col_u32(t, "width")?, col_u32(t, "height")?);
+    Ok((0..names.len())
+        .map(|i| {
+            let rows: [[f64; 3]; 3] =
+                std::array::from_fn(|a| std::array::from_fn(|b| r[a * 3 + b][i]));
+            let extrinsic = Pose::from_rotation_matrix(
+                jawkit_capture::mat3_from_rows(&rows),
+                DVec3::new(tr[0][i], tr[1][i], tr[2][i]),
+            );
+            TrackCamera {
+                name: names[i].clone(),
+                camera: Camera {
+                    width: w[i],
+                    height: h[i],
+                    fx: fx[i],
+                    fy: fy[i],
+                    cx: cx[i],
+                    cy: cy[i],
+                    dist: std::array::from_fn(|k| dist[k][i]),
+                    extrinsic,
+                },
+            }
+        })
+        .collect())
+}
+
+/// Each camera's integer offset from the `synchronisation.offsets` table.
+fn read_offsets(t: &Batch, cameras: &[TrackCamera]) -> Result<Vec<i64>> {
+    let names = col_str(t, "camera")?;
+    let offsets = col_i64(t, "offset")?;
+    cameras
+        .iter()
+        .map(|c| {
+            names
+                .iter()
+                .position(|n| n == &c.name)
+                .map(|i| offsets[i])
+                .ok_or_else(|| anyhow!("synchronisation.offsets has no camera `{}`", c.name))
+        })
+        .collect()
+}
+
+/// The `capture.mask_files` rows by (camera index, jaw index, camera frame).
+fn read_masks(
+    t: &Batch,
+    cameras: &[TrackCamera],
+) -> Result<BTreeMap<(usize, usize, i64), MaskFile>> {
+    let (cam, jaw, frame) = (
+        col_str(t, "camera")?,
+        col_str(t, "jaw")?,
+        col_i64(t, "frame")?,
+    );
+    let (path, hash) = (col_str(t, "path")?, col_str(t, "hash")?);
+    let mut out = BTreeMap::new();
+    for i in 0..cam.len() {
+        let Some(c) = cameras.iter().position(|x| x.name == cam[i]) else {
+            bail!("{}: camera `{}` is not calibrated", path[i], cam[i]);
+        };
+        let j = match Jaw::parse(&jaw[i]) {
+            Some(Jaw::Upper) => 0,
+            Some(Jaw::Lower) => 1,
+            None => bail!("{}: jaw {:?} is neither upper nor lower", path[i], jaw[i]),
+        };
+        let file = MaskFile {
+            path: path[i].clone(),
+            hash: hash[i].clone(),
+        };
+        out.insert((c, j, frame[i]), file);
+    }
+    Ok(out)
+}
+
+/// Steps of the quantised start poses: rotation vector (rad) and translation (mm).
+pub const ROTATION_STEP_RAD: f64 = 1e-4;
+/// See [`ROTATION_STEP_RAD`].
+pub const TRANSLATION_STEP_MM: f64 = 1e-3;
+/// Buckets per octave of the quantised reference area error.
+pub const REFERENCE_BUCKETS_PER_OCTAVE: f64 = 4.0;
+
+/// A pose as integers: its rotation vector (quaternion with w ≥ 0, angle ≤ π) in steps of
+/// [`ROTATION_STEP_RAD`] and its translation in steps of [`TRANSLATION_STEP_MM`], rounded.
+pub fn quantise_pose(p: &Pose) -> [i64; 6] {
+    let q = if p.rotation.w < 0.0 {
+        -p.rotation
+    } else {
+        p.rotation
+    };
+    let v = q.normalize().to_scaled_axis();
+    let t = p.translation;
+    let r = |x: f64, s: f64| (x / s).round() as i64;
+    [
+        r(v.x, ROTATION_STEP_RAD),
+        r(v.y, ROTATION_STEP_RAD),
+        r(v.z, ROTATION_STEP_RAD),
+        r(t.x, TRANSLATION_STEP_MM),
+        r(t.y, TRANSLATION_STEP_MM),
+        r(t.z, TRANSLATION_STEP_MM),
+    ]
+}
+
+/// The pose of quantised integers ([`quantise_pose`]'s inverse up to the rounding).
+pub fn dequantise_pose(q: &[i64; 6]) -> Pose {
+    let v = DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64) * ROTATION_STEP_RAD;
+    let t = DVec3::new(q[3] as f64, q[4] as f64, q[5] as f64) * TRANSLATION_STEP_MM;
+    Pose::new(DQuat::from_scaled_axis(v), t)
+}
+
+/// The pose rounded to the quantisation grid.
+pub fn quantised(p: &Pose) -> Pose {
+    dequantise_pose(&quantise_pose(p))
+}
+
+/// A reference area error (%) as its bucket: round(4·log2(max(r, 0.01))), a quarter octave
+/// (19 %) wide. The reference only sets the lost-tracking limit (a multiple of it), so a
+/// coarse bucket keeps a slightly different area error of one frame from re-tracking the ten
+/// frames whose reference it enters.
+pub fn quantise_reference(r: f64) -> i64 {
+    (r.max(0.01).log2() * REFERENCE_BUCKETS_PER_OCTAVE).round() as i64
+}
+
+/// The reference area error (%) of a bucket.
+pub fn dequantise_reference(b: i64) -> f64 {
+    (b as f64 / REFERENCE_BUCKETS_PER_OCTAVE).exp2()
+}
+
+/// A start state as integers: the previous pose, the pose before (or none), the reference.
+type QuantisedStart = ([i64; 6], Option<[i64; 6]>, Option<i64>);
+
+fn quantise_start(s: &Start) -> QuantisedStart {
+    (
+        quantise_pose(&s.previous),
+        s.before.as_ref().map(quantise_pose),
+        s.reference_area_error_pct.map(quantise_reference),
+    )
+}
+
+fn dequantise_start(q: &QuantisedStart) -> Start {
+    Start {
+        previous: dequantise_pose(&q.0),
+        before: q.1.as_ref().map(dequantise_pose),
+        reference_area_error_pct: q.2.map(dequantise_reference),
+    }
+}
+
+/// The item of synchronised frame k (see the module documentation).
+fn frame_item(
+    inp: &Inputs,
+    k: i64,
+    masks: &[Vec<Option<&MaskFile>>; 2],
+    starts: &[QuantisedStart; 2],
+) -> Item {
+    let mut h = KeyHasher::new("tracking/frame/1");
+    h.str(&k.to_string());
+    for s in &inp.shared {
+        h.hash(s);
+    }
+    for per_jaw in masks {
+        for m in per_jaw {
+            h.str(m.map_or("-", |m| m.hash.as_str()));
+        }
+    }
+    for (prev, before, reference) in starts {
+        let ints: Vec<i64> = prev
+            .iter()
+            .chain(before.iter().flatten())
+            .copied()
+            .chain(reference.iter().copied())
+            .collect();
+        h.str(&format!(
+            "{ints:?} {} {}",
+            before.is_some(),
+            reference.is_some()
+        ));
+    }
+    Item {
+        id: format!("frame {k:06}"),
+        key: h.finish(),
+    }
+}
+
+/// Loads one mask and checks its size against its camera; errors name the file and frame.
+fn load_mask(root: &Path, file: &MaskFile, cam: &TrackCamera, k: i64) -> Result<Mask> {
+    let p = root.join(&file.path);
+    let m = jawkit_capture::images::load_mask(&p).with_context(|| {
+        format!(
+            "synchronised frame {k}, camera {}: the mask {} is unreadable; re-export it as a PNG",
+            cam.name, file.path
+        )
+    })?;
+    let (w, h) = (cam.camera.width, cam.camera.height);
+    if (m.width, m.height) != (w, h) {
+        bail!(
+            "{}: the mask is {}x{} but camera {}'s images are {w}x{h} (synchronised frame {k}); re-export it at the image size",
+            p.display(),
+            m.width,
+            m.height,
+            cam.name
+        );
+    }
+    Ok(Mask {
+        width: m.width,
+        height: m.height,
+        data: m.to_bytes(),
+    })
+}
+
+/// The counter of `backend`: `auto` takes wgpu where a hardware adapter exists.
+fn rasteriser(backend: &str) -> Result<Box<dyn Rasteriser>> {
+    use jawkit_render::gpu::{WgpuRasteriser, hardware_adapter_available};
+    Ok(match backend {
+        "cpu" => Box::new(CpuRasteriser::new()),
+        "wgpu" => Box::new(WgpuRasteriser::new(true)?),
+        _ if hardware_adapter_available() => Box::new(WgpuRasteriser::new(true)?),
+        _ => Box::new(CpuRasteriser::new()),
+    })
+}
+
+/// The tracker of the parameters.
+fn make_tracker(inp: &Inputs, prm: &TrackingParams) -> Result<Tracker> {
+    let params = jawkit_track::Params {
+        mode: if prm.mode == "paper" {
+            Mode::Paper
+        } else {
+            Mode::Fast
+        },
+        lambda: prm.lambda,
+        ..jawkit_track::Params::default()
+    };
+    Ok(Tracker::new(
+        inp.cameras.clone(),
+        params,
+        rasteriser(&prm.backend)?,
+    ))
+}
+
+/// Both jaws of one frame, jointly: `rounds` turns of upper then lower, each hidden by the
+/// other at the other's latest pose. The same per-frame step as `Tracker::track_pair`, from
+/// given starts (so that each frame can be its own item).
+fn track_joint(
+    t: &Tracker,
+    jaws: &[JawModel; 2],
+    masks: &[Vec<Option<&Mask>>; 2],
+    starts: &[Start; 2],
+    rounds: u32,
+) -> Result<[JawFrame; 2]> {
+    let mut current = [starts[0].prediction(), starts[1].prediction()];
+    let mut result: [Option<JawFrame>; 2] = [None, None];
+    for round in 0..rounds.max(1) {
+        for j in 0..2 {
+            let other = OtherJaw {
+                model: &jaws[1 - j],
+                pose: current[1 - j],
+            };
+            let start = match (round, &result[j]) {
+                (0, _) | (_, None) => starts[j],
+                (_, Some(r)) => Start {
+                    previous: r.pose,
+                    before: None,
+                    reference_area_error_pct: starts[j].reference_area_error_pct,
+                },
+            };
+            let mut f = t
+                .track_frame(&jaws[j], &masks[j], &[], Some(&other), &start)
+                .with_context(|| format!("{} jaw", jaws[j].name))?;
+            current[j] = f.pose;
+            if let Some(e) = result[j].take() {
+                f.iterations += e.iterations;
+                f.evaluations += e.evaluations;
+            }
+            result[j] = Some(f);
+        }
+    }
+    let [u, l] = result;
+    Ok([u.context("upper tracked")?, l.context("lower tracked")?])
+}
+
+/// The work of one item: loads the frame's masks, tracks both jaws, returns the two rows.
+fn track_item(
+    inp: &Inputs,
+    tracker: &Tracker,
+    k: i64,
+    files: &[Vec<Option<&MaskFile>>; 2],
+    starts: &[Start; 2],
+    rounds: u32,
+) -> Result<Batch> {
+    let mut owned: [Vec<Option<Mask>>; 2] = Default::default();
+    for j in 0..2 {
+        for (c, f) in files[j].iter().enumerate() {
+            owned[j].push(match f {
+                Some(f) => Some(load_mask(&inp.root, f, &inp.cameras[c], k)?),
+                None => None,
+            });
+        }
+    }
+    let masks = [0, 1].map(|j| owned[j].iter().map(Option::as_ref).collect::<Vec<_>>());
+    let res = track_joint(tracker, &inp.jaws, &masks, starts, rounds)?;
+    let rows: Vec<PoseRow> = res
+        .iter()
+        .zip(Jaw::BOTH)
+        .map(|(f, jaw)| PoseRow {
+            frame: k,
+            jaw,
+            pose: f.pose,
+            energy: f.energy,
+            area_error_pct: f.area_error_pct,
+            iterations: i64::from(f.iterations),
+            flag: f.flag.as_str().to_string(),
+            cameras: f.cameras.clone(),
+        })
+        .collect();
+    tracking::write(&rows)
+}
+
+/// The flag of its name ([`Flag::as_str`]).
+fn parse_flag(s: &str) -> Result<Flag> {
+    [
+        Flag::Ok,
+        Flag::Reinitialised,
+        Flag::Lost,
+        Flag::Skipped,
+        Flag::Hidden,
+    ]
+    .into_iter()
+    .find(|f| f.as_str() == s)
+    .ok_or_else(|| anyhow!("unknown tracking flag {s:?}"))
+}
+
+/// A stored row as the tracker's frame result (what the next frame's start reads).
+fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
+    Ok(JawFrame {
+        pose: r.pose,
+        energy: r.energy,
+        area_error_pct: r.area_error_pct,
+        iterations: u32::try_from(r.iterations).unwrap_or(u32::MAX),
+        evaluations: 0,
+        flag: parse_flag(&r.flag)?,
+        cameras: r.cameras.clone(),
+    })
+}
+
+/// What the frames did, for the note.
+#[derive(Default)]
+struct Tally {
+    ran: Vec<i64>,
+    cached: usize,
+    seconds: f64,
+    backend: Option<String>,
+}
+
+/// Frame numbers as compact ranges: `3-5, 9, 12-13`.
+pub fn compact_ranges(frames: &[i64]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < frames.len() {
+        let mut j = i;
+        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            frames[i].to_string()
+        } else {
+            format!("{}-{}", frames[i], frames[j])
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// The one-line summary of the run.
+fn note(rows: &[PoseRow], t: &Tally) -> String {
+    let area: Vec<f64> = rows
+        .iter()
+        .map(|r| r.area_error_pct)
+        .filter(|a| a.is_finite())
+        .collect();
+    let mean = area.iter().sum::<f64>() / area.len().max(1) as f64;
+    let mut flags: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in rows {
+        *flags.entry(r.flag.as_str()).or_default() += 1;
+    }
+    let flags: Vec<String> = flags.iter().map(|(f, n)| format!("{f} {n}")).collect();
+    let retracked = if t.ran.is_empty() {
+        "none".to_string()
+    } else {
+        format!("frames {}", compact_ranges(&t.ran))
+    };
+    let speed = match &t.backend {
+        Some(b) => format!(
+            "{:.1} ms per tracked frame ({b})",
+            t.seconds * 1e3 / t.ran.len().max(1) as f64
+        ),
+        None => "nothing tracked".to_string(),
+    };
+    format!(
+        "{} frames: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; re-tracked: {retracked}",
+        rows.len() / 2,
+        t.ran.len(),
+        t.cached,
+        flags.join(", ")
+    )
+}
 
 impl Stage for TrackingStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
     }
 
-    fn run(&self, _cx: &mut Context<'_>) -> Result<()> {
-        Err(super::not_implemented("tracking", "the tracking issue"))
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let prm = cx.params::<TrackingParams>()?;
+        let inp = Inputs::read(cx)?;
+        let initial = inp.initial_poses()?;
+        let mut history: [Vec<JawFrame>; 2] = Default::default();
+        let mut rows: Vec<PoseRow> = Vec::new();
+        let mut tracker: Option<Tracker> = None;
+        let mut tally = Tally::default();
+        for k in inp.frames()? {
+            let starts = [0, 1].map(|j| quantise_start(&start_from(&history[j], initial[j])));
+            let files = inp.frame_masks(k);
+            let item = frame_item(&inp, k, &files, &starts);
+            let t0 = Instant::now();
+            let (batch, ran) = cx.item(&item, || {
+                if tracker.is_none() {
+                    tracker = Some(make_tracker(&inp, &prm)?);
+                }
+                let t = tracker.as_ref().context("tracker made")?;
+                let starts = [dequantise_start(&starts[0]), dequantise_start(&starts[1])];
+                track_item(&inp, t, k, &files, &starts, prm.rounds)
+            })?;
+            if ran {
+                tally.ran.push(k);
+                tally.seconds += t0.elapsed().as_secs_f64();
+            } else {
+                tally.cached += 1;
+            }
+            let got = tracking::read(&batch)?;
+            if got.len() != 2 || got[0].jaw != Jaw::Upper || got[1].jaw != Jaw::Lower {
+                bail!("the stored result of frame {k} is not one upper and one lower row");
+            }
+            for (j, r) in got.iter().enumerate() {
+                history[j].push(jaw_frame(r)?);
+            }
+            rows.extend(got);
+        }
+        tally.backend = tracker.as_ref().map(Tracker::backend);
+        for (j, frames) in history.iter_mut().enumerate() {
+            fill_hidden(frames, &inp.jaws[j]);
+            for (i, f) in frames.iter().enumerate() {
+                rows[2 * i + j].pose = f.pose;
+            }
+        }
+        cx.note(&note(&rows, &tally));
+        cx.write_table("poses", &tracking::write(&rows)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantised_poses_are_on_the_grid_and_idempotent() {
+        let p = Pose::new(
+            DQuat::from_scaled_axis(DVec3::new(0.3, -1.2, 0.05)),
+            DVec3::new(10.00049, -3.2, 7.77777),
+        );
+        let q = quantise_pose(&p);
+        assert_eq!(q, [3000, -12000, 500, 10000, -3200, 7778]);
+        let back = dequantise_pose(&q);
+        assert_eq!(quantise_pose(&back), q);
+        assert!(back.rotation.angle_between(p.rotation) < 1e-4);
+        assert!((back.translation - p.translation).length() < 1e-3);
+        // q and -q are the same rotation: the same integers.
+        let neg = Pose::new(-p.rotation, p.translation);
+        assert_eq!(quantise_pose(&neg), q);
+    }
+
+    #[test]
+    fn reference_buckets_are_a_quarter_octave() {
+        assert_eq!(quantise_reference(1.0), 0);
+        assert_eq!(quantise_reference(2.0), 4);
+        assert_eq!(quantise_reference(1.05), 0);
+        assert_eq!(quantise_reference(0.0), quantise_reference(0.01));
+        assert!((dequantise_reference(4) - 2.0).abs() < 1e-12);
+        assert_eq!(quantise_reference(dequantise_reference(-7)), -7);
+    }
+
+    #[test]
+    fn starts_round_trip_through_their_integers() {
+        let s = Start {
+            previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
+            before: Some(Pose::IDENTITY),
+            reference_area_error_pct: Some(0.8),
+        };
+        let q = quantise_start(&s);
+        assert_eq!(quantise_start(&dequantise_start(&q)), q);
+        assert_eq!(quantise_start(&Start::initial(Pose::IDENTITY)).1, None);
+    }
+
+    #[test]
+    fn frames_are_listed_as_ranges() {
+        assert_eq!(compact_ranges(&[3, 4, 5, 9, 12, 13]), "3-5, 9, 12-13");
+        assert_eq!(compact_ranges(&[7]), "7");
+        assert_eq!(compact_ranges(&[]), "");
+    }
+
+    #[test]
+    fn flags_parse_back() {
+        for f in [Flag::Ok, Flag::Lost, Flag::Hidden] {
+            assert_eq!(parse_flag(f.as_str()).unwrap(), f);
+        }
+        assert!(parse_flag("odd").is_err());
     }
 }

@@ -1,0 +1,233 @@
+//! The `tracking` stage through the real command line on the `tiny` preset: a `poses: tracking`
+//! workflow runs video to report, and re-segmenting one mask re-tracks only a short cascade of
+//! frames, whose result is byte for byte what a fresh store computes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use jawkit_tables::tracking::PoseRow;
+
+fn jawkit() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_jawkit"));
+    c.env_remove("RUST_LOG");
+    c
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "jawkit failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Runs the workflow (extra arguments after it); returns the output and the summary JSON.
+fn run(wf: &Path, extra: &[&str], tag: &str) -> (Output, serde_json::Value) {
+    let summary = wf.with_file_name(format!("summary-{tag}.json"));
+    let out = jawkit()
+        .arg("run")
+        .arg("--workflow")
+        .arg(wf)
+        .arg("--summary-json")
+        .arg(&summary)
+        .args(extra)
+        .output()
+        .unwrap();
+    let json = std::fs::read(&summary)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
+    (out, json)
+}
+
+/// The summary entry of a stage.
+fn stage<'a>(summary: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    summary["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["stage"] == name)
+        .unwrap_or_else(|| panic!("no `{name}` in {summary}"))
+}
+
+/// The stored `tracking.poses` table's file.
+fn poses_file(wf: &Path) -> PathBuf {
+    let o = jawkit()
+        .args(["show", "tracking", "--output", "poses", "--rows", "1"])
+        .arg("--workflow")
+        .arg(wf)
+        .output()
+        .unwrap();
+    ok(&o);
+    let text = String::from_utf8(o.stdout).unwrap();
+    let first = text.lines().next().unwrap();
+    PathBuf::from(first.rsplit_once(" (").unwrap().0)
+}
+
+fn read_poses(p: &Path) -> Vec<PoseRow> {
+    jawkit_tables::tracking::read(&jawkit_table::read_parquet(p).unwrap()).unwrap()
+}
+
+/// The bits of a row's numbers, so that NaN compares equal to itself.
+fn bits(r: &PoseRow) -> Vec<u64> {
+    let p = &r.pose;
+    [
+        p.rotation.w,
+        p.rotation.x,
+        p.rotation.y,
+        p.rotation.z,
+        p.translation.x,
+        p.translation.y,
+        p.translation.z,
+        r.energy,
+        r.area_error_pct,
+    ]
+    .iter()
+    .map(|v| v.to_bits())
+    .collect()
+}
+
+#[test]
+fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
+    let dir = tempfile::tempdir().unwrap();
+    let wf = dir.path().join("workflow.yaml");
+    std::fs::write(
+        &wf,
+        "poses: tracking\nactors:\n  tiny:\n    simulate: {preset: tiny, frames: 20, seed: 3}\n",
+    )
+    .unwrap();
+    let (o, s) = run(&wf, &[], "full");
+    ok(&o);
+    for st in ["tracking", "relative", "report"] {
+        assert_eq!(stage(&s, st)["status"], "ran", "{st}: {s}");
+    }
+    let t = stage(&s, "tracking");
+    let rows = read_poses(&poses_file(&wf));
+    let frames: Vec<i64> = rows.iter().step_by(2).map(|r| r.frame).collect();
+    assert_eq!(rows.len(), 2 * frames.len());
+    assert_eq!(
+        t["items_ran"].as_u64().unwrap() as usize,
+        frames.len(),
+        "{t}"
+    );
+    assert!(frames.len() >= 10, "{frames:?}");
+    assert!(frames.windows(2).all(|w| w[1] == w[0] + 1), "{frames:?}");
+    for pair in rows.chunks(2) {
+        assert_eq!(pair[0].jaw.as_str(), "upper");
+        assert_eq!(pair[1].jaw.as_str(), "lower");
+        assert_eq!(pair[0].frame, pair[1].frame);
+        assert!(!pair[0].cameras.is_empty(), "{pair:?}");
+    }
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let note = stderr
+        .lines()
+        .find(|l| l.contains("tiny/tracking:") && l.contains("ms per tracked frame"))
+        .unwrap_or_else(|| panic!("no tracking note in:\n{stderr}"));
+    eprintln!("{note}");
+}
+
+/// Erases the first `n` teeth pixels of a grey mask PNG.
+fn erase_pixels(p: &Path, n: usize) {
+    let mut img = image::open(p).unwrap().into_luma8();
+    let mut left = n;
+    for px in img.pixels_mut() {
+        if left > 0 && px.0[0] != 0 {
+            px.0[0] = 0;
+            left -= 1;
+        }
+    }
+    assert_eq!(left, 0, "{} has fewer than {n} teeth pixels", p.display());
+    img.save(p).unwrap();
+}
+
+#[test]
+fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    let o = jawkit()
+        .args(["simulate", "--preset", "tiny", "--frames", "30", "--quiet"])
+        .arg("--out")
+        .arg(&cap)
+        .output()
+        .unwrap();
+    ok(&o);
+    let write_wf = |name: &str, store: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "poses: tracking\nstore: {store}\nactors:\n  cap:\n    capture: {}\n",
+                cap.display()
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let wf = write_wf("one.yaml", "s1");
+    let (o, s) = run(&wf, &["--until", "tracking"], "first");
+    ok(&o);
+    let before = read_poses(&poses_file(&wf));
+    let n_frames = before.len() / 2;
+    assert_eq!(
+        stage(&s, "tracking")["items_ran"].as_u64().unwrap() as usize,
+        n_frames
+    );
+
+    // Re-segment one middle frame of one camera.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(cap.join("masks/cam0/lower"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    erase_pixels(&files[files.len() / 2], 6);
+    let (o, s) = run(&wf, &["--until", "tracking"], "second");
+    ok(&o);
+    let t = stage(&s, "tracking");
+    let ran = t["items_ran"].as_u64().unwrap();
+    assert!((1..=4).contains(&ran), "re-tracked {ran} frames: {t}");
+    assert_eq!(
+        t["items_cached"].as_u64().unwrap() + ran,
+        n_frames as u64,
+        "{t}"
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let note = stderr
+        .lines()
+        .find(|l| l.contains("re-tracked: frames"))
+        .unwrap_or_else(|| panic!("no re-tracked frames in the note:\n{stderr}"));
+    eprintln!("{note}");
+    let after_file = poses_file(&wf);
+    let after = read_poses(&after_file);
+    assert_eq!(after.len(), before.len());
+    // The first re-tracked frame is the changed one: every frame before it is untouched.
+    let first_rerun: i64 = note
+        .rsplit("re-tracked: frames ")
+        .next()
+        .and_then(|r| r.split([',', '-']).next())
+        .and_then(|f| f.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{note}"));
+    let mut unchanged = 0;
+    for (a, b) in before.iter().zip(&after) {
+        if a.frame < first_rerun {
+            assert_eq!(bits(a), bits(b), "frame {} {}", a.frame, a.jaw);
+            unchanged += 1;
+        }
+    }
+    assert!(
+        unchanged >= 2,
+        "frames before {first_rerun}: {unchanged} rows"
+    );
+
+    // A fresh store computes the same bytes.
+    let fresh = write_wf("two.yaml", "s2");
+    let (o, s) = run(&fresh, &["--until", "tracking"], "fresh");
+    ok(&o);
+    assert_eq!(
+        stage(&s, "tracking")["items_ran"].as_u64().unwrap() as usize,
+        n_frames
+    );
+    assert_eq!(
+        std::fs::read(poses_file(&fresh)).unwrap(),
+        std::fs::read(&after_file).unwrap()
+    );
+}
