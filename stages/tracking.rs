@@ -767,6 +767,48 @@ mod tests {
     }
 
     #[test]
+    fn a_mask_of_the_wrong_size_or_unreadable_is_an_error_naming_file_and_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        image::GrayImage::new(4, 3)
+            .save(dir.path().join("small.png"))
+            .unwrap();
+        std::fs::write(dir.path().join("bad.png"), b"not a png").unwrap();
+        let cam = TrackCamera {
+            name: "cam0".into(),
+            camera: Camera {
+                width: 8,
+                height: 6,
+                fx: 10.0,
+                fy: 10.0,
+                cx: 4.0,
+                cy: 3.0,
+                dist: [0.0; 5],
+                extrinsic: Pose::IDENTITY,
+            },
+        };
+        let file = |p: &str| MaskFile {
+            path: p.into(),
+            hash: String::new(),
+        };
+        let e = format!(
+            "{:#}",
+            load_mask(dir.path(), &file("small.png"), &cam, 7).unwrap_err()
+        );
+        assert!(
+            e.contains("small.png")
+                && e.contains("4x3")
+                && e.contains("8x6")
+                && e.contains("frame 7"),
+            "{e}"
+        );
+        let e = format!(
+            "{:#}",
+            load_mask(dir.path(), &file("bad.png"), &cam, 9).unwrap_err()
+        );
+        assert!(e.contains("bad.png") && e.contains("frame 9"), "{e}");
+    }
+
+    #[test]
     fn flags_parse_back() {
         for f in [Flag::Ok, Flag::Lost, Flag::Hidden] {
             assert_eq!(parse_flag(f.as_str()).unwrap(), f);
