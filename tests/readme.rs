@@ -25,7 +25,9 @@ fn readme_names_the_two_commands_and_ci_runs_the_test_command() {
     let root = env!("CARGO_MANIFEST_DIR");
     let readme = std::fs::read_to_string(format!("{root}/README.md")).unwrap();
     let ci = std::fs::read_to_string(format!("{root}/.ci/run")).unwrap();
-    let test_cmd = "cargo test --workspace --release";
+    let script = std::fs::read_to_string(format!("{root}/scripts/test")).unwrap();
     assert!(readme.contains("cargo run --release -- run"));
-    assert!(readme.contains(test_cmd) && ci.contains(test_cmd));
+    // The README's test command is the script; CI runs it, and it runs cargo's tests.
+    assert!(readme.contains("scripts/test ") && ci.contains("\nscripts/test"));
+    assert!(script.contains("cargo test --workspace --release"));
 }
