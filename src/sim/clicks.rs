@@ -180,8 +180,10 @@ mod tests {
 
     #[test]
     fn farthest_points_spread_out() {
-        let mut mesh = Mesh::default();
-        mesh.positions = (0..10).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect();
+        let mesh = Mesh {
+            positions: (0..10).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect(),
+            ..Default::default()
+        };
         let cands: Vec<Candidate> = (0..10).map(|v| (v, vec![0, 1])).collect();
         // From vertex 0: the farthest is 9, then the middle of the largest gap (4 or 5: 4 has
         // the lower index among the ties), then ...

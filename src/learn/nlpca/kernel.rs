@@ -301,8 +301,8 @@ impl TiledObjective {
         tanh_tiles(a1);
         affine_tiles(c, p.w2, p.b2, a1);
         // Decoder, once per sub-network: the nested ones add one component each to z.
-        for i in 0..h {
-            z[i] = [p.b3[i]; TILE];
+        for (z, &b) in z.iter_mut().zip(p.b3) {
+            *z = [b; TILE];
         }
         for s in 0..lay.subnets() {
             let a3 = &mut a3[s * h..(s + 1) * h];
