@@ -5,7 +5,7 @@
 //! synthetic actors, `truth` (to measure the calibration against). Writes: `cameras` (one row per
 //! camera: intrinsics, distortion, R, t, RMS, standard deviations), `views` (per view RMS,
 //! outliers, rejected views with the reason), `vs_truth` (errors against the truth; no rows for
-//! real captures). Work: `jawkit_calib` (corners, Zhang, Levenberg–Marquardt, rig adjustment).
+//! real captures). Work: `jawkit_calib` (corners, Zhang, Levenberg–Marquardt, camera-set adjustment).
 
 use std::collections::BTreeMap;
 
@@ -183,11 +183,11 @@ fn calibrate(
         }
     }
     let [cols, rows] = cfg.board.inner_corners;
-    let rig =
+    let set =
         jawkit_calib::calibrate_camera_set(views, &cfg.cameras[0], cols, rows, cfg.board.square)
             .map_err(|e| anyhow!("calibrating the cameras of {}: {e}", root.display()))?;
-    if !rig.seen_by_one_camera.is_empty() {
-        let shots: Vec<&str> = rig
+    if !set.seen_by_one_camera.is_empty() {
+        let shots: Vec<&str> = set
             .seen_by_one_camera
             .iter()
             .map(|w| w.view.as_str())
@@ -195,11 +195,11 @@ fn calibrate(
         cx.note(&format!(
             "{} of {} shots had the whole board in one camera only and serve that camera's intrinsics, not the extrinsics: {} (reasons: `jawkit show calibration --output views`)",
             shots.len(),
-            rig.shots_used.len(),
+            set.shots_used.len(),
             shots.join(", ")
         ));
     }
-    Ok(rig.cameras.iter().map(|rc| camera(rc, out)).collect())
+    Ok(set.cameras.iter().map(|rc| camera(rc, out)).collect())
 }
 
 /// One calibrated camera, with its views added to `out`.
