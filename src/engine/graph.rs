@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use anyhow::{Result, bail};
 
+use crate::hash::Hash;
 use crate::stage::Stage;
 
 /// Where an input comes from.
@@ -72,6 +73,11 @@ pub struct Node {
     pub params: serde_json::Map<String, serde_json::Value>,
     /// Input name (as declared by the stage) → binding.
     pub inputs: BTreeMap<String, Binding>,
+    /// The fingerprint of the code the stage runs: component name (a source file, a library,
+    /// the lock file, the compiler; whatever the caller tracks) → the hash of its contents.
+    /// Part of the key and of the run record, so that a changed component reruns the node and
+    /// `status` names it. The engine attaches no meaning to the names.
+    pub code: BTreeMap<String, Hash>,
 }
 
 impl Node {
@@ -83,7 +89,14 @@ impl Node {
             stage,
             params: Default::default(),
             inputs: BTreeMap::new(),
+            code: BTreeMap::new(),
         }
+    }
+
+    /// Sets the code fingerprint ([`Node::code`]); a component named twice keeps the last hash.
+    pub fn with_code(mut self, code: impl IntoIterator<Item = (String, Hash)>) -> Self {
+        self.code = code.into_iter().collect();
+        self
     }
 
     /// Binds an input.

@@ -9,17 +9,21 @@ use crate::hash::{Hash, KeyHasher};
 use crate::stage::{InputKind, OutputKind, ResolvedInput};
 use crate::store::{Artefact, Store, tree_hash};
 
-/// The key of a node run: stage name, code version, canonical parameters, keyed input hashes.
+/// The key of a node run: stage name, declared version, code fingerprint (every component's
+/// name and hash, counted), canonical parameters, keyed input hashes.
 pub(crate) fn node_key(
     node: &Node,
     params: &serde_json::Value,
     inputs: &BTreeMap<String, ResolvedInput>,
 ) -> Hash {
     let spec = node.stage.spec();
-    let mut h = KeyHasher::new("jawkit-engine/node/1");
-    h.str(spec.name)
-        .part(&spec.version.to_le_bytes())
-        .str(&canonical(params));
+    let mut h = KeyHasher::new("jawkit-engine/node/2");
+    h.str(spec.name).part(&spec.version.to_le_bytes());
+    h.part(&(node.code.len() as u64).to_le_bytes());
+    for (component, hash) in &node.code {
+        h.str(component).hash(hash);
+    }
+    h.str(&canonical(params));
     for (name, i) in inputs {
         if let Some(ih) = &i.hash {
             h.str(name).hash(ih);

@@ -4,8 +4,9 @@
 //! its inputs bound to files, folders or other nodes' outputs. Outputs are artefacts stored by
 //! the hash of their bytes (Parquet tables) or of their contents (folders).
 //!
-//! - **Keys.** A node's key is a BLAKE3 hash over the stage's name, its declared code version,
-//!   its canonical parameters and the content hashes of its keyed inputs ([`key`]).
+//! - **Keys.** A node's key is a BLAKE3 hash over the stage's name, its declared version, the
+//!   fingerprint of the code it runs ([`Node::code`], components named by the caller), its
+//!   canonical parameters and the content hashes of its keyed inputs ([`key`]).
 //! - **Reruns.** A key that has a run record whose artefacts verify is not run again. Because keys
 //!   hash *contents*, a stage that reruns and produces the same bytes leaves everything after it
 //!   cached (early cutoff).

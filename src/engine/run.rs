@@ -228,6 +228,7 @@ impl Engine {
             node: node.id.clone(),
             stage: spec.name.to_string(),
             version: spec.version,
+            code: node.code.clone(),
             params,
             inputs: cx
                 .inputs

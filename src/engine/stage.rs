@@ -20,12 +20,18 @@ pub trait Stage: Send + Sync {
     fn run(&self, cx: &mut Context<'_>) -> Result<()>;
 }
 
-/// A stage's declaration. Bump `version` whenever the stage's logic changes its outputs.
+/// A stage's declaration.
 #[derive(Debug)]
 pub struct StageSpec {
     /// Stage name, unique in a workflow.
     pub name: &'static str,
-    /// Code version; part of every key.
+    /// An explicit override, part of every key; rarely needed. A change to the code a stage runs
+    /// reruns it without a bump, through the node's code fingerprint ([`crate::Node::code`]).
+    /// Bump it only for what the key does not track (README, "What a key tracks"): the stage's
+    /// outputs came to depend on something outside its inputs, parameters and code, such as a
+    /// file read at run time or the build's target features, and the artefacts already stored
+    /// must not be served again. It stays, rather than goes, as the one deliberate lever that
+    /// invalidates one stage's cache without a code change.
     pub version: u32,
     /// One line on what the stage does.
     pub doc: &'static str,

@@ -62,9 +62,16 @@ pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
         let inputs = match resolve_inputs(store, node, &done) {
             Ok(Ok(i)) => i,
             Ok(Err(up)) => {
-                st.state = Staleness::Stale(vec![format!(
+                // Its own changes still show, ahead of the wait on `up`.
+                let own = latest.as_ref().map(|l| {
+                    let version = node.stage.spec().version;
+                    own_reasons(l, version, &node.code, &params)
+                });
+                let mut r = own.unwrap_or_default();
+                r.push(format!(
                     "it reads from `{up}`, which is stale: it reruns if `{up}`'s outputs change"
-                )]);
+                ));
+                st.state = Staleness::Stale(r);
                 out.push(st);
                 continue;
             }
@@ -88,74 +95,112 @@ pub fn status(store: &Store, graph: &Graph) -> Result<Vec<NodeState>> {
                 .iter()
                 .filter_map(|(n, i)| i.hash.map(|h| (n.clone(), h)))
                 .collect();
-            st.state = Staleness::Stale(reasons(
-                record_exists,
-                latest.as_ref(),
-                node.stage.spec().version,
-                &params,
-                &inputs,
-            ));
+            let now = Current {
+                version: node.stage.spec().version,
+                code: &node.code,
+                params: &params,
+                inputs: &inputs,
+            };
+            st.state = Staleness::Stale(reasons(record_exists, latest.as_ref(), &now));
         }
         out.push(st);
     }
     Ok(out)
 }
 
-fn reasons(
-    record_exists: bool,
-    latest: Option<&RunRecord>,
+/// What the key of a node is made of now, to compare with its latest run.
+struct Current<'a> {
     version: u32,
-    params: &serde_json::Value,
-    inputs: &BTreeMap<String, Hash>,
-) -> Vec<String> {
+    code: &'a BTreeMap<String, Hash>,
+    params: &'a serde_json::Value,
+    inputs: &'a BTreeMap<String, Hash>,
+}
+
+fn reasons(record_exists: bool, latest: Option<&RunRecord>, now: &Current<'_>) -> Vec<String> {
     if record_exists {
         return vec!["a stored artefact is missing or no longer matches its hash".into()];
     }
     let Some(l) = latest else {
         return vec!["it has never run in this store".into()];
     };
-    let mut r = Vec::new();
-    if l.version != version {
-        r.push(format!(
-            "the stage's code version changed ({} → {version})",
-            l.version
-        ));
-    }
-    let empty = serde_json::Map::new();
-    let old = l.params.as_object().unwrap_or(&empty);
-    let new = params.as_object().unwrap_or(&empty);
-    let names: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
-    for n in names {
-        let (a, b) = (old.get(n), new.get(n));
-        if a != b {
-            let show = |v: Option<&serde_json::Value>| {
-                v.map(canonical).unwrap_or_else(|| "(unset)".into())
-            };
-            r.push(format!(
-                "parameter `{}` changed: {} → {}",
-                n,
-                show(a),
-                show(b)
-            ));
-        }
-    }
-    let names: std::collections::BTreeSet<&String> = l.inputs.keys().chain(inputs.keys()).collect();
-    for n in names {
-        match (l.inputs.get(n), inputs.get(n)) {
-            (Some(a), Some(b)) if a != b => r.push(format!(
-                "input `{n}` changed (content {} → {})",
-                a.short(),
-                b.short()
-            )),
-            (None, Some(_)) => r.push(format!("input `{n}` is new")),
-            (Some(_), None) => r.push(format!("input `{n}` is no longer bound")),
-            _ => {}
-        }
-    }
+    let mut r = own_reasons(l, now.version, now.code, now.params);
+    r.extend(input_reasons(&l.inputs, now.inputs));
     if r.is_empty() {
         r.push("its key changed for a reason not recorded (an older store format?)".into());
     }
     r
+}
+
+/// What changed in the node itself since its latest run: declared version, code, parameters.
+fn own_reasons(
+    l: &RunRecord,
+    version: u32,
+    code: &BTreeMap<String, Hash>,
+    params: &serde_json::Value,
+) -> Vec<String> {
+    let mut r = Vec::new();
+    if l.version != version {
+        r.push(format!(
+            "the stage's declared version changed ({} → {version})",
+            l.version
+        ));
+    }
+    r.extend(code_reasons(&l.code, code));
+    r.extend(param_reasons(&l.params, params));
+    r
+}
+
+/// `code changed: NAME` for every component whose hash differs, is new or is gone.
+fn code_reasons(old: &BTreeMap<String, Hash>, new: &BTreeMap<String, Hash>) -> Vec<String> {
+    if old.is_empty() && !new.is_empty() {
+        return vec!["code changed: the latest run predates code fingerprints".into()];
+    }
+    let names: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
+    names
+        .into_iter()
+        .filter_map(|n| match (old.get(n), new.get(n)) {
+            (Some(a), Some(b)) if a != b => Some(format!("code changed: {n}")),
+            (None, Some(_)) => Some(format!("code changed: {n} (a new dependency)")),
+            (Some(_), None) => Some(format!("code changed: {n} (no longer a dependency)")),
+            _ => None,
+        })
+        .collect()
+}
+
+fn param_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<String> {
+    let empty = serde_json::Map::new();
+    let old = old.as_object().unwrap_or(&empty);
+    let new = new.as_object().unwrap_or(&empty);
+    let names: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
+    let show = |v: Option<&serde_json::Value>| v.map(canonical).unwrap_or_else(|| "(unset)".into());
+    names
+        .into_iter()
+        .filter(|n| old.get(*n) != new.get(*n))
+        .map(|n| {
+            format!(
+                "parameter `{n}` changed: {} → {}",
+                show(old.get(n)),
+                show(new.get(n))
+            )
+        })
+        .collect()
+}
+
+fn input_reasons(old: &BTreeMap<String, Hash>, new: &BTreeMap<String, Hash>) -> Vec<String> {
+    let names: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
+    names
+        .into_iter()
+        .filter_map(|n| match (old.get(n), new.get(n)) {
+            (Some(a), Some(b)) if a != b => Some(format!(
+                "input `{n}` changed (content {} → {})",
+                a.short(),
+                b.short()
+            )),
+            (None, Some(_)) => Some(format!("input `{n}` is new")),
+            (Some(_), None) => Some(format!("input `{n}` is no longer bound")),
+            _ => None,
+        })
+        .collect()
 }
 
 /// A detailed explanation of one node's state, as lines of text.
@@ -176,6 +221,14 @@ pub fn explain(store: &Store, graph: &Graph, node: &str) -> Result<Vec<String>> 
     }
     if let Some(k) = st.key {
         lines.push(format!("current key: {}", k.hex()));
+    }
+    if let Some(n) = graph.node(node).filter(|n| !n.code.is_empty()) {
+        let names: Vec<&str> = n.code.keys().map(String::as_str).collect();
+        lines.push(format!(
+            "code: {} components: {}",
+            names.len(),
+            names.join(", ")
+        ));
     }
     match st.latest_key {
         Some(k) => {

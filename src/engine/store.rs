@@ -43,8 +43,12 @@ pub struct RunRecord {
     pub node: String,
     /// Stage name.
     pub stage: String,
-    /// Stage code version.
+    /// The stage's declared version (an explicit override, see [`crate::StageSpec::version`]).
     pub version: u32,
+    /// The code fingerprint the run was made with ([`crate::Node::code`]); empty in records
+    /// written before fingerprints existed.
+    #[serde(default)]
+    pub code: BTreeMap<String, Hash>,
     /// Resolved parameters.
     pub params: serde_json::Value,
     /// Keyed inputs and their content hashes.

@@ -345,3 +345,153 @@ fn second_process_lock_is_reported() {
     let msg = format!("{:#}", b.err().unwrap());
     assert!(msg.contains("another jawkit process"), "{msg}");
 }
+
+/// `graph` with a code fingerprint: `round` has `round_code`, one component per (name,
+/// contents) pair; the other nodes have `lib-shared` with contents `shared`.
+fn coded_graph(f: &Fixture, value: f64, shared: &str, round_code: &[(&str, &str)]) -> Graph {
+    let code = |c: &[(&str, &str)]| -> Vec<(String, Hash)> {
+        c.iter()
+            .map(|(n, s)| (n.to_string(), Hash::of_bytes(s.as_bytes())))
+            .collect()
+    };
+    let mut g = Graph::new();
+    for n in graph(f, value, 2).nodes() {
+        let n = n.clone();
+        g.add(if n.stage_name() == "round" {
+            n.with_code(code(round_code))
+        } else {
+            n.with_code(code(&[("lib-shared", shared)]))
+        })
+        .unwrap();
+    }
+    g
+}
+
+fn reasons_of(store: &Store, g: &Graph, node: &str) -> Vec<String> {
+    let st = status(store, g).unwrap();
+    match &st.iter().find(|s| s.node == node).unwrap().state {
+        Staleness::Stale(r) => r.clone(),
+        Staleness::UpToDate => vec![],
+    }
+}
+
+#[test]
+fn changed_code_component_reruns_the_node_names_it_and_cuts_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    let v1 = [("round.rs", "a"), ("lib-maths", "1")];
+    e.run(&coded_graph(&f, 1.2, "v1", &v1), &RunOptions::default())
+        .unwrap();
+    let rec = e.store.latest("a/round").unwrap();
+    assert_eq!(
+        rec.code["lib-maths"],
+        Hash::of_bytes(b"1"),
+        "stored in the record"
+    );
+    let s = e
+        .run(&coded_graph(&f, 1.2, "v1", &v1), &RunOptions::default())
+        .unwrap();
+    assert!(s.iter().all(|r| r.status == NodeStatus::Cached), "{s:?}");
+
+    let v2 = [("round.rs", "a"), ("lib-maths", "2")];
+    let g = coded_graph(&f, 1.2, "v1", &v2);
+    assert_eq!(
+        reasons_of(&e.store, &g, "a/round"),
+        ["code changed: lib-maths"]
+    );
+    assert!(reasons_of(&e.store, &g, "a/source").is_empty());
+    let lines = explain(&e.store, &g, "a/round").unwrap().join("\n");
+    assert!(lines.contains("  - code changed: lib-maths"), "{lines}");
+    assert!(
+        lines.contains("code: 2 components: lib-maths, round.rs"),
+        "{lines}"
+    );
+    // The rerun writes the same bytes, so `items` after it stays cached (early cutoff).
+    let s = e.run(&g, &RunOptions::default()).unwrap();
+    assert_eq!(
+        statuses(&s),
+        vec![
+            ("source".into(), NodeStatus::Cached),
+            ("round".into(), NodeStatus::Ran),
+            ("items".into(), NodeStatus::Cached)
+        ]
+    );
+    assert_eq!(f.round_runs.load(Ordering::SeqCst), 2);
+    assert_eq!(f.item_runs.load(Ordering::SeqCst), 2, "items never reran");
+}
+
+#[test]
+fn added_and_removed_code_components_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    let before = [("round.rs", "a"), ("lib-old", "1")];
+    e.run(&coded_graph(&f, 1.2, "v1", &before), &RunOptions::default())
+        .unwrap();
+    let after = coded_graph(&f, 1.2, "v1", &[("round.rs", "a"), ("lib-new", "1")]);
+    assert_eq!(
+        reasons_of(&e.store, &after, "a/round"),
+        [
+            "code changed: lib-new (a new dependency)",
+            "code changed: lib-old (no longer a dependency)"
+        ]
+    );
+    // Without any fingerprint the key differs too: an empty fingerprint is not a wildcard.
+    let bare = reasons_of(&e.store, &graph(&f, 1.2, 2), "a/round");
+    assert_eq!(
+        bare[..2],
+        [
+            "code changed: lib-old (no longer a dependency)",
+            "code changed: round.rs (no longer a dependency)"
+        ]
+    );
+}
+
+#[test]
+fn a_record_from_before_fingerprints_reads_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    e.run(&graph(&f, 1.2, 2), &RunOptions::default()).unwrap();
+    // Rewrite the latest record of `round` as an older jawkit wrote it: no `code` field.
+    let rec = e.store.latest("a/round").unwrap();
+    let path = dir
+        .path()
+        .join("runs")
+        .join(format!("{}.json", rec.key.hex()));
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("code").unwrap();
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    assert!(e.store.latest("a/round").unwrap().code.is_empty());
+    let g = coded_graph(&f, 1.2, "v1", &[("round.rs", "a")]);
+    // `source` is stale too (it has a fingerprint now), which comes second.
+    let r = reasons_of(&e.store, &g, "a/round");
+    assert_eq!(
+        r[0],
+        "code changed: the latest run predates code fingerprints"
+    );
+    assert!(r[1].starts_with("it reads from `a/source`"), "{r:?}");
+}
+
+#[test]
+fn a_stale_upstream_does_not_hide_a_node_s_own_code_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let f = fixture();
+    e.run(
+        &coded_graph(&f, 1.2, "v1", &[("lib-maths", "1")]),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let g = coded_graph(&f, 1.2, "v2", &[("lib-maths", "2")]);
+    assert_eq!(
+        reasons_of(&e.store, &g, "a/source"),
+        ["code changed: lib-shared"]
+    );
+    let r = reasons_of(&e.store, &g, "a/round");
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert_eq!(r[0], "code changed: lib-maths");
+    assert!(r[1].starts_with("it reads from `a/source`"), "{r:?}");
+}
