@@ -6,6 +6,7 @@
 //! into the engine's graph of [`stages`], and `jawkit_engine` runs what is stale.
 
 pub mod cli;
+pub mod fingerprint;
 pub mod pipeline;
 #[path = "../stages/mod.rs"]
 pub mod stages;

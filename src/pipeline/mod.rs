@@ -57,7 +57,8 @@ impl Builder<'_> {
             .unwrap_or_else(|| panic!("no stage `{stage}`"))
             .clone();
         let p = self.wf.params.get(stage).cloned().unwrap_or_default();
-        Node::new(group, s).with_params(p)
+        let code = crate::fingerprint::of(stage);
+        Node::new(group, s).with_params(p).with_code(code)
     }
 
     fn actor(&self, g: &mut Graph, name: &str, actor: &Actor) -> Result<String> {
