@@ -10,8 +10,10 @@ mod generated {
     include!(concat!(env!("OUT_DIR"), "/code_fingerprint.rs"));
 }
 
+pub use generated::Components;
+
 /// The stages that have a fingerprint, with their components.
-pub fn table() -> impl Iterator<Item = (&'static str, &'static [(&'static str, [u8; 32])])> {
+pub fn table() -> impl Iterator<Item = (&'static str, Components)> {
     generated::STAGES.iter().copied()
 }
 
