@@ -4,6 +4,8 @@
 //! Reads: `errors.<actor>` (each actor's `evaluation.errors`). Writes: the folder `report`
 //! (index.html, compare_k.png/svg, compare_final.png/svg), published to `reports/`.
 
+use std::collections::BTreeMap;
+
 use anyhow::Result;
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_model::Stats;
@@ -29,6 +31,54 @@ static SPEC: StageSpec = StageSpec {
     }],
 };
 
+/// One actor's rows of the comparison table: PCA-k and NLPCA-k, then the 3-parameter models.
+fn actor_rows(a: &str, e: &BTreeMap<String, Vec<f64>>) -> Vec<Vec<String>> {
+    let st = |k: &str| e.get(k).map(|v| Stats::of(v));
+    let cell = |s: Option<Stats>| {
+        s.map(|s| format!("{:.3} / {:.3}", s.mean, s.max))
+            .unwrap_or_else(|| "-".into())
+    };
+    let mut rows: Vec<Vec<String>> = (1..=6)
+        .map(|k| {
+            vec![
+                a.to_string(),
+                k.to_string(),
+                cell(st(&format!("pca-{k}"))),
+                cell(st(&format!("nlpca-{k}"))),
+                String::new(),
+            ]
+        })
+        .collect();
+    for (label, key) in [("Eq. 5", "final"), ("refined", "refined")] {
+        rows.push(vec![
+            a.to_string(),
+            label.into(),
+            String::new(),
+            String::new(),
+            cell(st(key)),
+        ]);
+    }
+    rows
+}
+
+/// One actor's mean error by k: PCA as dots, NLPCA as a line, in the actor's colour.
+fn actor_lines(a: &str, color: usize, e: &BTreeMap<String, Vec<f64>>) -> Vec<Series> {
+    [("pca", Mark::Points), ("nlpca", Mark::Line)]
+        .into_iter()
+        .map(|(fam, mark)| Series {
+            label: format!("{a} {}", fam.to_uppercase()),
+            points: (1..=6)
+                .filter_map(|k| {
+                    e.get(&format!("{fam}-{k}"))
+                        .map(|v| (k as f64, Stats::of(v).mean))
+                })
+                .collect(),
+            mark,
+            color,
+        })
+        .collect()
+}
+
 impl Stage for CompareStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
@@ -42,45 +92,8 @@ impl Stage for CompareStage {
         for (ai, a) in actors.iter().enumerate() {
             let e =
                 jawkit_tables::evaluation::read_errors(&cx.read_table(&format!("errors.{a}"))?)?;
-            let st = |k: &str| e.get(k).map(|v| Stats::of(v));
-            let cell = |s: Option<Stats>| {
-                s.map(|s| format!("{:.3} / {:.3}", s.mean, s.max))
-                    .unwrap_or_else(|| "-".into())
-            };
-            for k in 1..=6 {
-                rows.push(vec![
-                    a.clone(),
-                    k.to_string(),
-                    cell(st(&format!("pca-{k}"))),
-                    cell(st(&format!("nlpca-{k}"))),
-                    String::new(),
-                ]);
-            }
-            rows.push(vec![
-                a.clone(),
-                "Eq. 5".into(),
-                String::new(),
-                String::new(),
-                cell(st("final")),
-            ]);
-            rows.push(vec![
-                a.clone(),
-                "refined".into(),
-                String::new(),
-                String::new(),
-                cell(st("refined")),
-            ]);
-            for (fam, off) in [("pca", 0usize), ("nlpca", 1)] {
-                let pts: Vec<(f64, f64)> = (1..=6)
-                    .filter_map(|k| st(&format!("{fam}-{k}")).map(|s| (k as f64, s.mean)))
-                    .collect();
-                lines.push(Series {
-                    label: format!("{a} {}", fam.to_uppercase()),
-                    points: pts,
-                    mark: if off == 0 { Mark::Points } else { Mark::Line },
-                    color: ai,
-                });
-            }
+            rows.extend(actor_rows(a, &e));
+            lines.extend(actor_lines(a, ai, &e));
             if let Some(v) = e.get("final") {
                 finals.push((a.clone(), v.clone()));
             }

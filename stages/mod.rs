@@ -1,6 +1,18 @@
 //! The pipeline's stages, one file each. A stage file declares what the stage reads, which
 //! parameters it takes and what it writes, and calls into the crates under `src/` for the work.
 //! [`crate::pipeline`] wires them into a graph per actor.
+//!
+//! The pattern of a stage file (`bounds.rs` is the shortest example):
+//! - a type `<Name>Stage` and a `static SPEC: StageSpec` declaring inputs, outputs and
+//!   `params: Params::of::<NameParams>()` (or `Params::NONE`);
+//! - `NameParams`: a serde struct (`deny_unknown_fields, default`) with `Default` and a
+//!   `ParamSet` impl listing each field's range and doc; the engine checks a workflow's values
+//!   against it at load time, and `run` reads them with `cx.params::<NameParams>()?`;
+//! - `run` reads its inputs with the readers of `jawkit_tables::<table>`, calls the crates for
+//!   the work, and writes its outputs with the writers of `jawkit_tables` (a table no other
+//!   stage reads may be written in the stage file);
+//! - no stage file names another stage (`super::` appears only in tests); a decision worth
+//!   testing goes into a crate, with its test.
 
 use std::sync::Arc;
 
@@ -41,13 +53,6 @@ pub fn all() -> Vec<Arc<dyn Stage>> {
         Arc::new(report::ReportStage),
         Arc::new(compare::CompareStage),
     ]
-}
-
-/// The error of a stage that a later issue fills.
-pub(crate) fn not_implemented(stage: &str, issue: &str) -> anyhow::Error {
-    anyhow::anyhow!(
-        "stage `{stage}` is not implemented yet ({issue}); for a synthetic actor set `poses: truth` in workflow.yaml to skip it"
-    )
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@ use jawkit_engine::{
 };
 use jawkit_table::{TableBuilder, col_f64, col_i64, col_str, read_parquet};
 use jawkit_tables::truth;
+use jawkit_tables::vs_truth::{SynchronisationRow, write_synchronisation};
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -260,7 +261,7 @@ fn vs_truth(
     r: &jawkit_sync::SyncResult,
     truth_yaml: &str,
 ) -> Result<jawkit_table::Batch> {
-    let (mut tc, mut tt, mut tf, mut te, mut ts) = (vec![], vec![], vec![], vec![], vec![]);
+    let mut rows = Vec::new();
     if !truth_yaml.is_empty() {
         let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
         // Offsets are defined up to a common shift; compare relative to the first camera.
@@ -276,27 +277,19 @@ fn vs_truth(
             let Some(&to) = t.offsets.get(c) else {
                 continue;
             };
-            tc.push(c.clone());
-            tt.push(to);
-            tf.push(r.offsets[c]);
-            te.push(r.offsets[c] - r0 == to - t0);
             let sub = t.subframe.is_some().then(|| {
                 let found = r.continuous_offset(c).unwrap_or(0.0) - rc0;
                 let truth = t.continuous_offset(c).unwrap_or(0.0) - tc0;
                 (found - truth).abs()
             });
-            ts.push(sub.unwrap_or(f64::NAN));
+            rows.push(SynchronisationRow {
+                camera: c.clone(),
+                true_offset: to,
+                offset: r.offsets[c],
+                exact: r.offsets[c] - r0 == to - t0,
+                subframe_err: sub.unwrap_or(f64::NAN),
+            });
         }
     }
-    TableBuilder::new()
-        .str("camera", &tc)
-        .i64("true_offset", tt)
-        .i64("offset", tf)
-        .bool("exact", te)
-        .f64("subframe_err", ts)
-        .meta(
-            "note",
-            "subframe_err is NaN where the capture simulates no sub-frame offsets",
-        )
-        .build()
+    write_synchronisation(&rows)
 }

@@ -58,6 +58,8 @@ impl Stage for TrackingStage {
     }
 
     fn run(&self, _cx: &mut Context<'_>) -> Result<()> {
-        Err(super::not_implemented("tracking", "the tracking issue"))
+        Err(anyhow::anyhow!(
+            "stage `tracking` is not implemented yet (the tracking issue); for a synthetic actor set `poses: truth` in workflow.yaml to skip it"
+        ))
     }
 }

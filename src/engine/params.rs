@@ -139,7 +139,15 @@ impl Range {
                 q.join(" or ")
             }
             Range::List { min_len, each } => {
-                format!("a list of ≥ {min_len}, each {}", each.text())
+                let n = if *min_len == 1 {
+                    "a non-empty list".to_string()
+                } else {
+                    format!("a list of ≥ {min_len}")
+                };
+                match **each {
+                    Range::Any => n,
+                    _ => format!("{n}, each {}", each.text()),
+                }
             }
             Range::Either(a, b) => format!("{} or {}", a.text(), b.text()),
         }

@@ -66,6 +66,42 @@ pub fn read_calibration(t: &Batch) -> Result<Option<CalibrationSummary>> {
     }))
 }
 
+/// One camera of `synchronisation.vs_truth`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SynchronisationRow {
+    /// Camera name.
+    pub camera: String,
+    /// The true offset (frames).
+    pub true_offset: i64,
+    /// The found offset (frames).
+    pub offset: i64,
+    /// Whether the found offset, relative to the first camera's, is the true one.
+    pub exact: bool,
+    /// Sub-frame error (frames; NaN where the capture simulates no sub-frame offsets).
+    pub subframe_err: f64,
+}
+
+/// Writes `synchronisation.vs_truth`.
+pub fn write_synchronisation(rows: &[SynchronisationRow]) -> Result<Batch> {
+    TableBuilder::new()
+        .str(
+            "camera",
+            &rows.iter().map(|r| r.camera.as_str()).collect::<Vec<_>>(),
+        )
+        .i64("true_offset", rows.iter().map(|r| r.true_offset).collect())
+        .i64("offset", rows.iter().map(|r| r.offset).collect())
+        .bool("exact", rows.iter().map(|r| r.exact).collect())
+        .f64(
+            "subframe_err",
+            rows.iter().map(|r| r.subframe_err).collect(),
+        )
+        .meta(
+            "note",
+            "subframe_err is NaN where the capture simulates no sub-frame offsets",
+        )
+        .build()
+}
+
 /// The summary of `synchronisation.vs_truth`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SynchronisationSummary {
