@@ -224,7 +224,7 @@ fn chunk_items(chunks: &Chunks, frame: &[i64], hash: &[String]) -> Vec<Item> {
 fn offsets_table(cameras: &[String], r: &jawkit_sync::SyncResult) -> Result<jawkit_table::Batch> {
     let g = |m: &BTreeMap<String, f64>, c: &String| m.get(c).copied().unwrap_or(0.0);
     TableBuilder::new()
-        .str("camera", &cameras)
+        .str("camera", cameras)
         .i64("offset", cameras.iter().map(|c| r.offsets[c]).collect())
         .f64(
             "subframe",
@@ -263,7 +263,7 @@ fn vs_truth(
 ) -> Result<jawkit_table::Batch> {
     let mut rows = Vec::new();
     if !truth_yaml.is_empty() {
-        let t: jawkit_capture::TruthSync = serde_norway::from_str(&truth_yaml)?;
+        let t: jawkit_capture::TruthSync = serde_norway::from_str(truth_yaml)?;
         // Offsets are defined up to a common shift; compare relative to the first camera.
         let (r0, t0) = (
             r.offsets[&cameras[0]],
