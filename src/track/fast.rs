@@ -105,9 +105,9 @@ impl Default for FastParams {
             over_coverage_weight: 1.0,
             polish_evaluations: 0,
             polish_step: (0.05, 0.05),
-            prior_weight: 0.0,
-            paper_safeguard: true,
-            attraction_weight: 0.0,
+            prior_weight: 2.0,
+            paper_safeguard: false,
+            attraction_weight: 1.0,
         }
     }
 }
@@ -206,6 +206,7 @@ pub fn prepare<'a>(
                     x1: 0,
                     y1: 0,
                 });
+            let sdt = SignedDistance::new(mask, region);
             let boi_sdt = match occluder {
                 Some(o) => {
                     let data = mask
@@ -223,17 +224,16 @@ pub fn prepare<'a>(
                         region,
                     )
                 }
-                None => SignedDistance::new(mask, region),
+                None => sdt.clone(),
             };
-            let occluder_depth = other.map(|o| {
-                let full = Rect::full(mask.width, mask.height);
-                DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, full)
-            });
+            // Only where the signed distances reach does hiding matter.
+            let occluder_depth =
+                other.map(|o| DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, region));
             PreparedView {
                 camera,
                 mask,
                 mask_box,
-                sdt: SignedDistance::new(mask, region),
+                sdt,
                 boi_sdt,
                 occluder_depth,
             }
@@ -243,6 +243,7 @@ pub fn prepare<'a>(
 
 /// The signed distance of a mask's boundary at pixel centres (negative inside, the boundary
 /// half way between an inside and an outside centre), bilinear in between.
+#[derive(Clone)]
 pub struct SignedDistance {
     rect: Rect,
     values: Vec<f32>,

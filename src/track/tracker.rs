@@ -127,7 +127,7 @@ impl Default for LostParams {
             max_jump_mm: 4.0,
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
-            min_mask_px: 0,
+            min_mask_px: 50,
             ring_scales: vec![1.0],
         }
     }

@@ -4,8 +4,19 @@
 //!
 //! ```text
 //! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
-//!     [--paper-frames M] [--polish EVALS]
+//!     [--paper-frames M] [--polish EVALS] [--rounds R] [--prior W] [--safeguard BOOL]
+//!     [--min-px N] [--over W] [--lips BOOL] [--ring-scales A,B] [--attract W]
+//!     [--max-jump MM]
 //! ```
+//!
+//! `--rounds R` (default 2) tracks both jaws jointly (`Tracker::track_pair`), the other jaw
+//! hiding by depth; 0 tracks each jaw on its own with the other's masks as occluders (the
+//! earlier scheme). The other options set the `Params` fields of the same names
+//! (`fast.prior_weight`, `fast.paper_safeguard`, `lost.min_mask_px`,
+//! `fast.over_coverage_weight`, lip sides from `occlusal_axis`, `lost.ring_scales`,
+//! `fast.attraction_weight`, `lost.max_jump_mm`). The diagnostic run started at the true
+//! poses sees the other jaw at its true pose; note that a motion prior pulls it to the truth.
+//! Set `JAWKIT_TRACK_DEBUG=1` for per-frame lines (mask pixels, true motion, errors, flags).
 //!
 //! Prints per mode: ms per frame (thread CPU time, both jaws, all cameras, one core), mean area
 //! error, the relative pose error `relative_mm` (max mandible-vertex distance between the true
@@ -47,6 +58,7 @@ struct Args {
 
 fn parse_args() -> Result<Args> {
     let mut it = std::env::args().skip(1);
+    let d = Params::default();
     let mut a = Args {
         dir: it
             .next()
@@ -55,14 +67,14 @@ fn parse_args() -> Result<Args> {
         paper_frames: 6,
         polish: 0,
         rounds: 2,
-        prior: 0.0,
-        safeguard: true,
-        min_px: 0,
-        over: 1.0,
+        prior: d.fast.prior_weight,
+        safeguard: d.fast.paper_safeguard,
+        min_px: d.lost.min_mask_px,
+        over: d.fast.over_coverage_weight,
         lips: true,
-        ring_scales: vec![1.0],
-        attract: 0.0,
-        max_jump: 4.0,
+        ring_scales: d.lost.ring_scales.clone(),
+        attract: d.fast.attraction_weight,
+        max_jump: d.lost.max_jump_mm,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
