@@ -490,13 +490,31 @@ fn accumulate_view(
         };
         attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
     }
+    let px = |i: u32| {
+        let [x, y] = pm.vertices[i as usize];
+        DVec2::new(f64::from(x), f64::from(y))
+    };
+    let areas = jaw
+        .mesh
+        .triangles
+        .iter()
+        .map(|tri| {
+            let [a, b, c] = tri.map(px);
+            0.5 * (b - a).perp_dot(c - a)
+        })
+        .collect();
     let at = ViewAt {
         v,
         jaw,
         pose,
         centre,
         pm: &pm,
-        lip: jaw.lip_side.map(|l| pose.transform_vector(l)),
+        areas,
+        lip: jaw.lip_side.and_then(|l| {
+            let l = pose.transform_vector(l);
+            let (a, b) = (cam.project(centre)?, cam.project(centre + l)?);
+            Some((b - a).normalize_or_zero())
+        }),
     };
     at.contour_terms(&coverage(&pm, roi), sigma, over, normal);
     at.boi_terms(lambda, normal);
@@ -509,8 +527,11 @@ struct ViewAt<'a, 'v> {
     pose: &'a Pose,
     centre: DVec3,
     pm: &'a ProjectedMesh,
-    /// The lip side in world axes.
-    lip: Option<DVec3>,
+    /// Per mesh triangle, its signed image area (NaN if not projected).
+    areas: Vec<f64>,
+    /// The image direction of the lip side at the model's centre (unit; the direction varies
+    /// little over the teeth).
+    lip: Option<DVec2>,
 }
 
 impl ViewAt<'_, '_> {
@@ -525,22 +546,14 @@ impl ViewAt<'_, '_> {
 
     /// The signed image area of mesh triangle `t` (NaN if not projected).
     fn area(&self, t: u32) -> f64 {
-        let [a, b, c] = self.tri(t).map(|i| self.px(i));
-        0.5 * (b - a).perp_dot(c - a)
+        self.areas[t as usize]
     }
 
-    /// Whether a model pixel outside the mask at `x` (world) whose distance grows along
-    /// `grad` lies on the lip's side of the mask: then the lip explains it.
-    fn lip_side(&self, x: DVec3, grad: DVec2) -> bool {
-        let cam = &self.v.camera.camera;
+    /// Whether a model pixel outside the mask whose distance grows along `grad` lies on the
+    /// lip's side of the mask: then the lip explains it.
+    fn lip_side(&self, grad: DVec2) -> bool {
         self.lip
-            .is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
-                (Some(a), Some(b)) => {
-                    let u = (b - a).normalize_or_zero();
-                    grad.normalize_or_zero().dot(u) > -LIP_COS
-                }
-                _ => false,
-            })
+            .is_some_and(|u| grad.normalize_or_zero().dot(u) > -LIP_COS)
     }
 
     /// Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
@@ -597,7 +610,7 @@ impl ViewAt<'_, '_> {
                     continue;
                 };
                 let x = self.pose.transform_point(p0 + (p1 - p0) * f);
-                if s > 0.0 && (self.hidden(q, x) || self.lip_side(x, grad)) {
+                if s > 0.0 && (self.hidden(q, x) || self.lip_side(grad)) {
                     continue; // over-coverage behind the other jaw or the lip: explained
                 }
                 // Inside the mask: the mask extends beyond the model, always an error.
@@ -639,7 +652,7 @@ impl ViewAt<'_, '_> {
                 let x = self
                     .pose
                     .transform_point(pa + (pb - pa) * u + (pc - pa) * w2);
-                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(x, grad) {
+                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(grad) {
                     let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
                     normal.add(cam, x, self.centre, grad, s, w);
                 }

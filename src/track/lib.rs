@@ -12,7 +12,11 @@
 //!   mask and of the rendered silhouette), in a region of interest, from a constant-velocity
 //!   prediction.
 //! - [`Tracker::track_frame`]: one jaw in one frame, with the lost-tracking checks and
-//!   re-initialisation; [`Tracker::track_sequence`] runs frames in order.
+//!   re-initialisation; [`Tracker::track_sequence`] runs one jaw's frames in order;
+//!   [`Tracker::track_pair`] runs both jaws jointly (each frame: upper, lower, again, each
+//!   hidden by the other at its latest pose), flags jaws without mask pixels
+//!   [`Flag::Hidden`] and interpolates them between tracked frames. Build the models with
+//!   [`JawModel::pair`] so that the fast mode knows on which side the lips are.
 //!
 //! The crate reads no files: meshes, cameras, masks and clicks come in memory.
 

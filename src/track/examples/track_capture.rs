@@ -470,7 +470,7 @@ fn main() -> Result<()> {
     if m > 0 {
         let (fast_m, fast_ms) = run(&scene, &fast, m, args.rounds)?;
         let paper = tracker(&scene, Mode::Paper, &args);
-        let (res, ms) = run(&scene, &paper, m, args.rounds)?;
+        let (res, ms) = run(&scene, &paper, m, args.rounds.min(1))?;
         report(&scene, "paper", &res, ms, &occluded[..m]);
         report(
             &scene,
