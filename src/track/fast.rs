@@ -88,6 +88,9 @@ pub struct FastParams {
     /// [`ATTRACT_MIN_PX`] from the silhouette (0: none): each pulls the nearest covered pixel's
     /// model point towards it, so that a model far from its mask (fast motion) is drawn in.
     pub attraction_weight: f64,
+    /// Also start from the previous pose (not only from the constant-velocity prediction)
+    /// and keep the lower paper energy: for jerky motion, where the prediction overshoots.
+    pub also_from_previous: bool,
 }
 
 impl Default for FastParams {
@@ -108,6 +111,7 @@ impl Default for FastParams {
             prior_weight: 2.0,
             paper_safeguard: false,
             attraction_weight: 1.0,
+            also_from_previous: false,
         }
     }
 }

@@ -229,6 +229,16 @@ impl Tracker {
         };
         let mut best = run(&first)?;
         let mut iterations = best.iterations;
+        if self.params.mode == Mode::Fast
+            && self.params.fast.also_from_previous
+            && first != start.previous
+        {
+            let o = run(&start.previous)?;
+            iterations += o.iterations;
+            if o.energy.energy < best.energy.energy {
+                best = o;
+            }
+        }
         let mut flag = Flag::Ok;
         if self.is_lost(jaw, &best, start) {
             flag = Flag::Lost;

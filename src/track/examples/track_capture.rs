@@ -6,7 +6,7 @@
 //! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
 //!     [--paper-frames M] [--polish EVALS] [--rounds R] [--prior W] [--safeguard BOOL]
 //!     [--min-px N] [--over W] [--lips BOOL] [--ring-scales A,B] [--attract W]
-//!     [--max-jump MM]
+//!     [--max-jump MM] [--both-starts BOOL]
 //! ```
 //!
 //! `--rounds R` (default 2) tracks both jaws jointly (`Tracker::track_pair`), the other jaw
@@ -14,7 +14,7 @@
 //! earlier scheme). The other options set the `Params` fields of the same names
 //! (`fast.prior_weight`, `fast.paper_safeguard`, `lost.min_mask_px`,
 //! `fast.over_coverage_weight`, lip sides from `occlusal_axis`, `lost.ring_scales`,
-//! `fast.attraction_weight`, `lost.max_jump_mm`). The diagnostic run started at the true
+//! `fast.attraction_weight`, `lost.max_jump_mm`, `fast.also_from_previous`). The diagnostic run started at the true
 //! poses sees the other jaw at its true pose; note that a motion prior pulls it to the truth.
 //! Set `JAWKIT_TRACK_DEBUG=1` for per-frame lines (mask pixels, true motion, errors, flags).
 //!
@@ -54,6 +54,7 @@ struct Args {
     ring_scales: Vec<f64>,
     attract: f64,
     max_jump: f64,
+    both_starts: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -75,6 +76,7 @@ fn parse_args() -> Result<Args> {
         ring_scales: d.lost.ring_scales.clone(),
         attract: d.fast.attraction_weight,
         max_jump: d.lost.max_jump_mm,
+        both_starts: d.fast.also_from_previous,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -90,6 +92,7 @@ fn parse_args() -> Result<Args> {
             "--lips" => a.lips = value.parse()?,
             "--attract" => a.attract = value.parse()?,
             "--max-jump" => a.max_jump = value.parse()?,
+            "--both-starts" => a.both_starts = value.parse()?,
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -212,6 +215,7 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.lost.ring_scales = a.ring_scales.clone();
     params.fast.attraction_weight = a.attract;
     params.lost.max_jump_mm = a.max_jump;
+    params.fast.also_from_previous = a.both_starts;
     Tracker::new(
         scene.cameras.clone(),
         params,
