@@ -38,7 +38,7 @@ use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
 use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
-use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::edt::FeatureTransform;
@@ -482,17 +482,13 @@ fn accumulate_view(
     normal: &mut Normal,
 ) {
     let cam = &v.camera.camera;
-    let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
+    let pm = project_mesh(&jaw.mesh, pose, cam);
     let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
         return;
     };
+    let cover = Coverage::new(&pm, roi);
     if attract > 0.0 {
-        let silhouette = Silhouette {
-            pm: &pm,
-            depth: &depth,
-            roi,
-        };
-        attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
+        attract_uncovered(v, jaw, pose, centre, (&pm, &cover), attract, normal);
     }
     let px = |i: u32| {
         let [x, y] = pm.vertices[i as usize];
@@ -520,7 +516,7 @@ fn accumulate_view(
             Some((b - a).normalize_or_zero())
         }),
     };
-    at.contour_terms(&coverage(&pm, roi), sigma, over, normal);
+    at.contour_terms(&|p| cover.covers(p), sigma, over, normal);
     at.boi_terms(lambda, normal);
 }
 
@@ -668,33 +664,26 @@ impl ViewAt<'_, '_> {
 /// Uncovered mask pixels nearer than this (px) to the silhouette are left to the contour term.
 pub const ATTRACT_MIN_PX: f64 = 1.5;
 
-/// A jaw's projection with its vertex depths, and the region it is rasterised in.
-struct Silhouette<'p> {
-    pm: &'p ProjectedMesh,
-    depth: &'p [f32],
-    roi: Rect,
-}
-
 /// Adds, for every mask pixel `p` of the region that the model does not cover and that lies
 /// at least [`ATTRACT_MIN_PX`] from it, the residual `|q − p| − ½` along `(q − p)/|q − p|`
-/// of the model point seen at the nearest covered pixel `q` (the centre of the front-most
-/// triangle there), weighted `w / |q − p|` so that the cost grows like the uncovered area
-/// times its distance.
+/// of a model point seen at the nearest covered pixel `q` (the centre of a triangle that
+/// covers it: a coarse term, which needs no depth order), weighted `w / |q − p|` so that the
+/// cost grows like the uncovered area times its distance.
 fn attract_uncovered(
     v: &PreparedView<'_>,
     jaw: &JawModel,
     pose: &Pose,
     centre: DVec3,
-    s: &Silhouette<'_>,
+    (pm, cover): (&ProjectedMesh, &Coverage),
     w: f64,
     normal: &mut Normal,
 ) {
-    let ids = rasterise_ids(s.pm, s.depth, s.roi);
-    let at = |x: u32, y: u32| ids.get(i64::from(x), i64::from(y));
-    let nearest = FeatureTransform::new(s.roi, |x, y| at(x, y).is_some());
+    let roi = cover.roi;
+    let at = |x: u32, y: u32| cover.id(x, y);
+    let nearest = FeatureTransform::new(roi, |x, y| at(x, y).is_some());
     let cam = &v.camera.camera;
-    for y in s.roi.y0..s.roi.y1 {
-        for x in s.roi.x0..s.roi.x1 {
+    for y in roi.y0..roi.y1 {
+        for x in roi.x0..roi.x1 {
             if !v.mask.get(i64::from(x), i64::from(y)) || at(x, y).is_some() {
                 continue;
             }
@@ -706,7 +695,7 @@ fn attract_uncovered(
             let Some(t) = at(qx, qy).filter(|_| dist >= ATTRACT_MIN_PX) else {
                 continue;
             };
-            let tri = s.pm.triangles[t as usize];
+            let tri = pm.triangles[t as usize];
             let m = tri.map(|i| jaw.mesh.positions[i as usize]);
             let point = pose.transform_point((m[0] + m[1] + m[2]) / 3.0);
             normal.add(cam, point, centre, d / dist, dist - 0.5, w / dist);
@@ -734,23 +723,40 @@ fn subdivision_centroids(k: usize) -> impl Iterator<Item = (f64, f64)> {
     })
 }
 
-/// The model's coverage (union of its triangles) over `roi`, as a lookup of image points.
-fn coverage(pm: &ProjectedMesh, roi: Rect) -> impl Fn(DVec2) -> bool {
-    let w = roi.width() as usize;
-    let mut bits = vec![false; w * roi.height() as usize];
-    for t in 0..pm.triangles.len() {
-        triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
-            let base = (row - roi.y0) as usize * w;
-            bits[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(true);
-        });
+/// The model's coverage (union of its triangles) over a region: per pixel the last triangle
+/// drawn there, or none.
+struct Coverage {
+    roi: Rect,
+    ids: Vec<u32>,
+}
+
+impl Coverage {
+    fn new(pm: &ProjectedMesh, roi: Rect) -> Coverage {
+        let w = roi.width() as usize;
+        let mut ids = vec![u32::MAX; w * roi.height() as usize];
+        for t in 0..pm.triangles.len() {
+            triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
+                let base = (row - roi.y0) as usize * w;
+                ids[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
+            });
+        }
+        Coverage { roi, ids }
     }
-    move |p: DVec2| {
+
+    /// The triangle (index into the projected mesh) drawn at pixel (x, y), if any.
+    fn id(&self, x: u32, y: u32) -> Option<u32> {
+        let r = &self.roi;
+        if x < r.x0 || y < r.y0 || x >= r.x1 || y >= r.y1 {
+            return None;
+        }
+        let id = self.ids[(y - r.y0) as usize * r.width() as usize + (x - r.x0) as usize];
+        (id != u32::MAX).then_some(id)
+    }
+
+    /// Whether the pixel nearest to image point `p` is covered.
+    fn covers(&self, p: DVec2) -> bool {
         let (x, y) = (p.x.round(), p.y.round());
-        x >= f64::from(roi.x0)
-            && y >= f64::from(roi.y0)
-            && x < f64::from(roi.x1)
-            && y < f64::from(roi.y1)
-            && bits[(y as u32 - roi.y0) as usize * w + (x as u32 - roi.x0) as usize]
+        x >= 0.0 && y >= 0.0 && x < f64::from(u32::MAX) && self.id(x as u32, y as u32).is_some()
     }
 }
 
