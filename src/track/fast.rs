@@ -38,7 +38,7 @@ use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
 use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
-use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
+use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::edt::FeatureTransform;
@@ -88,6 +88,9 @@ pub struct FastParams {
     /// [`ATTRACT_MIN_PX`] from the silhouette (0: none): each pulls the nearest covered pixel's
     /// model point towards it, so that a model far from its mask (fast motion) is drawn in.
     pub attraction_weight: f64,
+    /// Also start from the previous pose (not only from the constant-velocity prediction)
+    /// and keep the lower paper energy: for jerky motion, where the prediction overshoots.
+    pub also_from_previous: bool,
 }
 
 impl Default for FastParams {
@@ -105,9 +108,10 @@ impl Default for FastParams {
             over_coverage_weight: 1.0,
             polish_evaluations: 0,
             polish_step: (0.05, 0.05),
-            prior_weight: 0.0,
-            paper_safeguard: true,
-            attraction_weight: 0.0,
+            prior_weight: 2.0,
+            paper_safeguard: false,
+            attraction_weight: 1.0,
+            also_from_previous: false,
         }
     }
 }
@@ -206,6 +210,7 @@ pub fn prepare<'a>(
                     x1: 0,
                     y1: 0,
                 });
+            let sdt = SignedDistance::new(mask, region);
             let boi_sdt = match occluder {
                 Some(o) => {
                     let data = mask
@@ -223,17 +228,16 @@ pub fn prepare<'a>(
                         region,
                     )
                 }
-                None => SignedDistance::new(mask, region),
+                None => sdt.clone(),
             };
-            let occluder_depth = other.map(|o| {
-                let full = Rect::full(mask.width, mask.height);
-                DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, full)
-            });
+            // Only where the signed distances reach does hiding matter.
+            let occluder_depth =
+                other.map(|o| DepthBuffer::new(&o.model.mesh, &o.pose, &camera.camera, region));
             PreparedView {
                 camera,
                 mask,
                 mask_box,
-                sdt: SignedDistance::new(mask, region),
+                sdt,
                 boi_sdt,
                 occluder_depth,
             }
@@ -243,6 +247,7 @@ pub fn prepare<'a>(
 
 /// The signed distance of a mask's boundary at pixel centres (negative inside, the boundary
 /// half way between an inside and an outside centre), bilinear in between.
+#[derive(Clone)]
 pub struct SignedDistance {
     rect: Rect,
     values: Vec<f32>,
@@ -477,27 +482,41 @@ fn accumulate_view(
     normal: &mut Normal,
 ) {
     let cam = &v.camera.camera;
-    let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
+    let pm = project_mesh(&jaw.mesh, pose, cam);
     let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
         return;
     };
+    let cover = Coverage::new(&pm, roi);
     if attract > 0.0 {
-        let silhouette = Silhouette {
-            pm: &pm,
-            depth: &depth,
-            roi,
-        };
-        attract_uncovered(v, jaw, pose, centre, &silhouette, attract, normal);
+        attract_uncovered(v, jaw, pose, centre, (&pm, &cover), attract, normal);
     }
+    let px = |i: u32| {
+        let [x, y] = pm.vertices[i as usize];
+        DVec2::new(f64::from(x), f64::from(y))
+    };
+    let areas = jaw
+        .mesh
+        .triangles
+        .iter()
+        .map(|tri| {
+            let [a, b, c] = tri.map(px);
+            0.5 * (b - a).perp_dot(c - a)
+        })
+        .collect();
     let at = ViewAt {
         v,
         jaw,
         pose,
         centre,
         pm: &pm,
-        lip: jaw.lip_side.map(|l| pose.transform_vector(l)),
+        areas,
+        lip: jaw.lip_side.and_then(|l| {
+            let l = pose.transform_vector(l);
+            let (a, b) = (cam.project(centre)?, cam.project(centre + l)?);
+            Some((b - a).normalize_or_zero())
+        }),
     };
-    at.contour_terms(&coverage(&pm, roi), sigma, over, normal);
+    at.contour_terms(&|p| cover.covers(p), sigma, over, normal);
     at.boi_terms(lambda, normal);
 }
 
@@ -508,8 +527,11 @@ struct ViewAt<'a, 'v> {
     pose: &'a Pose,
     centre: DVec3,
     pm: &'a ProjectedMesh,
-    /// The lip side in world axes.
-    lip: Option<DVec3>,
+    /// Per mesh triangle, its signed image area (NaN if not projected).
+    areas: Vec<f64>,
+    /// The image direction of the lip side at the model's centre (unit; the direction varies
+    /// little over the teeth).
+    lip: Option<DVec2>,
 }
 
 impl ViewAt<'_, '_> {
@@ -524,22 +546,14 @@ impl ViewAt<'_, '_> {
 
     /// The signed image area of mesh triangle `t` (NaN if not projected).
     fn area(&self, t: u32) -> f64 {
-        let [a, b, c] = self.tri(t).map(|i| self.px(i));
-        0.5 * (b - a).perp_dot(c - a)
+        self.areas[t as usize]
     }
 
-    /// Whether a model pixel outside the mask at `x` (world) whose distance grows along
-    /// `grad` lies on the lip's side of the mask: then the lip explains it.
-    fn lip_side(&self, x: DVec3, grad: DVec2) -> bool {
-        let cam = &self.v.camera.camera;
+    /// Whether a model pixel outside the mask whose distance grows along `grad` lies on the
+    /// lip's side of the mask: then the lip explains it.
+    fn lip_side(&self, grad: DVec2) -> bool {
         self.lip
-            .is_some_and(|l| match (cam.project(x), cam.project(x + l)) {
-                (Some(a), Some(b)) => {
-                    let u = (b - a).normalize_or_zero();
-                    grad.normalize_or_zero().dot(u) > -LIP_COS
-                }
-                _ => false,
-            })
+            .is_some_and(|u| grad.normalize_or_zero().dot(u) > -LIP_COS)
     }
 
     /// Whether the model point `x` (world) seen at image point `q` lies behind the other jaw.
@@ -596,7 +610,7 @@ impl ViewAt<'_, '_> {
                     continue;
                 };
                 let x = self.pose.transform_point(p0 + (p1 - p0) * f);
-                if s > 0.0 && (self.hidden(q, x) || self.lip_side(x, grad)) {
+                if s > 0.0 && (self.hidden(q, x) || self.lip_side(grad)) {
                     continue; // over-coverage behind the other jaw or the lip: explained
                 }
                 // Inside the mask: the mask extends beyond the model, always an error.
@@ -638,7 +652,7 @@ impl ViewAt<'_, '_> {
                 let x = self
                     .pose
                     .transform_point(pa + (pb - pa) * u + (pc - pa) * w2);
-                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(x, grad) {
+                if s > 0.0 && !self.hidden(q, x) && !self.lip_side(grad) {
                     let w = lambda * area_px / (k * k) as f64 / s.max(0.5);
                     normal.add(cam, x, self.centre, grad, s, w);
                 }
@@ -650,33 +664,26 @@ impl ViewAt<'_, '_> {
 /// Uncovered mask pixels nearer than this (px) to the silhouette are left to the contour term.
 pub const ATTRACT_MIN_PX: f64 = 1.5;
 
-/// A jaw's projection with its vertex depths, and the region it is rasterised in.
-struct Silhouette<'p> {
-    pm: &'p ProjectedMesh,
-    depth: &'p [f32],
-    roi: Rect,
-}
-
 /// Adds, for every mask pixel `p` of the region that the model does not cover and that lies
 /// at least [`ATTRACT_MIN_PX`] from it, the residual `|q − p| − ½` along `(q − p)/|q − p|`
-/// of the model point seen at the nearest covered pixel `q` (the centre of the front-most
-/// triangle there), weighted `w / |q − p|` so that the cost grows like the uncovered area
-/// times its distance.
+/// of a model point seen at the nearest covered pixel `q` (the centre of a triangle that
+/// covers it: a coarse term, which needs no depth order), weighted `w / |q − p|` so that the
+/// cost grows like the uncovered area times its distance.
 fn attract_uncovered(
     v: &PreparedView<'_>,
     jaw: &JawModel,
     pose: &Pose,
     centre: DVec3,
-    s: &Silhouette<'_>,
+    (pm, cover): (&ProjectedMesh, &Coverage),
     w: f64,
     normal: &mut Normal,
 ) {
-    let ids = rasterise_ids(s.pm, s.depth, s.roi);
-    let at = |x: u32, y: u32| ids.get(i64::from(x), i64::from(y));
-    let nearest = FeatureTransform::new(s.roi, |x, y| at(x, y).is_some());
+    let roi = cover.roi;
+    let at = |x: u32, y: u32| cover.id(x, y);
+    let nearest = FeatureTransform::new(roi, |x, y| at(x, y).is_some());
     let cam = &v.camera.camera;
-    for y in s.roi.y0..s.roi.y1 {
-        for x in s.roi.x0..s.roi.x1 {
+    for y in roi.y0..roi.y1 {
+        for x in roi.x0..roi.x1 {
             if !v.mask.get(i64::from(x), i64::from(y)) || at(x, y).is_some() {
                 continue;
             }
@@ -688,7 +695,7 @@ fn attract_uncovered(
             let Some(t) = at(qx, qy).filter(|_| dist >= ATTRACT_MIN_PX) else {
                 continue;
             };
-            let tri = s.pm.triangles[t as usize];
+            let tri = pm.triangles[t as usize];
             let m = tri.map(|i| jaw.mesh.positions[i as usize]);
             let point = pose.transform_point((m[0] + m[1] + m[2]) / 3.0);
             normal.add(cam, point, centre, d / dist, dist - 0.5, w / dist);
@@ -716,23 +723,40 @@ fn subdivision_centroids(k: usize) -> impl Iterator<Item = (f64, f64)> {
     })
 }
 
-/// The model's coverage (union of its triangles) over `roi`, as a lookup of image points.
-fn coverage(pm: &ProjectedMesh, roi: Rect) -> impl Fn(DVec2) -> bool {
-    let w = roi.width() as usize;
-    let mut bits = vec![false; w * roi.height() as usize];
-    for t in 0..pm.triangles.len() {
-        triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
-            let base = (row - roi.y0) as usize * w;
-            bits[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(true);
-        });
+/// The model's coverage (union of its triangles) over a region: per pixel the last triangle
+/// drawn there, or none.
+struct Coverage {
+    roi: Rect,
+    ids: Vec<u32>,
+}
+
+impl Coverage {
+    fn new(pm: &ProjectedMesh, roi: Rect) -> Coverage {
+        let w = roi.width() as usize;
+        let mut ids = vec![u32::MAX; w * roi.height() as usize];
+        for t in 0..pm.triangles.len() {
+            triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
+                let base = (row - roi.y0) as usize * w;
+                ids[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
+            });
+        }
+        Coverage { roi, ids }
     }
-    move |p: DVec2| {
+
+    /// The triangle (index into the projected mesh) drawn at pixel (x, y), if any.
+    fn id(&self, x: u32, y: u32) -> Option<u32> {
+        let r = &self.roi;
+        if x < r.x0 || y < r.y0 || x >= r.x1 || y >= r.y1 {
+            return None;
+        }
+        let id = self.ids[(y - r.y0) as usize * r.width() as usize + (x - r.x0) as usize];
+        (id != u32::MAX).then_some(id)
+    }
+
+    /// Whether the pixel nearest to image point `p` is covered.
+    fn covers(&self, p: DVec2) -> bool {
         let (x, y) = (p.x.round(), p.y.round());
-        x >= f64::from(roi.x0)
-            && y >= f64::from(roi.y0)
-            && x < f64::from(roi.x1)
-            && y < f64::from(roi.y1)
-            && bits[(y as u32 - roi.y0) as usize * w + (x as u32 - roi.x0) as usize]
+        x >= 0.0 && y >= 0.0 && x < f64::from(u32::MAX) && self.id(x as u32, y as u32).is_some()
     }
 }
 

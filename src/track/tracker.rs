@@ -127,7 +127,7 @@ impl Default for LostParams {
             max_jump_mm: 4.0,
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
-            min_mask_px: 0,
+            min_mask_px: 50,
             ring_scales: vec![1.0],
         }
     }
@@ -229,6 +229,16 @@ impl Tracker {
         };
         let mut best = run(&first)?;
         let mut iterations = best.iterations;
+        if self.params.mode == Mode::Fast
+            && self.params.fast.also_from_previous
+            && first != start.previous
+        {
+            let o = run(&start.previous)?;
+            iterations += o.iterations;
+            if o.energy.energy < best.energy.energy {
+                best = o;
+            }
+        }
         let mut flag = Flag::Ok;
         if self.is_lost(jaw, &best, start) {
             flag = Flag::Lost;
