@@ -3,7 +3,7 @@
 //! Reads: `se3`, `meshes` (the mandible: ν is chosen by the held-out error in mm); optionally `truth` (synthetic actors), whose `generator.yaml` names the opening
 //! passage, on which a separate NLPCA-1 is trained for the Fig. 5 comparison with PCA-1.
 //! Writes: `models` (one row per trained network: set `all` or `opening`, k, seed, ν, kept, the
-//! training report and the weights as JSON `NlpcaParams`) and `nu_selection` (the held-out
+//! training report and the weights as JSON `jawkit_learn::NlpcaWeights`) and `nu_selection` (the held-out
 //! error of each ν candidate). Work: `jawkit_model::training` on `jawkit_learn::Nlpca`
 //! ([6, 2+2k, k, 2+2k, 6], tanh hidden layers, E_H with the 0.01 tail term, weights in
 //! [−0.1, 0.1], rotations weighed by the `rotation_lever` in mm per radian, then the data scaled

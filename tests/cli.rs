@@ -127,7 +127,17 @@ fn killed_run_resumes_without_redoing_finished_items() {
         std::fs::read_dir(store.join("items"))
             .map(|d| {
                 d.flatten()
-                    .map(|s| std::fs::read_dir(s.path()).map(|x| x.count()).unwrap_or(0))
+                    .map(|s| {
+                        // A kill during a write leaves its temporary `.name.tmp-…` file: that
+                        // item was not recorded.
+                        std::fs::read_dir(s.path())
+                            .map(|x| {
+                                x.flatten()
+                                    .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                                    .count()
+                            })
+                            .unwrap_or(0)
+                    })
                     .sum()
             })
             .unwrap_or(0)

@@ -33,7 +33,7 @@
 //! # Training
 //!
 //! Initial weights are uniform in [−0.1, 0.1] from `ChaCha8Rng::seed_from_u64(seed)`, drawn in the
-//! order of [`NlpcaParams::weights`]. The default optimiser is L-BFGS with 60 correction pairs
+//! order of [`NlpcaWeights::weights`]. The default optimiser is L-BFGS with 60 correction pairs
 //! and early termination on a relative-improvement tolerance
 //! ([`NlpcaConfig::DEFAULT_OPTIMISER`]); Scholz's Polak–Ribière conjugate gradient with a
 //! golden-section line search and plain L-BFGS are offered too ([`Optimiser`]). On the bench
@@ -91,7 +91,7 @@ pub struct TrainReport {
 
 /// The serialisable state of a trained model, for writing the weights to a table.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct NlpcaParams {
+pub struct NlpcaWeights {
     /// `[d, h, k, h, d]`.
     pub layer_sizes: Vec<usize>,
     /// All parameters, layer by layer: W1 (h × d, row-major: `W1[i][j]` maps input j to hidden
@@ -328,9 +328,9 @@ impl Nlpca {
     }
 
     /// The serialisable state (layer sizes, flat weights, mean, scale).
-    pub fn to_params(&self) -> NlpcaParams {
+    pub fn to_params(&self) -> NlpcaWeights {
         let Layout { d, h, k } = self.lay;
-        NlpcaParams {
+        NlpcaWeights {
             layer_sizes: vec![d, h, k, h, d],
             weights: self.weights.clone(),
             mean: self.mean.clone(),
@@ -339,7 +339,7 @@ impl Nlpca {
     }
 
     /// Rebuilds a model from [`Nlpca::to_params`]' output, checking every length.
-    pub fn from_params(params: &NlpcaParams) -> Result<Nlpca, LearnError> {
+    pub fn from_params(params: &NlpcaWeights) -> Result<Nlpca, LearnError> {
         let s = &params.layer_sizes;
         if s.len() != 5 || s[0] != s[4] || s[1] != s[3] || s.contains(&0) {
             return Err(LearnError::InvalidSetting {
@@ -355,21 +355,21 @@ impl Nlpca {
         };
         if params.weights.len() != lay.len() {
             return Err(LearnError::WrongLength {
-                what: format!("NlpcaParams weights for layers {s:?}"),
+                what: format!("NlpcaWeights weights for layers {s:?}"),
                 expected: lay.len(),
                 found: params.weights.len(),
             });
         }
         if params.mean.len() != lay.d {
             return Err(LearnError::WrongLength {
-                what: "NlpcaParams mean".into(),
+                what: "NlpcaWeights mean".into(),
                 expected: lay.d,
                 found: params.mean.len(),
             });
         }
         if params.scale.len() != lay.d {
             return Err(LearnError::WrongLength {
-                what: "NlpcaParams scale".into(),
+                what: "NlpcaWeights scale".into(),
                 expected: lay.d,
                 found: params.scale.len(),
             });
@@ -382,7 +382,7 @@ impl Nlpca {
                 .any(|v| !v.is_finite())
         {
             return Err(LearnError::Degenerate(
-                "NlpcaParams: scale must be positive and every weight and mean finite".into(),
+                "NlpcaWeights: scale must be positive and every weight and mean finite".into(),
             ));
         }
         Ok(Nlpca {

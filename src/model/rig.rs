@@ -59,7 +59,7 @@
 use anyhow::{Result, anyhow, bail};
 use glam::DVec3;
 use jawkit_geometry::se3;
-use jawkit_learn::{Nlpca, NlpcaConfig, NlpcaParams};
+use jawkit_learn::{Nlpca, NlpcaConfig, NlpcaWeights};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -138,11 +138,11 @@ pub struct Rig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RigParams {
     /// [`Rig::general`].
-    pub general: NlpcaParams,
+    pub general: NlpcaWeights,
     /// [`Rig::lateral`].
-    pub lateral: NlpcaParams,
+    pub lateral: NlpcaWeights,
     /// [`Rig::protrusive`].
-    pub protrusive: NlpcaParams,
+    pub protrusive: NlpcaWeights,
     /// [`Rig::lateral_group`].
     pub lateral_group: Vec<usize>,
     /// [`Rig::protrusive_group`].
@@ -376,7 +376,7 @@ impl Rig {
 
     /// Rebuilds a rig from [`Rig::to_params`].
     pub fn from_params(p: &RigParams) -> Result<Rig> {
-        let m = |q: &NlpcaParams, what: &str| {
+        let m = |q: &NlpcaWeights, what: &str| {
             Nlpca::from_params(q).map_err(|e| anyhow!("rig part `{what}`: {e}"))
         };
         Ok(Rig {
@@ -405,7 +405,7 @@ pub struct RefinedParams {
     /// The base rig.
     pub base: RigParams,
     /// The residual network.
-    pub residual: NlpcaParams,
+    pub residual: NlpcaWeights,
 }
 
 /// Settings of the refinement.
@@ -452,7 +452,7 @@ impl RefinedRig {
             weights.push(rng.random::<f64>() * 2.0 - 1.0);
         }
         weights.extend(std::iter::repeat_n(0.0, d * h + d));
-        let params = NlpcaParams {
+        let params = NlpcaWeights {
             layer_sizes: vec![d, h, k, h, d],
             weights,
             mean: vec![0.0; d],

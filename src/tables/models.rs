@@ -2,7 +2,7 @@
 //!
 //! `models`: one row per trained network: set (`all`, or `opening` for the opening passage's
 //! NLPCA-1), k, seed, ν, kept, objective, hierarchical error, iterations, the rotation lever
-//! (mm per radian) and the weights as JSON `jawkit_learn::NlpcaParams`.
+//! (mm per radian) and the weights as JSON `jawkit_learn::NlpcaWeights`.
 //! `nu_selection`: ν, held-out and training mean error (mm), chosen.
 
 use anyhow::{Result, anyhow};
@@ -80,7 +80,7 @@ pub fn read(t: &Batch) -> Result<Vec<ModelRow>> {
     let lever = col_f64(t, "lever_mm")?;
     (0..k.len())
         .map(|i| {
-            let p: jawkit_learn::NlpcaParams = serde_json::from_str(&params[i])
+            let p: jawkit_learn::NlpcaWeights = serde_json::from_str(&params[i])
                 .map_err(|e| anyhow!("models row {i}: weights JSON: {e}"))?;
             Ok(ModelRow {
                 set: set[i].clone(),

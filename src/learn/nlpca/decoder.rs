@@ -8,7 +8,7 @@ use crate::optim::{self, Objective, OptimReport};
 use crate::{LearnError, check_rows};
 
 impl Nlpca {
-    /// The decoder's parameters (W3, b3, W4, b4 in the layout of [`super::NlpcaParams::weights`]).
+    /// The decoder's parameters (W3, b3, W4, b4 in the layout of [`super::NlpcaWeights::weights`]).
     pub fn decoder_params(&self) -> &[f64] {
         &self.weights[self.lay.w3()..]
     }
