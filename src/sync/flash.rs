@@ -153,8 +153,8 @@ pub fn analyse_series(series: &[f64], params: &FlashParams) -> FlashAnalysis {
     let scale = series.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let noise = noise_sigma(series).max(1e-9 * scale).max(1e-12);
     let mut all: Vec<f64> = series.to_vec();
-    let mut lit = median(&mut all);
-    let mut dark = series.iter().copied().fold(f64::INFINITY, f64::min);
+    let lit = median(&mut all);
+    let dark = series.iter().copied().fold(f64::INFINITY, f64::min);
     let mut analysis = FlashAnalysis {
         flashes: vec![],
         rejected: vec![],
@@ -166,161 +166,266 @@ pub fn analyse_series(series: &[f64], params: &FlashParams) -> FlashAnalysis {
     if n < 4 || !(lit - dark).is_finite() {
         return analysis;
     }
-    let deep_enough = |lit: f64, dark: f64| {
-        lit - dark >= params.min_contrast_sigma * noise
-            && lit - dark >= params.min_relative_drop * lit.abs()
+    let mut detector = Detector {
+        series,
+        params,
+        noise,
+        threshold: 0.5 * (lit + dark),
+        lit,
+        global_dark: dark,
     };
-    if !deep_enough(lit, dark) {
+    if !detector.deep_enough(lit, dark) {
         return analysis;
     }
-    // Two-level split: medians of the two sides of the mid level, iterated.
-    let mut threshold = 0.5 * (lit + dark);
-    for _ in 0..20 {
-        let mut hi: Vec<f64> = series.iter().copied().filter(|&v| v > threshold).collect();
-        let mut lo: Vec<f64> = series.iter().copied().filter(|&v| v <= threshold).collect();
-        if hi.is_empty() || lo.is_empty() {
-            break;
-        }
-        let (h, l) = (median(&mut hi), median(&mut lo));
-        let t = 0.5 * (h + l);
-        (lit, dark) = (h, l);
-        if t == threshold {
-            break;
-        }
-        threshold = t;
-    }
-    analysis.lit = lit;
+    let dark = detector.split_levels(dark);
+    analysis.lit = detector.lit;
     analysis.dark = dark;
-    if !deep_enough(lit, dark) {
+    if !detector.deep_enough(detector.lit, dark) {
         return analysis;
     }
-    let is_dark = |j: usize| series[j] <= threshold;
-    // Runs of dark frames.
-    let mut runs = Vec::new();
-    let mut j = 0;
-    while j < n {
-        if is_dark(j) {
-            let a = j;
-            while j + 1 < n && is_dark(j + 1) {
-                j += 1;
-            }
-            runs.push((a, j));
+    let runs = detector.dark_runs();
+    detector.global_dark = detector.inside_dark_level(&runs).unwrap_or(dark);
+    for &(a, b) in &runs {
+        match detector.judge_run(a, b) {
+            Ok(flash) => analysis.flashes.push(flash),
+            Err(reason) => analysis.rejected.push(Rejected {
+                first: a,
+                last: b,
+                reason,
+            }),
         }
-        j += 1;
     }
-    // Camera-wide dark level from the insides of the runs (frames not next to an edge).
-    let mut inside: Vec<f64> = runs
-        .iter()
-        .filter(|(a, b)| b > a)
-        .flat_map(|&(a, b)| (a + 1)..b)
-        .map(|j| series[j])
-        .collect();
-    let global_dark = if inside.is_empty() {
+    analysis
+}
+
+/// The state of one series' analysis once its noise and levels are known.
+struct Detector<'a> {
+    series: &'a [f64],
+    params: &'a FlashParams,
+    /// Robust frame-to-frame noise standard deviation.
+    noise: f64,
+    /// Intensity at or below which a frame counts as dark.
+    threshold: f64,
+    /// Lit level of the two-level split.
+    lit: f64,
+    /// Camera-wide dark level, used for flashes too short to have an inside.
+    global_dark: f64,
+}
+
+impl Detector<'_> {
+    /// Whether a lit/dark pair is far enough apart, in noise and relative to the lit level.
+    fn deep_enough(&self, lit: f64, dark: f64) -> bool {
+        lit - dark >= self.params.min_contrast_sigma * self.noise
+            && lit - dark >= self.params.min_relative_drop * lit.abs()
+    }
+
+    fn is_dark(&self, j: usize) -> bool {
+        self.series[j] <= self.threshold
+    }
+
+    /// Two-level split: medians of the two sides of the mid level, iterated. Sets `lit` and
+    /// `threshold`, and returns the dark level.
+    fn split_levels(&mut self, mut dark: f64) -> f64 {
+        for _ in 0..20 {
+            let threshold = self.threshold;
+            let mut hi: Vec<f64> = self
+                .series
+                .iter()
+                .copied()
+                .filter(|&v| v > threshold)
+                .collect();
+            let mut lo: Vec<f64> = self
+                .series
+                .iter()
+                .copied()
+                .filter(|&v| v <= threshold)
+                .collect();
+            if hi.is_empty() || lo.is_empty() {
+                break;
+            }
+            let (h, l) = (median(&mut hi), median(&mut lo));
+            let t = 0.5 * (h + l);
+            (self.lit, dark) = (h, l);
+            if t == threshold {
+                break;
+            }
+            self.threshold = t;
+        }
         dark
-    } else {
-        median(&mut inside)
-    };
-    let k = params.level_window;
-    let lit_level = |range: std::ops::Range<isize>| -> Option<f64> {
+    }
+
+    /// Runs `(first, last)` of consecutive dark frames.
+    fn dark_runs(&self) -> Vec<(usize, usize)> {
+        let n = self.series.len();
+        let mut runs = Vec::new();
+        let mut j = 0;
+        while j < n {
+            if self.is_dark(j) {
+                let a = j;
+                while j + 1 < n && self.is_dark(j + 1) {
+                    j += 1;
+                }
+                runs.push((a, j));
+            }
+            j += 1;
+        }
+        runs
+    }
+
+    /// Camera-wide dark level from the insides of the runs (frames not next to an edge);
+    /// `None` when no run has an inside.
+    fn inside_dark_level(&self, runs: &[(usize, usize)]) -> Option<f64> {
+        let mut inside: Vec<f64> = runs
+            .iter()
+            .filter(|(a, b)| b > a)
+            .flat_map(|&(a, b)| (a + 1)..b)
+            .map(|j| self.series[j])
+            .collect();
+        (!inside.is_empty()).then(|| median(&mut inside))
+    }
+
+    /// Median of the lit frames of `range` (clipped to the series), if any.
+    fn lit_level(&self, range: std::ops::Range<isize>) -> Option<f64> {
+        let n = self.series.len();
         let mut v: Vec<f64> = range
-            .filter(|&j| j >= 0 && (j as usize) < n && !is_dark(j as usize))
-            .map(|j| series[j as usize])
+            .filter(|&j| j >= 0 && (j as usize) < n && !self.is_dark(j as usize))
+            .map(|j| self.series[j as usize])
             .collect();
         (!v.is_empty()).then(|| median(&mut v))
-    };
-    for &(a, b) in &runs {
-        let reject = |reason: String| Rejected {
-            first: a,
-            last: b,
-            reason,
-        };
+    }
+
+    /// Accepts the dark run `a..=b` as a flash with its edge times, or says why not.
+    fn judge_run(&self, a: usize, b: usize) -> Result<Flash, String> {
+        let n = self.series.len();
         if a == 0 || b == n - 1 {
             let which = if a == 0 { "start" } else { "end" };
-            analysis
-                .rejected
-                .push(reject(format!("cut off by the {which} of the recording")));
-            continue;
+            return Err(format!("cut off by the {which} of the recording"));
         }
         if a == b {
-            analysis.rejected.push(reject(
+            return Err(
                 "a single dark frame: lights off under two frames, the edges cannot be separated"
                     .into(),
-            ));
-            continue;
+            );
         }
+        let (lit_before, lit_after, d) = self.flash_levels(a, b);
+        if !self.deep_enough(lit_before, d) || !self.deep_enough(lit_after, d) {
+            let noise = self.noise;
+            return Err(format!(
+                "too shallow (lit {lit_before:.2} / {lit_after:.2}, dark {d:.2}, noise {noise:.3})"
+            ));
+        }
+        let edges = Edges {
+            series: self.series,
+            lit_before,
+            lit_after,
+            dark: d,
+        };
+        let tol = self
+            .params
+            .sharpness_tolerance
+            .max(4.0 * self.noise / (lit_before - d).min(lit_after - d));
+        let slow = edges.slow_frames(a, b, tol);
+        if !slow.is_empty() {
+            return Err(format!(
+                "the intensity changes gradually, not a switched light ({})",
+                slow.join("; ")
+            ));
+        }
+        Ok(edges.flash(a, b))
+    }
+
+    /// Lit levels before the drop and after the rise, and the dark level, of the run `a..=b`
+    /// (`0 < a < b < n - 1`).
+    fn flash_levels(&self, a: usize, b: usize) -> (f64, f64, f64) {
+        let k = self.params.level_window as isize;
         let (ai, bi) = (a as isize, b as isize);
-        let lit_before = lit_level(ai - 2 - k as isize..ai - 2)
-            .or_else(|| lit_level(ai - 2..ai - 1))
-            .unwrap_or(lit);
-        let lit_after = lit_level(bi + 3..bi + 3 + k as isize)
-            .or_else(|| lit_level(bi + 2..bi + 3))
-            .unwrap_or(lit);
+        let lit_before = self
+            .lit_level(ai - 2 - k..ai - 2)
+            .or_else(|| self.lit_level(ai - 2..ai - 1))
+            .unwrap_or(self.lit);
+        let lit_after = self
+            .lit_level(bi + 3..bi + 3 + k)
+            .or_else(|| self.lit_level(bi + 2..bi + 3))
+            .unwrap_or(self.lit);
         let d = if b - a >= 2 {
-            let mut v: Vec<f64> = ((a + 1)..b).map(|j| series[j]).collect();
+            let mut v: Vec<f64> = ((a + 1)..b).map(|j| self.series[j]).collect();
             median(&mut v)
         } else {
-            global_dark
+            self.global_dark
         };
-        if !deep_enough(lit_before, d) || !deep_enough(lit_after, d) {
-            analysis.rejected.push(reject(format!(
-                "too shallow (lit {lit_before:.2} / {lit_after:.2}, dark {d:.2}, noise {noise:.3})"
-            )));
-            continue;
-        }
-        let f_drop = |j: usize| (series[j] - d) / (lit_before - d);
-        let f_rise = |j: usize| (series[j] - d) / (lit_after - d);
-        let tol = params
-            .sharpness_tolerance
-            .max(4.0 * noise / (lit_before - d).min(lit_after - d));
-        // Sharpness: the frame before the drop window is lit, after the rise window is lit,
-        // and the frames just inside the flash (outside the windows) are dark.
+        (lit_before, lit_after, d)
+    }
+}
+
+/// The levels beside one flash, which turn intensities into lit fractions.
+struct Edges<'a> {
+    series: &'a [f64],
+    lit_before: f64,
+    lit_after: f64,
+    dark: f64,
+}
+
+impl Edges<'_> {
+    /// Lit fraction of frame `j` against the level before the drop.
+    fn f_drop(&self, j: usize) -> f64 {
+        (self.series[j] - self.dark) / (self.lit_before - self.dark)
+    }
+
+    /// Lit fraction of frame `j` against the level after the rise.
+    fn f_rise(&self, j: usize) -> f64 {
+        (self.series[j] - self.dark) / (self.lit_after - self.dark)
+    }
+
+    /// Sharpness: the frame before the drop window is lit, after the rise window is lit, and
+    /// the frames just inside the flash (outside the windows) are dark. Returns a description
+    /// of each frame off its level by more than `tol`.
+    fn slow_frames(&self, a: usize, b: usize, tol: f64) -> Vec<String> {
+        let n = self.series.len();
         let mut slow = Vec::new();
-        if a >= 2 && (f_drop(a - 2) - 1.0).abs() > tol {
+        if a >= 2 && (self.f_drop(a - 2) - 1.0).abs() > tol {
             slow.push(format!(
                 "frame {} is at lit fraction {:.2} before the drop",
                 a - 2,
-                f_drop(a - 2)
+                self.f_drop(a - 2)
             ));
         }
-        if b + 2 < n && (f_rise(b + 2) - 1.0).abs() > tol {
+        if b + 2 < n && (self.f_rise(b + 2) - 1.0).abs() > tol {
             slow.push(format!(
                 "frame {} is at lit fraction {:.2} after the rise",
                 b + 2,
-                f_rise(b + 2)
+                self.f_rise(b + 2)
             ));
         }
-        if a + 1 < b && f_drop(a + 1).abs() > tol {
+        if a + 1 < b && self.f_drop(a + 1).abs() > tol {
             slow.push(format!(
                 "frame {} is at lit fraction {:.2} after the drop",
                 a + 1,
-                f_drop(a + 1)
+                self.f_drop(a + 1)
             ));
         }
-        if b > a + 2 && f_rise(b - 1).abs() > tol {
+        if b > a + 2 && self.f_rise(b - 1).abs() > tol {
             slow.push(format!(
                 "frame {} is at lit fraction {:.2} before the rise",
                 b - 1,
-                f_rise(b - 1)
+                self.f_rise(b - 1)
             ));
         }
-        if !slow.is_empty() {
-            analysis.rejected.push(reject(format!(
-                "the intensity changes gradually, not a switched light ({})",
-                slow.join("; ")
-            )));
-            continue;
-        }
-        let drop =
-            ((a - 1) as f64 + f_drop(a - 1) + f_drop(a)).clamp((a - 1) as f64, (a + 1) as f64);
-        let rise = ((b + 2) as f64 - f_rise(b) - f_rise(b + 1)).clamp(b as f64, (b + 2) as f64);
-        analysis.flashes.push(Flash {
+        slow
+    }
+
+    /// The flash of the run `a..=b` with its edge times from partial exposure.
+    fn flash(&self, a: usize, b: usize) -> Flash {
+        let drop = ((a - 1) as f64 + self.f_drop(a - 1) + self.f_drop(a))
+            .clamp((a - 1) as f64, (a + 1) as f64);
+        let rise =
+            ((b + 2) as f64 - self.f_rise(b) - self.f_rise(b + 1)).clamp(b as f64, (b + 2) as f64);
+        Flash {
             drop,
             rise,
-            lit: lit_before,
-            dark: d,
-        });
+            lit: self.lit_before,
+            dark: self.dark,
+        }
     }
-    analysis
 }
 
 #[cfg(test)]

@@ -7,17 +7,31 @@
 
 use std::time::Instant;
 
-use jawkit_actor::{PassageKind, generate, preset};
+use glam::DVec3;
+use jawkit_actor::{ActorTruth, Landmarks, PassageKind, generate, preset};
 use jawkit_geometry::se3;
 use jawkit_learn::{Nlpca, NlpcaConfig, Pca};
 use jawkit_model::anatomy::{GapStats, SampledEminence, condyle_positions, mode_gaps};
 use jawkit_model::metric::{Nearest, Stats, pose_errors};
 use jawkit_model::rig::{RefineConfig, RefinedRig, Rig};
-use jawkit_model::training::Plan;
+use jawkit_model::training::{Outcome, Plan, Trained};
 use jawkit_model::{Bounds, Xi, bounds};
 
 fn v(x: Vec<f64>) -> Xi {
     x.try_into().unwrap()
+}
+
+/// What every measurement needs: the truth, its log-map poses and the trained models.
+struct Setup<'a> {
+    truth: &'a ActorTruth,
+    /// The mandible's points (the error metric).
+    pts: &'a [DVec3],
+    /// The true relative poses in the log map.
+    xs: &'a [Xi],
+    /// NLPCA iterations per training.
+    iterations: usize,
+    /// The plan's per-column weights (from its lever arm), if any.
+    cw: Option<Vec<f64>>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -32,6 +46,26 @@ fn main() -> anyhow::Result<()> {
         t.elapsed().as_secs_f64(),
         rayon::current_num_threads()
     );
+    let xs = time_log_map(&truth);
+    let pts = &truth.mandible.positions;
+    let plan = plan_from_env(pts, iterations)?;
+    let setup = Setup {
+        truth: &truth,
+        pts,
+        xs: &xs,
+        iterations,
+        cw: plan.lever_mm.map(jawkit_model::metric::se3_weights),
+    };
+    let out = run_plan(&plan, &setup)?;
+    print_reconstructions(&setup, &out, plan.lever_mm.unwrap_or(1.0))?;
+    let rig = build_rigs(&setup, &out)?;
+    print_refinements(&setup, &rig)?;
+    measure_opening(&setup, out.nu)?;
+    measure_synthesis(&setup, &rig)
+}
+
+/// Times the log map of the true relative poses and returns them in the log map.
+fn time_log_map(truth: &ActorTruth) -> Vec<Xi> {
     let rel = truth.relative_poses();
     let reps = 200;
     let t = Instant::now();
@@ -44,9 +78,12 @@ fn main() -> anyhow::Result<()> {
         rel.len(),
         t.elapsed().as_secs_f64() * 1e3 / reps as f64
     );
+    xs
+}
 
-    let pts = &truth.mandible.positions;
-    let lm = truth.landmarks;
+/// The training plan, with the lever arm from `LEVER` (a number, or `none`) and the ν
+/// candidates from `NUS` (comma-separated) where set.
+fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
     let mut plan = Plan {
         max_k: 6,
         select_k: 5,
@@ -63,13 +100,18 @@ fn main() -> anyhow::Result<()> {
         },
     };
     println!("lever arm {:?} mm", plan.lever_mm);
-    let cw = plan.lever_mm.map(jawkit_model::metric::se3_weights);
     if let Ok(nus) = std::env::var("NUS") {
         plan.nu_candidates = nus.split(',').map(|x| x.parse().unwrap()).collect();
     }
+    Ok(plan)
+}
+
+/// Runs the plan (all NLPCA trainings and the choice of ν) and prints its timing and scores.
+fn run_plan(plan: &Plan, s: &Setup) -> anyhow::Result<Outcome> {
     let t = Instant::now();
+    let pts = s.pts;
     let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(pts, a, b);
-    let out = plan.run(&xs, &score)?;
+    let out = plan.run(s.xs, &score)?;
     println!(
         "NLPCA plan ({} trainings + {} for nu): {:.2} s; nu = {}",
         out.models.len(),
@@ -83,14 +125,20 @@ fn main() -> anyhow::Result<()> {
             s.nu, s.heldout, s.train
         );
     }
-    let lw = plan.lever_mm.unwrap_or(1.0);
+    Ok(out)
+}
+
+/// Prints the reconstruction errors of PCA, lever-weighted PCA (weight `lw` on the
+/// rotation) and the kept NLPCA model for k = 1..6.
+fn print_reconstructions(s: &Setup, out: &Outcome, lw: f64) -> anyhow::Result<()> {
+    let (pts, xs) = (s.pts, s.xs);
     let wx: Vec<Xi> = xs
         .iter()
         .map(|x| [x[0] * lw, x[1] * lw, x[2] * lw, x[3], x[4], x[5]])
         .collect();
     let wpca = Pca::fit(&wx)?;
     println!("weighted singular values {:?}", wpca.singular_values);
-    let pca = Pca::fit(&xs)?;
+    let pca = Pca::fit(xs)?;
     println!("singular values {:?}", pca.singular_values);
     println!("std             {:?}", pca.standard_deviations());
     for k in 1..=6 {
@@ -101,8 +149,8 @@ fn main() -> anyhow::Result<()> {
         let m = &out.kept(k).unwrap().model;
         let rn: Vec<Xi> = xs.iter().map(|x| v(m.reconstruct(x).unwrap())).collect();
         let (a, b) = (
-            Stats::of(&pose_errors(pts, &xs, &rp)),
-            Stats::of(&pose_errors(pts, &xs, &rn)),
+            Stats::of(&pose_errors(pts, xs, &rp)),
+            Stats::of(&pose_errors(pts, xs, &rn)),
         );
         let rw: Vec<Xi> = wx
             .iter()
@@ -111,77 +159,94 @@ fn main() -> anyhow::Result<()> {
                 [y[0] / lw, y[1] / lw, y[2] / lw, y[3], y[4], y[5]]
             })
             .collect();
-        let c = Stats::of(&pose_errors(pts, &xs, &rw));
+        let c = Stats::of(&pose_errors(pts, xs, &rw));
         println!(
             "k={k}: PCA {:.3}/{:.3}  wPCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm",
             a.mean, a.max, c.mean, c.max, b.mean, b.max
         );
     }
+    Ok(())
+}
+
+/// Builds the Eq. 5 rig of every k = 5 model, prints its errors, and returns the kept one.
+fn build_rigs(s: &Setup, out: &Outcome) -> anyhow::Result<Rig> {
+    let (pts, xs) = (s.pts, s.xs);
     let t = Instant::now();
     let mut kept_rig = None;
     for tr in out.models.iter().filter(|t| t.k == 5) {
         let part = NlpcaConfig {
-            iterations,
+            iterations: s.iterations,
             seed: tr.seed,
             weight_decay: out.nu,
-            column_weights: cw.clone(),
+            column_weights: s.cw.clone(),
             ..NlpcaConfig::new(1)
         };
-        let rig = Rig::build(&tr.model, &xs, &part, lm.incisal)?;
+        let rig = Rig::build(&tr.model, xs, &part, s.truth.landmarks.incisal)?;
         let rec: Vec<Xi> = xs.iter().map(|x| rig.decode(rig.encode(x))).collect();
-        let s = Stats::of(&pose_errors(pts, &xs, &rec));
+        let st = Stats::of(&pose_errors(pts, xs, &rec));
         if std::env::var("DIAG").is_ok() {
-            // Additivity alone: the exact parts of the general model, no 1-D reductions.
-            let o = rig.offset();
-            let add: Vec<Xi> = xs
-                .iter()
-                .map(|x| {
-                    let c = rig.general.encode(x).unwrap();
-                    let p1 = v(rig.general.decode(&[c[0], 0.0, 0.0, 0.0, 0.0]).unwrap());
-                    jawkit_model::rig::compose(
-                        &p1,
-                        &rig.lateral_data(x),
-                        &rig.protrusive_data(x),
-                        &o,
-                    )
-                })
-                .collect();
-            let a = Stats::of(&pose_errors(pts, &xs, &add));
-            // The 1-D reductions alone: each part against its own data.
-            let lat: Vec<Xi> = xs.iter().map(|x| rig.lateral_data(x)).collect();
-            let latr: Vec<Xi> = lat
-                .iter()
-                .map(|x| v(rig.lateral.reconstruct(x).unwrap()))
-                .collect();
-            let pro: Vec<Xi> = xs.iter().map(|x| rig.protrusive_data(x)).collect();
-            let pror: Vec<Xi> = pro
-                .iter()
-                .map(|x| v(rig.protrusive.reconstruct(x).unwrap()))
-                .collect();
-            let l = Stats::of(&pose_errors(pts, &lat, &latr));
-            let p = Stats::of(&pose_errors(pts, &pro, &pror));
-            println!(
-                "    additive parts {:.3}/{:.3}; lateral 1-D {:.3}/{:.3}; protrusive 1-D {:.3}/{:.3} mm",
-                a.mean, a.max, l.mean, l.max, p.mean, p.max
-            );
+            print_rig_parts(s, &rig);
         }
-        println!(
-            "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, groups {:?} {:?}",
-            tr.seed,
-            tr.kept,
-            s.mean,
-            s.max,
-            tr.model.report.objective,
-            rig.lateral_group,
-            rig.protrusive_group
-        );
+        print_rig(tr, &rig, &st);
         if tr.kept {
             kept_rig = Some(rig);
         }
     }
     println!("rigs in {:.2} s", t.elapsed().as_secs_f64());
-    let rig = kept_rig.unwrap();
-    let variants: Vec<(usize, f64, usize)> = std::env::var("REFINE")
+    Ok(kept_rig.unwrap())
+}
+
+/// Prints one rig's Eq. 5 error, its model's objective and its part groups.
+fn print_rig(tr: &Trained, rig: &Rig, s: &Stats) {
+    println!(
+        "seed {} (kept {}): Eq. 5 {:.3}/{:.3} mm, objective {:.5}, groups {:?} {:?}",
+        tr.seed,
+        tr.kept,
+        s.mean,
+        s.max,
+        tr.model.report.objective,
+        rig.lateral_group,
+        rig.protrusive_group
+    );
+}
+
+/// Diagnosis (`DIAG`): the error of the rig's additivity alone and of each 1-D reduction alone.
+fn print_rig_parts(s: &Setup, rig: &Rig) {
+    let (pts, xs) = (s.pts, s.xs);
+    // Additivity alone: the exact parts of the general model, no 1-D reductions.
+    let o = rig.offset();
+    let add: Vec<Xi> = xs
+        .iter()
+        .map(|x| {
+            let c = rig.general.encode(x).unwrap();
+            let p1 = v(rig.general.decode(&[c[0], 0.0, 0.0, 0.0, 0.0]).unwrap());
+            jawkit_model::rig::compose(&p1, &rig.lateral_data(x), &rig.protrusive_data(x), &o)
+        })
+        .collect();
+    let a = Stats::of(&pose_errors(pts, xs, &add));
+    // The 1-D reductions alone: each part against its own data.
+    let lat: Vec<Xi> = xs.iter().map(|x| rig.lateral_data(x)).collect();
+    let latr: Vec<Xi> = lat
+        .iter()
+        .map(|x| v(rig.lateral.reconstruct(x).unwrap()))
+        .collect();
+    let pro: Vec<Xi> = xs.iter().map(|x| rig.protrusive_data(x)).collect();
+    let pror: Vec<Xi> = pro
+        .iter()
+        .map(|x| v(rig.protrusive.reconstruct(x).unwrap()))
+        .collect();
+    let l = Stats::of(&pose_errors(pts, &lat, &latr));
+    let p = Stats::of(&pose_errors(pts, &pro, &pror));
+    println!(
+        "    additive parts {:.3}/{:.3}; lateral 1-D {:.3}/{:.3}; protrusive 1-D {:.3}/{:.3} mm",
+        a.mean, a.max, l.mean, l.max, p.mean, p.max
+    );
+}
+
+/// The refinement variants `(hidden, ν, iterations)` from `REFINE` (`h,nu,it;…`) or the
+/// default two.
+fn refine_variants() -> Vec<(usize, f64, usize)> {
+    std::env::var("REFINE")
         .unwrap_or_else(|_| "16,1e-5,2000;24,1e-6,2000".into())
         .split(';')
         .map(|v| {
@@ -192,12 +257,17 @@ fn main() -> anyhow::Result<()> {
                 f[2].parse().unwrap(),
             )
         })
-        .collect();
-    for (hidden, nu, iterations) in variants {
+        .collect()
+}
+
+/// Fits and prints each refinement variant of the kept rig.
+fn print_refinements(s: &Setup, rig: &Rig) -> anyhow::Result<()> {
+    let (pts, xs) = (s.pts, s.xs);
+    for (hidden, nu, iterations) in refine_variants() {
         let t = Instant::now();
         let refined = RefinedRig::fit(
-            &rig,
-            &xs,
+            rig,
+            xs,
             &RefineConfig {
                 hidden,
                 weight_decay: nu,
@@ -209,7 +279,7 @@ fn main() -> anyhow::Result<()> {
             .iter()
             .map(|x| refined.decode(refined.encode(x)))
             .collect();
-        let s = Stats::of(&pose_errors(pts, &xs, &rec));
+        let s = Stats::of(&pose_errors(pts, xs, &rec));
         println!(
             "refined h={hidden} nu={nu}: {:.3}/{:.3} mm ({:.2} s)",
             s.mean,
@@ -217,21 +287,26 @@ fn main() -> anyhow::Result<()> {
             t.elapsed().as_secs_f64()
         );
     }
+    Ok(())
+}
 
-    // Opening.
-    let open: Vec<Xi> = truth
+/// The opening passage: 1-D PCA and NLPCA (weight decay `nu`) errors and condyle gaps.
+fn measure_opening(s: &Setup, nu: f64) -> anyhow::Result<()> {
+    let pts = s.pts;
+    let open: Vec<Xi> = s
+        .truth
         .passages
         .iter()
         .filter(|p| p.kind == PassageKind::Opening)
-        .flat_map(|p| (p.first..=p.last).map(|i| xs[i]))
+        .flat_map(|p| (p.first..=p.last).map(|i| s.xs[i]))
         .collect();
     let p1 = Pca::fit(&open)?;
     let cfgs: Vec<NlpcaConfig> = (1..=5)
-        .map(|s| NlpcaConfig {
-            iterations,
-            seed: s,
-            weight_decay: out.nu,
-            column_weights: cw.clone(),
+        .map(|seed| NlpcaConfig {
+            iterations: s.iterations,
+            seed,
+            weight_decay: nu,
+            column_weights: s.cw.clone(),
             ..NlpcaConfig::new(1)
         })
         .collect();
@@ -257,78 +332,45 @@ fn main() -> anyhow::Result<()> {
         b.mean,
         b.max
     );
+    print_condyle_gaps(s, &[("PCA-1", &rp), ("NLPCA-1", &rn)]);
+    Ok(())
+}
+
+/// Condyle gaps of each named reconstruction: against the eminence sampled from the true
+/// poses, and against the actor's own `Eminence::clearance`.
+fn print_condyle_gaps(s: &Setup, recs: &[(&str, &Vec<Xi>)]) {
+    let lm = s.truth.landmarks;
     let c = [lm.condyle_left, lm.condyle_right];
-    let em = SampledEminence::from_truth(&xs, &c);
-    for (name, rec) in [("PCA-1", &rp), ("NLPCA-1", &rn)] {
+    let em = SampledEminence::from_truth(s.xs, &c);
+    for &(name, rec) in recs {
         let g: Vec<f64> = mode_gaps(rec, &c, &em).into_iter().flatten().collect();
-        let s = GapStats::of(&g);
+        let s_ = GapStats::of(&g);
         let exact: Vec<f64> = rec
             .iter()
             .flat_map(|x| {
                 let [l, r] = condyle_positions(x, &c);
                 [
-                    truth.joint.left.clearance(l),
-                    truth.joint.right.clearance(r),
+                    s.truth.joint.left.clearance(l),
+                    s.truth.joint.right.clearance(r),
                 ]
             })
             .collect();
         let e = GapStats::of(&exact);
         println!(
             "{name} condyle gap (sampled): mean|g| {:.3} max|g| {:.3} above {:.3} below {:.3}; (eminence clearance): mean|g| {:.3} max|g| {:.3}",
-            s.mean_abs, s.max_abs, s.max_above, s.max_below, e.mean_abs, e.max_abs
+            s_.mean_abs, s_.max_abs, s_.max_above, s_.max_below, e.mean_abs, e.max_abs
         );
     }
+}
 
-    // Bounds and synthesis.
+/// Bounds of the kept rig's codes, and synthesis with and without them.
+fn measure_synthesis(s: &Setup, rig: &Rig) -> anyhow::Result<()> {
+    let (pts, xs) = (s.pts, s.xs);
     let d: Vec<[f64; 3]> = xs.iter().map(|x| rig.encode(x)).collect();
-    for j in 0..3 {
-        let (lo, hi) = d
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(x[j]), b.max(x[j]))
-            });
-        println!("d{} in {lo:.3} .. {hi:.3}; units {:?}", j + 1, rig.units[j]);
-    }
+    print_code_ranges(&d, rig);
     if std::env::var("DIAG").is_ok() {
-        let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
-        for j in 0..5 {
-            let ps: Vec<_> = xs
-                .iter()
-                .map(|x| {
-                    let c = rig.general.encode(x).unwrap();
-                    let mut z = [0.0; 5];
-                    z[j] = c[j];
-                    inc(&v(rig.general.decode(&z).unwrap()))
-                })
-                .collect();
-            let sd = |f: &dyn Fn(&glam::DVec3) -> f64| {
-                let m = ps.iter().map(f).sum::<f64>() / ps.len() as f64;
-                (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt()
-            };
-            println!(
-                "component {}: incisal std x {:.2} y {:.2} z {:.2} mm",
-                j + 1,
-                sd(&|p| p.x),
-                sd(&|p| p.y),
-                sd(&|p| p.z)
-            );
-        }
-        let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
-        let mut rows: Vec<(f64, f64, f64, f64, f64)> = xs
-            .iter()
-            .map(|x| {
-                let c = rig.codes(x);
-                let [_, p2, p3] = rig.parts(rig.encode(x));
-                (c[1], inc(&p2).x, c[2], -inc(&p3).y, inc(x).x)
-            })
-            .collect();
-        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for r in rows.iter().step_by(40) {
-            println!(
-                "lat code {:8.3} part x {:7.2} | pro code {:8.3} part fwd {:7.2} | pose x {:7.2}",
-                r.0, r.1, r.2, r.3, r.4
-            );
-        }
+        print_component_spread(rig, xs, &s.truth.landmarks);
+        print_code_parts(rig, xs, &s.truth.landmarks);
     }
     let b = Bounds::new(&d, 0.23)?;
     println!(
@@ -338,7 +380,7 @@ fn main() -> anyhow::Result<()> {
         b.area(jawkit_model::bounds::Shape::Protrusive)
     );
     let (with, without) = bounds::draw(&b, &d, 1000, 1)?;
-    let nn = Nearest::new(pts, &xs);
+    let nn = Nearest::new(pts, xs);
     let t = Instant::now();
     for (name, set) in [("with", &with), ("without", &without)] {
         let poses: Vec<Xi> = set.iter().map(|d| rig.decode(*d)).collect();
@@ -351,4 +393,64 @@ fn main() -> anyhow::Result<()> {
         t.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The range of each rig code `d` over the data, with its units.
+fn print_code_ranges(d: &[[f64; 3]], rig: &Rig) {
+    for j in 0..3 {
+        let (lo, hi) = d
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x[j]), b.max(x[j]))
+            });
+        println!("d{} in {lo:.3} .. {hi:.3}; units {:?}", j + 1, rig.units[j]);
+    }
+}
+
+/// Diagnosis (`DIAG`): the incisal point's spread along each general-model component alone.
+fn print_component_spread(rig: &Rig, xs: &[Xi], lm: &Landmarks) {
+    let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
+    for j in 0..5 {
+        let ps: Vec<_> = xs
+            .iter()
+            .map(|x| {
+                let c = rig.general.encode(x).unwrap();
+                let mut z = [0.0; 5];
+                z[j] = c[j];
+                inc(&v(rig.general.decode(&z).unwrap()))
+            })
+            .collect();
+        let sd = |f: &dyn Fn(&glam::DVec3) -> f64| {
+            let m = ps.iter().map(f).sum::<f64>() / ps.len() as f64;
+            (ps.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / ps.len() as f64).sqrt()
+        };
+        println!(
+            "component {}: incisal std x {:.2} y {:.2} z {:.2} mm",
+            j + 1,
+            sd(&|p| p.x),
+            sd(&|p| p.y),
+            sd(&|p| p.z)
+        );
+    }
+}
+
+/// Diagnosis (`DIAG`): lateral and protrusive codes against their parts' incisal motion,
+/// every 40th frame in lateral-code order.
+fn print_code_parts(rig: &Rig, xs: &[Xi], lm: &Landmarks) {
+    let inc = |x: &Xi| se3::exp(*x).transform_point(lm.incisal);
+    let mut rows: Vec<(f64, f64, f64, f64, f64)> = xs
+        .iter()
+        .map(|x| {
+            let c = rig.codes(x);
+            let [_, p2, p3] = rig.parts(rig.encode(x));
+            (c[1], inc(&p2).x, c[2], -inc(&p3).y, inc(x).x)
+        })
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for r in rows.iter().step_by(40) {
+        println!(
+            "lat code {:8.3} part x {:7.2} | pro code {:8.3} part fwd {:7.2} | pose x {:7.2}",
+            r.0, r.1, r.2, r.3, r.4
+        );
+    }
 }
