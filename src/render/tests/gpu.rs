@@ -558,7 +558,9 @@ fn the_cpu_and_wgpu_backends_give_the_same_counts() {
         .iter()
         .map(|(mesh, mask)| View { mesh, mask })
         .collect();
-    let cpu = jawkit_render::cpu::CpuRasteriser::new().count(&views).unwrap();
+    let cpu = jawkit_render::cpu::CpuRasteriser::new()
+        .count(&views)
+        .unwrap();
     let wgpu = gpu().count(&views).unwrap();
     for (i, view) in views.iter().enumerate() {
         let (_, ties) = reference(view);
