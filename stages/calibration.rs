@@ -10,12 +10,12 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Context as _, Result, anyhow, bail};
+use jawkit_capture::tables::truth;
+use jawkit_capture::tables::vs_truth::{CalibrationRow, write_calibration};
 use jawkit_capture::{CameraYaml, CaptureYaml, TruthCameras};
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_geometry::Pose;
 use jawkit_table::{TableBuilder, col_str};
-use jawkit_tables::truth;
-use jawkit_tables::vs_truth::{CalibrationRow, write_calibration};
 use rayon::prelude::*;
 
 /// The stage.

@@ -7,10 +7,10 @@
 //! Work: `jawkit_capture::validate` (every defect at once, each naming its file).
 
 use anyhow::{Context as _, Result, anyhow};
+use jawkit_capture::tables::{meshes, truth};
 use jawkit_capture::{Capture, validate};
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_table::{Batch, TableBuilder};
-use jawkit_tables::{meshes, truth};
 use std::path::Path;
 
 /// The stage.

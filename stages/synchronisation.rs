@@ -10,14 +10,14 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Context as _, Result, anyhow};
+use jawkit_capture::tables::truth;
+use jawkit_capture::tables::vs_truth::{SynchronisationRow, write_synchronisation};
 use jawkit_engine::hash::KeyHasher;
 use jawkit_engine::{
     Context, Field, InputSpec, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage,
     StageSpec,
 };
 use jawkit_table::{TableBuilder, col_f64, col_i64, col_str, read_parquet};
-use jawkit_tables::truth;
-use jawkit_tables::vs_truth::{SynchronisationRow, write_synchronisation};
 use serde::{Deserialize, Serialize};
 
 /// The stage.

@@ -14,6 +14,7 @@ pub mod images;
 pub mod issue;
 pub mod obj;
 pub mod poses;
+pub mod tables;
 pub mod types;
 mod validate;
 

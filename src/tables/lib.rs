@@ -17,13 +17,11 @@
 
 pub mod bounds;
 pub mod evaluation;
-pub mod meshes;
 pub mod models;
 pub mod pca;
 pub mod relative;
 pub mod rig;
 pub mod se3;
-pub mod truth;
-pub mod vs_truth;
 
+pub use jawkit_capture::tables::{meshes, truth, vs_truth};
 pub use jawkit_table::Batch;

@@ -1,6 +1,6 @@
 //! `meshes` (written by `capture` and `import`): name and OBJ bytes of each mesh. The row
 //! named [`METRIC`] is the mesh of the error metric: a capture writes its `mandible.obj` there,
-//! or its `lower.obj` where it has none (`jawkit_capture::MeshFiles::metric`); a pose-only
+//! or its `lower.obj` where it has none (`crate::MeshFiles::metric`); a pose-only
 //! actor's mesh file is that row.
 
 use anyhow::{Result, anyhow};

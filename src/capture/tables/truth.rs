@@ -1,8 +1,8 @@
 //! `truth` (written by `capture`): the texts of a synthetic capture's `truth/*.yaml`, one row,
 //! empty strings for a real capture.
 
+use crate::types::{Generator, Landmarks, PassageKind, from_yaml};
 use anyhow::Result;
-use jawkit_capture::types::{Generator, Landmarks, PassageKind, from_yaml};
 use jawkit_table::{Batch, TableBuilder, col_str};
 
 /// The truth texts (empty where a capture has none).
