@@ -221,3 +221,128 @@ fn no_stage_imports_another_stage() {
         }
     }
 }
+
+/// Rust source without comments and without the contents of string and char literals, so that
+/// only real braces remain; newlines are kept, so line numbers stay. (Raw strings with braces
+/// or quotes are not used in the scanned code.)
+fn without_literals(code: &str) -> String {
+    #[derive(PartialEq)]
+    enum At {
+        Code,
+        Str,
+        LineComment,
+    }
+    let code = ["'{'", "'}'", "'\"'", "'\\\"'"]
+        .iter()
+        .fold(code.to_string(), |c, lit| c.replace(lit, "' '"));
+    let (mut out, mut at, mut escaped) = (String::new(), At::Code, false);
+    let mut chars = code.chars().peekable();
+    while let Some(c) = chars.next() {
+        match at {
+            At::Code if c == '/' && chars.peek() == Some(&'/') => at = At::LineComment,
+            At::Code if c == '"' => at = At::Str,
+            At::Code => out.push(c),
+            At::LineComment if c == '\n' => {
+                at = At::Code;
+                out.push(c);
+            }
+            At::LineComment => {}
+            At::Str if escaped => escaped = false,
+            At::Str if c == '\\' => escaped = true,
+            At::Str if c == '"' => at = At::Code,
+            At::Str if c == '\n' => out.push(c),
+            At::Str => {}
+        }
+    }
+    out
+}
+
+/// Every function body in `code` as `(name, first line, lines)`: from the line of `fn name` to
+/// the line of its closing brace. A declaration without a body (`;` first) is no function, and
+/// neither is a function-pointer type (`fn(u32)`).
+fn function_lengths(code: &str) -> Vec<(String, usize, usize)> {
+    let code = without_literals(code);
+    let mut out = Vec::new();
+    let mut open: Vec<(String, usize, usize)> = Vec::new();
+    let mut pending: Option<(String, usize)> = None;
+    let (mut depth, mut nesting) = (0usize, 0i32);
+    for (n, line) in code.lines().enumerate() {
+        let words: Vec<&str> = line
+            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .filter(|w| !w.is_empty())
+            .collect();
+        // Where on the line a function starts (`fn name`, not `fn(` of a pointer type).
+        let fn_at = words
+            .iter()
+            .position(|w| *w == "fn")
+            .and_then(|i| words.get(i + 1))
+            .and_then(|name| line.find(&format!("fn {name}")).map(|at| (at, *name)));
+        for (at, c) in line.char_indices() {
+            if let Some((fn_pos, name)) = fn_at
+                && at == fn_pos
+            {
+                pending = Some((name.to_string(), n + 1));
+            }
+            match c {
+                '(' | '[' => nesting += 1,
+                ')' | ']' => nesting -= 1,
+                ';' if nesting == 0 => pending = None,
+                '{' => {
+                    depth += 1;
+                    if let Some((name, start)) = pending.take() {
+                        open.push((name, start, depth));
+                    }
+                }
+                '}' => {
+                    if open.last().is_some_and(|o| o.2 == depth) {
+                        let (name, start, _) = open.pop().expect("just checked");
+                        out.push((name, start, n + 1 - start + 1));
+                    }
+                    depth = depth.saturating_sub(1);
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn function_lengths_are_measured_from_fn_to_its_closing_brace() {
+    let code = "fn a(x: [u8; 3]) {\n    let s = \"{\";\n    if x { y }\n}\ntrait T { fn b(&self); }\nfn c() { let f: fn(u8) = g; }\n";
+    let got = function_lengths(code);
+    assert_eq!(
+        got,
+        vec![("a".to_string(), 1, 4), ("c".to_string(), 6, 1)],
+        "{got:?}"
+    );
+}
+
+/// "A 300-line function with comment headings is five functions": no function outside tests
+/// (in `src/`, `stages/` and `build/`) is longer than 120 lines.
+#[test]
+fn no_function_outside_tests_is_longer_than_120_lines() {
+    let (mut long, mut longest) = (Vec::new(), 0);
+    for dir in ["src", "stages", "build"] {
+        for (path, _) in sources(&root().join(dir)) {
+            let text = fs::read_to_string(&path).unwrap();
+            let code = text.split("#[cfg(test)]").next().unwrap_or_default();
+            for (name, start, len) in function_lengths(code) {
+                longest = longest.max(len);
+                if len > 120 {
+                    long.push(format!("{}:{start} {name}: {len} lines", path.display()));
+                }
+            }
+        }
+    }
+    assert!(
+        long.is_empty(),
+        "split these into functions named for their jobs:\n{}",
+        long.join("\n")
+    );
+    assert!(
+        longest > 60,
+        "the scan found no function over 60 lines: is it blind?"
+    );
+    eprintln!("longest function outside tests: {longest} lines");
+}
