@@ -38,7 +38,7 @@ use jawkit_table::{Batch, col_f64, col_i64, col_str, col_u32};
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::tracker::{fill_hidden, start_from};
 use jawkit_track::{
-    Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Start, TrackCamera, Tracker, initial_pose,
+    Flag, InitClick, JawFrame, JawModel, Mode, Start, TrackCamera, Tracker, initial_pose,
 };
 use serde::{Deserialize, Serialize};
 
@@ -496,47 +496,6 @@ fn make_tracker(inp: &Inputs, prm: &TrackingParams) -> Result<Tracker> {
     ))
 }
 
-/// Both jaws of one frame, jointly: `rounds` turns of upper then lower, each hidden by the
-/// other at the other's latest pose. The same per-frame step as `Tracker::track_pair`, from
-/// given starts (so that each frame can be its own item).
-fn track_joint(
-    t: &Tracker,
-    jaws: &[JawModel; 2],
-    masks: &[Vec<Option<&Mask>>; 2],
-    starts: &[Start; 2],
-    rounds: u32,
-) -> Result<[JawFrame; 2]> {
-    let mut current = [starts[0].prediction(), starts[1].prediction()];
-    let mut result: [Option<JawFrame>; 2] = [None, None];
-    for round in 0..rounds.max(1) {
-        for j in 0..2 {
-            let other = OtherJaw {
-                model: &jaws[1 - j],
-                pose: current[1 - j],
-            };
-            let start = match (round, &result[j]) {
-                (0, _) | (_, None) => starts[j],
-                (_, Some(r)) => Start {
-                    previous: r.pose,
-                    before: None,
-                    reference_area_error_pct: starts[j].reference_area_error_pct,
-                },
-            };
-            let mut f = t
-                .track_frame(&jaws[j], &masks[j], &[], Some(&other), &start)
-                .with_context(|| format!("{} jaw", jaws[j].name))?;
-            current[j] = f.pose;
-            if let Some(e) = result[j].take() {
-                f.iterations += e.iterations;
-                f.evaluations += e.evaluations;
-            }
-            result[j] = Some(f);
-        }
-    }
-    let [u, l] = result;
-    Ok([u.context("upper tracked")?, l.context("lower tracked")?])
-}
-
 /// The work of one item: loads the frame's masks, tracks both jaws, returns the two rows.
 fn track_item(
     inp: &Inputs,
@@ -556,7 +515,12 @@ fn track_item(
         }
     }
     let masks = [0, 1].map(|j| owned[j].iter().map(Option::as_ref).collect::<Vec<_>>());
-    let res = track_joint(tracker, &inp.jaws, &masks, starts, rounds)?;
+    let res = tracker.track_pair_frame(
+        [&inp.jaws[0], &inp.jaws[1]],
+        [&masks[0][..], &masks[1][..]],
+        starts,
+        rounds,
+    )?;
     let rows: Vec<PoseRow> = res
         .iter()
         .zip(Jaw::BOTH)

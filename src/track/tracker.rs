@@ -338,6 +338,44 @@ pub struct Pair<'a, 'm> {
 }
 
 impl Tracker {
+    /// One frame of [`Tracker::track_pair`]: both jaws from the given starts, taking turns
+    /// `rounds` times (at least once), each hidden by the other at the other's latest pose.
+    /// Iterations and evaluations add up over the turns. A stage that caches every frame on its
+    /// own calls this with starts of its choosing.
+    pub fn track_pair_frame(
+        &self,
+        jaws: [&JawModel; 2],
+        masks: [&[Option<&Mask>]; 2],
+        starts: &[Start; 2],
+        rounds: u32,
+    ) -> Result<[JawFrame; 2]> {
+        let mut current = [starts[0].prediction(), starts[1].prediction()];
+        let mut result: [Option<JawFrame>; 2] = [None, None];
+        for round in 0..rounds.max(1) {
+            for j in 0..2 {
+                let other = fast::OtherJaw {
+                    model: jaws[1 - j],
+                    pose: current[1 - j],
+                };
+                let start = match (round, &result[j]) {
+                    (0, _) | (_, None) => starts[j],
+                    (_, Some(r)) => Start {
+                        previous: r.pose,
+                        before: None,
+                        reference_area_error_pct: starts[j].reference_area_error_pct,
+                    },
+                };
+                let f = self
+                    .track_frame(jaws[j], masks[j], &[], Some(&other), &start)
+                    .with_context(|| format!("{} jaw", jaws[j].name))?;
+                current[j] = f.pose;
+                result[j] = Some(merge(result[j].take(), f));
+            }
+        }
+        let [u, l] = result;
+        Ok([u.context("upper tracked")?, l.context("lower tracked")?])
+    }
+
     /// Tracks both jaws frame by frame; in each frame the jaws take turns `rounds` times (at
     /// least once), each hidden by the other at the other's latest pose (by depth, fast mode;
     /// paper mode ignores it). The first turn of the upper jaw sees the lower at its
@@ -347,32 +385,12 @@ impl Tracker {
         let mut out: [Vec<JawFrame>; 2] = [Vec::with_capacity(n), Vec::with_capacity(n)];
         for k in 0..n {
             let starts = [0, 1].map(|j| start_from(&out[j], pair.initial[j]));
-            let mut current = [starts[0].prediction(), starts[1].prediction()];
-            let mut result: [Option<JawFrame>; 2] = [None, None];
-            for round in 0..rounds.max(1) {
-                for j in 0..2 {
-                    let other = fast::OtherJaw {
-                        model: pair.jaws[1 - j],
-                        pose: current[1 - j],
-                    };
-                    let start = match (round, &result[j]) {
-                        (0, _) | (_, None) => starts[j],
-                        (_, Some(r)) => Start {
-                            previous: r.pose,
-                            before: None,
-                            reference_area_error_pct: starts[j].reference_area_error_pct,
-                        },
-                    };
-                    let masks = &pair.frames[j][k];
-                    let f = self
-                        .track_frame(pair.jaws[j], masks, &[], Some(&other), &start)
-                        .with_context(|| format!("frame {k}, {} jaw", pair.jaws[j].name))?;
-                    current[j] = f.pose;
-                    result[j] = Some(merge(result[j].take(), f));
-                }
-            }
-            for (j, r) in result.into_iter().enumerate() {
-                out[j].push(r.context("at least one round")?);
+            let masks = [&pair.frames[0][k][..], &pair.frames[1][k][..]];
+            let frame = self
+                .track_pair_frame(pair.jaws, masks, &starts, rounds)
+                .with_context(|| format!("frame {k}"))?;
+            for (j, f) in frame.into_iter().enumerate() {
+                out[j].push(f);
             }
         }
         for (j, frames) in out.iter_mut().enumerate() {
