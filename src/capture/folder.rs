@@ -652,6 +652,17 @@ impl Cameras {
     fn text(&self) -> String {
         format!("[{}]", self.0.join(", "))
     }
+
+    /// The error for a camera folder at `rel` whose camera `capture.yaml` does not list.
+    fn unlisted_folder(&self, rel: &str) -> Issue {
+        Issue::error(
+            rel,
+            format!(
+                "camera folder not listed in capture.yaml cameras {}",
+                self.text()
+            ),
+        )
+    }
 }
 
 /// `video/`: one folder per listed camera with frames numbered from 000000 without gaps.
@@ -740,13 +751,7 @@ fn scan_masks(
                 "unexpected file: masks/ holds one folder per camera",
             ));
         } else if !cameras.listed(&e.name) {
-            issues.push(Issue::error(
-                &rel,
-                format!(
-                    "camera folder not listed in capture.yaml cameras {}",
-                    cameras.text()
-                ),
-            ));
+            issues.push(cameras.unlisted_folder(&rel));
         }
     }
     for cam in &cameras.0 {
@@ -846,13 +851,7 @@ fn scan_calibration(
                 ));
             }
         } else if !cameras.listed(&e.name) {
-            issues.push(Issue::error(
-                &rel,
-                format!(
-                    "camera folder not listed in capture.yaml cameras {}",
-                    cameras.text()
-                ),
-            ));
+            issues.push(cameras.unlisted_folder(&rel));
         }
     }
     for cam in &cameras.0 {
