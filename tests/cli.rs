@@ -4,14 +4,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
-fn jawkit() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jawkit"));
-    c.env_remove("RUST_LOG");
-    c
-}
+#[path = "support/cli.rs"]
+mod support;
+use support::*;
 
 /// A workflow for the `tiny` preset in a fresh folder.
 fn workflow(dir: &Path, frames: usize, until_extra: &str) -> PathBuf {
@@ -66,14 +64,6 @@ fn statuses(summary: &serde_json::Value) -> BTreeMap<String, String> {
             )
         })
         .collect()
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "jawkit failed:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
 }
 
 /// Every node's latest output hashes, from the store's records.
@@ -336,27 +326,8 @@ fn out_of_range_parameters_are_refused_at_load() {
 fn a_written_cameras_yaml_is_a_valid_ready_made_calibration() {
     let dir = tempfile::tempdir().unwrap();
     let cap = dir.path().join("cap");
-    let o = jawkit()
-        .args([
-            "simulate", "--preset", "tiny", "--frames", "8", "--seed", "5", "--quiet",
-        ])
-        .arg("--out")
-        .arg(&cap)
-        .output()
-        .unwrap();
-    ok(&o);
-    let write_wf = |name: &str, store: &str| {
-        let p = dir.path().join(name);
-        std::fs::write(
-            &p,
-            format!(
-                "poses: tracking\nstore: {store}\nactors:\n  cap:\n    capture: {}\n",
-                cap.display()
-            ),
-        )
-        .unwrap();
-        p
-    };
+    simulate_tiny(&cap, &["--frames", "8", "--seed", "5"]);
+    let write_wf = |name: &str, store: &str| capture_workflow(dir.path(), name, store, &cap);
     let show = |wf: &Path, output: &str| {
         let o = jawkit()
             .args(["show", "calibration", "--output", output, "--rows", "10"])

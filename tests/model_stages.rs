@@ -5,16 +5,14 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use glam::{DQuat, DVec3};
 use jawkit_geometry::{Pose, se3};
 
-fn jawkit() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jawkit"));
-    c.env_remove("RUST_LOG");
-    c
-}
+#[path = "support/cli.rs"]
+mod support;
+use support::*;
 
 /// A jaw that hinges about the intercondylar axis while the condyles slide down a curved path,
 /// with a lateral swing whose range shrinks as the mouth opens, and a protrusion.

@@ -3,23 +3,13 @@
 //! frames, whose result is byte for byte what a fresh store computes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use jawkit_tables::tracking::PoseRow;
 
-fn jawkit() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jawkit"));
-    c.env_remove("RUST_LOG");
-    c
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "jawkit failed:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
+#[path = "support/cli.rs"]
+mod support;
+use support::*;
 
 /// Runs the workflow (extra arguments after it); returns the output and the summary JSON.
 fn run(wf: &Path, extra: &[&str], tag: &str) -> (Output, serde_json::Value) {
@@ -144,25 +134,8 @@ fn erase_pixels(p: &Path, n: usize) {
 fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let dir = tempfile::tempdir().unwrap();
     let cap = dir.path().join("cap");
-    let o = jawkit()
-        .args(["simulate", "--preset", "tiny", "--frames", "30", "--quiet"])
-        .arg("--out")
-        .arg(&cap)
-        .output()
-        .unwrap();
-    ok(&o);
-    let write_wf = |name: &str, store: &str| {
-        let p = dir.path().join(name);
-        std::fs::write(
-            &p,
-            format!(
-                "poses: tracking\nstore: {store}\nactors:\n  cap:\n    capture: {}\n",
-                cap.display()
-            ),
-        )
-        .unwrap();
-        p
-    };
+    simulate_tiny(&cap, &["--frames", "30"]);
+    let write_wf = |name: &str, store: &str| capture_workflow(dir.path(), name, store, &cap);
     let wf = write_wf("one.yaml", "s1");
     let (o, s) = run(&wf, &["--until", "tracking"], "first");
     ok(&o);
