@@ -103,19 +103,7 @@ impl Simulation {
     fn truth_cameras(&self) -> Result<Vec<u8>> {
         let mut cameras = BTreeMap::new();
         for sc in &self.cams {
-            let c = &sc.camera;
-            let mut y = cap::CameraYaml {
-                fx: c.fx,
-                fy: c.fy,
-                cx: c.cx,
-                cy: c.cy,
-                distortion: c.dist,
-                r: [[0.0; 3]; 3],
-                t: [0.0; 3],
-                image_size: [c.width, c.height],
-            };
-            y.set_extrinsic(&c.extrinsic);
-            cameras.insert(sc.name.clone(), y);
+            cameras.insert(sc.name.clone(), cap::CameraYaml::from_camera(&sc.camera));
         }
         yaml(&cap::TruthCameras { cameras })
     }
