@@ -13,9 +13,9 @@
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
 //! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
-//! ([`quantise_pose`]: rotation vector to 1e-4 rad, translation to 1e-3 mm; the reference area
-//! error to quarter-octave buckets, [`quantise_reference`]). The tracker starts from exactly the
-//! quantised start, so an item's result is a function of its key: a fresh run and an
+//! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-4 rad, translation to
+//! 1e-3 mm; the reference area error to quarter-octave buckets). The tracker starts from
+//! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
 //! frame whose quantised pose (and flag) come out as before.
@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, anyhow, bail};
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use jawkit_capture::types::{InitYaml, Jaw, from_yaml};
 use jawkit_engine::hash::{Hash, KeyHasher};
 use jawkit_engine::{
@@ -36,6 +36,7 @@ use jawkit_geometry::{Camera, Pose};
 use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_f64, col_i64, col_str, col_u32};
 use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden, start_from};
 use jawkit_track::{
     Flag, InitClick, JawFrame, JawModel, Mode, Start, TrackCamera, Tracker, initial_pose,
@@ -333,84 +334,12 @@ fn read_masks(
     Ok(out)
 }
 
-/// Steps of the quantised start poses: rotation vector (rad) and translation (mm).
-pub const ROTATION_STEP_RAD: f64 = 1e-4;
-/// See [`ROTATION_STEP_RAD`].
-pub const TRANSLATION_STEP_MM: f64 = 1e-3;
-/// Buckets per octave of the quantised reference area error.
-pub const REFERENCE_BUCKETS_PER_OCTAVE: f64 = 4.0;
-
-/// A pose as integers: its rotation vector (quaternion with w ≥ 0, angle ≤ π) in steps of
-/// [`ROTATION_STEP_RAD`] and its translation in steps of [`TRANSLATION_STEP_MM`], rounded.
-pub fn quantise_pose(p: &Pose) -> [i64; 6] {
-    let q = if p.rotation.w < 0.0 {
-        -p.rotation
-    } else {
-        p.rotation
-    };
-    let v = q.normalize().to_scaled_axis();
-    let t = p.translation;
-    let r = |x: f64, s: f64| (x / s).round() as i64;
-    [
-        r(v.x, ROTATION_STEP_RAD),
-        r(v.y, ROTATION_STEP_RAD),
-        r(v.z, ROTATION_STEP_RAD),
-        r(t.x, TRANSLATION_STEP_MM),
-        r(t.y, TRANSLATION_STEP_MM),
-        r(t.z, TRANSLATION_STEP_MM),
-    ]
-}
-
-/// The pose of quantised integers ([`quantise_pose`]'s inverse up to the rounding).
-pub fn dequantise_pose(q: &[i64; 6]) -> Pose {
-    let v = DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64) * ROTATION_STEP_RAD;
-    let t = DVec3::new(q[3] as f64, q[4] as f64, q[5] as f64) * TRANSLATION_STEP_MM;
-    Pose::new(DQuat::from_scaled_axis(v), t)
-}
-
-/// The pose rounded to the quantisation grid.
-pub fn quantised(p: &Pose) -> Pose {
-    dequantise_pose(&quantise_pose(p))
-}
-
-/// A reference area error (%) as its bucket: round(4·log2(max(r, 0.01))), a quarter octave
-/// (19 %) wide. The reference only sets the lost-tracking limit (a multiple of it), so a
-/// coarse bucket keeps a slightly different area error of one frame from re-tracking the ten
-/// frames whose reference it enters.
-pub fn quantise_reference(r: f64) -> i64 {
-    (r.max(0.01).log2() * REFERENCE_BUCKETS_PER_OCTAVE).round() as i64
-}
-
-/// The reference area error (%) of a bucket.
-pub fn dequantise_reference(b: i64) -> f64 {
-    (b as f64 / REFERENCE_BUCKETS_PER_OCTAVE).exp2()
-}
-
-/// A start state as integers: the previous pose, the pose before (or none), the reference.
-type QuantisedStart = ([i64; 6], Option<[i64; 6]>, Option<i64>);
-
-fn quantise_start(s: &Start) -> QuantisedStart {
-    (
-        quantise_pose(&s.previous),
-        s.before.as_ref().map(quantise_pose),
-        s.reference_area_error_pct.map(quantise_reference),
-    )
-}
-
-fn dequantise_start(q: &QuantisedStart) -> Start {
-    Start {
-        previous: dequantise_pose(&q.0),
-        before: q.1.as_ref().map(dequantise_pose),
-        reference_area_error_pct: q.2.map(dequantise_reference),
-    }
-}
-
 /// The item of synchronised frame k (see the module documentation).
 fn frame_item(
     inp: &Inputs,
     k: i64,
     masks: &[Vec<Option<&MaskFile>>; 2],
-    starts: &[QuantisedStart; 2],
+    starts: &[StartKey; 2],
 ) -> Item {
     let mut h = KeyHasher::new("tracking/frame/1");
     h.str(&k.to_string());
@@ -422,18 +351,8 @@ fn frame_item(
             h.str(m.map_or("-", |m| m.hash.as_str()));
         }
     }
-    for (prev, before, reference) in starts {
-        let ints: Vec<i64> = prev
-            .iter()
-            .chain(before.iter().flatten())
-            .copied()
-            .chain(reference.iter().copied())
-            .collect();
-        h.str(&format!(
-            "{ints:?} {} {}",
-            before.is_some(),
-            reference.is_some()
-        ));
+    for s in starts {
+        h.str(&s.key_text());
     }
     Item {
         id: format!("frame {k:06}"),
@@ -641,7 +560,7 @@ impl Stage for TrackingStage {
         let mut tracker: Option<Tracker> = None;
         let mut tally = Tally::default();
         for k in inp.frames()? {
-            let starts = [0, 1].map(|j| quantise_start(&start_from(&history[j], initial[j])));
+            let starts = [0, 1].map(|j| StartKey::of(&start_from(&history[j], initial[j])));
             let files = inp.frame_masks(k);
             let item = frame_item(&inp, k, &files, &starts);
             let t0 = Instant::now();
@@ -650,7 +569,7 @@ impl Stage for TrackingStage {
                     tracker = Some(make_tracker(&inp, &prm)?);
                 }
                 let t = tracker.as_ref().context("tracker made")?;
-                let starts = [dequantise_start(&starts[0]), dequantise_start(&starts[1])];
+                let starts = [starts[0].start(), starts[1].start()];
                 track_item(&inp, t, k, &files, &starts, prm.rounds)
             })?;
             if ran {
@@ -683,45 +602,6 @@ impl Stage for TrackingStage {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quantised_poses_are_on_the_grid_and_idempotent() {
-        let p = Pose::new(
-            DQuat::from_scaled_axis(DVec3::new(0.3, -1.2, 0.05)),
-            DVec3::new(10.00049, -3.2, 7.77777),
-        );
-        let q = quantise_pose(&p);
-        assert_eq!(q, [3000, -12000, 500, 10000, -3200, 7778]);
-        let back = dequantise_pose(&q);
-        assert_eq!(quantise_pose(&back), q);
-        assert!(back.rotation.angle_between(p.rotation) < 1e-4);
-        assert!((back.translation - p.translation).length() < 1e-3);
-        // q and -q are the same rotation: the same integers.
-        let neg = Pose::new(-p.rotation, p.translation);
-        assert_eq!(quantise_pose(&neg), q);
-    }
-
-    #[test]
-    fn reference_buckets_are_a_quarter_octave() {
-        assert_eq!(quantise_reference(1.0), 0);
-        assert_eq!(quantise_reference(2.0), 4);
-        assert_eq!(quantise_reference(1.05), 0);
-        assert_eq!(quantise_reference(0.0), quantise_reference(0.01));
-        assert!((dequantise_reference(4) - 2.0).abs() < 1e-12);
-        assert_eq!(quantise_reference(dequantise_reference(-7)), -7);
-    }
-
-    #[test]
-    fn starts_round_trip_through_their_integers() {
-        let s = Start {
-            previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
-            before: Some(Pose::IDENTITY),
-            reference_area_error_pct: Some(0.8),
-        };
-        let q = quantise_start(&s);
-        assert_eq!(quantise_start(&dequantise_start(&q)), q);
-        assert_eq!(quantise_start(&Start::initial(Pose::IDENTITY)).1, None);
-    }
 
     #[test]
     fn frames_are_listed_as_ranges() {

@@ -1,0 +1,188 @@
+//! A frame's start state as integers: the part of a per-frame cache key that says where the
+//! frame starts (see the `tracking` stage's documentation).
+//!
+//! A frame starts from a [`Start`] made from the frames before it. Its poses are rounded to a
+//! grid ([`quantise_pose`]: rotation vector to [`ROTATION_STEP_RAD`], translation to
+//! [`TRANSLATION_STEP_MM`]) and its reference area error to quarter-octave buckets
+//! ([`quantise_reference`]); the tracker then starts from exactly the rounded start
+//! ([`StartKey::start`]), so a frame's result is a function of its key, and a re-tracked frame
+//! whose result rounds to the same integers leaves the next frame's key unchanged (the cascade
+//! of an incremental re-tracking stops there).
+
+use glam::{DQuat, DVec3};
+use jawkit_geometry::Pose;
+
+use crate::Start;
+
+/// Step of the quantised rotation vector (rad).
+pub const ROTATION_STEP_RAD: f64 = 1e-4;
+/// Step of the quantised translation (mm).
+pub const TRANSLATION_STEP_MM: f64 = 1e-3;
+/// Buckets per octave of the quantised reference area error.
+pub const REFERENCE_BUCKETS_PER_OCTAVE: f64 = 4.0;
+
+/// A pose as integers: its rotation vector (quaternion with w ≥ 0, angle ≤ π) in steps of
+/// [`ROTATION_STEP_RAD`] and its translation in steps of [`TRANSLATION_STEP_MM`], rounded.
+pub fn quantise_pose(p: &Pose) -> [i64; 6] {
+    let q = if p.rotation.w < 0.0 {
+        -p.rotation
+    } else {
+        p.rotation
+    };
+    let v = q.normalize().to_scaled_axis();
+    let t = p.translation;
+    let r = |x: f64, s: f64| (x / s).round() as i64;
+    [
+        r(v.x, ROTATION_STEP_RAD),
+        r(v.y, ROTATION_STEP_RAD),
+        r(v.z, ROTATION_STEP_RAD),
+        r(t.x, TRANSLATION_STEP_MM),
+        r(t.y, TRANSLATION_STEP_MM),
+        r(t.z, TRANSLATION_STEP_MM),
+    ]
+}
+
+/// The pose of quantised integers ([`quantise_pose`]'s inverse up to the rounding).
+pub fn dequantise_pose(q: &[i64; 6]) -> Pose {
+    let v = DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64) * ROTATION_STEP_RAD;
+    let t = DVec3::new(q[3] as f64, q[4] as f64, q[5] as f64) * TRANSLATION_STEP_MM;
+    Pose::new(DQuat::from_scaled_axis(v), t)
+}
+
+/// The pose rounded to the quantisation grid.
+pub fn quantised(p: &Pose) -> Pose {
+    dequantise_pose(&quantise_pose(p))
+}
+
+/// A reference area error (%) as its bucket: round(4·log2(max(r, 0.01))), a quarter octave
+/// (19 %) wide. The reference only sets the lost-tracking limit (a multiple of it), so a
+/// coarse bucket keeps a slightly different area error of one frame from re-tracking the ten
+/// frames whose reference it enters.
+pub fn quantise_reference(r: f64) -> i64 {
+    (r.max(0.01).log2() * REFERENCE_BUCKETS_PER_OCTAVE).round() as i64
+}
+
+/// The reference area error (%) of a bucket.
+pub fn dequantise_reference(b: i64) -> f64 {
+    (b as f64 / REFERENCE_BUCKETS_PER_OCTAVE).exp2()
+}
+
+/// A start state as integers: the previous pose, the pose before (or none), the reference
+/// bucket (or none).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StartKey {
+    /// [`Start::previous`], quantised.
+    pub previous: [i64; 6],
+    /// [`Start::before`], quantised.
+    pub before: Option<[i64; 6]>,
+    /// [`Start::reference_area_error_pct`], as its bucket.
+    pub reference: Option<i64>,
+}
+
+impl StartKey {
+    /// The integers of a start.
+    pub fn of(s: &Start) -> StartKey {
+        StartKey {
+            previous: quantise_pose(&s.previous),
+            before: s.before.as_ref().map(quantise_pose),
+            reference: s.reference_area_error_pct.map(quantise_reference),
+        }
+    }
+
+    /// The start the tracker runs from: the integers as poses and a reference.
+    pub fn start(&self) -> Start {
+        Start {
+            previous: dequantise_pose(&self.previous),
+            before: self.before.as_ref().map(dequantise_pose),
+            reference_area_error_pct: self.reference.map(dequantise_reference),
+        }
+    }
+
+    /// The text a cache key hashes: every integer in order, then whether `before` and the
+    /// reference are present (so that a missing part cannot alias the integers of another).
+    pub fn key_text(&self) -> String {
+        let ints: Vec<i64> = self
+            .previous
+            .iter()
+            .chain(self.before.iter().flatten())
+            .copied()
+            .chain(self.reference.iter().copied())
+            .collect();
+        format!(
+            "{ints:?} {} {}",
+            self.before.is_some(),
+            self.reference.is_some()
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantised_poses_are_on_the_grid_and_idempotent() {
+        let p = Pose::new(
+            DQuat::from_scaled_axis(DVec3::new(0.3, -1.2, 0.05)),
+            DVec3::new(10.00049, -3.2, 7.77777),
+        );
+        let q = quantise_pose(&p);
+        assert_eq!(q, [3000, -12000, 500, 10000, -3200, 7778]);
+        let back = dequantise_pose(&q);
+        assert_eq!(quantise_pose(&back), q);
+        assert_eq!(quantised(&back), back);
+        assert!(back.rotation.angle_between(p.rotation) < 1e-4);
+        assert!((back.translation - p.translation).length() < 1e-3);
+        // q and -q are the same rotation: the same integers.
+        let neg = Pose::new(-p.rotation, p.translation);
+        assert_eq!(quantise_pose(&neg), q);
+    }
+
+    #[test]
+    fn reference_buckets_are_a_quarter_octave() {
+        assert_eq!(quantise_reference(1.0), 0);
+        assert_eq!(quantise_reference(2.0), 4);
+        assert_eq!(quantise_reference(1.05), 0);
+        assert_eq!(quantise_reference(0.0), quantise_reference(0.01));
+        assert!((dequantise_reference(4) - 2.0).abs() < 1e-12);
+        assert_eq!(quantise_reference(dequantise_reference(-7)), -7);
+    }
+
+    #[test]
+    fn starts_round_trip_through_their_integers() {
+        let s = Start {
+            previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
+            before: Some(Pose::IDENTITY),
+            reference_area_error_pct: Some(0.8),
+        };
+        let q = StartKey::of(&s);
+        assert_eq!(StartKey::of(&q.start()), q);
+        assert_eq!(StartKey::of(&Start::initial(Pose::IDENTITY)).before, None);
+    }
+
+    #[test]
+    fn the_key_text_tells_missing_parts_from_integers() {
+        let full = StartKey {
+            previous: [1, 2, 3, 4, 5, 6],
+            before: Some([0; 6]),
+            reference: Some(-3),
+        };
+        assert_eq!(
+            full.key_text(),
+            "[1, 2, 3, 4, 5, 6, 0, 0, 0, 0, 0, 0, -3] true true"
+        );
+        let bare = StartKey {
+            before: None,
+            reference: None,
+            ..full
+        };
+        assert_eq!(bare.key_text(), "[1, 2, 3, 4, 5, 6] false false");
+        // Six more integers from `before` or one from the reference read differently.
+        let only_reference = StartKey {
+            before: None,
+            ..full
+        };
+        assert_ne!(only_reference.key_text(), full.key_text());
+        assert!(only_reference.key_text().ends_with("false true"));
+    }
+}
