@@ -28,6 +28,7 @@ pub mod euler;
 pub mod fast;
 pub mod golden;
 pub mod init;
+pub mod measure;
 pub mod paper;
 pub mod start_key;
 pub mod tracker;

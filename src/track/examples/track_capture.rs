@@ -34,6 +34,9 @@ use jawkit_capture::{Capture, Truth};
 use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_track::measure::{
+    floor_frame, mean, quantile, relative_error_mm, rotation_error_deg, translation_error_mm,
+};
 use jawkit_track::{
     Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Pair, Params, TrackCamera, Tracker,
     initial_pose, occlusal_axis,
@@ -279,58 +282,31 @@ fn run_from_truth(
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
 }
 
-fn quantile(v: &[f64], q: f64) -> f64 {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    s.sort_by(f64::total_cmp);
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
-fn mean(v: &[f64]) -> f64 {
-    let s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    s.iter().sum::<f64>() / s.len().max(1) as f64
-}
-
-/// The area error at the true poses per jaw and frame, and whether the frame is occluded.
+/// The area error at the true poses per jaw and frame, and whether the frame is occluded
+/// ([`floor_frame`]).
 fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
-    let n = scene.truth[0].len();
     let mut area = Vec::new();
-    let mut occluded = vec![false; n];
-    for j in 0..2 {
-        for (k, occ) in occluded.iter_mut().enumerate() {
-            let eval = t.evaluator(&scene.jaws[j], &refs(&scene.masks[j][k]))?;
-            if eval.views().is_empty() {
-                continue;
-            }
-            let e = eval.energy(&scene.truth[j][k])?;
-            area.push(e.area_error_pct());
-            let covered = covered_pixels(scene, j, k)?;
-            *occ |= ((e.mask - e.uncovered) as f64) < 0.8 * covered as f64;
-        }
+    let mut occluded = Vec::new();
+    for k in 0..scene.truth[0].len() {
+        let masks = [refs(&scene.masks[0][k]), refs(&scene.masks[1][k])];
+        let f = floor_frame(
+            t,
+            [&scene.jaws[0], &scene.jaws[1]],
+            [&masks[0], &masks[1]],
+            [scene.truth[0][k], scene.truth[1][k]],
+        )?;
+        area.extend(f.area_error_pct.iter().filter(|a| a.is_finite()));
+        occluded.push(f.occluded);
     }
     Ok((area, occluded))
-}
-
-fn covered_pixels(scene: &Scene, j: usize, k: usize) -> Result<u64> {
-    use jawkit_render::{Rasteriser, View, project_mesh};
-    let mut total = 0;
-    for (cam, mask) in scene.cameras.iter().zip(&scene.masks[j][k]) {
-        let Some(mask) = mask else { continue };
-        let pm = project_mesh(&scene.jaws[j].mesh, &scene.truth[j][k], &cam.camera);
-        total += CpuRasteriser::new().count(&[View { mesh: &pm, mask }])?[0].covered;
-    }
-    Ok(total)
 }
 
 fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded: &[bool]) {
     let n = res[0].len();
     let rel: Vec<f64> = (0..n)
         .map(|k| {
-            let truth = scene.truth[0][k].inverse().compose(&scene.truth[1][k]);
-            let got = res[0][k].pose.inverse().compose(&res[1][k].pose);
-            max_vertex_distance(&scene.mandible, &truth, &got)
+            let truth = [scene.truth[0][k], scene.truth[1][k]];
+            relative_error_mm(&scene.mandible, truth, [res[0][k].pose, res[1][k].pose])
         })
         .collect();
     let area: Vec<f64> = res.iter().flatten().map(|f| f.area_error_pct).collect();
@@ -366,12 +342,8 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
     for (j, jaw) in ["upper", "lower"].iter().enumerate() {
         let (rot, trans): (Vec<f64>, Vec<f64>) = (0..n)
             .map(|k| {
-                let d = scene.truth[j][k].inverse().compose(&res[j][k].pose);
-                let angle = 2.0 * d.rotation.w.abs().min(1.0).acos();
-                (
-                    angle.to_degrees(),
-                    (scene.truth[j][k].translation - res[j][k].pose.translation).length(),
-                )
+                let (t, got) = (&scene.truth[j][k], &res[j][k].pose);
+                (rotation_error_deg(t, got), translation_error_mm(t, got))
             })
             .unzip();
         let mut flags: BTreeMap<&str, usize> = BTreeMap::new();
