@@ -25,16 +25,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, anyhow, bail};
-use glam::DVec3;
 use jawkit_capture::types::{InitYaml, Jaw, from_yaml};
 use jawkit_engine::hash::{Hash, KeyHasher};
 use jawkit_engine::{
     Context, Field, InputSpec, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage,
     StageSpec,
 };
-use jawkit_geometry::{Camera, Pose};
+use jawkit_geometry::Pose;
 use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
-use jawkit_table::{Batch, col_f64, col_i64, col_str, col_u32};
+use jawkit_table::{Batch, col_i64, col_str};
+use jawkit_tables::cameras;
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden, start_from};
@@ -248,60 +248,16 @@ impl Inputs {
 
 /// The calibrated cameras of the `calibration.cameras` table, in its row order.
 fn read_cameras(t: &Batch) -> Result<Vec<TrackCamera>> {
-    let names = col_str(t, "camera")?;
-    let f = |n: &str| col_f64(t, n);
-    let (fx, fy, cx, cy) = (f("fx")?, f("fy")?, f("cx")?, f("cy")?);
-    let dist: Vec<Vec<f64>> = ["k1", "k2", "p1", "p2", "k3"]
-        .iter()
-        .map(|n| f(n))
-        .collect::<Result<_>>()?;
-    let r: Vec<Vec<f64>> = (0..9)
-        .map(|k| f(&format!("r{}{}", k / 3, k % 3)))
-        .collect::<Result<_>>()?;
-    let tr: Vec<Vec<f64>> = ["tx", "ty", "tz"]
-        .iter()
-        .map(|n| f(n))
-        .collect::<Result<_>>()?;
-    let (w, h) = (col_u32(t, "width")?, col_u32(t, "height")?);
-    Ok((0..names.len())
-        .map(|i| {
-            let rows: [[f64; 3]; 3] =
-                std::array::from_fn(|a| std::array::from_fn(|b| r[a * 3 + b][i]));
-            let extrinsic = Pose::from_rotation_matrix(
-                jawkit_capture::mat3_from_rows(&rows),
-                DVec3::new(tr[0][i], tr[1][i], tr[2][i]),
-            );
-            TrackCamera {
-                name: names[i].clone(),
-                camera: Camera {
-                    width: w[i],
-                    height: h[i],
-                    fx: fx[i],
-                    fy: fy[i],
-                    cx: cx[i],
-                    cy: cy[i],
-                    dist: std::array::from_fn(|k| dist[k][i]),
-                    extrinsic,
-                },
-            }
-        })
+    Ok(cameras::read_cameras(t)?
+        .into_iter()
+        .map(|(name, camera)| TrackCamera { name, camera })
         .collect())
 }
 
-/// Each camera's integer offset from the `synchronisation.offsets` table.
-fn read_offsets(t: &Batch, cameras: &[TrackCamera]) -> Result<Vec<i64>> {
-    let names = col_str(t, "camera")?;
-    let offsets = col_i64(t, "offset")?;
-    cameras
-        .iter()
-        .map(|c| {
-            names
-                .iter()
-                .position(|n| n == &c.name)
-                .map(|i| offsets[i])
-                .ok_or_else(|| anyhow!("synchronisation.offsets has no camera `{}`", c.name))
-        })
-        .collect()
+/// Each camera's integer offset from the `synchronisation.offsets` table, in camera order.
+fn read_offsets(t: &Batch, cams: &[TrackCamera]) -> Result<Vec<i64>> {
+    let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
+    cameras::offsets_in_order(&cameras::read_offsets(t)?, &names)
 }
 
 /// The `capture.mask_files` rows by (camera index, jaw index, camera frame).
@@ -602,6 +558,7 @@ impl Stage for TrackingStage {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use jawkit_geometry::Camera;
 
     #[test]
     fn frames_are_listed_as_ranges() {

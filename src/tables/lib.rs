@@ -12,11 +12,13 @@
 //! | [`models`] | `models`, `nu_selection` | nlpca | reduction, evaluation, report |
 //! | [`rig`] | `rig`, `params` | reduction | bounds, evaluation, report |
 //! | [`bounds`] | `bounds` | bounds | evaluation, report |
+//! | [`cameras`] | `calibration.cameras`, `synchronisation.offsets` (readers only) | calibration, synchronisation | tracking, `jawkit bench tracking` |
 //! | [`evaluation`] | `errors`, `synthesis`, `paths`, `metrics` | evaluation | report, compare |
 //! | [`tracking`] | `tracking.poses` (and its per-frame item results) | tracking | relative (as world poses) |
 //! | [`vs_truth`] | `calibration.vs_truth`, `synchronisation.vs_truth` | calibration, synchronisation | report |
 
 pub mod bounds;
+pub mod cameras;
 pub mod evaluation;
 pub mod models;
 pub mod pca;
