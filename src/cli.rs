@@ -71,11 +71,41 @@ pub enum Command {
         #[arg(long)]
         markdown: bool,
     },
+    /// Benchmarks (see the README's performance table).
+    Bench {
+        /// What to benchmark.
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
     /// Removes artefacts that no node's latest run references.
     Gc {
         #[command(flatten)]
         wf: WorkflowArgs,
     },
+}
+
+/// `jawkit bench WHAT`.
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Paper mode and fast mode on the same first frames of an actor's capture, with the
+    /// store's calibration and synchronisation; against the truth where the capture has it.
+    Tracking(BenchTrackingArgs),
+}
+
+/// `jawkit bench tracking`.
+#[derive(Args, Debug)]
+pub struct BenchTrackingArgs {
+    #[command(flatten)]
+    pub wf: WorkflowArgs,
+    /// The actor (default: the workflow's first, by name).
+    #[arg(long)]
+    pub actor: Option<String>,
+    /// Frames from init.yaml's frame on (paper mode takes seconds per frame).
+    #[arg(long, default_value_t = 10)]
+    pub frames: usize,
+    /// Also write the result as JSON.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
 }
 
 /// Which workflow, with overrides.
@@ -191,6 +221,9 @@ pub fn main(cli: Cli) -> Result<i32> {
         Command::Simulate(a) => simulate(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Gc { wf } => gc(&wf),
+        Command::Bench {
+            what: BenchCommand::Tracking(a),
+        } => bench_tracking(&a),
         Command::Show {
             stage,
             output,
@@ -464,6 +497,37 @@ fn show(
     let t = jawkit_table::read_parquet(&p)?;
     let text = jawkit_table::to_text(&t, rows);
     println!("{} ({} rows)\n{text}", p.display(), t.num_rows());
+    Ok(0)
+}
+
+fn bench_tracking(a: &BenchTrackingArgs) -> Result<i32> {
+    let (w, _) = load(&a.wf)?;
+    let actor = match &a.actor {
+        Some(x) if w.actors.contains_key(x) => x.clone(),
+        Some(x) => {
+            let known: Vec<&String> = w.actors.keys().collect();
+            return Err(usage(format!(
+                "--actor {x}: no such actor (actors: {known:?})"
+            )));
+        }
+        None => w
+            .actors
+            .keys()
+            .next()
+            .cloned()
+            .context("the workflow has no actor")?,
+    };
+    if a.frames == 0 {
+        return Err(usage("--frames must be at least 1".into()));
+    }
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    let scene = crate::bench::load(&w, &engine.store, &actor, a.frames)?;
+    let b = crate::bench::run(&scene)?;
+    print!("{}", b.text());
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&b.json())?;
+        jawkit_table::write_atomic(p, text.as_bytes())?;
+    }
     Ok(0)
 }
 

@@ -5,6 +5,7 @@
 //! `src/*/` (see ARCHITECTURE.md). [`workflow`] reads `workflow.yaml`, [`pipeline`] turns it
 //! into the engine's graph of [`stages`], and `jawkit_engine` runs what is stale.
 
+pub mod bench;
 pub mod cli;
 pub mod fingerprint;
 pub mod pipeline;

@@ -33,6 +33,7 @@ pub mod report;
 pub mod simulate;
 pub mod synchronisation;
 pub mod tracking;
+pub mod tracking_truth;
 
 /// Every stage, in pipeline order.
 pub fn all() -> Vec<Arc<dyn Stage>> {
@@ -42,6 +43,7 @@ pub fn all() -> Vec<Arc<dyn Stage>> {
         Arc::new(calibration::CalibrationStage),
         Arc::new(synchronisation::SynchronisationStage),
         Arc::new(tracking::TrackingStage),
+        Arc::new(tracking_truth::TrackingTruthStage),
         Arc::new(import::ImportStage),
         Arc::new(relative::RelativeStage),
         Arc::new(log::LogStage),

@@ -5,7 +5,10 @@
 //! `index.html`, `summary.json`, and the figures: singular values, Fig. 5 (PCA versus NLPCA
 //! opening with condyle paths, and the condyle gaps), Fig. 6 (lateral and protrusive modes),
 //! Fig. 7 (alpha shapes with the data), Fig. 12 (reconstruction errors by k, histograms, worst
-//! pose), Fig. 13 (synthesis with and without bounds). Drawing: `jawkit_report`.
+//! pose), Fig. 13 (synthesis with and without bounds). Drawing: `jawkit_report`. For a
+//! tracked actor also `poses.parquet` and the tracking section ([`tracking_section`]), from the
+//! optional inputs `tracking_poses`, `tracking_frames` and, where truth exists,
+//! `tracking_truth_frames` and `tracking_truth_summary`.
 
 use std::collections::BTreeMap;
 
@@ -20,6 +23,8 @@ use jawkit_tables::pca::PcaTable;
 use jawkit_tables::vs_truth::{CalibrationSummary, SynchronisationSummary};
 use jawkit_tables::{bounds, evaluation, models, pca, rig, vs_truth};
 use serde_json::{Value, json};
+
+mod tracking_section;
 
 /// The stage.
 pub struct ReportStage;
@@ -82,6 +87,26 @@ static SPEC: StageSpec = StageSpec {
         InputSpec {
             name: "synchronisation_vs_truth",
             doc: "synchronisation.vs_truth (synthetic actors)",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_poses",
+            doc: "tracking.poses (tracked actors), copied to poses.parquet",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_frames",
+            doc: "tracking.frames (tracked actors)",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_truth_frames",
+            doc: "tracking_truth.frames (tracked actors with truth)",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_truth_summary",
+            doc: "tracking_truth.summary (tracked actors with truth)",
             optional: true,
         },
     ],
@@ -825,6 +850,10 @@ impl Stage for ReportStage {
         bounds_section(&inp, &mut doc)?;
         synthesis_section(&inp, &mut doc)?;
         vs_truth_section(&inp, &mut doc);
+        let tracked = tracking_section::TrackingInputs::read(cx)?;
+        if let Some(t) = &tracked {
+            tracking_section::section(t, &mut doc)?;
+        }
         let actor = cx
             .node_id()
             .split('/')
@@ -832,6 +861,9 @@ impl Stage for ReportStage {
             .unwrap_or("actor")
             .to_string();
         let w = cx.folder_writer("report")?;
+        if let Some(t) = &tracked {
+            w.add("poses.parquet", &t.poses_parquet)?;
+        }
         for f in &doc.figs {
             w.add(&format!("{}.png", f.name), &f.png)?;
             w.add(&format!("{}.svg", f.name), f.svg.as_bytes())?;

@@ -3,7 +3,10 @@
 //!
 //! Reads: `mask_files`, `meshes` and `init` (capture), `cameras` (calibration), `offsets`
 //! (synchronisation) and the capture `folder` as a location. Writes `poses`
-//! ([`jawkit_tables::tracking`]): one row per frame and jaw. Work: `jawkit_track` (both jaws
+//! ([`jawkit_tables::tracking`]): one row per frame and jaw; and `frames`: per frame, the wall
+//! time of its tracking and whether this run re-tracked it and why (the engine's reason from
+//! the item's named key parts: `mask cam0 lower changed`, `start pose upper changed`, a
+//! parameter; the same reasons are in the run record, for `jawkit explain tracking`). Work: `jawkit_track` (both jaws
 //! jointly in every frame, [`Tracker::track_frame`] in turns) counting with `jawkit_render`.
 //!
 //! # Frames and items
@@ -35,7 +38,7 @@ use jawkit_geometry::Pose;
 use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_i64, col_str};
 use jawkit_tables::cameras;
-use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_tables::tracking::{self, FrameRow, PoseRow};
 use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden, start_from};
 use jawkit_track::{
@@ -135,11 +138,18 @@ static SPEC: StageSpec = StageSpec {
         },
     ],
     params: Params::of::<TrackingParams>(),
-    outputs: &[OutputSpec {
-        name: "poses",
-        kind: OutputKind::Table,
-        doc: "per frame and jaw: T_world_from_mesh (qw..tz), energy, area error %, iterations, flag, cameras",
-    }],
+    outputs: &[
+        OutputSpec {
+            name: "poses",
+            kind: OutputKind::Table,
+            doc: "per frame and jaw: T_world_from_mesh (qw..tz), energy, area error %, iterations, flag, cameras",
+        },
+        OutputSpec {
+            name: "frames",
+            kind: OutputKind::Table,
+            doc: "per frame of the latest run: wall ms of its tracking, whether it was re-tracked in this run and why",
+        },
+    ],
 };
 
 /// One mask file of the capture.
@@ -316,6 +326,32 @@ fn frame_item(
     }
 }
 
+/// The named parts of frame k's item key, for the engine's record of why a frame was
+/// re-tracked: the shared tables, each camera's mask of each jaw, each jaw's start.
+fn frame_parts(
+    inp: &Inputs,
+    masks: &[Vec<Option<&MaskFile>>; 2],
+    starts: &[StartKey; 2],
+) -> Vec<(String, Hash)> {
+    let names = ["calibration", "sync offsets", "meshes", "init.yaml"];
+    let mut parts: Vec<(String, Hash)> = names
+        .iter()
+        .zip(&inp.shared)
+        .map(|(n, h)| (n.to_string(), *h))
+        .collect();
+    for (jaw, per_jaw) in Jaw::BOTH.iter().zip(masks) {
+        for (cam, m) in inp.cameras.iter().zip(per_jaw) {
+            let h = Hash::of_bytes(m.map_or("-", |m| m.hash.as_str()).as_bytes());
+            parts.push((format!("mask {} {}", cam.name, jaw.as_str()), h));
+        }
+    }
+    for (jaw, s) in Jaw::BOTH.iter().zip(starts) {
+        let h = Hash::of_bytes(s.key_text().as_bytes());
+        parts.push((format!("start pose {}", jaw.as_str()), h));
+    }
+    parts
+}
+
 /// Loads one mask and checks its size against its camera; errors name the file and frame.
 fn load_mask(root: &Path, file: &MaskFile, cam: &TrackCamera, k: i64) -> Result<Mask> {
     let p = root.join(&file.path);
@@ -380,6 +416,7 @@ fn track_item(
     starts: &[Start; 2],
     rounds: u32,
 ) -> Result<Batch> {
+    let t0 = Instant::now();
     let mut owned: [Vec<Option<Mask>>; 2] = Default::default();
     for j in 0..2 {
         for (c, f) in files[j].iter().enumerate() {
@@ -410,7 +447,7 @@ fn track_item(
             cameras: f.cameras.clone(),
         })
         .collect();
-    tracking::write(&rows)
+    tracking::write_item(&rows, t0.elapsed().as_secs_f64() * 1e3)
 }
 
 /// The flag of its name ([`Flag::as_str`]).
@@ -449,25 +486,6 @@ struct Tally {
     backend: Option<String>,
 }
 
-/// Frame numbers as compact ranges: `3-5, 9, 12-13`.
-pub fn compact_ranges(frames: &[i64]) -> String {
-    let mut parts: Vec<String> = Vec::new();
-    let mut i = 0;
-    while i < frames.len() {
-        let mut j = i;
-        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
-            j += 1;
-        }
-        parts.push(if i == j {
-            frames[i].to_string()
-        } else {
-            format!("{}-{}", frames[i], frames[j])
-        });
-        i = j + 1;
-    }
-    parts.join(", ")
-}
-
 /// The one-line summary of the run.
 fn note(rows: &[PoseRow], t: &Tally) -> String {
     let area: Vec<f64> = rows
@@ -484,7 +502,7 @@ fn note(rows: &[PoseRow], t: &Tally) -> String {
     let retracked = if t.ran.is_empty() {
         "none".to_string()
     } else {
-        format!("frames {}", compact_ranges(&t.ran))
+        format!("frames {}", tracking::compact_ranges(&t.ran))
     };
     let speed = match &t.backend {
         Some(b) => format!(
@@ -515,12 +533,14 @@ impl Stage for TrackingStage {
         let mut rows: Vec<PoseRow> = Vec::new();
         let mut tracker: Option<Tracker> = None;
         let mut tally = Tally::default();
+        let mut frames: Vec<FrameRow> = Vec::new();
         for k in inp.frames()? {
             let starts = [0, 1].map(|j| StartKey::of(&start_from(&history[j], initial[j])));
             let files = inp.frame_masks(k);
             let item = frame_item(&inp, k, &files, &starts);
+            let parts = frame_parts(&inp, &files, &starts);
             let t0 = Instant::now();
-            let (batch, ran) = cx.item(&item, || {
+            let (batch, why) = cx.item_with_parts(&item, &parts, || {
                 if tracker.is_none() {
                     tracker = Some(make_tracker(&inp, &prm)?);
                 }
@@ -528,7 +548,13 @@ impl Stage for TrackingStage {
                 let starts = [starts[0].start(), starts[1].start()];
                 track_item(&inp, t, k, &files, &starts, prm.rounds)
             })?;
-            if ran {
+            frames.push(FrameRow {
+                frame: k,
+                wall_ms: tracking::item_wall_ms(&batch),
+                retracked: why.is_some(),
+                reason: why.clone().unwrap_or_default(),
+            });
+            if why.is_some() {
                 tally.ran.push(k);
                 tally.seconds += t0.elapsed().as_secs_f64();
             } else {
@@ -551,6 +577,7 @@ impl Stage for TrackingStage {
             }
         }
         cx.note(&note(&rows, &tally));
+        cx.write_table("frames", &tracking::write_frames(&frames)?)?;
         cx.write_table("poses", &tracking::write(&rows)?)
     }
 }
@@ -559,13 +586,6 @@ impl Stage for TrackingStage {
 mod tests {
     use super::*;
     use jawkit_geometry::Camera;
-
-    #[test]
-    fn frames_are_listed_as_ranges() {
-        assert_eq!(compact_ranges(&[3, 4, 5, 9, 12, 13]), "3-5, 9, 12-13");
-        assert_eq!(compact_ranges(&[7]), "7");
-        assert_eq!(compact_ranges(&[]), "");
-    }
 
     #[test]
     fn a_mask_of_the_wrong_size_or_unreadable_is_an_error_naming_file_and_frame() {

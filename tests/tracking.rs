@@ -204,3 +204,52 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
         std::fs::read(&after_file).unwrap()
     );
 }
+
+#[test]
+fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = dir.path().join("cap");
+    simulate_tiny(&cap, &["--frames", "12"]);
+    let wf = capture_workflow(dir.path(), "bench.yaml", "s", &cap);
+    let bench = |extra: &[&str]| {
+        jawkit()
+            .args(["bench", "tracking", "--frames", "2"])
+            .arg("--workflow")
+            .arg(&wf)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // Without a calibration in the store the error says which run builds it.
+    let o = bench(&[]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("jawkit run --actor cap --until calibration"),
+        "{e}"
+    );
+
+    let (o, _) = run(&wf, &["--until", "synchronisation"], "bench");
+    ok(&o);
+    let json = dir.path().join("bench.json");
+    let o = bench(&["--json", json.to_str().unwrap()]);
+    ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{text}");
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(j["actor"], "cap");
+    assert_eq!(j["frames"], 2);
+    for mode in ["paper", "fast"] {
+        let m = &j["modes"][mode];
+        assert!(m["ms_per_frame"].as_f64().unwrap() > 0.0, "{j}");
+        assert!(m["area_error_pct"].as_f64().unwrap() >= 0.0, "{j}");
+        let (med, p95) = (
+            m["relative_mm"]["median"].as_f64().unwrap(),
+            m["relative_mm"]["p95"].as_f64().unwrap(),
+        );
+        assert!(med >= 0.0 && p95 >= med, "{j}");
+        assert!(text.contains(&format!("{mode} ")), "{text}");
+    }
+    assert!(j["floor_area_error_pct"].as_f64().unwrap() >= 0.0, "{j}");
+    assert!(j["speedup"].as_f64().unwrap() > 0.0, "{j}");
+}

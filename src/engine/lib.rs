@@ -33,5 +33,5 @@ pub use params::{Field, NoParams, ParamSet, ParamSpec, Params, Range};
 pub use progress::Reporter;
 pub use run::{Engine, NodeStatus, RunOptions, RunSummary};
 pub use stage::{Context, InputSpec, Item, OutputKind, OutputSpec, Stage, StageSpec};
-pub use status::{Staleness, explain, status};
-pub use store::Store;
+pub use status::{Staleness, explain, group_reasons, status};
+pub use store::{ItemRan, Store};

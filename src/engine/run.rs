@@ -12,7 +12,7 @@ use crate::key::{node_key, resolve_inputs};
 use crate::lock::{StoreLock, WhenBusy, lock};
 use crate::progress::Reporter;
 use crate::stage::Context;
-use crate::store::{Artefact, RunRecord, Store};
+use crate::store::{Artefact, ItemRan, RunRecord, Store};
 
 /// A store opened for running, with its lock held.
 pub struct Engine {
@@ -54,6 +54,10 @@ pub struct RunSummary {
     pub items_cached: usize,
     /// Wall time.
     pub seconds: f64,
+    /// The items run with named key parts, and why each ran
+    /// ([`crate::Context::item_with_parts`]); empty for a cached node.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reruns: Vec<ItemRan>,
     /// The error, for failed and skipped nodes.
     pub error: Option<String>,
 }
@@ -105,6 +109,7 @@ impl Engine {
                 items_ran: 0,
                 items_cached: 0,
                 seconds: 0.0,
+                reruns: Vec::new(),
                 error: None,
             };
             match self.run_node(node, &done) {
@@ -113,7 +118,9 @@ impl Engine {
                     cached,
                     items_ran,
                     items_cached,
+                    reruns,
                 }) => {
+                    line.reruns = reruns;
                     line.status = if cached {
                         NodeStatus::Cached
                     } else {
@@ -179,6 +186,7 @@ impl Engine {
                     cached: true,
                     items_ran: 0,
                     items_cached: 0,
+                    reruns: Vec::new(),
                 });
             }
             for n in damaged {
@@ -200,6 +208,10 @@ impl Engine {
             items_used: Vec::new(),
             items_ran: 0,
             items_cached: 0,
+            code: node.code.clone(),
+            previous: None,
+            items_ran_why: Vec::new(),
+            item_parts: BTreeMap::new(),
         };
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| node.stage.run(&mut cx)));
         match r {
@@ -237,6 +249,8 @@ impl Engine {
                 .collect(),
             outputs: cx.outputs.clone(),
             items: cx.items_used.clone(),
+            items_ran: cx.items_ran_why.clone(),
+            item_parts: std::mem::take(&mut cx.item_parts),
             seconds: t0.elapsed().as_secs_f64(),
         };
         self.store.write_run_record(&rec)?;
@@ -246,6 +260,7 @@ impl Engine {
             cached: false,
             items_ran: cx.items_ran,
             items_cached: cx.items_cached,
+            reruns: rec.items_ran,
         })
     }
 }
@@ -256,6 +271,7 @@ enum NodeOutcome {
         cached: bool,
         items_ran: usize,
         items_cached: usize,
+        reruns: Vec<ItemRan>,
     },
     Blocked(String),
 }

@@ -10,7 +10,7 @@ use crate::hash::{Hash, KeyHasher};
 use crate::params::{ParamSet, ParamSpec, Params};
 use crate::progress::Bar;
 use crate::run::Engine;
-use crate::store::{Artefact, TreeWriter};
+use crate::store::{Artefact, ItemRan, RunRecord, TreeWriter};
 
 /// A stage: a declared interface and a function that does the work.
 pub trait Stage: Send + Sync {
@@ -89,6 +89,40 @@ pub struct OutputSpec {
     pub doc: &'static str,
 }
 
+/// Why an item ran: the parts of its key that differ from the same item in the node's previous
+/// run `prev`; where none does, `own` (what changed in the node itself: parameters, code,
+/// version), or a result missing from the cache.
+fn item_reason(
+    prev: Option<&RunRecord>,
+    id: &str,
+    parts: &BTreeMap<String, String>,
+    own: Vec<String>,
+) -> String {
+    let Some(prev) = prev else {
+        return "no earlier run of this node".into();
+    };
+    let Some(old) = prev.item_parts.get(id) else {
+        return "a new item (not in the previous run)".into();
+    };
+    let names: std::collections::BTreeSet<&String> = old.keys().chain(parts.keys()).collect();
+    let changed: Vec<String> = names
+        .into_iter()
+        .filter_map(|n| match (old.get(n), parts.get(n)) {
+            (Some(a), Some(b)) if a != b => Some(format!("`{n}` changed")),
+            (None, Some(_)) => Some(format!("`{n}` is new")),
+            (Some(_), None) => Some(format!("`{n}` is gone")),
+            _ => None,
+        })
+        .collect();
+    if !changed.is_empty() {
+        changed.join(", ")
+    } else if !own.is_empty() {
+        own.join("; ")
+    } else {
+        "its result was not in the cache (removed by gc, or an unnamed part changed)".into()
+    }
+}
+
 /// One unit of per-item work: an id for messages and a hash of everything the item depends on.
 #[derive(Clone, Debug)]
 pub struct Item {
@@ -127,6 +161,14 @@ pub struct Context<'a> {
     pub(crate) items_used: Vec<Hash>,
     pub(crate) items_ran: usize,
     pub(crate) items_cached: usize,
+    /// The node's code fingerprint, part of every item key.
+    pub(crate) code: BTreeMap<String, Hash>,
+    /// The node's latest run before this one, read at the first item with parts.
+    pub(crate) previous: Option<Option<RunRecord>>,
+    /// The items with parts that ran, and why.
+    pub(crate) items_ran_why: Vec<ItemRan>,
+    /// The named key parts of every item with parts (short hashes).
+    pub(crate) item_parts: BTreeMap<String, BTreeMap<String, String>>,
 }
 
 impl<'a> Context<'a> {
@@ -273,15 +315,60 @@ impl<'a> Context<'a> {
             .line(&format!("{}: {msg}", self.node_id));
     }
 
-    /// The cache key of an item: the stage name and version, the parameters and `item.key`.
+    /// The cache key of an item: the stage name and version, the node's code fingerprint, the
+    /// parameters and `item.key`. The code counts as in the node key: an item computed by
+    /// other code is not served again.
     fn item_key(&self, item: &Item) -> Result<Hash> {
         let params = serde_json::to_string(&self.params)?;
-        Ok(KeyHasher::new("jawkit-engine/item/1")
-            .str(self.spec.name)
+        let mut h = KeyHasher::new("jawkit-engine/item/2");
+        h.str(self.spec.name)
             .part(&self.spec.version.to_le_bytes())
-            .str(&params)
-            .hash(&item.key)
-            .finish())
+            .part(&(self.code.len() as u64).to_le_bytes());
+        for (component, hash) in &self.code {
+            h.str(component).hash(hash);
+        }
+        Ok(h.str(&params).hash(&item.key).finish())
+    }
+
+    /// [`Context::item`] for an item whose key is made of named `parts` (e.g. `mask cam0`,
+    /// `start`; the stage hashes them into `item.key` as it likes): the run record keeps the
+    /// parts, and when the item runs, the reason is recorded (and returned): which parts
+    /// changed since the same item id in the node's previous run, or, where none did, what
+    /// else did (parameters, code), or that there is no earlier run. Returns the result and
+    /// `Some(reason)` when `work` ran, `None` when the item was cached.
+    pub fn item_with_parts<F>(
+        &mut self,
+        item: &Item,
+        parts: &[(String, Hash)],
+        work: F,
+    ) -> Result<(RecordBatch, Option<String>)>
+    where
+        F: FnOnce() -> Result<RecordBatch>,
+    {
+        let short: BTreeMap<String, String> = parts
+            .iter()
+            .map(|(n, h)| (n.clone(), h.hex()[..16].to_string()))
+            .collect();
+        let (batch, ran) = self.item(item, work)?;
+        let reason = if ran {
+            if self.previous.is_none() {
+                self.previous = Some(self.engine.store.latest(&self.node_id));
+            }
+            let prev = self.previous.as_ref().and_then(Option::as_ref);
+            let own = prev.map(|p| {
+                crate::status::own_reasons(p, self.spec.version, &self.code, &self.params)
+            });
+            let r = item_reason(prev, &item.id, &short, own.unwrap_or_default());
+            self.items_ran_why.push(ItemRan {
+                item: item.id.clone(),
+                reason: r.clone(),
+            });
+            Some(r)
+        } else {
+            None
+        };
+        self.item_parts.insert(item.id.clone(), short);
+        Ok((batch, reason))
     }
 
     /// One item at a time, for chains in which an item's key depends on the result of the item

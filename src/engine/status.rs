@@ -8,7 +8,7 @@ use serde::Serialize;
 use crate::graph::Graph;
 use crate::hash::Hash;
 use crate::key::{canonical, node_key, resolve_inputs};
-use crate::store::{Artefact, RunRecord, Store};
+use crate::store::{Artefact, ItemRan, RunRecord, Store};
 
 /// A node's state.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -132,7 +132,7 @@ fn reasons(record_exists: bool, latest: Option<&RunRecord>, now: &Current<'_>) -
 }
 
 /// What changed in the node itself since its latest run: declared version, code, parameters.
-fn own_reasons(
+pub(crate) fn own_reasons(
     l: &RunRecord,
     version: u32,
     code: &BTreeMap<String, Hash>,
@@ -245,9 +245,47 @@ pub fn explain(store: &Store, graph: &Graph, node: &str) -> Result<Vec<String>> 
                         store.artefact_path(a).display()
                     ));
                 }
+                if !r.items_ran.is_empty() {
+                    lines.push(format!(
+                        "  items run in it: {} of {}, because:",
+                        r.items_ran.len(),
+                        r.items.len()
+                    ));
+                    lines.extend(
+                        group_reasons(&r.items_ran)
+                            .iter()
+                            .map(|l| format!("    {l}")),
+                    );
+                }
             }
         }
         None => lines.push("no earlier run in this store".into()),
     }
     Ok(lines)
+}
+
+/// The items that ran, one line per run of consecutive items with the same reason:
+/// `frame 000003 … frame 000010 (8): reason`, or `frame 000012: reason` for one.
+pub fn group_reasons(items: &[ItemRan]) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < items.len() {
+        let mut j = i;
+        while j + 1 < items.len() && items[j + 1].reason == items[i].reason {
+            j += 1;
+        }
+        out.push(if i == j {
+            format!("{}: {}", items[i].item, items[i].reason)
+        } else {
+            format!(
+                "{} … {} ({}): {}",
+                items[i].item,
+                items[j].item,
+                j - i + 1,
+                items[i].reason
+            )
+        });
+        i = j + 1;
+    }
+    out
 }

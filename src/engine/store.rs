@@ -57,8 +57,26 @@ pub struct RunRecord {
     pub outputs: BTreeMap<String, Artefact>,
     /// Item keys used (kept alive by gc).
     pub items: Vec<Hash>,
+    /// The items that ran in this run (in order) and why, for the items a stage ran with
+    /// named key parts ([`crate::Context::item_with_parts`]); empty for other stages.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub items_ran: Vec<ItemRan>,
+    /// Per item id, its named key parts (part → the first 16 hex digits of its hash), so that
+    /// the next run can say which part of a re-run item changed.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub item_parts: BTreeMap<String, BTreeMap<String, String>>,
     /// Wall time of the run.
     pub seconds: f64,
+}
+
+/// An item that ran, and why.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ItemRan {
+    /// The item's id ([`crate::Item::id`]).
+    pub item: String,
+    /// Why it ran: which named parts of its key changed since the node's previous run, or
+    /// what else did (parameters, code, no earlier run, a result missing from the cache).
+    pub reason: String,
 }
 
 /// One file of a folder artefact.

@@ -2,6 +2,7 @@
 //! outputs feed which inputs. This is the only place that knows the pipeline's shape.
 
 pub mod model;
+pub mod tracking;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -84,6 +85,7 @@ impl Builder<'_> {
                     truth_poses: None,
                     truth: None,
                     vs_truth: None,
+                    tracking: None,
                 };
                 return model::add_model(self, g, &src);
             }
@@ -116,6 +118,7 @@ impl Builder<'_> {
         }
         g.add(calib)?;
         g.add(sync)?;
+        let mut tracked = None;
         let world_poses = match self.wf.poses {
             PoseSource::Truth => {
                 if !synthetic {
@@ -137,8 +140,10 @@ impl Builder<'_> {
                             "offsets",
                             Binding::output(&id("synchronisation"), "offsets"),
                         )
-                        .input("folder", loc),
+                        .input("folder", loc.clone()),
                 )?;
+                let truth_poses = synthetic.then(|| cap("truth_poses"));
+                tracked = Some(tracking::add(self, g, name, truth_poses, loc)?);
                 Binding::output(&id("tracking"), "poses")
             }
         };
@@ -156,6 +161,7 @@ impl Builder<'_> {
                     Binding::output(&id("synchronisation"), "vs_truth"),
                 )
             }),
+            tracking: tracked,
         };
         model::add_model(self, g, &src)
     }

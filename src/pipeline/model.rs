@@ -30,6 +30,8 @@ pub struct Sources {
     pub truth: Option<Binding>,
     /// `calibration.vs_truth` and `synchronisation.vs_truth`, for synthetic actors.
     pub vs_truth: Option<(Binding, Binding)>,
+    /// What the report reads of the tracking, for tracked actors.
+    pub tracking: Option<super::tracking::TrackingReport>,
 }
 
 /// Adds the model nodes of one actor; returns the id of its report node.
@@ -99,7 +101,7 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
         e = e.input("truth", t.clone());
     }
     g.add(e)?;
-    let mut report = b.node(group, "report");
+    let mut report = super::tracking::bind_report(b.node(group, "report"), s.tracking.as_ref());
     if let Some((c, y)) = &s.vs_truth {
         report = report
             .input("calibration_vs_truth", c.clone())

@@ -14,7 +14,8 @@
 //! | [`bounds`] | `bounds` | bounds | evaluation, report |
 //! | [`cameras`] | `calibration.cameras`, `synchronisation.offsets` (readers only) | calibration, synchronisation | tracking, `jawkit bench tracking` |
 //! | [`evaluation`] | `errors`, `synthesis`, `paths`, `metrics` | evaluation | report, compare |
-//! | [`tracking`] | `tracking.poses` (and its per-frame item results) | tracking | relative (as world poses) |
+//! | [`tracking`] | `tracking.poses` (and its per-frame item results), `tracking.frames` | tracking | relative (as world poses), tracking_truth, report |
+//! | [`tracking_truth`] | `tracking_truth.frames`, `tracking_truth.summary` | tracking_truth | report |
 //! | [`vs_truth`] | `calibration.vs_truth`, `synchronisation.vs_truth` | calibration, synchronisation | report |
 
 pub mod bounds;
@@ -26,6 +27,7 @@ pub mod relative;
 pub mod rig;
 pub mod se3;
 pub mod tracking;
+pub mod tracking_truth;
 
 pub use jawkit_capture::tables::{meshes, truth, vs_truth};
 pub use jawkit_table::Batch;

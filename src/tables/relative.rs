@@ -66,9 +66,69 @@ pub fn read_world(t: &Batch) -> Result<Vec<(i64, Pose)>> {
     relative_from_world(&rows)
 }
 
+/// Reads a world-pose table as `(frame, [T_upper, T_lower])` per frame that has both jaws,
+/// in frame order (for measuring tracked poses against the true ones).
+pub fn read_world_pairs(t: &Batch) -> Result<Vec<(i64, [Pose; 2])>> {
+    let frames = col_i64(t, "frame")?;
+    let jaws = col_str(t, "jaw")?;
+    let (q, tr) = pose_columns(t)?;
+    let mut by_frame: std::collections::BTreeMap<i64, [Option<Pose>; 2]> = Default::default();
+    for i in 0..frames.len() {
+        let j = match jaws[i].as_str() {
+            "upper" => 0,
+            "lower" => 1,
+            other => anyhow::bail!(
+                "row {i} (frame {}): jaw {other:?} is neither upper nor lower",
+                frames[i]
+            ),
+        };
+        let pose = Pose::new(
+            DQuat::from_xyzw(q[i][1], q[i][2], q[i][3], q[i][0]),
+            DVec3::from_array(tr[i]),
+        );
+        by_frame.entry(frames[i]).or_default()[j] = Some(pose);
+    }
+    Ok(by_frame
+        .into_iter()
+        .filter_map(|(k, [u, l])| Some((k, [u?, l?])))
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn world_pairs_keep_the_frames_with_both_jaws() {
+        let p = Pose::new(DQuat::from_rotation_x(0.2), DVec3::new(1.0, -2.0, 3.5));
+        let row = |frame: i64, jaw: &str, pose: &Pose| {
+            (frame, jaw.to_string(), pose.rotation, pose.translation)
+        };
+        let rows = [
+            row(3, "lower", &p),
+            row(3, "upper", &Pose::IDENTITY),
+            row(4, "upper", &p),
+        ];
+        let c = |f: &dyn Fn(&(i64, String, DQuat, DVec3)) -> f64| rows.iter().map(f).collect();
+        let jaws: Vec<&str> = rows.iter().map(|r| r.1.as_str()).collect();
+        let t = TableBuilder::new()
+            .i64("frame", rows.iter().map(|r| r.0).collect())
+            .str("jaw", &jaws)
+            .f64("qw", c(&|r| r.2.w))
+            .f64("qx", c(&|r| r.2.x))
+            .f64("qy", c(&|r| r.2.y))
+            .f64("qz", c(&|r| r.2.z))
+            .f64("tx", c(&|r| r.3.x))
+            .f64("ty", c(&|r| r.3.y))
+            .f64("tz", c(&|r| r.3.z))
+            .build()
+            .unwrap();
+        let pairs = read_world_pairs(&t).unwrap();
+        assert_eq!(pairs.len(), 1);
+        assert_eq!(pairs[0].0, 3);
+        assert_eq!(pairs[0].1[0], Pose::IDENTITY);
+        assert!((pairs[0].1[1].translation - p.translation).length() < 1e-12);
+    }
 
     #[test]
     fn round_trips() {

@@ -4,12 +4,18 @@
 //! reads it unchanged), then `energy` (the paper's E = E_SP + λ·E_BND), `area_error_pct`
 //! (E_SP over the mask pixels, %), `iterations`, `flag` (`ok`, `reinitialised`, `lost`,
 //! `skipped`, `hidden`) and `cameras` (the cameras whose masks took part, comma-joined).
+//! An item result has one more column, `wall_ms` ([`write_item`]), left out of the poses.
+//!
+//! `tracking.frames`: one row per frame of the latest run, `frame`, `wall_ms` (the wall time
+//! of its tracking, ms, measured when it was tracked, in this run or an earlier one),
+//! `retracked` (whether it was tracked in this run) and `reason` (why, from the engine's item
+//! parts: which mask, start pose, table or parameter changed; empty when it was cached).
 
 use anyhow::{Result, anyhow};
 use glam::{DQuat, DVec3};
 use jawkit_capture::types::Jaw;
 use jawkit_geometry::Pose;
-use jawkit_table::{Batch, TableBuilder, col_f64, col_i64, col_str};
+use jawkit_table::{Batch, TableBuilder, col_bool, col_f64, col_i64, col_str};
 
 /// One row: one jaw in one frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,6 +40,11 @@ pub struct PoseRow {
 
 /// Writes the rows in the order given.
 pub fn write(rows: &[PoseRow]) -> Result<Batch> {
+    builder(rows).build()
+}
+
+/// The columns of [`write`].
+fn builder(rows: &[PoseRow]) -> TableBuilder {
     let col = |f: &dyn Fn(&PoseRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
     let jaws: Vec<&str> = rows.iter().map(|r| r.jaw.as_str()).collect();
     let cameras: Vec<String> = rows.iter().map(|r| r.cameras.join(",")).collect();
@@ -57,7 +68,78 @@ pub fn write(rows: &[PoseRow]) -> Result<Batch> {
             "pose",
             "T_world_from_mesh per synchronised frame and jaw; t in mm; energy = E_SP + lambda E_BND (px); area_error_pct = E_SP / mask px",
         )
+}
+
+/// An item's result: the rows of one frame and the wall time of its tracking (ms).
+pub fn write_item(rows: &[PoseRow], wall_ms: f64) -> Result<Batch> {
+    builder(rows)
+        .f64("wall_ms", vec![wall_ms; rows.len()])
         .build()
+}
+
+/// The wall time (ms) of an item's result; NaN where it has none.
+pub fn item_wall_ms(t: &Batch) -> f64 {
+    col_f64(t, "wall_ms")
+        .ok()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f64::NAN)
+}
+
+/// Frame numbers as compact ranges: `3-5, 9, 12-13`.
+pub fn compact_ranges(frames: &[i64]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < frames.len() {
+        let mut j = i;
+        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            frames[i].to_string()
+        } else {
+            format!("{}-{}", frames[i], frames[j])
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// One row of `tracking.frames`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRow {
+    /// Synchronised frame index.
+    pub frame: i64,
+    /// Wall time of its tracking, ms (NaN where unknown).
+    pub wall_ms: f64,
+    /// Whether it was tracked in this run (false: its result was cached).
+    pub retracked: bool,
+    /// Why it was tracked; empty when cached.
+    pub reason: String,
+}
+
+/// Writes `tracking.frames`.
+pub fn write_frames(rows: &[FrameRow]) -> Result<Batch> {
+    let reasons: Vec<&str> = rows.iter().map(|r| r.reason.as_str()).collect();
+    TableBuilder::new()
+        .i64("frame", rows.iter().map(|r| r.frame).collect())
+        .f64("wall_ms", rows.iter().map(|r| r.wall_ms).collect())
+        .bool("retracked", rows.iter().map(|r| r.retracked).collect())
+        .str("reason", &reasons)
+        .build()
+}
+
+/// Reads `tracking.frames`.
+pub fn read_frames(t: &Batch) -> Result<Vec<FrameRow>> {
+    let (frame, ms) = (col_i64(t, "frame")?, col_f64(t, "wall_ms")?);
+    let (re, reason) = (col_bool(t, "retracked")?, col_str(t, "reason")?);
+    Ok((0..frame.len())
+        .map(|i| FrameRow {
+            frame: frame[i],
+            wall_ms: ms[i],
+            retracked: re[i],
+            reason: reason[i].clone(),
+        })
+        .collect())
 }
 
 /// Reads the rows; an unknown jaw name is an error naming the row.
@@ -106,6 +188,13 @@ mod tests {
     use super::*;
 
     #[test]
+    fn frames_are_listed_as_ranges() {
+        assert_eq!(compact_ranges(&[3, 4, 5, 9, 12, 13]), "3-5, 9, 12-13");
+        assert_eq!(compact_ranges(&[7]), "7");
+        assert_eq!(compact_ranges(&[]), "");
+    }
+
+    #[test]
     fn round_trips_exactly_and_reads_as_world_poses() {
         let p = Pose::new(DQuat::from_rotation_y(0.3), DVec3::new(1.0, 2.0, -3.0));
         let rows = vec![
@@ -135,6 +224,20 @@ mod tests {
         assert_eq!(back[0], rows[0]);
         assert_eq!(back[1].pose, p);
         assert!(back[1].energy.is_nan() && back[1].cameras.is_empty());
+        let item = write_item(&rows, 12.5).unwrap();
+        assert_eq!(read(&item).unwrap()[0], rows[0]);
+        assert_eq!(item_wall_ms(&item), 12.5);
+        assert!(item_wall_ms(&t).is_nan());
+        let frames = vec![FrameRow {
+            frame: 4,
+            wall_ms: 3.0,
+            retracked: true,
+            reason: "`mask cam0/lower` changed".into(),
+        }];
+        assert_eq!(
+            read_frames(&write_frames(&frames).unwrap()).unwrap(),
+            frames
+        );
         let rel = crate::relative::read_world(&t).unwrap();
         assert_eq!(rel.len(), 1);
         assert!((rel[0].1.translation - p.translation).length() < 1e-12);

@@ -521,3 +521,160 @@ fn a_stale_upstream_does_not_hide_a_node_s_own_code_change() {
     assert_eq!(r[0], "code changed: lib-maths");
     assert!(r[1].starts_with("it reads from `a/source`"), "{r:?}");
 }
+
+/// A chain stage: item i's key is made of the parts `input` (the input's hash, for item 2
+/// only) and `value` (i, or i + 10 for the item named by the `bump` parameter).
+struct Parts;
+/// The parameters of `parts`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct PartsParams {
+    bump: usize,
+    scale: f64,
+}
+impl Default for PartsParams {
+    fn default() -> Self {
+        PartsParams {
+            bump: 99,
+            scale: 1.0,
+        }
+    }
+}
+impl ParamSet for PartsParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new("bump", Range::Any, "the item whose value part changes"),
+            Field::new("scale", Range::Any, "a parameter every item depends on"),
+        ]
+    }
+}
+static PARTS: StageSpec = StageSpec {
+    name: "parts",
+    version: 1,
+    doc: "items with named key parts",
+    inputs: &[InputSpec {
+        name: "x",
+        doc: "a number",
+        optional: false,
+    }],
+    params: Params::of::<PartsParams>(),
+    outputs: &[OutputSpec {
+        name: "z",
+        kind: OutputKind::Table,
+        doc: "",
+    }],
+};
+impl Stage for Parts {
+    fn spec(&self) -> &'static StageSpec {
+        &PARTS
+    }
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let p = cx.params::<PartsParams>()?;
+        let xh = cx.input_hash("x")?;
+        let mut z = Vec::new();
+        for i in 0..4usize {
+            let value = if i == p.bump { i + 10 } else { i };
+            let mut parts = vec![(
+                "value".to_string(),
+                Hash::of_bytes(value.to_string().as_bytes()),
+            )];
+            if i == 2 {
+                parts.push(("input".into(), xh));
+            }
+            let mut h = jawkit_engine::hash::KeyHasher::new("parts");
+            for (_, ph) in &parts {
+                h.hash(ph);
+            }
+            let item = Item {
+                id: format!("item {i}"),
+                key: h.finish(),
+            };
+            let (b, _) = cx.item_with_parts(&item, &parts, || {
+                TableBuilder::new().f64("z", vec![value as f64]).build()
+            })?;
+            z.extend(col_f64(&b, "z")?);
+        }
+        cx.write_table("z", &TableBuilder::new().f64("z", z).build()?)
+    }
+}
+
+fn parts_graph(value: f64, bump: usize, scale: f64, code: &str) -> Graph {
+    let mut g = Graph::new();
+    let mut p = serde_json::Map::new();
+    p.insert("value".into(), value.into());
+    g.add(Node::new("a", Arc::new(Source_)).with_params(p))
+        .unwrap();
+    let mut p = serde_json::Map::new();
+    p.insert("bump".into(), bump.into());
+    p.insert("scale".into(), scale.into());
+    let code = vec![("lib-parts".to_string(), Hash::of_bytes(code.as_bytes()))];
+    g.add(
+        Node::new("a", Arc::new(Parts))
+            .input("x", Binding::output("a/source", "x"))
+            .with_params(p)
+            .with_code(code),
+    )
+    .unwrap();
+    g
+}
+
+/// The (item, reason) pairs of the `parts` node's line of a run.
+fn reruns(s: &[RunSummary]) -> Vec<(String, String)> {
+    let line = s.iter().find(|r| r.stage == "parts").unwrap();
+    line.reruns
+        .iter()
+        .map(|r| (r.item.clone(), r.reason.clone()))
+        .collect()
+}
+
+#[test]
+fn items_with_parts_say_which_part_made_them_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let run = |g: &Graph| e.run(g, &RunOptions::default()).unwrap();
+    let s = run(&parts_graph(1.0, 99, 1.0, "v1"));
+    assert_eq!(reruns(&s).len(), 4);
+    assert!(
+        reruns(&s)
+            .iter()
+            .all(|(_, r)| r == "no earlier run of this node")
+    );
+    // One item's own part changes: only it reruns, and the reason names the part.
+    let s = run(&parts_graph(1.0, 1, 1.0, "v1"));
+    assert_eq!(reruns(&s), [("item 1".into(), "`value` changed".into())]);
+    // The input changes: only item 2 names it as a part.
+    let s = run(&parts_graph(2.0, 1, 1.0, "v1"));
+    assert_eq!(reruns(&s), [("item 2".into(), "`input` changed".into())]);
+    // A parameter every item reads: each reruns, naming the parameter.
+    let s = run(&parts_graph(2.0, 1, 3.0, "v1"));
+    assert_eq!(reruns(&s).len(), 4);
+    assert!(
+        reruns(&s)[0].1.contains("parameter `scale` changed"),
+        "{:?}",
+        reruns(&s)
+    );
+    // The code: items are keyed by it too, so none computed by the old code is served.
+    let g = parts_graph(2.0, 1, 3.0, "v2");
+    let s = run(&g);
+    assert_eq!(reruns(&s).len(), 4);
+    assert_eq!(reruns(&s)[3].1, "code changed: lib-parts");
+    // explain lists them from the run record, grouped by reason; a cached rerun lists none.
+    let lines = explain(&e.store, &g, "a/parts").unwrap().join("\n");
+    assert!(lines.contains("items run in it: 4 of 4"), "{lines}");
+    assert!(
+        lines.contains("item 0 … item 3 (4): code changed: lib-parts"),
+        "{lines}"
+    );
+    assert!(reruns(&run(&g)).is_empty());
+}
+
+#[test]
+fn reasons_group_consecutive_items() {
+    let r = |i: &str, why: &str| ItemRan {
+        item: i.into(),
+        reason: why.into(),
+    };
+    let lines = group_reasons(&[r("f1", "a"), r("f2", "a"), r("f3", "b"), r("f4", "a")]);
+    assert_eq!(lines, ["f1 … f2 (2): a", "f3: b", "f4: a"]);
+    assert!(group_reasons(&[]).is_empty());
+}

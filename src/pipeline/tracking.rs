@@ -1,0 +1,70 @@
+//! The tracking side's wiring beyond the `tracking` node itself: `tracking_truth` for an actor
+//! with true poses, and what the report reads of both.
+
+use anyhow::Result;
+use jawkit_engine::{Binding, Graph, Node};
+
+use super::Builder;
+
+/// What the report reads of the tracking: `tracking.poses` and `tracking.frames`, and where
+/// truth exists `tracking_truth.frames` and `tracking_truth.summary`.
+pub struct TrackingReport {
+    /// `tracking.poses`.
+    pub poses: Binding,
+    /// `tracking.frames`.
+    pub frames: Binding,
+    /// `tracking_truth.frames` and `.summary`.
+    pub truth: Option<(Binding, Binding)>,
+}
+
+/// Adds `<actor>/tracking_truth` when the actor has true poses (`truth_poses`, a capture
+/// output); returns the report's bindings. `folder` is the capture folder as a location.
+pub fn add(
+    b: &Builder<'_>,
+    g: &mut Graph,
+    actor: &str,
+    truth_poses: Option<Binding>,
+    folder: Binding,
+) -> Result<TrackingReport> {
+    let out = |st: &str, o: &str| Binding::output(&format!("{actor}/{st}"), o);
+    let truth = match truth_poses {
+        Some(t) => {
+            g.add(
+                b.node(actor, "tracking_truth")
+                    .input("poses", out("tracking", "poses"))
+                    .input("truth_poses", t)
+                    .input("meshes", out("capture", "meshes"))
+                    .input("mask_files", out("capture", "mask_files"))
+                    .input("cameras", out("calibration", "cameras"))
+                    .input("offsets", out("synchronisation", "offsets"))
+                    .input("folder", folder),
+            )?;
+            Some((
+                out("tracking_truth", "frames"),
+                out("tracking_truth", "summary"),
+            ))
+        }
+        None => None,
+    };
+    Ok(TrackingReport {
+        poses: out("tracking", "poses"),
+        frames: out("tracking", "frames"),
+        truth,
+    })
+}
+
+/// The report node with its tracking inputs bound (none for an actor that was not tracked).
+pub fn bind_report(n: Node, t: Option<&TrackingReport>) -> Node {
+    let Some(t) = t else {
+        return n;
+    };
+    let n = n
+        .input("tracking_poses", t.poses.clone())
+        .input("tracking_frames", t.frames.clone());
+    match &t.truth {
+        Some((f, s)) => n
+            .input("tracking_truth_frames", f.clone())
+            .input("tracking_truth_summary", s.clone()),
+        None => n,
+    }
+}

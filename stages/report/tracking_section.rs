@@ -1,0 +1,265 @@
+//! The tracking section of the actor report, for a tracked actor: `poses.parquet` (the
+//! `tracking.poses` table, copied for users), the figures `tracking_area` (area error per
+//! frame, and the floor where truth exists) and `tracking_error` (the relative pose error per
+//! frame, mm, occluded frames marked), and `summary.json`'s `tracking`.
+
+use std::collections::BTreeMap;
+
+use anyhow::Result;
+use jawkit_engine::Context;
+use jawkit_report::Mark;
+use jawkit_tables::tracking::{self, FrameRow, PoseRow};
+use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
+use serde_json::{Value, json};
+
+use super::{Doc, chart, series};
+
+/// What the report reads of the tracking.
+pub(super) struct TrackingInputs {
+    /// `tracking.poses`, as rows and as the file's bytes.
+    poses: Vec<PoseRow>,
+    pub(super) poses_parquet: Vec<u8>,
+    /// `tracking.frames`.
+    frames: Vec<FrameRow>,
+    /// `tracking_truth.frames` and `.summary`, where truth exists.
+    truth: Option<(Vec<TruthFrame>, Vec<SummaryRow>)>,
+}
+
+impl TrackingInputs {
+    /// None for an actor that was not tracked.
+    pub(super) fn read(cx: &Context<'_>) -> Result<Option<TrackingInputs>> {
+        let Some(poses) = cx.read_optional_table("tracking_poses")? else {
+            return Ok(None);
+        };
+        let frames = match cx.read_optional_table("tracking_frames")? {
+            Some(t) => tracking::read_frames(&t)?,
+            None => Vec::new(),
+        };
+        let truth = match (
+            cx.read_optional_table("tracking_truth_frames")?,
+            cx.read_optional_table("tracking_truth_summary")?,
+        ) {
+            (Some(f), Some(s)) => Some((
+                tracking_truth::read_frames(&f)?,
+                tracking_truth::read_summary(&s)?,
+            )),
+            _ => None,
+        };
+        Ok(Some(TrackingInputs {
+            poses: tracking::read(&poses)?,
+            poses_parquet: std::fs::read(cx.input_path("tracking_poses")?)?,
+            frames,
+            truth,
+        }))
+    }
+}
+
+fn finite_mean(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.filter(|x| x.is_finite()).collect();
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// `{"median", "p95"}` of one summary row, null where absent.
+fn spread(rows: &[SummaryRow], measure: &str, subset: &str) -> Value {
+    rows.iter()
+        .find(|r| r.measure == measure && r.subset == subset)
+        .map_or(Value::Null, |r| json!({"median": r.median, "p95": r.p95}))
+}
+
+/// The truth part of `summary.json`'s `tracking` for one subset of the frames.
+fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
+    let jaw = |j: &str| {
+        json!({
+            "rotation_deg": spread(rows, &format!("rotation_deg.{j}"), subset),
+            "translation_mm": spread(rows, &format!("translation_mm.{j}"), subset),
+        })
+    };
+    let frames = rows
+        .iter()
+        .find(|r| r.subset == subset)
+        .map_or(0, |r| r.frames);
+    json!({
+        "frames": frames,
+        "vs_truth": {"upper": jaw("upper"), "lower": jaw("lower")},
+        "relative_mm": spread(rows, "relative_mm", subset),
+    })
+}
+
+/// The re-tracked frames of the latest run, grouped by reason: `[{"frames", "reason"}]`.
+fn retracked(frames: &[FrameRow]) -> Vec<Value> {
+    let mut by_reason: BTreeMap<&str, Vec<i64>> = BTreeMap::new();
+    for f in frames.iter().filter(|f| f.retracked) {
+        by_reason
+            .entry(f.reason.as_str())
+            .or_default()
+            .push(f.frame);
+    }
+    let mut out: Vec<(i64, Value)> = by_reason
+        .into_iter()
+        .map(|(reason, fs)| {
+            let v = json!({"frames": tracking::compact_ranges(&fs), "reason": reason});
+            (fs[0], v)
+        })
+        .collect();
+    out.sort_by_key(|(first, _)| *first);
+    out.into_iter().map(|(_, v)| v).collect()
+}
+
+/// `summary.json`'s `tracking`.
+fn summary(t: &TrackingInputs) -> Value {
+    let mut flags: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in &t.poses {
+        *flags.entry(r.flag.as_str()).or_default() += 1;
+    }
+    let mut s = json!({
+        "frames": t.poses.len() / 2,
+        "ms_per_frame": finite_mean(t.frames.iter().map(|f| f.wall_ms)),
+        "area_error_pct": finite_mean(t.poses.iter().map(|r| r.area_error_pct)),
+        "jaw_frames": flags,
+        "retracked": {
+            "frames": t.frames.iter().filter(|f| f.retracked).count(),
+            "why": retracked(&t.frames),
+        },
+    });
+    if let Some((_, rows)) = &t.truth {
+        let floor = rows
+            .iter()
+            .find(|r| r.measure == "floor_area_error_pct" && r.subset == "all")
+            .map_or(f64::NAN, |r| r.mean);
+        let all = vs_truth(rows, "all");
+        s["floor_area_error_pct"] = json!(floor);
+        s["vs_truth"] = all["vs_truth"].clone();
+        s["relative_mm"] = all["relative_mm"].clone();
+        s["occluded"] = vs_truth(rows, "occluded");
+        s["clear"] = vs_truth(rows, "clear");
+    }
+    s
+}
+
+/// Area error per frame and jaw (with the floor where truth exists).
+fn area_figure(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
+    let mut s = Vec::new();
+    for (j, jaw) in ["upper", "lower"].iter().enumerate() {
+        let pts = t
+            .poses
+            .iter()
+            .filter(|r| r.jaw.as_str() == *jaw)
+            .map(|r| (r.frame as f64, r.area_error_pct))
+            .collect();
+        s.push(series(&format!("{jaw}, tracked"), pts, Mark::Line, j));
+    }
+    if let Some((frames, _)) = &t.truth {
+        for (j, jaw) in ["upper", "lower"].iter().enumerate() {
+            let pts = frames
+                .iter()
+                .map(|f| (f.frame as f64, f.floor_area_error_pct[j]))
+                .collect();
+            s.push(series(
+                &format!("{jaw}, at the true pose"),
+                pts,
+                Mark::Line,
+                j + 2,
+            ));
+        }
+    }
+    doc.chart(&chart(
+        "tracking_area",
+        "Tracking: area error per frame (E_SP / mask pixels)",
+        "synchronised frame",
+        "area error (%)",
+        s,
+        false,
+    ))?;
+    doc.figure(
+        "tracking_area",
+        "Area error per frame and jaw, tracked and (where truth exists) at the true poses",
+    );
+    Ok(())
+}
+
+/// The relative pose error per frame, occluded frames marked.
+fn error_figure(frames: &[TruthFrame], doc: &mut Doc) -> Result<()> {
+    let all = frames
+        .iter()
+        .map(|f| (f.frame as f64, f.relative_mm))
+        .collect();
+    let occluded = frames
+        .iter()
+        .filter(|f| f.occluded)
+        .map(|f| (f.frame as f64, f.relative_mm))
+        .collect();
+    doc.chart(&chart(
+        "tracking_error",
+        "Tracking against the truth: relative pose error per frame",
+        "synchronised frame",
+        "max mandible vertex distance (mm)",
+        vec![
+            series("relative error", all, Mark::Line, 0),
+            series("occluded frames", occluded, Mark::Points, 1),
+        ],
+        false,
+    ))?;
+    doc.figure(
+        "tracking_error",
+        "Relative pose error T_upper⁻¹ T_lower per frame (largest mandible-vertex distance to the truth); dots: occluded frames",
+    );
+    Ok(())
+}
+
+/// The section: figures, a paragraph and `summary.json`'s `tracking`.
+pub(super) fn section(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
+    let s = summary(t);
+    doc.h2("Tracking");
+    let mut text = format!(
+        "{} frames tracked; mean area error {:.3} %; {:.1} ms per frame (wall, when tracked); {} frames re-tracked in the latest run. The poses are in poses.parquet.",
+        s["frames"],
+        s["area_error_pct"].as_f64().unwrap_or(f64::NAN),
+        s["ms_per_frame"].as_f64().unwrap_or(f64::NAN),
+        s["retracked"]["frames"]
+    );
+    if let Some(r) = s["relative_mm"].as_object() {
+        text.push_str(&format!(
+            " Against the truth: relative pose error median {:.3} mm, p95 {:.3} mm; floor (area error at the true poses) {:.3} %.",
+            r["median"].as_f64().unwrap_or(f64::NAN),
+            r["p95"].as_f64().unwrap_or(f64::NAN),
+            s["floor_area_error_pct"].as_f64().unwrap_or(f64::NAN)
+        ));
+    }
+    doc.para(&text);
+    area_figure(t, doc)?;
+    if let Some((frames, _)) = &t.truth {
+        error_figure(frames, doc)?;
+    }
+    doc.insert("tracking", s);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(k: i64, retracked: bool, reason: &str) -> FrameRow {
+        FrameRow {
+            frame: k,
+            wall_ms: 2.0,
+            retracked,
+            reason: reason.into(),
+        }
+    }
+
+    #[test]
+    fn retracked_frames_are_grouped_by_reason_in_frame_order() {
+        let f = [
+            frame(1, false, ""),
+            frame(2, true, "`mask cam0 lower` changed"),
+            frame(3, true, "`start pose lower` changed"),
+            frame(4, true, "`start pose lower` changed"),
+            frame(9, true, "`mask cam0 lower` changed"),
+        ];
+        let r = retracked(&f);
+        assert_eq!(r.len(), 2);
+        assert_eq!(r[0]["frames"], "2, 9");
+        assert_eq!(r[1]["frames"], "3-4");
+        assert_eq!(r[1]["reason"], "`start pose lower` changed");
+    }
+}

@@ -1,0 +1,224 @@
+//! `tracking_truth`: the tracked poses measured against the true ones (actors whose capture
+//! has a `truth/` folder).
+//!
+//! Reads: `poses` (tracking), `truth_poses`, `meshes`, `mask_files` (capture), `cameras`
+//! (calibration), `offsets` (synchronisation) and the capture `folder` as a location. Writes
+//! `frames` and `summary` ([`jawkit_tables::tracking_truth`]): per tracked frame, the per-jaw
+//! rotation and translation errors, the relative pose error (largest mandible-vertex
+//! distance), the floor (the area error at the true poses, with the calibrated cameras: what a
+//! perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
+//! than a fifth of a jaw's projected model at its true pose); and their median, p95 and mean
+//! over all frames, the occluded ones and the clear ones. Work: `jawkit_track::measure`. It is
+//! its own stage so that the tracking stage never reads the truth.
+
+use anyhow::{Context as _, Result, bail};
+use jawkit_capture::Capture;
+use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
+use jawkit_geometry::{Mesh, Pose};
+use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
+use jawkit_tables::{cameras, meshes, relative, tracking};
+use jawkit_track::measure::{
+    Spread, floor_frame, mean, relative_error_mm, rotation_error_deg, translation_error_mm,
+};
+use jawkit_track::{JawModel, TrackCamera, Tracker};
+
+/// The stage.
+pub struct TrackingTruthStage;
+
+const fn input(name: &'static str, doc: &'static str) -> InputSpec {
+    InputSpec {
+        name,
+        doc,
+        optional: false,
+    }
+}
+
+static SPEC: StageSpec = StageSpec {
+    name: "tracking_truth",
+    version: 1,
+    doc: "the tracked poses against the truth: pose errors, relative error, the floor and occlusion per frame",
+    inputs: &[
+        input("poses", "tracking.poses"),
+        input("truth_poses", "capture.truth_poses"),
+        input("meshes", "capture.meshes"),
+        input("mask_files", "capture.mask_files"),
+        input("cameras", "calibration.cameras"),
+        input("offsets", "synchronisation.offsets"),
+        input("folder", "the capture folder (location only)"),
+    ],
+    params: Params::NONE,
+    outputs: &[
+        OutputSpec {
+            name: "frames",
+            kind: OutputKind::Table,
+            doc: "per frame: rotation and translation error per jaw, relative error (mm), the floor area error, occluded",
+        },
+        OutputSpec {
+            name: "summary",
+            kind: OutputKind::Table,
+            doc: "median, p95 and mean of each error over all, occluded and clear frames",
+        },
+    ],
+};
+
+/// Every tracked frame that has true poses: (frame, tracked [upper, lower], true [upper, lower]).
+type Pairs = Vec<(i64, [Pose; 2], [Pose; 2])>;
+
+fn pairs(cx: &Context<'_>) -> Result<Pairs> {
+    let rows = tracking::read(&cx.read_table("poses")?)?;
+    let truth: std::collections::BTreeMap<i64, [Pose; 2]> =
+        relative::read_world_pairs(&cx.read_table("truth_poses")?)?
+            .into_iter()
+            .collect();
+    let mut out = Vec::new();
+    for r in rows.chunks(2) {
+        let [u, l] = r else {
+            bail!("tracking.poses has an odd number of rows");
+        };
+        if let Some(t) = truth.get(&u.frame) {
+            out.push((u.frame, [u.pose, l.pose], *t));
+        }
+    }
+    Ok(out)
+}
+
+/// One frame's errors; `floor` at the true poses with the frame's masks.
+fn measure_frame(
+    mandible: &Mesh,
+    (frame, got, truth): &(i64, [Pose; 2], [Pose; 2]),
+    floor: jawkit_track::measure::FloorFrame,
+) -> TruthFrame {
+    TruthFrame {
+        frame: *frame,
+        relative_mm: relative_error_mm(mandible, *truth, *got),
+        rotation_deg: [0, 1].map(|j| rotation_error_deg(&truth[j], &got[j])),
+        translation_mm: [0, 1].map(|j| translation_error_mm(&truth[j], &got[j])),
+        floor_area_error_pct: floor.area_error_pct,
+        occluded: floor.occluded,
+    }
+}
+
+/// Median, p95 and mean of each measure over all, occluded and clear frames.
+pub fn summarise(frames: &[TruthFrame]) -> Vec<SummaryRow> {
+    type Measure = (&'static str, fn(&TruthFrame) -> Vec<f64>);
+    let measures: [Measure; 6] = [
+        ("relative_mm", |f| vec![f.relative_mm]),
+        ("rotation_deg.upper", |f| vec![f.rotation_deg[0]]),
+        ("rotation_deg.lower", |f| vec![f.rotation_deg[1]]),
+        ("translation_mm.upper", |f| vec![f.translation_mm[0]]),
+        ("translation_mm.lower", |f| vec![f.translation_mm[1]]),
+        ("floor_area_error_pct", |f| f.floor_area_error_pct.to_vec()),
+    ];
+    let mut out = Vec::new();
+    for (subset, keep) in [
+        ("all", None),
+        ("occluded", Some(true)),
+        ("clear", Some(false)),
+    ] {
+        let chosen: Vec<&TruthFrame> = frames
+            .iter()
+            .filter(|f| keep.is_none_or(|k| f.occluded == k))
+            .collect();
+        for (name, values) in &measures {
+            let v: Vec<f64> = chosen.iter().flat_map(|f| values(f)).collect();
+            let s = Spread::of(&v);
+            out.push(SummaryRow {
+                measure: name.to_string(),
+                subset: subset.to_string(),
+                frames: chosen.len() as i64,
+                mean: mean(&v),
+                median: s.median,
+                p95: s.p95,
+            });
+        }
+    }
+    out
+}
+
+impl Stage for TrackingTruthStage {
+    fn spec(&self) -> &'static StageSpec {
+        &SPEC
+    }
+
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let pairs = pairs(cx)?;
+        let m = cx.read_table("meshes")?;
+        let jaws = JawModel::pair(meshes::read(&m, "upper")?, meshes::read(&m, "lower")?);
+        let mandible = meshes::read_metric(&m)?;
+        let cams: Vec<TrackCamera> = cameras::read_cameras(&cx.read_table("cameras")?)?
+            .into_iter()
+            .map(|(name, camera)| TrackCamera { name, camera })
+            .collect();
+        let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
+        let offsets =
+            cameras::offsets_in_order(&cameras::read_offsets(&cx.read_table("offsets")?)?, &names)?;
+        let capture = Capture::open(cx.input_path("folder")?)?;
+        let counter = Tracker::new(
+            cams.clone(),
+            jawkit_track::Params::default(),
+            Box::new(CpuRasteriser::new()),
+        );
+        let mut frames = Vec::new();
+        for p in &pairs {
+            let masks = crate::bench::load_masks(&capture, &names, &offsets, p.0, 1)
+                .with_context(|| format!("the masks of synchronised frame {}", p.0))?;
+            let refs: [Vec<Option<&Mask>>; 2] =
+                [0, 1].map(|j| masks[j][0].iter().map(Option::as_ref).collect());
+            let floor = floor_frame(&counter, [&jaws[0], &jaws[1]], [&refs[0], &refs[1]], p.2)?;
+            frames.push(measure_frame(&mandible, p, floor));
+        }
+        let summary = summarise(&frames);
+        if let Some(r) = summary.first() {
+            cx.note(&format!(
+                "{} frames against the truth: relative error median {:.3} mm, p95 {:.3} mm",
+                r.frames, r.median, r.p95
+            ));
+        }
+        cx.write_table("frames", &tracking_truth::write_frames(&frames)?)?;
+        cx.write_table("summary", &tracking_truth::write_summary(&summary)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(k: i64, rel: f64, occluded: bool) -> TruthFrame {
+        TruthFrame {
+            frame: k,
+            relative_mm: rel,
+            rotation_deg: [0.1, 0.2],
+            translation_mm: [0.3, 0.4],
+            floor_area_error_pct: [0.5, f64::NAN],
+            occluded,
+        }
+    }
+
+    #[test]
+    fn the_summary_splits_occluded_and_clear_frames() {
+        let f = [
+            frame(0, 1.0, false),
+            frame(1, 2.0, true),
+            frame(2, 3.0, false),
+        ];
+        let s = summarise(&f);
+        let get = |m: &str, sub: &str| {
+            s.iter()
+                .find(|r| r.measure == m && r.subset == sub)
+                .unwrap()
+                .clone()
+        };
+        let all = get("relative_mm", "all");
+        assert_eq!(
+            (all.frames, all.median, all.p95, all.mean),
+            (3, 2.0, 3.0, 2.0)
+        );
+        assert_eq!(get("relative_mm", "occluded").median, 2.0);
+        let clear = get("relative_mm", "clear");
+        assert_eq!((clear.frames, clear.mean), (2, 2.0));
+        // NaN (no mask) is left out of the floor.
+        assert_eq!(get("floor_area_error_pct", "all").mean, 0.5);
+        assert_eq!(s.len(), 18);
+    }
+}
