@@ -368,6 +368,7 @@ fn write_summary(p: &Path, s: &[RunSummary]) -> Result<()> {
                 "items_ran": r.items_ran,
                 "items_cached": r.items_cached,
                 "seconds": r.seconds,
+                "reruns": r.reruns,
                 "error": r.error,
             })
         })

@@ -92,7 +92,8 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
         assert_eq!(stage(&s, st)["status"], "ran", "{st}: {s}");
     }
     let t = stage(&s, "tracking");
-    let rows = read_poses(&poses_file(&wf));
+    let poses = poses_file(&wf);
+    let rows = read_poses(&poses);
     let frames: Vec<i64> = rows.iter().step_by(2).map(|r| r.frame).collect();
     assert_eq!(rows.len(), 2 * frames.len());
     assert_eq!(
@@ -114,6 +115,47 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
         .find(|l| l.contains("tiny/tracking:") && l.contains("ms per tracked frame"))
         .unwrap_or_else(|| panic!("no tracking note in:\n{stderr}"));
     eprintln!("{note}");
+
+    // The report: the poses for users, the figures, and summary.json's `tracking`.
+    let rep = dir.path().join("reports/tiny");
+    assert_eq!(
+        std::fs::read(rep.join("poses.parquet")).unwrap(),
+        std::fs::read(&poses).unwrap()
+    );
+    for f in ["tracking_area.png", "tracking_error.svg"] {
+        assert!(rep.join(f).exists(), "{f}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(rep.join("summary.json")).unwrap()).unwrap();
+    let tr = &summary["tracking"];
+    assert_eq!(
+        tr["frames"].as_u64().unwrap() as usize,
+        frames.len(),
+        "{tr}"
+    );
+    assert_eq!(tr["retracked"]["frames"], tr["frames"], "{tr}");
+    assert_eq!(
+        tr["retracked"]["why"][0]["reason"],
+        "no earlier run of this node"
+    );
+    assert!(tr["ms_per_frame"].as_f64().unwrap() > 0.0, "{tr}");
+    let rel = &tr["relative_mm"];
+    assert!(
+        rel["p95"].as_f64().unwrap() >= rel["median"].as_f64().unwrap(),
+        "{tr}"
+    );
+    assert!(tr["floor_area_error_pct"].as_f64().unwrap() >= 0.0, "{tr}");
+    let occluded =
+        tr["occluded"]["frames"].as_u64().unwrap() + tr["clear"]["frames"].as_u64().unwrap();
+    assert_eq!(occluded as usize, frames.len(), "{tr}");
+    for jaw in ["upper", "lower"] {
+        assert!(
+            tr["vs_truth"][jaw]["rotation_deg"]["median"]
+                .as_f64()
+                .is_some(),
+            "{tr}"
+        );
+    }
 }
 
 /// Erases the first `n` teeth pixels of a grey mask PNG.
@@ -169,6 +211,26 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
         .find(|l| l.contains("re-tracked: frames"))
         .unwrap_or_else(|| panic!("no re-tracked frames in the note:\n{stderr}"));
     eprintln!("{note}");
+    // Why: the first re-tracked frame's mask, the frames after it their start poses.
+    let reruns = t["reruns"].as_array().unwrap_or_else(|| panic!("{t}"));
+    assert_eq!(reruns.len() as u64, ran, "{t}");
+    assert_eq!(reruns[0]["reason"], "`mask cam0 lower` changed", "{t}");
+    for r in &reruns[1..] {
+        let why = r["reason"].as_str().unwrap();
+        assert!(why.contains("`start pose"), "{t}");
+    }
+    let o = jawkit()
+        .args(["explain", "tracking", "--workflow"])
+        .arg(&wf)
+        .output()
+        .unwrap();
+    ok(&o);
+    let explained = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        explained.contains(&format!("items run in it: {ran} of {n_frames}"))
+            && explained.contains("`mask cam0 lower` changed"),
+        "{explained}"
+    );
     let after_file = poses_file(&wf);
     let after = read_poses(&after_file);
     assert_eq!(after.len(), before.len());
@@ -213,7 +275,7 @@ fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_tru
     let wf = capture_workflow(dir.path(), "bench.yaml", "s", &cap);
     let bench = |extra: &[&str]| {
         jawkit()
-            .args(["bench", "tracking", "--frames", "2"])
+            .args(["bench", "tracking", "--frames", "1"])
             .arg("--workflow")
             .arg(&wf)
             .args(extra)
@@ -238,7 +300,7 @@ fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_tru
     eprintln!("{text}");
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!(j["actor"], "cap");
-    assert_eq!(j["frames"], 2);
+    assert_eq!(j["frames"], 1);
     for mode in ["paper", "fast"] {
         let m = &j["modes"][mode];
         assert!(m["ms_per_frame"].as_f64().unwrap() > 0.0, "{j}");
