@@ -3,7 +3,7 @@
 //!
 //! The cameras and offsets are the store's: the latest run of the actor's `calibration`
 //! (`cameras`) and `synchronisation` (`offsets`), as the tracking stage reads them; a store
-//! without them is an error that names the `jawkit run` which builds them. The capture folder
+//! without them is an error that names the `jawkit run`s which build them. The capture folder
 //! is the actor's `capture:` path, or the latest `simulate` output of a `simulate:` actor.
 //!
 //! Both modes run the library's default parameters ([`jawkit_track::Params`]) from the clicked
@@ -35,6 +35,9 @@ use crate::workflow::{Actor, Workflow};
 pub const FAST_ROUNDS: u32 = 2;
 /// Turns per frame in paper mode: each jaw once.
 pub const PAPER_ROUNDS: u32 = 1;
+
+/// What to run when the store lacks the calibration or the offsets (`{actor}`: the actor).
+const TO_RUN: &str = "run `jawkit run --actor {actor} --until calibration` and `jawkit run --actor {actor} --until synchronisation` first (a whole `jawkit run` builds both)";
 
 /// The first frames of one actor, loaded.
 pub struct Scene {
@@ -89,8 +92,9 @@ fn capture_folder(w: &Workflow, store: &Store, actor: &str) -> Result<PathBuf> {
             let id = format!("{actor}/simulate");
             let rec = store.latest(&id).with_context(|| {
                 format!(
-                    "`{id}` has not run in {}; run `jawkit run --actor {actor} --until synchronisation` first",
-                    store.root().display()
+                    "`{id}` has not run in {}; {}",
+                    store.root().display(),
+                    TO_RUN.replace("{actor}", actor)
                 )
             })?;
             Ok(store.artefact_path(&rec.outputs["folder"]))
@@ -112,8 +116,9 @@ fn latest_table(
     let id = format!("{actor}/{stage}");
     let rec = store.latest(&id).with_context(|| {
         format!(
-            "`{id}` has not run in {}; run `jawkit run --actor {actor} --until {stage}` first",
-            store.root().display()
+            "`{id}` has not run in {}; {}",
+            store.root().display(),
+            TO_RUN.replace("{actor}", actor)
         )
     })?;
     let a = rec

@@ -291,8 +291,10 @@ fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_tru
         "{e}"
     );
 
-    let (o, _) = run(&wf, &["--until", "synchronisation"], "bench");
-    ok(&o);
+    for until in ["calibration", "synchronisation"] {
+        let (o, _) = run(&wf, &["--until", until], until);
+        ok(&o);
+    }
     let json = dir.path().join("bench.json");
     let o = bench(&["--json", json.to_str().unwrap()]);
     ok(&o);
