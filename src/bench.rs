@@ -303,14 +303,10 @@ impl Scene {
         };
         let t = self.tracker(Mode::Fast);
         let mut area = Vec::new();
-        for k in 0..self.frames() {
+        for (k, (upper, lower)) in truth[0].iter().zip(&truth[1]).enumerate() {
             let m = [self.masks(0, k), self.masks(1, k)];
-            let f = floor_frame(
-                &t,
-                [&self.jaws[0], &self.jaws[1]],
-                [&m[0], &m[1]],
-                [truth[0][k], truth[1][k]],
-            )?;
+            let jaws = [&self.jaws[0], &self.jaws[1]];
+            let f = floor_frame(&t, jaws, [&m[0], &m[1]], [*upper, *lower])?;
             area.extend(f.area_error_pct);
         }
         Ok(Some(mean(&area)))

@@ -101,7 +101,8 @@ mod tests {
     #[test]
     fn world_pairs_keep_the_frames_with_both_jaws() {
         let p = Pose::new(DQuat::from_rotation_x(0.2), DVec3::new(1.0, -2.0, 3.5));
-        let row = |frame: i64, jaw: &str, pose: &Pose| {
+        type Row = (i64, String, DQuat, DVec3);
+        let row = |frame: i64, jaw: &str, pose: &Pose| -> Row {
             (frame, jaw.to_string(), pose.rotation, pose.translation)
         };
         let rows = [
@@ -109,7 +110,7 @@ mod tests {
             row(3, "upper", &Pose::IDENTITY),
             row(4, "upper", &p),
         ];
-        let c = |f: &dyn Fn(&(i64, String, DQuat, DVec3)) -> f64| rows.iter().map(f).collect();
+        let c = |f: &dyn Fn(&Row) -> f64| rows.iter().map(f).collect();
         let jaws: Vec<&str> = rows.iter().map(|r| r.1.as_str()).collect();
         let t = TableBuilder::new()
             .i64("frame", rows.iter().map(|r| r.0).collect())
