@@ -76,6 +76,8 @@ pub enum Command {
         #[command(flatten)]
         wf: WorkflowArgs,
     },
+    /// The learned rig in use: pose, IK, validation, keyframe animation, export.
+    Rig(RigArgs),
 }
 
 /// Which workflow, with overrides.
@@ -191,6 +193,7 @@ pub fn main(cli: Cli) -> Result<i32> {
         Command::Simulate(a) => simulate(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Gc { wf } => gc(&wf),
+        Command::Rig(a) => rig(a),
         Command::Show {
             stage,
             output,
@@ -641,4 +644,171 @@ fn stages_text() -> String {
         }
     }
     s
+}
+
+// ---- `jawkit rig` (issue 11): argument parsing, then calls into jawkit-rig. ----
+
+/// `jawkit rig`.
+#[derive(Args, Debug)]
+pub struct RigArgs {
+    /// The rig command.
+    #[command(subcommand)]
+    pub command: RigCommand,
+}
+
+/// Which actor's rig, from which workflow, with which decoder.
+#[derive(Args, Debug)]
+pub struct RigCommon {
+    #[command(flatten)]
+    pub wf: WorkflowArgs,
+    /// The actor (needed when the workflow has several).
+    #[arg(long)]
+    pub actor: Option<String>,
+    /// The decoder: `refined` (Eq. 5 plus the residual decoder) or `eq5` (the paper's).
+    #[arg(long, default_value = "refined")]
+    pub model: jawkit_rig::Decoder,
+}
+
+/// The `jawkit rig` commands.
+#[derive(Subcommand, Debug)]
+pub enum RigCommand {
+    /// The relative pose T(d) as a 4x4 matrix, quaternion and translation.
+    Pose {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// The rig parameters D1,D2,D3.
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        d: [f64; 3],
+        /// Move a d outside the bounds onto them instead of failing.
+        #[arg(long)]
+        clamp: bool,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Inverse kinematics (Eq. 10): the valid d that moves a mandible point to a target.
+    Ik {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// A vertex id of the mandible mesh.
+        #[arg(long, conflicts_with = "point", required_unless_present = "point")]
+        vertex: Option<usize>,
+        /// A point X,Y,Z in the mandible mesh's frame (mm).
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        point: Option<[f64; 3]>,
+        /// The target X,Y,Z in the upper-teeth frame (mm).
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        target: [f64; 3],
+        /// The current pose D1,D2,D3 to start from (default 0,0,0, moved onto the bounds).
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        from: Option<[f64; 3]>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Checks relative poses (or upper/lower pairs) against the model.
+    Validate {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// A Parquet file: frame, qw, qx, qy, qz, tx, ty, tz (and jaw for upper/lower pairs).
+        poses: PathBuf,
+        /// The verdict's threshold on the distance to the model (mm).
+        #[arg(long, default_value_t = jawkit_rig::validate::DEFAULT_THRESHOLD_MM)]
+        threshold: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Interpolates keyframes to per-frame poses: `.parquet` or `.glb`.
+    Animate {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// KEYS.yaml: `keys: [{t: 0.0, d: [d1, d2, d3]}, ...]`.
+        keys: PathBuf,
+        /// The output file, `.parquet` or `.glb`.
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames per second.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// Cubic (Catmull-Rom) interpolation instead of linear.
+        #[arg(long)]
+        smooth: bool,
+        /// Move keys outside the bounds onto them instead of failing.
+        #[arg(long)]
+        clamp: bool,
+    },
+    /// Writes the rig (decoders, bounds, metadata) as JSON (docs/rig-export.md).
+    Export {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// The output JSON file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| format!("`{s}` is not three numbers A,B,C"))?;
+    v.try_into()
+        .map_err(|_| format!("`{s}` is not three numbers A,B,C"))
+}
+
+fn rig_model(c: &RigCommon) -> Result<jawkit_rig::RigModel> {
+    let (w, g) = load(&c.wf)?;
+    let actor = match &c.actor {
+        Some(a) => a.clone(),
+        None => node_id(&w, &g, "reduction", None)?
+            .split('/')
+            .next()
+            .unwrap_or_default()
+            .to_string(),
+    };
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    jawkit_rig::store::load(&engine.store, &g, &actor, &c.wf.workflow, c.model)
+}
+
+fn print_answer(v: &serde_json::Value, json: bool, text: fn(&serde_json::Value) -> String) -> Result<i32> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(v)?);
+    } else {
+        print!("{}", text(v));
+    }
+    Ok(0)
+}
+
+fn rig(a: RigArgs) -> Result<i32> {
+    use jawkit_rig::cmd;
+    match a.command {
+        RigCommand::Pose { rig, d, clamp, json } => {
+            let v = cmd::pose(&rig_model(&rig)?, d, clamp)?;
+            print_answer(&v, json, cmd::pose_text)
+        }
+        RigCommand::Ik { rig, vertex, point, target, from, json } => {
+            let h = match (vertex, point) {
+                (Some(i), _) => cmd::Handle::Vertex(i),
+                (None, Some(p)) => cmd::Handle::Point(glam::DVec3::from_array(p)),
+                (None, None) => return Err(usage("give --vertex ID or --point X,Y,Z".into())),
+            };
+            let v = cmd::ik(&rig_model(&rig)?, h, glam::DVec3::from_array(target), from)?;
+            print_answer(&v, json, cmd::ik_text)
+        }
+        RigCommand::Validate { rig, poses, threshold, json } => {
+            let v = cmd::validate_file(&rig_model(&rig)?, &poses, threshold)?;
+            print_answer(&v, json, cmd::validate_text)
+        }
+        RigCommand::Animate { rig, keys, out, fps, smooth, clamp } => {
+            let how = if smooth { jawkit_rig::animate::Interpolation::Smooth } else { jawkit_rig::animate::Interpolation::Linear };
+            eprintln!("{}", cmd::animate(&rig_model(&rig)?, &keys, &out, fps, how, clamp)?);
+            Ok(0)
+        }
+        RigCommand::Export { rig, out } => {
+            eprintln!("{}", cmd::export(&rig_model(&rig)?, &out)?);
+            Ok(0)
+        }
+    }
 }

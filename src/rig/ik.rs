@@ -1,0 +1,201 @@
+//! Inverse kinematics (paper Eq. 10): the valid d that brings mandible points to targets.
+//!
+//! Minimises E(d) = Σ_i ‖T(d) p_i − q_i‖² over valid d, with T(d) = exp(Φ(d)) the rig's
+//! relative pose; one point gives Eq. 10, several give the best reconstruction of a pose that
+//! `rig validate` measures. Two solvers:
+//!
+//! - [`fit`]: Gauss–Newton with Levenberg damping through the decoder, each step projected
+//!   onto the bounds ([`crate::project`]). The 3-column Jacobian is taken by central
+//!   differences of the decoder (step 1e-6 of each parameter's captured span): Φ is a small
+//!   tanh network and exp is smooth, so this costs six decodes per iteration and is accurate to
+//!   about 1e-10 of the span. A step is kept only when E decreases, so E never grows.
+//! - [`sample`]: the paper's dense sampling around the current pose: a 9 × 9 × 9 grid over
+//!   ±10 % of each parameter's span, keeping the valid samples, then twice more around the best
+//!   one at a quarter of the radius (coarse to fine, 2187 decodes at most).
+
+use std::time::Instant;
+
+use glam::{DMat3, DVec3};
+
+use crate::model::RigModel;
+use crate::project::project;
+
+/// What a solver found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solution {
+    /// The rig parameters (valid).
+    pub d: [f64; 3],
+    /// RMS distance of the points to their targets at `d` (mm); for one point, its distance.
+    pub residual_mm: f64,
+    /// Iterations (Gauss–Newton) or rounds (sampling).
+    pub iterations: usize,
+    /// Rig poses decoded.
+    pub evaluations: usize,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// Σ ‖T(d) p_i − q_i‖² and the points' positions at d.
+fn cost(m: &RigModel, d: [f64; 3], points: &[DVec3], targets: &[DVec3]) -> f64 {
+    let t = m.pose(d);
+    points
+        .iter()
+        .zip(targets)
+        .map(|(p, q)| (t.transform_point(*p) - *q).length_squared())
+        .sum()
+}
+
+fn rms(e: f64, n: usize) -> f64 {
+    (e / n.max(1) as f64).sqrt()
+}
+
+/// JᵀJ and Jᵀr of the stacked residuals T(d) p_i − q_i, by central differences of the
+/// decoder.
+fn normal_equations(
+    m: &RigModel,
+    d: [f64; 3],
+    points: &[DVec3],
+    targets: &[DVec3],
+) -> (DMat3, DVec3) {
+    let t0 = m.pose(d);
+    let cols: [(glam::DQuat, DVec3, glam::DQuat, DVec3, f64); 3] = std::array::from_fn(|j| {
+        let h = 1e-6 * m.span[j];
+        let (mut a, mut b) = (d, d);
+        a[j] += h;
+        b[j] -= h;
+        let (pa, pb) = (m.pose(a), m.pose(b));
+        (pa.rotation, pa.translation, pb.rotation, pb.translation, h)
+    });
+    let mut jtj = DMat3::ZERO;
+    let mut jtr = DVec3::ZERO;
+    for (p, q) in points.iter().zip(targets) {
+        let r = t0.transform_point(*p) - *q;
+        let g: [DVec3; 3] = std::array::from_fn(|j| {
+            let (ra, ta, rb, tb, h) = cols[j];
+            ((ra * *p + ta) - (rb * *p + tb)) / (2.0 * h)
+        });
+        let jt = DMat3::from_cols(g[0], g[1], g[2]).transpose();
+        jtj += jt * jt.transpose();
+        jtr += jt * r;
+    }
+    (jtj, jtr)
+}
+
+/// Gauss–Newton with damping and projection onto the bounds (module docs), from `start`.
+/// `points` and `targets` pair up; at most `max_iter` iterations.
+pub fn fit(
+    m: &RigModel,
+    points: &[DVec3],
+    targets: &[DVec3],
+    start: [f64; 3],
+    max_iter: usize,
+) -> Solution {
+    let t0 = Instant::now();
+    let mut d = project(&m.bounds, start).unwrap_or(start);
+    let mut e = cost(m, d, points, targets);
+    let (mut evals, mut lambda, mut it) = (1usize, 1e-4, 0usize);
+    let tiny = 1e-9 * points.len() as f64;
+    while it < max_iter && e > tiny {
+        it += 1;
+        let (a, g) = normal_equations(m, d, points, targets);
+        evals += 7;
+        let mut improved = false;
+        for _ in 0..12 {
+            let damped = a + DMat3::from_diagonal(DVec3::new(a.x_axis.x, a.y_axis.y, a.z_axis.z) * lambda);
+            if damped.determinant().abs() < 1e-300 {
+                lambda *= 10.0;
+                continue;
+            }
+            let step = damped.inverse() * -g;
+            let cand = [d[0] + step.x, d[1] + step.y, d[2] + step.z];
+            let cand = project(&m.bounds, cand).unwrap_or(d);
+            let ec = cost(m, cand, points, targets);
+            evals += 1;
+            if ec < e {
+                let moved = (0..3).map(|j| (cand[j] - d[j]).abs() / m.span[j]).fold(0.0, f64::max);
+                d = cand;
+                e = ec;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = moved > 1e-12;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    Solution {
+        d,
+        residual_mm: rms(e, points.len()),
+        iterations: it,
+        evaluations: evals,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// Grid points per axis of one sampling round.
+const GRID: usize = 9;
+/// Sampling rounds (each at a quarter of the radius before).
+const ROUNDS: usize = 3;
+
+/// The paper's dense sampling around `start` (module docs).
+pub fn sample(m: &RigModel, points: &[DVec3], targets: &[DVec3], start: [f64; 3]) -> Solution {
+    let t0 = Instant::now();
+    let mut best = project(&m.bounds, start).unwrap_or(start);
+    let mut e = cost(m, best, points, targets);
+    let mut evals = 1;
+    let mut radius: [f64; 3] = std::array::from_fn(|j| 0.1 * m.span[j]);
+    for _ in 0..ROUNDS {
+        let centre = best;
+        for i in 0..GRID * GRID * GRID {
+            let idx = [i / (GRID * GRID), (i / GRID) % GRID, i % GRID];
+            let d: [f64; 3] = std::array::from_fn(|j| {
+                centre[j] + radius[j] * (2.0 * idx[j] as f64 / (GRID - 1) as f64 - 1.0)
+            });
+            if !m.bounds.contains(d) {
+                continue;
+            }
+            let ec = cost(m, d, points, targets);
+            evals += 1;
+            if ec < e {
+                e = ec;
+                best = d;
+            }
+        }
+        radius = radius.map(|r| r * 0.25);
+    }
+    Solution {
+        d: best,
+        residual_mm: rms(e, points.len()),
+        iterations: ROUNDS,
+        evaluations: evals,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// Eq. 10 for one point: Gauss–Newton from `start`; where that ends more than 0.01 mm from the
+/// target (a local minimum against a concave stretch of the bounds), once more from the
+/// captured pose whose point is nearest the target, keeping the better of the two.
+pub fn solve_point(m: &RigModel, point: DVec3, target: DVec3, start: [f64; 3]) -> Solution {
+    let t0 = Instant::now();
+    let (p, q) = ([point], [target]);
+    let mut s = fit(m, &p, &q, start, 50);
+    if s.residual_mm > 0.01 {
+        let near = m
+            .captured
+            .iter()
+            .map(|d| (*d, (m.pose(*d).transform_point(point) - target).length()))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((d, _)) = near {
+            let again = fit(m, &p, &q, d, 50);
+            let evals = s.evaluations + again.evaluations + m.captured.len();
+            if again.residual_mm < s.residual_mm {
+                s = again;
+            }
+            s.evaluations = evals;
+        }
+    }
+    s.seconds = t0.elapsed().as_secs_f64();
+    s
+}

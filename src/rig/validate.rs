@@ -1,0 +1,171 @@
+//! Is a jaw pose anatomically valid? (paper §5: "validate if a given jaw motion is anatomically
+//! accurate", for discarding invalid poses while tracking faces.)
+//!
+//! For each relative pose T (lower-teeth frame to upper-teeth frame):
+//!
+//! - **in_bounds**: the rig's own parameters of T, d = Φ_extr(log T) (the encoder, as the
+//!   `params` table has them for the captured poses), lie within the alpha-shape bounds;
+//! - **distance_mm**: the distance from T to the model, the largest distance any mandible
+//!   vertex moves between T and its best valid reconstruction T(d*). d* is the smaller of two
+//!   candidates under that metric: the encoder's d moved onto the bounds, and the least-squares
+//!   fit of the rig's mandible to T's over at most [`FIT_VERTICES`] evenly spread vertices
+//!   (Gauss–Newton with projection onto the bounds, [`crate::ik::fit`]), so T(d*) is always a
+//!   pose the rig allows;
+//! - **valid**: distance_mm ≤ the threshold, [`DEFAULT_THRESHOLD_MM`] unless given. A pose the
+//!   rig cannot reach within its bounds is far from every valid reconstruction, so the distance
+//!   alone is the verdict; in_bounds says whether the encoder's reading of it was in range.
+//!
+//! The threshold is a property of the data, not of the code: it must sit above the model's own
+//! error on valid poses (on actor-a the refined rig's captured poses are at most about 0.3 mm
+//! from it, see the README) and below what anatomy forbids (a condyle pushed 3 mm sideways or
+//! 4 mm into the fossa).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use glam::{DQuat, DVec3};
+use jawkit_geometry::{Pose, se3};
+use jawkit_model::metric::pose_error;
+use jawkit_table::{Batch, col_f64};
+use jawkit_tables::relative;
+use serde::Serialize;
+
+use crate::ik::fit;
+use crate::model::RigModel;
+use crate::project::project;
+
+/// The default verdict threshold on distance_mm (mm).
+pub const DEFAULT_THRESHOLD_MM: f64 = 1.0;
+
+/// Most vertices used in the least-squares fit (the distance uses all of them).
+pub const FIT_VERTICES: usize = 400;
+
+/// One pose's verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Verdict {
+    /// Its frame.
+    pub frame: i64,
+    /// Whether the encoder's d lies within the bounds.
+    pub in_bounds: bool,
+    /// Largest mandible-vertex distance to the best valid reconstruction (mm).
+    pub distance_mm: f64,
+    /// distance_mm ≤ the threshold.
+    pub valid: bool,
+    /// The best valid reconstruction's parameters.
+    pub d: [f64; 3],
+}
+
+const POSE_COLUMNS: [&str; 7] = ["qw", "qx", "qy", "qz", "tx", "ty", "tz"];
+
+/// Fails naming the row (from 1), its frame and the column of the first value that is not a
+/// finite number.
+fn check_finite(t: &Batch, what: &str) -> Result<()> {
+    let frames = jawkit_table::col_i64(t, "frame").with_context(|| what.to_string())?;
+    for name in POSE_COLUMNS {
+        let c = col_f64(t, name).with_context(|| {
+            format!("{what}: a pose table needs the columns frame, qw, qx, qy, qz, tx, ty, tz (Float64; and jaw for upper/lower pairs)")
+        })?;
+        if let Some(i) = c.iter().position(|v| !v.is_finite()) {
+            bail!(
+                "{what}: row {} (frame {}): {name} = {} is not a finite number",
+                i + 1,
+                frames[i],
+                c[i]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Reads a pose file: relative poses (frame, qw, qx, qy, qz, tx, ty, tz), or upper and lower
+/// world poses as `tracking` writes them (the same with a `jaw` column), paired by frame.
+pub fn read_poses(path: &Path) -> Result<Vec<(i64, Pose)>> {
+    let what = path.display().to_string();
+    let t = jawkit_table::read_parquet(path)?;
+    check_finite(&t, &what)?;
+    let world = t.column_by_name("jaw").is_some();
+    let rows = if world {
+        relative::read_world(&t)
+    } else {
+        relative::read(&t)
+    };
+    rows.with_context(|| what.clone())
+}
+
+/// Every `stride`-th vertex, at most [`FIT_VERTICES`].
+fn fit_points(m: &RigModel) -> Vec<DVec3> {
+    let pts = &m.mandible.positions;
+    let stride = pts.len().div_ceil(FIT_VERTICES).max(1);
+    pts.iter().step_by(stride).copied().collect()
+}
+
+/// The verdict on one pose (module docs).
+pub fn verdict(m: &RigModel, pts: &[DVec3], frame: i64, t: &Pose, threshold_mm: f64) -> Verdict {
+    let x = se3::log(t);
+    let enc = m.encode(t);
+    let start = project(&m.bounds, enc).unwrap_or(enc);
+    let targets: Vec<DVec3> = pts.iter().map(|p| t.transform_point(*p)).collect();
+    let fitted = fit(m, pts, &targets, start, 30).d;
+    let all = &m.mandible.positions;
+    let (d, distance_mm) = [start, fitted]
+        .into_iter()
+        .map(|d| (d, pose_error(all, &x, &m.xi(d))))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("two candidates");
+    Verdict {
+        frame,
+        in_bounds: m.bounds.contains(enc),
+        distance_mm,
+        valid: distance_mm <= threshold_mm,
+        d,
+    }
+}
+
+/// The verdicts on many poses, in their order.
+pub fn validate(m: &RigModel, poses: &[(i64, Pose)], threshold_mm: f64) -> Vec<Verdict> {
+    let pts = fit_points(m);
+    poses
+        .iter()
+        .map(|(f, t)| verdict(m, &pts, *f, t, threshold_mm))
+        .collect()
+}
+
+/// `pose` with `shift_mm` of extra translation along the upper-teeth frame's x axis (the
+/// actor's left): a lateral shift of the whole mandible, condyles included.
+pub fn shifted(pose: &Pose, shift_mm: f64) -> Pose {
+    Pose::new(pose.rotation, pose.translation + DVec3::X * shift_mm)
+}
+
+/// `pose` rolled by `angle` (rad) about the front-to-back axis (the upper-teeth frame's y)
+/// through the midpoint of the condyles `c` (lower-teeth frame) at that pose: one condyle goes
+/// up into the fossa, the other down.
+pub fn rolled(pose: &Pose, condyles: [DVec3; 2], angle: f64) -> Pose {
+    let mid = pose.transform_point(0.5 * (condyles[0] + condyles[1]));
+    let r = DQuat::from_rotation_y(angle);
+    Pose::new(
+        (r * pose.rotation).normalize(),
+        mid + r * (pose.translation - mid),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_roll_keeps_the_condyle_midpoint_and_turns_about_y() {
+        let p = Pose::new(DQuat::from_rotation_x(0.3), DVec3::new(1.0, -2.0, 3.0));
+        let c = [DVec3::new(50.0, 80.0, 20.0), DVec3::new(-50.0, 80.0, 20.0)];
+        let q = rolled(&p, c, 5f64.to_radians());
+        let mid = DVec3::new(0.0, 80.0, 20.0);
+        assert!((q.transform_point(mid) - p.transform_point(mid)).length() < 1e-12);
+        // The left condyle moves by 50 mm · 2 sin(2.5°) (it lies 50 mm off the axis).
+        let moved = (q.transform_point(c[0]) - p.transform_point(c[0])).length();
+        assert!((moved - 100.0 * 2.5f64.to_radians().sin()).abs() < 1e-9, "{moved}");
+        let rel = q.rotation * p.rotation.conjugate();
+        let (axis, angle) = rel.to_axis_angle();
+        assert!((angle - 5f64.to_radians()).abs() < 1e-12 && (axis - DVec3::Y).length() < 1e-9);
+        let s = shifted(&p, 3.0);
+        assert!((s.transform_point(mid) - p.transform_point(mid) - DVec3::new(3.0, 0.0, 0.0)).length() < 1e-12);
+    }
+}
