@@ -769,10 +769,19 @@ fn rig_model(c: &RigCommon) -> Result<jawkit_rig::RigModel> {
             .to_string(),
     };
     let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
-    jawkit_rig::store::load(&engine.store, &g, &actor, &c.wf.workflow, c.model)
+    let origin = jawkit_rig::store::Origin {
+        workflow: &c.wf.workflow,
+        sets: &c.wf.sets,
+        actor: &actor,
+    };
+    jawkit_rig::store::load(&engine.store, &g, &origin, c.model)
 }
 
-fn print_answer(v: &serde_json::Value, json: bool, text: fn(&serde_json::Value) -> String) -> Result<i32> {
+fn print_answer(
+    v: &serde_json::Value,
+    json: bool,
+    text: fn(&serde_json::Value) -> String,
+) -> Result<i32> {
     if json {
         println!("{}", serde_json::to_string_pretty(v)?);
     } else {
@@ -784,11 +793,23 @@ fn print_answer(v: &serde_json::Value, json: bool, text: fn(&serde_json::Value) 
 fn rig(a: RigArgs) -> Result<i32> {
     use jawkit_rig::cmd;
     match a.command {
-        RigCommand::Pose { rig, d, clamp, json } => {
+        RigCommand::Pose {
+            rig,
+            d,
+            clamp,
+            json,
+        } => {
             let v = cmd::pose(&rig_model(&rig)?, d, clamp)?;
             print_answer(&v, json, cmd::pose_text)
         }
-        RigCommand::Ik { rig, vertex, point, target, from, json } => {
+        RigCommand::Ik {
+            rig,
+            vertex,
+            point,
+            target,
+            from,
+            json,
+        } => {
             let h = match (vertex, point) {
                 (Some(i), _) => cmd::Handle::Vertex(i),
                 (None, Some(p)) => cmd::Handle::Point(glam::DVec3::from_array(p)),
@@ -797,13 +818,32 @@ fn rig(a: RigArgs) -> Result<i32> {
             let v = cmd::ik(&rig_model(&rig)?, h, glam::DVec3::from_array(target), from)?;
             print_answer(&v, json, cmd::ik_text)
         }
-        RigCommand::Validate { rig, poses, threshold, json } => {
+        RigCommand::Validate {
+            rig,
+            poses,
+            threshold,
+            json,
+        } => {
             let v = cmd::validate_file(&rig_model(&rig)?, &poses, threshold)?;
             print_answer(&v, json, cmd::validate_text)
         }
-        RigCommand::Animate { rig, keys, out, fps, smooth, clamp } => {
-            let how = if smooth { jawkit_rig::animate::Interpolation::Smooth } else { jawkit_rig::animate::Interpolation::Linear };
-            eprintln!("{}", cmd::animate(&rig_model(&rig)?, &keys, &out, fps, how, clamp)?);
+        RigCommand::Animate {
+            rig,
+            keys,
+            out,
+            fps,
+            smooth,
+            clamp,
+        } => {
+            let how = if smooth {
+                jawkit_rig::animate::Interpolation::Smooth
+            } else {
+                jawkit_rig::animate::Interpolation::Linear
+            };
+            eprintln!(
+                "{}",
+                cmd::animate(&rig_model(&rig)?, &keys, &out, fps, how, clamp)?
+            );
             Ok(0)
         }
         RigCommand::Export { rig, out } => {

@@ -62,15 +62,29 @@ pub fn parse_keys(text: &str, what: &str) -> Result<Vec<Key>> {
     }
     for (i, k) in f.keys.iter().enumerate() {
         if !k.t.is_finite() || k.d.iter().any(|v| !v.is_finite()) {
-            bail!("{what}: key {} (t = {}, d = {:?}) has a value that is not a finite number", i + 1, k.t, k.d);
+            bail!(
+                "{what}: key {} (t = {}, d = {:?}) has a value that is not a finite number",
+                i + 1,
+                k.t,
+                k.d
+            );
         }
         if i > 0 {
             let p = f.keys[i - 1];
             if k.t == p.t {
-                bail!("{what}: key {} has the same time t = {} as key {i}; times must increase strictly", i + 1, k.t);
+                bail!(
+                    "{what}: key {} has the same time t = {} as key {i}; times must increase strictly",
+                    i + 1,
+                    k.t
+                );
             }
             if k.t < p.t {
-                bail!("{what}: key {} (t = {}) comes before key {i} (t = {}); sort the keys by time", i + 1, k.t, p.t);
+                bail!(
+                    "{what}: key {} (t = {}) comes before key {i} (t = {}); sort the keys by time",
+                    i + 1,
+                    k.t,
+                    p.t
+                );
             }
         }
     }
@@ -147,11 +161,20 @@ mod tests {
         for how in [Interpolation::Linear, Interpolation::Smooth] {
             for key in &k {
                 let d = interpolate(&k, key.t, how);
-                assert!((0..3).all(|j| (d[j] - key.d[j]).abs() < 1e-12), "{how:?} {d:?}");
+                assert!(
+                    (0..3).all(|j| (d[j] - key.d[j]).abs() < 1e-12),
+                    "{how:?} {d:?}"
+                );
             }
         }
-        assert_eq!(interpolate(&k, 0.5, Interpolation::Linear), [0.5, 1.0, -1.0]);
-        assert_eq!(interpolate(&k, 2.0, Interpolation::Linear), [0.5, 3.0, -1.0]);
+        assert_eq!(
+            interpolate(&k, 0.5, Interpolation::Linear),
+            [0.5, 1.0, -1.0]
+        );
+        assert_eq!(
+            interpolate(&k, 2.0, Interpolation::Linear),
+            [0.5, 3.0, -1.0]
+        );
         // Smooth: zero slope at the ends, the Catmull–Rom slope (4 − 0) / 3 of d2 at key 2.
         let s = |t: f64| interpolate(&k, t, Interpolation::Smooth)[1];
         let e = 1e-6;
@@ -161,17 +184,29 @@ mod tests {
 
     #[test]
     fn bad_keys_are_named() {
-        let e = parse_keys("keys:\n  - {t: 1.0, d: [0, 0, 0]}\n  - {t: 0.5, d: [0, 0, 0]}\n", "k.yaml")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("key 2 (t = 0.5) comes before key 1 (t = 1)"), "{e}");
-        let e = parse_keys("keys:\n  - {t: 1.0, d: [0, 0, 0]}\n  - {t: 1.0, d: [0, 1, 0]}\n", "k.yaml")
-            .unwrap_err()
-            .to_string();
+        let e = parse_keys(
+            "keys:\n  - {t: 1.0, d: [0, 0, 0]}\n  - {t: 0.5, d: [0, 0, 0]}\n",
+            "k.yaml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("key 2 (t = 0.5) comes before key 1 (t = 1)"),
+            "{e}"
+        );
+        let e = parse_keys(
+            "keys:\n  - {t: 1.0, d: [0, 0, 0]}\n  - {t: 1.0, d: [0, 1, 0]}\n",
+            "k.yaml",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("key 2 has the same time t = 1 as key 1"), "{e}");
         let e = parse_keys("keys: []\n", "k.yaml").unwrap_err().to_string();
         assert!(e.contains("empty"), "{e}");
-        let e = format!("{:#}", parse_keys("keys:\n  - {t: 0, d: [0, 0]}\n", "k.yaml").unwrap_err());
+        let e = format!(
+            "{:#}",
+            parse_keys("keys:\n  - {t: 0, d: [0, 0]}\n", "k.yaml").unwrap_err()
+        );
         assert!(e.contains("k.yaml") && e.contains("line 2"), "{e}");
     }
 }

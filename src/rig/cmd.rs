@@ -57,13 +57,25 @@ pub fn pose_text(v: &Value) -> String {
         v["actor"].as_str().unwrap_or("?"),
         v["model"].as_str().unwrap_or("?"),
         v["d"],
-        if v["clamped"] == json!(true) { format!(" (clamped from {})", v["requested_d"]) } else { String::new() }
+        if v["clamped"] == json!(true) {
+            format!(" (clamped from {})", v["requested_d"])
+        } else {
+            String::new()
+        }
     );
     for row in v["matrix"].as_array().into_iter().flatten() {
-        let r: Vec<String> = row.as_array().into_iter().flatten().map(|x| format!("{:>12.6}", f(x))).collect();
+        let r: Vec<String> = row
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|x| format!("{:>12.6}", f(x)))
+            .collect();
         s.push_str(&format!("  {}\n", r.join(" ")));
     }
-    s.push_str(&format!("quaternion (w, x, y, z): {}\ntranslation (mm): {}\n", v["quaternion"], v["translation"]));
+    s.push_str(&format!(
+        "quaternion (w, x, y, z): {}\ntranslation (mm): {}\n",
+        v["quaternion"], v["translation"]
+    ));
     s
 }
 
@@ -166,21 +178,40 @@ pub fn validate_file(m: &RigModel, path: &Path, threshold_mm: f64) -> Result<Val
 pub fn validate_text(v: &Value) -> String {
     let mut s = format!(
         "{} of {} poses valid (distance to the {} rig within its bounds ≤ {} mm)\n",
-        v["accepted"], v["n"], v["model"].as_str().unwrap_or("?"), v["threshold_mm"]
+        v["accepted"],
+        v["n"],
+        v["model"].as_str().unwrap_or("?"),
+        v["threshold_mm"]
     );
-    for p in v["poses"].as_array().into_iter().flatten().filter(|p| p["valid"] == json!(false)) {
+    for p in v["poses"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|p| p["valid"] == json!(false))
+    {
         s.push_str(&format!(
             "invalid: frame {} distance {:.3} mm{}\n",
             p["frame"],
             p["distance_mm"].as_f64().unwrap_or(f64::NAN),
-            if p["in_bounds"] == json!(true) { "" } else { ", parameters outside the bounds" }
+            if p["in_bounds"] == json!(true) {
+                ""
+            } else {
+                ", parameters outside the bounds"
+            }
         ));
     }
     s
 }
 
 /// `rig animate`: writes `.parquet` (per-frame poses) or `.glb` to `out`; returns a summary.
-pub fn animate(m: &RigModel, keys: &Path, out: &Path, fps: f64, how: Interpolation, clamp: bool) -> Result<String> {
+pub fn animate(
+    m: &RigModel,
+    keys: &Path,
+    out: &Path,
+    fps: f64,
+    how: Interpolation,
+    clamp: bool,
+) -> Result<String> {
     if !(fps > 0.0 && fps.is_finite()) {
         bail!("--fps {fps}: give frames per second greater than 0");
     }
@@ -188,18 +219,30 @@ pub fn animate(m: &RigModel, keys: &Path, out: &Path, fps: f64, how: Interpolati
     let text = std::fs::read_to_string(keys).with_context(|| format!("reading {what}"))?;
     let mut ks = animate::parse_keys(&text, &what)?;
     for (i, k) in ks.iter_mut().enumerate() {
-        k.d = checked(m, k.d, clamp, &format!("{what}: key {} (t = {})", i + 1, k.t))?;
+        k.d = checked(
+            m,
+            k.d,
+            clamp,
+            &format!("{what}: key {} (t = {})", i + 1, k.t),
+        )?;
     }
     let frames = animate::frames(m, &ks, fps, how);
     let poses: Vec<Pose> = frames.iter().map(|f| m.pose(f.d)).collect();
-    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let bytes = match ext.as_str() {
         "parquet" => jawkit_table::to_parquet_bytes(&crate::frames_table(&frames, &poses)?)?,
         "glb" => {
             let times: Vec<f64> = frames.iter().map(|f| f.t).collect();
             crate::glb::write(&m.mandible, m.skull.as_ref(), &times, &poses)?
         }
-        _ => bail!("--out {}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)", out.display()),
+        _ => bail!(
+            "--out {}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)",
+            out.display()
+        ),
     };
     jawkit_table::write_atomic(out, &bytes)?;
     let moved = frames.iter().filter(|f| f.projected).count();
@@ -208,7 +251,11 @@ pub fn animate(m: &RigModel, keys: &Path, out: &Path, fps: f64, how: Interpolati
         frames.len(),
         frames[frames.len() - 1].t - frames[0].t,
         out.display(),
-        if moved > 0 { format!("; {moved} interpolated frames left the bounds and were moved onto them") } else { String::new() }
+        if moved > 0 {
+            format!("; {moved} interpolated frames left the bounds and were moved onto them")
+        } else {
+            String::new()
+        }
     ))
 }
 
@@ -221,5 +268,10 @@ pub fn export(m: &RigModel, out: &Path) -> Result<String> {
     let check = project(&m.bounds, mid).unwrap_or(mid);
     let doc = crate::export::document(m, check);
     jawkit_table::write_atomic(out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    Ok(format!("wrote the {} rig of {} to {}", m.decoder, m.actor, out.display()))
+    Ok(format!(
+        "wrote the {} rig of {} to {}",
+        m.decoder,
+        m.actor,
+        out.display()
+    ))
 }

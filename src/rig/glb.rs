@@ -42,14 +42,25 @@ impl Builder {
 
     /// A float accessor of `kind` (`SCALAR`, `VEC3`, `VEC4`) over `values` (`width` per
     /// element); `bounds` adds min and max (required for positions and sampler inputs).
-    fn floats(&mut self, values: &[f32], width: usize, kind: &str, target: Option<u32>, bounds: bool) -> usize {
+    fn floats(
+        &mut self,
+        values: &[f32],
+        width: usize,
+        kind: &str,
+        target: Option<u32>,
+        bounds: bool,
+    ) -> usize {
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let view = self.view(&bytes, target);
         let mut a = json!({"bufferView": view, "componentType": 5126, "count": values.len() / width, "type": kind});
         if bounds {
             let col = |j: usize| values.iter().skip(j).step_by(width).copied();
-            let min: Vec<f32> = (0..width).map(|j| col(j).fold(f32::INFINITY, f32::min)).collect();
-            let max: Vec<f32> = (0..width).map(|j| col(j).fold(f32::NEG_INFINITY, f32::max)).collect();
+            let min: Vec<f32> = (0..width)
+                .map(|j| col(j).fold(f32::INFINITY, f32::min))
+                .collect();
+            let max: Vec<f32> = (0..width)
+                .map(|j| col(j).fold(f32::NEG_INFINITY, f32::max))
+                .collect();
             a["min"] = json!(min);
             a["max"] = json!(max);
         }
@@ -59,19 +70,32 @@ impl Builder {
 
     /// A triangle mesh's position, normal and index accessors as one glTF primitive.
     fn mesh(&mut self, m: &Mesh, material: usize) -> Value {
-        let pos: Vec<f32> = m.positions.iter().flat_map(|p| p.to_array().map(|v| v as f32)).collect();
+        let pos: Vec<f32> = m
+            .positions
+            .iter()
+            .flat_map(|p| p.to_array().map(|v| v as f32))
+            .collect();
         let nrm: Vec<f32> = m
             .vertex_normals()
             .iter()
             .flat_map(|n| {
                 let n = n.as_vec3();
-                let n = if n.length() > 1e-6 { n.normalize() } else { glam::Vec3::Z };
+                let n = if n.length() > 1e-6 {
+                    n.normalize()
+                } else {
+                    glam::Vec3::Z
+                };
                 n.to_array()
             })
             .collect();
         let p = self.floats(&pos, 3, "VEC3", Some(34962), true);
         let n = self.floats(&nrm, 3, "VEC3", Some(34962), false);
-        let idx: Vec<u8> = m.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+        let idx: Vec<u8> = m
+            .triangles
+            .iter()
+            .flatten()
+            .flat_map(|i| i.to_le_bytes())
+            .collect();
         let view = self.view(&idx, Some(34963));
         self.accessors.push(json!({"bufferView": view, "componentType": 5125, "count": m.triangles.len() * 3, "type": "SCALAR"}));
         let i = self.accessors.len() - 1;
@@ -116,9 +140,18 @@ fn container(mut doc: Value, mut bin: Vec<u8>) -> Vec<u8> {
 }
 
 /// The GLB of `mandible` moving through `poses` at `times` (s), with `skull` fixed.
-pub fn write(mandible: &Mesh, skull: Option<&Mesh>, times: &[f64], poses: &[Pose]) -> Result<Vec<u8>> {
+pub fn write(
+    mandible: &Mesh,
+    skull: Option<&Mesh>,
+    times: &[f64],
+    poses: &[Pose],
+) -> Result<Vec<u8>> {
     if times.is_empty() || times.len() != poses.len() {
-        bail!("an animation needs one pose per frame time (got {} times, {} poses)", times.len(), poses.len());
+        bail!(
+            "an animation needs one pose per frame time (got {} times, {} poses)",
+            times.len(),
+            poses.len()
+        );
     }
     let mut b = Builder::default();
     let mut meshes = vec![b.mesh(mandible, 0)];
@@ -170,7 +203,10 @@ pub fn read(glb: &[u8]) -> Result<(Value, Vec<u8>)> {
             .ok_or_else(|| anyhow::anyhow!("the GLB ends at byte {} inside a header", glb.len()))
     };
     if glb.get(0..4) != Some(b"glTF") || u32_at(4)? != 2 || u32_at(8)? as usize != glb.len() {
-        bail!("not a glTF 2.0 GLB of {} bytes (magic, version or length)", glb.len());
+        bail!(
+            "not a glTF 2.0 GLB of {} bytes (magic, version or length)",
+            glb.len()
+        );
     }
     let jlen = u32_at(12)? as usize;
     if &glb[16..20] != b"JSON" || jlen % 4 != 0 {
@@ -206,19 +242,30 @@ mod tests {
 
     #[test]
     fn the_container_round_trips_and_the_samplers_hold_the_poses() {
-        let poses = [Pose::IDENTITY, Pose::new(DQuat::from_rotation_x(0.3), DVec3::new(1.0, 2.0, 3.0))];
+        let poses = [
+            Pose::IDENTITY,
+            Pose::new(DQuat::from_rotation_x(0.3), DVec3::new(1.0, 2.0, 3.0)),
+        ];
         let glb = write(&tri(), Some(&tri()), &[0.5, 1.0], &poses).unwrap();
         let (doc, bin) = read(&glb).unwrap();
-        assert_eq!(doc["buffers"][0]["byteLength"].as_u64().unwrap() as usize, bin.len());
+        assert_eq!(
+            doc["buffers"][0]["byteLength"].as_u64().unwrap() as usize,
+            bin.len()
+        );
         assert_eq!(doc["nodes"][0]["children"], json!([1, 2]));
         let acc = &doc["accessors"];
-        let input = &acc[doc["animations"][0]["samplers"][0]["input"].as_u64().unwrap() as usize];
+        let input = &acc[doc["animations"][0]["samplers"][0]["input"]
+            .as_u64()
+            .unwrap() as usize];
         assert_eq!(input["max"], json!([0.5]));
         // The rotation output's second element is the pose's quaternion (x, y, z, w).
-        let out = &acc[doc["animations"][0]["samplers"][1]["output"].as_u64().unwrap() as usize];
+        let out = &acc[doc["animations"][0]["samplers"][1]["output"]
+            .as_u64()
+            .unwrap() as usize];
         let view = &doc["bufferViews"][out["bufferView"].as_u64().unwrap() as usize];
         let off = view["byteOffset"].as_u64().unwrap() as usize + 16;
-        let f = |i: usize| f32::from_le_bytes(bin[off + 4 * i..off + 4 * i + 4].try_into().unwrap());
+        let f =
+            |i: usize| f32::from_le_bytes(bin[off + 4 * i..off + 4 * i + 4].try_into().unwrap());
         let q = poses[1].rotation;
         assert!((f(0) - q.x as f32).abs() < 1e-7 && (f(3) - q.w as f32).abs() < 1e-7);
         // The root's rotation maps the actor's up (z) to glTF's up (Y) and forwards (−y) to +Z.

@@ -101,7 +101,8 @@ pub fn fit(
         evals += 7;
         let mut improved = false;
         for _ in 0..12 {
-            let damped = a + DMat3::from_diagonal(DVec3::new(a.x_axis.x, a.y_axis.y, a.z_axis.z) * lambda);
+            let damped =
+                a + DMat3::from_diagonal(DVec3::new(a.x_axis.x, a.y_axis.y, a.z_axis.z) * lambda);
             if damped.determinant().abs() < 1e-300 {
                 lambda *= 10.0;
                 continue;
@@ -112,7 +113,9 @@ pub fn fit(
             let ec = cost(m, cand, points, targets);
             evals += 1;
             if ec < e {
-                let moved = (0..3).map(|j| (cand[j] - d[j]).abs() / m.span[j]).fold(0.0, f64::max);
+                let moved = (0..3)
+                    .map(|j| (cand[j] - d[j]).abs() / m.span[j])
+                    .fold(0.0, f64::max);
                 d = cand;
                 e = ec;
                 lambda = (lambda * 0.3).max(1e-9);
@@ -198,4 +201,64 @@ pub fn solve_point(m: &RigModel, point: DVec3, target: DVec3, start: [f64; 3]) -
     }
     s.seconds = t0.elapsed().as_secs_f64();
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil;
+
+    #[test]
+    fn both_solvers_reach_a_reachable_target_and_stay_valid() {
+        let m = testutil::model();
+        let p = m.mandible.positions[0];
+        for d in [m.captured[40], m.captured[100], m.captured[170]] {
+            let goal = project(&m.bounds, d).unwrap();
+            let target = m.pose(goal).transform_point(p);
+            let start = [0.5 * goal[0], 0.0, 0.0];
+            let gn = solve_point(&m, p, target, start);
+            assert!(m.bounds.contains(gn.d), "{:?}", gn.d);
+            assert!(gn.residual_mm < 1e-4, "Gauss–Newton {gn:?}");
+            let sa = sample(&m, &[p], &[target], goal.map(|v| v * 0.98));
+            assert!(m.bounds.contains(sa.d));
+            assert!(sa.residual_mm < 0.5, "sampling {sa:?}");
+            // The residual is the distance at the answer.
+            let r = (m.pose(gn.d).transform_point(p) - target).length();
+            assert!((r - gn.residual_mm).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn an_unreachable_target_ends_on_the_bounds_closer_than_it_started() {
+        let m = testutil::model();
+        let p = m.mandible.positions[0];
+        let start = project(&m.bounds, [0.5, 0.0, 0.0]).unwrap();
+        let far = m.pose(start).transform_point(p) + DVec3::new(60.0, 0.0, 0.0);
+        let s = fit(&m, &[p], &[far], start, 50);
+        assert!(m.bounds.contains(s.d));
+        assert!(s.residual_mm < 60.0 - 1.0, "{s:?}");
+    }
+
+    #[test]
+    fn the_normal_equations_match_a_direct_difference() {
+        let m = testutil::model();
+        let d = project(&m.bounds, m.captured[60]).unwrap();
+        let p = m.mandible.positions[5];
+        let q = DVec3::new(1.0, 2.0, 3.0);
+        let (a, g) = normal_equations(&m, d, &[p], &[q]);
+        // Jᵀr = ½ ∇E: compare with a central difference of E itself.
+        for j in 0..3 {
+            let h = 1e-5 * m.span[j];
+            let (mut u, mut v) = (d, d);
+            u[j] += h;
+            v[j] -= h;
+            let de = (cost(&m, u, &[p], &[q]) - cost(&m, v, &[p], &[q])) / (2.0 * h);
+            assert!(
+                (0.5 * de - g[j]).abs() < 1e-5 * (1.0 + de.abs()),
+                "{j}: {de} {}",
+                g[j]
+            );
+        }
+        assert!(a.determinant() >= 0.0);
+    }
 }

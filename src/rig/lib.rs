@@ -56,3 +56,6 @@ pub fn frames_table(frames: &[animate::Frame], poses: &[Pose]) -> Result<Batch> 
         )
         .build()
 }
+
+#[cfg(test)]
+pub(crate) mod testutil;

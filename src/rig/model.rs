@@ -100,9 +100,11 @@ fn parse_incisal(t: &Batch) -> Result<DVec3> {
 /// The captured span of each parameter (1 where it is zero or not finite).
 pub fn spans(d: &[[f64; 3]]) -> [f64; 3] {
     std::array::from_fn(|j| {
-        let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
-            (a.min(d[j]), b.max(d[j]))
-        });
+        let (lo, hi) = d
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+                (a.min(d[j]), b.max(d[j]))
+            });
         let s = hi - lo;
         if s > 0.0 && s.is_finite() { s } else { 1.0 }
     })

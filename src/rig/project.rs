@@ -99,7 +99,10 @@ mod tests {
         assert!((p[1] - edge).abs() < 1e-5 && p[1] < edge, "{p:?} vs {edge}");
         // d1 beyond the range is clamped into it.
         let p = project(&b, [1.7, 0.0, 0.0]).unwrap();
-        assert!(b.contains(p) && (p[0] - b.d1_range().1).abs() < 0.01, "{p:?}");
+        assert!(
+            b.contains(p) && (p[0] - b.d1_range().1).abs() < 0.01,
+            "{p:?}"
+        );
         // NaN is treated as 0 and still gives a valid point.
         assert!(b.contains(project(&b, [f64::NAN, 0.0, 0.0]).unwrap()));
     }

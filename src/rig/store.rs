@@ -15,10 +15,12 @@ use jawkit_table::Batch;
 
 use crate::model::{Decoder, RigModel, RigTables};
 
-/// The `jawkit run` command that builds `actor`'s rig from `workflow`.
-pub fn build_command(workflow: &Path, actor: &str) -> String {
+/// The `jawkit run` command that builds `actor`'s rig from `workflow` with the overrides
+/// `sets` (`KEY=VALUE`).
+pub fn build_command(workflow: &Path, sets: &[String], actor: &str) -> String {
+    let sets: String = sets.iter().map(|s| format!(" --set {s}")).collect();
     format!(
-        "jawkit run --workflow {} --actor {actor} --until bounds",
+        "jawkit run --workflow {}{sets} --actor {actor} --until bounds",
         workflow.display()
     )
 }
@@ -60,14 +62,25 @@ fn bound(graph: &Graph, node: &str, input: &str) -> Result<(String, String)> {
     }
 }
 
-/// The latest up-to-date rig of `actor` (module docs). `workflow` is named in the errors.
+/// Where a rig comes from: the workflow file and its overrides (named in the errors), and the
+/// actor.
+pub struct Origin<'a> {
+    /// The workflow file.
+    pub workflow: &'a Path,
+    /// Its `--set KEY=VALUE` overrides.
+    pub sets: &'a [String],
+    /// The actor.
+    pub actor: &'a str,
+}
+
+/// The latest up-to-date rig of an actor (module docs).
 pub fn load(
     store: &Store,
     graph: &Graph,
-    actor: &str,
-    workflow: &Path,
+    origin: &Origin<'_>,
     decoder: Decoder,
 ) -> Result<RigModel> {
+    let (actor, workflow) = (origin.actor, origin.workflow);
     let red = format!("{actor}/reduction");
     if graph.node(&red).is_none() {
         let mut actors: Vec<&str> = graph
@@ -83,7 +96,7 @@ pub fn load(
             actors.join(", ")
         );
     }
-    let hint = build_command(workflow, actor);
+    let hint = build_command(workflow, origin.sets, actor);
     let st = jawkit_engine::status(store, graph)?;
     let (mesh_node, mesh_output) = bound(graph, &red, "meshes")?;
     let tables = RigTables {

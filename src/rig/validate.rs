@@ -161,11 +161,42 @@ mod tests {
         assert!((q.transform_point(mid) - p.transform_point(mid)).length() < 1e-12);
         // The left condyle moves by 50 mm · 2 sin(2.5°) (it lies 50 mm off the axis).
         let moved = (q.transform_point(c[0]) - p.transform_point(c[0])).length();
-        assert!((moved - 100.0 * 2.5f64.to_radians().sin()).abs() < 1e-9, "{moved}");
+        assert!(
+            (moved - 100.0 * 2.5f64.to_radians().sin()).abs() < 1e-9,
+            "{moved}"
+        );
         let rel = q.rotation * p.rotation.conjugate();
         let (axis, angle) = rel.to_axis_angle();
         assert!((angle - 5f64.to_radians()).abs() < 1e-12 && (axis - DVec3::Y).length() < 1e-9);
         let s = shifted(&p, 3.0);
-        assert!((s.transform_point(mid) - p.transform_point(mid) - DVec3::new(3.0, 0.0, 0.0)).length() < 1e-12);
+        assert!(
+            (s.transform_point(mid) - p.transform_point(mid) - DVec3::new(3.0, 0.0, 0.0)).length()
+                < 1e-12
+        );
+    }
+}
+
+#[cfg(test)]
+mod verdicts {
+    use super::*;
+    use crate::testutil;
+
+    #[test]
+    fn captured_poses_are_close_and_perturbed_ones_far() {
+        let m = testutil::model();
+        let pts = fit_points(&m);
+        let near = m.pose(project(&m.bounds, m.captured[77]).unwrap());
+        let v = verdict(&m, &pts, 77, &near, DEFAULT_THRESHOLD_MM);
+        assert!(v.valid && v.distance_mm < 1e-4, "{v:?}");
+        let c = [DVec3::new(50.0, 10.0, 20.0), DVec3::new(-50.0, 10.0, 20.0)];
+        let w = verdict(
+            &m,
+            &pts,
+            77,
+            &rolled(&near, c, 5f64.to_radians()),
+            DEFAULT_THRESHOLD_MM,
+        );
+        assert!(!w.valid && w.distance_mm > 2.0, "{w:?}");
+        assert!(m.bounds.contains(w.d));
     }
 }
