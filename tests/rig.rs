@@ -8,7 +8,7 @@ use std::process::Output;
 use std::sync::OnceLock;
 
 use glam::{DMat4, DQuat, DVec3};
-use jawkit_geometry::{Mesh, Pose, max_point_distance, se3};
+use jawkit_geometry::{Mesh, Pose, max_point_distance};
 use jawkit_table::{col_f64, col_i64, col_str};
 
 #[path = "support/cli.rs"]

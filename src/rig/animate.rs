@@ -132,7 +132,7 @@ pub fn frames(m: &RigModel, keys: &[Key], fps: f64, how: Interpolation) -> Vec<F
         .map(|i| {
             let t = t0 + i as f64 / fps;
             let d = interpolate(keys, t, how);
-            let p = project(&m.bounds, d).unwrap_or(d);
+            let p = project(&m.region, d).unwrap_or(d);
             Frame {
                 frame: i,
                 t,

@@ -18,7 +18,7 @@ use crate::validate::validate;
 pub fn checked(m: &RigModel, d: [f64; 3], clamp: bool, what: &str) -> Result<[f64; 3]> {
     match m.check(d, what) {
         Ok(()) => Ok(d),
-        Err(_) if clamp && d.iter().all(|v| v.is_finite()) => project(&m.bounds, d)
+        Err(_) if clamp && d.iter().all(|v| v.is_finite()) => project(&m.region, d)
             .with_context(|| format!("{what}: the bounds are empty, so nothing can be clamped")),
         Err(e) => Err(e),
     }
@@ -265,7 +265,7 @@ pub fn export(m: &RigModel, out: &Path) -> Result<String> {
     let mut ds = m.captured.clone();
     ds.sort_by(|a, b| a[0].total_cmp(&b[0]));
     let mid = ds.get(ds.len() / 2).copied().unwrap_or([0.0; 3]);
-    let check = project(&m.bounds, mid).unwrap_or(mid);
+    let check = project(&m.region, mid).unwrap_or(mid);
     let doc = crate::export::document(m, check);
     jawkit_table::write_atomic(out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     Ok(format!(

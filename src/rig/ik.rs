@@ -91,7 +91,7 @@ pub fn fit(
     max_iter: usize,
 ) -> Solution {
     let t0 = Instant::now();
-    let mut d = project(&m.bounds, start).unwrap_or(start);
+    let mut d = project(&m.region, start).unwrap_or(start);
     let mut e = cost(m, d, points, targets);
     let (mut evals, mut lambda, mut it) = (1usize, 1e-4, 0usize);
     let tiny = 1e-9 * points.len() as f64;
@@ -109,7 +109,7 @@ pub fn fit(
             }
             let step = damped.inverse() * -g;
             let cand = [d[0] + step.x, d[1] + step.y, d[2] + step.z];
-            let cand = project(&m.bounds, cand).unwrap_or(d);
+            let cand = project(&m.region, cand).unwrap_or(d);
             let ec = cost(m, cand, points, targets);
             evals += 1;
             if ec < e {
@@ -145,7 +145,7 @@ const ROUNDS: usize = 3;
 /// The paper's dense sampling around `start` (module docs).
 pub fn sample(m: &RigModel, points: &[DVec3], targets: &[DVec3], start: [f64; 3]) -> Solution {
     let t0 = Instant::now();
-    let mut best = project(&m.bounds, start).unwrap_or(start);
+    let mut best = project(&m.region, start).unwrap_or(start);
     let mut e = cost(m, best, points, targets);
     let mut evals = 1;
     let mut radius: [f64; 3] = std::array::from_fn(|j| 0.1 * m.span[j]);
@@ -156,7 +156,7 @@ pub fn sample(m: &RigModel, points: &[DVec3], targets: &[DVec3], start: [f64; 3]
             let d: [f64; 3] = std::array::from_fn(|j| {
                 centre[j] + radius[j] * (2.0 * idx[j] as f64 / (GRID - 1) as f64 - 1.0)
             });
-            if !m.bounds.contains(d) {
+            if !m.region.contains(d) {
                 continue;
             }
             let ec = cost(m, d, points, targets);
@@ -213,7 +213,7 @@ mod tests {
         let m = testutil::model();
         let p = m.mandible.positions[0];
         for d in [m.captured[40], m.captured[100], m.captured[170]] {
-            let goal = project(&m.bounds, d).unwrap();
+            let goal = project(&m.region, d).unwrap();
             let target = m.pose(goal).transform_point(p);
             let start = [0.5 * goal[0], 0.0, 0.0];
             let gn = solve_point(&m, p, target, start);
@@ -232,7 +232,7 @@ mod tests {
     fn an_unreachable_target_ends_on_the_bounds_closer_than_it_started() {
         let m = testutil::model();
         let p = m.mandible.positions[0];
-        let start = project(&m.bounds, [0.5, 0.0, 0.0]).unwrap();
+        let start = project(&m.region, [0.5, 0.0, 0.0]).unwrap();
         let far = m.pose(start).transform_point(p) + DVec3::new(60.0, 0.0, 0.0);
         let s = fit(&m, &[p], &[far], start, 50);
         assert!(m.bounds.contains(s.d));
@@ -242,7 +242,7 @@ mod tests {
     #[test]
     fn the_normal_equations_match_a_direct_difference() {
         let m = testutil::model();
-        let d = project(&m.bounds, m.captured[60]).unwrap();
+        let d = project(&m.region, m.captured[60]).unwrap();
         let p = m.mandible.positions[5];
         let q = DVec3::new(1.0, 2.0, 3.0);
         let (a, g) = normal_equations(&m, d, &[p], &[q]);

@@ -8,7 +8,8 @@
 //! - [`store`]: the actor's latest up-to-date rig from the content store (or a clear error that
 //!   names the `jawkit run` command that builds it);
 //! - [`model`]: the rig with its bounds and meshes, T(d), the bounds check;
-//! - [`project`]: moving d onto the bounds (`--clamp`, the IK's projection);
+//! - [`project`]: moving d onto the bounds (`--clamp`, the IK's projection), on [`region`]'s
+//!   fast index of the bounds;
 //! - [`ik`]: Eq. 10 by Gauss–Newton through the decoder and by the paper's dense sampling;
 //! - [`validate`]: is a pose within the model, and how far from it;
 //! - [`animate`] and [`glb`]: keyframes interpolated to per-frame poses, written as Parquet or
@@ -23,6 +24,7 @@ pub mod glb;
 pub mod ik;
 pub mod model;
 pub mod project;
+pub mod region;
 pub mod store;
 pub mod validate;
 

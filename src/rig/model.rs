@@ -14,6 +14,8 @@ use jawkit_model::{Bounds, Xi};
 use jawkit_table::Batch;
 use jawkit_tables::{bounds as bounds_table, meshes, rig as rig_table};
 
+use crate::region::Region;
+
 /// Which decoder of the rig turns d into a pose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Decoder {
@@ -72,6 +74,8 @@ pub struct RigModel {
     pub decoder: Decoder,
     /// The alpha-shape bounds of (d1, d2) and (d1, d3).
     pub bounds: Bounds,
+    /// The same bounds for fast queries (the solvers').
+    pub region: Region,
     /// The alpha radius they were built with.
     pub alpha: f64,
     /// Frames of the captured poses.
@@ -118,6 +122,7 @@ impl RigModel {
         let p = rig_table::read_params(&t.params)?;
         let b = bounds_table::read(&t.bounds)?;
         let mandible = meshes::read_metric(&t.meshes)?;
+        let bounds = b.shapes(&p.d)?;
         let skull = meshes::read(&t.meshes, "skull")
             .or_else(|_| meshes::read(&t.meshes, "upper"))
             .ok();
@@ -127,7 +132,8 @@ impl RigModel {
             incisal: parse_incisal(&t.rig)?,
             refined: rigs.refined,
             decoder,
-            bounds: b.shapes(&p.d)?,
+            region: Region::new(&bounds),
+            bounds,
             alpha: b.alpha,
             span: spans(&p.d),
             frames: p.frames,

@@ -1,8 +1,8 @@
 //! Moving a rig parameter onto the bounds (`--clamp`, and the projection step of the IK).
 //!
 //! The valid set is {d : (d1, d2) in the lateral alpha shape and (d1, d3) in the protrusive
-//! one}; at a fixed d1 it is a product of intervals of d2 and of d3 ([`Bounds::d2_range`],
-//! [`Bounds::d3_range`]). [`project`] keeps a valid d as it is; otherwise it clamps d1 into the
+//! one}; at a fixed d1 it is a product of intervals of d2 and of d3 ([`Region::d2_range`],
+//! [`Region::d3_range`]). [`project`] keeps a valid d as it is; otherwise it clamps d1 into the
 //! d1 range and moves d2 and d3 to the nearest point of their intervals at that d1, a little
 //! inside (a millionth of the interval's width, so that the alpha shapes' own test agrees).
 //! Where that d1 has no valid d2 or d3 (a gap in a non-convex shape), the nearest d1 that has
@@ -10,7 +10,7 @@
 //! projection whenever d1 is within range (the set at that d1 is a box of intervals), and it
 //! keeps the opening the user asked for wherever it can, which is what a slider or a drag needs.
 
-use jawkit_model::Bounds;
+use crate::region::Region;
 
 /// Steps of the search for a usable d1, per side.
 const D1_STEPS: usize = 400;
@@ -34,7 +34,7 @@ fn nearest_in(intervals: &[(f64, f64)], v: f64) -> Option<f64> {
 
 /// The valid d nearest to `d` at opening `d1` (d2 and d3 moved within their intervals), if
 /// that opening has valid d2 and d3.
-fn at_opening(b: &Bounds, d1: f64, d: [f64; 3]) -> Option<[f64; 3]> {
+fn at_opening(b: &Region, d1: f64, d: [f64; 3]) -> Option<[f64; 3]> {
     let d2 = nearest_in(&b.d2_range(d1), d[1])?;
     let d3 = nearest_in(&b.d3_range(d1), d[2])?;
     let p = [d1, d2, d3];
@@ -42,7 +42,7 @@ fn at_opening(b: &Bounds, d1: f64, d: [f64; 3]) -> Option<[f64; 3]> {
 }
 
 /// `d` moved onto the bounds (module docs); None when the bounds are empty.
-pub fn project(b: &Bounds, d: [f64; 3]) -> Option<[f64; 3]> {
+pub fn project(b: &Region, d: [f64; 3]) -> Option<[f64; 3]> {
     if d.iter().all(|v| v.is_finite()) && b.contains(d) {
         return Some(d);
     }
@@ -68,8 +68,9 @@ pub fn project(b: &Bounds, d: [f64; 3]) -> Option<[f64; 3]> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use jawkit_model::Bounds;
 
     /// A triangle of d1 ∈ [0, 1] whose d2 and d3 ranges shrink as d1 grows.
     pub(crate) fn triangle() -> Vec<[f64; 3]> {
@@ -86,7 +87,7 @@ mod tests {
 
     #[test]
     fn valid_points_stay_and_others_land_on_the_nearest_interval_point() {
-        let b = Bounds::new(&triangle(), 0.2).unwrap();
+        let b = Region::new(&Bounds::new(&triangle(), 0.2).unwrap());
         let inside = [0.5, 1.0, -0.5];
         assert!(b.contains(inside));
         assert_eq!(project(&b, inside), Some(inside));

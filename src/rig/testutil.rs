@@ -73,9 +73,11 @@ pub fn model() -> RigModel {
     };
     let refined = RefinedRig::fit(&eq5, &data, &cfg).unwrap();
     let captured: Vec<[f64; 3]> = data.iter().map(|x| eq5.encode(x)).collect();
+    let bounds = Bounds::new(&captured, 0.3).unwrap();
     RigModel {
         actor: "test".into(),
-        bounds: Bounds::new(&captured, 0.3).unwrap(),
+        region: crate::region::Region::new(&bounds),
+        bounds,
         alpha: 0.3,
         frames: (0..captured.len() as i64).collect(),
         span: spans(&captured),

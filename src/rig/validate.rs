@@ -103,7 +103,7 @@ fn fit_points(m: &RigModel) -> Vec<DVec3> {
 pub fn verdict(m: &RigModel, pts: &[DVec3], frame: i64, t: &Pose, threshold_mm: f64) -> Verdict {
     let x = se3::log(t);
     let enc = m.encode(t);
-    let start = project(&m.bounds, enc).unwrap_or(enc);
+    let start = project(&m.region, enc).unwrap_or(enc);
     let targets: Vec<DVec3> = pts.iter().map(|p| t.transform_point(*p)).collect();
     let fitted = fit(m, pts, &targets, start, 30).d;
     let all = &m.mandible.positions;
@@ -185,7 +185,7 @@ mod verdicts {
     fn captured_poses_are_close_and_perturbed_ones_far() {
         let m = testutil::model();
         let pts = fit_points(&m);
-        let near = m.pose(project(&m.bounds, m.captured[77]).unwrap());
+        let near = m.pose(project(&m.region, m.captured[77]).unwrap());
         let v = verdict(&m, &pts, 77, &near, DEFAULT_THRESHOLD_MM);
         assert!(v.valid && v.distance_mm < 1e-4, "{v:?}");
         let c = [DVec3::new(50.0, 10.0, 20.0), DVec3::new(-50.0, 10.0, 20.0)];
