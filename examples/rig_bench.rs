@@ -67,12 +67,14 @@ fn ik(m: &RigModel, poses: &[Pose]) {
         }
         let n = res.len();
         let within = res.iter().filter(|r| **r <= 0.5).count();
+        let fast = ms.iter().filter(|t| **t <= 5.0).count();
         println!(
-            "IK {name}, {n} targets: Gauss-Newton residual median {:.4} / p95 {:.4} / max {:.4} mm ({within} of {n} ≤ 0.5 mm), time median {:.3} / max {:.3} ms; dense sampling residual median {:.4} / max {:.4} mm, time median {:.3} / max {:.3} ms; all within bounds: {valid}",
+            "IK {name}, {n} targets: Gauss-Newton residual median {:.4} / p95 {:.4} / max {:.4} mm ({within} of {n} ≤ 0.5 mm), time median {:.3} / p99 {:.3} / max {:.3} ms ({fast} of {n} ≤ 5 ms); dense sampling residual median {:.4} / max {:.4} mm, time median {:.3} / max {:.3} ms; all within bounds: {valid}",
             quantile(&mut res.clone(), 0.5),
             quantile(&mut res.clone(), 0.95),
             quantile(&mut res, 1.0),
             quantile(&mut ms.clone(), 0.5),
+            quantile(&mut ms.clone(), 0.99),
             quantile(&mut ms, 1.0),
             quantile(&mut sres.clone(), 0.5),
             quantile(&mut sres, 1.0),

@@ -177,22 +177,32 @@ pub fn sample(m: &RigModel, points: &[DVec3], targets: &[DVec3], start: [f64; 3]
     }
 }
 
-/// Eq. 10 for one point: Gauss–Newton from `start`; where that ends more than 0.01 mm from the
-/// target (a local minimum against a concave stretch of the bounds), once more from the
-/// captured pose whose point is nearest the target, keeping the better of the two.
+/// Where Gauss–Newton ends farther than this from a one-point target (mm), [`solve_point`]
+/// tries again from a captured pose.
+pub const RESTART_MM: f64 = 0.1;
+
+/// Captured poses scanned for a restart: every `n / RESTART_SCAN`-th.
+const RESTART_SCAN: usize = 200;
+
+/// Eq. 10 for one point: Gauss–Newton from `start`; where that ends more than [`RESTART_MM`]
+/// from the target (a local minimum against a concave stretch of the bounds, or a start far
+/// across the range), once more from the captured pose, among about [`RESTART_SCAN`] spread over
+/// the capture, whose point is nearest the target, keeping the better of the two.
 pub fn solve_point(m: &RigModel, point: DVec3, target: DVec3, start: [f64; 3]) -> Solution {
     let t0 = Instant::now();
     let (p, q) = ([point], [target]);
     let mut s = fit(m, &p, &q, start, 50);
-    if s.residual_mm > 0.01 {
+    if s.residual_mm > RESTART_MM {
+        let stride = m.captured.len().div_ceil(RESTART_SCAN).max(1);
         let near = m
             .captured
             .iter()
+            .step_by(stride)
             .map(|d| (*d, (m.pose(*d).transform_point(point) - target).length()))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((d, _)) = near {
             let again = fit(m, &p, &q, d, 50);
-            let evals = s.evaluations + again.evaluations + m.captured.len();
+            let evals = s.evaluations + again.evaluations + m.captured.len().div_ceil(stride);
             if again.residual_mm < s.residual_mm {
                 s = again;
             }
