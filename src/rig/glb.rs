@@ -209,13 +209,16 @@ pub fn read(glb: &[u8]) -> Result<(Value, Vec<u8>)> {
         );
     }
     let jlen = u32_at(12)? as usize;
-    if &glb[16..20] != b"JSON" || jlen % 4 != 0 {
+    if &glb[16..20] != b"JSON" || !jlen.is_multiple_of(4) {
         bail!("the GLB's first chunk is not a padded JSON chunk");
     }
     let doc: Value = serde_json::from_slice(&glb[20..20 + jlen])?;
     let at = 20 + jlen;
     let blen = u32_at(at)? as usize;
-    if glb.get(at + 4..at + 8) != Some(b"BIN\0") || blen % 4 != 0 || at + 8 + blen != glb.len() {
+    if glb.get(at + 4..at + 8) != Some(b"BIN\0")
+        || !blen.is_multiple_of(4)
+        || at + 8 + blen != glb.len()
+    {
         bail!("the GLB's second chunk is not a padded BIN chunk ending the file");
     }
     Ok((doc, glb[at + 8..].to_vec()))

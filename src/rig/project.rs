@@ -47,7 +47,7 @@ pub fn project(b: &Region, d: [f64; 3]) -> Option<[f64; 3]> {
         return Some(d);
     }
     let (lo, hi) = b.d1_range();
-    if !(hi >= lo) {
+    if hi.is_nan() || lo.is_nan() || hi < lo {
         return None;
     }
     let d = d.map(|v| if v.is_finite() { v } else { 0.0 });

@@ -57,7 +57,7 @@ impl Edges {
     /// The sorted y of every crossing of the line x = `x` with the loops.
     fn crossings(&self, x: f64) -> Vec<f64> {
         let k = (x - self.lo) / self.width;
-        if !(k >= 0.0) || k as usize >= BUCKETS + 1 {
+        if k.is_nan() || k < 0.0 || k as usize > BUCKETS {
             return Vec::new();
         }
         let mut ys: Vec<f64> = self.buckets[(k as usize).min(BUCKETS - 1)]
