@@ -2,7 +2,9 @@
 //! side by side, the final and refined models, and overlaid histograms of the final errors.
 //!
 //! Reads: `errors.<actor>` (each actor's `evaluation.errors`). Writes: the folder `report`
-//! (index.html, compare_k.png/svg, compare_final.png/svg), published to `reports/`.
+//! (index.html with, per actor and k, which of PCA and NLPCA wins and by how much;
+//! compare_k, compare_final, and Fig. 12b/12c with every actor overlaid, compare_fig12b and
+//! compare_fig12c, each as PNG and SVG), published to `reports/`.
 
 use std::collections::BTreeMap;
 
@@ -61,6 +63,63 @@ fn actor_rows(a: &str, e: &BTreeMap<String, Vec<f64>>) -> Vec<Vec<String>> {
     rows
 }
 
+/// Which model wins at each k for one actor, and by how much: the lower mean error, the
+/// difference in mm and as a share of the loser's mean.
+fn winner_rows(a: &str, e: &BTreeMap<String, Vec<f64>>) -> Vec<Vec<String>> {
+    let mean = |key: String| e.get(&key).map(|v| Stats::of(v).mean);
+    (1..=6)
+        .filter_map(|k| {
+            let (p, n) = (mean(format!("pca-{k}"))?, mean(format!("nlpca-{k}"))?);
+            let (who, by, of) = match n.total_cmp(&p) {
+                std::cmp::Ordering::Less => ("NLPCA", p - n, p),
+                std::cmp::Ordering::Greater => ("PCA", n - p, n),
+                std::cmp::Ordering::Equal => ("tie", 0.0, p),
+            };
+            let share = if of > 0.0 { 100.0 * by / of } else { 0.0 };
+            Some(vec![
+                a.to_string(),
+                k.to_string(),
+                format!("{p:.3}"),
+                format!("{n:.3}"),
+                who.to_string(),
+                format!("{by:.3} mm ({share:.0} %)"),
+            ])
+        })
+        .collect()
+}
+
+/// Fig. 12b and 12c with every actor overlaid: the errors of PCA-5 and NLPCA-5, and of the
+/// final (Eq. 5) and refined rigs, one series per actor and model.
+fn fig12_overlays(
+    per_actor: &[(String, BTreeMap<String, Vec<f64>>)],
+) -> Result<[jawkit_report::Figure; 2]> {
+    let pick = |keys: &[(&str, &str)]| -> Vec<(String, Vec<f64>)> {
+        per_actor
+            .iter()
+            .flat_map(|(a, e)| {
+                keys.iter().filter_map(move |(key, label)| {
+                    e.get(*key).map(|v| (format!("{a} {label}"), v.clone()))
+                })
+            })
+            .collect()
+    };
+    let b = render_histogram(&Histogram {
+        name: "compare_fig12b".into(),
+        title: "Fig. 12b across actors: PCA-5 and NLPCA-5 errors".into(),
+        x_label: "error (mm)".into(),
+        series: pick(&[("pca-5", "PCA-5"), ("nlpca-5", "NLPCA-5")]),
+        bins: 40,
+    })?;
+    let c = render_histogram(&Histogram {
+        name: "compare_fig12c".into(),
+        title: "Fig. 12c across actors: the 3-parameter rigs' errors".into(),
+        x_label: "error (mm)".into(),
+        series: pick(&[("final", "Eq. 5"), ("refined", "refined")]),
+        bins: 40,
+    })?;
+    Ok([b, c])
+}
+
 /// One actor's mean error by k: PCA as dots, NLPCA as a line, in the actor's colour.
 fn actor_lines(a: &str, color: usize, e: &BTreeMap<String, Vec<f64>>) -> Vec<Series> {
     [("pca", Mark::Points), ("nlpca", Mark::Line)]
@@ -89,15 +148,20 @@ impl Stage for CompareStage {
         let mut rows = Vec::new();
         let mut lines = Vec::new();
         let mut finals = Vec::new();
+        let mut wins = Vec::new();
+        let mut per_actor = Vec::new();
         for (ai, a) in actors.iter().enumerate() {
             let e =
                 jawkit_tables::evaluation::read_errors(&cx.read_table(&format!("errors.{a}"))?)?;
             rows.extend(actor_rows(a, &e));
             lines.extend(actor_lines(a, ai, &e));
+            wins.extend(winner_rows(a, &e));
             if let Some(v) = e.get("final") {
                 finals.push((a.clone(), v.clone()));
             }
+            per_actor.push((a.clone(), e));
         }
+        let overlays = fig12_overlays(&per_actor)?;
         let k = render_chart(&Chart {
             name: "compare_k".into(),
             title: "Mean reconstruction error by k (PCA dots, NLPCA lines)".into(),
@@ -127,6 +191,14 @@ impl Stage for CompareStage {
             ],
             &rows,
         ));
+        body.push_str("<h2>PCA or NLPCA: which wins, per actor and k</h2>\n");
+        body.push_str(&html::para(
+            "The model with the lower mean error wins; the margin is the difference in mm and as a share of the losing model's mean.",
+        ));
+        body.push_str(&html::table(
+            &["actor", "k", "PCA mean", "NLPCA mean", "wins", "by"],
+            &wins,
+        ));
         body.push_str(&html::figure(
             "compare_k",
             "Mean reconstruction error of PCA and NLPCA per actor",
@@ -135,6 +207,14 @@ impl Stage for CompareStage {
             "compare_final",
             "Histograms of the final model's errors, overlaid per actor",
         ));
+        body.push_str(&html::figure(
+            "compare_fig12b",
+            "Fig. 12b across actors: histograms of the PCA-5 and NLPCA-5 errors of every actor, overlaid",
+        ));
+        body.push_str(&html::figure(
+            "compare_fig12c",
+            "Fig. 12c across actors: histograms of the Eq. 5 and refined rigs' errors of every actor, overlaid",
+        ));
         body.push_str("<h2>Actor reports</h2>\n<ul>\n");
         for a in &actors {
             let a = html::escape(a);
@@ -142,7 +222,7 @@ impl Stage for CompareStage {
         }
         body.push_str("</ul>\n");
         let w = cx.folder_writer("report")?;
-        for f in [&k, &h] {
+        for f in [&k, &h, &overlays[0], &overlays[1]] {
             w.add(&format!("{}.png", f.name), &f.png)?;
             w.add(&format!("{}.svg", f.name), f.svg.as_bytes())?;
         }
@@ -151,5 +231,26 @@ impl Stage for CompareStage {
             html::page("jawkit: actors compared", &body).as_bytes(),
         )?;
         cx.finish_folder("report", w)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_winner_is_the_lower_mean_and_the_margin_its_share_of_the_loser() {
+        let mut e = BTreeMap::new();
+        e.insert("pca-1".to_string(), vec![4.0, 4.0]);
+        e.insert("nlpca-1".to_string(), vec![3.0, 3.0]);
+        e.insert("pca-2".to_string(), vec![1.0]);
+        e.insert("nlpca-2".to_string(), vec![2.0]);
+        e.insert("pca-3".to_string(), vec![1.0]);
+        let rows = winner_rows("x", &e);
+        assert_eq!(rows.len(), 2, "k = 3 has no NLPCA row");
+        assert_eq!(rows[0][4], "NLPCA");
+        assert_eq!(rows[0][5], "1.000 mm (25 %)");
+        assert_eq!(rows[1][4], "PCA");
+        assert_eq!(rows[1][5], "1.000 mm (50 %)");
     }
 }

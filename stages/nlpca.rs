@@ -16,7 +16,7 @@ use jawkit_engine::{
 use jawkit_learn::{NlpcaConfig, Optimiser};
 use jawkit_model::Xi;
 use jawkit_model::rig::RIG_K;
-use jawkit_model::training::{Plan, Trained};
+use jawkit_model::training::{Plan, Start, Trained};
 use jawkit_tables::{meshes, models, se3, truth};
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +43,10 @@ pub struct NlpcaParams {
     pub rotation_lever: RotationLever,
     /// `lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)
     pub optimiser: OptimiserName,
+    /// where the trainings start: `chain` (k = 1 at PCA's solution, each k + 1 grown from k, nu = `chain_nu`; the rig's k = 5 networks from random starts beside it), `pca` (every k at PCA's solution) or `random` (Scholz's random weights)
+    pub start: StartName,
+    /// weight decay of the chained models k = 1..6 (`start: chain`); one nu serves every k (README)
+    pub chain_nu: f64,
 }
 
 impl Default for NlpcaParams {
@@ -56,6 +60,8 @@ impl Default for NlpcaParams {
             iterations: 3000,
             rotation_lever: RotationLever::Mesh(MeshWord::Mesh),
             optimiser: OptimiserName::Lbfgs,
+            start: StartName::Chain,
+            chain_nu: 1e-4,
         }
     }
 }
@@ -102,6 +108,16 @@ impl ParamSet for NlpcaParams {
                 "optimiser",
                 Range::OneOf(&["lbfgs", "cg"]),
                 "`lbfgs` (reaches a lower E_H) or `cg` (Scholz's conjugate gradient with golden-section line search)",
+            ),
+            Field::new(
+                "start",
+                Range::OneOf(&["chain", "pca", "random"]),
+                "where the trainings start: `chain` (k = 1 at PCA's solution, each k + 1 grown from k, nu = `chain_nu`; the rig's k = 5 networks from random starts beside it), `pca` (every k at PCA's solution) or `random` (Scholz's random weights)",
+            ),
+            Field::new(
+                "chain_nu",
+                Range::at_least(0.0),
+                "weight decay of the chained models k = 1..6 (`start: chain`); one nu serves every k (README)",
             ),
         ]
     }
@@ -191,6 +207,29 @@ impl OptimiserName {
     }
 }
 
+/// The `start` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StartName {
+    /// k = 1 at PCA's solution, each k + 1 grown from the kept k, ν per k.
+    Chain,
+    /// Every k at PCA's solution.
+    Pca,
+    /// Scholz's random weights.
+    Random,
+}
+
+impl StartName {
+    /// The plan's start.
+    pub fn start(self) -> Start {
+        match self {
+            StartName::Chain => Start::Chain,
+            StartName::Pca => Start::Pca,
+            StartName::Random => Start::Random,
+        }
+    }
+}
+
 impl Stage for NlpcaStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
@@ -212,6 +251,8 @@ impl Stage for NlpcaStage {
             iterations: prm.iterations,
             optimiser: prm.optimiser.optimiser(),
             lever_mm: Some(lever),
+            start: prm.start.start(),
+            chain_nu: prm.chain_nu,
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);
@@ -223,6 +264,12 @@ impl Stage for NlpcaStage {
             .iter()
             .cloned()
             .map(|t| (models::ALL.to_string(), t))
+            .chain(
+                out.rig
+                    .iter()
+                    .cloned()
+                    .map(|t| (models::RIG.to_string(), t)),
+            )
             .collect();
         // The opening passage's own NLPCA-1, for the comparison with PCA-1 (Fig. 5).
         if let Some(ranges) = truth.opening_frames()? {
@@ -235,13 +282,16 @@ impl Stage for NlpcaStage {
                 );
             }
         }
+        let nus: Vec<String> = (1..=plan.max_k)
+            .filter_map(|k| out.kept(k).map(|t| format!("{}", t.nu)))
+            .collect();
         cx.note(&format!(
-            "{} NLPCA trainings in {:.2} s; nu = {}; rotation lever {lever:.1} mm/rad",
-            rows.len(),
+            "{} NLPCA trainings in {:.2} s; nu per k = [{}]; rotation lever {lever:.1} mm/rad",
+            plan.trainings() + rows.len() - out.models.len() - out.rig.len(),
             t0.elapsed().as_secs_f64(),
-            out.nu
+            nus.join(", ")
         ));
         cx.write_table("models", &models::write(&rows, lever)?)?;
-        cx.write_table("nu_selection", &models::write_nu(&out.nu_scores, out.nu)?)
+        cx.write_table("nu_selection", &models::write_nu(&out.nu_scores)?)
     }
 }

@@ -172,10 +172,7 @@ fn build_rigs(
     incisal: glam::DVec3,
 ) -> Result<Vec<RigRow>> {
     use rayon::prelude::*;
-    let generals: Vec<&ModelRow> = models
-        .iter()
-        .filter(|m| m.set == models::ALL && m.k == RIG_K)
-        .collect();
+    let generals: Vec<&ModelRow> = models::for_rig(models, RIG_K);
     if generals.is_empty() {
         return Err(anyhow!(
             "the nlpca models have no k = {RIG_K} network: the rig needs it"

@@ -24,7 +24,7 @@ pub mod pca;
 
 pub use alpha::AlphaShape;
 pub use error::LearnError;
-pub use nlpca::{Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, TrainReport};
+pub use nlpca::{Grow, Hierarchy, Init, Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, TrainReport};
 pub use optim::{Objective, OptimReport};
 pub use pca::Pca;
 

@@ -52,9 +52,11 @@
 
 mod config;
 mod decoder;
+pub mod init;
 mod kernel;
 
 pub use config::{NlpcaConfig, Optimiser};
+pub use init::Init;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -87,6 +89,13 @@ pub struct TrainReport {
     pub iterations: usize,
     /// Objective evaluations used.
     pub evaluations: usize,
+    /// The objective at the initial weights (NaN where unknown).
+    #[serde(default = "nan")]
+    pub start_objective: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// The serialisable state of a trained model, for writing the weights to a table.
@@ -126,15 +135,50 @@ impl Nlpca {
         config.validate()?;
         let d = check_rows(data, "NLPCA input")?;
         let (mean, scale) = scaling(data, d, config)?;
-        let scaled: Vec<Vec<f64>> = data
+        let scaled = scale_rows(data, &mean, &scale);
+        let lay = Layout {
+            d,
+            h: config.hidden_units(),
+            k: config.components,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let weights = match config.init {
+            Init::Random => (0..lay.len())
+                .map(|_| rng.random::<f64>() * 0.2 - 0.1)
+                .collect(),
+            Init::Pca { reach } => init::pca_weights(lay, &scaled, reach, &mut rng)?,
+        };
+        Ok(fit(lay, weights, mean, scale, &scaled, config, None))
+    }
+
+    /// Trains a model with one component more than this one, starting from it (a warm start,
+    /// see [`init`]): `config.components` must be k + 1 and its hidden width at least h + 1.
+    /// The data are scaled with this model's mean and scale (so they should be the data it
+    /// was trained on); the new units' reach is `config.init`'s, or [`Init::PCA`]'s for
+    /// [`Init::Random`]; the spare units' random weights come from `config.seed`. With
+    /// [`Grow::NewOnly`] only the weights that the new component's sub-networks use are
+    /// trained, so E_{1..j} for j ≤ k stay exactly this model's.
+    pub fn grow<R: AsRef<[f64]>>(
+        &self,
+        data: &[R],
+        config: &NlpcaConfig,
+        grow: Grow,
+    ) -> Result<Nlpca, LearnError> {
+        config.validate()?;
+        let d = check_rows(data, "NLPCA input")?;
+        if d != self.lay.d {
+            return Err(LearnError::WrongLength {
+                what: "NLPCA warm-start data (one column per model input)".into(),
+                expected: self.lay.d,
+                found: d,
+            });
+        }
+        let scaled = scale_rows(data, &self.mean, &self.scale);
+        let residual: Vec<Vec<f64>> = scaled
             .iter()
-            .map(|row| {
-                row.as_ref()
-                    .iter()
-                    .zip(&mean)
-                    .zip(&scale)
-                    .map(|((x, m), s)| (x - m) * s)
-                    .collect()
+            .map(|x| {
+                let y = decode_one(self.lay, &self.weights, &self.encode_scaled(x));
+                x.iter().zip(&y).map(|(x, y)| x - y).collect()
             })
             .collect();
         let lay = Layout {
@@ -142,30 +186,28 @@ impl Nlpca {
             h: config.hidden_units(),
             k: config.components,
         };
+        let reach = match config.init {
+            Init::Pca { reach } => reach,
+            Init::Random => init::DEFAULT_REACH,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let mut weights: Vec<f64> = (0..lay.len())
-            .map(|_| rng.random::<f64>() * 0.2 - 0.1)
-            .collect();
-        let mut objective = TiledObjective::new(lay, &scaled, config.weight_decay);
-        let run = minimise(&mut objective, &mut weights, config);
-        let value = objective.evaluate(&weights, None);
-        let penalty = config.weight_decay * dot(&weights, &weights);
-        let mut model = Nlpca {
+        let start = init::Start {
+            old: self.lay,
+            old_w: &self.weights,
+            reach,
+            keep_old: grow == Grow::NewOnly,
+        };
+        let weights = init::warm_weights(lay, &start, &scaled, &residual, &mut rng)?;
+        let free = (grow == Grow::NewOnly).then(|| init::new_only(lay, self.lay));
+        Ok(fit(
             lay,
             weights,
-            mean,
-            scale,
-            report: TrainReport {
-                objective: value,
-                hierarchical_error: value - penalty,
-                subnet_errors: objective.errors.clone(),
-                weight_penalty: penalty,
-                iterations: run.iterations,
-                evaluations: run.evaluations,
-            },
-        };
-        model.fix_signs();
-        Ok(model)
+            self.mean.clone(),
+            self.scale.clone(),
+            &scaled,
+            config,
+            free.as_deref(),
+        ))
     }
 
     /// Flips every component whose decoder direction at c = 0 has a negative largest entry
@@ -224,7 +266,7 @@ impl Nlpca {
 
     /// Φ_extr: the k components of `x` (original units in).
     pub fn encode(&self, x: &[f64]) -> Result<Vec<f64>, LearnError> {
-        let Layout { d, h, k } = self.lay;
+        let d = self.lay.d;
         if x.len() != d {
             return Err(LearnError::WrongLength {
                 what: "Nlpca::encode x".into(),
@@ -232,14 +274,20 @@ impl Nlpca {
                 found: x.len(),
             });
         }
-        let w = &self.weights;
-        let lay = self.lay;
         let xs: Vec<f64> = x
             .iter()
             .zip(&self.mean)
             .zip(&self.scale)
             .map(|((x, m), s)| (x - m) * s)
             .collect();
+        Ok(self.encode_scaled(&xs))
+    }
+
+    /// Φ_extr in scaled units.
+    fn encode_scaled(&self, xs: &[f64]) -> Vec<f64> {
+        let Layout { d, h, k } = self.lay;
+        let w = &self.weights;
+        let lay = self.lay;
         let a1: Vec<f64> = (0..h)
             .map(|i| {
                 let mut z = w[lay.b1() + i];
@@ -249,7 +297,7 @@ impl Nlpca {
                 tanh(z)
             })
             .collect();
-        Ok((0..k)
+        (0..k)
             .map(|j| {
                 let mut c = w[lay.b2() + j];
                 for (i, a) in a1.iter().enumerate() {
@@ -257,7 +305,7 @@ impl Nlpca {
                 }
                 c
             })
-            .collect())
+            .collect()
     }
 
     /// Φ_gen: the data point (original units) of the k components `c`. To use only some
@@ -397,8 +445,180 @@ impl Nlpca {
                 weight_penalty: f64::NAN,
                 iterations: 0,
                 evaluations: 0,
+                start_objective: f64::NAN,
             },
         })
+    }
+}
+
+/// Which weights a warm start ([`Nlpca::grow`]) trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Grow {
+    /// Every weight: the grown network is trained on the whole objective.
+    All,
+    /// Only the weights that reach the output through the new component (its encoder row, its
+    /// new hidden units and its column into the decoder): the smaller model's sub-networks are
+    /// kept as they were, and the new component minimises E_{1..k+1} + 0.01 E_{2..k+1} + ν Σ w²
+    /// given them.
+    NewOnly,
+}
+
+/// The terms of the hierarchical error of a reconstruction, in a model's scaled units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hierarchy {
+    /// E_{1..j} for j = 1..k, then E_{2..k} when k ≥ 2.
+    pub subnet_errors: Vec<f64>,
+    /// E_H = Σ_j E_{1..j} + 0.01 · E_{2..k}.
+    pub hierarchical_error: f64,
+}
+
+impl Nlpca {
+    /// The hierarchical error of this model's own sub-networks on `data` (no weight decay):
+    /// what [`TrainReport::hierarchical_error`] is on the training data.
+    pub fn hierarchy<R: AsRef<[f64]>>(&self, data: &[R]) -> Result<Hierarchy, LearnError> {
+        self.hierarchy_of(data, |x, kept| {
+            let mut c = self.encode(x)?;
+            for (c, k) in c.iter_mut().zip(kept) {
+                if !k {
+                    *c = 0.0;
+                }
+            }
+            self.decode(&c)
+        })
+    }
+
+    /// The hierarchical error, on this model's terms (its k, mean and scale), of any model
+    /// that can reconstruct `x` from a subset of k components: `reconstruct(x, kept)` uses
+    /// component j where `kept[j]`. With PCA's projection this is E_H of PCA's weights, which
+    /// a trained NLPCA's E_H can be compared with.
+    pub fn hierarchy_of<R: AsRef<[f64]>>(
+        &self,
+        data: &[R],
+        reconstruct: impl Fn(&[f64], &[bool]) -> Result<Vec<f64>, LearnError>,
+    ) -> Result<Hierarchy, LearnError> {
+        let k = self.lay.k;
+        let mut sets: Vec<Vec<bool>> = (1..=k).map(|j| (0..k).map(|i| i < j).collect()).collect();
+        if k >= 2 {
+            sets.push((0..k).map(|i| i >= 1).collect());
+        }
+        let mut errors = vec![0.0; sets.len()];
+        for x in data {
+            let x = x.as_ref();
+            for (e, set) in errors.iter_mut().zip(&sets) {
+                let y = reconstruct(x, set)?;
+                *e += 0.5
+                    * x.iter()
+                        .zip(&y)
+                        .zip(&self.scale)
+                        .map(|((x, y), s)| ((x - y) * s).powi(2))
+                        .sum::<f64>();
+            }
+        }
+        let hierarchical_error = errors
+            .iter()
+            .enumerate()
+            .map(|(s, e)| if s < k { *e } else { TAIL_WEIGHT * e })
+            .sum();
+        Ok(Hierarchy {
+            subnet_errors: errors,
+            hierarchical_error,
+        })
+    }
+}
+
+/// `(x − mean) · scale`, row by row.
+fn scale_rows<R: AsRef<[f64]>>(data: &[R], mean: &[f64], scale: &[f64]) -> Vec<Vec<f64>> {
+    data.iter()
+        .map(|row| {
+            row.as_ref()
+                .iter()
+                .zip(mean)
+                .zip(scale)
+                .map(|((x, m), s)| (x - m) * s)
+                .collect()
+        })
+        .collect()
+}
+
+/// Minimises the objective on the scaled rows from `weights` and makes the model (signs fixed).
+fn fit(
+    lay: Layout,
+    mut weights: Vec<f64>,
+    mean: Vec<f64>,
+    scale: Vec<f64>,
+    scaled: &[Vec<f64>],
+    config: &NlpcaConfig,
+    free: Option<&[usize]>,
+) -> Nlpca {
+    let mut objective = TiledObjective::new(lay, scaled, config.weight_decay);
+    let start = objective.evaluate(&weights, None);
+    let run = match free {
+        None => minimise(&mut objective, &mut weights, config),
+        Some(free) => {
+            let mut sub: Vec<f64> = free.iter().map(|&i| weights[i]).collect();
+            let mut masked = Masked {
+                inner: &mut objective,
+                full: weights.clone(),
+                grad: vec![0.0; weights.len()],
+                free,
+            };
+            let run = minimise(&mut masked, &mut sub, config);
+            for (&i, v) in free.iter().zip(&sub) {
+                weights[i] = *v;
+            }
+            run
+        }
+    };
+    let value = objective.evaluate(&weights, None);
+    let penalty = config.weight_decay * dot(&weights, &weights);
+    let mut model = Nlpca {
+        lay,
+        weights,
+        mean,
+        scale,
+        report: TrainReport {
+            objective: value,
+            hierarchical_error: value - penalty,
+            subnet_errors: objective.errors.clone(),
+            weight_penalty: penalty,
+            iterations: run.iterations,
+            evaluations: run.evaluations,
+            start_objective: start,
+        },
+    };
+    model.fix_signs();
+    model
+}
+
+/// The objective as a function of some of the weights (`free`), the others held at `full`'s.
+struct Masked<'a> {
+    inner: &'a mut TiledObjective,
+    full: Vec<f64>,
+    grad: Vec<f64>,
+    free: &'a [usize],
+}
+
+impl Masked<'_> {
+    fn place(&mut self, x: &[f64]) {
+        for (&i, v) in self.free.iter().zip(x) {
+            self.full[i] = *v;
+        }
+    }
+}
+
+impl optim::Objective for Masked<'_> {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        self.place(x);
+        self.inner.evaluate(&self.full, None)
+    }
+
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        self.place(x);
+        let v = self.inner.evaluate(&self.full, Some(&mut self.grad));
+        for (g, &i) in grad.iter_mut().zip(self.free) {
+            *g = self.grad[i];
+        }
+        v
     }
 }
 
@@ -452,8 +672,8 @@ fn scaling<R: AsRef<[f64]>>(
 }
 
 /// Runs `config`'s minimiser on `objective` from `weights` (in place).
-fn minimise(
-    objective: &mut TiledObjective,
+fn minimise<O: optim::Objective>(
+    objective: &mut O,
     weights: &mut [f64],
     config: &NlpcaConfig,
 ) -> OptimReport {

@@ -154,6 +154,25 @@ impl Pca {
         self.decode(&w[..k])
     }
 
+    /// mean + Σ_{j: kept[j]} w_j p_j: the reconstruction of `x` from the components marked in
+    /// `kept` (for example every one but the first).
+    pub fn reconstruct_subset(&self, x: &[f64], kept: &[bool]) -> Result<Vec<f64>, LearnError> {
+        if kept.len() > self.components.len() {
+            return Err(LearnError::InvalidSetting {
+                name: "kept".to_string(),
+                value: kept.len().to_string(),
+                why: format!("the model has only {} components", self.components.len()),
+            });
+        }
+        let w: Vec<f64> = self
+            .encode(x)?
+            .iter()
+            .zip(kept)
+            .map(|(w, k)| if *k { *w } else { 0.0 })
+            .collect();
+        self.decode(&w)
+    }
+
     fn check_len(&self, what: &str, found: usize, expected: usize) -> Result<(), LearnError> {
         if found == expected {
             Ok(())

@@ -17,7 +17,7 @@
 //! bit-identical whatever the thread count.
 
 use anyhow::{Result, anyhow};
-use jawkit_learn::{Nlpca, NlpcaConfig, Optimiser};
+use jawkit_learn::{Grow, Init, Nlpca, NlpcaConfig, Optimiser};
 
 use crate::Xi;
 
@@ -44,13 +44,35 @@ pub struct Plan {
     /// training error ([`crate::metric::lever_arm`]); `None` trains on the raw vectors (1 rad
     /// counted like 1 mm), as the paper does.
     pub lever_mm: Option<f64>,
+    /// Where each training starts.
+    pub start: Start,
+    /// The weight decay of a chain's models ([`Start::Chain`]; one ν serves every k, see
+    /// [`Plan::chain_nu_scores`]).
+    pub chain_nu: f64,
 }
 
-/// The held-out score of one ν.
+/// Where the trainings of a plan start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// Scholz's random weights for every k; ν chosen once, at `select_k`.
+    Random,
+    /// PCA's solution for every k ([`jawkit_learn::Init::Pca`]); ν chosen once, at `select_k`.
+    Pca,
+    /// k = 1 from PCA's solution, every k + 1 grown from k ([`Nlpca::grow`]) with ν =
+    /// `chain_nu`; the rig's `select_k` networks are trained beside it from random starts, as
+    /// for [`Start::Random`] (a chain's components interact, so Eq. 5 fits them worse).
+    Chain,
+}
+
+/// The held-out score of one ν at one k.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NuScore {
+    /// The number of components it was measured at.
+    pub k: usize,
     /// The weight decay.
     pub nu: f64,
+    /// Whether this ν was chosen for this k.
+    pub chosen: bool,
     /// Mean held-out error (the caller's metric, e.g. mm).
     pub heldout: f64,
     /// Mean training error (same metric), for comparison.
@@ -81,6 +103,9 @@ pub struct Outcome {
     pub nu: f64,
     /// Every model, ordered by k then seed order.
     pub models: Vec<Trained>,
+    /// For a chain, the rig's `select_k` models (random start, every seed; the lowest
+    /// objective kept); empty otherwise, where the rig uses the `select_k` models of `models`.
+    pub rig: Vec<Trained>,
 }
 
 /// [`Nlpca::train_all`], calling `done` after each training.
@@ -99,6 +124,37 @@ fn train_all(
             m
         })
         .collect()
+}
+
+/// The frames of a plan: all of them, and the training and held-out ones for choosing ν.
+#[derive(Clone, Copy)]
+struct Split<'a> {
+    all: &'a [Xi],
+    train: &'a [Xi],
+    held: &'a [Xi],
+}
+
+/// Marks the score with the lowest held-out error as chosen (the first on a tie) and returns
+/// its ν.
+fn choose(scores: &mut [NuScore]) -> f64 {
+    let best = (0..scores.len())
+        .min_by(|&a, &b| scores[a].heldout.total_cmp(&scores[b].heldout))
+        .expect("at least one candidate");
+    scores[best].chosen = true;
+    scores[best].nu
+}
+
+/// Marks the model with the lowest training objective as kept (the first on a tie).
+fn keep_lowest(models: &mut [&mut Trained]) {
+    if let Some(best) = (0..models.len()).min_by(|&a, &b| {
+        models[a]
+            .model
+            .report
+            .objective
+            .total_cmp(&models[b].model.report.objective)
+    }) {
+        models[best].kept = true;
+    }
 }
 
 /// A pose error: (captured, reconstructed) → error.
@@ -121,8 +177,19 @@ fn mean_score(model: &Nlpca, rows: &[Xi], score: Score<'_>) -> f64 {
 }
 
 impl Plan {
-    /// The configuration of one training of this plan: k components, a seed and a weight decay.
+    /// The configuration of one training of this plan: k components, a seed and a weight decay,
+    /// starting at PCA's solution for [`Start::Pca`] and [`Start::Chain`], at random weights
+    /// for [`Start::Random`].
     pub fn config(&self, k: usize, seed: u64, nu: f64) -> NlpcaConfig {
+        let init = match self.start {
+            Start::Random => Init::Random,
+            Start::Pca | Start::Chain => Init::PCA,
+        };
+        self.config_with(k, seed, nu, init)
+    }
+
+    /// [`Plan::config`] with the start given.
+    fn config_with(&self, k: usize, seed: u64, nu: f64, init: Init) -> NlpcaConfig {
         NlpcaConfig {
             components: k,
             hidden: None,
@@ -131,6 +198,7 @@ impl Plan {
             seed,
             optimiser: self.optimiser,
             column_weights: self.lever_mm.map(crate::metric::se3_weights),
+            init,
         }
     }
 
@@ -140,23 +208,124 @@ impl Plan {
         self.run_with_progress(data, score, &|| {})
     }
 
-    /// The number of trainings [`Plan::run`] does: the ν candidates, then every k's seeds.
+    /// The number of trainings [`Plan::run`] does: the ν candidates, then every k's seeds (for
+    /// a chain: the chain's k = 1..max_k, and the rig's k with every seed).
     pub fn trainings(&self) -> usize {
-        self.nu_candidates.len() + self.model_configs(0.0).len()
+        let top = self.max_k.max(self.select_k);
+        self.nu_candidates.len()
+            + match self.start {
+                Start::Chain => top + self.seeds.len(),
+                Start::Random | Start::Pca => self.model_configs(0.0, Init::Random).len(),
+            }
+    }
+
+    /// Every `holdout_every`-th frame held out: (training frames, held-out frames).
+    fn split(&self, data: &[Xi]) -> (Vec<Xi>, Vec<Xi>) {
+        let pick = |held: bool| -> Vec<Xi> {
+            data.iter()
+                .enumerate()
+                .filter(|(i, _)| (i % self.holdout_every == 0) == held)
+                .map(|(_, x)| *x)
+                .collect()
+        };
+        (pick(false), pick(true))
+    }
+
+    /// The chained plan ([`Start::Chain`]): the chain k = 1..max_k (k = 1 from PCA's solution,
+    /// each k + 1 grown from k, first seed, ν = `chain_nu`) and, beside it, the rig's
+    /// `select_k` models from Scholz's random start with every seed, ν chosen on held-out
+    /// frames as for [`Start::Random`]. Both run at once (rayon).
+    fn run_chain(
+        &self,
+        split: &Split<'_>,
+        score: Score<'_>,
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Outcome> {
+        let (chain, rig) = rayon::join(
+            || self.chain(split.all, self.chain_nu, done),
+            || self.run_separate(split, score, done),
+        );
+        let rig = rig?;
+        Ok(Outcome {
+            nu_scores: rig.nu_scores,
+            nu: rig.nu,
+            models: chain?,
+            rig: rig.models,
+        })
+    }
+
+    /// One chain on `data` with weight decay `nu`: k = 1 from PCA's solution, each k + 1 grown
+    /// from k ([`Grow::All`]), the first seed; every model kept (one per k).
+    fn chain(&self, data: &[Xi], nu: f64, done: &(dyn Fn() + Sync)) -> Result<Vec<Trained>> {
+        let mut models: Vec<Trained> = Vec::new();
+        for k in 1..=self.max_k.max(self.select_k) {
+            let c = self.config_with(k, self.seeds[0], nu, Init::PCA);
+            let m = match models.last() {
+                None => Nlpca::train(data, &c),
+                Some(p) => p.model.grow(data, &c, Grow::All),
+            };
+            done();
+            let model =
+                m.map_err(|e| anyhow!("nlpca: chained training k = {k} with ν = {nu}: {e}"))?;
+            models.push(Trained {
+                k,
+                seed: c.seed,
+                nu,
+                kept: true,
+                model,
+            });
+        }
+        Ok(models)
+    }
+
+    /// The held-out error of a chain per ν candidate and k, each chain trained on the
+    /// training frames alone: whether one ν serves every k (a measurement for the README;
+    /// the stage uses `chain_nu`). The scores are ordered by candidate, then k, and the best
+    /// ν of each k is marked chosen.
+    pub fn chain_nu_scores(&self, data: &[Xi], score: Score<'_>) -> Result<Vec<NuScore>> {
+        use rayon::prelude::*;
+        let (train, held) = self.split(data);
+        let chains: Vec<Result<Vec<Trained>>> = self
+            .nu_candidates
+            .par_iter()
+            .with_max_len(1)
+            .map(|&nu| self.chain(&train, nu, &|| {}))
+            .collect();
+        let mut scores = Vec::new();
+        for chain in chains {
+            scores.extend(chain?.iter().map(|t| NuScore {
+                k: t.k,
+                nu: t.nu,
+                chosen: false,
+                heldout: mean_score(&t.model, &held, score),
+                train: mean_score(&t.model, &train, score),
+            }));
+        }
+        for k in 1..=self.max_k.max(self.select_k) {
+            let mut of_k: Vec<NuScore> = scores.iter().filter(|s| s.k == k).copied().collect();
+            let nu = choose(&mut of_k);
+            for s in scores.iter_mut().filter(|s| s.k == k) {
+                s.chosen = s.nu == nu;
+            }
+        }
+        Ok(scores)
     }
 
     /// The trainings on all frames once ν is chosen: k = 1..=max_k, the rig's k with every
-    /// seed, the other k with the first `other_k_seeds`.
-    fn model_configs(&self, nu: f64) -> Vec<NlpcaConfig> {
+    /// seed, the other k with the first `other_k_seeds` (for a chain, the rig's k alone).
+    fn model_configs(&self, nu: f64, init: Init) -> Vec<NlpcaConfig> {
         let mut configs = Vec::new();
         for k in 1..=self.max_k.max(self.select_k) {
+            if self.start == Start::Chain && k != self.select_k {
+                continue;
+            }
             let n = if k == self.select_k {
                 self.seeds.len()
             } else {
                 self.other_k_seeds.max(1).min(self.seeds.len())
             };
             for &seed in &self.seeds[..n] {
-                configs.push(self.config(k, seed, nu));
+                configs.push(self.config_with(k, seed, nu, init));
             }
         }
         configs
@@ -226,24 +395,41 @@ impl Plan {
                 self.holdout_every
             ));
         }
-        let train: Vec<Xi> = data
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| i % self.holdout_every != 0)
-            .map(|(_, x)| *x)
-            .collect();
-        let held: Vec<Xi> = data
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| i % self.holdout_every == 0)
-            .map(|(_, x)| *x)
-            .collect();
+        let (train, held) = self.split(data);
+        let split = Split {
+            all: data,
+            train: &train,
+            held: &held,
+        };
+        match self.start {
+            Start::Chain => self.run_chain(&split, score, done),
+            Start::Random | Start::Pca => self.run_separate(&split, score, done),
+        }
+    }
+
+    /// The plan with every k trained on its own (random or PCA start), ν chosen at `select_k`;
+    /// for a chain, the rig's models alone (random start).
+    fn run_separate(
+        &self,
+        split: &Split<'_>,
+        score: Score<'_>,
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Outcome> {
+        let Split {
+            all: data,
+            train,
+            held,
+        } = *split;
+        let init = match self.start {
+            Start::Pca => Init::PCA,
+            Start::Random | Start::Chain => Init::Random,
+        };
         let configs: Vec<NlpcaConfig> = self
             .nu_candidates
             .iter()
-            .map(|&nu| self.config(self.select_k, self.seeds[0], nu))
+            .map(|&nu| self.config_with(self.select_k, self.seeds[0], nu, init))
             .collect();
-        let nu_runs = train_all(&train, &configs, done);
+        let nu_runs = train_all(train, &configs, done);
         let mut nu_scores = Vec::new();
         for (nu, m) in self.nu_candidates.iter().zip(nu_runs) {
             let m = m.map_err(|e| {
@@ -253,17 +439,15 @@ impl Plan {
                 )
             })?;
             nu_scores.push(NuScore {
+                k: self.select_k,
                 nu: *nu,
-                heldout: mean_score(&m, &held, score),
-                train: mean_score(&m, &train, score),
+                chosen: false,
+                heldout: mean_score(&m, held, score),
+                train: mean_score(&m, train, score),
             });
         }
-        let nu = nu_scores
-            .iter()
-            .min_by(|a, b| a.heldout.total_cmp(&b.heldout))
-            .map(|s| s.nu)
-            .expect("at least one candidate");
-        let configs = self.model_configs(nu);
+        let nu = choose(&mut nu_scores);
+        let configs = self.model_configs(nu, init);
         let runs = train_all(data, &configs, done);
         let mut models = Vec::new();
         for (c, m) in configs.iter().zip(runs) {
@@ -279,24 +463,14 @@ impl Plan {
             });
         }
         for k in 1..=self.max_k.max(self.select_k) {
-            let best = models
-                .iter()
-                .enumerate()
-                .filter(|(_, t)| t.k == k)
-                .min_by(|a, b| {
-                    a.1.model
-                        .report
-                        .objective
-                        .total_cmp(&b.1.model.report.objective)
-                })
-                .map(|(i, _)| i)
-                .expect("one model per k");
-            models[best].kept = true;
+            let mut of_k: Vec<&mut Trained> = models.iter_mut().filter(|t| t.k == k).collect();
+            keep_lowest(&mut of_k);
         }
         Ok(Outcome {
             nu_scores,
             nu,
             models,
+            rig: Vec::new(),
         })
     }
 }
@@ -326,6 +500,8 @@ mod tests {
             iterations: 40,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: Some(crate::metric::lever_arm(&testutil::mandible_points())),
+            start: Start::Random,
+            chain_nu: 1e-4,
         };
         let pts = testutil::mandible_points();
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
@@ -371,6 +547,8 @@ mod tests {
             iterations: 30,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: None,
+            start: Start::Random,
+            chain_nu: 1e-4,
         };
         let t = plan.train_passage(&data[..30], 1e-3).unwrap().unwrap();
         assert_eq!(t.len(), 3);
@@ -383,5 +561,69 @@ mod tests {
             .fold(f64::INFINITY, f64::min);
         assert_eq!(kept[0].model.report.objective, low);
         assert!(plan.train_passage(&data[..2], 1e-3).unwrap().is_none());
+    }
+
+    #[test]
+    fn a_chain_grows_every_k_and_trains_the_rig_apart() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let plan = Plan {
+            max_k: 3,
+            select_k: 2,
+            seeds: vec![1, 2],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-3, 1e-4],
+            holdout_every: 5,
+            iterations: 40,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: Some(crate::metric::lever_arm(&pts)),
+            start: Start::Chain,
+            chain_nu: 1e-4,
+        };
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let a = plan
+            .run_with_progress(&data, &score, &|| {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            })
+            .unwrap();
+        assert_eq!(count.into_inner(), plan.trainings());
+        assert_eq!(plan.trainings(), 2 + 3 + 2);
+        // The chain: one kept model per k, with chain_nu, each starting where k − 1 ended.
+        assert_eq!(a.models.len(), 3);
+        for (k, t) in (1..=3).zip(&a.models) {
+            assert!(t.k == k && t.kept && t.nu == 1e-4 && t.seed == 1);
+            assert!(t.model.report.objective <= t.model.report.start_objective);
+        }
+        // The rig's networks: every seed of select_k, ν chosen on held-out frames, one kept.
+        assert_eq!(a.rig.len(), 2);
+        assert!(a.rig.iter().all(|t| t.k == 2 && t.nu == a.nu));
+        assert_eq!(a.rig.iter().filter(|t| t.kept).count(), 1);
+        let kept = a.rig.iter().find(|t| t.kept).unwrap();
+        assert!(
+            a.rig
+                .iter()
+                .all(|t| t.model.report.objective >= kept.model.report.objective)
+        );
+        assert_eq!(a.nu_scores.iter().filter(|s| s.chosen).count(), 1);
+        // Deterministic.
+        let b = plan.run(&data, &score).unwrap();
+        for (x, y) in a
+            .models
+            .iter()
+            .chain(&a.rig)
+            .zip(b.models.iter().chain(&b.rig))
+        {
+            assert_eq!(x.model.to_params(), y.model.to_params());
+        }
+        // The per-k ν measurement: every candidate at every k, one best per k.
+        let s = plan.chain_nu_scores(&data, &score).unwrap();
+        assert_eq!(s.len(), 2 * 3);
+        for k in 1..=3 {
+            let of_k: Vec<&NuScore> = s.iter().filter(|s| s.k == k).collect();
+            assert_eq!(of_k.iter().filter(|s| s.chosen).count(), 1);
+            let best = of_k.iter().find(|s| s.chosen).unwrap();
+            assert!(of_k.iter().all(|s| s.heldout >= best.heldout));
+        }
     }
 }

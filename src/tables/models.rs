@@ -3,7 +3,7 @@
 //! `models`: one row per trained network: set (`all`, or `opening` for the opening passage's
 //! NLPCA-1), k, seed, ν, kept, objective, hierarchical error, iterations, the rotation lever
 //! (mm per radian) and the weights as JSON `jawkit_learn::NlpcaWeights`.
-//! `nu_selection`: ν, held-out and training mean error (mm), chosen.
+//! `nu_selection`: k, ν, held-out and training mean error (mm), chosen (per k).
 
 use anyhow::{Result, anyhow};
 use jawkit_learn::Nlpca;
@@ -14,6 +14,19 @@ use jawkit_table::{Batch, TableBuilder, col_bool, col_f64, col_i64, col_str};
 pub const ALL: &str = "all";
 /// The set of the opening passage's NLPCA-1.
 pub const OPENING: &str = "opening";
+/// The set of the rig's networks where they are trained apart from `all` (a chained plan).
+pub const RIG: &str = "rig";
+
+/// The networks the rig is reduced from: set `rig` where there is one, else the k-component
+/// networks of set `all` (every seed).
+pub fn for_rig(rows: &[ModelRow], k: usize) -> Vec<&ModelRow> {
+    let set = if rows.iter().any(|r| r.set == RIG) {
+        RIG
+    } else {
+        ALL
+    };
+    rows.iter().filter(|r| r.set == set && r.k == k).collect()
+}
 
 /// One row of the models table.
 #[derive(Clone, Debug)]
@@ -106,29 +119,34 @@ pub fn kept<'a>(rows: &'a [ModelRow], set: &str, k: usize) -> Result<&'a ModelRo
 /// One row of `nu_selection`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NuRow {
+    /// The number of components the candidate was scored at.
+    pub k: usize,
     /// The candidate ν.
     pub nu: f64,
     /// Mean held-out error (mm).
     pub heldout: f64,
     /// Mean training error (mm).
     pub train: f64,
-    /// Whether it was chosen.
+    /// Whether it was chosen (for its k).
     pub chosen: bool,
 }
 
-/// Writes `nu_selection`: each candidate's scores, `chosen` where ν is the chosen one.
-pub fn write_nu(scores: &[NuScore], chosen: f64) -> Result<Batch> {
+/// Writes `nu_selection`: each candidate's scores at each k it was scored at, `chosen` where
+/// it won that k.
+pub fn write_nu(scores: &[NuScore]) -> Result<Batch> {
     TableBuilder::new()
+        .i64("k", scores.iter().map(|s| s.k as i64).collect())
         .f64("nu", scores.iter().map(|s| s.nu).collect())
         .f64("heldout", scores.iter().map(|s| s.heldout).collect())
         .f64("train", scores.iter().map(|s| s.train).collect())
-        .bool("chosen", scores.iter().map(|s| s.nu == chosen).collect())
+        .bool("chosen", scores.iter().map(|s| s.chosen).collect())
         .build()
 }
 
 /// Reads `nu_selection`.
 pub fn read_nu(t: &Batch) -> Result<Vec<NuRow>> {
-    let (nu, h, tr, c) = (
+    let (k, nu, h, tr, c) = (
+        col_i64(t, "k")?,
         col_f64(t, "nu")?,
         col_f64(t, "heldout")?,
         col_f64(t, "train")?,
@@ -136,6 +154,7 @@ pub fn read_nu(t: &Batch) -> Result<Vec<NuRow>> {
     );
     Ok((0..nu.len())
         .map(|i| NuRow {
+            k: k[i] as usize,
             nu: nu[i],
             heldout: h[i],
             train: tr[i],
@@ -152,19 +171,24 @@ mod tests {
     fn nu_selection_round_trips_and_marks_the_chosen() {
         let s = [
             NuScore {
+                k: 4,
                 nu: 0.01,
+                chosen: false,
                 heldout: 1.5,
                 train: 1.0,
             },
             NuScore {
+                k: 5,
                 nu: 0.001,
+                chosen: true,
                 heldout: 1.2,
                 train: 0.9,
             },
         ];
-        let r = read_nu(&write_nu(&s, 0.001).unwrap()).unwrap();
+        let r = read_nu(&write_nu(&s).unwrap()).unwrap();
         assert_eq!(r.len(), 2);
         assert!(!r[0].chosen && r[1].chosen);
+        assert_eq!((r[0].k, r[1].k), (4, 5));
         assert_eq!((r[1].heldout, r[1].train), (1.2, 0.9));
     }
 }

@@ -1,6 +1,7 @@
 //! Settings of one NLPCA training: the network size, weight decay, iteration cap, seed, the
 //! minimiser and the column weights, and their validation.
 
+use super::Init;
 use crate::LearnError;
 
 /// Which minimiser trains the network.
@@ -53,6 +54,9 @@ pub struct NlpcaConfig {
     /// the squared error a squared displacement.
     #[serde(default)]
     pub column_weights: Option<Vec<f64>>,
+    /// Where the weights start ([`Init::Random`], Scholz's, unless set).
+    #[serde(default)]
+    pub init: Init,
 }
 
 impl NlpcaConfig {
@@ -67,6 +71,7 @@ impl NlpcaConfig {
             seed: 0,
             optimiser: Self::DEFAULT_OPTIMISER,
             column_weights: None,
+            init: Init::Random,
         }
     }
 

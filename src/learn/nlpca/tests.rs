@@ -1,5 +1,6 @@
 use super::*;
 use crate::Pca;
+use crate::nlpca::init;
 
 /// n samples of a smooth 2-parameter surface in `d` dimensions, with small seeded noise.
 fn surface(n: usize, d: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -526,5 +527,153 @@ fn column_weights_equal_pre_multiplied_columns() {
         cfg.column_weights = Some(bad.clone());
         let err = Nlpca::train(&data, &cfg).unwrap_err();
         assert!(err.to_string().contains("column_weights"), "{bad:?}: {err}");
+    }
+}
+
+/// The relative difference |a − b| / max(|a|, |b|, tiny).
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+}
+
+#[test]
+fn a_pca_start_reproduces_pca_before_training() {
+    let data = surface(200, 5, 31);
+    let pca = Pca::fit(&data).unwrap();
+    for k in 1..=4 {
+        let cfg = NlpcaConfig {
+            iterations: 0,
+            init: Init::Pca { reach: 1e-5 },
+            ..NlpcaConfig::new(k)
+        };
+        let m = Nlpca::train(&data, &cfg).unwrap();
+        for j in 1..=k {
+            let worst = data
+                .iter()
+                .map(|x| {
+                    let a = m.reconstruct_first(x, j).unwrap();
+                    let b = pca.reconstruct(x, j).unwrap();
+                    a.iter()
+                        .zip(&b)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-9, "k = {k}, first {j}: {worst}");
+        }
+        // E_H of the start is PCA's E_H on the same terms.
+        let own = m.hierarchy(&data).unwrap();
+        let lin = m
+            .hierarchy_of(&data, |x, kept| pca.reconstruct_subset(x, kept))
+            .unwrap();
+        assert!(rel(own.hierarchical_error, lin.hierarchical_error) < 1e-9);
+        for (a, b) in own.subnet_errors.iter().zip(&lin.subnet_errors) {
+            assert!(
+                (a - b).abs() < 1e-9 * lin.subnet_errors[0],
+                "{own:?} {lin:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_pca_start_trains_below_pcas_hierarchical_error() {
+    // The default reach starts near PCA; training only lowers the objective from there.
+    let data = surface(150, 4, 5);
+    let pca = Pca::fit(&data).unwrap();
+    let cfg = NlpcaConfig {
+        iterations: 300,
+        weight_decay: 1e-5,
+        init: Init::PCA,
+        ..NlpcaConfig::new(2)
+    };
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    assert!(m.report.objective <= m.report.start_objective);
+    let lin = m
+        .hierarchy_of(&data, |x, kept| pca.reconstruct_subset(x, kept))
+        .unwrap();
+    assert!(m.report.hierarchical_error < lin.hierarchical_error);
+    // A start at PCA refuses a reach that is not positive.
+    let bad = NlpcaConfig {
+        init: Init::Pca { reach: 0.0 },
+        ..cfg
+    };
+    assert!(Nlpca::train(&data, &bad).is_err());
+}
+
+#[test]
+fn hierarchy_of_a_model_is_its_training_error() {
+    let data = surface(80, 4, 8);
+    let mut cfg = NlpcaConfig::new(3);
+    cfg.iterations = 80;
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let h = m.hierarchy(&data).unwrap();
+    assert!(rel(h.hierarchical_error, m.report.hierarchical_error) < 1e-9);
+    for (a, b) in h.subnet_errors.iter().zip(&m.report.subnet_errors) {
+        assert!(rel(*a, *b) < 1e-8, "{h:?} {:?}", m.report);
+    }
+}
+
+#[test]
+fn a_warm_start_keeps_the_smaller_model_and_never_raises_e_h() {
+    let data = surface(150, 5, 13);
+    let base = |k: usize, iterations: usize| NlpcaConfig {
+        iterations,
+        init: Init::PCA,
+        ..NlpcaConfig::new(k)
+    };
+    let m2 = Nlpca::train(&data, &base(2, 200)).unwrap();
+    let h2 = m2.hierarchy(&data).unwrap();
+    // Before training: E_1 and E_12 are the k = 2 model's, and the new component only helps.
+    let start = m2.grow(&data, &base(3, 0), Grow::All).unwrap();
+    let h3 = start.hierarchy(&data).unwrap();
+    for j in 0..2 {
+        assert!(
+            rel(h3.subnet_errors[j], h2.subnet_errors[j]) < 1e-12,
+            "{h3:?} {h2:?}"
+        );
+    }
+    assert!(h3.subnet_errors[2] < h2.subnet_errors[1], "{h3:?} {h2:?}");
+    // Training from the warm start never ends above it.
+    let all = m2.grow(&data, &base(3, 100), Grow::All).unwrap();
+    assert!(all.report.objective <= all.report.start_objective);
+    assert!(all.report.start_objective == start.report.start_objective);
+    // NewOnly trains the new component alone: the smaller sub-networks stay exactly.
+    let new = m2.grow(&data, &base(3, 100), Grow::NewOnly).unwrap();
+    assert!(new.report.objective <= new.report.start_objective);
+    let hn = new.hierarchy(&data).unwrap();
+    for j in 0..2 {
+        assert!(
+            rel(hn.subnet_errors[j], h2.subnet_errors[j]) < 1e-12,
+            "{hn:?} {h2:?}"
+        );
+    }
+    // Same inputs, same bits; a wrong k or too few hidden units are refused.
+    let again = m2.grow(&data, &base(3, 100), Grow::All).unwrap();
+    assert_eq!(again.to_params(), all.to_params());
+    assert!(m2.grow(&data, &base(4, 10), Grow::All).is_err());
+    let narrow = NlpcaConfig {
+        hidden: Some(m2.hidden()),
+        ..base(3, 10)
+    };
+    assert!(m2.grow(&data, &narrow, Grow::All).is_err());
+}
+
+#[test]
+fn the_rank_one_fit_recovers_a_rank_one_map() {
+    let x = surface(40, 4, 3);
+    let (q0, u0) = ([0.3, -0.2, 0.5, 0.1], [0.6, 0.0, -0.8, 0.0]);
+    let r: Vec<Vec<f64>> = x
+        .iter()
+        .map(|x| {
+            let c: f64 = q0.iter().zip(x).map(|(q, x)| q * x).sum();
+            u0.iter().map(|u| u * c).collect()
+        })
+        .collect();
+    let (q, u) = init::rank_one_fit(&x, &r).unwrap();
+    for (row, res) in x.iter().zip(&r) {
+        let c: f64 = q.iter().zip(row).map(|(q, x)| q * x).sum();
+        for (u, r) in u.iter().zip(res) {
+            assert!((u * c - r).abs() < 1e-9, "{u} {c} {r}");
+        }
     }
 }

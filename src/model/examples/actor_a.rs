@@ -10,11 +10,11 @@ use std::time::Instant;
 use glam::DVec3;
 use jawkit_actor::{ActorTruth, Landmarks, PassageKind, generate, preset};
 use jawkit_geometry::se3;
-use jawkit_learn::{Nlpca, NlpcaConfig, Pca};
+use jawkit_learn::{NlpcaConfig, Pca};
 use jawkit_model::anatomy::{GapStats, SampledEminence, condyle_positions, mode_gaps};
 use jawkit_model::metric::{Nearest, Stats, pose_errors};
 use jawkit_model::rig::{RefineConfig, RefinedRig, Rig};
-use jawkit_model::training::{Outcome, Plan, Trained};
+use jawkit_model::training::{Outcome, Plan, Start, Trained};
 use jawkit_model::{Bounds, Xi, bounds};
 
 fn v(x: Vec<f64>) -> Xi {
@@ -56,11 +56,25 @@ fn main() -> anyhow::Result<()> {
         iterations,
         cw: plan.lever_mm.map(jawkit_model::metric::se3_weights),
     };
+    if std::env::var("NU_BY_K").is_ok() {
+        let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(pts, a, b);
+        for s in plan.chain_nu_scores(&xs, &score)? {
+            println!(
+                "chain k {} nu {:>8}: heldout {:.4} mm, train {:.4} mm{}",
+                s.k,
+                s.nu,
+                s.heldout,
+                s.train,
+                if s.chosen { " (best)" } else { "" }
+            );
+        }
+        return Ok(());
+    }
     let out = run_plan(&plan, &setup)?;
     print_reconstructions(&setup, &out, plan.lever_mm.unwrap_or(1.0))?;
     let rig = build_rigs(&setup, &out)?;
     print_refinements(&setup, &rig)?;
-    measure_opening(&setup, out.nu)?;
+    measure_opening(&setup, &plan, out.nu)?;
     measure_synthesis(&setup, &rig)
 }
 
@@ -98,6 +112,12 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             Ok(x) => Some(x.parse()?),
             Err(_) => Some(jawkit_model::metric::lever_arm(pts)),
         },
+        start: match std::env::var("START").as_deref() {
+            Ok("random") => Start::Random,
+            Ok("pca") => Start::Pca,
+            _ => Start::Chain,
+        },
+        chain_nu: std::env::var("CHAIN_NU").map_or(1e-4, |v| v.parse().unwrap()),
     };
     println!("lever arm {:?} mm", plan.lever_mm);
     if let Ok(nus) = std::env::var("NUS") {
@@ -121,8 +141,12 @@ fn run_plan(plan: &Plan, s: &Setup) -> anyhow::Result<Outcome> {
     );
     for s in &out.nu_scores {
         println!(
-            "  nu {:>8}: heldout {:.4} mm, train {:.4} mm",
-            s.nu, s.heldout, s.train
+            "  k {} nu {:>8}: heldout {:.4} mm, train {:.4} mm{}",
+            s.k,
+            s.nu,
+            s.heldout,
+            s.train,
+            if s.chosen { " (chosen)" } else { "" }
         );
     }
     Ok(out)
@@ -160,9 +184,17 @@ fn print_reconstructions(s: &Setup, out: &Outcome, lw: f64) -> anyhow::Result<()
             })
             .collect();
         let c = Stats::of(&pose_errors(pts, xs, &rw));
+        let eh = m.hierarchy_of(xs, |x, kept| pca.reconstruct_subset(x, kept))?;
         println!(
-            "k={k}: PCA {:.3}/{:.3}  wPCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm",
-            a.mean, a.max, c.mean, c.max, b.mean, b.max
+            "k={k}: PCA {:.3}/{:.3}  wPCA {:.3}/{:.3}  NLPCA {:.3}/{:.3} mm; E_H NLPCA {:.4}, PCA {:.4}",
+            a.mean,
+            a.max,
+            c.mean,
+            c.max,
+            b.mean,
+            b.max,
+            m.report.hierarchical_error,
+            eh.hierarchical_error
         );
     }
     Ok(())
@@ -173,7 +205,12 @@ fn build_rigs(s: &Setup, out: &Outcome) -> anyhow::Result<Rig> {
     let (pts, xs) = (s.pts, s.xs);
     let t = Instant::now();
     let mut kept_rig = None;
-    for tr in out.models.iter().filter(|t| t.k == 5) {
+    let rig_models = if out.rig.is_empty() {
+        &out.models
+    } else {
+        &out.rig
+    };
+    for tr in rig_models.iter().filter(|t| t.k == 5) {
         let part = NlpcaConfig {
             iterations: s.iterations,
             seed: tr.seed,
@@ -291,7 +328,7 @@ fn print_refinements(s: &Setup, rig: &Rig) -> anyhow::Result<()> {
 }
 
 /// The opening passage: 1-D PCA and NLPCA (weight decay `nu`) errors and condyle gaps.
-fn measure_opening(s: &Setup, nu: f64) -> anyhow::Result<()> {
+fn measure_opening(s: &Setup, plan: &Plan, nu: f64) -> anyhow::Result<()> {
     let pts = s.pts;
     let open: Vec<Xi> = s
         .truth
@@ -301,20 +338,13 @@ fn measure_opening(s: &Setup, nu: f64) -> anyhow::Result<()> {
         .flat_map(|p| (p.first..=p.last).map(|i| s.xs[i]))
         .collect();
     let p1 = Pca::fit(&open)?;
-    let cfgs: Vec<NlpcaConfig> = (1..=5)
-        .map(|seed| NlpcaConfig {
-            iterations: s.iterations,
-            seed,
-            weight_decay: nu,
-            column_weights: s.cw.clone(),
-            ..NlpcaConfig::new(1)
-        })
-        .collect();
-    let n1 = Nlpca::train_all(&open, &cfgs)
+    let n1 = plan
+        .train_passage(&open, nu)?
+        .ok_or_else(|| anyhow::anyhow!("the opening passage is too short"))?
         .into_iter()
-        .map(|m| m.unwrap())
-        .min_by(|a, b| a.report.objective.total_cmp(&b.report.objective))
-        .unwrap();
+        .find(|t| t.kept)
+        .unwrap()
+        .model;
     let rp: Vec<Xi> = open
         .iter()
         .map(|x| v(p1.reconstruct(x, 1).unwrap()))
