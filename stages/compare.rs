@@ -20,11 +20,18 @@ static SPEC: StageSpec = StageSpec {
     name: "compare",
     version: 1,
     doc: "the cross-actor report: PCA versus NLPCA errors per actor and overlaid histograms",
-    inputs: &[InputSpec {
-        name: "errors",
-        doc: "errors.<actor>: each actor's evaluation errors",
-        optional: false,
-    }],
+    inputs: &[
+        InputSpec {
+            name: "errors",
+            doc: "errors.<actor>: each actor's evaluation errors",
+            optional: false,
+        },
+        InputSpec {
+            name: "metrics",
+            doc: "metrics.<actor>: each actor's evaluation metrics (E_H of NLPCA-k and PCA-k)",
+            optional: true,
+        },
+    ],
     params: Params::NONE,
     outputs: &[OutputSpec {
         name: "report",
@@ -83,6 +90,23 @@ fn winner_rows(a: &str, e: &BTreeMap<String, Vec<f64>>) -> Vec<Vec<String>> {
                 format!("{n:.3}"),
                 who.to_string(),
                 format!("{by:.3} mm ({share:.0} %)"),
+            ])
+        })
+        .collect()
+}
+
+/// E_H, Scholz's hierarchical error, of NLPCA-k and of PCA's projection on the same terms,
+/// per k, for one actor (rows only where the evaluation measured both).
+fn hierarchy_rows(a: &str, m: &BTreeMap<String, f64>) -> Vec<Vec<String>> {
+    (1..=6)
+        .filter_map(|k| {
+            let n = m.get(&format!("hierarchy.nlpca.k{k}"))?;
+            let p = m.get(&format!("hierarchy.pca.k{k}"))?;
+            Some(vec![
+                a.to_string(),
+                k.to_string(),
+                format!("{n:.4}"),
+                format!("{p:.4}"),
             ])
         })
         .collect()
@@ -149,6 +173,7 @@ impl Stage for CompareStage {
         let mut lines = Vec::new();
         let mut finals = Vec::new();
         let mut wins = Vec::new();
+        let mut hier = Vec::new();
         let mut per_actor = Vec::new();
         for (ai, a) in actors.iter().enumerate() {
             let e =
@@ -156,6 +181,11 @@ impl Stage for CompareStage {
             rows.extend(actor_rows(a, &e));
             lines.extend(actor_lines(a, ai, &e));
             wins.extend(winner_rows(a, &e));
+            let key = format!("metrics.{a}");
+            if cx.has_input(&key) {
+                let m = jawkit_tables::evaluation::read_metrics(&cx.read_table(&key)?)?;
+                hier.extend(hierarchy_rows(a, &m));
+            }
             if let Some(v) = e.get("final") {
                 finals.push((a.clone(), v.clone()));
             }
@@ -199,6 +229,12 @@ impl Stage for CompareStage {
             &["actor", "k", "PCA mean", "NLPCA mean", "wins", "by"],
             &wins,
         ));
+        if !hier.is_empty() {
+            body.push_str(&html::para(
+                "Scholz's hierarchical error E_H = Σ_j E_{1..j} + 0.01 E_{2..k} (scaled units, no weight decay) of NLPCA-k and of PCA's projection on the same terms: NLPCA minimises it, so it is lower for NLPCA at every k even where PCA's k-component reconstruction is closer (the hierarchy weighs the first components most).",
+            ));
+            body.push_str(&html::table(&["actor", "k", "E_H NLPCA", "E_H PCA"], &hier));
+        }
         body.push_str(&html::figure(
             "compare_k",
             "Mean reconstruction error of PCA and NLPCA per actor",

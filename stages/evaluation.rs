@@ -14,7 +14,8 @@
 //! - `paths` (figure, series, point, frame, t, x y z in the upper-teeth frame, gap): the points
 //!   the report draws (Fig. 5 opening modes with condyles, Fig. 6 lateral and protrusive modes,
 //!   Fig. 12d worst pose) with each condyle's signed gap to the eminence (mm, NaN if unknown);
-//! - `metrics` (key, value): the anatomy gap statistics.
+//! - `metrics` (key, value): the anatomy gap statistics, and the hierarchical error E_H of every
+//!   kept NLPCA-k and of PCA on the same terms (`hierarchy.nlpca.k{k}`, `hierarchy.pca.k{k}`).
 
 use std::collections::BTreeMap;
 
@@ -413,6 +414,28 @@ fn opening_models(inp: &Inputs) -> Result<OpeningModels> {
     )
 }
 
+/// The hierarchical error E_H (Scholz's objective, no weight decay) of every kept NLPCA-k
+/// and of PCA's projection on the same terms (the NLPCA-k's k, mean and scale):
+/// `hierarchy.nlpca.k{k}` and `hierarchy.pca.k{k}`, so a reader sees what each model trades.
+fn hierarchy_metrics(inp: &Inputs) -> Result<Vec<(String, f64)>> {
+    let mut out = Vec::new();
+    let mut ks: Vec<usize> = inp
+        .models
+        .iter()
+        .filter(|m| m.set == models::ALL)
+        .map(|m| m.k)
+        .collect();
+    ks.dedup();
+    for k in ks {
+        let m = &models::kept(&inp.models, models::ALL, k)?.model;
+        let own = m.hierarchy(&inp.se3.xs)?;
+        let lin = m.hierarchy_of(&inp.se3.xs, |x, kept| inp.pca.reconstruct_subset(x, kept))?;
+        out.push((format!("hierarchy.nlpca.k{k}"), own.hierarchical_error));
+        out.push((format!("hierarchy.pca.k{k}"), lin.hierarchical_error));
+    }
+    Ok(out)
+}
+
 /// The condyle-gap statistics of the PCA-1 and NLPCA-1 reconstructions of the opening.
 fn gap_metrics(figs: &Figures<'_>, recs: [(&str, &[Xi]); 2]) -> Vec<(String, f64)> {
     let mut metrics = Vec::new();
@@ -571,7 +594,8 @@ impl Stage for EvaluationStage {
             condyles: inp.condyles.as_ref(),
             eminence,
         };
-        let metrics = opening_figure(&inp, &mut figs, &mut errors, prm.mode_steps)?;
+        let mut metrics = opening_figure(&inp, &mut figs, &mut errors, prm.mode_steps)?;
+        metrics.extend(hierarchy_metrics(&inp)?);
         side_modes_figure(&inp, &mut figs, prm.mode_steps);
         worst_pose_figure(&inp, &fit, &mut figs.paths, prm.worst_vertices);
         let synth = synthesis(&inp, prm.synthesis_poses, prm.synthesis_seed)?;

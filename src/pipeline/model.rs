@@ -120,7 +120,8 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
     Ok(id("report"))
 }
 
-/// Adds the cross-actor comparison `all/compare`, reading each actor's evaluation errors.
+/// Adds the cross-actor comparison `all/compare`, reading each actor's evaluation errors and
+/// metrics.
 pub fn add_compare(b: &Builder<'_>, g: &mut Graph, reports: &[(String, String)]) -> Result<()> {
     if reports.is_empty() {
         return Ok(());
@@ -128,10 +129,15 @@ pub fn add_compare(b: &Builder<'_>, g: &mut Graph, reports: &[(String, String)])
     let mut n = b.node(ALL, "compare");
     for (actor, report) in reports {
         let group = report.split('/').next().unwrap_or(actor);
-        n = n.input(
-            &format!("errors.{actor}"),
-            Binding::output(&format!("{group}/evaluation"), "errors"),
-        );
+        n = n
+            .input(
+                &format!("errors.{actor}"),
+                Binding::output(&format!("{group}/evaluation"), "errors"),
+            )
+            .input(
+                &format!("metrics.{actor}"),
+                Binding::output(&format!("{group}/evaluation"), "metrics"),
+            );
     }
     g.add(n)?;
     Ok(())
