@@ -606,6 +606,9 @@ impl ViewAt<'_, '_> {
             for i in 0..k as usize {
                 let f = (i as f64 + 0.5) / k;
                 let q = a + (b - a) * f;
+                if covered(q + n * SILHOUETTE_OUT_PX) {
+                    continue; // this part of the edge lies inside the silhouette
+                }
                 let Some((s, grad)) = self.v.sdt.sample(q) else {
                     continue;
                 };
@@ -660,6 +663,13 @@ impl ViewAt<'_, '_> {
         }
     }
 }
+
+/// A contour sample counts only where the pixel this far (px) outside it along the contour's
+/// outward normal is uncovered: a scan's contour generators zig-zag in a band inside the
+/// silhouette, and those inside it would pull the model outward (it would swell towards the
+/// cameras). 0.5 px, the nearest pixel to the point just outside, is the least biased on clean
+/// masks (`track_capture --clean true`).
+const SILHOUETTE_OUT_PX: f64 = 0.5;
 
 /// Uncovered mask pixels nearer than this (px) to the silhouette are left to the contour term.
 pub const ATTRACT_MIN_PX: f64 = 1.5;

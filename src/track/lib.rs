@@ -29,6 +29,7 @@ pub mod fast;
 pub mod golden;
 pub mod init;
 pub mod paper;
+pub mod smooth;
 pub mod tracker;
 
 pub use energy::{Energy, Evaluator};

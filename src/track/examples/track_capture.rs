@@ -28,12 +28,15 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Context, Result, bail};
+use glam::DMat3;
 use jawkit_capture::images::load_mask;
 use jawkit_capture::types::Jaw;
 use jawkit_capture::{Capture, Truth};
+use jawkit_geometry::se3::so3_log;
 use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::{
     Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Pair, Params, TrackCamera, Tracker,
     initial_pose, occlusal_axis,
@@ -55,6 +58,17 @@ struct Args {
     attract: f64,
     max_jump: f64,
     both_starts: bool,
+    /// Smoother half window (0: none) and degree.
+    smooth: usize,
+    degree: usize,
+    /// Skip the diagnostic run from the truth.
+    from_truth: bool,
+    /// Replace the masks by clean ones rendered at the true poses (no noise, no lips).
+    clean: bool,
+    /// Run the tracking from frame 0 (false: only the diagnostic from the truth).
+    tracked: bool,
+    /// Gauss–Newton iterations.
+    iterations: u32,
 }
 
 fn parse_args() -> Result<Args> {
@@ -77,6 +91,12 @@ fn parse_args() -> Result<Args> {
         attract: d.fast.attraction_weight,
         max_jump: d.lost.max_jump_mm,
         both_starts: d.fast.also_from_previous,
+        smooth: jawkit_track::smooth::SmoothParams::default().half_window,
+        degree: jawkit_track::smooth::SmoothParams::default().degree,
+        from_truth: true,
+        clean: false,
+        tracked: true,
+        iterations: d.fast.max_iterations,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -93,6 +113,12 @@ fn parse_args() -> Result<Args> {
             "--attract" => a.attract = value.parse()?,
             "--max-jump" => a.max_jump = value.parse()?,
             "--both-starts" => a.both_starts = value.parse()?,
+            "--smooth" => a.smooth = value.parse()?,
+            "--degree" => a.degree = value.parse()?,
+            "--from-truth" => a.from_truth = value.parse()?,
+            "--clean" => a.clean = value.parse()?,
+            "--tracked" => a.tracked = value.parse()?,
+            "--iterations" => a.iterations = value.parse()?,
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -190,6 +216,52 @@ fn load(dir: &str, frames: usize, lips: bool) -> Result<Scene> {
     })
 }
 
+/// Replaces every mask that exists by the jaw's clean silhouette at the true poses: the pixels
+/// whose front-most surface (both jaws, by depth) is that jaw's.
+fn clean_masks(scene: &mut Scene) {
+    use jawkit_render::cpu::{Rect, rasterise_ids};
+    use jawkit_render::project_mesh_with_depth;
+    for k in 0..scene.truth[0].len() {
+        let mut both = Mesh::default();
+        for j in 0..2 {
+            let m = &scene.jaws[j].mesh;
+            let base = both.positions.len() as u32;
+            both.positions.extend(
+                m.positions
+                    .iter()
+                    .map(|p| scene.truth[j][k].transform_point(*p)),
+            );
+            both.triangles
+                .extend(m.triangles.iter().map(|t| t.map(|i| i + base)));
+            both.boi.extend((0..m.triangles.len()).map(|t| m.is_boi(t)));
+        }
+        let split = scene.jaws[0].mesh.positions.len() as u32;
+        for (c, cam) in scene.cameras.iter().enumerate() {
+            let (pm, depth) = project_mesh_with_depth(&both, &Pose::IDENTITY, &cam.camera);
+            let (w, h) = (cam.camera.width, cam.camera.height);
+            let ids = rasterise_ids(&pm, &depth, Rect::full(w, h));
+            for j in 0..2 {
+                if scene.masks[j][k][c].is_none() {
+                    continue;
+                }
+                let data = ids
+                    .ids
+                    .iter()
+                    .map(|&t| {
+                        let upper = t != u32::MAX && pm.triangles[t as usize][0] < split;
+                        u8::from(t != u32::MAX && upper == (j == 0))
+                    })
+                    .collect();
+                scene.masks[j][k][c] = Some(Mask {
+                    width: w,
+                    height: h,
+                    data,
+                });
+            }
+        }
+    }
+}
+
 fn to_render_mask(m: &jawkit_capture::images::Mask) -> Mask {
     Mask {
         width: m.width,
@@ -216,6 +288,7 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.fast.attraction_weight = a.attract;
     params.lost.max_jump_mm = a.max_jump;
     params.fast.also_from_previous = a.both_starts;
+    params.fast.max_iterations = a.iterations;
     Tracker::new(
         scene.cameras.clone(),
         params,
@@ -429,6 +502,7 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
             );
         }
     }
+    axes(scene, res);
     let worst = (0..n)
         .max_by(|&a, &b| rel[a].total_cmp(&rel[b]))
         .unwrap_or(0);
@@ -443,9 +517,70 @@ fn report(scene: &Scene, name: &str, res: &[Vec<JawFrame>; 2], ms: f64, occluded
     );
 }
 
+/// Per jaw, the median absolute rotation error (deg) about, and centroid translation error
+/// (mm) along, the first camera's axes (x right, y down, z along its rays: depth), and the
+/// frame-to-frame correlation of the errors (near 1: a slow bias or drift; near 0: noise).
+fn axes(scene: &Scene, res: &[Vec<JawFrame>; 2]) {
+    let r = DMat3::from_quat(scene.cameras[0].camera.extrinsic.rotation);
+    for (j, jaw) in ["upper", "lower"].iter().enumerate() {
+        let c = scene.jaws[j].centroid;
+        let errs: Vec<[f64; 6]> = (0..res[j].len())
+            .map(|k| {
+                let (t, g) = (scene.truth[j][k], res[j][k].pose);
+                let w = r * so3_log(g.rotation * t.rotation.inverse());
+                let d = r * (g.transform_point(c) - t.transform_point(c));
+                [
+                    w.x.to_degrees(),
+                    w.y.to_degrees(),
+                    w.z.to_degrees(),
+                    d.x,
+                    d.y,
+                    d.z,
+                ]
+            })
+            .collect();
+        let med: Vec<String> = (0..6)
+            .map(|i| {
+                let v: Vec<f64> = errs.iter().map(|e| e[i].abs()).collect();
+                let m: Vec<f64> = errs.iter().map(|e| e[i]).collect();
+                let mean_signed = mean(&m);
+                let lag: f64 = errs.windows(2).map(|w| w[0][i] * w[1][i]).sum::<f64>()
+                    / errs.iter().map(|e| e[i] * e[i]).sum::<f64>().max(1e-300);
+                format!(
+                    "{:.3} (mean {:+.3}, lag-1 corr {:.2})",
+                    quantile(&v, 0.5),
+                    mean_signed,
+                    lag
+                )
+            })
+            .collect();
+        println!(
+            "  {jaw} in cam0 axes: rot deg x {} y {} z {}; centroid mm x {} y {} z(depth) {}",
+            med[0], med[1], med[2], med[3], med[4], med[5]
+        );
+    }
+}
+
+/// The results with every jaw's tracked poses smoothed (`jawkit_track::smooth`).
+fn smoothed(scene: &Scene, res: &[Vec<JawFrame>; 2], a: &Args) -> [Vec<JawFrame>; 2] {
+    let p = SmoothParams {
+        half_window: a.smooth,
+        degree: a.degree,
+    };
+    let mut out = res.clone();
+    for (j, frames) in out.iter_mut().enumerate() {
+        smooth_frames(frames, &scene.jaws[j], &p);
+    }
+    out
+}
+
 fn main() -> Result<()> {
     let args = parse_args()?;
-    let scene = load(&args.dir, args.frames, args.lips)?;
+    let mut scene = load(&args.dir, args.frames, args.lips)?;
+    if args.clean {
+        clean_masks(&mut scene);
+        println!("masks replaced by clean renders at the true poses (no noise, no lips)");
+    }
     let n = scene.truth[0].len();
     for (j, jaw) in ["upper", "lower"].iter().enumerate() {
         let e = max_vertex_distance(&scene.jaws[j].mesh, &scene.init[j], &scene.truth[j][0]);
@@ -460,16 +595,45 @@ fn main() -> Result<()> {
         mean(&floor_area),
         quantile(&floor_area, 0.5)
     );
-    let (res, ms) = run(&scene, &fast, n, args.rounds)?;
-    report(&scene, "fast", &res, ms, &occluded);
-    let (res, ms) = run_from_truth(&scene, &fast, n, args.rounds)?;
+    let (res, ms) = if args.tracked {
+        run(&scene, &fast, n, args.rounds)?
+    } else {
+        run_from_truth(&scene, &fast, n, args.rounds)?
+    };
     report(
         &scene,
-        "fast, every frame started at its true pose (diagnostic)",
+        if args.tracked {
+            "fast"
+        } else {
+            "fast from the truth"
+        },
         &res,
         ms,
         &occluded,
     );
+    if args.smooth > 0 {
+        let s = smoothed(&scene, &res, &args);
+        report(
+            &scene,
+            &format!(
+                "fast smoothed (half window {}, degree {})",
+                args.smooth, args.degree
+            ),
+            &s,
+            ms,
+            &occluded,
+        );
+    }
+    if args.from_truth && args.tracked {
+        let (res, ms) = run_from_truth(&scene, &fast, n, args.rounds)?;
+        report(
+            &scene,
+            "fast, every frame started at its true pose (diagnostic)",
+            &res,
+            ms,
+            &occluded,
+        );
+    }
     let m = args.paper_frames.min(n);
     if m > 0 {
         let (fast_m, fast_ms) = run(&scene, &fast, m, args.rounds)?;
