@@ -104,7 +104,22 @@ fn snap(v: [f32; 2]) -> Option<[i64; 2]> {
         return None;
     }
     let s = ONE as f32;
-    Some([(v[0] * s).round() as i64, (v[1] * s).round() as i64])
+    Some([round_half_away(v[0] * s), round_half_away(v[1] * s)])
+}
+
+/// `x.round() as i64` for finite `x` of magnitude below 2⁶², without the `roundf` library
+/// call that `f32::round` compiles to on the baseline x86-64 target (it took a tenth of the
+/// tracker's time): the cast truncates, and `x − trunc(x)` is exact in f32.
+fn round_half_away(x: f32) -> i64 {
+    let t = x as i64;
+    let frac = x - t as f32;
+    if frac >= 0.5 {
+        t + 1
+    } else if frac <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
 }
 
 /// One edge `a → b` of an oriented triangle, solved per row for the columns it admits.

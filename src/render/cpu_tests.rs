@@ -317,3 +317,39 @@ fn id_buffer_keeps_the_front_triangle() {
     assert_eq!(sub.get(4, 4), Some(1));
     assert_eq!(sub.get(1, 1), None);
 }
+
+#[test]
+fn round_half_away_is_f32_round() {
+    let mut values = vec![
+        0.0f32,
+        -0.0,
+        0.5,
+        -0.5,
+        1.5,
+        -1.5,
+        2.5,
+        -2.5,
+        0.49999997,
+        -0.49999997,
+    ];
+    values.extend([
+        8_388_607.5f32,
+        -8_388_607.5,
+        16_777_216.0,
+        -536_870_912.0,
+        536_870_912.0,
+    ]);
+    // A deterministic sweep over the snapped range (xorshift bits as coordinates).
+    let mut x: u32 = 0x9e37_79b9;
+    for _ in 0..100_000 {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        let v = (x as f32 / u32::MAX as f32 - 0.5) * 2.0 * MAX_COORD_PX * ONE as f32;
+        values.push(v);
+        values.push((v / 256.0).floor() + 0.5);
+    }
+    for v in values {
+        assert_eq!(round_half_away(v), v.round() as i64, "{v}");
+    }
+}
