@@ -122,7 +122,7 @@ pub struct LostParams {
 impl Default for LostParams {
     fn default() -> Self {
         LostParams {
-            max_area_error_pct: 5.0,
+            max_area_error_pct: 8.0,
             area_jump_factor: 3.0,
             max_jump_mm: 4.0,
             ring_rot_deg: 4.0,

@@ -69,6 +69,9 @@ struct Args {
     tracked: bool,
     /// Gauss–Newton iterations.
     iterations: u32,
+    /// Lost: the absolute area-error limit (%) and the jump factor.
+    max_area: f64,
+    jump_factor: f64,
 }
 
 fn parse_args() -> Result<Args> {
@@ -97,6 +100,8 @@ fn parse_args() -> Result<Args> {
         clean: false,
         tracked: true,
         iterations: d.fast.max_iterations,
+        max_area: d.lost.max_area_error_pct,
+        jump_factor: d.lost.area_jump_factor,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -119,6 +124,8 @@ fn parse_args() -> Result<Args> {
             "--clean" => a.clean = value.parse()?,
             "--tracked" => a.tracked = value.parse()?,
             "--iterations" => a.iterations = value.parse()?,
+            "--max-area" => a.max_area = value.parse()?,
+            "--jump-factor" => a.jump_factor = value.parse()?,
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -289,6 +296,8 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.lost.max_jump_mm = a.max_jump;
     params.fast.also_from_previous = a.both_starts;
     params.fast.max_iterations = a.iterations;
+    params.lost.max_area_error_pct = a.max_area;
+    params.lost.area_jump_factor = a.jump_factor;
     Tracker::new(
         scene.cameras.clone(),
         params,
