@@ -107,14 +107,15 @@ mod tests {
     use jawkit_geometry::Mesh;
 
     fn jaw() -> JawModel {
-        let mut mesh = Mesh::default();
-        mesh.positions = vec![
-            DVec3::new(10.0, 0.0, 0.0),
-            DVec3::new(0.0, 20.0, 0.0),
-            DVec3::new(0.0, 0.0, 5.0),
-        ];
-        mesh.triangles = vec![[0, 1, 2]];
-        mesh.boi = vec![false];
+        let mesh = Mesh {
+            positions: vec![
+                DVec3::new(10.0, 0.0, 0.0),
+                DVec3::new(0.0, 20.0, 0.0),
+                DVec3::new(0.0, 0.0, 5.0),
+            ],
+            triangles: vec![[0, 1, 2]],
+            boi: vec![false],
+        };
         JawModel::new("test", mesh)
     }
 
