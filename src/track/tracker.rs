@@ -326,6 +326,11 @@ impl Tracker {
     }
 }
 
+/// A later turn of a jaw in [`Tracker::track_pair_frame`] is skipped when the other jaw has
+/// moved less than this (mm, max vertex distance) since the jaw's previous turn: what hides the
+/// jaw is then the same, and the turn would start from its own result on the same masks.
+pub const SAME_OCCLUDER_MM: f64 = 0.02;
+
 /// Both jaws of a frame sequence, tracked jointly: `frames[j][k]` holds frame k's masks of jaw j
 /// (0 upper, 1 lower) in camera order.
 pub struct Pair<'a, 'm> {
@@ -339,7 +344,8 @@ pub struct Pair<'a, 'm> {
 
 impl Tracker {
     /// One frame of [`Tracker::track_pair`]: both jaws from the given starts, taking turns
-    /// `rounds` times (at least once), each hidden by the other at the other's latest pose.
+    /// `rounds` times (at least once), each hidden by the other at the other's latest pose; a
+    /// later turn is skipped where the other jaw has not moved ([`SAME_OCCLUDER_MM`]).
     /// Iterations and evaluations add up over the turns. A stage that caches every frame on its
     /// own calls this with starts of its choosing.
     pub fn track_pair_frame(
@@ -351,8 +357,17 @@ impl Tracker {
     ) -> Result<[JawFrame; 2]> {
         let mut current = [starts[0].prediction(), starts[1].prediction()];
         let mut result: [Option<JawFrame>; 2] = [None, None];
+        // The other jaw's pose at each jaw's latest turn.
+        let mut seen: [Option<Pose>; 2] = [None, None];
         for round in 0..rounds.max(1) {
             for j in 0..2 {
+                if let Some(s) = seen[j]
+                    && max_vertex_distance(&jaws[1 - j].mesh, &s, &current[1 - j])
+                        < SAME_OCCLUDER_MM
+                {
+                    continue; // nothing that hides this jaw moved: the turn would repeat itself
+                }
+                seen[j] = Some(current[1 - j]);
                 let other = fast::OtherJaw {
                     model: jaws[1 - j],
                     pose: current[1 - j],

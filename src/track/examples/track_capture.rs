@@ -72,6 +72,8 @@ struct Args {
     /// Lost: the absolute area-error limit (%) and the jump factor.
     max_area: f64,
     jump_factor: f64,
+    /// Convergence: the step (degrees and mm) below which Gauss–Newton stops.
+    min_step: f64,
 }
 
 fn parse_args() -> Result<Args> {
@@ -102,6 +104,7 @@ fn parse_args() -> Result<Args> {
         iterations: d.fast.max_iterations,
         max_area: d.lost.max_area_error_pct,
         jump_factor: d.lost.area_jump_factor,
+        min_step: d.fast.min_step_mm,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -126,6 +129,7 @@ fn parse_args() -> Result<Args> {
             "--iterations" => a.iterations = value.parse()?,
             "--max-area" => a.max_area = value.parse()?,
             "--jump-factor" => a.jump_factor = value.parse()?,
+            "--min-step" => a.min_step = value.parse()?,
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -298,6 +302,8 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.fast.max_iterations = a.iterations;
     params.lost.max_area_error_pct = a.max_area;
     params.lost.area_jump_factor = a.jump_factor;
+    params.fast.min_step_mm = a.min_step;
+    params.fast.min_step_deg = a.min_step;
     Tracker::new(
         scene.cameras.clone(),
         params,
