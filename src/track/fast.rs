@@ -96,7 +96,7 @@ pub struct FastParams {
 impl Default for FastParams {
     fn default() -> Self {
         FastParams {
-            max_iterations: 6,
+            max_iterations: 12,
             min_step_deg: 0.003,
             min_step_mm: 0.003,
             max_step_deg: 3.0,
