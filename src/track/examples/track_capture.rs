@@ -6,8 +6,18 @@
 //! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
 //!     [--paper-frames M] [--polish EVALS] [--rounds R] [--prior W] [--safeguard BOOL]
 //!     [--min-px N] [--over W] [--lips BOOL] [--ring-scales A,B] [--attract W]
-//!     [--max-jump MM] [--both-starts BOOL]
+//!     [--max-jump MM] [--both-starts BOOL] [--smooth HALF_WINDOW] [--degree D]
+//!     [--from-truth BOOL] [--tracked BOOL] [--clean BOOL] [--iterations N] [--max-area PCT]
+//!     [--jump-factor F] [--min-step S]
 //! ```
+//!
+//! `--smooth` (default 4; 0: off) also reports the tracked poses smoothed by
+//! `jawkit_track::smooth` (degree `--degree`, default 2). `--clean true` replaces every mask by
+//! the jaw's clean silhouette at the true poses (both jaws by depth, no noise, no lips): where
+//! the optimiser does not stay at the truth on those, the smooth energy is biased.
+//! `--tracked false` runs only the diagnostic from the true poses; `--from-truth false` skips
+//! it. Each jaw's errors are also given about and along the first camera's axes (z: depth),
+//! with their mean and lag-1 correlation (near 1: bias or drift; near 0: per-frame noise).
 //!
 //! `--rounds R` (default 2) tracks both jaws jointly (`Tracker::track_pair`), the other jaw
 //! hiding by depth; 0 tracks each jaw on its own with the other's masks as occluders (the
