@@ -30,6 +30,7 @@ pub mod golden;
 pub mod init;
 pub mod measure;
 pub mod paper;
+pub mod smooth;
 pub mod start_key;
 pub mod tracker;
 
