@@ -2,7 +2,11 @@
 //!
 //! Reads: `se3`, `meshes` (the mandible: ν is chosen by the held-out error in mm); optionally `truth` (synthetic actors), whose `generator.yaml` names the opening
 //! passage, on which a separate NLPCA-1 is trained for the Fig. 5 comparison with PCA-1.
-//! Writes: `models` (one row per trained network: set `all` or `opening`, k, seed, ν, kept, the
+//! Starts (`start`): `chain` (default) trains k = 1 from PCA's solution and grows each k + 1
+//! from k (`jawkit_learn::Nlpca::grow`) with ν = `chain_nu`, and beside it the rig's k = 5
+//! networks from Scholz's random starts, every seed, ν chosen on held-out frames (set `rig`);
+//! `pca` and `random` train every k on its own from PCA's solution or random weights.
+//! Writes: `models` (one row per trained network: set `all`, `rig` or `opening`, k, seed, ν, kept, the
 //! training report and the weights as JSON `jawkit_learn::NlpcaWeights`) and `nu_selection` (the held-out
 //! error of each ν candidate). Work: `jawkit_model::training` on `jawkit_learn::Nlpca`
 //! ([6, 2+2k, k, 2+2k, 6], tanh hidden layers, E_H with the 0.01 tail term, weights in
