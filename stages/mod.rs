@@ -81,6 +81,8 @@ mod tests {
         ("nlpca", "iterations", "3000"),
         ("nlpca", "rotation_lever", "\"mesh\""),
         ("nlpca", "optimiser", "\"lbfgs\""),
+        ("nlpca", "start", "\"chain\""),
+        ("nlpca", "chain_nu", "0.0001"),
         ("reduction", "part_iterations", "3000"),
         ("reduction", "refine_hidden", "24"),
         ("reduction", "refine_nu", "0.000001"),
