@@ -522,30 +522,27 @@ fn a_stale_upstream_does_not_hide_a_node_s_own_code_change() {
     assert!(r[1].starts_with("it reads from `a/source`"), "{r:?}");
 }
 
-/// A chain stage: item i's key is made of the parts `input` (the input's hash, for item 2
-/// only) and `value` (i, or i + 10 for the item named by the `bump` parameter).
+/// Items with named key parts: item i's part `value` is i, but round(x) for item 1 (x: the
+/// input's number); item 2 also has the part `input`, the input's content hash.
 struct Parts;
 /// The parameters of `parts`.
 #[derive(serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct PartsParams {
-    bump: usize,
     scale: f64,
 }
 impl Default for PartsParams {
     fn default() -> Self {
-        PartsParams {
-            bump: 99,
-            scale: 1.0,
-        }
+        PartsParams { scale: 1.0 }
     }
 }
 impl ParamSet for PartsParams {
     fn fields() -> Vec<Field> {
-        vec![
-            Field::new("bump", Range::Any, "the item whose value part changes"),
-            Field::new("scale", Range::Any, "a parameter every item depends on"),
-        ]
+        vec![Field::new(
+            "scale",
+            Range::Any,
+            "a parameter every item depends on",
+        )]
     }
 }
 static PARTS: StageSpec = StageSpec {
@@ -569,11 +566,11 @@ impl Stage for Parts {
         &PARTS
     }
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
-        let p = cx.params::<PartsParams>()?;
+        let x = col_f64(&cx.read_table("x")?, "x")?[0];
         let xh = cx.input_hash("x")?;
         let mut z = Vec::new();
         for i in 0..4usize {
-            let value = if i == p.bump { i + 10 } else { i };
+            let value = if i == 1 { x.round() as usize } else { i };
             let mut parts = vec![(
                 "value".to_string(),
                 Hash::of_bytes(value.to_string().as_bytes()),
@@ -598,14 +595,13 @@ impl Stage for Parts {
     }
 }
 
-fn parts_graph(value: f64, bump: usize, scale: f64, code: &str) -> Graph {
+fn parts_graph(value: f64, scale: f64, code: &str) -> Graph {
     let mut g = Graph::new();
     let mut p = serde_json::Map::new();
     p.insert("value".into(), value.into());
     g.add(Node::new("a", Arc::new(Source_)).with_params(p))
         .unwrap();
     let mut p = serde_json::Map::new();
-    p.insert("bump".into(), bump.into());
     p.insert("scale".into(), scale.into());
     let code = vec![("lib-parts".to_string(), Hash::of_bytes(code.as_bytes()))];
     g.add(
@@ -632,21 +628,27 @@ fn items_with_parts_say_which_part_made_them_rerun() {
     let dir = tempfile::tempdir().unwrap();
     let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
     let run = |g: &Graph| e.run(g, &RunOptions::default()).unwrap();
-    let s = run(&parts_graph(1.0, 99, 1.0, "v1"));
+    let s = run(&parts_graph(1.0, 1.0, "v1"));
     assert_eq!(reruns(&s).len(), 4);
     assert!(
         reruns(&s)
             .iter()
             .all(|(_, r)| r == "no earlier run of this node")
     );
-    // One item's own part changes: only it reruns, and the reason names the part.
-    let s = run(&parts_graph(1.0, 1, 1.0, "v1"));
-    assert_eq!(reruns(&s), [("item 1".into(), "`value` changed".into())]);
-    // The input changes: only item 2 names it as a part.
-    let s = run(&parts_graph(2.0, 1, 1.0, "v1"));
+    // The input changes but rounds alike: only item 2, which names it, reruns.
+    let s = run(&parts_graph(1.2, 1.0, "v1"));
     assert_eq!(reruns(&s), [("item 2".into(), "`input` changed".into())]);
+    // It rounds differently: item 1's own part changes too.
+    let s = run(&parts_graph(2.0, 1.0, "v1"));
+    assert_eq!(
+        reruns(&s),
+        [
+            ("item 1".into(), "`value` changed".into()),
+            ("item 2".into(), "`input` changed".into())
+        ]
+    );
     // A parameter every item reads: each reruns, naming the parameter.
-    let s = run(&parts_graph(2.0, 1, 3.0, "v1"));
+    let s = run(&parts_graph(2.0, 3.0, "v1"));
     assert_eq!(reruns(&s).len(), 4);
     assert!(
         reruns(&s)[0].1.contains("parameter `scale` changed"),
@@ -654,7 +656,7 @@ fn items_with_parts_say_which_part_made_them_rerun() {
         reruns(&s)
     );
     // The code: items are keyed by it too, so none computed by the old code is served.
-    let g = parts_graph(2.0, 1, 3.0, "v2");
+    let g = parts_graph(2.0, 3.0, "v2");
     let s = run(&g);
     assert_eq!(reruns(&s).len(), 4);
     assert_eq!(reruns(&s)[3].1, "code changed: lib-parts");
