@@ -2,80 +2,11 @@
 //! workflow runs video to report, and re-segmenting one mask re-tracks only a short cascade of
 //! frames, whose result is byte for byte what a fresh store computes.
 
-use std::path::{Path, PathBuf};
-use std::process::Output;
-
-use jawkit_tables::tracking::PoseRow;
+use std::path::PathBuf;
 
 #[path = "support/cli.rs"]
 mod support;
 use support::*;
-
-/// Runs the workflow (extra arguments after it); returns the output and the summary JSON.
-fn run(wf: &Path, extra: &[&str], tag: &str) -> (Output, serde_json::Value) {
-    let summary = wf.with_file_name(format!("summary-{tag}.json"));
-    let out = jawkit()
-        .arg("run")
-        .arg("--workflow")
-        .arg(wf)
-        .arg("--summary-json")
-        .arg(&summary)
-        .args(extra)
-        .output()
-        .unwrap();
-    let json = std::fs::read(&summary)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or_default();
-    (out, json)
-}
-
-/// The summary entry of a stage.
-fn stage<'a>(summary: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
-    summary["runs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["stage"] == name)
-        .unwrap_or_else(|| panic!("no `{name}` in {summary}"))
-}
-
-/// The stored `tracking.poses` table's file.
-fn poses_file(wf: &Path) -> PathBuf {
-    let o = jawkit()
-        .args(["show", "tracking", "--output", "poses", "--rows", "1"])
-        .arg("--workflow")
-        .arg(wf)
-        .output()
-        .unwrap();
-    ok(&o);
-    let text = String::from_utf8(o.stdout).unwrap();
-    let first = text.lines().next().unwrap();
-    PathBuf::from(first.rsplit_once(" (").unwrap().0)
-}
-
-fn read_poses(p: &Path) -> Vec<PoseRow> {
-    jawkit_tables::tracking::read(&jawkit_table::read_parquet(p).unwrap()).unwrap()
-}
-
-/// The bits of a row's numbers, so that NaN compares equal to itself.
-fn bits(r: &PoseRow) -> Vec<u64> {
-    let p = &r.pose;
-    [
-        p.rotation.w,
-        p.rotation.x,
-        p.rotation.y,
-        p.rotation.z,
-        p.translation.x,
-        p.translation.y,
-        p.translation.z,
-        r.energy,
-        r.area_error_pct,
-    ]
-    .iter()
-    .map(|v| v.to_bits())
-    .collect()
-}
 
 #[test]
 fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
@@ -86,7 +17,7 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
         "poses: tracking\nactors:\n  tiny:\n    simulate: {preset: tiny, frames: 20, seed: 3}\n",
     )
     .unwrap();
-    let (o, s) = run(&wf, &[], "full");
+    let (o, s) = run_summary(&wf, &[], "full");
     ok(&o);
     for st in ["tracking", "relative", "report"] {
         assert_eq!(stage(&s, st)["status"], "ran", "{st}: {s}");
@@ -116,20 +47,6 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
     eprintln!("{note}");
 }
 
-/// Erases the first `n` teeth pixels of a grey mask PNG.
-fn erase_pixels(p: &Path, n: usize) {
-    let mut img = image::open(p).unwrap().into_luma8();
-    let mut left = n;
-    for px in img.pixels_mut() {
-        if left > 0 && px.0[0] != 0 {
-            px.0[0] = 0;
-            left -= 1;
-        }
-    }
-    assert_eq!(left, 0, "{} has fewer than {n} teeth pixels", p.display());
-    img.save(p).unwrap();
-}
-
 #[test]
 fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let dir = tempfile::tempdir().unwrap();
@@ -137,7 +54,7 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     simulate_tiny(&cap, &["--frames", "30"]);
     let write_wf = |name: &str, store: &str| capture_workflow(dir.path(), name, store, &cap);
     let wf = write_wf("one.yaml", "s1");
-    let (o, s) = run(&wf, &["--until", "tracking"], "first");
+    let (o, s) = run_summary(&wf, &["--until", "tracking"], "first");
     ok(&o);
     let before = read_poses(&poses_file(&wf));
     let n_frames = before.len() / 2;
@@ -153,7 +70,7 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
         .collect();
     files.sort();
     erase_pixels(&files[files.len() / 2], 6);
-    let (o, s) = run(&wf, &["--until", "tracking"], "second");
+    let (o, s) = run_summary(&wf, &["--until", "tracking"], "second");
     ok(&o);
     let t = stage(&s, "tracking");
     let ran = t["items_ran"].as_u64().unwrap();
@@ -193,7 +110,7 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
 
     // A fresh store computes the same bytes.
     let fresh = write_wf("two.yaml", "s2");
-    let (o, s) = run(&fresh, &["--until", "tracking"], "fresh");
+    let (o, s) = run_summary(&fresh, &["--until", "tracking"], "fresh");
     ok(&o);
     assert_eq!(
         stage(&s, "tracking")["items_ran"].as_u64().unwrap() as usize,

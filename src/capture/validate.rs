@@ -229,9 +229,14 @@ fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
         };
         let fix = "re-export at the capture size or correct image_size in capture.yaml";
         if files.len() == 1 {
+            let of_frame = files[0]
+                .frame
+                .map_or(String::new(), |f| format!(" (camera frame {f})"));
             issues.push(Issue::error(
                 files[0].path,
-                format!("{what} is {fw}x{fh} but capture.yaml image_size is {w}x{h}: {fix}"),
+                format!(
+                    "{what}{of_frame} is {fw}x{fh} but capture.yaml image_size is {w}x{h}: {fix}"
+                ),
             ));
         } else {
             let names = match files.iter().map(|j| j.frame).collect::<Option<Vec<u32>>>() {

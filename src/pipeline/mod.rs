@@ -95,10 +95,10 @@ impl Builder<'_> {
         };
         g.add(self.node(name, "capture").input("folder", folder.clone()))?;
         let cap = |o: &str| Binding::output(&id("capture"), o);
-        let synthetic = matches!(actor, Actor::Simulate { .. });
-        // Calibration and synchronisation run for every capture: their reports (and, for
-        // synthetic actors, their errors against the truth) are worth having even when the
-        // model stages use the true poses.
+        let truth = has_truth(actor);
+        // Calibration and synchronisation run for every capture: their reports (and, where the
+        // capture has truth/, their errors against it) are worth having even when the model
+        // stages use the true poses.
         let loc = folder.clone().unkeyed();
         let mut calib = self
             .node(name, "calibration")
@@ -110,7 +110,7 @@ impl Builder<'_> {
             .input("video_files", cap("video_files"))
             .input("meta", cap("meta"))
             .input("folder", loc.clone());
-        if synthetic {
+        if truth {
             calib = calib.input("truth", cap("truth"));
             sync = sync.input("truth", cap("truth"));
         }
@@ -118,11 +118,15 @@ impl Builder<'_> {
         g.add(sync)?;
         let world_poses = match self.wf.poses {
             PoseSource::Truth => {
-                if !synthetic {
-                    bail!(
-                        "{}: `poses: truth` needs synthetic actors, but `{name}` is a capture; use `poses: tracking`",
-                        self.wf.path.display()
-                    );
+                if let Actor::Capture { path } = actor {
+                    let poses = path.join("truth").join("poses.parquet");
+                    if !poses.is_file() {
+                        bail!(
+                            "{}: `poses: truth` needs the true poses {}, which actor `{name}`'s capture does not have (only a capture written by `jawkit simulate` has truth/); use `poses: tracking`",
+                            self.wf.path.display(),
+                            poses.display()
+                        );
+                    }
                 }
                 cap("truth_poses")
             }
@@ -148,9 +152,9 @@ impl Builder<'_> {
             pose_file: None,
             mesh_file: None,
             meshes: Some(cap("meshes")),
-            truth_poses: synthetic.then(|| cap("truth_poses")),
-            truth: synthetic.then(|| cap("truth")),
-            vs_truth: synthetic.then(|| {
+            truth_poses: truth.then(|| cap("truth_poses")),
+            truth: truth.then(|| cap("truth")),
+            vs_truth: truth.then(|| {
                 (
                     Binding::output(&id("calibration"), "vs_truth"),
                     Binding::output(&id("synchronisation"), "vs_truth"),
@@ -158,6 +162,18 @@ impl Builder<'_> {
             }),
         };
         model::add_model(self, g, &src)
+    }
+}
+
+/// Whether an actor's capture has `truth/` to be measured against: a simulated one always, a
+/// capture folder where it has a `truth/` folder (as `jawkit simulate --out DIR` writes). The
+/// `capture` stage validates that folder's files, naming any that is missing or malformed, so
+/// a truth of a recorded capture is read exactly as a simulated one's.
+fn has_truth(actor: &Actor) -> bool {
+    match actor {
+        Actor::Simulate { .. } => true,
+        Actor::Capture { path } => path.join("truth").is_dir(),
+        Actor::Poses { .. } => false,
     }
 }
 

@@ -24,11 +24,11 @@ pub struct Sources {
     pub mesh_file: Option<PathBuf>,
     /// `capture.meshes`.
     pub meshes: Option<Binding>,
-    /// `capture.truth_poses`, for synthetic actors.
+    /// `capture.truth_poses`, where the capture has truth/.
     pub truth_poses: Option<Binding>,
-    /// `capture.truth`, for synthetic actors.
+    /// `capture.truth`, where the capture has truth/.
     pub truth: Option<Binding>,
-    /// `calibration.vs_truth` and `synchronisation.vs_truth`, for synthetic actors.
+    /// `calibration.vs_truth` and `synchronisation.vs_truth`, where the capture has truth/.
     pub vs_truth: Option<(Binding, Binding)>,
 }
 

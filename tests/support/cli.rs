@@ -47,3 +47,96 @@ pub fn capture_workflow(dir: &Path, name: &str, store: &str, cap: &Path) -> Path
     .unwrap();
     p
 }
+
+/// `jawkit run --workflow WF --summary-json summary-TAG.json EXTRA`: the output and the
+/// summary (null where none was written).
+pub fn run_summary(wf: &Path, extra: &[&str], tag: &str) -> (Output, serde_json::Value) {
+    let summary = wf.with_file_name(format!("summary-{tag}.json"));
+    let _ = std::fs::remove_file(&summary);
+    let out = jawkit()
+        .arg("run")
+        .arg("--workflow")
+        .arg(wf)
+        .arg("--summary-json")
+        .arg(&summary)
+        .args(extra)
+        .output()
+        .unwrap();
+    let json = std::fs::read(&summary)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
+    (out, json)
+}
+
+/// The summary entry of a stage.
+pub fn stage<'a>(summary: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    summary["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["stage"] == name)
+        .unwrap_or_else(|| panic!("no `{name}` in {summary}"))
+}
+
+/// The stored `tracking.poses` table's file.
+pub fn poses_file(wf: &Path) -> PathBuf {
+    let o = jawkit()
+        .args(["show", "tracking", "--output", "poses", "--rows", "1"])
+        .arg("--workflow")
+        .arg(wf)
+        .output()
+        .unwrap();
+    ok(&o);
+    let text = String::from_utf8(o.stdout).unwrap();
+    let first = text.lines().next().unwrap();
+    PathBuf::from(first.rsplit_once(" (").unwrap().0)
+}
+
+/// The rows of a stored `tracking.poses` table.
+pub fn read_poses(p: &Path) -> Vec<jawkit_tables::tracking::PoseRow> {
+    jawkit_tables::tracking::read(&jawkit_table::read_parquet(p).unwrap()).unwrap()
+}
+
+/// The bits of a row's numbers, so that NaN compares equal to itself.
+pub fn bits(r: &jawkit_tables::tracking::PoseRow) -> Vec<u64> {
+    let p = &r.pose;
+    [
+        p.rotation.w,
+        p.rotation.x,
+        p.rotation.y,
+        p.rotation.z,
+        p.translation.x,
+        p.translation.y,
+        p.translation.z,
+        r.energy,
+        r.area_error_pct,
+    ]
+    .iter()
+    .map(|v| v.to_bits())
+    .collect()
+}
+
+/// Erases the first `n` teeth pixels of a grey mask PNG.
+pub fn erase_pixels(p: &Path, n: usize) {
+    let mut img = image::open(p).unwrap().into_luma8();
+    let mut left = n;
+    for px in img.pixels_mut() {
+        if left > 0 && px.0[0] != 0 {
+            px.0[0] = 0;
+            left -= 1;
+        }
+    }
+    assert_eq!(left, 0, "{} has fewer than {n} teeth pixels", p.display());
+    img.save(p).unwrap();
+}
+
+/// The sorted mask files of one camera and jaw of a capture folder.
+pub fn mask_files(cap: &Path, camera: &str, jaw: &str) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(cap.join("masks").join(camera).join(jaw))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    files
+}

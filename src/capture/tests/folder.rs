@@ -347,7 +347,11 @@ fn video_and_mask_sizes_must_match_image_size() {
         "video/cam0/000003.png",
         "40x30 but capture.yaml image_size is 32x24",
     );
-    assert_error(&e, "masks/cam1/lower/000001.png", "33x24");
+    assert_error(
+        &e,
+        "masks/cam1/lower/000001.png",
+        "mask (camera frame 1) is 33x24",
+    );
 }
 
 #[test]
