@@ -19,6 +19,16 @@
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
 //! frame whose quantised pose (and flag) come out as before.
+//!
+//! # Hidden frames
+//! A jaw hidden in every mask ([`Flag::Hidden`]) is not tracked: its item stores the held
+//! previous pose, and later frames start from the tracked frames only, as in
+//! [`Tracker::track_pair`]. After the last item, [`fill_hidden`] gives each hidden frame the
+//! pose interpolated between the tracked frames around it, over the whole sequence, as
+//! `track_pair` does, so the table matches the library's sequence (up to the quantised
+//! starts). The interpolation is applied to the table, not stored in items, so no item's key
+//! depends on a later frame; the price is that re-tracking the first tracked frame after a
+//! hidden run also rewrites that run's rows, which are derived, not re-tracked.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
