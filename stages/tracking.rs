@@ -27,8 +27,9 @@
 //! pose interpolated between the tracked frames around it, over the whole sequence, as
 //! `track_pair` does, so the table matches the library's sequence (up to the quantised
 //! starts). The interpolation is applied to the table, not stored in items, so no item's key
-//! depends on a later frame; the price is that re-tracking the first tracked frame after a
-//! hidden run also rewrites that run's rows, which are derived, not re-tracked.
+//! depends on a later frame; the price is that re-tracking a tracked frame on either side of
+//! a hidden run can rewrite that run's rows (derived, not re-tracked: the run's own items stay
+//! cached when their quantised starts do).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

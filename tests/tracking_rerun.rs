@@ -162,7 +162,8 @@ fn flip_boundary(p: &Path, n: usize) {
 /// boundary pixels of one camera's mask), rerun. Prints the numbers. About 8 minutes on 2
 /// cores, so it runs on demand (`cargo test --release --test tracking_rerun -- --ignored
 /// --nocapture`). Measured on this branch: 106 frames re-tracked (cascades 41-133, 174-180,
-/// 219-224), every other frame's rows byte-identical. The cascade is the tracker's: a start
+/// 219-224), every other frame's rows byte-identical but for hidden runs interpolated from a
+/// re-tracked neighbour (stages/tracking.rs, "Hidden frames"). The cascade is the tracker's: a start
 /// moved by one quantisation step (1e-4 rad, 1e-3 mm) moves the result by 0.01-1 mm for
 /// dozens of frames (the fast optimiser uses all its iterations in nearly every frame, and
 /// lost frames restart from rings), far more than a start grid finer than the accuracy
@@ -212,12 +213,53 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     );
     assert_eq!(retracked.len() as u64, ran, "{note}");
     assert_eq!(ran + cached, n as u64);
-    let kept: Vec<&i64> = changed.iter().filter(|f| !retracked.contains(f)).collect();
+    let derived = reinterpolated(&after, &retracked);
+    let kept: Vec<&i64> = changed
+        .iter()
+        .filter(|f| !retracked.contains(f) && !derived.contains(f))
+        .collect();
     assert!(
         kept.is_empty(),
         "frames changed without re-tracking: {kept:?}; {note}"
     );
     assert!((5..=20).contains(&ran), "re-tracked {ran}: {note}");
+}
+
+/// The hidden frames whose interpolated pose may change without re-tracking: those with a
+/// re-tracked frame among the tracked frames around them (the stage interpolates a hidden run
+/// between the nearest tracked frames before and after it, over the whole table).
+fn reinterpolated(rows: &[jawkit_tables::tracking::PoseRow], retracked: &[i64]) -> Vec<i64> {
+    let mut out = Vec::new();
+    for jaw in ["upper", "lower"] {
+        let of_jaw: Vec<_> = rows.iter().filter(|r| r.jaw.as_str() == jaw).collect();
+        for (i, r) in of_jaw.iter().enumerate() {
+            if r.flag != "hidden" {
+                continue;
+            }
+            let before = of_jaw[..i]
+                .iter()
+                .rev()
+                .find(|r| is_tracked(r))
+                .map(|r| r.frame);
+            let after = of_jaw[i + 1..]
+                .iter()
+                .find(|r| is_tracked(r))
+                .map(|r| r.frame);
+            if [before, after]
+                .iter()
+                .flatten()
+                .any(|f| retracked.contains(f))
+            {
+                out.push(r.frame);
+            }
+        }
+    }
+    out
+}
+
+/// Whether a row's pose was tracked (flags `ok` and `reinitialised`).
+fn is_tracked(r: &jawkit_tables::tracking::PoseRow) -> bool {
+    r.flag == "ok" || r.flag == "reinitialised"
 }
 
 /// Everything a pose row holds, NaN equal to itself.
