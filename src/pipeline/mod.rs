@@ -146,7 +146,7 @@ impl Builder<'_> {
                         )
                         .input("folder", loc.clone()),
                 )?;
-                let truth_poses = synthetic.then(|| cap("truth_poses"));
+                let truth_poses = truth.then(|| cap("truth_poses"));
                 tracked = Some(tracking::add(self, g, name, truth_poses, loc)?);
                 Binding::output(&id("tracking"), "poses")
             }
