@@ -209,7 +209,7 @@ fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_tru
     );
 
     for until in ["calibration", "synchronisation"] {
-        let (o, _) = run(&wf, &["--until", until], until);
+        let (o, _) = run_summary(&wf, &["--until", until], until);
         ok(&o);
     }
     let json = dir.path().join("bench.json");
