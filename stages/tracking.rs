@@ -16,8 +16,8 @@
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
 //! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
-//! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-4 rad, translation to
-//! 1e-3 mm; the reference area error to quarter-octave buckets). The tracker starts from
+//! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-3 rad, translation to
+//! 0.05 mm; the reference area error to quarter-octave buckets). The tracker starts from
 //! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked

@@ -161,15 +161,16 @@ fn flip_boundary(p: &Path, n: usize) {
 /// The issue's target, measured: 240 frames tracked, 5 scattered frames re-segmented (a few
 /// boundary pixels of one camera's mask), rerun. Prints the numbers. About 8 minutes on 2
 /// cores, so it runs on demand (`cargo test --release --test tracking_rerun -- --ignored
-/// --nocapture`). Measured on this branch: 106 frames re-tracked (cascades 41-133, 174-180,
-/// 219-224), every other frame's rows byte-identical but for hidden runs interpolated from a
-/// re-tracked neighbour (stages/tracking.rs, "Hidden frames"). The cascade is the tracker's: a start
-/// moved by one quantisation step (1e-4 rad, 1e-3 mm) moves the result by 0.01-1 mm for
+/// --nocapture`). Measured with a start grid of 1e-4 rad and 1e-3 mm: 106 frames re-tracked
+/// (cascades 41-133, 174-180, 219-224), every other frame's rows byte-identical but for hidden
+/// runs interpolated from a re-tracked neighbour (stages/tracking.rs, "Hidden frames"); with
+/// today's grid (1e-3 rad, 0.05 mm), 30 (frames 41-55, 57, 86, 129, 174-180, 219-223). The cascade is
+/// the tracker's: a start moved by one quantisation step moves the result by 0.01-1 mm for
 /// dozens of frames (the fast optimiser uses all its iterations in nearly every frame, and
 /// lost frames restart from rings), far more than a start grid finer than the accuracy
 /// target could absorb.
 #[test]
-#[ignore = "issue 10's incremental target is not met yet: 106 of 240 frames re-track (the tracker's sensitivity to its start); run with --ignored"]
+#[ignore = "issue 10's incremental target is not met yet: 30 of 240 frames re-track (the tracker's sensitivity to its start); run with --ignored"]
 fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     let dir = tempfile::tempdir().unwrap();
     let cap = dir.path().join("cap");

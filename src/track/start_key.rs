@@ -14,10 +14,13 @@ use jawkit_geometry::Pose;
 
 use crate::Start;
 
-/// Step of the quantised rotation vector (rad).
-pub const ROTATION_STEP_RAD: f64 = 1e-4;
+/// Step of the quantised rotation vector (rad). Coarser than the tracker's sensitivity to its
+/// start, so that a re-tracked frame whose pose moves less than this leaves the next frame's
+/// key unchanged (1e-4 rad and 1e-3 mm re-tracked a single re-segmented frame's whole tail;
+/// this grid, 0.06° and 0.05 mm, well below the tracking error, stops it within a few frames).
+pub const ROTATION_STEP_RAD: f64 = 1e-3;
 /// Step of the quantised translation (mm).
-pub const TRANSLATION_STEP_MM: f64 = 1e-3;
+pub const TRANSLATION_STEP_MM: f64 = 0.05;
 /// Buckets per octave of the quantised reference area error.
 pub const REFERENCE_BUCKETS_PER_OCTAVE: f64 = 4.0;
 
@@ -127,12 +130,24 @@ mod tests {
             DVec3::new(10.00049, -3.2, 7.77777),
         );
         let q = quantise_pose(&p);
-        assert_eq!(q, [3000, -12000, 500, 10000, -3200, 7778]);
+        let expect = |v: f64, step: f64| (v / step).round() as i64;
+        assert_eq!(
+            q,
+            [
+                expect(0.3, ROTATION_STEP_RAD),
+                expect(-1.2, ROTATION_STEP_RAD),
+                expect(0.05, ROTATION_STEP_RAD),
+                expect(10.00049, TRANSLATION_STEP_MM),
+                expect(-3.2, TRANSLATION_STEP_MM),
+                expect(7.77777, TRANSLATION_STEP_MM),
+            ]
+        );
         let back = dequantise_pose(&q);
         assert_eq!(quantise_pose(&back), q);
         assert_eq!(quantised(&back), back);
-        assert!(back.rotation.angle_between(p.rotation) < 1e-4);
-        assert!((back.translation - p.translation).length() < 1e-3);
+        // Half a step per component at most.
+        assert!(back.rotation.angle_between(p.rotation) < ROTATION_STEP_RAD);
+        assert!((back.translation - p.translation).length() < TRANSLATION_STEP_MM);
         // q and -q are the same rotation: the same integers.
         let neg = Pose::new(-p.rotation, p.translation);
         assert_eq!(quantise_pose(&neg), q);
