@@ -305,7 +305,7 @@ fn nlpca_section(inp: &Inputs, doc: &mut Doc) {
         "nlpca",
         json!({
             "nu": nu,
-            "nu_selection": inp.nu.iter().map(|r| json!({"nu": r.nu, "heldout_mm": r.heldout, "train_mm": r.train})).collect::<Vec<_>>(),
+            "nu_selection": inp.nu.iter().map(|r| json!({"k": r.k, "nu": r.nu, "chosen": r.chosen, "heldout_mm": r.heldout, "train_mm": r.train})).collect::<Vec<_>>(),
         }),
     );
     doc.h2("NLPCA training");
