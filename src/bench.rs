@@ -21,7 +21,7 @@ use anyhow::{Context, Result, bail};
 use jawkit_capture::Capture;
 use jawkit_capture::images::load_mask;
 use jawkit_capture::types::Jaw;
-use jawkit_engine::store::Store;
+use jawkit_engine::store::{RunRecord, Store};
 use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
@@ -89,14 +89,7 @@ fn capture_folder(w: &Workflow, store: &Store, actor: &str) -> Result<PathBuf> {
     match w.actors.get(actor) {
         Some(Actor::Capture { path }) => Ok(path.clone()),
         Some(Actor::Simulate { .. }) => {
-            let id = format!("{actor}/simulate");
-            let rec = store.latest(&id).with_context(|| {
-                format!(
-                    "`{id}` has not run in {}; {}",
-                    store.root().display(),
-                    TO_RUN.replace("{actor}", actor)
-                )
-            })?;
+            let rec = latest_run(store, actor, "simulate")?;
             Ok(store.artefact_path(&rec.outputs["folder"]))
         }
         Some(Actor::Poses { .. }) => {
@@ -104,6 +97,18 @@ fn capture_folder(w: &Workflow, store: &Store, actor: &str) -> Result<PathBuf> {
         }
         None => bail!("no actor `{actor}` in {}", w.path.display()),
     }
+}
+
+/// The latest run of an actor's stage; missing: an error naming the run to do.
+fn latest_run(store: &Store, actor: &str, stage: &str) -> Result<RunRecord> {
+    let id = format!("{actor}/{stage}");
+    store.latest(&id).with_context(|| {
+        format!(
+            "`{id}` has not run in {}; {}",
+            store.root().display(),
+            TO_RUN.replace("{actor}", actor)
+        )
+    })
 }
 
 /// A table output of an actor's stage's latest run; missing: an error naming the run to do.
@@ -114,13 +119,7 @@ fn latest_table(
     output: &str,
 ) -> Result<jawkit_table::Batch> {
     let id = format!("{actor}/{stage}");
-    let rec = store.latest(&id).with_context(|| {
-        format!(
-            "`{id}` has not run in {}; {}",
-            store.root().display(),
-            TO_RUN.replace("{actor}", actor)
-        )
-    })?;
+    let rec = latest_run(store, actor, stage)?;
     let a = rec
         .outputs
         .get(output)

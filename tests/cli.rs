@@ -24,22 +24,9 @@ fn workflow(dir: &Path, frames: usize, until_extra: &str) -> PathBuf {
     p
 }
 
+/// [`run_summary`] with a summary file of its own per call.
 fn run(wf: &Path, extra: &[&str]) -> (Output, serde_json::Value) {
-    let summary = wf.with_file_name(format!("summary-{}.json", rand_suffix()));
-    let out = jawkit()
-        .arg("run")
-        .arg("--workflow")
-        .arg(wf)
-        .arg("--summary-json")
-        .arg(&summary)
-        .args(extra)
-        .output()
-        .unwrap();
-    let json = std::fs::read(&summary)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or_default();
-    (out, json)
+    run_summary(wf, extra, &rand_suffix())
 }
 
 fn rand_suffix() -> String {
