@@ -457,6 +457,20 @@ fn gap_metrics(figs: &Figures<'_>, recs: [(&str, &[Xi]); 2]) -> Vec<(String, f64
     metrics
 }
 
+/// A one-component model's mode as a curve: `steps` codes evenly over the range that `encode`
+/// gives the poses `xs`, and their decoded poses.
+fn mode_curve(
+    xs: &[Xi],
+    steps: usize,
+    encode: impl Fn(&Xi) -> f64,
+    decode: impl Fn(f64) -> Vec<f64>,
+) -> (Vec<f64>, Vec<Xi>) {
+    let (lo, hi) = range(xs.iter().map(encode));
+    let ts = sweep(lo, hi, steps);
+    let mode = ts.iter().map(|&t| to_xi(decode(t))).collect();
+    (ts, mode)
+}
+
 /// Fig. 5: the captured opening poses and the PCA-1 and NLPCA-1 modes as curves over their code
 /// range; the opening models' errors where the passage is known; the condyle-gap metrics.
 fn opening_figure(
@@ -481,28 +495,20 @@ fn opening_figure(
     }
     figs.pose_points("fig5", "captured", &o.frames, &vec![0.0; o.xs.len()], &o.xs);
     let metrics = gap_metrics(figs, [("pca", &rec_p), ("nlpca", &rec_n)]);
-    let w: Vec<f64> =
-        o.xs.iter()
-            .map(|x| o.pca1.encode(x).expect("d = 6")[0])
-            .collect();
-    let (lo, hi) = range(w.iter().copied());
-    let ts = sweep(lo, hi, steps);
-    let mode_p: Vec<Xi> = ts
-        .iter()
-        .map(|t| to_xi(o.pca1.decode(&[*t]).expect("k = 1")))
-        .collect();
-    figs.mode("fig5", "pca1", &ts, &mode_p);
-    let c: Vec<f64> =
-        o.xs.iter()
-            .map(|x| o.nl1.encode(x).expect("d = 6")[0])
-            .collect();
-    let (lo, hi) = range(c.iter().copied());
-    let ts = sweep(lo, hi, steps);
-    let mode_n: Vec<Xi> = ts
-        .iter()
-        .map(|t| to_xi(o.nl1.decode(&[*t]).expect("k = 1")))
-        .collect();
-    figs.mode("fig5", "nlpca1", &ts, &mode_n);
+    let (ts, mode) = mode_curve(
+        &o.xs,
+        steps,
+        |x| o.pca1.encode(x).expect("d = 6")[0],
+        |t| o.pca1.decode(&[t]).expect("k = 1"),
+    );
+    figs.mode("fig5", "pca1", &ts, &mode);
+    let (ts, mode) = mode_curve(
+        &o.xs,
+        steps,
+        |x| o.nl1.encode(x).expect("d = 6")[0],
+        |t| o.nl1.decode(&[t]).expect("k = 1"),
+    );
+    figs.mode("fig5", "nlpca1", &ts, &mode);
     Ok(metrics)
 }
 
