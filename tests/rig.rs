@@ -98,30 +98,8 @@ fn arg(v: [f64; 3]) -> String {
 
 /// The table a stage wrote (the path `jawkit show` prints).
 fn stage_table(stage: &str, output: &str) -> jawkit_table::Batch {
-    let o = jawkit()
-        .args([
-            "show",
-            stage,
-            "--rows",
-            "0",
-            "--output",
-            output,
-            "--workflow",
-        ])
-        .arg(&fixture().wf)
-        .output()
-        .unwrap();
-    ok(&o);
-    let text = String::from_utf8(o.stdout).unwrap();
-    let path = text
-        .lines()
-        .next()
-        .unwrap()
-        .rsplit_once(" (")
-        .unwrap()
-        .0
-        .to_string();
-    jawkit_table::read_parquet(Path::new(&path)).unwrap()
+    let args = [stage, "--rows", "0", "--output", output];
+    jawkit_table::read_parquet(&show_table(&fixture().wf, &args).0).unwrap()
 }
 
 fn pose_of(v: &serde_json::Value) -> Pose {

@@ -47,19 +47,8 @@ fn outputs(store: &Path) -> BTreeMap<(String, String), String> {
 
 /// Rows of an actor's stored table, through `jawkit show STAGE --output NAME`.
 fn rows(wf: &Path, actor: &str, stage: &str, output: &str) -> usize {
-    let o = jawkit()
-        .args([
-            "show", stage, "--output", output, "--rows", "0", "--actor", actor,
-        ])
-        .arg("--workflow")
-        .arg(wf)
-        .output()
-        .unwrap();
-    ok(&o);
-    let text = String::from_utf8(o.stdout).unwrap();
-    let first = text.lines().next().unwrap();
-    let n = first.rsplit_once(" (").unwrap().1;
-    n.trim_end_matches(" rows)").parse().unwrap()
+    let args = [stage, "--output", output, "--rows", "0", "--actor", actor];
+    show_table(wf, &args).1
 }
 
 /// Small model settings, so that the whole pipeline runs in seconds.

@@ -79,10 +79,12 @@ pub fn stage<'a>(summary: &'a serde_json::Value, name: &str) -> &'a serde_json::
         .unwrap_or_else(|| panic!("no `{name}` in {summary}"))
 }
 
-/// The stored `tracking.poses` table's file.
-pub fn poses_file(wf: &Path) -> PathBuf {
+/// `jawkit show ARGS --workflow WF`'s first line, `PATH (N rows)`, split into the table's file
+/// and its row count.
+pub fn show_table(wf: &Path, args: &[&str]) -> (PathBuf, usize) {
     let o = jawkit()
-        .args(["show", "tracking", "--output", "poses", "--rows", "1"])
+        .arg("show")
+        .args(args)
         .arg("--workflow")
         .arg(wf)
         .output()
@@ -90,7 +92,16 @@ pub fn poses_file(wf: &Path) -> PathBuf {
     ok(&o);
     let text = String::from_utf8(o.stdout).unwrap();
     let first = text.lines().next().unwrap();
-    PathBuf::from(first.rsplit_once(" (").unwrap().0)
+    let (path, n) = first.rsplit_once(" (").unwrap();
+    (
+        PathBuf::from(path),
+        n.trim_end_matches(" rows)").parse().unwrap(),
+    )
+}
+
+/// The stored `tracking.poses` table's file.
+pub fn poses_file(wf: &Path) -> PathBuf {
+    show_table(wf, &["tracking", "--output", "poses", "--rows", "1"]).0
 }
 
 /// The rows of a stored `tracking.poses` table.
