@@ -32,7 +32,7 @@ use serde_json::{Value, json};
 use crate::workflow::{Actor, Workflow};
 
 /// Joint turns of both jaws per frame in fast mode (the tracking stage's default).
-pub const FAST_ROUNDS: u32 = 2;
+pub const FAST_ROUNDS: u32 = 1;
 /// Turns per frame in paper mode: each jaw once.
 pub const PAPER_ROUNDS: u32 = 1;
 

@@ -3,6 +3,7 @@
 use clap::Parser;
 
 fn main() {
+    quiet_mesa();
     let cli = jawkit::cli::Cli::parse();
     let code = match jawkit::cli::main(cli) {
         Ok(code) => code,
@@ -16,4 +17,14 @@ fn main() {
         }
     };
     std::process::exit(code);
+}
+
+/// Mesa's Vulkan drivers print `error: XDG_RUNTIME_DIR is invalid or not set` on every device
+/// probe without that variable (a shell over ssh, a container, CI), and tracking's
+/// `backend: auto` probes for a GPU; pointing it at the temporary folder silences them.
+fn quiet_mesa() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // SAFETY: called first thing in `main`, before any other thread exists.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
 }

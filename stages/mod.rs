@@ -31,6 +31,7 @@ pub mod reduction;
 pub mod relative;
 pub mod report;
 pub mod simulate;
+pub mod smoothing;
 pub mod synchronisation;
 pub mod tracking;
 pub mod tracking_truth;
@@ -43,6 +44,7 @@ pub fn all() -> Vec<Arc<dyn Stage>> {
         Arc::new(calibration::CalibrationStage),
         Arc::new(synchronisation::SynchronisationStage),
         Arc::new(tracking::TrackingStage),
+        Arc::new(smoothing::SmoothingStage),
         Arc::new(tracking_truth::TrackingTruthStage),
         Arc::new(import::ImportStage),
         Arc::new(relative::RelativeStage),
@@ -74,7 +76,9 @@ mod tests {
         ("tracking", "mode", "\"fast\""),
         ("tracking", "backend", "\"auto\""),
         ("tracking", "lambda", "0.4"),
-        ("tracking", "rounds", "2"),
+        ("tracking", "rounds", "1"),
+        ("smoothing", "upper", "15"),
+        ("smoothing", "lower", "4"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),

@@ -91,7 +91,7 @@ static SPEC: StageSpec = StageSpec {
         },
         InputSpec {
             name: "tracking_poses",
-            doc: "tracking.poses (tracked actors), copied to poses.parquet",
+            doc: "smoothing.poses (tracked actors), copied to poses.parquet",
             optional: true,
         },
         InputSpec {

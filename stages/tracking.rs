@@ -38,7 +38,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context as _, Result, anyhow, bail};
+use anyhow::{Context as _, Result, bail};
 use jawkit_capture::types::{InitYaml, Jaw, from_yaml};
 use jawkit_engine::hash::{Hash, KeyHasher};
 use jawkit_engine::{
@@ -80,7 +80,7 @@ impl Default for TrackingParams {
             mode: "fast".into(),
             backend: "auto".into(),
             lambda: 0.4,
-            rounds: 2,
+            rounds: 1,
         }
     }
 }
@@ -456,23 +456,10 @@ fn track_item(
             iterations: i64::from(f.iterations),
             flag: f.flag.as_str().to_string(),
             cameras: f.cameras.clone(),
+            mask_px: i64::try_from(f.mask_px).unwrap_or(i64::MAX),
         })
         .collect();
     tracking::write_item(&rows, t0.elapsed().as_secs_f64() * 1e3)
-}
-
-/// The flag of its name ([`Flag::as_str`]).
-fn parse_flag(s: &str) -> Result<Flag> {
-    [
-        Flag::Ok,
-        Flag::Reinitialised,
-        Flag::Lost,
-        Flag::Skipped,
-        Flag::Hidden,
-    ]
-    .into_iter()
-    .find(|f| f.as_str() == s)
-    .ok_or_else(|| anyhow!("unknown tracking flag {s:?}"))
 }
 
 /// A stored row as the tracker's frame result (what the next frame's start reads).
@@ -483,8 +470,9 @@ fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
         area_error_pct: r.area_error_pct,
         iterations: u32::try_from(r.iterations).unwrap_or(u32::MAX),
         evaluations: 0,
-        flag: parse_flag(&r.flag)?,
+        flag: Flag::parse(&r.flag)?,
         cameras: r.cameras.clone(),
+        mask_px: u64::try_from(r.mask_px).unwrap_or(0),
     })
 }
 
@@ -545,7 +533,9 @@ impl Stage for TrackingStage {
         let mut tracker: Option<Tracker> = None;
         let mut tally = Tally::default();
         let mut frames: Vec<FrameRow> = Vec::new();
-        for k in inp.frames()? {
+        let range = inp.frames()?;
+        let bar = cx.progress("frames", (range.end() - range.start() + 1) as u64);
+        for k in range {
             let starts = [0, 1].map(|j| StartKey::of(&start_from(&history[j], initial[j])));
             let files = inp.frame_masks(k);
             let item = frame_item(&inp, k, &files, &starts);
@@ -579,7 +569,9 @@ impl Stage for TrackingStage {
                 history[j].push(jaw_frame(r)?);
             }
             rows.extend(got);
+            bar.inc(1);
         }
+        bar.finish();
         tally.backend = tracker.as_ref().map(Tracker::backend);
         for (j, frames) in history.iter_mut().enumerate() {
             fill_hidden(frames, &inp.jaws[j]);
@@ -638,13 +630,5 @@ mod tests {
             load_mask(dir.path(), &file("bad.png"), &cam, 9).unwrap_err()
         );
         assert!(e.contains("bad.png") && e.contains("frame 9"), "{e}");
-    }
-
-    #[test]
-    fn flags_parse_back() {
-        for f in [Flag::Ok, Flag::Lost, Flag::Hidden] {
-            assert_eq!(parse_flag(f.as_str()).unwrap(), f);
-        }
-        assert!(parse_flag("odd").is_err());
     }
 }

@@ -1,13 +1,13 @@
 //! `tracking_truth`: the tracked poses measured against the true ones (actors whose capture
 //! has a `truth/` folder).
 //!
-//! Reads: `poses` (tracking), `truth_poses`, `meshes`, `mask_files` (capture), `cameras`
+//! Reads: `poses` (smoothing: the tracked poses the model uses), `truth_poses`, `meshes`, `mask_files` (capture), `cameras`
 //! (calibration), `offsets` (synchronisation) and the capture `folder` as a location. Writes
 //! `frames` and `summary` ([`jawkit_tables::tracking_truth`]): per tracked frame, the per-jaw
 //! rotation and translation errors, the relative pose error (largest mandible-vertex
 //! distance), the floor (the area error at the true poses, with the calibrated cameras: what a
 //! perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
-//! than a fifth of a jaw's projected model at its true pose); and their median, p95 and mean
+//! than half of a jaw's clean silhouette at the true poses); and their median, p95 and mean
 //! over all frames, the occluded ones and the clear ones. Work: `jawkit_track::measure`. It is
 //! its own stage so that the tracking stage never reads the truth.
 
@@ -39,7 +39,7 @@ static SPEC: StageSpec = StageSpec {
     version: 1,
     doc: "the tracked poses against the truth: pose errors, relative error, the floor and occlusion per frame",
     inputs: &[
-        input("poses", "tracking.poses"),
+        input("poses", "smoothing.poses (the smoothed tracked poses)"),
         input("truth_poses", "capture.truth_poses"),
         input("meshes", "capture.meshes"),
         input("mask_files", "capture.mask_files"),
@@ -74,7 +74,7 @@ fn pairs(cx: &Context<'_>) -> Result<Pairs> {
     let mut out = Vec::new();
     for r in rows.chunks(2) {
         let [u, l] = r else {
-            bail!("tracking.poses has an odd number of rows");
+            bail!("the tracked poses have an odd number of rows");
         };
         if let Some(t) = truth.get(&u.frame) {
             out.push((u.frame, [u.pose, l.pose], *t));
@@ -95,6 +95,7 @@ fn measure_frame(
         rotation_deg: [0, 1].map(|j| rotation_error_deg(&truth[j], &got[j])),
         translation_mm: [0, 1].map(|j| translation_error_mm(&truth[j], &got[j])),
         floor_area_error_pct: floor.area_error_pct,
+        visible_fraction: floor.visible_fraction,
         occluded: floor.occluded,
     }
 }
@@ -191,6 +192,7 @@ mod tests {
             rotation_deg: [0.1, 0.2],
             translation_mm: [0.3, 0.4],
             floor_area_error_pct: [0.5, f64::NAN],
+            visible_fraction: [0.9, 0.9],
             occluded,
         }
     }

@@ -147,8 +147,10 @@ impl Builder<'_> {
                         .input("folder", loc.clone()),
                 )?;
                 let truth_poses = truth.then(|| cap("truth_poses"));
-                tracked = Some(tracking::add(self, g, name, truth_poses, loc)?);
-                Binding::output(&id("tracking"), "poses")
+                let t = tracking::add(self, g, name, truth_poses, loc)?;
+                let smoothed = t.poses.clone();
+                tracked = Some(t);
+                smoothed
             }
         };
         let src = model::Sources {

@@ -1,15 +1,16 @@
-//! The tracking side's wiring beyond the `tracking` node itself: `tracking_truth` for an actor
-//! with true poses, and what the report reads of both.
+//! The tracking side's wiring beyond the `tracking` node itself: `smoothing` (the poses the
+//! model is built from), `tracking_truth` for an actor with true poses, and what the report
+//! reads of them.
 
 use anyhow::Result;
 use jawkit_engine::{Binding, Graph, Node};
 
 use super::Builder;
 
-/// What the report reads of the tracking: `tracking.poses` and `tracking.frames`, and where
+/// What the report reads of the tracking: `smoothing.poses` and `tracking.frames`, and where
 /// truth exists `tracking_truth.frames` and `tracking_truth.summary`.
 pub struct TrackingReport {
-    /// `tracking.poses`.
+    /// `smoothing.poses`: the smoothed tracked poses, which the model stages read too.
     pub poses: Binding,
     /// `tracking.frames`.
     pub frames: Binding,
@@ -17,8 +18,9 @@ pub struct TrackingReport {
     pub truth: Option<(Binding, Binding)>,
 }
 
-/// Adds `<actor>/tracking_truth` when the actor has true poses (`truth_poses`, a capture
-/// output); returns the report's bindings. `folder` is the capture folder as a location.
+/// Adds `<actor>/smoothing` after `<actor>/tracking`, and `<actor>/tracking_truth` (measuring
+/// the smoothed poses) when the actor has true poses (`truth_poses`, a capture output); returns
+/// the report's bindings. `folder` is the capture folder as a location.
 pub fn add(
     b: &Builder<'_>,
     g: &mut Graph,
@@ -27,11 +29,16 @@ pub fn add(
     folder: Binding,
 ) -> Result<TrackingReport> {
     let out = |st: &str, o: &str| Binding::output(&format!("{actor}/{st}"), o);
+    g.add(
+        b.node(actor, "smoothing")
+            .input("poses", out("tracking", "poses"))
+            .input("meshes", out("capture", "meshes")),
+    )?;
     let truth = match truth_poses {
         Some(t) => {
             g.add(
                 b.node(actor, "tracking_truth")
-                    .input("poses", out("tracking", "poses"))
+                    .input("poses", out("smoothing", "poses"))
                     .input("truth_poses", t)
                     .input("meshes", out("capture", "meshes"))
                     .input("mask_files", out("capture", "mask_files"))
@@ -47,7 +54,7 @@ pub fn add(
         None => None,
     };
     Ok(TrackingReport {
-        poses: out("tracking", "poses"),
+        poses: out("smoothing", "poses"),
         frames: out("tracking", "frames"),
         truth,
     })

@@ -3,7 +3,8 @@
 //! `T_world_from_mesh` (the layout of `truth/poses.parquet`, so [`crate::relative::read_world`]
 //! reads it unchanged), then `energy` (the paper's E = E_SP + λ·E_BND), `area_error_pct`
 //! (E_SP over the mask pixels, %), `iterations`, `flag` (`ok`, `reinitialised`, `lost`,
-//! `skipped`, `hidden`) and `cameras` (the cameras whose masks took part, comma-joined).
+//! `skipped`, `hidden`), `cameras` (the cameras whose masks took part, comma-joined) and
+//! `mask_px` (the jaw's mask pixels over those cameras).
 //! An item result has one more column, `wall_ms` ([`write_item`]), left out of the poses.
 //!
 //! `tracking.frames`: one row per frame of the latest run, `frame`, `wall_ms` (the wall time
@@ -36,6 +37,8 @@ pub struct PoseRow {
     pub flag: String,
     /// The cameras whose masks took part, in camera order.
     pub cameras: Vec<String>,
+    /// The jaw's mask pixels over those cameras.
+    pub mask_px: i64,
 }
 
 /// Writes the rows in the order given.
@@ -64,6 +67,7 @@ fn builder(rows: &[PoseRow]) -> TableBuilder {
         .i64("iterations", rows.iter().map(|r| r.iterations).collect())
         .str("flag", &flags)
         .str("cameras", &cameras)
+        .i64("mask_px", rows.iter().map(|r| r.mask_px).collect())
         .meta(
             "pose",
             "T_world_from_mesh per synchronised frame and jaw; t in mm; energy = E_SP + lambda E_BND (px); area_error_pct = E_SP / mask px",
@@ -149,6 +153,7 @@ pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
     let (tx, ty, tz) = (c("tx")?, c("ty")?, c("tz")?);
     let (energy, area) = (c("energy")?, c("area_error_pct")?);
     let (frame, iterations) = (col_i64(t, "frame")?, col_i64(t, "iterations")?);
+    let mask_px = col_i64(t, "mask_px")?;
     let (jaw, flag, cameras) = (
         col_str(t, "jaw")?,
         col_str(t, "flag")?,
@@ -178,6 +183,7 @@ pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
                 } else {
                     cameras[i].split(',').map(str::to_string).collect()
                 },
+                mask_px: mask_px[i],
             })
         })
         .collect()
@@ -207,6 +213,7 @@ mod tests {
                 iterations: 3,
                 flag: "ok".into(),
                 cameras: vec!["cam0".into(), "cam1".into()],
+                mask_px: 812,
             },
             PoseRow {
                 frame: 4,
@@ -217,6 +224,7 @@ mod tests {
                 iterations: 0,
                 flag: "skipped".into(),
                 cameras: vec![],
+                mask_px: 0,
             },
         ];
         let t = write(&rows).unwrap();

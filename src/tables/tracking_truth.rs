@@ -5,8 +5,9 @@
 //! (the largest mandible-vertex distance between the true and the tracked T_upper⁻¹ T_lower),
 //! per jaw `rotation_deg_{upper,lower}` and `translation_mm_{upper,lower}` (world pose errors),
 //! `floor_area_error_pct_{upper,lower}` (the area error at the true pose: what a perfect
-//! tracker would report) and `occluded` (lips or tongue hide more than a fifth of a jaw's
-//! projected model at the true pose).
+//! tracker would report), `visible_fraction_{upper,lower}` (the fraction of the jaw's clean
+//! silhouette at the true poses that is mask) and `occluded` (lips or tongue hide more than
+//! half of a jaw's clean silhouette, where it is the front-most jaw at the true poses).
 //!
 //! `tracking_truth.summary`: one row per measure and subset (`all`, `occluded`, `clear`):
 //! `measure`, `subset`, `frames`, `mean`, `median`, `p95`.
@@ -27,6 +28,8 @@ pub struct TruthFrame {
     pub translation_mm: [f64; 2],
     /// Per jaw, the area error at the true pose, %.
     pub floor_area_error_pct: [f64; 2],
+    /// Per jaw, the fraction of its clean silhouette at the true poses that is mask.
+    pub visible_fraction: [f64; 2],
     /// Whether a jaw is occluded at its true pose.
     pub occluded: bool,
 }
@@ -49,6 +52,8 @@ pub fn write_frames(rows: &[TruthFrame]) -> Result<Batch> {
             "floor_area_error_pct_lower",
             col(&|r| r.floor_area_error_pct[1]),
         )
+        .f64("visible_fraction_upper", col(&|r| r.visible_fraction[0]))
+        .f64("visible_fraction_lower", col(&|r| r.visible_fraction[1]))
         .bool("occluded", rows.iter().map(|r| r.occluded).collect())
         .build()
 }
@@ -67,6 +72,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
         c("floor_area_error_pct_upper")?,
         c("floor_area_error_pct_lower")?,
     );
+    let (vu, vl) = (c("visible_fraction_upper")?, c("visible_fraction_lower")?);
     Ok((0..frame.len())
         .map(|i| TruthFrame {
             frame: frame[i],
@@ -74,6 +80,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
             rotation_deg: [ru[i], rl[i]],
             translation_mm: [tu[i], tl[i]],
             floor_area_error_pct: [fu[i], fl[i]],
+            visible_fraction: [vu[i], vl[i]],
             occluded: occ[i],
         })
         .collect())
@@ -143,10 +150,12 @@ mod tests {
             rotation_deg: [0.1, 0.2],
             translation_mm: [0.3, 0.4],
             floor_area_error_pct: [0.5, f64::NAN],
+            visible_fraction: [0.75, 0.25],
             occluded: true,
         }];
         let back = read_frames(&write_frames(&f).unwrap()).unwrap();
         assert_eq!(back[0].rotation_deg, [0.1, 0.2]);
+        assert_eq!(back[0].visible_fraction, [0.75, 0.25]);
         assert!(back[0].floor_area_error_pct[1].is_nan() && back[0].occluded);
         let s = vec![SummaryRow {
             measure: "relative_mm".into(),

@@ -67,8 +67,13 @@ pub struct FastParams {
     /// Levenberg damping, relative to the diagonal of the normal equations.
     pub damping: f64,
     /// Scale (px) of the robust weight of over-coverage near the mask boundary, from the
-    /// first iteration to the last (coarse to fine).
+    /// first iteration to the last of the annealing (coarse to fine).
     pub robust_px: (f64, f64),
+    /// Iterations over which the robust scale falls from `robust_px.0` to `robust_px.1`;
+    /// after them the scale is fixed, the cost comparable from step to step, and the
+    /// iteration stops as soon as a step does not lower it (the cheapest pose is kept) or the
+    /// step is below the thresholds.
+    pub anneal_iterations: u32,
     /// Weight of the over-coverage term relative to the under-coverage term (0: one-sided,
     /// as the paper's E_SP).
     pub over_coverage_weight: f64,
@@ -105,6 +110,7 @@ impl Default for FastParams {
             mask_pad_px: 32,
             damping: 1e-3,
             robust_px: (4.0, 1.5),
+            anneal_iterations: 3,
             over_coverage_weight: 1.0,
             polish_evaluations: 0,
             polish_step: (0.05, 0.05),
@@ -307,53 +313,8 @@ pub fn optimise(
     start: &Pose,
     p: &FastParams,
 ) -> Result<Outcome> {
-    let jaw = eval.jaw();
-    let mut pose = *start;
-    let mut best = (f64::INFINITY, pose);
-    let mut iterations = 0;
-    let deg = std::f64::consts::PI / 180.0;
-    let radius = rms_radius(jaw);
-    while iterations < p.max_iterations {
-        iterations += 1;
-        let centre = pose.transform_point(jaw.centroid);
-        let mut normal = Normal::default();
-        for v in views {
-            let sigma = p.robust_px.0
-                + (p.robust_px.1 - p.robust_px.0) * f64::from(iterations - 1)
-                    / f64::from(p.max_iterations.max(2) - 1);
-            accumulate_view(
-                v,
-                jaw,
-                &pose,
-                centre,
-                eval.lambda(),
-                (
-                    p.roi_pad_px,
-                    sigma,
-                    p.over_coverage_weight,
-                    p.attraction_weight,
-                ),
-                &mut normal,
-            );
-        }
-        if p.prior_weight > 0.0 {
-            normal.add_prior(&pose, start, jaw.centroid, p.prior_weight, radius);
-        }
-        // The robust scale changes the cost from step to step: keep the last pose, not the
-        // cheapest.
-        best = (normal.cost, pose);
-        let Some((omega, t)) = normal.solve(p.damping) else {
-            break;
-        };
-        let scale = (p.max_step_deg * deg / omega.length())
-            .min(p.max_step_mm / t.length())
-            .min(1.0);
-        pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
-        if omega.length() < p.min_step_deg * deg && t.length() < p.min_step_mm {
-            break;
-        }
-    }
-    let mut pose = best.1;
+    let (pose, iterations) = gauss_newton(eval, views, start, p);
+    let mut pose = pose;
     let mut energy = eval.energy(&pose)?;
     // A safeguard: the smooth energy only stands in for the paper's; where the paper energy
     // ends higher than it started, the start is kept.
@@ -371,6 +332,92 @@ pub fn optimise(
         energy,
         iterations,
     })
+}
+
+/// The Gauss–Newton iteration from `start`: while the robust scale anneals every step is
+/// taken; then the cheapest pose is kept, and the iteration ends at the first step that does
+/// not lower the cost, at a step below the thresholds, or after `max_iterations`. Returns the
+/// pose and the iterations run.
+fn gauss_newton(
+    eval: &Evaluator<'_>,
+    views: &[PreparedView<'_>],
+    start: &Pose,
+    p: &FastParams,
+) -> (Pose, u32) {
+    let deg = std::f64::consts::PI / 180.0;
+    let radius = rms_radius(eval.jaw());
+    let mut pose = *start;
+    let mut best: Option<(f64, Pose)> = None;
+    let mut iterations = 0;
+    while iterations < p.max_iterations {
+        iterations += 1;
+        let sigma = robust_scale(p, iterations);
+        let normal = normal_at(eval, views, &pose, start, sigma, p, radius);
+        if iterations > p.anneal_iterations {
+            if best.is_some_and(|(cost, _)| normal.cost >= cost) {
+                break;
+            }
+            best = Some((normal.cost, pose));
+        }
+        let Some((omega, t)) = normal.solve(p.damping) else {
+            break;
+        };
+        if omega.length() < p.min_step_deg * deg && t.length() < p.min_step_mm {
+            break;
+        }
+        let scale = (p.max_step_deg * deg / omega.length())
+            .min(p.max_step_mm / t.length())
+            .min(1.0);
+        let centre = pose.transform_point(eval.jaw().centroid);
+        pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
+    }
+    (best.map_or(pose, |(_, b)| b), iterations)
+}
+
+/// The robust scale (px) of iteration `i` (from 1): `robust_px.0` falling linearly to
+/// `robust_px.1` at iteration `anneal_iterations`, then fixed.
+fn robust_scale(p: &FastParams, i: u32) -> f64 {
+    let (from, to) = p.robust_px;
+    if p.anneal_iterations <= 1 {
+        return to;
+    }
+    let f = f64::from(i.min(p.anneal_iterations) - 1) / f64::from(p.anneal_iterations - 1);
+    from + (to - from) * f
+}
+
+/// The normal equations of every view at `pose`, plus the motion prior towards `start`.
+fn normal_at(
+    eval: &Evaluator<'_>,
+    views: &[PreparedView<'_>],
+    pose: &Pose,
+    start: &Pose,
+    sigma: f64,
+    p: &FastParams,
+    radius: f64,
+) -> Normal {
+    let jaw = eval.jaw();
+    let centre = pose.transform_point(jaw.centroid);
+    let mut normal = Normal::default();
+    for v in views {
+        accumulate_view(
+            v,
+            jaw,
+            pose,
+            centre,
+            eval.lambda(),
+            (
+                p.roi_pad_px,
+                sigma,
+                p.over_coverage_weight,
+                p.attraction_weight,
+            ),
+            &mut normal,
+        );
+    }
+    if p.prior_weight > 0.0 {
+        normal.add_prior(pose, start, jaw.centroid, p.prior_weight, radius);
+    }
+    normal
 }
 
 /// A compass search on the paper energy: each of the six parameters ±step, the step halved

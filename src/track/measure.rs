@@ -6,18 +6,23 @@
 //! - [`rotation_error_deg`] and [`translation_error_mm`]: one jaw's world pose error;
 //! - [`floor_frame`]: the area error at the true poses (what a perfect tracker would report)
 //!   and whether the frame is occluded: lips or tongue hide more than
-//!   1 − [`OCCLUDED_VISIBLE_FRACTION`] of a jaw's projected model;
+//!   1 − [`OCCLUDED_VISIBLE_FRACTION`] of a jaw's clean silhouette (the pixels where it is the
+//!   front-most of the two jaws at the true poses, so that the other jaw's overlap does not
+//!   count as occlusion);
 //! - [`quantile`], [`mean`] and [`Spread`]: the summaries, over the finite values only.
 
 use anyhow::Result;
 use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
-use jawkit_render::{CpuRasteriser, Mask, Rasteriser, View, project_mesh};
+use jawkit_render::cpu::Rect;
+use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
 
 use crate::{JawModel, Tracker};
 
-/// A frame is occluded when, at the true pose, less than this fraction of a jaw's projected
-/// model pixels (all cameras together) is mask.
-pub const OCCLUDED_VISIBLE_FRACTION: f64 = 0.8;
+/// A frame is occluded when, at the true poses, less than this fraction of a jaw's clean
+/// silhouette pixels (all cameras together) is mask. The upper lip always covers some of the
+/// upper teeth, so the fraction is well below 1 on every frame; 0.5 separates the lip and
+/// tongue episodes of the synthetic actors from their ordinary frames.
+pub const OCCLUDED_VISIBLE_FRACTION: f64 = 0.5;
 
 /// The `q`-quantile (0..=1) of the finite values, the nearest rank (`round((n−1)·q)` of the
 /// sorted values); NaN when none is finite.
@@ -83,14 +88,15 @@ pub struct FloorFrame {
     /// Per jaw (upper, lower), the area error (%) at the true pose; NaN where no camera has a
     /// mask.
     pub area_error_pct: [f64; 2],
-    /// Whether a jaw's model is hidden in more than 1 − [`OCCLUDED_VISIBLE_FRACTION`] of its
-    /// projected pixels.
+    /// Per jaw, the fraction of its clean silhouette that is mask (NaN without a silhouette).
+    pub visible_fraction: [f64; 2],
+    /// Whether a jaw's visible fraction is below [`OCCLUDED_VISIBLE_FRACTION`].
     pub occluded: bool,
 }
 
 /// The area error at the true poses and the occlusion of one frame; `masks[jaw]` in the
 /// tracker's camera order (`None`: no mask). The energy counts with the tracker's
-/// rasteriser, the projected model with the CPU rasteriser.
+/// rasteriser, the clean silhouettes with the CPU rasteriser.
 pub fn floor_frame(
     tracker: &Tracker,
     jaws: [&JawModel; 2],
@@ -99,37 +105,81 @@ pub fn floor_frame(
 ) -> Result<FloorFrame> {
     let mut out = FloorFrame {
         area_error_pct: [f64::NAN; 2],
+        visible_fraction: [f64::NAN; 2],
         occluded: false,
     };
+    let clean = clean_silhouettes(tracker, jaws, masks, truth);
     for j in 0..2 {
         let eval = tracker.evaluator(jaws[j], masks[j])?;
         if eval.views().is_empty() {
             continue;
         }
-        let e = eval.energy(&truth[j])?;
-        out.area_error_pct[j] = e.area_error_pct();
-        let covered = covered_pixels(tracker, jaws[j], masks[j], &truth[j])?;
-        out.occluded |=
-            ((e.mask - e.uncovered) as f64) < OCCLUDED_VISIBLE_FRACTION * covered as f64;
+        out.area_error_pct[j] = eval.energy(&truth[j])?.area_error_pct();
+        if clean[j].silhouette > 0 {
+            let f = clean[j].visible as f64 / clean[j].silhouette as f64;
+            out.visible_fraction[j] = f;
+            out.occluded |= f < OCCLUDED_VISIBLE_FRACTION;
+        }
     }
     Ok(out)
 }
 
-/// The pixels the model covers at `pose`, over the cameras that have a mask.
-fn covered_pixels(
+/// One jaw's clean silhouette over the cameras that have its mask: its pixels, and those of
+/// them that are mask.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Clean {
+    silhouette: u64,
+    visible: u64,
+}
+
+/// Per jaw, the pixels where it is the front-most of the two jaws at `truth` (by depth) in
+/// each camera that has its mask, and how many of them are mask.
+fn clean_silhouettes(
     tracker: &Tracker,
-    jaw: &JawModel,
-    masks: &[Option<&Mask>],
-    pose: &Pose,
-) -> Result<u64> {
-    let counter = CpuRasteriser::new();
-    let mut total = 0;
-    for (cam, mask) in tracker.cameras.iter().zip(masks) {
-        let Some(mask) = mask else { continue };
-        let pm = project_mesh(&jaw.mesh, pose, &cam.camera);
-        total += counter.count(&[View { mesh: &pm, mask }])?[0].covered;
+    jaws: [&JawModel; 2],
+    masks: [&[Option<&Mask>]; 2],
+    truth: [Pose; 2],
+) -> [Clean; 2] {
+    let mut out = [Clean::default(); 2];
+    for (c, cam) in tracker.cameras.iter().enumerate() {
+        let mask = |j: usize| masks[j].get(c).copied().flatten();
+        if mask(0).is_none() && mask(1).is_none() {
+            continue;
+        }
+        let (both, split) = both_projected(jaws, truth, &cam.camera);
+        let (w, h) = (cam.camera.width, cam.camera.height);
+        let ids = jawkit_render::cpu::rasterise_ids(&both.0, &both.1, Rect::full(w, h));
+        for (i, &t) in ids.ids.iter().enumerate() {
+            if t == jawkit_render::cpu::IdBuffer::NONE {
+                continue;
+            }
+            let j = usize::from(t >= split);
+            if let Some(m) = mask(j) {
+                out[j].silhouette += 1;
+                out[j].visible += u64::from(m.data.get(i).is_some_and(|&b| b != 0));
+            }
+        }
     }
-    Ok(total)
+    out
+}
+
+/// Both jaws projected into one mesh with vertex depths, and the first triangle index of the
+/// lower jaw.
+fn both_projected(
+    jaws: [&JawModel; 2],
+    poses: [Pose; 2],
+    camera: &jawkit_geometry::Camera,
+) -> ((ProjectedMesh, Vec<f32>), u32) {
+    let (mut pm, mut depth) = project_mesh_with_depth(&jaws[0].mesh, &poses[0], camera);
+    let split = pm.triangles.len() as u32;
+    let (lower, lower_depth) = project_mesh_with_depth(&jaws[1].mesh, &poses[1], camera);
+    let base = pm.vertices.len() as u32;
+    pm.vertices.extend(lower.vertices);
+    pm.triangles
+        .extend(lower.triangles.iter().map(|t| t.map(|i| i + base)));
+    pm.boi.extend(lower.boi);
+    depth.extend(lower_depth);
+    ((pm, depth), split)
 }
 
 #[cfg(test)]

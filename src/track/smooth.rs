@@ -42,8 +42,13 @@ impl Default for SmoothParams {
 /// over the tracked frames within [`SmoothParams::half_window`]; a tracked frame with too few
 /// tracked neighbours for the degree (fewer than `degree + 2` samples in its window), and
 /// every untracked frame, keeps its pose. The flags, energies and counts stay as tracked.
+///
+/// The fit is weighted by each frame's mask pixels over the median of the tracked frames'
+/// ([`sample_weights`]): a frame whose teeth are nearly hidden behind the lips was fitted to
+/// a few hundred pixels and counts for little, so its neighbours decide its pose.
 pub fn smooth_poses(frames: &[JawFrame], jaw: &JawModel, p: &SmoothParams) -> Vec<Pose> {
     let tracked: Vec<bool> = frames.iter().map(|f| f.flag.is_tracked()).collect();
+    let weights = sample_weights(frames);
     (0..frames.len())
         .map(|k| {
             if p.half_window == 0 || !tracked[k] {
@@ -51,13 +56,49 @@ pub fn smooth_poses(frames: &[JawFrame], jaw: &JawModel, p: &SmoothParams) -> Ve
             }
             let lo = k.saturating_sub(p.half_window);
             let hi = (k + p.half_window).min(frames.len() - 1);
-            let samples: Vec<(f64, Pose)> = (lo..=hi)
+            let samples: Vec<Sample> = (lo..=hi)
                 .filter(|&i| tracked[i])
-                .map(|i| (i as f64 - k as f64, frames[i].pose))
+                .map(|i| Sample {
+                    time: i as f64 - k as f64,
+                    weight: weights[i],
+                    pose: frames[i].pose,
+                })
                 .collect();
             smooth_one(&samples, &frames[k].pose, jaw.centroid, p.degree).unwrap_or(frames[k].pose)
         })
         .collect()
+}
+
+/// The lowest weight of a frame in the fit (a frame with no mask pixels at all still counts a
+/// little, so that a window of such frames stays solvable).
+pub const MIN_WEIGHT: f64 = 0.02;
+
+/// Per frame, its mask pixels over the median of the tracked frames', within
+/// [`MIN_WEIGHT`]..=1 (all 1 where no frame has a pixel count).
+pub fn sample_weights(frames: &[JawFrame]) -> Vec<f64> {
+    let mut px: Vec<u64> = frames
+        .iter()
+        .filter(|f| f.flag.is_tracked())
+        .map(|f| f.mask_px)
+        .collect();
+    px.sort_unstable();
+    let reference = px.get(px.len() / 2).copied().unwrap_or(0);
+    frames
+        .iter()
+        .map(|f| match reference {
+            0 => 1.0,
+            r => (f.mask_px as f64 / r as f64).clamp(MIN_WEIGHT, 1.0),
+        })
+        .collect()
+}
+
+/// One frame in a smoothing window: its time relative to the smoothed frame, its weight and
+/// its pose.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    time: f64,
+    weight: f64,
+    pose: Pose,
 }
 
 /// Replaces the poses of the tracked frames by [`smooth_poses`]' (flags unchanged).
@@ -70,18 +111,22 @@ pub fn smooth_frames(frames: &mut [JawFrame], jaw: &JawModel, p: &SmoothParams) 
     }
 }
 
-/// The local polynomial's value at time 0 from `(time, pose)` samples around `at` (the raw
-/// pose at time 0, the linearisation point); `None` with fewer than `degree + 2` samples.
-fn smooth_one(samples: &[(f64, Pose)], at: &Pose, centroid: DVec3, degree: usize) -> Option<Pose> {
+/// The local polynomial's value at time 0 from the samples around `at` (the raw pose at time
+/// 0, the linearisation point); `None` with fewer than `degree + 2` samples.
+fn smooth_one(samples: &[Sample], at: &Pose, centroid: DVec3, degree: usize) -> Option<Pose> {
     if samples.len() < degree + 2 {
         return None;
     }
-    let coefficients = value_at_zero(samples.iter().map(|s| s.0), degree)?;
+    let coefficients = weighted_value_at_zero(
+        samples.iter().map(|s| s.time),
+        samples.iter().map(|s| s.weight),
+        degree,
+    )?;
     let mut c = DVec3::ZERO;
     let mut w = DVec3::ZERO;
-    for ((_, pose), a) in samples.iter().zip(&coefficients) {
-        c += *a * pose.transform_point(centroid);
-        w += *a * so3_log(pose.rotation * at.rotation.inverse());
+    for (s, a) in samples.iter().zip(&coefficients) {
+        c += *a * s.pose.transform_point(centroid);
+        w += *a * so3_log(s.pose.rotation * at.rotation.inverse());
     }
     let rotation: DQuat = (so3_exp(w) * at.rotation).normalize();
     Some(Pose::new(rotation, c - rotation * centroid))
@@ -92,12 +137,25 @@ fn smooth_one(samples: &[(f64, Pose)], at: &Pose, centroid: DVec3, degree: usize
 /// `(VᵀV)⁻¹ Vᵀ` for the Vandermonde matrix `V`. `None` if the fit is singular.
 pub fn value_at_zero(times: impl Iterator<Item = f64>, degree: usize) -> Option<Vec<f64>> {
     let times: Vec<f64> = times.collect();
+    let ones = vec![1.0; times.len()];
+    weighted_value_at_zero(times.into_iter(), ones.into_iter(), degree)
+}
+
+/// [`value_at_zero`] for the weighted least-squares polynomial (sample i's squared residual
+/// counts `w_i`): the first row of `(VᵀWV)⁻¹ VᵀW`.
+pub fn weighted_value_at_zero(
+    times: impl Iterator<Item = f64>,
+    weights: impl Iterator<Item = f64>,
+    degree: usize,
+) -> Option<Vec<f64>> {
+    let times: Vec<f64> = times.collect();
+    let weights: Vec<f64> = weights.collect();
     let v = DMatrix::from_fn(times.len(), degree + 1, |i, j| times[i].powi(j as i32));
-    let normal = v.transpose() * &v;
-    let inverse = normal.try_inverse()?;
+    let wv = DMatrix::from_fn(times.len(), degree + 1, |i, j| weights[i] * v[(i, j)]);
+    let inverse = (v.transpose() * &wv).try_inverse()?;
     let mut e0 = DVector::zeros(degree + 1);
     e0[0] = 1.0;
-    let row = v * (inverse * e0);
+    let row = wv * (inverse * e0);
     Some(row.iter().copied().collect())
 }
 
@@ -128,6 +186,7 @@ mod tests {
             evaluations: 0,
             flag,
             cameras: Vec::new(),
+            mask_px: 1000,
         }
     }
 
@@ -185,6 +244,36 @@ mod tests {
             let err = (got[k].translation - truth[k].translation).length();
             assert!(err < 0.03, "frame {k}: {err}");
         }
+    }
+
+    #[test]
+    fn weighted_weights_reproduce_polynomials_and_a_light_sample_counts_less() {
+        let t = [-2.0, -1.0, 0.0, 1.0, 2.0];
+        let w = [1.0, 0.5, 0.02, 1.0, 0.3];
+        let a = weighted_value_at_zero(t.into_iter(), w.into_iter(), 2).unwrap();
+        // Exact on any quadratic: Σ a_i = 1, Σ a_i t_i = 0, Σ a_i t_i² = 0.
+        let moment = |p: i32| a.iter().zip(t).map(|(a, t)| a * t.powi(p)).sum::<f64>();
+        assert!(
+            (moment(0) - 1.0).abs() < 1e-12 && moment(1).abs() < 1e-12 && moment(2).abs() < 1e-12
+        );
+        let even = value_at_zero(t.into_iter(), 2).unwrap();
+        assert!(a[2].abs() < even[2].abs(), "{a:?} vs {even:?}");
+    }
+
+    #[test]
+    fn a_frame_with_few_mask_pixels_takes_its_neighbours_pose() {
+        let jaw = jaw();
+        let truth: Vec<Pose> = (0..9).map(|k| quadratic(k as f64, jaw.centroid)).collect();
+        let mut frames: Vec<JawFrame> = truth.iter().map(|p| frame(*p, Flag::Ok)).collect();
+        // Frame 4 fitted to 20 pixels, 2 mm off.
+        frames[4].mask_px = 20;
+        frames[4].pose = Pose::new(truth[4].rotation, truth[4].translation + DVec3::X * 2.0);
+        let weights = sample_weights(&frames);
+        assert_eq!(weights[4], MIN_WEIGHT);
+        assert_eq!(weights[0], 1.0);
+        let got = smooth_poses(&frames, &jaw, &SmoothParams::default());
+        let d = jawkit_geometry::max_vertex_distance(&jaw.mesh, &got[4], &truth[4]);
+        assert!(d < 0.1, "{d}");
     }
 
     #[test]

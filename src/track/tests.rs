@@ -218,6 +218,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous,
         before: Some(before),
         reference_area_error_pct: Some(0.3),
+        reference_mask_px: None,
     };
     let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
@@ -229,6 +230,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous: truth(),
         before: Some(truth()),
         reference_area_error_pct: Some(0.3),
+        reference_mask_px: None,
     };
     let f = tracker(Mode::Fast)
         .track_frame(&jaw, &refs, &[], None, &start)
@@ -485,7 +487,7 @@ fn track_pair_tracks_two_jaws_that_hide_each_other() {
 }
 
 #[test]
-fn hidden_frames_are_interpolated_between_tracked_neighbours() {
+fn untracked_frames_are_interpolated_between_tracked_neighbours() {
     let jaw = JawModel::new("upper", arch());
     let frame = |pose: Pose, flag: Flag| JawFrame {
         pose,
@@ -495,6 +497,7 @@ fn hidden_frames_are_interpolated_between_tracked_neighbours() {
         evaluations: 0,
         flag,
         cameras: Vec::new(),
+        mask_px: 1000,
     };
     let c = jaw.centroid;
     // Rotation by 0.2 rad about z through the centroid, plus 4 mm along x, over 4 frames.
@@ -504,7 +507,7 @@ fn hidden_frames_are_interpolated_between_tracked_neighbours() {
     };
     let mut frames = vec![frame(Pose::IDENTITY, Flag::Ok)];
     frames.extend((0..3).map(|_| frame(Pose::IDENTITY, Flag::Hidden)));
-    frames[3].flag = Flag::Lost; // a lost frame between: keeps its pose
+    frames[3].flag = Flag::Lost; // a lost frame between: interpolated too, flag kept
     frames.push(frame(end, Flag::Ok));
     frames.push(frame(end, Flag::Hidden));
     fill_hidden(&mut frames, &jaw);
@@ -512,7 +515,97 @@ fn hidden_frames_are_interpolated_between_tracked_neighbours() {
     let half = Pose::new(r, c - r * c + DVec3::new(2.0, 0.0, 0.0));
     assert!(max_vertex_distance(&jaw.mesh, &frames[2].pose, &half) < 1e-9);
     assert_eq!(frames[2].flag, Flag::Hidden);
-    assert_eq!(frames[3].pose, Pose::IDENTITY);
+    let r = DQuat::from_rotation_z(0.15);
+    let three_quarters = Pose::new(r, c - r * c + DVec3::new(3.0, 0.0, 0.0));
+    assert!(max_vertex_distance(&jaw.mesh, &frames[3].pose, &three_quarters) < 1e-9);
+    assert_eq!(frames[3].flag, Flag::Lost);
     // After the last tracked frame: held.
     assert_eq!(frames[5].pose, end);
+}
+
+#[test]
+fn flags_parse_back() {
+    for f in [
+        Flag::Ok,
+        Flag::Reinitialised,
+        Flag::Lost,
+        Flag::Skipped,
+        Flag::Hidden,
+    ] {
+        assert_eq!(Flag::parse(f.as_str()).unwrap(), f);
+    }
+    assert!(Flag::parse("odd").is_err());
+}
+
+#[test]
+fn a_frame_is_occluded_when_lips_hide_most_of_a_jaws_clean_silhouette() {
+    let upper = JawModel::new("upper", shifted_arch(6.0));
+    let lower = JawModel::new("lower", arch());
+    let pose = truth();
+    let t = tracker(Mode::Fast);
+    let full: [Vec<Mask>; 2] = [&upper, &lower].map(|j| {
+        cameras()
+            .iter()
+            .map(|c| render_mask(&j.mesh, &pose, &c.camera))
+            .collect()
+    });
+    fn refs(m: &[Mask]) -> Vec<Option<&Mask>> {
+        m.iter().map(Some).collect()
+    }
+    let (u, l) = (refs(&full[0]), refs(&full[1]));
+    // Masks that hold every pixel of each jaw: the clean silhouettes are all visible, although
+    // each jaw hides part of the other (which the projected model alone would count).
+    let f = measure::floor_frame(&t, [&upper, &lower], [&u, &l], [pose, pose]).unwrap();
+    assert_eq!(f.visible_fraction, [1.0, 1.0]);
+    assert!(!f.occluded);
+    // A lip over all but the top fifth of the lower jaw's mask in every camera.
+    let lipped: Vec<Mask> = full[1]
+        .iter()
+        .map(|m| {
+            let rows: Vec<usize> = (0..m.height as usize)
+                .filter(|&y| {
+                    m.data[y * m.width as usize..][..m.width as usize]
+                        .iter()
+                        .any(|&b| b != 0)
+                })
+                .collect();
+            let cut = rows[0] + (rows[rows.len() - 1] - rows[0]) / 5;
+            let mut m = m.clone();
+            m.data[cut * m.width as usize..].fill(0);
+            m
+        })
+        .collect();
+    let l = refs(&lipped);
+    let f = measure::floor_frame(&t, [&upper, &lower], [&u, &l], [pose, pose]).unwrap();
+    assert!(
+        f.visible_fraction[1] < measure::OCCLUDED_VISIBLE_FRACTION,
+        "{:?}",
+        f.visible_fraction
+    );
+    assert_eq!(f.visible_fraction[0], 1.0);
+    assert!(f.occluded);
+}
+
+#[test]
+fn a_sliver_of_the_typical_mask_counts_as_hidden() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let px: u64 = masks.iter().map(Mask::count).sum();
+    let t = tracker(Mode::Fast);
+    let start = |typical: f64| Start {
+        reference_mask_px: Some(typical),
+        ..Start::initial(truth())
+    };
+    // The masks hold a quarter of a typical frame's pixels: still tracked.
+    let f = t
+        .track_frame(&jaw, &refs, &[], None, &start(4.0 * px as f64))
+        .unwrap();
+    assert_eq!(f.flag, Flag::Ok);
+    assert_eq!(f.mask_px, px);
+    // A tenth: hidden, the previous pose held.
+    let f = t
+        .track_frame(&jaw, &refs, &[], None, &start(10.0 * px as f64))
+        .unwrap();
+    assert_eq!((f.flag, f.pose), (Flag::Hidden, truth()));
 }

@@ -32,7 +32,7 @@ pub enum Flag {
 }
 
 impl Flag {
-    /// "ok", "reinitialised", "lost" or "skipped".
+    /// "ok", "reinitialised", "lost", "skipped" or "hidden".
     pub fn as_str(self) -> &'static str {
         match self {
             Flag::Ok => "ok",
@@ -41,6 +41,20 @@ impl Flag {
             Flag::Skipped => "skipped",
             Flag::Hidden => "hidden",
         }
+    }
+
+    /// The flag of its name ([`Flag::as_str`]); an error names an unknown one.
+    pub fn parse(s: &str) -> Result<Flag> {
+        [
+            Flag::Ok,
+            Flag::Reinitialised,
+            Flag::Lost,
+            Flag::Skipped,
+            Flag::Hidden,
+        ]
+        .into_iter()
+        .find(|f| f.as_str() == s)
+        .ok_or_else(|| anyhow::anyhow!("unknown tracking flag {s:?}"))
     }
 
     /// Whether the pose can seed the next frame and count as tracked.
@@ -66,6 +80,9 @@ pub struct JawFrame {
     pub flag: Flag,
     /// The cameras whose masks took part, in camera order.
     pub cameras: Vec<String>,
+    /// The jaw's mask pixels over those cameras: how much the fit had to go on (the smoother
+    /// weighs frames by it).
+    pub mask_px: u64,
 }
 
 /// Where a frame starts.
@@ -77,6 +94,9 @@ pub struct Start {
     pub before: Option<Pose>,
     /// A typical area error of the recent frames (%), for the jump check.
     pub reference_area_error_pct: Option<f64>,
+    /// A typical mask size of the jaw (pixels over all cameras, the median of the tracked
+    /// frames so far), for the hidden check.
+    pub reference_mask_px: Option<f64>,
 }
 
 impl Start {
@@ -86,6 +106,7 @@ impl Start {
             previous: pose,
             before: None,
             reference_area_error_pct: None,
+            reference_mask_px: None,
         }
     }
 
@@ -115,6 +136,11 @@ pub struct LostParams {
     /// A frame whose masks of the jaw have fewer pixels than this, all cameras together, is
     /// [`Flag::Hidden`] (0: never).
     pub min_mask_px: u64,
+    /// ... and so is one whose masks hold less than this fraction of the jaw's typical mask
+    /// ([`Start::reference_mask_px`]): lips closing over the teeth leave a sliver of a few
+    /// hundred pixels, to which a fit slides off along the directions the sliver does not see
+    /// (0: never).
+    pub min_mask_fraction: f64,
     /// The ring is repeated at these multiples of its size (fast motion needs wide rings).
     pub ring_scales: Vec<f64>,
 }
@@ -128,6 +154,7 @@ impl Default for LostParams {
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
             min_mask_px: 50,
+            min_mask_fraction: 0.2,
             ring_scales: vec![1.0],
         }
     }
@@ -198,10 +225,11 @@ impl Tracker {
                 evaluations: 0,
                 flag: Flag::Skipped,
                 cameras,
+                mask_px: 0,
             });
         }
         let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
-        if mask_px < self.params.lost.min_mask_px {
+        if self.is_hidden(mask_px, start) {
             let e = eval.energy(&start.previous)?;
             return Ok(JawFrame {
                 pose: start.previous,
@@ -211,6 +239,7 @@ impl Tracker {
                 evaluations: eval.evaluations(),
                 flag: Flag::Hidden,
                 cameras,
+                mask_px,
             });
         }
         let prepared = match self.params.mode {
@@ -261,7 +290,18 @@ impl Tracker {
             evaluations: eval.evaluations(),
             flag,
             cameras,
+            mask_px,
         })
+    }
+
+    /// Whether a jaw with `mask_px` mask pixels counts as hidden: fewer than the absolute
+    /// minimum, or than the minimum fraction of its typical mask.
+    fn is_hidden(&self, mask_px: u64, start: &Start) -> bool {
+        let l = &self.params.lost;
+        let relative = start
+            .reference_mask_px
+            .is_some_and(|r| (mask_px as f64) < l.min_mask_fraction * r);
+        mask_px < l.min_mask_px || relative
     }
 
     /// The lost-tracking checks: area error above the absolute limit or far above the recent
@@ -378,6 +418,7 @@ impl Tracker {
                         previous: r.pose,
                         before: None,
                         reference_area_error_pct: starts[j].reference_area_error_pct,
+                        reference_mask_px: starts[j].reference_mask_px,
                     },
                 };
                 let f = self
@@ -415,10 +456,12 @@ impl Tracker {
     }
 }
 
-/// Gives every [`Flag::Hidden`] frame that has tracked frames before and after it (lost
-/// frames may lie between) the pose interpolated between the nearest ones (the centroid
-/// linearly, the rotation by slerp, in proportion to the frame number); a hidden frame without
-/// a tracked frame on both sides keeps the held pose.
+/// Gives every frame that is not tracked ([`Flag::Hidden`], [`Flag::Lost`] or
+/// [`Flag::Skipped`]) and has tracked frames before and after it the pose interpolated between
+/// the nearest ones (the centroid linearly, the rotation by slerp, in proportion to the frame
+/// number): a lost frame's best fit is not to be trusted, and its neighbours' motion is the
+/// better estimate. Flags stay as they are; a frame without a tracked frame on both sides
+/// keeps its pose.
 pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
     let tracked: Vec<usize> = (0..frames.len())
         .filter(|&k| frames[k].flag.is_tracked())
@@ -431,7 +474,7 @@ pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
             pb.transform_point(jaw.centroid),
         );
         for (i, f) in frames[a + 1..b].iter_mut().enumerate() {
-            if f.flag != Flag::Hidden {
+            if f.flag.is_tracked() {
                 continue;
             }
             let s = (i + 1) as f64 / (b - a) as f64;
@@ -452,7 +495,8 @@ fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they
-/// are consecutive frames) and the median area error of the last ten tracked frames.
+/// are consecutive frames), the median area error of the last ten tracked frames and the
+/// median mask size of all the tracked frames.
 pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     let tracked: Vec<(usize, &JawFrame)> = done
         .iter()
@@ -475,9 +519,12 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
         .map(|(_, f)| f.area_error_pct)
         .collect();
     recent.sort_by(f64::total_cmp);
+    let mut px: Vec<u64> = tracked.iter().map(|(_, f)| f.mask_px).collect();
+    px.sort_unstable();
     Start {
         previous: last.pose,
         before,
         reference_area_error_pct: recent.get(recent.len() / 2).copied(),
+        reference_mask_px: px.get(px.len() / 2).map(|&p| p as f64),
     }
 }

@@ -6,9 +6,10 @@
 //! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
 //!     [--paper-frames M] [--polish EVALS] [--rounds R] [--prior W] [--safeguard BOOL]
 //!     [--min-px N] [--over W] [--lips BOOL] [--ring-scales A,B] [--attract W]
-//!     [--max-jump MM] [--both-starts BOOL] [--smooth HALF_WINDOW] [--degree D]
+//!     [--max-jump MM] [--both-starts BOOL] [--smooth HALF_WINDOW] [--smooth-upper HALF_WINDOW] [--degree D]
 //!     [--from-truth BOOL] [--tracked BOOL] [--clean BOOL] [--iterations N] [--max-area PCT]
-//!     [--jump-factor F] [--min-step S]
+//!     [--jump-factor F] [--min-step S] [--anneal N]
+//!     [--robust FROM,TO]
 //! ```
 //!
 //! `--smooth` (default 4; 0: off) also reports the tracked poses smoothed by
@@ -19,7 +20,7 @@
 //! it. Each jaw's errors are also given about and along the first camera's axes (z: depth),
 //! with their mean and lag-1 correlation (near 1: bias or drift; near 0: per-frame noise).
 //!
-//! `--rounds R` (default 2) tracks both jaws jointly (`Tracker::track_pair`), the other jaw
+//! `--rounds R` (default 1) tracks both jaws jointly (`Tracker::track_pair`), the other jaw
 //! hiding by depth; 0 tracks each jaw on its own with the other's masks as occluders (the
 //! earlier scheme). The other options set the `Params` fields of the same names
 //! (`fast.prior_weight`, `fast.paper_safeguard`, `lost.min_mask_px`,
@@ -73,6 +74,8 @@ struct Args {
     both_starts: bool,
     /// Smoother half window (0: none) and degree.
     smooth: usize,
+    /// The upper jaw's half window (the head moves slowly); default `smooth`.
+    smooth_upper: Option<usize>,
     degree: usize,
     /// Skip the diagnostic run from the truth.
     from_truth: bool,
@@ -80,8 +83,11 @@ struct Args {
     clean: bool,
     /// Run the tracking from frame 0 (false: only the diagnostic from the truth).
     tracked: bool,
-    /// Gauss–Newton iterations.
+    /// Gauss–Newton iterations, and those of them that anneal the robust scale.
     iterations: u32,
+    anneal: u32,
+    /// The robust scale of over-coverage (px), first and last annealing iteration.
+    robust: (f64, f64),
     /// Lost: the absolute area-error limit (%) and the jump factor.
     max_area: f64,
     jump_factor: f64,
@@ -99,7 +105,7 @@ fn parse_args() -> Result<Args> {
         frames: 60,
         paper_frames: 6,
         polish: 0,
-        rounds: 2,
+        rounds: 1,
         prior: d.fast.prior_weight,
         safeguard: d.fast.paper_safeguard,
         min_px: d.lost.min_mask_px,
@@ -110,11 +116,14 @@ fn parse_args() -> Result<Args> {
         max_jump: d.lost.max_jump_mm,
         both_starts: d.fast.also_from_previous,
         smooth: jawkit_track::smooth::SmoothParams::default().half_window,
+        smooth_upper: None,
         degree: jawkit_track::smooth::SmoothParams::default().degree,
         from_truth: true,
         clean: false,
         tracked: true,
         iterations: d.fast.max_iterations,
+        anneal: d.fast.anneal_iterations,
+        robust: d.fast.robust_px,
         max_area: d.lost.max_area_error_pct,
         jump_factor: d.lost.area_jump_factor,
         min_step: d.fast.min_step_mm,
@@ -135,6 +144,7 @@ fn parse_args() -> Result<Args> {
             "--max-jump" => a.max_jump = value.parse()?,
             "--both-starts" => a.both_starts = value.parse()?,
             "--smooth" => a.smooth = value.parse()?,
+            "--smooth-upper" => a.smooth_upper = Some(value.parse()?),
             "--degree" => a.degree = value.parse()?,
             "--from-truth" => a.from_truth = value.parse()?,
             "--clean" => a.clean = value.parse()?,
@@ -143,6 +153,11 @@ fn parse_args() -> Result<Args> {
             "--max-area" => a.max_area = value.parse()?,
             "--jump-factor" => a.jump_factor = value.parse()?,
             "--min-step" => a.min_step = value.parse()?,
+            "--anneal" => a.anneal = value.parse()?,
+            "--robust" => {
+                let v: Vec<f64> = value.split(',').map(str::parse).collect::<Result<_, _>>()?;
+                a.robust = (v[0], *v.get(1).unwrap_or(&v[0]));
+            }
             "--ring-scales" => {
                 a.ring_scales = value.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
@@ -313,6 +328,8 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.lost.max_jump_mm = a.max_jump;
     params.fast.also_from_previous = a.both_starts;
     params.fast.max_iterations = a.iterations;
+    params.fast.anneal_iterations = a.anneal;
+    params.fast.robust_px = a.robust;
     params.lost.max_area_error_pct = a.max_area;
     params.lost.area_jump_factor = a.jump_factor;
     params.fast.min_step_mm = a.min_step;
@@ -560,12 +577,16 @@ fn axes(scene: &Scene, res: &[Vec<JawFrame>; 2]) {
 
 /// The results with every jaw's tracked poses smoothed (`jawkit_track::smooth`).
 fn smoothed(scene: &Scene, res: &[Vec<JawFrame>; 2], a: &Args) -> [Vec<JawFrame>; 2] {
-    let p = SmoothParams {
-        half_window: a.smooth,
-        degree: a.degree,
-    };
     let mut out = res.clone();
     for (j, frames) in out.iter_mut().enumerate() {
+        let half_window = match j {
+            0 => a.smooth_upper.unwrap_or(a.smooth),
+            _ => a.smooth,
+        };
+        let p = SmoothParams {
+            half_window,
+            degree: a.degree,
+        };
         smooth_frames(frames, &scene.jaws[j], &p);
     }
     out

@@ -1,0 +1,267 @@
+//! `smoothing`: each jaw's tracked poses smoothed in time, the poses the model is built from.
+//!
+//! Reads: `poses` (`tracking.poses`, one row per frame and jaw) and `meshes` (capture). Writes
+//! `poses`, the same rows ([`jawkit_tables::tracking`]) with every tracked frame's pose replaced
+//! by a local quadratic fit over the tracked frames within `upper` or `lower` frames on each
+//! side (`jawkit_track::smooth`, weighted by each frame's mask pixels: a jaw nearly hidden
+//! behind the lips counts for little), then every untracked frame (hidden, lost, skipped) given the
+//! pose interpolated between the smoothed frames around it. Flags, energies, area errors and
+//! iterations stay those of the frame's own fit.
+//!
+//! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
+//! smoothly, so averaging a frame's fit with its neighbours' removes much of the noise that
+//! each fit keeps; the upper teeth move with the head, far slower than the mandible, so their
+//! window is wider. It is its own stage, after `tracking`, so that changing a window re-smooths
+//! in milliseconds and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
+//! within a window of m.
+
+use anyhow::Result;
+use jawkit_capture::types::Jaw;
+use jawkit_engine::{
+    Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
+};
+use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_track::smooth::{SmoothParams, smooth_frames};
+use jawkit_track::tracker::fill_hidden;
+use jawkit_track::{Flag, JawFrame, JawModel};
+use serde::{Deserialize, Serialize};
+
+/// The stage.
+pub struct SmoothingStage;
+
+/// The parameters of `smoothing`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothingParams {
+    /// half window (frames) of the upper jaw's local quadratic; 0: its poses as tracked
+    pub upper: u32,
+    /// half window (frames) of the lower jaw's local quadratic; 0: its poses as tracked
+    pub lower: u32,
+}
+
+impl Default for SmoothingParams {
+    fn default() -> Self {
+        SmoothingParams {
+            upper: 15,
+            lower: 4,
+        }
+    }
+}
+
+impl ParamSet for SmoothingParams {
+    fn fields() -> Vec<Field> {
+        vec![
+            Field::new(
+                "upper",
+                Range::between(0.0, 100.0),
+                "half window (frames) of the upper jaw's local quadratic in time (the head moves slowly); 0: its poses as tracked",
+            ),
+            Field::new(
+                "lower",
+                Range::between(0.0, 100.0),
+                "half window (frames) of the lower jaw's local quadratic in time; 0: its poses as tracked",
+            ),
+        ]
+    }
+}
+
+static SPEC: StageSpec = StageSpec {
+    name: "smoothing",
+    version: 1,
+    doc: "each jaw's tracked poses smoothed in time (local quadratic), untracked frames interpolated",
+    inputs: &[
+        InputSpec {
+            name: "poses",
+            doc: "tracking.poses",
+            optional: false,
+        },
+        InputSpec {
+            name: "meshes",
+            doc: "capture.meshes",
+            optional: false,
+        },
+    ],
+    params: Params::of::<SmoothingParams>(),
+    outputs: &[OutputSpec {
+        name: "poses",
+        kind: OutputKind::Table,
+        doc: "tracking.poses with the smoothed poses (flags, energies and area errors of each frame's own fit)",
+    }],
+};
+
+/// Each row's jaw index (0 upper, 1 lower) and its tracker frame: what the smoother reads.
+fn frames_of(rows: &[PoseRow], jaw: Jaw) -> Result<(Vec<usize>, Vec<JawFrame>)> {
+    let mut at = Vec::new();
+    let mut frames = Vec::new();
+    for (i, r) in rows.iter().enumerate().filter(|(_, r)| r.jaw == jaw) {
+        at.push(i);
+        frames.push(JawFrame {
+            pose: r.pose,
+            energy: r.energy,
+            area_error_pct: r.area_error_pct,
+            iterations: 0,
+            evaluations: 0,
+            flag: Flag::parse(&r.flag)?,
+            cameras: Vec::new(),
+            mask_px: u64::try_from(r.mask_px).unwrap_or(0),
+        });
+    }
+    Ok((at, frames))
+}
+
+impl Stage for SmoothingStage {
+    fn spec(&self) -> &'static StageSpec {
+        &SPEC
+    }
+
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        let prm = cx.params::<SmoothingParams>()?;
+        let rows = tracking::read(&cx.read_table("poses")?)?;
+        let meshes = cx.read_table("meshes")?;
+        let jaws = JawModel::pair(
+            jawkit_tables::meshes::read(&meshes, "upper")?,
+            jawkit_tables::meshes::read(&meshes, "lower")?,
+        );
+        let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower])?;
+        cx.note(&format!(
+            "{} rows smoothed over ±{} (upper) and ±{} (lower) frames",
+            rows.len(),
+            prm.upper,
+            prm.lower
+        ));
+        cx.write_table("poses", &tracking::write(&rows)?)
+    }
+}
+
+/// The rows with each jaw's tracked poses smoothed over `windows[jaw]` frames on each side
+/// (0: as tracked) and its untracked frames interpolated between the smoothed ones.
+fn smooth_rows(
+    mut rows: Vec<PoseRow>,
+    jaws: &[JawModel; 2],
+    windows: [u32; 2],
+) -> Result<Vec<PoseRow>> {
+    for ((jaw, model), window) in Jaw::BOTH.iter().zip(jaws).zip(windows) {
+        let (at, mut frames) = frames_of(&rows, *jaw)?;
+        let p = SmoothParams {
+            half_window: window as usize,
+            ..SmoothParams::default()
+        };
+        smooth_frames(&mut frames, model, &p);
+        fill_hidden(&mut frames, model);
+        for (i, f) in at.into_iter().zip(frames) {
+            rows[i].pose = f.pose;
+        }
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DQuat, DVec3};
+    use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
+
+    fn model(name: &str) -> JawModel {
+        let positions = vec![
+            DVec3::new(-20.0, 0.0, 0.0),
+            DVec3::new(20.0, 0.0, 0.0),
+            DVec3::new(0.0, -30.0, 5.0),
+        ];
+        JawModel::new(
+            name,
+            Mesh {
+                positions,
+                triangles: vec![[0, 1, 2]],
+                ..Mesh::default()
+            },
+        )
+    }
+
+    /// The true pose of frame k: a rotation about the model's centroid by an angle quadratic
+    /// in time, and a quadratic drift of the centroid (what the smoother follows exactly).
+    fn truth(k: i64) -> Pose {
+        let c = model("upper").centroid;
+        let t = k as f64 / 10.0;
+        let r = DQuat::from_rotation_x(0.02 * t + 0.01 * t * t);
+        Pose::new(r, c - r * c + DVec3::new(t, 0.5 * t * t, 0.0))
+    }
+
+    /// Deterministic ±0.3 mm / ±0.3° "noise" alternating in sign.
+    fn noisy(k: i64) -> Pose {
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let p = truth(k);
+        Pose::new(
+            p.rotation * DQuat::from_rotation_y(s * 0.3f64.to_radians()),
+            p.translation + DVec3::new(0.0, 0.0, s * 0.3),
+        )
+    }
+
+    fn rows(pose: impl Fn(i64) -> Pose, lost: i64) -> Vec<PoseRow> {
+        let row = |k: i64, jaw: Jaw| PoseRow {
+            frame: k,
+            jaw,
+            pose: pose(k),
+            energy: 1.0,
+            area_error_pct: 1.0,
+            iterations: 3,
+            flag: if k == lost { "lost" } else { "ok" }.into(),
+            cameras: vec!["cam0".into()],
+            mask_px: 1000,
+        };
+        (0..30)
+            .flat_map(|k| [row(k, Jaw::Upper), row(k, Jaw::Lower)])
+            .collect()
+    }
+
+    fn worst(rows: &[PoseRow], m: &JawModel) -> f64 {
+        rows.iter()
+            .filter(|r| r.frame >= 5 && r.frame < 25)
+            .map(|r| max_vertex_distance(&m.mesh, &r.pose, &truth(r.frame)))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn smoothing_removes_frame_to_frame_noise_and_keeps_a_quadratic_motion() {
+        let jaws = [model("upper"), model("lower")];
+        let exact = smooth_rows(rows(truth, -1), &jaws, [15, 4]).unwrap();
+        assert!(
+            worst(&exact, &jaws[0]) < 1e-6,
+            "a quadratic passes unchanged"
+        );
+        let raw = rows(noisy, -1);
+        let before = worst(&raw, &jaws[0]);
+        let after = smooth_rows(raw.clone(), &jaws, [15, 4]).unwrap();
+        assert!(
+            worst(&after, &jaws[0]) < 0.2 * before,
+            "{} vs {before}",
+            worst(&after, &jaws[0])
+        );
+        assert!(worst(&after, &jaws[1]) < 0.5 * before);
+        // Flags, energies and area errors are the fits' own.
+        for (a, b) in after.iter().zip(&raw) {
+            assert_eq!(
+                (a.frame, a.jaw, &a.flag, a.energy),
+                (b.frame, b.jaw, &b.flag, b.energy)
+            );
+        }
+        // Window 0: the poses as tracked.
+        assert_eq!(smooth_rows(raw.clone(), &jaws, [0, 0]).unwrap(), raw);
+    }
+
+    #[test]
+    fn a_lost_frame_takes_the_pose_between_its_smoothed_neighbours() {
+        let jaws = [model("upper"), model("lower")];
+        let far = |k: i64| {
+            if k == 12 {
+                Pose::new(DQuat::IDENTITY, DVec3::new(50.0, 0.0, 0.0))
+            } else {
+                truth(k)
+            }
+        };
+        let out = smooth_rows(rows(far, 12), &jaws, [0, 0]).unwrap();
+        let r = out.iter().find(|r| r.frame == 12).unwrap();
+        assert_eq!(r.flag, "lost");
+        // Linear between frames 11 and 13 of a quadratic: within the curvature's 0.005 mm.
+        assert!(max_vertex_distance(&jaws[0].mesh, &r.pose, &truth(12)) < 0.05);
+    }
+}
