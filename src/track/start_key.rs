@@ -3,8 +3,8 @@
 //!
 //! A frame starts from a [`Start`] made from the frames before it. Its poses are rounded to a
 //! grid ([`quantise_pose`]: rotation vector to [`ROTATION_STEP_RAD`], translation to
-//! [`TRANSLATION_STEP_MM`]) and its reference area error and mask size to quarter-octave
-//! buckets ([`quantise_reference`]); the tracker then starts from exactly the rounded start
+//! [`TRANSLATION_STEP_MM`]) and its reference area error to quarter-octave buckets
+//! ([`quantise_reference`]); the tracker then starts from exactly the rounded start
 //! ([`StartKey::start`]), so a frame's result is a function of its key, and a re-tracked frame
 //! whose result rounds to the same integers leaves the next frame's key unchanged (the cascade
 //! of an incremental re-tracking stops there).
@@ -80,8 +80,6 @@ pub struct StartKey {
     pub before: Option<[i64; 6]>,
     /// [`Start::reference_area_error_pct`], as its bucket.
     pub reference: Option<i64>,
-    /// [`Start::reference_mask_px`], as its bucket.
-    pub mask_px: Option<i64>,
 }
 
 impl StartKey {
@@ -91,7 +89,6 @@ impl StartKey {
             previous: quantise_pose(&s.previous),
             before: s.before.as_ref().map(quantise_pose),
             reference: s.reference_area_error_pct.map(quantise_reference),
-            mask_px: s.reference_mask_px.map(quantise_reference),
         }
     }
 
@@ -101,7 +98,6 @@ impl StartKey {
             previous: dequantise_pose(&self.previous),
             before: self.before.as_ref().map(dequantise_pose),
             reference_area_error_pct: self.reference.map(dequantise_reference),
-            reference_mask_px: self.mask_px.map(dequantise_reference),
         }
     }
 
@@ -114,13 +110,11 @@ impl StartKey {
             .chain(self.before.iter().flatten())
             .copied()
             .chain(self.reference.iter().copied())
-            .chain(self.mask_px.iter().copied())
             .collect();
         format!(
-            "{ints:?} {} {} {}",
+            "{ints:?} {} {}",
             self.before.is_some(),
-            self.reference.is_some(),
-            self.mask_px.is_some()
+            self.reference.is_some()
         )
     }
 }
@@ -175,7 +169,6 @@ mod tests {
             previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
             before: Some(Pose::IDENTITY),
             reference_area_error_pct: Some(0.8),
-            reference_mask_px: Some(5321.0),
         };
         let q = StartKey::of(&s);
         assert_eq!(StartKey::of(&q.start()), q);
@@ -188,25 +181,23 @@ mod tests {
             previous: [1, 2, 3, 4, 5, 6],
             before: Some([0; 6]),
             reference: Some(-3),
-            mask_px: Some(49),
         };
         assert_eq!(
             full.key_text(),
-            "[1, 2, 3, 4, 5, 6, 0, 0, 0, 0, 0, 0, -3, 49] true true true"
+            "[1, 2, 3, 4, 5, 6, 0, 0, 0, 0, 0, 0, -3] true true"
         );
         let bare = StartKey {
             before: None,
             reference: None,
-            mask_px: None,
             ..full
         };
-        assert_eq!(bare.key_text(), "[1, 2, 3, 4, 5, 6] false false false");
+        assert_eq!(bare.key_text(), "[1, 2, 3, 4, 5, 6] false false");
         // Six more integers from `before` or one from the reference read differently.
         let only_reference = StartKey {
             before: None,
             ..full
         };
         assert_ne!(only_reference.key_text(), full.key_text());
-        assert!(only_reference.key_text().ends_with("false true true"));
+        assert!(only_reference.key_text().ends_with("false true"));
     }
 }

@@ -218,7 +218,6 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous,
         before: Some(before),
         reference_area_error_pct: Some(0.3),
-        reference_mask_px: None,
     };
     let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
@@ -230,7 +229,6 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous: truth(),
         before: Some(truth()),
         reference_area_error_pct: Some(0.3),
-        reference_mask_px: None,
     };
     let f = tracker(Mode::Fast)
         .track_frame(&jaw, &refs, &[], None, &start)
@@ -584,28 +582,4 @@ fn a_frame_is_occluded_when_lips_hide_most_of_a_jaws_clean_silhouette() {
     );
     assert_eq!(f.visible_fraction[0], 1.0);
     assert!(f.occluded);
-}
-
-#[test]
-fn a_sliver_of_the_typical_mask_counts_as_hidden() {
-    let jaw = JawModel::new("lower", arch());
-    let masks = masks_at(&truth());
-    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
-    let px: u64 = masks.iter().map(Mask::count).sum();
-    let t = tracker(Mode::Fast);
-    let start = |typical: f64| Start {
-        reference_mask_px: Some(typical),
-        ..Start::initial(truth())
-    };
-    // The masks hold a quarter of a typical frame's pixels: still tracked.
-    let f = t
-        .track_frame(&jaw, &refs, &[], None, &start(4.0 * px as f64))
-        .unwrap();
-    assert_eq!(f.flag, Flag::Ok);
-    assert_eq!(f.mask_px, px);
-    // A tenth: hidden, the previous pose held.
-    let f = t
-        .track_frame(&jaw, &refs, &[], None, &start(10.0 * px as f64))
-        .unwrap();
-    assert_eq!((f.flag, f.pose), (Flag::Hidden, truth()));
 }

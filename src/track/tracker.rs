@@ -94,9 +94,6 @@ pub struct Start {
     pub before: Option<Pose>,
     /// A typical area error of the recent frames (%), for the jump check.
     pub reference_area_error_pct: Option<f64>,
-    /// A typical mask size of the jaw (pixels over all cameras, the median of the tracked
-    /// frames so far), for the hidden check.
-    pub reference_mask_px: Option<f64>,
 }
 
 impl Start {
@@ -106,7 +103,6 @@ impl Start {
             previous: pose,
             before: None,
             reference_area_error_pct: None,
-            reference_mask_px: None,
         }
     }
 
@@ -136,11 +132,6 @@ pub struct LostParams {
     /// A frame whose masks of the jaw have fewer pixels than this, all cameras together, is
     /// [`Flag::Hidden`] (0: never).
     pub min_mask_px: u64,
-    /// ... and so is one whose masks hold less than this fraction of the jaw's typical mask
-    /// ([`Start::reference_mask_px`]): lips closing over the teeth leave a sliver of a few
-    /// hundred pixels, to which a fit slides off along the directions the sliver does not see
-    /// (0: never).
-    pub min_mask_fraction: f64,
     /// The ring is repeated at these multiples of its size (fast motion needs wide rings).
     pub ring_scales: Vec<f64>,
 }
@@ -154,7 +145,6 @@ impl Default for LostParams {
             ring_rot_deg: 4.0,
             ring_trans_mm: 2.5,
             min_mask_px: 50,
-            min_mask_fraction: 0.2,
             ring_scales: vec![1.0],
         }
     }
@@ -229,7 +219,7 @@ impl Tracker {
             });
         }
         let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
-        if self.is_hidden(mask_px, start) {
+        if mask_px < self.params.lost.min_mask_px {
             let e = eval.energy(&start.previous)?;
             return Ok(JawFrame {
                 pose: start.previous,
@@ -292,16 +282,6 @@ impl Tracker {
             cameras,
             mask_px,
         })
-    }
-
-    /// Whether a jaw with `mask_px` mask pixels counts as hidden: fewer than the absolute
-    /// minimum, or than the minimum fraction of its typical mask.
-    fn is_hidden(&self, mask_px: u64, start: &Start) -> bool {
-        let l = &self.params.lost;
-        let relative = start
-            .reference_mask_px
-            .is_some_and(|r| (mask_px as f64) < l.min_mask_fraction * r);
-        mask_px < l.min_mask_px || relative
     }
 
     /// The lost-tracking checks: area error above the absolute limit or far above the recent
@@ -418,7 +398,6 @@ impl Tracker {
                         previous: r.pose,
                         before: None,
                         reference_area_error_pct: starts[j].reference_area_error_pct,
-                        reference_mask_px: starts[j].reference_mask_px,
                     },
                 };
                 let f = self
@@ -495,8 +474,7 @@ fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they
-/// are consecutive frames), the median area error of the last ten tracked frames and the
-/// median mask size of all the tracked frames.
+/// are consecutive frames) and the median area error of the last ten tracked frames.
 pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     let tracked: Vec<(usize, &JawFrame)> = done
         .iter()
@@ -519,12 +497,9 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
         .map(|(_, f)| f.area_error_pct)
         .collect();
     recent.sort_by(f64::total_cmp);
-    let mut px: Vec<u64> = tracked.iter().map(|(_, f)| f.mask_px).collect();
-    px.sort_unstable();
     Start {
         previous: last.pose,
         before,
         reference_area_error_pct: recent.get(recent.len() / 2).copied(),
-        reference_mask_px: px.get(px.len() / 2).map(|&p| p as f64),
     }
 }
