@@ -49,10 +49,22 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
 
     // The report: the poses for users, the figures, and summary.json's `tracking`.
     let rep = dir.path().join("reports/tiny");
+    // The report's poses are the smoothed ones the model reads: the tracked rows, frame by
+    // frame and jaw by jaw, with the poses smoothed and everything else as tracked.
+    let smoothed = show_table(&wf, &["smoothing", "--output", "poses", "--rows", "1"]).0;
     assert_eq!(
         std::fs::read(rep.join("poses.parquet")).unwrap(),
-        std::fs::read(&poses).unwrap()
+        std::fs::read(&smoothed).unwrap()
     );
+    let smooth_rows = read_poses(&smoothed);
+    assert_eq!(smooth_rows.len(), rows.len());
+    for (a, b) in smooth_rows.iter().zip(&rows) {
+        assert_eq!(
+            (a.frame, a.jaw, &a.flag, a.mask_px),
+            (b.frame, b.jaw, &b.flag, b.mask_px)
+        );
+    }
+    assert!(smooth_rows.iter().zip(&rows).any(|(a, b)| a.pose != b.pose));
     for f in ["tracking_area.png", "tracking_error.svg"] {
         assert!(rep.join(f).exists(), "{f}");
     }

@@ -159,18 +159,19 @@ fn flip_boundary(p: &Path, n: usize) {
 }
 
 /// The issue's target, measured: 240 frames tracked, 5 scattered frames re-segmented (a few
-/// boundary pixels of one camera's mask), rerun. Prints the numbers. About 8 minutes on 2
+/// boundary pixels of one camera's mask), rerun. Prints the numbers. About 6 minutes on 2
 /// cores, so it runs on demand (`cargo test --release --test tracking_rerun -- --ignored
-/// --nocapture`). Measured with a start grid of 1e-4 rad and 1e-3 mm: 106 frames re-tracked
-/// (cascades 41-133, 174-180, 219-224), every other frame's rows byte-identical but for hidden
-/// runs interpolated from a re-tracked neighbour (stages/tracking.rs, "Hidden frames"); with
-/// today's grid (1e-3 rad, 0.05 mm), 30 (frames 41-55, 57, 86, 129, 174-180, 219-223). The cascade is
-/// the tracker's: a start moved by one quantisation step moves the result by 0.01-1 mm for
-/// dozens of frames (the fast optimiser uses all its iterations in nearly every frame, and
-/// lost frames restart from rings), far more than a start grid finer than the accuracy
-/// target could absorb.
+/// --nocapture`). Measured with the start grid of 1e-3 rad and 0.05 mm: 30 frames re-tracked
+/// with the fast optimiser of before (12 iterations every frame, both jaws twice), 213 with
+/// today's (the robust scale annealed over 3 iterations, then stopping at the first step that
+/// does not lower the cost; one turn per jaw), which is 2.5× faster and as accurate, and whose
+/// result moves further when its start moves by one grid step: the cascade from frame 41 no
+/// longer stops. Every other frame's rows stay byte-identical but for untracked runs
+/// interpolated from a re-tracked neighbour (stages/tracking.rs, "Hidden frames"). The cascade
+/// is the chained start's: a frame starts where the previous one ended, and no start grid
+/// coarser than the tracker's sensitivity and finer than the accuracy target exists for it.
 #[test]
-#[ignore = "issue 10's incremental target is not met yet: 30 of 240 frames re-track (the tracker's sensitivity to its start); run with --ignored"]
+#[ignore = "issue 10's incremental target is not met: 213 of 240 frames re-track (the tracker's sensitivity to its start); run with --ignored"]
 fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     let dir = tempfile::tempdir().unwrap();
     let cap = dir.path().join("cap");
@@ -226,15 +227,16 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     assert!((5..=20).contains(&ran), "re-tracked {ran}: {note}");
 }
 
-/// The hidden frames whose interpolated pose may change without re-tracking: those with a
-/// re-tracked frame among the tracked frames around them (the stage interpolates a hidden run
-/// between the nearest tracked frames before and after it, over the whole table).
+/// The untracked frames (hidden, lost, skipped) whose interpolated pose may change without
+/// re-tracking: those with a re-tracked frame among the tracked frames around them (the stage
+/// interpolates an untracked run between the nearest tracked frames before and after it, over
+/// the whole table).
 fn reinterpolated(rows: &[jawkit_tables::tracking::PoseRow], retracked: &[i64]) -> Vec<i64> {
     let mut out = Vec::new();
     for jaw in ["upper", "lower"] {
         let of_jaw: Vec<_> = rows.iter().filter(|r| r.jaw.as_str() == jaw).collect();
         for (i, r) in of_jaw.iter().enumerate() {
-            if r.flag != "hidden" {
+            if r.flag == "ok" || r.flag == "reinitialised" {
                 continue;
             }
             let before = of_jaw[..i]
