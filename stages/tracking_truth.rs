@@ -7,7 +7,7 @@
 //! rotation and translation errors, the relative pose error (largest mandible-vertex
 //! distance), the floor (the area error at the true poses, with the calibrated cameras: what a
 //! perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
-//! than half of a jaw's clean silhouette at the true poses); and their median, p95 and mean
+//! than three quarters of a jaw's clean silhouette at the true poses); and their median, p95 and mean
 //! over all frames, the occluded ones and the clear ones. Work: `jawkit_track::measure`. It is
 //! its own stage so that the tracking stage never reads the truth.
 

@@ -7,7 +7,8 @@
 //! `floor_area_error_pct_{upper,lower}` (the area error at the true pose: what a perfect
 //! tracker would report), `visible_fraction_{upper,lower}` (the fraction of the jaw's clean
 //! silhouette at the true poses that is mask) and `occluded` (lips or tongue hide more than
-//! half of a jaw's clean silhouette, where it is the front-most jaw at the true poses).
+//! three quarters of a jaw's clean silhouette, where it is the front-most jaw at the true
+//! poses).
 //!
 //! `tracking_truth.summary`: one row per measure and subset (`all`, `occluded`, `clear`):
 //! `measure`, `subset`, `frames`, `mean`, `median`, `p95`.

@@ -20,9 +20,10 @@ use crate::{JawModel, Tracker};
 
 /// A frame is occluded when, at the true poses, less than this fraction of a jaw's clean
 /// silhouette pixels (all cameras together) is mask. The upper lip always covers some of the
-/// upper teeth, so the fraction is well below 1 on every frame; 0.5 separates the lip and
-/// tongue episodes of the synthetic actors from their ordinary frames.
-pub const OCCLUDED_VISIBLE_FRACTION: f64 = 0.5;
+/// upper teeth, so the fraction is well below 1 on every frame: on actor-a's 833 frames at
+/// 1280×720 the upper jaw shows 0.3–0.8 of its clean silhouette and the lower 0.5–0.8 in
+/// ordinary frames, and under 0.25 in the lip and tongue episodes (upper 302 frames, lower 123).
+pub const OCCLUDED_VISIBLE_FRACTION: f64 = 0.25;
 
 /// The `q`-quantile (0..=1) of the finite values, the nearest rank (`round((n−1)·q)` of the
 /// sorted values); NaN when none is finite.
