@@ -161,9 +161,22 @@ pub struct SimulateArgs {
     /// Simulate sub-frame camera offsets (exposure integration of the flash).
     #[arg(long)]
     pub subframe: bool,
+    /// How the videos are written: `frames` (video/<cam>/NNNNNN.jpg) or `mp4` (video/<cam>.mp4,
+    /// encoded from those frames by ffmpeg).
+    #[arg(long, value_enum, default_value_t = VideoOut::Frames)]
+    pub video: VideoOut,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `jawkit simulate --video`: how a simulated camera's video is written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VideoOut {
+    /// A folder of numbered JPEG frames per camera.
+    Frames,
+    /// One MP4 file per camera (H.264, encoded by ffmpeg).
+    Mp4,
 }
 
 /// `jawkit calibrate`.
@@ -564,6 +577,10 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     })
     .with_context(|| format!("writing the capture folder {}", a.out.display()))?;
     bar.finish();
+    if a.video == VideoOut::Mp4 {
+        let cameras: Vec<String> = sim.cameras().iter().map(|c| c.name.clone()).collect();
+        jawkit_sim::mp4::encode_videos(&a.out, &cameras, jawkit_sim::FPS)?;
+    }
     if !a.quiet {
         eprintln!(
             "wrote {} in {:.1} s",

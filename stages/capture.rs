@@ -122,7 +122,8 @@ fn calibration_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
         .build()
 }
 
-/// `video_files`: camera, frame, path, hash of each video frame.
+/// `video_files`: camera, frame, path, hash of each video frame (for a video file, one row per
+/// frame with the file's path and hash).
 fn video_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
     let (mut cam, mut frame, mut path, mut hash) = (vec![], vec![], vec![], vec![]);
     for (c, frames) in &cap.video {

@@ -5,7 +5,11 @@
 //! location. Writes: `offsets` (camera, offset, subframe, flashes, matched, residual) and
 //! `intensity` (camera, frame, mean intensity: the series the offsets come from).
 //! Work: `jawkit_sync`. Frame means are engine items in chunks of fixed frame ranges keyed by the
-//! files' hashes, so adding frames or re-encoding a few rereads only those chunks.
+//! files' hashes, so adding frames or re-encoding a few rereads only those chunks. A camera
+//! whose video is one file (`video/<cam>.mp4`) has one `video_files` row per frame, each with
+//! the file's path and hash: its chunk is keyed by the file's hash and the frame range, and
+//! decoded from that file by `ffmpeg` ([`jawkit_capture::video_file`]) into memory only, so the
+//! frames are never stored twice and a rerun decodes nothing.
 
 use std::collections::BTreeMap;
 
@@ -127,15 +131,22 @@ impl Stage for SynchronisationStage {
         );
         let chunks = chunks(&cameras, &cam, prm.chunk, &root)?;
         let items = chunk_items(&chunks, &frame, &hash);
+        let streams = Streams::default();
         let results = cx.items(&items, |i, _| {
             let (_, rows) = &chunks[i];
-            let mut means = Vec::with_capacity(rows.len());
-            for &i in rows {
-                means.push(
-                    jawkit_sync::mean_intensity(&root.join(&path[i]), transfer)
-                        .with_context(|| path[i].clone())?,
-                );
-            }
+            let frames: Vec<i64> = rows.iter().map(|&i| frame[i]).collect();
+            let means = match &path[rows[0]] {
+                p if jawkit_capture::is_video_file(p) => {
+                    decoded_means(&root, p, &frames, transfer, &streams)?
+                }
+                _ => rows
+                    .iter()
+                    .map(|&i| {
+                        jawkit_sync::mean_intensity(&root.join(&path[i]), transfer)
+                            .with_context(|| path[i].clone())
+                    })
+                    .collect::<Result<_>>()?,
+            };
             TableBuilder::new()
                 .i64("frame", rows.iter().map(|&i| frame[i]).collect())
                 .f64("mean", means)
@@ -171,6 +182,44 @@ impl Stage for SynchronisationStage {
         let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
         cx.write_table("vs_truth", &vs_truth(&cameras, &r, &truth.sync_yaml)?)
     }
+}
+
+/// The video files probed in this run, each once (a rerun whose chunks are all cached probes
+/// none).
+type Streams = std::sync::Mutex<BTreeMap<String, jawkit_capture::VideoStream>>;
+
+/// The mean intensities of `frames` (consecutive) of a video file, decoded in one pass from
+/// the first: the frames are decoded into memory, measured and dropped, never stored.
+fn decoded_means(
+    root: &std::path::Path,
+    rel: &str,
+    frames: &[i64],
+    transfer: jawkit_sync::intensity::Transfer,
+    streams: &Streams,
+) -> Result<Vec<f64>> {
+    use jawkit_capture::video_file;
+    let path = root.join(rel);
+    let cached = streams.lock().unwrap().get(rel).copied();
+    let stream = match cached {
+        Some(s) => s,
+        None => {
+            let s = video_file::probe(&path)?;
+            streams.lock().unwrap().insert(rel.to_string(), s);
+            s
+        }
+    };
+    let mut means = Vec::with_capacity(frames.len());
+    video_file::decode_frames(
+        &path,
+        &stream,
+        frames[0] as u32,
+        frames.len() as u32,
+        |_, img| {
+            means.push(jawkit_sync::mean_intensity_of_dynamic(&img, transfer));
+            Ok(())
+        },
+    )?;
+    Ok(means)
 }
 
 /// Chunks of `chunk` consecutive video frames of one camera (row indices of `video_files`).

@@ -34,7 +34,7 @@ pub enum CaptureError {
 pub struct FrameFile {
     /// Frame number in the camera's own numbering (from the 6-digit file name).
     pub frame: u32,
-    /// Path relative to the capture folder.
+    /// Path relative to the capture folder (for a frame of a video file, the file's path).
     pub path: String,
 }
 
@@ -107,7 +107,7 @@ pub enum FileCategory {
     Mesh,
     /// `calibration/<cam>/<shot>` and `calibration/cameras.yaml`.
     Calibration,
-    /// `video/<cam>/<NNNNNN>`.
+    /// `video/<cam>/<NNNNNN>`, or `video/<cam>.mp4|mov|mkv`.
     Video,
     /// `masks/<cam>/<jaw>/<NNNNNN>.png`.
     Mask,
@@ -124,7 +124,9 @@ pub struct Capture {
     pub root: PathBuf,
     /// `capture.yaml`.
     pub config: CaptureYaml,
-    /// Camera → video frames, sorted by frame number, numbered 0, 1, ... without gaps.
+    /// Camera → video frames, sorted by frame number, numbered 0, 1, ... without gaps. For a
+    /// video file (`video/<cam>.mp4`) every frame's path is the file's
+    /// ([`crate::video_file::is_video_file`]).
     pub video: BTreeMap<String, Vec<FrameFile>>,
     /// Camera → jaw → mask files, sorted by frame number (frames may be missing).
     pub masks: BTreeMap<String, BTreeMap<Jaw, Vec<FrameFile>>>,
@@ -251,6 +253,7 @@ impl Capture {
             }
         }
         out.sort();
+        out.dedup(); // a video file is every frame of its camera: listed once
         out
     }
 
@@ -613,7 +616,7 @@ pub(crate) fn scan(root: &Path) -> Result<(Option<Capture>, Vec<Issue>), Capture
             .map(|e| e.name)
             .collect(),
     });
-    let video = scan_video(root, &cameras, &mut issues);
+    let video = scan_video(root, &cameras, config.as_ref(), &mut issues);
     let masks = scan_masks(root, &cameras, &video, &mut issues);
     let (calibration, calibration_cameras) = scan_calibration(root, &cameras, &mut issues);
     let meshes = scan_meshes(root, &mut issues);
@@ -665,67 +668,120 @@ impl Cameras {
     }
 }
 
-/// `video/`: one folder per listed camera with frames numbered from 000000 without gaps.
+/// `video/`: per listed camera a folder of frames numbered from 000000 without gaps, or one
+/// video file `video/<cam>.mp4|mov|mkv` ([`crate::video_file`]).
 fn scan_video(
     root: &Path,
     cameras: &Cameras,
+    config: Option<&CaptureYaml>,
     issues: &mut Vec<Issue>,
 ) -> BTreeMap<String, Vec<FrameFile>> {
-    let cams_text = cameras.text();
-    let mut video = BTreeMap::new();
-    match list(root, "video", issues) {
+    let entries = list(root, "video", issues);
+    match &entries {
         None => issues.push(Issue::error(
             "video",
-            "missing: expected video/<cam>/<NNNNNN>.png|jpg for every camera",
+            "missing: expected video/<cam>/<NNNNNN>.png|jpg or video/<cam>.mp4|mov|mkv for every camera",
         )),
-        Some(entries) => {
-            for e in &entries {
-                let rel = format!("video/{}", e.name);
-                if !e.is_dir {
-                    issues.push(Issue::error(
-                        &rel,
-                        "unexpected file: video/ holds one folder per camera",
-                    ));
-                } else if !cameras.listed(&e.name) {
-                    issues.push(Issue::error(
-                        &rel,
-                        format!("camera folder not listed in capture.yaml cameras {cams_text}: add `{}` there or remove the folder", e.name),
-                    ));
-                }
-            }
-        }
+        Some(entries) => video_entries(entries, cameras, issues),
     }
+    let entries = entries.unwrap_or_default();
+    let mut video = BTreeMap::new();
     for cam in &cameras.0 {
-        let rel = format!("video/{cam}");
-        let Some(frames) = numbered_files(root, &rel, VIDEO_EXTS, issues) else {
-            issues.push(Issue::error(
-                &rel,
-                format!("missing: capture.yaml lists camera `{cam}` but it has no video folder"),
-            ));
-            continue;
-        };
-        if frames.is_empty() {
-            issues.push(Issue::error(
-                &rel,
-                "no video frames: expected 000000.png (or .jpg), 000001.png, ...",
-            ));
-        } else {
-            let have: BTreeSet<u32> = frames.iter().map(|f| f.frame).collect();
-            let last = frames.last().map_or(0, |f| f.frame);
-            let gaps: Vec<u32> = (0..=last).filter(|i| !have.contains(i)).collect();
-            if !gaps.is_empty() {
+        let files: Vec<String> = entries
+            .iter()
+            .filter(|e| !e.is_dir && video_file_of(&e.name) == Some(cam.as_str()))
+            .map(|e| format!("video/{}", e.name))
+            .collect();
+        let has_folder = entries.iter().any(|e| e.is_dir && &e.name == cam);
+        let frames = match (has_folder, files.as_slice()) {
+            (true, []) => frame_folder(root, cam, issues),
+            (false, [file]) => crate::video_file::scan_camera_file(root, file, config, issues),
+            (false, []) => {
                 issues.push(Issue::error(
-                    &rel,
+                    format!("video/{cam}"),
+                    format!("missing: capture.yaml lists camera `{cam}` but there is neither a frame folder video/{cam}/ nor a video file video/{cam}.mp4 (.mov, .mkv)"),
+                ));
+                None
+            }
+            _ => {
+                let mut all = files.clone();
+                if has_folder {
+                    all.insert(0, format!("video/{cam}/"));
+                }
+                issues.push(Issue::error(
+                    format!("video/{cam}"),
                     format!(
-                        "frame numbering has gaps: {} missing (frames run from 000000 to {last:06} without gaps)",
-                        format_frames(&gaps, 8)
+                        "camera `{cam}` has {} videos ({}): keep one",
+                        all.len(),
+                        all.join(", ")
                     ),
                 ));
+                None
             }
+        };
+        if let Some(frames) = frames {
+            video.insert(cam.clone(), frames);
         }
-        video.insert(cam.clone(), frames);
     }
     video
+}
+
+/// The camera a `video/` file name is the video file of (`cam0.mp4` → `cam0`), if any.
+fn video_file_of(name: &str) -> Option<&str> {
+    let (stem, ext) = split_ext(name)?;
+    crate::video_file::EXTS
+        .contains(&ext.as_str())
+        .then_some(stem)
+}
+
+/// Errors for the entries of `video/` that are no listed camera's folder or video file.
+fn video_entries(entries: &[Entry], cameras: &Cameras, issues: &mut Vec<Issue>) {
+    let cams_text = cameras.text();
+    for e in entries {
+        let rel = format!("video/{}", e.name);
+        let cam = if e.is_dir {
+            Some(e.name.as_str())
+        } else {
+            video_file_of(&e.name)
+        };
+        match cam {
+            None => issues.push(Issue::error(
+                &rel,
+                "unexpected file: video/ holds one folder of frames or one video file (.mp4, .mov, .mkv) per camera",
+            )),
+            Some(c) if !cameras.listed(c) => issues.push(Issue::error(
+                &rel,
+                format!("camera `{c}` is not listed in capture.yaml cameras {cams_text}: add `{c}` there or remove {rel}"),
+            )),
+            Some(_) => {}
+        }
+    }
+}
+
+/// `video/<cam>/`: frames numbered from 000000 without gaps.
+fn frame_folder(root: &Path, cam: &str, issues: &mut Vec<Issue>) -> Option<Vec<FrameFile>> {
+    let rel = format!("video/{cam}");
+    let frames = numbered_files(root, &rel, VIDEO_EXTS, issues)?;
+    if frames.is_empty() {
+        issues.push(Issue::error(
+            &rel,
+            "no video frames: expected 000000.png (or .jpg), 000001.png, ...",
+        ));
+    } else {
+        let have: BTreeSet<u32> = frames.iter().map(|f| f.frame).collect();
+        let last = frames.last().map_or(0, |f| f.frame);
+        let gaps: Vec<u32> = (0..=last).filter(|i| !have.contains(i)).collect();
+        if !gaps.is_empty() {
+            issues.push(Issue::error(
+                &rel,
+                format!(
+                    "frame numbering has gaps: {} missing (frames run from 000000 to {last:06} without gaps)",
+                    format_frames(&gaps, 8)
+                ),
+            ));
+        }
+    }
+    Some(frames)
 }
 
 /// `masks/`: per listed camera the folders upper/ and lower/, a mask per video frame at most.
@@ -755,8 +811,12 @@ fn scan_masks(
         }
     }
     for cam in &cameras.0 {
-        let n_video = video.get(cam).map_or(0, |v| v.len()) as u32;
-        let jaws = camera_masks(root, cam, n_video, issues);
+        let frames = video.get(cam).map_or(&[][..], |v| v.as_slice());
+        let video_name = match frames.first() {
+            Some(f) if crate::video_file::is_video_file(&f.path) => f.path.clone(),
+            _ => format!("video/{cam}"),
+        };
+        let jaws = camera_masks(root, cam, (frames.len() as u32, &video_name), issues);
         if !jaws.is_empty() {
             masks.insert(cam.clone(), jaws);
         }
@@ -764,13 +824,15 @@ fn scan_masks(
     masks
 }
 
-/// `masks/<cam>/upper|lower`: the mask files of one camera's jaws that have a folder.
+/// `masks/<cam>/upper|lower`: the mask files of one camera's jaws that have a folder; `video`
+/// is the camera's frame count and the name of its video (folder or file).
 fn camera_masks(
     root: &Path,
     cam: &str,
-    n_video: u32,
+    video: (u32, &str),
     issues: &mut Vec<Issue>,
 ) -> BTreeMap<Jaw, Vec<FrameFile>> {
+    let (n_video, video_name) = video;
     let mut jaws = BTreeMap::new();
     let rel = format!("masks/{cam}");
     let Some(sub) = list(root, &rel, issues) else {
@@ -803,7 +865,7 @@ fn camera_masks(
             issues.push(Issue::error(
                 &f.path,
                 format!(
-                    "mask for frame {:06} but video/{cam} has no such frame ({n_video} frames): remove the mask or add the frame",
+                    "mask for frame {:06} but {video_name} has no such frame ({n_video} frames): remove the mask or add the frame",
                     f.frame
                 ),
             ));

@@ -17,6 +17,7 @@ pub mod poses;
 pub mod tables;
 pub mod types;
 mod validate;
+pub mod video_file;
 
 pub use folder::{
     Capture, CaptureError, FileCategory, FrameFile, MeshFiles, ShotFile, Truth, TruthFiles,
@@ -32,3 +33,4 @@ pub use poses::{
 };
 pub use types::*;
 pub use validate::validate;
+pub use video_file::{VideoStream, is_video_file};

@@ -152,7 +152,8 @@ struct HeaderJob<'a> {
 fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
     let mut jobs: Vec<HeaderJob> = Vec::new();
     for (cam, frames) in &c.video {
-        for f in frames {
+        // A video file's size was checked when it was probed (`video_file`).
+        for f in frames.iter().filter(|f| !crate::is_video_file(&f.path)) {
             jobs.push(HeaderJob {
                 path: &f.path,
                 folder: format!("video/{cam}"),

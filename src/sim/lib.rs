@@ -25,7 +25,8 @@
 //! [`simulation`] holds a configured [`Simulation`] (actor, cameras, timeline, tissue motion);
 //! `timeline` the offsets, flash and poses over time; `tissue` the lips' and tongue's motion;
 //! `streams` the random streams; [`shots`] the calibration shot stream; `clicks` the
-//! init.yaml clicks; `video` the JPEG frames; [`writer`] the capture folder. Image formation:
+//! init.yaml clicks; `video` the JPEG frames; [`writer`] the capture folder; [`mp4`] MP4 videos made from the
+//! frames. Image formation:
 //! [`cameras`], [`distortion`], [`scene`], [`bvh`], [`render`], [`masks`], [`boards`].
 //!
 //! # Timeline and synchronisation convention
@@ -47,6 +48,7 @@ mod clicks;
 pub mod distortion;
 pub mod image_ops;
 pub mod masks;
+pub mod mp4;
 pub mod render;
 pub mod scene;
 pub mod shots;

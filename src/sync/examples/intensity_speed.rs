@@ -1,7 +1,11 @@
 //! Measures the parallel mean-intensity loader: writes synthetic colour frames (a gradient with
-//! noise, PNG and JPEG) into a temporary folder, then times `mean_intensities` over them.
+//! noise, PNG and JPEG) into a temporary folder, then times `mean_intensities` over them; then
+//! encodes the JPEG frames into an MP4 as `jawkit simulate --video mp4` does (libx264, crf 18)
+//! and times the synchronisation stage's path through it: chunks of 64 frames decoded by
+//! ffmpeg (`jawkit_capture::video_file`, one decoder thread) and their means, one chunk after
+//! the other, in wall time and in CPU time of this process and its ffmpeg children together.
 //!
-//! `cargo run -p jawkit-sync --example intensity_speed -- [FRAMES] [WIDTH] [HEIGHT]`
+//! `cargo run --release -p jawkit-sync --example intensity_speed -- [FRAMES] [WIDTH] [HEIGHT]`
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -74,5 +78,52 @@ fn main() -> anyhow::Result<()> {
             m[0]
         );
     }
+    mp4_rate(dir.path(), frames, w, h)
+}
+
+/// Encodes the JPEG frames of `dir` into `dir/v.mp4` and times decoding it with the means.
+fn mp4_rate(dir: &std::path::Path, frames: usize, w: u32, h: u32) -> anyhow::Result<()> {
+    let mp4 = dir.join("v.mp4");
+    let o = jawkit_capture::video_file::tool("ffmpeg")
+        .args(["-y", "-framerate", "24", "-i"])
+        .arg(dir.join("%06d.jpg"))
+        .args([
+            "-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p", "-g", "24",
+        ])
+        .arg(&mp4)
+        .output()?;
+    anyhow::ensure!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = jawkit_capture::video_file::probe(&mp4)?;
+    let (t, cpu0) = (Instant::now(), cpu_seconds()?);
+    let mut first = None;
+    for start in (0..s.frames).step_by(64) {
+        let n = 64.min(s.frames - start);
+        jawkit_capture::video_file::decode_frames(&mp4, &s, start, n, |_, img| {
+            let m = jawkit_sync::mean_intensity_of_dynamic(&img, jawkit_sync::Transfer::default());
+            first.get_or_insert(m);
+            Ok(())
+        })?;
+    }
+    let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds()? - cpu0);
+    println!(
+        "mean intensity of {frames} mp4 frames {w}x{h} (chunks of 64, one ffmpeg thread): {:.1} frames/s wall, {:.2} CPU-ms/frame ({:.1} frames per CPU-s), first {:.2}",
+        frames as f64 / wall,
+        1000.0 * cpu / frames as f64,
+        frames as f64 / cpu,
+        first.unwrap_or(0.0)
+    );
     Ok(())
+}
+
+/// CPU seconds of this process and of its children that have ended (`/proc/self/stat`).
+fn cpu_seconds() -> anyhow::Result<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat")?;
+    let after = &stat[stat.rfind(')').unwrap_or(0) + 2..];
+    let f: Vec<f64> = after
+        .split_whitespace()
+        .skip(11)
+        .take(4)
+        .map(|v| v.parse().unwrap_or(0.0))
+        .collect();
+    Ok(f.iter().sum::<f64>() / 100.0) // utime stime cutime cstime, in ticks of 1/100 s
 }
