@@ -803,6 +803,14 @@ pub enum RigCommand {
         #[arg(long)]
         clamp: bool,
     },
+    /// The interactive viewer: three sliders, drag IK and keyframes on a local web page.
+    Serve {
+        #[command(flatten)]
+        rig: RigCommon,
+        /// The port on 127.0.0.1 (0: any free port); the address is printed as the first line.
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+    },
     /// Writes the rig (decoders, bounds, metadata) as JSON (docs/rig-export.md).
     Export {
         #[command(flatten)]
@@ -911,9 +919,21 @@ fn rig(a: RigArgs) -> Result<i32> {
             );
             Ok(0)
         }
+        RigCommand::Serve { rig, port } => serve(&rig, port),
         RigCommand::Export { rig, out } => {
             eprintln!("{}", cmd::export(&rig_model(&rig)?, &out)?);
             Ok(0)
         }
     }
+}
+
+/// `rig serve`: loads the rig, binds, prints the address as the first line of stdout, serves.
+fn serve(rig: &RigCommon, port: u16) -> Result<i32> {
+    use std::io::Write;
+    let s = jawkit_rig::serve::Serve::bind(rig_model(rig)?, port)?;
+    println!("{}", s.url());
+    std::io::stdout().flush()?;
+    eprintln!("serving the rig viewer; stop with Ctrl-C");
+    s.run()?;
+    Ok(0)
 }

@@ -26,35 +26,14 @@ struct Fixture {
     condyles: [DVec3; 2],
 }
 
-fn write_relative(path: &Path, poses: &[Pose]) {
-    let rows: Vec<(i64, Pose)> = poses
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (i as i64, *p))
-        .collect();
-    let t = jawkit_tables::relative::write(&rows).unwrap();
-    jawkit_table::write_parquet(path, &t).unwrap();
-}
-
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().to_path_buf();
-        let truth =
-            jawkit_actor::generate(&jawkit_actor::preset("actor-a").unwrap(), FRAMES, 1).unwrap();
+        let (truth, wf) = pose_only_actor(&p, FRAMES, "1, 2");
         let poses = truth.relative_poses();
-        write_relative(&p.join("poses.parquet"), &poses);
         let obj = truth.mandible.to_obj_string();
-        std::fs::write(p.join("mandible.obj"), &obj).unwrap();
-        let wf = p.join("workflow.yaml");
-        std::fs::write(
-            &wf,
-            "actors:\n  a:\n    poses: poses.parquet\n    mesh: mandible.obj\n\
-             params:\n  nlpca: {seeds: [1, 2], nu_candidates: [0.001]}\n\
-             \x20 evaluation: {synthesis_poses: 50}\n",
-        )
-        .unwrap();
         let o = jawkit()
             .args(["run", "--quiet", "--workflow"])
             .arg(&wf)

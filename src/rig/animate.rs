@@ -57,10 +57,18 @@ pub struct Frame {
 pub fn parse_keys(text: &str, what: &str) -> Result<Vec<Key>> {
     let f: KeysFile = serde_norway::from_str(text)
         .with_context(|| format!("{what}: expected `keys: [{{t: 0.0, d: [d1, d2, d3]}}, ...]`"))?;
-    if f.keys.is_empty() {
+    check_keys(&f.keys, what)?;
+    Ok(f.keys)
+}
+
+/// Fails unless `keys` can be interpolated: at least one, every value finite, times strictly
+/// increasing; the error names the key (from 1) and its value, and `what` where they came
+/// from.
+pub fn check_keys(keys: &[Key], what: &str) -> Result<()> {
+    if keys.is_empty() {
         bail!("{what}: `keys` is empty; give at least one key");
     }
-    for (i, k) in f.keys.iter().enumerate() {
+    for (i, k) in keys.iter().enumerate() {
         if !k.t.is_finite() || k.d.iter().any(|v| !v.is_finite()) {
             bail!(
                 "{what}: key {} (t = {}, d = {:?}) has a value that is not a finite number",
@@ -70,7 +78,7 @@ pub fn parse_keys(text: &str, what: &str) -> Result<Vec<Key>> {
             );
         }
         if i > 0 {
-            let p = f.keys[i - 1];
+            let p = keys[i - 1];
             if k.t == p.t {
                 bail!(
                     "{what}: key {} has the same time t = {} as key {i}; times must increase strictly",
@@ -88,7 +96,7 @@ pub fn parse_keys(text: &str, what: &str) -> Result<Vec<Key>> {
             }
         }
     }
-    Ok(f.keys)
+    Ok(())
 }
 
 /// The Catmull–Rom tangent of parameter `j` at key `i` (zero at the ends).

@@ -203,6 +203,65 @@ pub fn validate_text(v: &Value) -> String {
     s
 }
 
+/// An animation: its frames (each on the bounds) and their poses.
+pub struct Animation {
+    /// The frames at the requested rate.
+    pub frames: Vec<animate::Frame>,
+    /// T(d) of each frame.
+    pub poses: Vec<Pose>,
+}
+
+impl Animation {
+    /// Frames whose interpolated d left the bounds and were moved onto them.
+    pub fn moved(&self) -> usize {
+        self.frames.iter().filter(|f| f.projected).count()
+    }
+
+    /// The animation as a file: `parquet` (per-frame poses, [`crate::frames_table`]) or `glb`
+    /// (glTF 2.0 of `m`'s meshes); `what` names the output in the error.
+    pub fn bytes(&self, m: &RigModel, ext: &str, what: &str) -> Result<Vec<u8>> {
+        match ext.to_ascii_lowercase().as_str() {
+            "parquet" => jawkit_table::to_parquet_bytes(&crate::frames_table(
+                &self.frames,
+                &self.poses,
+            )?),
+            "glb" => {
+                let times: Vec<f64> = self.frames.iter().map(|f| f.t).collect();
+                crate::glb::write(&m.mandible, m.skull.as_ref(), &times, &self.poses)
+            }
+            _ => bail!(
+                "{what}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)"
+            ),
+        }
+    }
+}
+
+/// Keys (already parsed and ordered) checked against the bounds (moved onto them with `clamp`)
+/// and interpolated at `fps`; `what` names where the keys came from.
+pub fn animation(
+    m: &RigModel,
+    mut keys: Vec<animate::Key>,
+    what: &str,
+    fps: f64,
+    how: Interpolation,
+    clamp: bool,
+) -> Result<Animation> {
+    if !(fps > 0.0 && fps.is_finite()) {
+        bail!("--fps {fps}: give frames per second greater than 0");
+    }
+    for (i, k) in keys.iter_mut().enumerate() {
+        k.d = checked(
+            m,
+            k.d,
+            clamp,
+            &format!("{what}: key {} (t = {})", i + 1, k.t),
+        )?;
+    }
+    let frames = animate::frames(m, &keys, fps, how);
+    let poses = frames.iter().map(|f| m.pose(f.d)).collect();
+    Ok(Animation { frames, poses })
+}
+
 /// `rig animate`: writes `.parquet` (per-frame poses) or `.glb` to `out`; returns a summary.
 pub fn animate(
     m: &RigModel,
@@ -212,61 +271,43 @@ pub fn animate(
     how: Interpolation,
     clamp: bool,
 ) -> Result<String> {
-    if !(fps > 0.0 && fps.is_finite()) {
-        bail!("--fps {fps}: give frames per second greater than 0");
-    }
     let what = keys.display().to_string();
     let text = std::fs::read_to_string(keys).with_context(|| format!("reading {what}"))?;
-    let mut ks = animate::parse_keys(&text, &what)?;
-    for (i, k) in ks.iter_mut().enumerate() {
-        k.d = checked(
-            m,
-            k.d,
-            clamp,
-            &format!("{what}: key {} (t = {})", i + 1, k.t),
-        )?;
-    }
-    let frames = animate::frames(m, &ks, fps, how);
-    let poses: Vec<Pose> = frames.iter().map(|f| m.pose(f.d)).collect();
-    let ext = out
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let bytes = match ext.as_str() {
-        "parquet" => jawkit_table::to_parquet_bytes(&crate::frames_table(&frames, &poses)?)?,
-        "glb" => {
-            let times: Vec<f64> = frames.iter().map(|f| f.t).collect();
-            crate::glb::write(&m.mandible, m.skull.as_ref(), &times, &poses)?
-        }
-        _ => bail!(
-            "--out {}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)",
-            out.display()
-        ),
-    };
+    let ks = animate::parse_keys(&text, &what)?;
+    let a = animation(m, ks, &what, fps, how, clamp)?;
+    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let bytes = a.bytes(m, ext, &format!("--out {}", out.display()))?;
     jawkit_table::write_atomic(out, &bytes)?;
-    let moved = frames.iter().filter(|f| f.projected).count();
+    let frames = &a.frames;
     Ok(format!(
         "wrote {} frames ({:.3} s at {fps} fps) to {}{}",
         frames.len(),
         frames[frames.len() - 1].t - frames[0].t,
         out.display(),
-        if moved > 0 {
-            format!("; {moved} interpolated frames left the bounds and were moved onto them")
+        if a.moved() > 0 {
+            format!(
+                "; {} interpolated frames left the bounds and were moved onto them",
+                a.moved()
+            )
         } else {
             String::new()
         }
     ))
 }
 
-/// `rig export`: writes the rig's JSON document (`docs/rig-export.md`) to `out`; the check pose
-/// is the median captured d moved onto the bounds.
-pub fn export(m: &RigModel, out: &Path) -> Result<String> {
+/// The rig's export document (`docs/rig-export.md`); the check pose is the median captured d
+/// moved onto the bounds.
+pub fn export_document(m: &RigModel) -> Value {
     let mut ds = m.captured.clone();
     ds.sort_by(|a, b| a[0].total_cmp(&b[0]));
     let mid = ds.get(ds.len() / 2).copied().unwrap_or([0.0; 3]);
     let check = project(&m.region, mid).unwrap_or(mid);
-    let doc = crate::export::document(m, check);
+    crate::export::document(m, check)
+}
+
+/// `rig export`: writes [`export_document`] to `out`.
+pub fn export(m: &RigModel, out: &Path) -> Result<String> {
+    let doc = export_document(m);
     jawkit_table::write_atomic(out, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     Ok(format!(
         "wrote the {} rig of {} to {}",

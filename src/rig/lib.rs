@@ -15,6 +15,7 @@
 //! - [`animate`] and [`glb`]: keyframes interpolated to per-frame poses, written as Parquet or
 //!   as a glTF 2.0 binary with the mandible's animation;
 //! - [`export`]: the rig as JSON for other tools (`docs/rig-export.md`);
+//! - [`serve`]: the interactive three-slider viewer with drag IK and keyframes (`rig serve`);
 //! - [`cmd`]: the `jawkit rig` commands' answers.
 
 pub mod animate;
@@ -25,6 +26,7 @@ pub mod ik;
 pub mod model;
 pub mod project;
 pub mod region;
+pub mod serve;
 pub mod store;
 pub mod validate;
 

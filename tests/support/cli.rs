@@ -48,6 +48,43 @@ pub fn capture_workflow(dir: &Path, name: &str, store: &str, cap: &Path) -> Path
     p
 }
 
+/// Writes relative poses (frames 0, 1, ...) as a `relative` table.
+pub fn write_relative(path: &Path, poses: &[jawkit_geometry::Pose]) {
+    let rows: Vec<(i64, jawkit_geometry::Pose)> = poses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i as i64, *p))
+        .collect();
+    let t = jawkit_tables::relative::write(&rows).unwrap();
+    jawkit_table::write_parquet(path, &t).unwrap();
+}
+
+/// A pose-only actor `a` made of the synthetic actor-a's true relative poses (`frames` of its
+/// motion script) and its mandible, in `dir` (`poses.parquet`, `mandible.obj`,
+/// `workflow.yaml` with the NLPCA `seeds`): returns the truth and the workflow's path. The
+/// rig tests build its model with `jawkit run`.
+pub fn pose_only_actor(
+    dir: &Path,
+    frames: usize,
+    seeds: &str,
+) -> (jawkit_actor::ActorTruth, PathBuf) {
+    let truth =
+        jawkit_actor::generate(&jawkit_actor::preset("actor-a").unwrap(), frames, 1).unwrap();
+    write_relative(&dir.join("poses.parquet"), &truth.relative_poses());
+    std::fs::write(dir.join("mandible.obj"), truth.mandible.to_obj_string()).unwrap();
+    let wf = dir.join("workflow.yaml");
+    std::fs::write(
+        &wf,
+        format!(
+            "actors:\n  a:\n    poses: poses.parquet\n    mesh: mandible.obj\n\
+             params:\n  nlpca: {{seeds: [{seeds}], nu_candidates: [0.001]}}\n\
+             \x20 evaluation: {{synthesis_poses: 50}}\n"
+        ),
+    )
+    .unwrap();
+    (truth, wf)
+}
+
 /// `jawkit run --workflow WF --summary-json summary-TAG.json EXTRA`: the output and the
 /// summary (null where none was written).
 pub fn run_summary(wf: &Path, extra: &[&str], tag: &str) -> (Output, serde_json::Value) {

@@ -1,0 +1,282 @@
+//! `jawkit rig serve` in a real browser (issue 11): Debian's headless Chromium driven by
+//! Playwright (`tests/viewer/drive.js`, pinned in `tests/viewer/package-lock.json`; both
+//! installed by `scripts/test`). One browser session, shared by the tests below, moves the
+//! sliders, drags the mandible, stores and plays keyframes, downloads the files and takes a
+//! screenshot; each test checks one of these against jawkit itself.
+//!
+//! The rig is a pose-only actor (120 frames of actor-a's motion, one NLPCA seed) so that the
+//! store builds in seconds; `--nocapture` prints the page's timings.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+use glam::{DMat4, DVec3};
+use jawkit_table::{col_f64, col_i64};
+use serde_json::Value;
+
+#[path = "support/cli.rs"]
+mod support;
+use support::*;
+
+const FRAMES: usize = 120;
+
+struct Session {
+    _dir: tempfile::TempDir,
+    dir: PathBuf,
+    wf: PathBuf,
+    /// drive.js's answer.
+    page: Value,
+}
+
+fn driver() -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/viewer");
+    assert!(
+        root.join("node_modules/playwright-core").is_dir(),
+        "Playwright is not installed: run scripts/test, which runs `npm ci --prefix tests/viewer`"
+    );
+    assert!(
+        Path::new("/usr/bin/chromium").exists(),
+        "/usr/bin/chromium is missing: install Debian's chromium (`apt-get install chromium`; scripts/test does)"
+    );
+    root.join("drive.js")
+}
+
+/// Starts `jawkit rig serve --port 0` and returns it with the address it printed first.
+fn serve(wf: &Path) -> (std::process::Child, String) {
+    let mut child = jawkit()
+        .args(["rig", "serve", "--actor", "a", "--port", "0", "--workflow"])
+        .arg(wf)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line.trim().to_string();
+    assert!(
+        url.starts_with("http://127.0.0.1:") && url.ends_with('/'),
+        "the first line is not the address: `{url}`"
+    );
+    (child, url)
+}
+
+fn session() -> &'static Session {
+    static S: OnceLock<Session> = OnceLock::new();
+    S.get_or_init(|| {
+        let drive = driver();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().to_path_buf();
+        let (_, wf) = pose_only_actor(&p, FRAMES, "1");
+        ok(&jawkit()
+            .args(["run", "--quiet", "--workflow"])
+            .arg(&wf)
+            .output()
+            .unwrap());
+        let (mut server, url) = serve(&wf);
+        let o = Command::new("node")
+            .arg(&drive)
+            .arg(&url)
+            .arg(&p)
+            .output()
+            .expect("node (Debian: nodejs)");
+        let _ = server.kill();
+        let _ = server.wait();
+        assert!(
+            o.status.success(),
+            "drive.js failed:\n{}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let page: Value = serde_json::from_slice(&o.stdout).unwrap();
+        Session {
+            _dir: dir,
+            dir: p,
+            wf,
+            page,
+        }
+    })
+}
+
+fn rig(cmd: &str, args: &[&str]) -> Output {
+    jawkit()
+        .args(["rig", cmd, "--workflow"])
+        .arg(&session().wf)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn arg(v: [f64; 3]) -> String {
+    format!("{:?},{:?},{:?}", v[0], v[1], v[2])
+}
+
+fn vec3(v: &Value) -> [f64; 3] {
+    serde_json::from_value(v.clone()).unwrap()
+}
+
+fn mat(v: &Value) -> DMat4 {
+    let m: [[f64; 4]; 4] = serde_json::from_value(v.clone()).unwrap();
+    DMat4::from_cols_array_2d(&m).transpose()
+}
+
+/// `jawkit rig pose --d D --json`'s matrix (fails on a d outside the bounds).
+fn pose(d: [f64; 3]) -> DMat4 {
+    let o = rig("pose", &["--d", &arg(d), "--json"]);
+    ok(&o);
+    mat(&serde_json::from_slice::<Value>(&o.stdout).unwrap()["matrix"])
+}
+
+fn in_bounds(d: [f64; 3]) -> bool {
+    rig("pose", &["--d", &arg(d)]).status.success()
+}
+
+#[test]
+fn a_slider_move_sets_the_mandible_to_rig_pose() {
+    let poses = session().page["poses"].as_array().unwrap();
+    assert_eq!(poses.len(), 3);
+    for p in poses {
+        let d = vec3(&p["d"]);
+        let (shown, want) = (mat(&p["matrix"]), pose(d));
+        assert!(
+            shown.abs_diff_eq(want, 1e-6),
+            "at d = {d:?} the page shows\n{shown}\nand `rig pose` says\n{want}"
+        );
+        assert_eq!(p["valid"], "valid", "{p}");
+    }
+    // Three different poses: the sliders really moved the mandible.
+    let t: Vec<DVec3> = poses.iter().map(|p| mat(&p["matrix"]).w_axis.truncate()).collect();
+    assert!((t[0] - t[1]).length() > 0.5 && (t[1] - t[2]).length() > 0.5, "{t:?}");
+}
+
+#[test]
+fn the_lateral_and_protrusive_ranges_follow_the_opening() {
+    let poses = session().page["poses"].as_array().unwrap();
+    let mut widths = Vec::new();
+    for p in poses {
+        let d = vec3(&p["d"]);
+        for (j, key) in [(1, "d2_range"), (2, "d3_range")] {
+            let [lo, hi]: [f64; 2] = serde_json::from_value(p[key].clone()).unwrap();
+            let w = hi - lo;
+            widths.push(w);
+            // Just inside the slider's ends is valid, just outside is not (jawkit's own check).
+            for (v, inside) in [
+                (lo + 0.01 * w, true),
+                (hi - 0.01 * w, true),
+                (lo - 0.02 * w, false),
+                (hi + 0.02 * w, false),
+            ] {
+                let mut q = d;
+                q[j] = v;
+                assert_eq!(in_bounds(q), inside, "d{} = {v} at d1 = {}: {p}", j + 1, d[0]);
+            }
+        }
+    }
+    // The ranges change with d1.
+    assert!((widths[0] - widths[4]).abs() > 1e-3, "{widths:?}");
+}
+
+#[test]
+fn dragging_the_mandible_moves_the_picked_point_towards_the_target() {
+    let drag = &session().page["drag"];
+    let (p, q) = (DVec3::from_array(vec3(&drag["point"])), DVec3::from_array(vec3(&drag["target"])));
+    let (from, d) = (vec3(&drag["from"]), vec3(&drag["d"]));
+    let before = (pose(from).transform_point3(p) - q).length();
+    let after = (pose(d).transform_point3(p) - q).length();
+    assert!(before > 1.0, "the drag moved the target only {before} mm");
+    assert!(after < 0.5 * before, "IK left the point {after} mm from the target (from {before})");
+    let reported = drag["residualMm"].as_f64().unwrap();
+    assert!((after - reported).abs() < 1e-6, "{after} vs {reported}");
+    assert!(in_bounds(d), "{d:?}");
+    let ik = drag["ik"].as_array().unwrap();
+    assert!(!ik.is_empty());
+    eprintln!(
+        "drag IK: {} requests, {before:.2} mm -> {after:.3} mm; round trip {}, solve {} ms (median, max)",
+        ik.len(),
+        median_max(ik, "roundTripMs"),
+        median_max(ik, "solveMs")
+    );
+}
+
+#[test]
+fn keyframes_play_and_download_as_glb_and_parquet() {
+    let s = session();
+    let k = &s.page["keyframes"];
+    let keys = k["keys"].as_array().unwrap();
+    assert_eq!(keys.len(), 2);
+    let played = &k["played"];
+    assert_eq!(played["frames"], 31, "{played}");
+    assert!(played["shown"].as_u64().unwrap() >= 2, "{played}");
+    let glb = std::fs::read(k["files"]["glb"].as_str().unwrap()).unwrap();
+    let (doc, _) = jawkit_rig::glb::read(&glb).unwrap();
+    assert_eq!(doc["nodes"][1]["name"], "mandible");
+    assert_eq!(doc["animations"].as_array().unwrap().len(), 1);
+    let path = k["files"]["parquet"].as_str().unwrap();
+    assert!(path.ends_with("a-animation.parquet"), "{path}");
+    let t = jawkit_table::read_parquet(Path::new(path)).unwrap();
+    assert_eq!(col_i64(&t, "frame").unwrap().len(), 31);
+    // The first and last frames are the keys, and their poses are `rig pose`'s.
+    let col = |c: &str| col_f64(&t, c).unwrap();
+    for (row, key) in [(0, &keys[0]), (30, &keys[1])] {
+        let d = vec3(&key["d"]);
+        let got = [col("d1")[row], col("d2")[row], col("d3")[row]];
+        assert!((0..3).all(|j| (got[j] - d[j]).abs() < 1e-12), "{got:?} vs {d:?}");
+        let want = pose(d).w_axis.truncate();
+        let tr = DVec3::new(col("tx")[row], col("ty")[row], col("tz")[row]);
+        assert!((tr - want).length() < 1e-9);
+    }
+    assert_eq!(s.page["status"], "", "the page reported: {}", s.page["status"]);
+}
+
+#[test]
+fn the_screenshot_shows_the_jaw() {
+    let s = session();
+    let png = PathBuf::from(s.page["screenshot"].as_str().unwrap());
+    assert!(png.starts_with(&s.dir));
+    let img = image::open(&png).unwrap().into_rgb8();
+    assert_eq!((img.width(), img.height()), (1000, 640));
+    // The 3D view (left of the 300 px panel): pixels far from the background colour are the jaw.
+    let bg = [0xdf, 0xe4, 0xea];
+    let (mut jaw, mut all) = (0usize, 0usize);
+    for (x, _, p) in img.enumerate_pixels() {
+        if x < 700 {
+            all += 1;
+            let diff: i32 = (0..3).map(|i| (p.0[i] as i32 - bg[i] as i32).abs()).sum();
+            jaw += usize::from(diff > 40);
+        }
+    }
+    let share = jaw as f64 / all as f64;
+    assert!(share > 0.02 && share < 0.9, "{:.1} % of the view is not background", 100.0 * share);
+}
+
+fn median_max(v: &[Value], key: &str) -> String {
+    let mut x: Vec<f64> = v.iter().filter_map(|s| s[key].as_f64()).collect();
+    x.sort_by(f64::total_cmp);
+    format!("{:.2}, {:.2}", x[x.len() / 2], x[x.len() - 1])
+}
+
+#[test]
+fn the_page_loads_fast_and_a_slider_step_shows_in_the_next_frame() {
+    let page = &session().page;
+    let load = page["load"]["loadMs"].as_f64().unwrap();
+    let steps = page["slider"].as_array().unwrap();
+    assert_eq!(steps.len(), 30, "{steps:?}");
+    let frames: Vec<u64> = steps.iter().map(|s| s["frames"].as_u64().unwrap()).collect();
+    eprintln!(
+        "viewer: WebGL {}; page load to first frame {load:.0} ms (DOM {:.0} ms); slider step to the frame that shows it {} ms (median, max), in frame {:?} after the input; load {}",
+        page["load"]["webgl"],
+        page["load"]["domContentLoadedMs"].as_f64().unwrap_or(f64::NAN),
+        median_max(steps, "ms"),
+        frames.iter().max(),
+        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+    );
+    // Sanity bounds only (the machine may be loaded): the README has the measured numbers.
+    assert!(load < 10_000.0, "the page took {load} ms to show the jaw");
+    let mut sorted = frames.clone();
+    sorted.sort();
+    assert!(sorted[sorted.len() / 2] <= 2, "slider steps shown after {frames:?} frames");
+    assert!(page["errors"].as_array().unwrap().is_empty(), "{}", page["errors"]);
+}
