@@ -148,8 +148,14 @@ fn a_slider_move_sets_the_mandible_to_rig_pose() {
         assert_eq!(p["valid"], "valid", "{p}");
     }
     // Three different poses: the sliders really moved the mandible.
-    let t: Vec<DVec3> = poses.iter().map(|p| mat(&p["matrix"]).w_axis.truncate()).collect();
-    assert!((t[0] - t[1]).length() > 0.5 && (t[1] - t[2]).length() > 0.5, "{t:?}");
+    let t: Vec<DVec3> = poses
+        .iter()
+        .map(|p| mat(&p["matrix"]).w_axis.truncate())
+        .collect();
+    assert!(
+        (t[0] - t[1]).length() > 0.5 && (t[1] - t[2]).length() > 0.5,
+        "{t:?}"
+    );
 }
 
 #[test]
@@ -171,7 +177,13 @@ fn the_lateral_and_protrusive_ranges_follow_the_opening() {
             ] {
                 let mut q = d;
                 q[j] = v;
-                assert_eq!(in_bounds(q), inside, "d{} = {v} at d1 = {}: {p}", j + 1, d[0]);
+                assert_eq!(
+                    in_bounds(q),
+                    inside,
+                    "d{} = {v} at d1 = {}: {p}",
+                    j + 1,
+                    d[0]
+                );
             }
         }
     }
@@ -182,12 +194,18 @@ fn the_lateral_and_protrusive_ranges_follow_the_opening() {
 #[test]
 fn dragging_the_mandible_moves_the_picked_point_towards_the_target() {
     let drag = &session().page["drag"];
-    let (p, q) = (DVec3::from_array(vec3(&drag["point"])), DVec3::from_array(vec3(&drag["target"])));
+    let (p, q) = (
+        DVec3::from_array(vec3(&drag["point"])),
+        DVec3::from_array(vec3(&drag["target"])),
+    );
     let (from, d) = (vec3(&drag["from"]), vec3(&drag["d"]));
     let before = (pose(from).transform_point3(p) - q).length();
     let after = (pose(d).transform_point3(p) - q).length();
     assert!(before > 1.0, "the drag moved the target only {before} mm");
-    assert!(after < 0.5 * before, "IK left the point {after} mm from the target (from {before})");
+    assert!(
+        after < 0.5 * before,
+        "IK left the point {after} mm from the target (from {before})"
+    );
     let reported = drag["residualMm"].as_f64().unwrap();
     assert!((after - reported).abs() < 1e-6, "{after} vs {reported}");
     assert!(in_bounds(d), "{d:?}");
@@ -223,12 +241,19 @@ fn keyframes_play_and_download_as_glb_and_parquet() {
     for (row, key) in [(0, &keys[0]), (30, &keys[1])] {
         let d = vec3(&key["d"]);
         let got = [col("d1")[row], col("d2")[row], col("d3")[row]];
-        assert!((0..3).all(|j| (got[j] - d[j]).abs() < 1e-12), "{got:?} vs {d:?}");
+        assert!(
+            (0..3).all(|j| (got[j] - d[j]).abs() < 1e-12),
+            "{got:?} vs {d:?}"
+        );
         let want = pose(d).w_axis.truncate();
         let tr = DVec3::new(col("tx")[row], col("ty")[row], col("tz")[row]);
         assert!((tr - want).length() < 1e-9);
     }
-    assert_eq!(s.page["status"], "", "the page reported: {}", s.page["status"]);
+    assert_eq!(
+        s.page["status"], "",
+        "the page reported: {}",
+        s.page["status"]
+    );
 }
 
 #[test]
@@ -249,7 +274,11 @@ fn the_screenshot_shows_the_jaw() {
         }
     }
     let share = jaw as f64 / all as f64;
-    assert!(share > 0.02 && share < 0.9, "{:.1} % of the view is not background", 100.0 * share);
+    assert!(
+        share > 0.02 && share < 0.9,
+        "{:.1} % of the view is not background",
+        100.0 * share
+    );
 }
 
 fn median_max(v: &[Value], key: &str) -> String {
@@ -264,19 +293,33 @@ fn the_page_loads_fast_and_a_slider_step_shows_in_the_next_frame() {
     let load = page["load"]["loadMs"].as_f64().unwrap();
     let steps = page["slider"].as_array().unwrap();
     assert_eq!(steps.len(), 30, "{steps:?}");
-    let frames: Vec<u64> = steps.iter().map(|s| s["frames"].as_u64().unwrap()).collect();
+    let frames: Vec<u64> = steps
+        .iter()
+        .map(|s| s["frames"].as_u64().unwrap())
+        .collect();
     eprintln!(
         "viewer: WebGL {}; page load to first frame {load:.0} ms (DOM {:.0} ms); slider step to the frame that shows it {} ms (median, max), in frame {:?} after the input; load {}",
         page["load"]["webgl"],
-        page["load"]["domContentLoadedMs"].as_f64().unwrap_or(f64::NAN),
+        page["load"]["domContentLoadedMs"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
         median_max(steps, "ms"),
         frames.iter().max(),
-        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
     );
     // Sanity bounds only (the machine may be loaded): the README has the measured numbers.
     assert!(load < 10_000.0, "the page took {load} ms to show the jaw");
     let mut sorted = frames.clone();
     sorted.sort();
-    assert!(sorted[sorted.len() / 2] <= 2, "slider steps shown after {frames:?} frames");
-    assert!(page["errors"].as_array().unwrap().is_empty(), "{}", page["errors"]);
+    assert!(
+        sorted[sorted.len() / 2] <= 2,
+        "slider steps shown after {frames:?} frames"
+    );
+    assert!(
+        page["errors"].as_array().unwrap().is_empty(),
+        "{}",
+        page["errors"]
+    );
 }

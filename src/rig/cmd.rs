@@ -221,17 +221,16 @@ impl Animation {
     /// (glTF 2.0 of `m`'s meshes); `what` names the output in the error.
     pub fn bytes(&self, m: &RigModel, ext: &str, what: &str) -> Result<Vec<u8>> {
         match ext.to_ascii_lowercase().as_str() {
-            "parquet" => jawkit_table::to_parquet_bytes(&crate::frames_table(
-                &self.frames,
-                &self.poses,
-            )?),
+            "parquet" => {
+                jawkit_table::to_parquet_bytes(&crate::frames_table(&self.frames, &self.poses)?)
+            }
             "glb" => {
                 let times: Vec<f64> = self.frames.iter().map(|f| f.t).collect();
                 crate::glb::write(&m.mandible, m.skull.as_ref(), &times, &self.poses)
             }
-            _ => bail!(
-                "{what}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)"
-            ),
+            _ => {
+                bail!("{what}: the extension must be .parquet (per-frame poses) or .glb (glTF 2.0)")
+            }
         }
     }
 }

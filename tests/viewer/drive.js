@@ -67,8 +67,12 @@ async function steps(page) {
   return page.evaluate(() => window.jawkitViewer.stats.slider.slice(-30));
 }
 
-/** Drags a visible mandible point 36 px down and 10 px right in 12 moves. */
+/** From a half-open pose, drags a visible point near the incisors 36 px down and 10 px right
+ * in 12 moves. */
 async function drag(page) {
+  await slideTo(page, 0, 0.4);
+  await slideTo(page, 1, 0.5);
+  await slideTo(page, 2, 0.5);
   const at = await page.evaluate(() => window.jawkitViewer.mandiblePoint());
   if (!at) throw new Error('no mandible point is visible to drag');
   await page.mouse.move(at[0], at[1]);
@@ -114,10 +118,11 @@ async function main() {
     page.on('pageerror', (e) => errors.push(String(e)));
     page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
     const launchMs = Date.now() - t0;
-    await page.goto(url);
+    await page.goto(`${url}?measure`);
     await page.waitForFunction(() => window.jawkitViewer && window.jawkitViewer.stats.loadMs !== null, null, { timeout: 20000 });
     const load = await page.evaluate(() => ({
       loadMs: window.jawkitViewer.stats.loadMs,
+      marks: window.jawkitViewer.stats.marks,
       domContentLoadedMs: performance.getEntriesByType('navigation')[0].domContentLoadedEventEnd,
       webgl: (() => { const g = document.createElement('canvas').getContext('webgl2'); const x = g && g.getExtension('WEBGL_debug_renderer_info'); return x ? g.getParameter(x.UNMASKED_RENDERER_WEBGL) : String(!!g); })(),
       title: document.getElementById('title').textContent,

@@ -5,10 +5,26 @@
 
 /// (URL path, content type, bytes) of every file served.
 const FILES: &[(&str, &str, &[u8])] = &[
-    ("/", "text/html; charset=utf-8", include_bytes!("page/index.html")),
-    ("/viewer.css", "text/css; charset=utf-8", include_bytes!("page/viewer.css")),
-    ("/viewer.js", "text/javascript; charset=utf-8", include_bytes!("page/viewer.js")),
-    ("/rig.js", "text/javascript; charset=utf-8", include_bytes!("page/rig.js")),
+    (
+        "/",
+        "text/html; charset=utf-8",
+        include_bytes!("page/index.html"),
+    ),
+    (
+        "/viewer.css",
+        "text/css; charset=utf-8",
+        include_bytes!("page/viewer.css"),
+    ),
+    (
+        "/viewer.js",
+        "text/javascript; charset=utf-8",
+        include_bytes!("page/viewer.js"),
+    ),
+    (
+        "/rig.js",
+        "text/javascript; charset=utf-8",
+        include_bytes!("page/rig.js"),
+    ),
     (
         "/three/three.module.min.js",
         "text/javascript; charset=utf-8",
@@ -49,14 +65,25 @@ mod tests {
     fn the_page_imports_only_files_that_are_served() {
         let page = String::from_utf8(get("/").unwrap().1.to_vec()).unwrap();
         // Every local script the page and the import map name is here; nothing is remote.
-        for needle in ["/viewer.js", "/viewer.css", "/three/three.module.min.js", "/three/OrbitControls.js"] {
+        for needle in [
+            "/viewer.js",
+            "/viewer.css",
+            "/three/three.module.min.js",
+            "/three/OrbitControls.js",
+        ] {
             assert!(page.contains(needle), "index.html does not name {needle}");
             assert!(get(needle).is_some(), "{needle} is not served");
         }
         assert!(!page.contains("http://") && !page.contains("https://"));
-        let module = String::from_utf8(get("/three/three.module.min.js").unwrap().1.to_vec()).unwrap();
+        let module =
+            String::from_utf8(get("/three/three.module.min.js").unwrap().1.to_vec()).unwrap();
         assert!(module.contains("from\"./three.core.min.js\""));
-        assert!(get("/three/LICENSE").unwrap().1.starts_with(b"The MIT License"));
+        assert!(
+            get("/three/LICENSE")
+                .unwrap()
+                .1
+                .starts_with(b"The MIT License")
+        );
         assert!(get("/index.html").is_some() && get("/secret").is_none());
     }
 }

@@ -76,7 +76,10 @@ impl Serve {
     /// The reply to one request: the `Host` check, the body, then [`routes::handle`].
     fn answer(&self, rq: &mut Request) -> Reply {
         if !host_ok(rq, self.addr.port()) {
-            return Reply::error(403, "this viewer answers only requests to 127.0.0.1 or localhost");
+            return Reply::error(
+                403,
+                "this viewer answers only requests to 127.0.0.1 or localhost",
+            );
         }
         let body = match read_body(rq) {
             Ok(b) => b,
@@ -90,7 +93,12 @@ impl Serve {
 /// The request's body, at most [`MAX_BODY`] bytes.
 fn read_body(rq: &mut Request) -> std::result::Result<Vec<u8>, Reply> {
     let mut body = Vec::new();
-    if rq.as_reader().take(MAX_BODY + 1).read_to_end(&mut body).is_err() {
+    if rq
+        .as_reader()
+        .take(MAX_BODY + 1)
+        .read_to_end(&mut body)
+        .is_err()
+    {
         return Err(Reply::error(400, "the request body could not be read"));
     }
     if body.len() as u64 > MAX_BODY {

@@ -211,7 +211,11 @@ fn animate(m: &RigModel, ext: &str, body: &[u8]) -> Reply {
         Err(e) => return Reply::error(400, &format!("{e:#}")),
     };
     if ext == "json" {
-        let frames: Vec<Value> = a.frames.iter().map(|f| json!({"t": f.t, "d": f.d})).collect();
+        let frames: Vec<Value> = a
+            .frames
+            .iter()
+            .map(|f| json!({"t": f.t, "d": f.d}))
+            .collect();
         return Reply::json(&json!({"frames": frames, "moved": a.moved()}));
     }
     match a.bytes(m, ext, &format!("POST /api/animate.{ext}")) {
@@ -279,9 +283,19 @@ mod tests {
         let reached = (m.pose(d).transform_point(p) - q).length();
         assert!(reached < 1e-3, "{reached}");
         assert!((a["residual_mm"].as_f64().unwrap() - reached).abs() < 1e-9);
-        let bad = handle(&v, "POST", "/api/ik", br#"{"point": [0, 0], "target": [0, 0, 0], "from": [0, 0, 0]}"#);
+        let bad = handle(
+            &v,
+            "POST",
+            "/api/ik",
+            br#"{"point": [0, 0], "target": [0, 0, 0], "from": [0, 0, 0]}"#,
+        );
         assert_eq!(bad.status, 400);
-        assert!(json_of(&bad)["error"].as_str().unwrap().contains("POST /api/ik: expected"));
+        assert!(
+            json_of(&bad)["error"]
+                .as_str()
+                .unwrap()
+                .contains("POST /api/ik: expected")
+        );
     }
 
     #[test]
@@ -303,12 +317,18 @@ mod tests {
         assert_eq!(doc["nodes"][1]["name"], "mandible");
         let pq = handle(&v, "POST", "/api/animate.parquet", body.as_bytes());
         assert_eq!(&pq.body[0..4], b"PAR1");
-        assert_eq!(handle(&v, "POST", "/api/animate.obj", body.as_bytes()).status, 400);
+        assert_eq!(
+            handle(&v, "POST", "/api/animate.obj", body.as_bytes()).status,
+            400
+        );
         let dup = json!({"keys": [{"t": 1.0, "d": a}, {"t": 1.0, "d": b}]}).to_string();
         let e = handle(&v, "POST", "/api/animate.json", dup.as_bytes());
         assert_eq!(e.status, 400);
         let msg = json_of(&e)["error"].as_str().unwrap().to_string();
-        assert!(msg.contains("the page's keys: key 2 has the same time t = 1 as key 1"), "{msg}");
+        assert!(
+            msg.contains("the page's keys: key 2 has the same time t = 1 as key 1"),
+            "{msg}"
+        );
     }
 
     #[test]

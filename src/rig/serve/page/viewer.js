@@ -11,6 +11,10 @@ const state = { doc: null, d: [0, 0, 0], keys: [], drag: null, ikBusy: false, pl
 const stats = { loadMs: null, frames: 0, slider: [], ik: [], played: null };
 const view = {};
 let pendingInput = null;
+// `?measure`: a slider step's time includes the frame's rasterisation (a one-pixel read waits for
+// it), not only its submission; the browser test sets it.
+const MEASURE = new URLSearchParams(location.search).has('measure');
+const marks = {};
 let idleWaiters = [];
 
 async function getJson(url) {
@@ -46,10 +50,22 @@ function material(color) {
   return new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide });
 }
 
+/** Whether WebGL is drawn in software (the renderer's name, where the browser gives it). */
+function software() {
+  const gl = document.createElement('canvas').getContext('webgl2');
+  const ext = gl && gl.getExtension('WEBGL_debug_renderer_info');
+  const name = ext ? String(gl.getParameter(ext.UNMASKED_RENDERER_WEBGL)) : '';
+  gl?.getExtension('WEBGL_lose_context')?.loseContext();
+  return /swiftshader|llvmpipe|software/i.test(name);
+}
+
 /** Renderer, camera (z up, the actor's frame), lights, controls. */
 function makeScene(canvas) {
-  view.renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
-  view.renderer.setPixelRatio(window.devicePixelRatio);
+  // A software renderer (SwiftShader, llvmpipe) draws 4× multisampling at a quarter of the speed.
+  const soft = software();
+  view.renderer = new THREE.WebGLRenderer({ canvas, antialias: !soft, preserveDrawingBuffer: true });
+  view.renderer.setPixelRatio(soft ? 1 : window.devicePixelRatio);
+  stats.renderer = { software: soft, antialias: !soft };
   view.scene = new THREE.Scene();
   view.scene.background = new THREE.Color(0xdfe4ea);
   view.camera = new THREE.PerspectiveCamera(35, 1, 1, 10000);
@@ -176,6 +192,12 @@ function makeSliders() {
   }
 }
 
+/** Waits until the frame is drawn: reading one pixel back blocks until the GPU is done. */
+function finish() {
+  const gl = view.renderer.getContext();
+  gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
+}
+
 /** Renders when something changed; a slider step's time to the frame that shows it is kept. */
 function loop() {
   stats.frames++;
@@ -183,11 +205,16 @@ function loop() {
   if (state.dirty) {
     view.renderer.render(view.scene, view.camera);
     state.dirty = false;
+    if (pendingInput && MEASURE) finish();
     if (pendingInput) {
       stats.slider.push({ ms: performance.now() - pendingInput.t0, frames: stats.frames - pendingInput.frame });
       pendingInput = null;
     }
-    if (stats.loadMs === null) stats.loadMs = performance.now();
+    if (stats.loadMs === null) {
+      finish();
+      stats.loadMs = performance.now();
+      stats.marks = { ...marks, firstFrame: stats.loadMs };
+    }
   }
   requestAnimationFrame(loop);
 }
@@ -354,19 +381,23 @@ function screenOf(local) {
   return [c.left + ((p.x + 1) / 2) * c.width, c.top + ((1 - p.y) / 2) * c.height];
 }
 
-/** A screen point over the visible mandible: of its vertices (every n/200-th) on screen, the one
- * nearest their mean whose ray hits the mandible first. */
+/** A screen point over the visible mandible near the incisors: of its vertices (every
+ * n/400-th) on screen, the one nearest the incisal point whose ray hits the mandible first. */
 function mandiblePoint() {
   view.scene.updateMatrixWorld();
   const pos = view.mandible.geometry.getAttribute('position');
-  const step = Math.max(1, Math.floor(pos.count / 200));
-  const pts = [];
-  for (let i = 0; i < pos.count; i += step) pts.push(screenOf([pos.getX(i), pos.getY(i), pos.getZ(i)]));
+  const inc = new THREE.Vector3().fromArray(state.doc.incisal_point);
+  const step = Math.max(1, Math.floor(pos.count / 400));
+  const near = [];
+  for (let i = 0; i < pos.count; i += step) {
+    const v = new THREE.Vector3().fromBufferAttribute(pos, i);
+    near.push({ v: v.toArray(), dist: v.distanceTo(inc) });
+  }
+  near.sort((p, q) => p.dist - q.dist);
   const c = view.renderer.domElement.getBoundingClientRect();
-  const on = pts.filter(([x, y]) => x > c.left && x < c.right && y > c.top && y < c.bottom);
-  const mean = [0, 1].map((k) => on.reduce((s, p) => s + p[k], 0) / on.length);
-  on.sort((p, q) => Math.hypot(p[0] - mean[0], p[1] - mean[1]) - Math.hypot(q[0] - mean[0], q[1] - mean[1]));
-  for (const [x, y] of on.slice(0, 50)) {
+  for (const { v } of near.slice(0, 80)) {
+    const [x, y] = screenOf(v);
+    if (x < c.left || x > c.right || y < c.top || y > c.bottom) continue;
     const hit = ray({ clientX: x, clientY: y }).intersectObjects(view.meshes)[0];
     if (hit && hit.object === view.mandible) return [x, y];
   }
@@ -374,11 +405,14 @@ function mandiblePoint() {
 }
 
 async function main() {
+  marks.scripts = performance.now();
   makeScene($('view'));
   try {
     const doc = await getJson('/api/rig');
     state.doc = doc;
+    marks.rig = performance.now();
     const [mandible, skull] = await Promise.all([getMesh('mandible'), doc.viewer.skull ? getMesh('skull') : null]);
+    marks.meshes = performance.now();
     $('title').textContent = `${doc.actor}: ${doc.model} rig`;
     view.restPose = rig.pose(doc, [0, 0, 0]);
     addMeshes(mandible, skull);
