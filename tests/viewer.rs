@@ -264,12 +264,12 @@ fn the_screenshot_shows_the_jaw() {
     let img = image::open(&png).unwrap().into_rgb8();
     assert_eq!((img.width(), img.height()), (1000, 640));
     // The 3D view (left of the 300 px panel): pixels far from the background colour are the jaw.
-    let bg = [0xdf, 0xe4, 0xea];
+    let bg: [i32; 3] = [0xdf, 0xe4, 0xea];
     let (mut jaw, mut all) = (0usize, 0usize);
     for (x, _, p) in img.enumerate_pixels() {
         if x < 700 {
             all += 1;
-            let diff: i32 = (0..3).map(|i| (p.0[i] as i32 - bg[i] as i32).abs()).sum();
+            let diff: i32 = (0..3).map(|i| (p.0[i] as i32 - bg[i]).abs()).sum();
             jaw += usize::from(diff > 40);
         }
     }
