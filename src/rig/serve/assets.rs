@@ -63,15 +63,17 @@ mod tests {
 
     #[test]
     fn the_page_imports_only_files_that_are_served() {
-        let page = String::from_utf8(get("/").unwrap().1.to_vec()).unwrap();
-        // Every local script the page and the import map name is here; nothing is remote.
+        let text = |p: &str| String::from_utf8(get(p).unwrap().1.to_vec()).unwrap();
+        let page = text("/") + &text("/viewer.js");
+        // Every local file the page, its import map and its script name is here.
         for needle in [
             "/viewer.js",
             "/viewer.css",
             "/three/three.module.min.js",
             "/three/OrbitControls.js",
+            "/rig.js",
         ] {
-            assert!(page.contains(needle), "index.html does not name {needle}");
+            assert!(page.contains(needle), "the page does not name {needle}");
             assert!(get(needle).is_some(), "{needle} is not served");
         }
         assert!(!page.contains("http://") && !page.contains("https://"));

@@ -310,7 +310,12 @@ mod tests {
         let r = json_of(&handle(&v, "POST", "/api/animate.json", body.as_bytes()));
         let frames = r["frames"].as_array().unwrap();
         assert_eq!(frames.len(), 11);
-        assert_eq!(frames[0]["d"], json!(a));
+        // serde_json reads a float to within an ulp.
+        let first: [f64; 3] = serde_json::from_value(frames[0]["d"].clone()).unwrap();
+        assert!(
+            (0..3).all(|j| (first[j] - a[j]).abs() < 1e-12),
+            "{first:?} vs {a:?}"
+        );
         let glb = handle(&v, "POST", "/api/animate.glb", body.as_bytes());
         assert_eq!(glb.filename.as_deref(), Some("test-animation.glb"));
         let (doc, _) = crate::glb::read(&glb.body).unwrap();
