@@ -45,6 +45,12 @@ pub enum Command {
         #[command(flatten)]
         wf: WorkflowArgs,
     },
+    /// Validates a capture folder (no workflow needed) and lists every defect, each with its
+    /// file and what to fix; exits 0 when clean, 1 with errors, 3 with warnings only.
+    Check {
+        /// The capture folder.
+        capture: PathBuf,
+    },
     /// Writes a synthetic actor's capture folder.
     Simulate(SimulateArgs),
     /// Calibrates one camera (or a stereo pair) from checkerboard images.
@@ -220,6 +226,11 @@ pub fn main(cli: Cli) -> Result<i32> {
         Command::Run(a) => run(a),
         Command::Status { wf, json } => status(&wf, json),
         Command::Explain { stage, actor, wf } => explain(&wf, &stage, actor.as_deref()),
+        Command::Check { capture } => {
+            let c = jawkit_capture::check::check(&capture);
+            print!("{c}");
+            Ok(c.exit_code())
+        }
         Command::Simulate(a) => simulate(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Gc { wf } => gc(&wf),
@@ -248,8 +259,14 @@ pub fn main(cli: Cli) -> Result<i32> {
     }
 }
 
+/// Reads the workflow file with its `--set` overrides; any defect in them is a usage error
+/// (exit code 2).
+fn load_workflow(wf: &WorkflowArgs) -> Result<Workflow> {
+    Workflow::load(&wf.workflow, &wf.sets).map_err(|e| usage(format!("{e:#}")))
+}
+
 fn load(wf: &WorkflowArgs) -> Result<(Workflow, Graph)> {
-    let w = Workflow::load(&wf.workflow, &wf.sets)?;
+    let w = load_workflow(wf)?;
     let g = pipeline::build(&w)?;
     pipeline::check_params(&w, &g).map_err(|e| usage(format!("{e:#}")))?;
     Ok((w, g))
@@ -372,12 +389,13 @@ fn write_summary(p: &Path, s: &[RunSummary]) -> Result<()> {
                 "items_cached": r.items_cached,
                 "seconds": r.seconds,
                 "reruns": r.reruns,
+                "warnings": r.warnings,
                 "error": r.error,
             })
         })
         .collect();
     let text = serde_json::to_string_pretty(&serde_json::json!({ "runs": runs }))?;
-    jawkit_table::write_atomic(p, text.as_bytes())
+    jawkit_table::write_output(p, text.as_bytes())
 }
 
 /// Copies every report folder that this run produced or reused to `reports/`.
@@ -530,17 +548,28 @@ fn bench_tracking(a: &BenchTrackingArgs) -> Result<i32> {
     print!("{}", b.text());
     if let Some(p) = &a.json {
         let text = serde_json::to_string_pretty(&b.json())?;
-        jawkit_table::write_atomic(p, text.as_bytes())?;
+        jawkit_table::write_output(p, text.as_bytes())?;
     }
     Ok(0)
 }
 
 fn simulate(a: SimulateArgs) -> Result<i32> {
-    if a.out.exists() && std::fs::read_dir(&a.out)?.next().is_some() {
+    if a.out.exists() && !a.out.is_dir() {
         return Err(usage(format!(
-            "--out {}: the folder is not empty; give a new or empty folder",
+            "--out {}: this is a file, not a folder; give a new or empty folder",
             a.out.display()
         )));
+    }
+    let listing = a.out.is_dir().then(|| std::fs::read_dir(&a.out));
+    if let Some(l) = listing {
+        let mut l =
+            l.with_context(|| format!("--out {}: cannot list the folder", a.out.display()))?;
+        if l.next().is_some() {
+            return Err(usage(format!(
+                "--out {}: the folder is not empty; give a new or empty folder",
+                a.out.display()
+            )));
+        }
     }
     let mut opts = jawkit_sim::SimOptions {
         seed: a.seed,
@@ -558,7 +587,7 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     let reporter = Reporter::new(a.quiet);
     let bar = reporter.bar("simulate", sim.item_count() as u64);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    jawkit_sim::write_capture(&sim, &a.out, &|d, _total| {
+    jawkit_sim::write_capture_atomically(&sim, &a.out, &|d, _total| {
         let before = done.swap(d, std::sync::atomic::Ordering::Relaxed);
         bar.inc(d.saturating_sub(before) as u64);
     })
@@ -574,10 +603,44 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     Ok(0)
 }
 
-/// Reads checkerboard images as grey views named by their paths (in parallel, in order).
+/// The image files of the arguments: a file as given, a folder as its `.png`/`.jpg`/`.jpeg`
+/// files sorted by name (a usage error when it has none).
+fn image_args(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if !p.is_dir() {
+            out.push(p.clone());
+            continue;
+        }
+        let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+            .with_context(|| format!("cannot list the folder {}", p.display()))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|f| {
+                f.is_file()
+                    && f.extension().is_some_and(|e| {
+                        ["png", "jpg", "jpeg"]
+                            .contains(&e.to_string_lossy().to_ascii_lowercase().as_str())
+                    })
+            })
+            .collect();
+        if files.is_empty() {
+            return Err(usage(format!(
+                "{} is a folder with no .png or .jpg images: give the checkerboard images (files, or a folder of them)",
+                p.display()
+            )));
+        }
+        files.sort();
+        out.extend(files);
+    }
+    Ok(out)
+}
+
+/// Reads checkerboard images as grey views named by their paths (in parallel, in order); a
+/// folder stands for its images.
 fn read_views(paths: &[PathBuf]) -> Result<Vec<(String, image::GrayImage)>> {
     use rayon::prelude::*;
-    paths
+    image_args(paths)?
         .par_iter()
         .map(|p| Ok((p.display().to_string(), jawkit_capture::load_gray8(p)?)))
         .collect()
@@ -585,7 +648,14 @@ fn read_views(paths: &[PathBuf]) -> Result<Vec<(String, image::GrayImage)>> {
 
 fn calibrate(a: CalibrateArgs) -> Result<i32> {
     let (cols, rows) = a.board;
+    if !(a.square.is_finite() && a.square > 0.0) {
+        return Err(usage(format!(
+            "--square {}: give the side of one board square as a positive number (its unit is the unit of the extrinsics, e.g. mm)",
+            a.square
+        )));
+    }
     let t0 = std::time::Instant::now();
+    let mut defects: Vec<String> = Vec::new();
     let json = if a.stereo.is_empty() {
         let r = jawkit_calib::calibrate_images(&read_views(&a.images)?, cols, rows, a.square)?;
         eprintln!(
@@ -598,6 +668,7 @@ fn calibrate(a: CalibrateArgs) -> Result<i32> {
         for v in &r.rejected {
             eprintln!("warning: {}: {}", v.view, v.reason);
         }
+        defects.extend(r.views_defect.clone());
         serde_json::to_value(&r)?
     } else {
         let (first, second) = (read_views(&a.images)?, read_views(&a.stereo)?);
@@ -612,19 +683,31 @@ fn calibrate(a: CalibrateArgs) -> Result<i32> {
             t[2],
             (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()
         );
+        for (which, c) in [("first", &r.first), ("second (--stereo)", &r.second)] {
+            defects.extend(
+                c.views_defect
+                    .as_ref()
+                    .map(|d| format!("{which} camera: {d}")),
+            );
+        }
         serde_json::to_value(&r)?
     };
     eprintln!("calibrated in {:.3} s", t0.elapsed().as_secs_f64());
     let text = serde_json::to_string_pretty(&json)?;
     match &a.json {
-        Some(p) => jawkit_table::write_atomic(p, text.as_bytes())?,
+        Some(p) => jawkit_table::write_output(p, text.as_bytes())?,
         None => println!("{text}"),
     }
-    Ok(0)
+    // A degenerate view set fits any focal length: the result is written (as
+    // `views_defect`), but the command fails so that no one takes it for a calibration.
+    for d in &defects {
+        eprintln!("error: the intrinsics are not trustworthy: {d}");
+    }
+    Ok(if defects.is_empty() { 0 } else { 1 })
 }
 
 fn gc(wf: &WorkflowArgs) -> Result<i32> {
-    let w = Workflow::load(&wf.workflow, &wf.sets)?;
+    let w = load_workflow(wf)?;
     let engine = Engine::open(&w.store, Reporter::new(false), WhenBusy::Wait)?;
     let r = engine.store.gc()?;
     println!(

@@ -80,10 +80,29 @@ impl Workflow {
 
     /// Parses workflow text; `path` is used for messages and to resolve relative paths.
     pub fn parse(text: &str, path: &Path, sets: &[String]) -> Result<Workflow> {
+        // YAML's own value type refuses a key given twice (with its line); JSON's keeps the last.
+        serde_norway::from_str::<serde_norway::Value>(text).map_err(|e| {
+            anyhow!(
+                "{} is not valid YAML: {e} (give each key once)",
+                path.display()
+            )
+        })?;
         let mut v: serde_json::Value = serde_norway::from_str(text)
             .with_context(|| format!("{} is not valid YAML", path.display()))?;
+        if v.is_null() {
+            bail!(
+                "{} is empty: a workflow needs at least `actors:` (see the README's workflow section)",
+                path.display()
+            );
+        }
+        if !v.is_object() {
+            bail!(
+                "{}: a workflow is a map of `poses`, `store`, `reports`, `actors` and `params` (see the README's workflow section)",
+                path.display()
+            );
+        }
         for s in sets {
-            apply_set(&mut v, s).with_context(|| format!("--set {s}"))?;
+            apply_set(&mut v, s).with_context(|| format!("--set {s} (over {})", path.display()))?;
         }
         let raw: Raw = serde_json::from_value(v).map_err(|e| {
             anyhow!(
@@ -169,7 +188,7 @@ fn path_of(v: &serde_json::Value, wf: &Path, actor: &str, key: &str) -> Result<P
 pub fn apply_set(root: &mut serde_json::Value, set: &str) -> Result<()> {
     let (key, value) = set
         .split_once('=')
-        .ok_or_else(|| anyhow!("expected KEY=VALUE"))?;
+        .ok_or_else(|| anyhow!("expected KEY=VALUE, e.g. params.bounds.alpha=0.2"))?;
     let value: serde_json::Value =
         serde_norway::from_str(value).with_context(|| format!("`{value}` is not a YAML value"))?;
     let parts: Vec<&str> = key.split('.').collect();
@@ -237,5 +256,30 @@ mod tests {
         assert!(format!("{e:#}").contains("extra"), "{e:#}");
         let e = apply_set(&mut serde_json::json!({"a": 1}), "a.b=2").unwrap_err();
         assert!(e.to_string().contains("`a` is not a map"), "{e}");
+    }
+
+    #[test]
+    fn empty_workflows_and_duplicate_keys_are_refused_naming_the_file() {
+        let p = Path::new("w.yaml");
+        for text in ["", "# nothing\n"] {
+            let e = format!("{:#}", Workflow::parse(text, p, &[]).unwrap_err());
+            assert!(
+                e.contains("w.yaml is empty: a workflow needs at least `actors:`"),
+                "{e}"
+            );
+        }
+        let e = format!("{:#}", Workflow::parse("[1, 2]\n", p, &[]).unwrap_err());
+        assert!(e.contains("a workflow is a map"), "{e}");
+        let twice = "actors: {a: {capture: x}}\nstore: s1\nstore: s2\n";
+        let e = format!("{:#}", Workflow::parse(twice, p, &[]).unwrap_err());
+        assert!(e.contains("duplicate entry with key \"store\""), "{e}");
+        let e = format!(
+            "{:#}",
+            Workflow::parse(WF, p, &["params.x".into()]).unwrap_err()
+        );
+        assert!(
+            e.contains("--set params.x (over w.yaml): expected KEY=VALUE"),
+            "{e}"
+        );
     }
 }

@@ -168,7 +168,7 @@ fn read_views(
 /// Calibrates every camera from its checkerboard views; also lists each view's RMS, outlier
 /// flag or the reason it was rejected.
 fn calibrate(
-    cx: &Context<'_>,
+    cx: &mut Context<'_>,
     root: &std::path::Path,
     cfg: &CaptureYaml,
     views: &ViewImages,
@@ -198,6 +198,11 @@ fn calibrate(
             set.shots_used.len(),
             shots.join(", ")
         ));
+    }
+    for rc in &set.cameras {
+        if let Some(d) = &rc.calibration.views_defect {
+            cx.warn(&format!("calibration/{}: {d}", rc.name));
+        }
     }
     Ok(set.cameras.iter().map(|rc| camera(rc, out)).collect())
 }

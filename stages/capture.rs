@@ -165,18 +165,16 @@ fn mask_files_table(cap: &Capture, h: &Hashes) -> Result<Batch> {
         .build()
 }
 
-/// `meshes`: upper, lower, the metric's mesh (mandible, else lower) and the skull if present.
+/// `meshes`: upper, lower, the metric's mesh (mandible, else lower) and the skull if present,
+/// as OBJ bytes (an STL or PLY scan converted, its vertex ids and boundary of interest kept).
 fn meshes_table(cap: &Capture, root: &Path) -> Result<Batch> {
     let m = &cap.meshes;
     let mut names = vec!["upper", "lower", meshes::METRIC];
-    let mut objs = vec![
-        std::fs::read(root.join(&m.upper))?,
-        std::fs::read(root.join(&m.lower))?,
-        std::fs::read(root.join(m.metric()))?,
-    ];
+    let obj = |rel: &str| jawkit_capture::mesh_formats::obj_bytes(&root.join(rel));
+    let mut objs = vec![obj(&m.upper)?, obj(&m.lower)?, obj(m.metric())?];
     if let Some(s) = &m.skull {
         names.push("skull");
-        objs.push(std::fs::read(root.join(s))?);
+        objs.push(obj(s)?);
     }
     meshes::write(&names, &objs)
 }
@@ -209,7 +207,7 @@ impl Stage for CaptureStage {
         let report = validate(&root)
             .map_err(|e| anyhow!("the capture folder {} is not valid:\n{e}", root.display()))?;
         for w in &report.warnings {
-            cx.note(&w.to_string());
+            cx.warn(&format!("{}: {}", w.file, w.message));
         }
         let cap = Capture::open(&root).map_err(|e| anyhow!("{e}"))?;
         let h = Hashes(cx.input_tree("folder")?);

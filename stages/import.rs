@@ -8,7 +8,7 @@
 //! Writes: `relative` (as the `relative` stage does; text vectors go through exp, and `log`
 //! gives them back to rounding) and `meshes` (name `mandible`, OBJ bytes).
 
-use anyhow::{Context as _, Result};
+use anyhow::{Context as _, Result, bail};
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_geometry::{Mesh, se3};
 use jawkit_model::poses::parse_se3_text;
@@ -47,6 +47,22 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
+/// The fewest poses the model stages can learn from: PCA of the 6-dimensional se(3) vectors,
+/// five NLPCA components with every 5th pose held out, and alpha shapes over the rig's
+/// parameters all need far more poses than dimensions (a capture has hundreds).
+pub const MIN_POSES: usize = 20;
+
+/// Refuses a pose file with fewer than [`MIN_POSES`] poses, saying how many are needed.
+fn check_pose_count(n: usize, path: &std::path::Path) -> Result<()> {
+    if n < MIN_POSES {
+        bail!(
+            "pose file {}: {n} pose(s), but the model needs at least {MIN_POSES} (hundreds over the jaw's whole range of motion are typical): give one pose per captured frame",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 impl Stage for ImportStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
@@ -74,11 +90,18 @@ impl Stage for ImportStage {
                 .map(|(i, x)| (i as i64, se3::exp(*x)))
                 .collect()
         };
+        check_pose_count(rel.len(), &path)?;
         let mpath = cx.input_path("mesh")?.to_path_buf();
         let obj = std::fs::read_to_string(&mpath)
             .with_context(|| format!("reading the mesh {}", mpath.display()))?;
         let mesh =
             Mesh::parse_obj(&obj).map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
+        if mesh.positions.is_empty() {
+            bail!(
+                "mesh {}: no vertices (no `v` lines): the error metric needs the mandible's (or lower teeth's) vertices in the lower-teeth frame, mm",
+                mpath.display()
+            );
+        }
         cx.note(&format!(
             "{} poses, mesh of {} vertices",
             rel.len(),

@@ -277,6 +277,9 @@ pub fn calibrate_camera_set_corners(
     if cams.is_empty() {
         return Err(CalibError::Input("no cameras given".into()));
     }
+    if !(square.is_finite() && square > 0.0) {
+        return Err(CalibError::BadSquare { square });
+    }
     let object = board_points(cols, rows, square);
     let acc = cams.iter().map(accepted).collect::<Result<Vec<_>, _>>()?;
     // Each camera alone.
@@ -315,10 +318,14 @@ pub fn calibrate_camera_set_corners(
     };
     let sol = solve(&object, &obs, &mut st, false, 200);
     let view_rms = per_view_rms(&object, &obs, &st);
+    let mut cameras = calibrated_cameras(cams, &acc, &st, &sol, &view_rms, object.len());
+    for (c, single) in cameras.iter_mut().zip(&singles) {
+        c.calibration.views_defect = crate::coverage::view_set_defect(&single.poses);
+    }
     Ok(CameraSetResult {
         world_camera: cams[0].name.clone(),
         rms: (sol.rss / sol.n_points.max(1) as f64).sqrt(),
-        cameras: calibrated_cameras(cams, &acc, &st, &sol, &view_rms, object.len()),
+        cameras,
         seen_by_one_camera: seen_by_one_camera(cams, &acc, &shots),
         shots_used: shots.names,
         iterations: sol.iterations,

@@ -21,6 +21,7 @@
 
 pub mod bundle;
 pub mod corners;
+pub mod coverage;
 mod extrinsics;
 mod intrinsics;
 pub mod model;
@@ -83,6 +84,14 @@ pub enum CalibError {
         total: usize,
         /// The rejected views and reasons, `; `-separated.
         rejected: String,
+    },
+    /// The board's square side is not a positive number.
+    #[error(
+        "the board's square side is {square}: give the side of one square as a positive number (mm in a capture; its unit is the unit of the extrinsics)"
+    )]
+    BadSquare {
+        /// The value given.
+        square: f64,
     },
     /// The closed-form start failed (views degenerate, e.g. all fronto-parallel).
     #[error(
@@ -186,6 +195,10 @@ pub struct CalibrationResult {
     pub outliers: Vec<String>,
     /// Views not used, with the reason.
     pub rejected: Vec<RejectedView>,
+    /// Where the views cannot determine the intrinsics (too few distinct board orientations,
+    /// too little tilt): what is wrong and what to shoot ([`coverage::view_set_defect`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub views_defect: Option<String>,
 }
 
 impl CalibrationResult {
@@ -239,6 +252,7 @@ impl CalibrationResult {
             views,
             outliers,
             rejected,
+            views_defect: None,
         }
     }
 }
@@ -295,6 +309,9 @@ pub fn calibrate_gray(
             reason: CornerError::BadBoardSize { cols, rows },
         });
     }
+    if !(square.is_finite() && square > 0.0) {
+        return Err(CalibError::BadSquare { square });
+    }
     let (w, h) = check_sizes(views)?;
     let found = detect_all(views, cols, rows);
     let mut used_names = Vec::new();
@@ -325,7 +342,7 @@ pub fn calibrate_gray(
         .into_iter()
         .zip(single.per_view_rms.iter().copied())
         .collect();
-    Ok(CalibrationResult::build(
+    let mut result = CalibrationResult::build(
         single.intr,
         &single.solution.intr_std[0],
         single.solution.rss,
@@ -333,7 +350,9 @@ pub fn calibrate_gray(
         (w, h),
         fits,
         rejected,
-    ))
+    );
+    result.views_defect = coverage::view_set_defect(&single.poses);
+    Ok(result)
 }
 
 pub(crate) fn too_few(

@@ -47,7 +47,8 @@ pub struct ShotFile {
     pub path: String,
 }
 
-/// The mesh files of a capture (relative paths).
+/// The mesh files of a capture (relative paths); each is `.obj`, `.stl` or `.ply`
+/// (`crate::mesh_formats`), named here by its OBJ name for short.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MeshFiles {
     /// `meshes/upper.obj`.
@@ -58,6 +59,8 @@ pub struct MeshFiles {
     pub mandible: Option<String>,
     /// `meshes/skull.obj`, if present.
     pub skull: Option<String>,
+    /// The side files `meshes/<name>.boi.txt` of boundary-of-interest vertex ids present.
+    pub boi_files: Vec<String>,
 }
 
 impl MeshFiles {
@@ -103,7 +106,7 @@ pub struct Truth {
 pub enum FileCategory {
     /// `capture.yaml`.
     Config,
-    /// `meshes/*.obj`.
+    /// `meshes/*.obj|stl|ply` and their `*.boi.txt` side files.
     Mesh,
     /// `calibration/<cam>/<shot>` and `calibration/cameras.yaml`.
     Calibration,
@@ -221,6 +224,7 @@ impl Capture {
         ]
         .into_iter()
         .flatten()
+        .chain(&m.boi_files)
         {
             out.push((FileCategory::Mesh, p.clone()));
         }
@@ -268,18 +272,18 @@ impl Capture {
         read_yaml(&self.path(&self.init))
     }
 
-    /// Loads `meshes/upper.obj` or `meshes/lower.obj`.
+    /// Loads the upper or lower teeth mesh (OBJ, STL or PLY, with its boi side file).
     pub fn load_mesh(&self, jaw: Jaw) -> anyhow::Result<Mesh> {
         let rel = match jaw {
             Jaw::Upper => &self.meshes.upper,
             Jaw::Lower => &self.meshes.lower,
         };
-        crate::obj::read_obj(&self.path(rel))
+        crate::mesh_formats::read_mesh(&self.path(rel))
     }
 
     /// Loads the mesh for the error metric: `mandible.obj`, or `lower.obj` where it is absent.
     pub fn load_mandible_or_lower(&self) -> anyhow::Result<Mesh> {
-        crate::obj::read_obj(&self.path(self.meshes.metric()))
+        crate::mesh_formats::read_mesh(&self.path(self.meshes.metric()))
     }
 
     /// Parses a ready-made `calibration/cameras.yaml`, if the capture has one.
@@ -334,6 +338,16 @@ fn list(root: &Path, rel: &str, issues: &mut Vec<Issue>) -> Option<Vec<Entry>> {
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if name.starts_with('.') {
+            continue;
+        }
+        if let (Ok(to), false) = (std::fs::read_link(e.path()), e.path().exists()) {
+            issues.push(Issue::error(
+                format!("{rel}/{name}"),
+                format!(
+                    "a symbolic link to {}, which does not exist: restore the file or remove the link",
+                    to.display()
+                ),
+            ));
             continue;
         }
         out.push(Entry {
@@ -933,28 +947,58 @@ fn unshared_shots(
     }
 }
 
-/// `meshes/`: the upper and lower scans are required, mandible and skull optional.
+/// `meshes/`: the upper and lower scans are required, mandible and skull optional; each may
+/// be `.obj`, `.stl` or `.ply` (one of them), with an optional `<name>.boi.txt` side file.
 fn scan_meshes(root: &Path, issues: &mut Vec<Issue>) -> MeshFiles {
-    let mesh = |name: &str| {
-        let rel = format!("meshes/{name}.obj");
-        root.join(&rel).is_file().then_some(rel)
-    };
-    let upper = mesh("upper");
-    let lower = mesh("lower");
+    let mut found = |name: &str| mesh_file(root, name, issues);
+    let (upper, lower) = (found("upper"), found("lower"));
+    let (mandible, skull) = (found("mandible"), found("skull"));
     for (name, m) in [("upper", &upper), ("lower", &lower)] {
         if m.is_none() {
             issues.push(Issue::error(
                 format!("meshes/{name}.obj"),
-                format!("missing: the {name} teeth scan (OBJ, mm) is required"),
+                format!("missing: the {name} teeth scan (meshes/{name}.obj, .stl or .ply, in mm) is required"),
             ));
         }
     }
+    let boi_files = [&upper, &lower, &mandible, &skull]
+        .into_iter()
+        .flatten()
+        .map(|m| format!("meshes/{}.boi.txt", mesh_name(m)))
+        .filter(|rel| root.join(rel).is_file())
+        .collect();
     MeshFiles {
         upper: upper.unwrap_or_else(|| "meshes/upper.obj".into()),
         lower: lower.unwrap_or_else(|| "meshes/lower.obj".into()),
-        mandible: mesh("mandible"),
-        skull: mesh("skull"),
+        mandible,
+        skull,
+        boi_files,
     }
+}
+
+/// `upper` of `meshes/upper.stl`.
+fn mesh_name(rel: &str) -> &str {
+    let file = rel.rsplit('/').next().unwrap_or(rel);
+    file.split('.').next().unwrap_or(file)
+}
+
+/// The one file `meshes/<name>.obj|stl|ply` (an error where there are several).
+fn mesh_file(root: &Path, name: &str, issues: &mut Vec<Issue>) -> Option<String> {
+    let present: Vec<String> = crate::mesh_formats::MESH_EXTS
+        .iter()
+        .map(|ext| format!("meshes/{name}.{ext}"))
+        .filter(|rel| root.join(rel).is_file())
+        .collect();
+    if present.len() > 1 {
+        issues.push(Issue::error(
+            &present[0],
+            format!(
+                "several {name} meshes ({}): keep one of them",
+                present.join(", ")
+            ),
+        ));
+    }
+    present.into_iter().next()
 }
 
 /// `truth/` of a synthetic capture: every truth file is required when the folder exists.

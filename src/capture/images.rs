@@ -4,7 +4,9 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use image::{ColorType, DynamicImage, GrayImage, ImageBuffer, ImageDecoder, ImageReader, Luma};
+use image::{
+    ColorType, DynamicImage, GrayImage, ImageBuffer, ImageDecoder, ImageFormat, ImageReader, Luma,
+};
 
 /// A grey image with `f32` values in `[0, 1]` (row-major, `width * height` values).
 pub type GrayF32Image = ImageBuffer<Luma<f32>, Vec<f32>>;
@@ -76,13 +78,53 @@ pub fn load_gray_f32(path: &Path) -> Result<GrayF32Image> {
     Ok(open_image(path)?.to_luma32f())
 }
 
+/// Decodes a whole image, refusing a truncated one: the PNG decoder fails on missing data by
+/// itself, but a JPEG decoder fills the missing rows with grey without complaint, so a JPEG
+/// must end with its end-of-image marker ([`jpeg_is_complete`]).
 fn open_image(path: &Path) -> Result<DynamicImage> {
-    ImageReader::open(path)
-        .with_context(|| format!("cannot open image {}", path.display()))?
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot open image {}", path.display()))?;
+    let reader = ImageReader::new(std::io::Cursor::new(&bytes))
         .with_guessed_format()
-        .with_context(|| format!("cannot read image {}", path.display()))?
+        .with_context(|| format!("cannot read image {}", path.display()))?;
+    if reader.format() == Some(ImageFormat::Jpeg) && !jpeg_is_complete(&bytes) {
+        bail!(
+            "{}: the JPEG is truncated (no end-of-image marker): the file was cut short; copy or export it again",
+            path.display()
+        );
+    }
+    reader
         .decode()
         .with_context(|| format!("cannot decode image {}", path.display()))
+}
+
+/// Whether JPEG bytes end with the end-of-image marker `FF D9` (trailing zero padding
+/// allowed). Inside the entropy-coded data every `FF` byte is stuffed (`FF 00`), so the marker
+/// cannot appear there by chance; a file cut short lacks it.
+pub fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+    bytes[..end].ends_with(&[0xFF, 0xD9])
+}
+
+/// Checks a mask file fully: PNG content (a lossless format; JPEG bytes named `.png` are
+/// refused, since lossy compression moves the mask's edges) and every pixel decodable.
+pub fn check_mask(path: &Path) -> Result<Mask> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let format = image::guess_format(&bytes).ok();
+    if format != Some(ImageFormat::Png) {
+        let what = format.map_or("not an image".to_string(), |f| format!("{f:?} data"));
+        bail!(
+            "{}: the mask is {what}, not PNG: save masks as lossless PNG (8-bit grey or RGBA); a JPEG's compression moves the mask's edges",
+            path.display()
+        );
+    }
+    let img = image::load_from_memory_with_format(&bytes, ImageFormat::Png).with_context(|| {
+        format!(
+            "{}: the PNG cannot be decoded (truncated or damaged): export the mask again",
+            path.display()
+        )
+    })?;
+    Ok(Mask::from_image(&img))
 }
 
 /// Width, height and pixel type of an image, read from its header only (no pixel decoding).
@@ -166,6 +208,62 @@ mod tests {
         assert!((f.get_pixel(0, 0).0[0] - 1.0).abs() < 1e-6);
         assert!((f.get_pixel(1, 0).0[0] - 0.2).abs() < 1e-6);
         assert_eq!(load_gray8(&p).unwrap().get_pixel(1, 0).0[0], 51);
+    }
+
+    fn encoded(img: &GrayImage, format: image::ImageFormat) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut bytes), format)
+            .unwrap();
+        bytes
+    }
+
+    #[test]
+    fn a_truncated_jpeg_is_refused_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = GrayImage::from_fn(40, 30, |x, y| Luma([(x * 5 + y * 2) as u8]));
+        let bytes = encoded(&img, image::ImageFormat::Jpeg);
+        assert!(jpeg_is_complete(&bytes));
+        let p = dir.path().join("000004.jpg");
+        std::fs::write(&p, &bytes[..bytes.len() / 3]).unwrap();
+        let e = format!("{:#}", load_gray_f32(&p).unwrap_err());
+        assert!(e.contains("000004.jpg") && e.contains("truncated"), "{e}");
+        let mut padded = bytes.clone();
+        padded.extend([0, 0, 0]);
+        assert!(
+            jpeg_is_complete(&padded),
+            "zero padding after the marker is allowed"
+        );
+    }
+
+    #[test]
+    fn masks_are_decoded_in_full_and_must_be_png() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = GrayImage::from_fn(64, 48, |x, y| {
+            Luma([if (x + y) % 3 == 0 { 255 } else { 0 }])
+        });
+        let png_bytes = encoded(&img, image::ImageFormat::Png);
+        let ok = dir.path().join("ok.png");
+        std::fs::write(&ok, &png_bytes).unwrap();
+        assert_eq!(
+            check_mask(&ok).unwrap().count(),
+            Mask::from_image(&img.into()).count()
+        );
+        let half = dir.path().join("half.png");
+        std::fs::write(&half, &png_bytes[..png_bytes.len() / 2]).unwrap();
+        assert!(read_header(&half).is_ok(), "the header alone is intact");
+        let e = format!("{:#}", check_mask(&half).unwrap_err());
+        assert!(
+            e.contains("half.png") && e.contains("cannot be decoded"),
+            "{e}"
+        );
+        let jpeg = dir.path().join("lossy.png");
+        let grey = GrayImage::from_pixel(64, 48, Luma([200]));
+        std::fs::write(&jpeg, encoded(&grey, image::ImageFormat::Jpeg)).unwrap();
+        let e = format!("{:#}", check_mask(&jpeg).unwrap_err());
+        assert!(
+            e.contains("lossy.png") && e.contains("Jpeg data, not PNG"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -9,9 +9,11 @@
 
 #![warn(missing_docs)]
 
+pub mod check;
 pub mod folder;
 pub mod images;
 pub mod issue;
+pub mod mesh_formats;
 pub mod obj;
 pub mod poses;
 pub mod tables;
@@ -25,6 +27,7 @@ pub use images::{
     GrayF32Image, ImageHeader, Mask, load_gray_f32, load_gray8, load_mask, read_header,
 };
 pub use issue::{Issue, Severity, ValidationErrors, ValidationReport};
+pub use mesh_formats::read_mesh;
 pub use obj::read_obj;
 pub use poses::{
     JawPoses, PoseRow, poses_from_parquet_bytes, poses_to_parquet_bytes, read_poses_parquet,

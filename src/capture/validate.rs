@@ -77,68 +77,96 @@ struct MeshInfo {
 
 fn check_meshes(root: &Path, capture: Option<&Capture>, issues: &mut Vec<Issue>) -> MeshInfo {
     let mut info = MeshInfo::default();
-    let names: Vec<(&str, bool)> = match capture {
-        Some(c) => {
-            let mut v = vec![("upper", true), ("lower", true)];
-            if c.meshes.mandible.is_some() {
-                v.push(("mandible", false));
-            }
-            if c.meshes.skull.is_some() {
-                v.push(("skull", false));
-            }
-            v
-        }
-        None => ["upper", "lower", "mandible", "skull"]
-            .into_iter()
-            .filter(|n| root.join(format!("meshes/{n}.obj")).is_file())
-            .map(|n| (n, n == "upper" || n == "lower"))
-            .collect(),
-    };
-    for (name, teeth) in names {
-        let rel = format!("meshes/{name}.obj");
+    for (name, rel) in mesh_files(root, capture) {
+        let teeth = name == "upper" || name == "lower";
         let path = root.join(&rel);
         if !path.is_file() {
             continue; // reported by the scan
         }
-        let mesh = match crate::obj::read_obj(&path) {
-            Ok(m) => m,
-            Err(e) => {
-                issues.push(Issue::error(&rel, format!("cannot parse the mesh: {e:#}")));
-                continue;
-            }
+        let Some(n) = check_mesh(&rel, &crate::mesh_formats::read_mesh(&path), teeth, issues)
+        else {
+            continue;
         };
-        if mesh.positions.is_empty() || mesh.triangles.is_empty() {
-            issues.push(Issue::error(
-                &rel,
-                format!(
-                    "empty mesh ({} vertices, {} triangles): export the scan with its faces",
-                    mesh.positions.len(),
-                    mesh.triangles.len()
-                ),
-            ));
-            continue;
-        }
-        if let Err(e) = mesh.validate() {
-            issues.push(Issue::error(&rel, format!("inconsistent mesh: {e}")));
-            continue;
-        }
-        if mesh.positions.iter().any(|p| !p.is_finite()) {
-            issues.push(Issue::error(&rel, "a vertex has a non-finite coordinate"));
-            continue;
-        }
-        if teeth && !mesh.boi.iter().any(|&b| b) {
-            issues.push(Issue::warning(
-                &rel,
-                "no boundary-of-interest faces (`g boi`): the front-teeth roof region will not be used",
-            ));
-        }
         match name {
-            "upper" => info.upper = Some(mesh.positions.len()),
-            "lower" => info.lower = Some(mesh.positions.len()),
+            "upper" => info.upper = Some(n),
+            "lower" => info.lower = Some(n),
             _ => {}
         }
     }
     info
+}
+
+/// `(name, relative path)` of the meshes to check: the capture's, or without a capture.yaml
+/// every `meshes/<name>.obj|stl|ply` present.
+fn mesh_files(root: &Path, capture: Option<&Capture>) -> Vec<(&'static str, String)> {
+    match capture {
+        Some(c) => {
+            let m = &c.meshes;
+            let mut v = vec![("upper", m.upper.clone()), ("lower", m.lower.clone())];
+            v.extend(m.mandible.clone().map(|p| ("mandible", p)));
+            v.extend(m.skull.clone().map(|p| ("skull", p)));
+            v
+        }
+        None => ["upper", "lower", "mandible", "skull"]
+            .into_iter()
+            .flat_map(|n| {
+                crate::mesh_formats::MESH_EXTS
+                    .iter()
+                    .map(move |ext| (n, format!("meshes/{n}.{ext}")))
+            })
+            .filter(|(_, rel)| root.join(rel).is_file())
+            .collect(),
+    }
+}
+
+/// Checks one parsed (or failed) mesh: contents, units, quality, boundary of interest; its
+/// vertex count where it is usable.
+fn check_mesh(
+    rel: &str,
+    mesh: &anyhow::Result<jawkit_geometry::Mesh>,
+    teeth: bool,
+    issues: &mut Vec<Issue>,
+) -> Option<usize> {
+    let mesh = match mesh {
+        Ok(m) => m,
+        Err(e) => {
+            issues.push(Issue::error(rel, format!("cannot parse the mesh: {e:#}")));
+            return None;
+        }
+    };
+    if mesh.positions.is_empty() || mesh.triangles.is_empty() {
+        issues.push(Issue::error(
+            rel,
+            format!(
+                "empty mesh ({} vertices, {} triangles): export the scan with its faces",
+                mesh.positions.len(),
+                mesh.triangles.len()
+            ),
+        ));
+        return None;
+    }
+    if let Err(e) = mesh.validate() {
+        issues.push(Issue::error(rel, format!("inconsistent mesh: {e}")));
+        return None;
+    }
+    if mesh.positions.iter().any(|p| !p.is_finite()) {
+        issues.push(Issue::error(rel, "a vertex has a non-finite coordinate"));
+        return None;
+    }
+    if let Err(e) = crate::mesh_formats::check_units(mesh) {
+        issues.push(Issue::error(rel, e));
+        return None;
+    }
+    if let Some(w) = crate::mesh_formats::quality_warning(mesh) {
+        issues.push(Issue::warning(rel, w));
+    }
+    if teeth && !mesh.boi.iter().any(|&b| b) {
+        issues.push(Issue::warning(
+            rel,
+            "no boundary-of-interest faces (an OBJ `g boi` group, a PLY `boi` vertex property or a <name>.boi.txt side file): the front-teeth roof region will not be used",
+        ));
+    }
+    Some(mesh.positions.len())
 }
 
 /// What a header check expects of one file.
@@ -185,7 +213,7 @@ fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
     }
     let headers: Vec<_> = jobs
         .par_iter()
-        .map(|j| read_header(&c.path(j.path)))
+        .map(|j| checked_header(&c.path(j.path), j.mask))
         .collect();
     let (w, h) = c.image_size();
     // (folder, width, height) → the files of that folder with that wrong size.
@@ -256,6 +284,39 @@ fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
     }
 }
 
+/// An image's header, after the deep check: a mask decoded in full as PNG
+/// ([`crate::images::check_mask`]), a JPEG frame or shot checked for its end marker.
+fn checked_header(path: &Path, mask: bool) -> anyhow::Result<crate::images::ImageHeader> {
+    let header = read_header(path)?;
+    if mask {
+        crate::images::check_mask(path)?;
+    } else if is_jpeg(path)? && !crate::images::jpeg_is_complete(&tail(path)?) {
+        anyhow::bail!(
+            "the JPEG is truncated (no end-of-image marker): the file was cut short; copy or export it again"
+        );
+    }
+    Ok(header)
+}
+
+/// The last 256 bytes of a file (all of a shorter one): where a JPEG's end marker is.
+fn tail(path: &Path) -> anyhow::Result<Vec<u8>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path)?;
+    let len = f.metadata()?.len();
+    f.seek(SeekFrom::Start(len.saturating_sub(256)))?;
+    let mut out = Vec::new();
+    f.read_to_end(&mut out)?;
+    Ok(out)
+}
+
+/// Whether a file's content is JPEG (its first bytes).
+fn is_jpeg(path: &Path) -> anyhow::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 3];
+    let n = std::fs::File::open(path)?.read(&mut head)?;
+    Ok(n == 3 && head == [0xFF, 0xD8, 0xFF])
+}
+
 fn check_init(c: &Capture, meshes: &MeshInfo, issues: &mut Vec<Issue>) {
     let f = "init.yaml";
     if !c.path(f).is_file() {
@@ -315,7 +376,12 @@ fn check_init(c: &Capture, meshes: &MeshInfo, issues: &mut Vec<Issue>) {
                 issues.push(Issue::error(
                     f,
                     format!(
-                        "{at} is out of range: meshes/{jaw}.obj has {n} vertices (ids 0..{})",
+                        "{at} is out of range: the {jaw} mesh ({}) has {n} vertices (ids 0..{})",
+                        if jaw == Jaw::Upper {
+                            &c.meshes.upper
+                        } else {
+                            &c.meshes.lower
+                        },
                         n.saturating_sub(1)
                     ),
                 ));

@@ -58,6 +58,9 @@ pub struct RunSummary {
     /// ([`crate::Context::item_with_parts`]); empty for a cached node.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub reruns: Vec<ItemRan>,
+    /// Warnings about the node's inputs, from this run or (for a cached node) the stored one.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// The error, for failed and skipped nodes.
     pub error: Option<String>,
 }
@@ -72,7 +75,14 @@ pub struct RunOptions {
 impl Engine {
     /// Opens a store and takes its lock (waiting, or failing, if another process holds it).
     pub fn open(root: &Path, reporter: Reporter, when_busy: WhenBusy) -> Result<Engine> {
-        std::fs::create_dir_all(root)?;
+        if root.exists() && !root.is_dir() {
+            return Err(anyhow!(
+                "the store path {} is a file, not a folder: point the workflow's `store:` at a folder (it is created if missing)",
+                root.display()
+            ));
+        }
+        std::fs::create_dir_all(root)
+            .map_err(|e| anyhow!("creating the store folder {}: {e}", root.display()))?;
         let l = lock(root, when_busy, |m| reporter.warn(m))?;
         Ok(Engine {
             store: Store::open(root)?,
@@ -110,6 +120,7 @@ impl Engine {
                 items_cached: 0,
                 seconds: 0.0,
                 reruns: Vec::new(),
+                warnings: Vec::new(),
                 error: None,
             };
             match self.run_node(node, &done) {
@@ -119,8 +130,10 @@ impl Engine {
                     items_ran,
                     items_cached,
                     reruns,
+                    warnings,
                 }) => {
                     line.reruns = reruns;
+                    line.warnings = warnings;
                     line.status = if cached {
                         NodeStatus::Cached
                     } else {
@@ -181,12 +194,16 @@ impl Engine {
                 .collect();
             if complete && damaged.is_empty() {
                 self.store.set_latest(&node.id, &key)?;
+                for w in &rec.warnings {
+                    self.reporter.warn(&format!("{}: {w}", node.id));
+                }
                 return Ok(NodeOutcome::Done {
                     outputs: rec.outputs,
                     cached: true,
                     items_ran: 0,
                     items_cached: 0,
                     reruns: Vec::new(),
+                    warnings: rec.warnings,
                 });
             }
             for n in damaged {
@@ -212,6 +229,7 @@ impl Engine {
             previous: None,
             items_ran_why: Vec::new(),
             item_parts: BTreeMap::new(),
+            warnings: Vec::new(),
         };
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| node.stage.run(&mut cx)));
         match r {
@@ -251,6 +269,7 @@ impl Engine {
             items: cx.items_used.clone(),
             items_ran: cx.items_ran_why.clone(),
             item_parts: std::mem::take(&mut cx.item_parts),
+            warnings: cx.warnings.clone(),
             seconds: t0.elapsed().as_secs_f64(),
         };
         self.store.write_run_record(&rec)?;
@@ -261,6 +280,7 @@ impl Engine {
             items_ran: cx.items_ran,
             items_cached: cx.items_cached,
             reruns: rec.items_ran,
+            warnings: rec.warnings,
         })
     }
 }
@@ -272,6 +292,7 @@ enum NodeOutcome {
         items_ran: usize,
         items_cached: usize,
         reruns: Vec<ItemRan>,
+        warnings: Vec<String>,
     },
     Blocked(String),
 }

@@ -169,6 +169,8 @@ pub struct Context<'a> {
     pub(crate) items_ran_why: Vec<ItemRan>,
     /// The named key parts of every item with parts (short hashes).
     pub(crate) item_parts: BTreeMap<String, BTreeMap<String, String>>,
+    /// Warnings about the inputs ([`Context::warn`]), kept in the run record.
+    pub(crate) warnings: Vec<String>,
 }
 
 impl<'a> Context<'a> {
@@ -254,7 +256,11 @@ impl<'a> Context<'a> {
         if i.kind == InputKind::Folder {
             bail!("input `{name}` is a folder, not a table");
         }
-        jawkit_table::read_parquet(&i.path)
+        if !i.stored {
+            return jawkit_table::read_parquet(&i.path)
+                .with_context(|| format!("stage `{}`, input `{name}`", self.spec.name));
+        }
+        read_verified(&i.path, &i.content_hash)
             .with_context(|| format!("stage `{}`, input `{name}`", self.spec.name))
     }
 
@@ -313,6 +319,16 @@ impl<'a> Context<'a> {
         self.engine
             .reporter
             .line(&format!("{}: {msg}", self.node_id));
+    }
+
+    /// A warning about the inputs (e.g. parts of an input folder that are missing): printed even when quiet,
+    /// kept in the run record, and printed again whenever the node is served from the cache,
+    /// so a rerun does not hide it.
+    pub fn warn(&mut self, msg: &str) {
+        self.engine
+            .reporter
+            .warn(&format!("{}: {msg}", self.node_id));
+        self.warnings.push(msg.to_string());
     }
 
     /// The cache key of an item: the stage name and version, the node's code fingerprint, the
@@ -384,7 +400,7 @@ impl<'a> Context<'a> {
         if let Some(h) = store.cached_item(&key) {
             self.items_cached += 1;
             self.items_used.push(key);
-            return Ok((jawkit_table::read_parquet(&store.object_path(&h))?, false));
+            return Ok((read_verified(&store.object_path(&h), &h)?, false));
         }
         let batch = work().with_context(|| format!("{}: {}", self.node_id, item.id))?;
         let h = store.put_object(&jawkit_table::to_parquet_bytes(&batch)?)?;
@@ -459,4 +475,17 @@ impl<'a> Context<'a> {
             .map(|h| store.object_path(&h.expect("every item done")))
             .collect())
     }
+}
+
+/// Reads a stored table, checking that the bytes read are the bytes its hash names, so a
+/// table damaged after its run was verified is never used.
+fn read_verified(path: &std::path::Path, hash: &Hash) -> Result<RecordBatch> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    if Hash::of_bytes(&bytes) != *hash {
+        bail!(
+            "the stored table {} no longer matches its hash (damaged on disk): run again and it is recomputed",
+            path.display()
+        );
+    }
+    jawkit_table::from_parquet_bytes(&bytes).with_context(|| format!("reading {}", path.display()))
 }

@@ -65,6 +65,10 @@ pub struct RunRecord {
     /// the next run can say which part of a re-run item changed.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub item_parts: BTreeMap<String, BTreeMap<String, String>>,
+    /// Warnings the stage gave about its inputs ([`crate::Context::warn`]), repeated when the
+    /// run is served from the cache.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// Wall time of the run.
     pub seconds: f64,
 }
@@ -147,6 +151,12 @@ static TMP_SEQ: AtomicU64 = AtomicU64::new(0);
 impl Store {
     /// Opens (creating if needed) a store.
     pub fn open(root: &Path) -> Result<Store> {
+        if root.exists() && !root.is_dir() {
+            bail!(
+                "the store path {} is a file, not a folder: point the workflow's `store:` at a folder (it is created if missing)",
+                root.display()
+            );
+        }
         for d in ["objects", "trees", "runs", "items", "latest", "tmp"] {
             std::fs::create_dir_all(root.join(d))
                 .with_context(|| format!("creating the store folder {}", root.join(d).display()))?;
@@ -281,7 +291,7 @@ impl Store {
 
     /// A file's content hash, cached by (size, modification time, inode).
     pub fn file_hash(&self, p: &Path) -> Result<Hash> {
-        let md = std::fs::metadata(p).with_context(|| format!("reading {}", p.display()))?;
+        let md = std::fs::metadata(p).map_err(|e| unreadable(p, e))?;
         let stamp = Stamp::of(&md);
         let key = p.to_string_lossy().to_string();
         if let Some((s, h)) = self.stat_cache.lock().unwrap().map.get(&key)
@@ -306,7 +316,7 @@ impl Store {
             .par_iter()
             .map(|rel| {
                 let p = root.join(rel);
-                let size = std::fs::metadata(&p)?.len();
+                let size = std::fs::metadata(&p).map_err(|e| unreadable(&p, e))?.len();
                 Ok(TreeEntry {
                     path: rel.clone(),
                     hash: self.file_hash(&p)?,
@@ -488,6 +498,19 @@ pub struct GcReport {
     pub bytes: u64,
 }
 
+/// The error for a file that cannot be read, naming it, and saying so where it is a symbolic
+/// link whose target is missing.
+fn unreadable(p: &Path, e: std::io::Error) -> anyhow::Error {
+    match std::fs::read_link(p) {
+        Ok(to) => anyhow::anyhow!(
+            "{} is a symbolic link to {}, which cannot be read ({e}): restore the file or remove the link",
+            p.display(),
+            to.display()
+        ),
+        Err(_) => anyhow::anyhow!("cannot read {}: {e}", p.display()),
+    }
+}
+
 fn walk(root: &Path, dir: &Path, out: &mut Vec<String>) -> Result<()> {
     let rd = std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))?;
     for e in rd {
@@ -517,6 +540,11 @@ struct Stamp {
     size: u64,
     mtime_ns: i128,
     ino: u64,
+    /// The inode's change time, which every write and every `touch` moves and no program can
+    /// set back (unlike the modification time), so an edit that keeps size and mtime is still
+    /// seen and the file re-hashed.
+    #[serde(default)]
+    ctime_ns: i128,
 }
 
 impl Stamp {
@@ -526,6 +554,7 @@ impl Stamp {
             size: md.len(),
             mtime_ns: md.mtime() as i128 * 1_000_000_000 + md.mtime_nsec() as i128,
             ino: md.ino(),
+            ctime_ns: md.ctime() as i128 * 1_000_000_000 + md.ctime_nsec() as i128,
         }
     }
 }

@@ -62,7 +62,7 @@ pub use jawkit_actor::{ActorTruth, NoiseLevels};
 pub use render::{Lights, View};
 pub use scene::{Label, Occluders, Placement, Scene, TissueState};
 pub use simulation::Simulation;
-pub use writer::write_capture;
+pub use writer::{write_capture, write_capture_atomically};
 
 /// Options of one simulated capture.
 #[derive(Clone, Debug, PartialEq)]

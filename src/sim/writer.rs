@@ -330,3 +330,84 @@ pub fn write_capture(
         Ok(())
     })
 }
+
+/// Writes a whole capture folder so that `out` appears only when it is complete: everything
+/// goes to a hidden sibling `.<name>.partial-<pid>` first, renamed to `out` at the end. A
+/// killed run leaves `out` absent (never a folder missing its last frames that would
+/// validate); a second run that finishes later into the same `out` fails, naming the folder
+/// it left its own complete copy in, so nothing is lost. Partial folders of runs no longer
+/// alive are removed first. `out` must be absent or an empty folder.
+pub fn write_capture_atomically(
+    sim: &Simulation,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<()> {
+    let partial = partial_folder(out)?;
+    remove_dead_partials(out);
+    write_capture(sim, &partial, progress)?;
+    publish_folder(&partial, out)
+}
+
+/// `<parent>/.<name>.partial-<pid>` for `out`.
+fn partial_folder(out: &Path) -> Result<std::path::PathBuf> {
+    let name = out
+        .file_name()
+        .with_context(|| format!("{}: give a folder name to write", out.display()))?;
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
+    let prefix = format!(".{}.partial-", name.to_string_lossy());
+    Ok(parent
+        .unwrap_or(Path::new("."))
+        .join(format!("{prefix}{}", std::process::id())))
+}
+
+/// Removes the partial folders of `out` whose writing process has exited (Linux `/proc`).
+fn remove_dead_partials(out: &Path) {
+    let Ok(mine) = partial_folder(out) else {
+        return;
+    };
+    let mine_name = mine
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let prefix = mine_name
+        .rsplit_once('-')
+        .map_or("", |(p, _)| p)
+        .to_string()
+        + "-";
+    let dir = mine.parent().unwrap_or(Path::new("."));
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let pid = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok());
+        if let Some(pid) = pid
+            && !Path::new(&format!("/proc/{pid}")).exists()
+        {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// Renames the finished `partial` folder to `out` (which may be an empty folder).
+fn publish_folder(partial: &Path, out: &Path) -> Result<()> {
+    if out.is_dir() && std::fs::read_dir(out)?.next().is_none() {
+        std::fs::remove_dir(out)
+            .with_context(|| format!("replacing the empty folder {}", out.display()))?;
+    }
+    if out.exists() {
+        bail!(
+            "{} was written by another run while this one worked; this run's complete capture is kept in {} (remove one of the two)",
+            out.display(),
+            partial.display()
+        );
+    }
+    std::fs::rename(partial, out).with_context(|| {
+        format!(
+            "moving the finished capture {} to {}; it is kept in {}",
+            partial.display(),
+            out.display(),
+            partial.display()
+        )
+    })
+}

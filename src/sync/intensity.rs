@@ -106,14 +106,33 @@ pub fn mean_intensity_of_dynamic(img: &DynamicImage, transfer: Transfer) -> f64 
 }
 
 /// Decodes an image file (PNG or JPEG) and returns its mean linear luminance in `[0, 255]`.
+/// A truncated file is an error naming it: the PNG decoder fails on missing data by itself,
+/// and a JPEG must end with its end-of-image marker (a JPEG decoder fills missing rows with
+/// grey without complaint, which moves the mean and so the offsets).
 pub fn mean_intensity(path: &Path, transfer: Transfer) -> Result<f64> {
-    let img = image::ImageReader::open(path)
-        .with_context(|| format!("cannot open frame {}", path.display()))?
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot open frame {}", path.display()))?;
+    if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) && !jpeg_is_complete(&bytes) {
+        anyhow::bail!(
+            "frame {}: the JPEG is truncated (no end-of-image marker): the file was cut short; copy or export it again",
+            path.display()
+        );
+    }
+    let img = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .with_context(|| format!("cannot read frame {}", path.display()))?
         .decode()
         .with_context(|| format!("cannot decode frame {}", path.display()))?;
     Ok(mean_intensity_of_dynamic(&img, transfer))
+}
+
+/// Whether JPEG bytes end with the end-of-image marker `FF D9` (trailing zero padding
+/// allowed); entropy-coded data stuffs every `FF`, so only a complete file ends so. (The same
+/// check as `jawkit_capture::images::jpeg_is_complete`; this crate reads frames without the
+/// capture crate.)
+pub fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+    bytes[..end].ends_with(&[0xFF, 0xD9])
 }
 
 /// Mean linear luminance of every frame, decoded in parallel; the result is in the order of
@@ -131,6 +150,33 @@ pub fn mean_intensities(paths: &[PathBuf], transfer: Transfer) -> Result<Vec<f64
 mod tests {
     use super::*;
     use image::{Luma, Rgb, RgbImage};
+
+    #[test]
+    fn a_truncated_jpeg_frame_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = GrayImage::from_fn(64, 48, |x, y| Luma([((x * 7 + y * 3) % 200) as u8 + 30]));
+        let mut bytes = Vec::new();
+        img.write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Jpeg,
+        )
+        .unwrap();
+        let whole = dir.path().join("000000.jpg");
+        std::fs::write(&whole, &bytes).unwrap();
+        assert!(mean_intensity(&whole, Transfer::Gamma(2.2)).is_ok());
+        let cut = dir.path().join("000001.jpg");
+        std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+        let e = format!(
+            "{:#}",
+            mean_intensity(&cut, Transfer::Gamma(2.2)).unwrap_err()
+        );
+        assert!(e.contains("000001.jpg") && e.contains("truncated"), "{e}");
+        let e = format!(
+            "{:#}",
+            mean_intensities(&[whole, cut], Transfer::Gamma(2.2)).unwrap_err()
+        );
+        assert!(e.contains("000001.jpg"), "{e}");
+    }
 
     #[test]
     fn linear_grey_mean_is_exact() {

@@ -178,6 +178,51 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.with_context(|| format!("writing {}", path.display()))
 }
 
+/// Writes a file the user named (`--json PATH`, `--summary-json PATH`): atomically
+/// ([`write_atomic`]) where `path` is a regular file or absent; through a symbolic link onto
+/// its target, atomically again where the target is a regular file or absent, so the link
+/// stays a link; and straight into anything else (a FIFO, `/dev/stdout`, a device), which a
+/// rename would replace with a regular file. A folder is refused, naming it.
+pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let target = resolve_links(path)?;
+    match std::fs::metadata(&target) {
+        Ok(md) if md.is_dir() => Err(anyhow!(
+            "{} is a folder: give a file path to write",
+            path.display()
+        )),
+        Ok(md) if !md.is_file() => std::fs::OpenOptions::new()
+            .write(true)
+            .open(&target)
+            .and_then(|mut f| f.write_all(bytes))
+            .with_context(|| format!("writing {}", path.display())),
+        _ => write_atomic(&target, bytes),
+    }
+}
+
+/// `path` with its symbolic links followed (a dangling link gives its target path), at most
+/// 40 deep as the kernel allows.
+fn resolve_links(path: &Path) -> Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(md) if md.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p)
+                    .with_context(|| format!("reading the link {}", p.display()))?;
+                p = match p.parent() {
+                    Some(dir) if to.is_relative() => dir.join(to),
+                    _ => to,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(anyhow!(
+        "{}: too many levels of symbolic links",
+        path.display()
+    ))
+}
+
 static TMP_COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef> {
@@ -310,6 +355,46 @@ fn cell_text(c: &ArrayRef, r: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn write_output_keeps_links_and_writes_through_fifos() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("real.json");
+        let link = dir.path().join("link.json");
+        std::os::unix::fs::symlink("real.json", &link).unwrap();
+        write_output(&link, b"one").unwrap(); // a dangling link: its target is created
+        write_output(&link, b"two").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read(&target).unwrap(), b"two");
+        let fifo = dir.path().join("fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success(), "mkfifo (coreutils) is needed");
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+        };
+        write_output(&fifo, b"through").unwrap();
+        assert_eq!(reader.join().unwrap(), b"through");
+        use std::os::unix::fs::FileTypeExt;
+        assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+        write_output(Path::new("/dev/null"), b"x").unwrap();
+        assert!(
+            std::fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_char_device()
+        );
+        let e = write_output(dir.path(), b"x").unwrap_err().to_string();
+        assert!(e.contains("is a folder"), "{e}");
+    }
 
     fn sample() -> RecordBatch {
         TableBuilder::new()

@@ -14,11 +14,18 @@ use jawkit_geometry::Pose;
 
 const DOC: &str = include_str!("../../../docs/capture-format.md");
 
-/// `(path, text)` of every fenced YAML example that starts with `# file: PATH`.
+/// `(path, text)` of every fenced YAML (or `text`, for the side files) example that starts
+/// with `# file: PATH`.
 fn examples(doc: &str) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let mut rest = doc;
-    while let Some(start) = rest.find("```yaml\n") {
+    let open = |r: &str| {
+        [r.find("```yaml\n"), r.find("```text\n")]
+            .into_iter()
+            .flatten()
+            .min()
+    };
+    while let Some(start) = open(rest) {
         let body = &rest[start + 8..];
         let end = body.find("```").expect("an unclosed ```yaml block");
         let text = &body[..end];
@@ -35,27 +42,39 @@ fn write(path: &Path, bytes: &[u8]) {
     fs::write(path, bytes).unwrap();
 }
 
-/// A 10 × 10 vertex grid (ids 0..100); the triangles of its first row are the boundary of
+/// A 10 × 10 vertex torus (ids 0..100); the triangles of its first ring are the boundary of
 /// interest.
 fn grid_obj() -> String {
+    // A 10 x 10 torus (R 20 mm, r 6 mm): 100 vertices, watertight, so it gives no warning.
     let mut s = String::new();
     for j in 0..10 {
         for i in 0..10 {
-            s += &format!("v {} {} {}\n", i as f64, j as f64, (i * j) as f64 * 0.01);
+            let (u, v) = (
+                i as f64 * 0.2 * std::f64::consts::PI,
+                j as f64 * 0.2 * std::f64::consts::PI,
+            );
+            let ring = 20.0 + 6.0 * v.cos();
+            s += &format!(
+                "v {} {} {}\n",
+                ring * u.cos(),
+                ring * u.sin(),
+                6.0 * v.sin()
+            );
         }
     }
+    let id = |i: u32, j: u32| (j % 10) * 10 + (i % 10) + 1;
     let quad = |i: u32, j: u32| {
-        let a = j * 10 + i + 1;
-        format!("f {a} {} {}\nf {a} {} {}\n", a + 1, a + 11, a + 11, a + 10)
+        let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+        format!("f {a} {b} {c}\nf {a} {c} {d}\n")
     };
     s += "g teeth\n";
-    for j in 1..9 {
-        for i in 0..9 {
+    for j in 1..10 {
+        for i in 0..10 {
             s += &quad(i, j);
         }
     }
     s += "g boi\n";
-    for i in 0..9 {
+    for i in 0..10 {
         s += &quad(i, 0);
     }
     s

@@ -557,3 +557,127 @@ fn every_defect_is_reported_at_once() {
     };
     assert!(open.errors.len() >= 4, "{open}");
 }
+
+#[path = "support/meshes.rs"]
+mod meshes;
+
+#[test]
+fn check_exits_0_clean_3_with_warnings_only_1_with_errors() {
+    let dir = valid_folder();
+    let c = jawkit_capture::check::check(dir.path());
+    assert_eq!(c.exit_code(), 0, "{c}");
+    assert!(c.to_string().contains("clean"), "{c}");
+    fs::remove_file(dir.path().join("masks/cam0/upper/000002.png")).unwrap();
+    let c = jawkit_capture::check::check(dir.path());
+    assert_eq!(c.exit_code(), 3, "{c}");
+    assert!(
+        c.to_string()
+            .contains("warning: masks/cam0/upper: 1 of 5 frames have no mask (000002)"),
+        "{c}"
+    );
+    fs::remove_file(dir.path().join("init.yaml")).unwrap();
+    fs::write(
+        dir.path().join("masks/cam1/lower/000001.png"),
+        b"\x89PNG\r\n",
+    )
+    .unwrap();
+    let c = jawkit_capture::check::check(dir.path());
+    assert_eq!(c.exit_code(), 1, "{c}");
+    let text = c.to_string();
+    for want in [
+        "error: init.yaml: missing",
+        "error: masks/cam1/lower/000001.png",
+        "warning: masks/cam0/upper",
+    ] {
+        assert!(
+            text.contains(want),
+            "every defect at once: no `{want}` in\n{text}"
+        );
+    }
+}
+
+#[test]
+fn stl_and_ply_meshes_validate_with_the_boi_from_a_side_file_or_a_ply_property() {
+    let dir = valid_folder();
+    let r = dir.path();
+    fs::remove_file(r.join("meshes/upper.obj")).unwrap();
+    fs::remove_file(r.join("meshes/lower.obj")).unwrap();
+    fs::write(
+        r.join("meshes/upper.stl"),
+        meshes::binary_stl(b"", &meshes::tetra_facets()),
+    )
+    .unwrap();
+    // Welded ids of the tetrahedron facets: facet 3 = original (1, 2, 3) = welded (2, 1, 3).
+    fs::write(r.join("meshes/upper.boi.txt"), "1 2 3\n").unwrap();
+    fs::write(r.join("meshes/lower.ply"), meshes::ascii_ply()).unwrap();
+    let report = validate(r).unwrap_or_else(|e| panic!("{e}"));
+    assert!(report.warnings.is_empty(), "{report}");
+    let c = Capture::open(r).unwrap();
+    assert_eq!(c.meshes.upper, "meshes/upper.stl");
+    assert_eq!(c.meshes.lower, "meshes/lower.ply");
+    assert!(
+        c.files_of(FileCategory::Mesh)
+            .contains(&"meshes/upper.boi.txt".to_string())
+    );
+    assert_eq!(
+        c.load_mesh(Jaw::Upper).unwrap().boi,
+        vec![false, false, false, true]
+    );
+    assert_eq!(
+        c.load_mesh(Jaw::Lower).unwrap().boi,
+        vec![false, false, false, true]
+    );
+    // The table form keeps the ids and the boundary of interest.
+    let obj = jawkit_capture::mesh_formats::obj_bytes(&r.join("meshes/upper.stl")).unwrap();
+    let back = jawkit_geometry::Mesh::parse_obj(std::str::from_utf8(&obj).unwrap()).unwrap();
+    assert_eq!(back.positions, c.load_mesh(Jaw::Upper).unwrap().positions);
+    assert_eq!(back.boi.iter().filter(|&&b| b).count(), 1);
+}
+
+#[test]
+fn a_scan_in_metres_two_formats_of_one_mesh_and_an_open_mesh_are_reported() {
+    let dir = valid_folder();
+    let r = dir.path();
+    let metres: Vec<[[f32; 3]; 3]> = meshes::tetra_facets()
+        .iter()
+        .map(|f| f.map(|v| v.map(|x| x * 0.001)))
+        .collect();
+    fs::remove_file(r.join("meshes/upper.obj")).unwrap();
+    fs::write(r.join("meshes/upper.stl"), meshes::binary_stl(b"", &metres)).unwrap();
+    fs::write(r.join("meshes/lower.ply"), meshes::binary_ply_quad()).unwrap();
+    let e = validate(r).unwrap_err();
+    assert_error(&e, "meshes/upper.stl", "looks like it is in metres");
+    assert_error(
+        &e,
+        "meshes/lower.obj",
+        "several lower meshes (meshes/lower.obj, meshes/lower.ply)",
+    );
+    fs::remove_file(r.join("meshes/lower.obj")).unwrap();
+    fs::write(
+        r.join("meshes/upper.stl"),
+        meshes::binary_stl(b"", &meshes::tetra_facets()),
+    )
+    .unwrap();
+    let report = validate(r).unwrap_or_else(|e| panic!("{e}"));
+    // Warned once for the file, and the capture still validates.
+    let open: Vec<_> = report
+        .warnings
+        .iter()
+        .filter(|w| w.message.contains("not watertight"))
+        .collect();
+    assert_eq!(open.len(), 1, "{report}");
+    assert_eq!(open[0].file, "meshes/lower.ply");
+}
+
+#[test]
+fn a_dangling_link_in_a_video_folder_is_named() {
+    let dir = valid_folder();
+    let link = dir.path().join("video/cam0/000005.png");
+    std::os::unix::fs::symlink("/nonexistent/frame.png", &link).unwrap();
+    let e = validate(dir.path()).unwrap_err();
+    assert_error(
+        &e,
+        "video/cam0/000005.png",
+        "symbolic link to /nonexistent/frame.png, which does not exist",
+    );
+}

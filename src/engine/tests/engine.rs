@@ -680,3 +680,42 @@ fn reasons_group_consecutive_items() {
     assert_eq!(lines, ["f1 … f2 (2): a", "f3: b", "f4: a"]);
     assert!(group_reasons(&[]).is_empty());
 }
+
+/// Writes `[1]` and warns about its (absent) input.
+struct Warns;
+static WARNS: StageSpec = StageSpec {
+    name: "warns",
+    version: 1,
+    doc: "warns",
+    inputs: &[],
+    params: Params::NONE,
+    outputs: &[OutputSpec {
+        name: "x",
+        kind: OutputKind::Table,
+        doc: "one number",
+    }],
+};
+impl Stage for Warns {
+    fn spec(&self) -> &'static StageSpec {
+        &WARNS
+    }
+    fn run(&self, cx: &mut Context<'_>) -> Result<()> {
+        cx.warn("input.txt: 2 of 9 rows are blank");
+        cx.write_table("x", &TableBuilder::new().f64("x", vec![1.0]).build()?)
+    }
+}
+
+#[test]
+fn warnings_are_kept_in_the_run_record_and_given_again_when_cached() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Engine::open(dir.path(), Reporter::silent(), lock::WhenBusy::Fail).unwrap();
+    let mut g = Graph::new();
+    g.add(Node::new("a", Arc::new(Warns))).unwrap();
+    let want = vec!["input.txt: 2 of 9 rows are blank".to_string()];
+    for status in [NodeStatus::Ran, NodeStatus::Cached] {
+        let s = e.run(&g, &RunOptions::default()).unwrap();
+        assert_eq!(s[0].status, status);
+        assert_eq!(s[0].warnings, want, "{status:?}");
+    }
+    assert_eq!(e.store.latest("a/warns").unwrap().warnings, want);
+}
