@@ -247,7 +247,8 @@ fn calibrate_refuses_bad_squares_empty_folders_and_degenerate_view_sets() {
         assert_eq!(o.status.code(), Some(2), "--square {bad}: {}", stderr(&o));
         assert!(
             stderr(&o).contains(&format!(
-                "--square {bad}: give the side of one board square"
+                "--square {}: give the side of one board square",
+                bad.parse::<f64>().unwrap()
             )),
             "{}",
             stderr(&o)

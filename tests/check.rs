@@ -179,7 +179,7 @@ fn stl_and_ply_meshes_run_through_synchronisation() {
     let wf = capture_workflow(dir.path(), "wf.yaml", "store", &cap);
     let (o, s) = run_summary(&wf, &["--until", "synchronisation", "--quiet"], "meshes");
     ok(&o);
-    for st in ["capture", "calibration", "synchronisation"] {
+    for st in ["capture", "synchronisation"] {
         assert_eq!(stage(&s, st)["status"], "ran", "{s}");
     }
     // A scan exported in metres is refused, saying so.

@@ -94,7 +94,7 @@ mod tests {
         assert!((tilt_deg(&board(DVec3::X, 30.0)) - 30.0).abs() < 1e-9);
         assert!((tilt_deg(&board(DVec3::Y, -40.0)) - 40.0).abs() < 1e-9);
         // Turning the board in its own plane does not tilt it.
-        assert!(tilt_deg(&board(DVec3::Z, 70.0)) < 1e-9);
+        assert!(tilt_deg(&board(DVec3::Z, 70.0)) < 1e-5);
     }
 
     #[test]

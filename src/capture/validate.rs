@@ -376,7 +376,7 @@ fn check_init(c: &Capture, meshes: &MeshInfo, issues: &mut Vec<Issue>) {
                 issues.push(Issue::error(
                     f,
                     format!(
-                        "{at} is out of range: the {jaw} mesh ({}) has {n} vertices (ids 0..{})",
+                        "{at} is out of range: {} has {n} vertices (ids 0..{})",
                         if jaw == Jaw::Upper {
                             &c.meshes.upper
                         } else {
