@@ -85,7 +85,7 @@ pub struct Bench {
 }
 
 /// The capture folder of an actor: its `capture:` path or its latest simulated folder.
-fn capture_folder(w: &Workflow, store: &Store, actor: &str) -> Result<PathBuf> {
+pub fn capture_folder(w: &Workflow, store: &Store, actor: &str) -> Result<PathBuf> {
     match w.actors.get(actor) {
         Some(Actor::Capture { path }) => Ok(path.clone()),
         Some(Actor::Simulate { .. }) => {
@@ -112,7 +112,7 @@ fn latest_run(store: &Store, actor: &str, stage: &str) -> Result<RunRecord> {
 }
 
 /// A table output of an actor's stage's latest run; missing: an error naming the run to do.
-fn latest_table(
+pub fn latest_table(
     store: &Store,
     actor: &str,
     stage: &str,

@@ -49,7 +49,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Calibrates one camera (or a stereo pair) from checkerboard images.
     Calibrate(CalibrateArgs),
-    /// Prints a stage's output table (the latest run's), or where its folder is.
+    /// Prints a stage's output table (the latest run's), or where its folder is; `jawkit show
+    /// tracking --frame N --out DIR` writes the overlay of tracked frame N instead.
     Show {
         /// The stage (e.g. `synchronisation`).
         stage: String,
@@ -62,6 +63,12 @@ pub enum Command {
         /// How many rows.
         #[arg(long, default_value_t = 20)]
         rows: usize,
+        /// `show tracking` only: the synchronised frame whose overlay to write.
+        #[arg(long)]
+        frame: Option<i64>,
+        /// With `--frame`: the folder the overlay PNG is written to.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
         #[command(flatten)]
         wf: WorkflowArgs,
     },
@@ -232,8 +239,21 @@ pub fn main(cli: Cli) -> Result<i32> {
             output,
             actor,
             rows,
+            frame,
+            out,
             wf,
-        } => show(&wf, &stage, output.as_deref(), actor.as_deref(), rows),
+        } => match (frame, out) {
+            (None, None) => show(&wf, &stage, output.as_deref(), actor.as_deref(), rows),
+            (Some(k), Some(dir)) if stage == "tracking" => {
+                show_tracking_frame(&wf, actor.as_deref(), k, &dir)
+            }
+            (Some(_), Some(_)) => Err(usage(format!(
+                "--frame and --out are for `jawkit show tracking`, not `{stage}`"
+            ))),
+            _ => Err(usage(
+                "`jawkit show tracking` needs both --frame N and --out DIR".into(),
+            )),
+        },
         Command::Stages { markdown } => {
             print!(
                 "{}",
@@ -501,6 +521,56 @@ fn show(
     let t = jawkit_table::read_parquet(&p)?;
     let text = jawkit_table::to_text(&t, rows);
     println!("{} ({} rows)\n{text}", p.display(), t.num_rows());
+    Ok(0)
+}
+
+/// `jawkit show tracking --frame N --out DIR`: the overlay of one tracked frame, from the
+/// store's latest tracking, calibration, synchronisation and capture runs and the capture
+/// folder, written to `DIR/tracking_frame_NNNNNN.png`.
+fn show_tracking_frame(
+    wf: &WorkflowArgs,
+    actor: Option<&str>,
+    frame: i64,
+    out: &Path,
+) -> Result<i32> {
+    use crate::overlays::{Scene, SceneTables};
+    let (w, g) = load(wf)?;
+    let id = node_id(&w, &g, "tracking", actor)?;
+    let actor = id.split('/').next().unwrap_or_default().to_string();
+    let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
+    let store = &engine.store;
+    if store.latest(&id).is_none() {
+        anyhow::bail!(
+            "`{id}` has not run in {} yet; run `jawkit run --until tracking` (with `poses: tracking`)",
+            w.store.display()
+        );
+    }
+    let table =
+        |stage: &str, output: &str| crate::bench::latest_table(store, &actor, stage, output);
+    let poses = jawkit_tables::tracking::read(&table("tracking", "poses")?)?;
+    let (cameras, offsets) = (
+        table("calibration", "cameras")?,
+        table("synchronisation", "offsets")?,
+    );
+    let (meshes, video_files) = (
+        table("capture", "meshes")?,
+        table("capture", "video_files")?,
+    );
+    let mask_files = table("capture", "mask_files")?;
+    let tables = SceneTables {
+        cameras: &cameras,
+        offsets: &offsets,
+        meshes: &meshes,
+        video_files: &video_files,
+        mask_files: &mask_files,
+    };
+    let root = crate::bench::capture_folder(&w, store, &actor)?;
+    let f = Scene::read(&root, &tables, &poses)?.overlay(frame)?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("--out {}: cannot create the folder", out.display()))?;
+    let p = out.join(format!("{}.png", f.name));
+    jawkit_table::write_atomic(&p, &f.png)?;
+    println!("{}", p.display());
     Ok(0)
 }
 

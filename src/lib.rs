@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod cli;
 pub mod fingerprint;
+pub mod overlays;
 pub mod pipeline;
 #[path = "../stages/mod.rs"]
 pub mod stages;

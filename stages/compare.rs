@@ -11,14 +11,16 @@ use std::collections::BTreeMap;
 use anyhow::Result;
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_model::Stats;
-use jawkit_report::{Chart, Histogram, Mark, Series, html, render_chart, render_histogram};
+use jawkit_report::{
+    Chart, Histogram, Mark, Series, Shape, html, palette, render_chart, render_histogram,
+};
 
 /// The stage.
 pub struct CompareStage;
 
 static SPEC: StageSpec = StageSpec {
     name: "compare",
-    version: 1,
+    version: 2,
     doc: "the cross-actor report: PCA versus NLPCA errors per actor and overlaid histograms",
     inputs: &[
         InputSpec {
@@ -117,49 +119,79 @@ fn hierarchy_rows(a: &str, m: &BTreeMap<String, f64>) -> Vec<Vec<String>> {
 fn fig12_overlays(
     per_actor: &[(String, BTreeMap<String, Vec<f64>>)],
 ) -> Result<[jawkit_report::Figure; 2]> {
-    let pick = |keys: &[(&str, &str)]| -> Vec<(String, Vec<f64>)> {
-        per_actor
+    let one_actor = per_actor.len() == 1;
+    let pick = |keys: &[(&str, &str, usize)]| -> Vec<(String, Vec<f64>, usize)> {
+        let sets: Vec<(String, Vec<f64>, usize)> = per_actor
             .iter()
             .flat_map(|(a, e)| {
-                keys.iter().filter_map(move |(key, label)| {
-                    e.get(*key).map(|v| (format!("{a} {label}"), v.clone()))
+                keys.iter().filter_map(move |(key, label, model)| {
+                    e.get(*key)
+                        .map(|v| (format!("{a} {label}"), v.clone(), *model))
                 })
             })
-            .collect()
+            .collect();
+        series_colours(sets, one_actor)
     };
     let b = render_histogram(&Histogram {
         name: "compare_fig12b".into(),
         title: "Fig. 12b across actors: PCA-5 and NLPCA-5 errors".into(),
         x_label: "error (mm)".into(),
-        series: pick(&[("pca-5", "PCA-5"), ("nlpca-5", "NLPCA-5")]),
+        series: pick(&[
+            ("pca-5", "PCA-5", palette::PCA),
+            ("nlpca-5", "NLPCA-5", palette::NLPCA),
+        ]),
         bins: 40,
     })?;
     let c = render_histogram(&Histogram {
         name: "compare_fig12c".into(),
         title: "Fig. 12c across actors: the 3-parameter rigs' errors".into(),
         x_label: "error (mm)".into(),
-        series: pick(&[("final", "Eq. 5"), ("refined", "refined")]),
+        series: pick(&[
+            ("final", "Eq. 5", palette::FINAL),
+            ("refined", "refined", palette::REFINED),
+        ]),
         bins: 40,
     })?;
     Ok([b, c])
 }
 
-/// One actor's mean error by k: PCA as dots, NLPCA as a line, in the actor's colour.
-fn actor_lines(a: &str, color: usize, e: &BTreeMap<String, Vec<f64>>) -> Vec<Series> {
-    [("pca", Mark::Points), ("nlpca", Mark::Line)]
-        .into_iter()
-        .map(|(fam, mark)| Series {
-            label: format!("{a} {}", fam.to_uppercase()),
-            points: (1..=6)
-                .filter_map(|k| {
-                    e.get(&format!("{fam}-{k}"))
-                        .map(|v| (k as f64, Stats::of(v).mean))
-                })
-                .collect(),
-            mark,
-            color,
+/// The colours of overlaid histograms of (actor, model) sets: each model's colour when there
+/// is one actor, else one colour per set (the actors' colours in set order), so that no two
+/// sets share one.
+fn series_colours(
+    sets: Vec<(String, Vec<f64>, usize)>,
+    one_actor: bool,
+) -> Vec<(String, Vec<f64>, usize)> {
+    sets.into_iter()
+        .enumerate()
+        .map(|(i, (l, v, model))| {
+            let c = if one_actor { model } else { palette::actor(i) };
+            (l, v, c)
         })
         .collect()
+}
+
+/// One actor's mean error by k: PCA dashed and NLPCA solid, each in its model's colour (the
+/// same as in every actor report), with the actor's marker shape at every k.
+fn actor_lines(a: &str, actor: usize, e: &BTreeMap<String, Vec<f64>>) -> Vec<Series> {
+    [
+        ("pca", Mark::Dashed, palette::PCA),
+        ("nlpca", Mark::Line, palette::NLPCA),
+    ]
+    .into_iter()
+    .map(|(fam, mark, color)| Series {
+        label: format!("{a} {}", fam.to_uppercase()),
+        points: (1..=6)
+            .filter_map(|k| {
+                e.get(&format!("{fam}-{k}"))
+                    .map(|v| (k as f64, Stats::of(v).mean))
+            })
+            .collect(),
+        mark,
+        color,
+        marker: Some(Shape::nth(actor)),
+    })
+    .collect()
 }
 
 impl Stage for CompareStage {
@@ -187,19 +219,20 @@ impl Stage for CompareStage {
                 hier.extend(hierarchy_rows(a, &m));
             }
             if let Some(v) = e.get("final") {
-                finals.push((a.clone(), v.clone()));
+                finals.push((a.clone(), v.clone(), palette::actor(ai)));
             }
             per_actor.push((a.clone(), e));
         }
         let overlays = fig12_overlays(&per_actor)?;
         let k = render_chart(&Chart {
             name: "compare_k".into(),
-            title: "Mean reconstruction error by k (PCA dots, NLPCA lines)".into(),
+            title: "Mean reconstruction error by k (PCA dashed, NLPCA solid)".into(),
             x_label: "components k".into(),
             y_label: "mean error (mm)".into(),
             series: lines,
             equal_aspect: false,
             log_y: false,
+            integer_x: true,
         })?;
         let h = render_histogram(&Histogram {
             name: "compare_final".into(),
@@ -235,21 +268,31 @@ impl Stage for CompareStage {
             ));
             body.push_str(&html::table(&["actor", "k", "E_H NLPCA", "E_H PCA"], &hier));
         }
+        let poses: Vec<String> = per_actor
+            .iter()
+            .map(|(a, e)| format!("{a}: {}", e.get("final").map_or(0, Vec::len)))
+            .collect();
+        let poses = format!("captured poses per actor: {}", poses.join(", "));
+        let shapes: Vec<String> = actors
+            .iter()
+            .enumerate()
+            .map(|(i, a)| format!("{a} {:?}", Shape::nth(i)).to_lowercase())
+            .collect();
         body.push_str(&html::figure(
             "compare_k",
-            "Mean reconstruction error of PCA and NLPCA per actor",
+            &format!("Mean reconstruction error in mm (largest mandible-vertex distance) of PCA-k (dashed, blue) and NLPCA-k (solid, vermillion) for k = 1..6; one marker shape per actor ({}); {poses}", shapes.join(", ")),
         ));
         body.push_str(&html::figure(
             "compare_final",
-            "Histograms of the final model's errors, overlaid per actor",
+            &format!("Histograms of the final model's (Eq. 5) errors in mm, overlaid, one colour per actor; the y axis counts poses; {poses}"),
         ));
         body.push_str(&html::figure(
             "compare_fig12b",
-            "Fig. 12b across actors: histograms of the PCA-5 and NLPCA-5 errors of every actor, overlaid",
+            &format!("Fig. 12b across actors: histograms of the PCA-5 and NLPCA-5 errors in mm of every actor, overlaid, one colour per actor and model; the y axis counts poses; {poses}"),
         ));
         body.push_str(&html::figure(
             "compare_fig12c",
-            "Fig. 12c across actors: histograms of the Eq. 5 and refined rigs' errors of every actor, overlaid",
+            &format!("Fig. 12c across actors: histograms of the Eq. 5 and refined rigs' errors in mm of every actor, overlaid, one colour per actor and model; the y axis counts poses; {poses}"),
         ));
         body.push_str("<h2>Actor reports</h2>\n<ul>\n");
         for a in &actors {
@@ -260,7 +303,9 @@ impl Stage for CompareStage {
         let w = cx.folder_writer("report")?;
         for f in [&k, &h, &overlays[0], &overlays[1]] {
             w.add(&format!("{}.png", f.name), &f.png)?;
-            w.add(&format!("{}.svg", f.name), f.svg.as_bytes())?;
+            if let Some(svg) = &f.svg {
+                w.add(&format!("{}.svg", f.name), svg.as_bytes())?;
+            }
         }
         w.add(
             "index.html",
@@ -273,6 +318,28 @@ impl Stage for CompareStage {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn overlaid_sets_never_share_a_colour_and_models_keep_theirs_alone() {
+        let sets = || {
+            vec![
+                ("a PCA-5".to_string(), vec![1.0], palette::PCA),
+                ("a NLPCA-5".to_string(), vec![1.0], palette::NLPCA),
+                ("b PCA-5".to_string(), vec![1.0], palette::PCA),
+            ]
+        };
+        let alone: Vec<usize> = series_colours(sets(), true).iter().map(|s| s.2).collect();
+        assert_eq!(alone, [palette::PCA, palette::NLPCA, palette::PCA]);
+        let many: Vec<usize> = series_colours(sets(), false).iter().map(|s| s.2).collect();
+        assert!(many[0] != many[1] && many[1] != many[2] && many[0] != many[2]);
+        let mut e = BTreeMap::new();
+        e.insert("pca-1".to_string(), vec![2.0]);
+        e.insert("nlpca-1".to_string(), vec![1.0]);
+        let l = actor_lines("b", 1, &e);
+        assert_eq!((l[0].color, l[1].color), (palette::PCA, palette::NLPCA));
+        assert_eq!(l[0].marker, Some(Shape::Square));
+        assert_eq!((l[0].mark, l[1].mark), (Mark::Dashed, Mark::Line));
+    }
 
     #[test]
     fn the_winner_is_the_lower_mean_and_the_margin_its_share_of_the_loser() {

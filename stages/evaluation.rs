@@ -12,8 +12,12 @@
 //! - `synthesis` (bounded, d1 d2 d3, nearest_frame, nearest_mm): poses synthesised by the rig
 //!   with and without the d1-dependent bounds, and the distance to the closest captured pose;
 //! - `paths` (figure, series, point, frame, t, x y z in the upper-teeth frame, gap): the points
-//!   the report draws (Fig. 5 opening modes with condyles, Fig. 6 lateral and protrusive modes,
-//!   Fig. 12d worst pose) with each condyle's signed gap to the eminence (mm, NaN if unknown);
+//!   the report draws (Fig. 5 opening modes with condyles, Fig. 6 lateral and protrusive modes)
+//!   with each condyle's signed gap to the eminence (mm, NaN if unknown);
+//! - `figure_poses` (figure, series, t, frame, se(3) vector, gaps): the poses the report renders
+//!   as pictures of the mandible: [`FIGURE_VALUES`] values of PCA-1 and NLPCA-1 (Fig. 5), of d2
+//!   and d3 (Fig. 6), evenly over each mode's captured range, and the final model's worst pose,
+//!   captured and reconstructed (Fig. 12d);
 //! - `metrics` (key, value): the anatomy gap statistics, and the hierarchical error E_H of every
 //!   kept NLPCA-k and of PCA on the same terms (`hierarchy.nlpca.k{k}`, `hierarchy.pca.k{k}`).
 
@@ -26,10 +30,12 @@ use jawkit_engine::{
 };
 use jawkit_geometry::{Mesh, se3};
 use jawkit_learn::{Nlpca, Pca};
-use jawkit_model::anatomy::{Condyles, GapStats, SampledEminence, incisal_point, mode_gaps};
+use jawkit_model::anatomy::{
+    Condyles, GapStats, SampledEminence, condyle_positions, incisal_point, mode_gaps,
+};
 use jawkit_model::metric::{Nearest, pose_errors};
 use jawkit_model::{Bounds, Rig, Stats, Xi, bounds};
-use jawkit_tables::evaluation::{self as tables, Errors, Key, Paths, SynthRow};
+use jawkit_tables::evaluation::{self as tables, Errors, FigurePose, Key, Paths, SynthRow};
 use jawkit_tables::models::{self, ModelRow};
 use jawkit_tables::rig::Rigs;
 use jawkit_tables::se3::{self as se3_table, Se3};
@@ -47,8 +53,6 @@ pub struct EvaluationParams {
     pub synthesis_poses: usize,
     /// seed of the synthesis draws
     pub synthesis_seed: u64,
-    /// mesh vertices kept for the worst-pose figure (Fig. 12d)
-    pub worst_vertices: usize,
     /// samples along each mode drawn in Fig. 5 and Fig. 6
     pub mode_steps: usize,
 }
@@ -58,7 +62,6 @@ impl Default for EvaluationParams {
         EvaluationParams {
             synthesis_poses: 1000,
             synthesis_seed: 1,
-            worst_vertices: 600,
             mode_steps: 41,
         }
     }
@@ -74,11 +77,6 @@ impl ParamSet for EvaluationParams {
             ),
             Field::new("synthesis_seed", Range::Any, "seed of the synthesis draws"),
             Field::new(
-                "worst_vertices",
-                Range::at_least(1.0),
-                "mesh vertices kept for the worst-pose figure (Fig. 12d)",
-            ),
-            Field::new(
                 "mode_steps",
                 Range::at_least(2.0),
                 "samples along each mode drawn in Fig. 5 and Fig. 6",
@@ -89,7 +87,7 @@ impl ParamSet for EvaluationParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "evaluation",
-    version: 2,
+    version: 3,
     doc: "reconstruction and synthesis errors in mm, against the truth, and condyle gaps",
     inputs: &[
         InputSpec {
@@ -154,6 +152,11 @@ static SPEC: StageSpec = StageSpec {
             name: "paths",
             kind: OutputKind::Table,
             doc: "figure, series, point, frame, t, x, y, z, gap",
+        },
+        OutputSpec {
+            name: "figure_poses",
+            kind: OutputKind::Table,
+            doc: "figure, series, t, frame, se(3) vector, condyle gaps: the poses the report renders",
         },
         OutputSpec {
             name: "metrics",
@@ -342,6 +345,7 @@ fn truth_errors(inp: &Inputs, fit: &FinalFit, errors: &mut Errors) {
 /// their gaps to the eminence where it is known.
 struct Figures<'a> {
     paths: Paths,
+    poses: Vec<FigurePose>,
     incisal: DVec3,
     condyles: Option<&'a Condyles>,
     eminence: Option<SampledEminence>,
@@ -379,7 +383,44 @@ impl Figures<'_> {
         let nf = vec![-1i64; ts.len()];
         self.pose_points(figure, series, &nf, ts, mode);
     }
+
+    /// Poses to render, each with its condyle gaps where an eminence is known.
+    fn render_poses(&mut self, figure: &str, series: &str, frames: &[i64], ts: &[f64], xs: &[Xi]) {
+        let gaps = match (self.condyles, &self.eminence) {
+            (Some(c), Some(e)) => mode_gaps(xs, c, e),
+            _ => vec![[f64::NAN; 2]; xs.len()],
+        };
+        for (i, x) in xs.iter().enumerate() {
+            self.poses.push(FigurePose {
+                figure: figure.into(),
+                series: series.into(),
+                t: ts[i],
+                frame: frames[i],
+                xi: *x,
+                gap: gaps[i],
+                condyles: self
+                    .condyles
+                    .map_or([DVec3::NAN; 2], |c| condyle_positions(x, c)),
+            });
+        }
+    }
+
+    /// A mode rendered at [`FIGURE_VALUES`] values (from `mode_at`) evenly over `[lo, hi]`.
+    fn render_mode(
+        &mut self,
+        figure: &str,
+        series: &str,
+        (lo, hi): (f64, f64),
+        mode_at: impl Fn(f64) -> Xi,
+    ) {
+        let ts = sweep(lo, hi, FIGURE_VALUES);
+        let xs: Vec<Xi> = ts.iter().map(|&t| mode_at(t)).collect();
+        self.render_poses(figure, series, &[-1; FIGURE_VALUES], &ts, &xs);
+    }
 }
+
+/// How many values of each mode the report renders (the paper's Fig. 5 shows four).
+pub const FIGURE_VALUES: usize = 4;
 
 /// The opening models of Fig. 5: PCA-1 and NLPCA-1 fitted on the opening passage alone (or on
 /// all poses when the actor has no known opening passage).
@@ -495,20 +536,16 @@ fn opening_figure(
     }
     figs.pose_points("fig5", "captured", &o.frames, &vec![0.0; o.xs.len()], &o.xs);
     let metrics = gap_metrics(figs, [("pca", &rec_p), ("nlpca", &rec_n)]);
-    let (ts, mode) = mode_curve(
-        &o.xs,
-        steps,
-        |x| o.pca1.encode(x).expect("d = 6")[0],
-        |t| o.pca1.decode(&[t]).expect("k = 1"),
-    );
+    let pca_code = |x: &Xi| o.pca1.encode(x).expect("d = 6")[0];
+    let pca_pose = |t: f64| to_xi(o.pca1.decode(&[t]).expect("k = 1"));
+    let (ts, mode) = mode_curve(&o.xs, steps, pca_code, |t| pca_pose(t).to_vec());
     figs.mode("fig5", "pca1", &ts, &mode);
-    let (ts, mode) = mode_curve(
-        &o.xs,
-        steps,
-        |x| o.nl1.encode(x).expect("d = 6")[0],
-        |t| o.nl1.decode(&[t]).expect("k = 1"),
-    );
+    figs.render_mode("fig5", "pca1", range(o.xs.iter().map(pca_code)), pca_pose);
+    let nl_code = |x: &Xi| o.nl1.encode(x).expect("d = 6")[0];
+    let nl_pose = |t: f64| to_xi(o.nl1.decode(&[t]).expect("k = 1"));
+    let (ts, mode) = mode_curve(&o.xs, steps, nl_code, |t| nl_pose(t).to_vec());
     figs.mode("fig5", "nlpca1", &ts, &mode);
+    figs.render_mode("fig5", "nlpca1", range(o.xs.iter().map(nl_code)), nl_pose);
     Ok(metrics)
 }
 
@@ -516,39 +553,27 @@ fn opening_figure(
 fn side_modes_figure(inp: &Inputs, figs: &mut Figures<'_>, steps: usize) {
     for (j, name) in [(1usize, "lateral"), (2, "protrusive")] {
         let (lo, hi) = range(inp.d.iter().map(|d| d[j]));
+        let part = |t: f64| {
+            let mut dd = [0.0; 3];
+            dd[j] = t;
+            inp.final_rig().parts(dd)[j]
+        };
         let ts = sweep(lo, hi, steps);
-        let mode: Vec<Xi> = ts
-            .iter()
-            .map(|t| {
-                let mut dd = [0.0; 3];
-                dd[j] = *t;
-                inp.final_rig().parts(dd)[j]
-            })
-            .collect();
+        let mode: Vec<Xi> = ts.iter().map(|&t| part(t)).collect();
         figs.mode("fig6", name, &ts, &mode);
+        figs.render_mode("fig6", name, (lo, hi), part);
     }
 }
 
-/// Fig. 12d: every `stride`-th mandible vertex of the final model's worst pose, captured and
-/// reconstructed.
-fn worst_pose_figure(inp: &Inputs, fit: &FinalFit, paths: &mut Paths, vertices: usize) {
+/// Fig. 12d: the final model's worst pose, captured and reconstructed (the error in `t`).
+fn worst_pose_figure(inp: &Inputs, fit: &FinalFit, figs: &mut Figures<'_>) {
     let err = &fit.err;
     let worst = (0..err.len())
         .max_by(|&a, &b| err[a].total_cmp(&err[b]).then(b.cmp(&a)))
         .expect("poses");
-    let pts = &inp.mesh.positions;
-    let stride = pts.len().div_ceil(vertices.max(1)).max(1);
+    let frame = [inp.se3.frames[worst]];
     for (series, x) in [("captured", inp.se3.xs[worst]), ("final", fit.rec[worst])] {
-        let p = se3::exp(x);
-        let key = Key {
-            figure: "fig12d",
-            series,
-            point: "vertex",
-        };
-        for v in pts.iter().step_by(stride) {
-            let q = p.transform_point(*v);
-            paths.push(key, inp.se3.frames[worst], err[worst], q, f64::NAN);
-        }
+        figs.render_poses("fig12d", series, &frame, &[err[worst]], &[x]);
     }
 }
 
@@ -596,6 +621,7 @@ impl Stage for EvaluationStage {
         };
         let mut figs = Figures {
             paths: Paths::default(),
+            poses: Vec::new(),
             incisal: inp.incisal,
             condyles: inp.condyles.as_ref(),
             eminence,
@@ -603,7 +629,7 @@ impl Stage for EvaluationStage {
         let mut metrics = opening_figure(&inp, &mut figs, &mut errors, prm.mode_steps)?;
         metrics.extend(hierarchy_metrics(&inp)?);
         side_modes_figure(&inp, &mut figs, prm.mode_steps);
-        worst_pose_figure(&inp, &fit, &mut figs.paths, prm.worst_vertices);
+        worst_pose_figure(&inp, &fit, &mut figs);
         let synth = synthesis(&inp, prm.synthesis_poses, prm.synthesis_seed)?;
         cx.note(&format!(
             "evaluation maths in {:.2} s",
@@ -612,6 +638,7 @@ impl Stage for EvaluationStage {
         cx.write_table("errors", &errors.write()?)?;
         cx.write_table("synthesis", &tables::write_synthesis(&synth)?)?;
         cx.write_table("paths", &figs.paths.write()?)?;
+        cx.write_table("figure_poses", &tables::write_figure_poses(&figs.poses)?)?;
         cx.write_table("metrics", &tables::write_metrics(&metrics)?)
     }
 }

@@ -92,7 +92,6 @@ mod tests {
         ("bounds", "alpha", "0.23"),
         ("evaluation", "synthesis_poses", "1000"),
         ("evaluation", "synthesis_seed", "1"),
-        ("evaluation", "worst_vertices", "600"),
         ("evaluation", "mode_steps", "41"),
     ];
 

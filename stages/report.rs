@@ -1,37 +1,49 @@
 //! `report`: the actor report: every figure (PNG and SVG), `index.html` and `summary.json`.
 //!
 //! Reads only artefacts: `pca`, `models`, `nu_selection`, `params`, `bounds`, `errors`,
-//! `synthesis`, `paths`, `metrics`. Writes the folder `report` (published to `reports/<actor>/`):
-//! `index.html`, `summary.json`, and the figures: singular values, Fig. 5 (PCA versus NLPCA
-//! opening with condyle paths, and the condyle gaps), Fig. 6 (lateral and protrusive modes),
-//! Fig. 7 (alpha shapes with the data), Fig. 12 (reconstruction errors by k, histograms, worst
-//! pose), Fig. 13 (synthesis with and without bounds). Drawing: `jawkit_report`. For a
+//! `synthesis`, `paths`, `figure_poses`, `metrics`, `meshes`. Writes the folder `report`
+//! (published to `reports/<actor>/`): `index.html`, `summary.json`, and the figures: singular
+//! values, Fig. 5 (pictures of the mandible along PCA-1 and NLPCA-1 with condyle zooms, the
+//! condyle paths, and the condyle gaps), Fig. 6 (pictures along d2 and d3, and their paths),
+//! Fig. 7 (alpha shapes with the data), Fig. 12 (reconstruction errors by k, histograms, the
+//! worst pose as a picture), Fig. 13 (synthesis with and without bounds). Plots are PNG and
+//! SVG (`jawkit_report`), pictures of the jaw PNG ([`jaw_figures`]); every figure has a
+//! caption saying what it shows, in which units, over how many poses. For a
 //! tracked actor also `poses.parquet` and the tracking section ([`tracking_section`]), from the
 //! optional inputs `tracking_poses`, `tracking_frames` and, where truth exists,
-//! `tracking_truth_frames` and `tracking_truth_summary`.
+//! `tracking_truth_frames` and `tracking_truth_summary`; the overlays of a few tracked frames
+//! from `tracking_cameras`, `tracking_offsets`, `video_files`, `mask_files` and the
+//! `capture_folder`.
 
 use std::collections::BTreeMap;
 
 use anyhow::Result;
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_model::Stats;
-use jawkit_report::{Chart, Figure, Histogram, Mark, Series, html, render_chart, render_histogram};
+use jawkit_render::shade::OrthoView;
+use jawkit_report::palette;
+use jawkit_report::{
+    Chart, Figure, Histogram, Mark, Series, Shape, html, render_chart, render_histogram,
+};
 use jawkit_tables::bounds::BoundsTable;
-use jawkit_tables::evaluation::{Axis, Key, Paths, SynthRow};
+use jawkit_tables::evaluation::{Axis, FigurePose, Key, Paths, SynthRow};
 use jawkit_tables::models::{ModelRow, NuRow};
 use jawkit_tables::pca::PcaTable;
 use jawkit_tables::vs_truth::{CalibrationSummary, SynchronisationSummary};
 use jawkit_tables::{bounds, evaluation, models, pca, rig, vs_truth};
 use serde_json::{Value, json};
 
+mod jaw_figures;
 mod tracking_section;
+
+use jaw_figures::{JawMeshes, ModeSpec};
 
 /// The stage.
 pub struct ReportStage;
 
 static SPEC: StageSpec = StageSpec {
     name: "report",
-    version: 3,
+    version: 4,
     doc: "the actor report: figures (PNG and SVG), index.html and summary.json",
     inputs: &[
         InputSpec {
@@ -75,8 +87,18 @@ static SPEC: StageSpec = StageSpec {
             optional: false,
         },
         InputSpec {
+            name: "figure_poses",
+            doc: "poses the pictures of the jaw show",
+            optional: false,
+        },
+        InputSpec {
             name: "metrics",
             doc: "anatomy metrics",
+            optional: false,
+        },
+        InputSpec {
+            name: "meshes",
+            doc: "mandible, and skull or upper teeth, for the pictures",
             optional: false,
         },
         InputSpec {
@@ -102,6 +124,31 @@ static SPEC: StageSpec = StageSpec {
         InputSpec {
             name: "tracking_truth_frames",
             doc: "tracking_truth.frames (tracked actors with truth)",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_cameras",
+            doc: "calibration.cameras (tracked actors), for the overlays",
+            optional: true,
+        },
+        InputSpec {
+            name: "tracking_offsets",
+            doc: "synchronisation.offsets (tracked actors), for the overlays",
+            optional: true,
+        },
+        InputSpec {
+            name: "video_files",
+            doc: "capture.video_files (tracked actors), for the overlays",
+            optional: true,
+        },
+        InputSpec {
+            name: "mask_files",
+            doc: "capture.mask_files (tracked actors), for the overlays",
+            optional: true,
+        },
+        InputSpec {
+            name: "capture_folder",
+            doc: "the capture folder (location only; its files are keyed by video_files and mask_files)",
             optional: true,
         },
         InputSpec {
@@ -132,6 +179,15 @@ fn series(label: &str, points: Vec<(f64, f64)>, mark: Mark, color: usize) -> Ser
         points,
         mark,
         color,
+        marker: None,
+    }
+}
+
+/// A series drawn as a line with a marker at every point.
+fn marked(label: &str, points: Vec<(f64, f64)>, mark: Mark, color: usize, shape: Shape) -> Series {
+    Series {
+        marker: Some(shape),
+        ..series(label, points, mark, color)
     }
 }
 
@@ -144,6 +200,15 @@ fn chart(name: &str, title: &str, x: &str, y: &str, s: Vec<Series>, equal: bool)
         series: s,
         equal_aspect: equal,
         log_y: false,
+        integer_x: false,
+    }
+}
+
+/// A chart whose x axis counts (k, a component, a frame): integer ticks.
+fn integer_chart(name: &str, title: &str, x: &str, y: &str, s: Vec<Series>) -> Chart {
+    Chart {
+        integer_x: true,
+        ..chart(name, title, x, y, s, false)
     }
 }
 
@@ -183,6 +248,12 @@ impl Doc {
         self.body.push_str(&html::figure(name, caption));
     }
 
+    /// A rendered picture (PNG only) with its caption.
+    fn picture(&mut self, f: Figure, caption: &str) {
+        self.body.push_str(&html::picture(&f.name, caption));
+        self.figs.push(f);
+    }
+
     fn insert(&mut self, key: &str, v: Value) {
         self.summary.insert(key.into(), v);
     }
@@ -199,7 +270,9 @@ struct Inputs {
     errors: BTreeMap<String, Vec<f64>>,
     synth: Vec<SynthRow>,
     paths: Paths,
+    figure_poses: Vec<FigurePose>,
     metrics: BTreeMap<String, f64>,
+    meshes: JawMeshes,
     calib: Option<CalibrationSummary>,
     sync: Option<SynchronisationSummary>,
 }
@@ -216,7 +289,9 @@ impl Inputs {
             errors: evaluation::read_errors(&cx.read_table("errors")?)?,
             synth: evaluation::read_synthesis(&cx.read_table("synthesis")?)?,
             paths: Paths::read(&cx.read_table("paths")?)?,
+            figure_poses: evaluation::read_figure_poses(&cx.read_table("figure_poses")?)?,
             metrics: evaluation::read_metrics(&cx.read_table("metrics")?)?,
+            meshes: JawMeshes::read(&cx.read_table("meshes")?)?,
             calib: match optional("calibration_vs_truth")? {
                 Some(t) => vs_truth::read_calibration(&t)?,
                 None => None,
@@ -231,6 +306,11 @@ impl Inputs {
     /// The error statistics of one model.
     fn stats(&self, name: &str) -> Option<Stats> {
         self.errors.get(name).map(|v| Stats::of(v))
+    }
+
+    /// How many poses were captured.
+    fn poses(&self) -> usize {
+        self.d.len()
     }
 
     /// (a, b) of the rows of `paths` of one figure, series and point.
@@ -264,16 +344,27 @@ fn pca_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             .map(|(i, v)| (i as f64 + 1.0, *v))
             .collect()
     };
-    let mut c = chart(
+    let mut c = integer_chart(
         "singular_values",
         "PCA of the se(3) vectors: singular values",
         "component",
         "value (log scale)",
         vec![
-            series("raw singular value", by_component(sv), Mark::Line, 0),
-            series("std = sigma / sqrt(n-1)", by_component(sd), Mark::Line, 1),
+            marked(
+                "raw singular value",
+                by_component(sv),
+                Mark::Line,
+                palette::PCA,
+                Shape::Dot,
+            ),
+            marked(
+                "std = sigma / sqrt(n-1)",
+                by_component(sd),
+                Mark::Dashed,
+                palette::SECOND,
+                Shape::Square,
+            ),
         ],
-        false,
     );
     c.log_y = true;
     doc.chart(&c)?;
@@ -289,7 +380,7 @@ fn pca_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             .map(|(i, (a, b))| vec![(i + 1).to_string(), format!("{a:.4}"), format!("{b:.4}")])
             .collect::<Vec<_>>(),
     );
-    doc.figure("singular_values", "PCA singular values");
+    doc.figure("singular_values", &format!("PCA singular values per component (1 to 6; log scale, rotations in rad and translations in mm mixed): raw (line with dots) and divided by sqrt(n - 1) (dashed with squares), over the {samples} captured poses"));
     Ok(())
 }
 
@@ -391,7 +482,11 @@ fn reconstruction_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     if let Some(s) = inp.stats("refined") {
         rec.insert("refined".into(), stats_json(s));
     }
-    let worst = inp.paths.first_frame("fig12d");
+    let worst = inp
+        .figure_poses
+        .iter()
+        .find(|p| p.figure == "fig12d")
+        .map(|p| p.frame);
     if let (Some(w), Some(s)) = (worst, fin) {
         rec.insert("worst".into(), json!({ "frame": w, "error_mm": s.max }));
     }
@@ -415,85 +510,93 @@ fn reconstruction_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     doc.table(&["model", "mean (mm)", "max (mm)"], &frows);
     let [pca_mean, nl_mean] = by_k.mean;
     let [pca_max, nl_max] = by_k.max;
-    doc.chart(&chart(
+    doc.chart(&integer_chart(
         "fig12a",
         "Fig. 12a: reconstruction error by number of components",
         "components k",
         "error (mm)",
         vec![
-            series("PCA mean", pca_mean, Mark::Line, 0),
-            series("NLPCA mean", nl_mean, Mark::Line, 1),
-            series("PCA max", pca_max, Mark::Points, 0),
-            series("NLPCA max", nl_max, Mark::Points, 1),
+            marked("PCA mean", pca_mean, Mark::Line, palette::PCA, Shape::Dot),
+            marked(
+                "NLPCA mean",
+                nl_mean,
+                Mark::Line,
+                palette::NLPCA,
+                Shape::Dot,
+            ),
+            marked(
+                "PCA max",
+                pca_max,
+                Mark::Dashed,
+                palette::PCA,
+                Shape::Square,
+            ),
+            marked(
+                "NLPCA max",
+                nl_max,
+                Mark::Dashed,
+                palette::NLPCA,
+                Shape::Square,
+            ),
         ],
-        false,
     ))?;
     doc.figure(
         "fig12a",
-        "Fig. 12a: mean (lines) and max (dots) reconstruction error of PCA and NLPCA for k = 1..6",
+        &format!("Fig. 12a: mean (solid, dots) and max (dashed, squares) reconstruction error in mm (largest mandible-vertex distance) of PCA-k and NLPCA-k for k = 1..6, over the {} captured poses", inp.poses()),
     );
     error_histograms(inp, doc)?;
-    worst_pose_figure(inp, doc, worst, fin)
+    worst_pose_figure(inp, doc)
 }
 
 /// Fig. 12b and 12c: error histograms of PCA-5 against NLPCA-5, and of the 3-parameter models.
 fn error_histograms(inp: &Inputs, doc: &mut Doc) -> Result<()> {
-    let hist = |name: &str, title: &str, sets: &[(&str, &str)]| Histogram {
+    let hist = |name: &str, title: &str, sets: &[(&str, &str, usize)]| Histogram {
         name: name.into(),
         title: title.into(),
         x_label: "error (mm)".into(),
         series: sets
             .iter()
-            .filter_map(|(label, key)| inp.errors.get(*key).map(|v| (label.to_string(), v.clone())))
+            .filter_map(|(label, key, c)| {
+                inp.errors
+                    .get(*key)
+                    .map(|v| (label.to_string(), v.clone(), *c))
+            })
             .collect(),
         bins: 40,
     };
     doc.histogram(&hist(
         "fig12b",
         "Fig. 12b: PCA versus NLPCA, k = 5",
-        &[("PCA k = 5", "pca-5"), ("NLPCA k = 5", "nlpca-5")],
+        &[
+            ("PCA k = 5", "pca-5", palette::PCA),
+            ("NLPCA k = 5", "nlpca-5", palette::NLPCA),
+        ],
     ))?;
+    let n = inp.poses();
     doc.figure(
         "fig12b",
-        "Fig. 12b: reconstruction errors of PCA and NLPCA with five components",
+        &format!("Fig. 12b: histograms of the reconstruction error in mm (largest mandible-vertex distance) of PCA and NLPCA with five components; the y axis counts poses, of {n} captured"),
     );
     doc.histogram(&hist(
         "fig12c",
         "Fig. 12c: the 3-parameter models",
-        &[("Eq. 5", "final"), ("refined", "refined")],
+        &[
+            ("Eq. 5", "final", palette::FINAL),
+            ("refined", "refined", palette::REFINED),
+        ],
     ))?;
     doc.figure(
         "fig12c",
-        "Fig. 12c: reconstruction errors of the final model (Eq. 5) and of the refined model",
+        &format!("Fig. 12c: histograms of the reconstruction error in mm of the final model (Eq. 5) and of the refined model; the y axis counts poses, of {n} captured"),
     );
     Ok(())
 }
 
-/// Fig. 12d: the mandible vertices of the final model's worst pose, captured and reconstructed.
-fn worst_pose_figure(
-    inp: &Inputs,
-    doc: &mut Doc,
-    worst: Option<i64>,
-    fin: Option<Stats>,
-) -> Result<()> {
-    let cap = inp.path("fig12d", "captured", "vertex", Axis::Y, Axis::Z);
-    let fin_v = inp.path("fig12d", "final", "vertex", Axis::Y, Axis::Z);
-    doc.chart(&chart(
-        "fig12d",
-        &format!(
-            "Fig. 12d: worst pose of the final model (frame {}, {:.2} mm)",
-            worst.unwrap_or(-1),
-            fin.map(|s| s.max).unwrap_or(f64::NAN)
-        ),
-        "y (mm, anterior is negative)",
-        "z (mm)",
-        vec![
-            series("captured", cap, Mark::Points, 0),
-            series("Eq. 5", fin_v, Mark::Points, 1),
-        ],
-        true,
-    ))?;
-    doc.figure("fig12d", "Fig. 12d: mandible vertices (side view) of the worst pose, captured and reconstructed by Eq. 5");
+/// Fig. 12d: the final model's worst pose, captured and reconstructed, as a picture.
+fn worst_pose_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
+    if let Some(f) = jaw_figures::worst_pose_picture(&inp.meshes, &inp.figure_poses)? {
+        doc.picture(f, &format!("Fig. 12d: the pose of the {} captured with the largest error of the final model (Eq. 5): the captured mandible (grey) and its reconstruction (green), translucent with outlines, from the left and from the front; where only one colour shows, the two differ in place", inp.poses()));
+    }
     Ok(())
 }
 
@@ -597,14 +700,51 @@ fn condyle_gap_section(inp: &Inputs, doc: &mut Doc) {
     );
 }
 
-/// Fig. 5: the incisal point and the left condyle along the PCA-1 and NLPCA-1 opening modes,
-/// with the captured opening poses; Fig. 5b: the left condyle's gap along each mode.
+/// Fig. 5 and Fig. 6: the modes as pictures of the mandible, and as paths.
+fn modes_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
+    doc.h2("Modes");
+    opening_pictures(inp, doc)?;
+    opening_modes_figure(inp, doc)?;
+    side_mode_pictures(inp, doc)?;
+    side_modes_figure(inp, doc)
+}
+
+/// Fig. 5a and 5b: the mandible at four values of PCA-1 and of NLPCA-1, with condyle zooms.
+fn opening_pictures(inp: &Inputs, doc: &mut Doc) -> Result<()> {
+    let context = inp.meshes.context.as_ref().map_or("", |(n, _)| *n);
+    for (name, series, model, color) in [
+        ("fig5a", "pca1", "PCA-1", palette::PCA),
+        ("fig5b", "nlpca1", "NLPCA-1", palette::NLPCA),
+    ] {
+        let label = |t: f64| format!("{model} code {t:.3}");
+        let spec = ModeSpec {
+            name,
+            title: format!(
+                "Fig. 5{}: opening along {model}, from the actor's left",
+                &name[4..]
+            ),
+            key: ("fig5", series),
+            view: OrthoView::SIDE,
+            color,
+            label: &label,
+            ends: ("← anterior", "posterior →"),
+            zoom: Some(("fig5", series)),
+        };
+        let f = jaw_figures::mode_picture(&inp.meshes, &inp.figure_poses, &inp.paths, &spec)?;
+        doc.picture(f, &format!("Fig. 5{}: the mandible at four values of the {model} code, evenly over the code range of the opening poses, seen from the actor's left (anterior on the left){}; below, where the condyles are known, a zoom (30 mm across) on the left condyle with the captured condyle centres (grey dots: where truth exists, the eminence surface the anatomy gap is measured against), the mode's condyle path and this pose's condyle centre, and its signed gap to the eminence in mm (negative: sunk in)", &name[4..], if context.is_empty() { String::new() } else { format!(", with the {context} translucent") }));
+    }
+    Ok(())
+}
+
+/// Fig. 5c: the incisal point and the left condyle along the PCA-1 and NLPCA-1 opening modes,
+/// with the captured opening poses; Fig. 5d: the left condyle's gap along each mode.
 fn opening_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     let mut s5 = Vec::new();
+    let mut captured = 0;
     for (series_name, label, col) in [
-        ("captured", "captured", 7usize),
-        ("pca1", "PCA-1 mode", 0),
-        ("nlpca1", "NLPCA-1 mode", 1),
+        ("captured", "captured", palette::CAPTURED),
+        ("pca1", "PCA-1 mode", palette::PCA),
+        ("nlpca1", "NLPCA-1 mode", palette::NLPCA),
     ] {
         for pt in ["incisal", "condyle_left"] {
             let p = inp.path("fig5", series_name, pt, Axis::Y, Axis::Z);
@@ -612,6 +752,7 @@ fn opening_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
                 continue;
             }
             let mark = if series_name == "captured" {
+                captured = p.len();
                 Mark::Points
             } else {
                 Mark::Line
@@ -622,52 +763,104 @@ fn opening_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     }
     doc.chart(&chart(
         "fig5",
-        "Fig. 5: opening, PCA-1 versus NLPCA-1 (side view)",
+        "Fig. 5c: opening, PCA-1 versus NLPCA-1 (side view)",
         "y (mm, anterior is negative)",
         "z (mm)",
         s5,
         true,
     ))?;
-    doc.h2("Modes");
-    doc.figure("fig5", "Fig. 5: paths of the incisal point (front) and the left condyle (back) along the PCA-1 and NLPCA-1 opening modes, with the captured opening poses");
+    doc.figure("fig5", &format!("Fig. 5c: paths in mm (upper-teeth frame, side view) of the incisal point (front) and the left condyle centre (back) along the PCA-1 and NLPCA-1 opening modes (lines), with the {captured} captured opening poses (grey dots)"));
     let gp = inp.path("fig5", "pca1", "condyle_left", Axis::T, Axis::Gap);
     if gp.iter().any(|p| p.1.is_finite()) {
         let gn = inp.path("fig5", "nlpca1", "condyle_left", Axis::T, Axis::Gap);
+        let steps = gp.len();
         doc.chart(&chart(
             "fig5_gap",
-            "Fig. 5b: left condyle gap to the eminence along each mode",
+            "Fig. 5d: left condyle gap to the eminence along each mode",
             "mode parameter",
             "gap (mm, + lifted off)",
             vec![
-                series("PCA-1", gp, Mark::Line, 0),
-                series("NLPCA-1", gn, Mark::Line, 1),
+                series("PCA-1", gp, Mark::Line, palette::PCA),
+                series("NLPCA-1", gn, Mark::Line, palette::NLPCA),
             ],
             false,
         ))?;
-        doc.figure("fig5_gap", "Fig. 5b: signed gap of the left condyle to the eminence along the PCA-1 and NLPCA-1 opening modes");
+        doc.figure("fig5_gap", &format!("Fig. 5d: signed gap in mm of the left condyle centre to the eminence (sampled by the true condyle centres; positive: lifted off) along the PCA-1 and NLPCA-1 opening modes, {steps} samples each over the code range of the opening poses"));
     }
     Ok(())
 }
 
-/// Fig. 6: the lateral (top view) and protrusive (side view) parts of the rig.
+/// Fig. 6a and 6b as pictures: the mandible at four values of d2 (from the front) and of d3
+/// (from the left, with condyle zooms).
+fn side_mode_pictures(inp: &Inputs, doc: &mut Doc) -> Result<()> {
+    let d2 = |t: f64| {
+        let side = if t < 0.0 {
+            "to the actor's right"
+        } else {
+            "to the actor's left"
+        };
+        format!("d2 = {t:.2} mm ({side})")
+    };
+    let d3 = |t: f64| {
+        let side = if t < 0.0 { "backwards" } else { "forwards" };
+        format!("d3 = {t:.2} mm ({side})")
+    };
+    let specs = [
+        ModeSpec {
+            name: "fig6a",
+            title: "Fig. 6a: lateral excursion along d2, from the front".into(),
+            key: ("fig6", "lateral"),
+            view: OrthoView::FRONT,
+            color: palette::FINAL,
+            label: &d2,
+            ends: ("← actor's right", "actor's left →"),
+            zoom: None,
+        },
+        ModeSpec {
+            name: "fig6b",
+            title: "Fig. 6b: protrusion and retrusion along d3, from the actor's left".into(),
+            key: ("fig6", "protrusive"),
+            view: OrthoView::SIDE,
+            color: palette::FINAL,
+            label: &d3,
+            ends: ("← forwards (anterior)", "backwards →"),
+            zoom: Some(("fig6", "protrusive")),
+        },
+    ];
+    let captions = [
+        "Fig. 6a: the mandible placed by the lateral part Phi2(d2) of the final rig at four values of d2 (mm of incisal travel to the actor's left; negative is to the right), evenly over the captured d2 range, seen from the front: the actor's left is on the right of each panel; the black line is the skull's midline",
+        "Fig. 6b: the mandible placed by the protrusive part Phi3(d3) at four values of d3 (mm of incisal travel forwards; negative is backwards), evenly over the captured d3 range, seen from the actor's left (anterior on the left); below, where the condyles are known, a zoom on the left condyle as in Fig. 5",
+    ];
+    for (spec, caption) in specs.iter().zip(captions) {
+        let f = jaw_figures::mode_picture(&inp.meshes, &inp.figure_poses, &inp.paths, spec)?;
+        doc.picture(f, caption);
+    }
+    Ok(())
+}
+
+/// Fig. 6c and 6d: the lateral (top view) and protrusive (side view) paths of the rig.
 fn side_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     let line = |label: &str, mode: &str, pt: &str, a: Axis, b: Axis, col: usize| {
         series(label, inp.path("fig6", mode, pt, a, b), Mark::Line, col)
     };
+    let steps = inp
+        .path("fig6", "lateral", "incisal", Axis::X, Axis::Y)
+        .len();
+    let (inc, left, right) = (palette::FINAL, palette::NLPCA, palette::PCA);
     doc.chart(&chart(
-        "fig6a",
-        "Fig. 6a: lateral mode (top view)",
+        "fig6a_paths",
+        "Fig. 6c: lateral mode (top view)",
         "x (mm, actor's left is positive)",
-        "y (mm)",
+        "y (mm, anterior is negative)",
         vec![
-            line("incisal", "lateral", "incisal", Axis::X, Axis::Y, 0),
+            line("incisal", "lateral", "incisal", Axis::X, Axis::Y, inc),
             line(
                 "left condyle",
                 "lateral",
                 "condyle_left",
                 Axis::X,
                 Axis::Y,
-                1,
+                left,
             ),
             line(
                 "right condyle",
@@ -675,36 +868,36 @@ fn side_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
                 "condyle_right",
                 Axis::X,
                 Axis::Y,
-                2,
+                right,
             ),
         ],
         true,
     ))?;
     doc.chart(&chart(
-        "fig6b",
-        "Fig. 6b: protrusive mode (side view)",
+        "fig6b_paths",
+        "Fig. 6d: protrusive mode (side view)",
         "y (mm, anterior is negative)",
         "z (mm)",
         vec![
-            line("incisal", "protrusive", "incisal", Axis::Y, Axis::Z, 0),
+            line("incisal", "protrusive", "incisal", Axis::Y, Axis::Z, inc),
             line(
                 "left condyle",
                 "protrusive",
                 "condyle_left",
                 Axis::Y,
                 Axis::Z,
-                1,
+                left,
             ),
         ],
         true,
     ))?;
     doc.figure(
-        "fig6a",
-        "Fig. 6a: the lateral part Phi2(d2) over the captured d2 range",
+        "fig6a_paths",
+        &format!("Fig. 6c: paths in mm (upper-teeth frame, seen from above: the actor's left is +x, anterior is -y) of the incisal point and both condyle centres along the lateral part Phi2(d2), {steps} samples over the captured d2 range"),
     );
     doc.figure(
-        "fig6b",
-        "Fig. 6b: the protrusive part Phi3(d3) over the captured d3 range",
+        "fig6b_paths",
+        &format!("Fig. 6d: paths in mm (side view, anterior is -y) of the incisal point and the left condyle centre along the protrusive part Phi3(d3), {steps} samples over the captured d3 range"),
     );
     Ok(())
 }
@@ -725,7 +918,7 @@ fn bounds_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             "captured poses",
             inp.d.iter().map(|d| (d[0], d[j])).collect(),
             Mark::Points,
-            7,
+            palette::CAPTURED,
         )];
         let loops = inp.bounds.loops.get(sh).cloned().unwrap_or_default();
         for (i, l) in loops.into_iter().enumerate() {
@@ -733,7 +926,7 @@ fn bounds_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
                 if i == 0 { "alpha shape" } else { "" },
                 l,
                 Mark::Polygon,
-                1,
+                palette::BOUNDS,
             ));
         }
         doc.chart(&chart(
@@ -747,8 +940,9 @@ fn bounds_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     }
     doc.h2("Bounds");
     doc.para(&format!("Alpha shapes (alpha radius {alpha}, with each axis divided by its captured span) of the captured parameters; the valid range of d2 or d3 at an opening d1 is where the vertical line cuts the shape. d1 is the opening as a fraction of the captured range; d2 and d3 are millimetres of incisal-point travel to the left and forwards, 0 at the rest pose."));
-    doc.figure("fig7a", "Fig. 7a: (d1, d2) with its alpha shape");
-    doc.figure("fig7b", "Fig. 7b: (d1, d3) with its alpha shape");
+    let n = inp.poses();
+    doc.figure("fig7a", &format!("Fig. 7a: (d1, d2) of the {n} captured poses (grey dots; d1 a fraction, d2 in mm) with the boundary of their alpha shape (line)"));
+    doc.figure("fig7b", &format!("Fig. 7b: (d1, d3) of the {n} captured poses (grey dots; d1 a fraction, d3 in mm) with the boundary of their alpha shape (line)"));
     Ok(())
 }
 
@@ -777,14 +971,14 @@ fn synthesis_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
         title: "Fig. 13: synthesised poses, distance to the closest captured pose".into(),
         x_label: "distance (mm)".into(),
         series: vec![
-            ("with bounds".into(), with),
-            ("without bounds".into(), without),
+            ("with bounds".into(), with, palette::FINAL),
+            ("without bounds".into(), without, palette::UNBOUNDED),
         ],
         bins: 40,
     })?;
     doc.h2("Synthesis");
     doc.table(&["draws", "poses", "mean (mm)", "max (mm)"], &rows);
-    doc.figure("fig13", "Fig. 13: random rig parameters with and without the d1-dependent bounds; distance of each synthesised pose to its closest captured pose");
+    doc.figure("fig13", &format!("Fig. 13: histograms of the distance in mm (largest mandible-vertex distance) of each synthesised pose to its closest captured pose (of {}), for {} random rig parameters drawn with and {} without the d1-dependent bounds; the y axis counts synthesised poses", inp.poses(), rows[0][1], rows[1][1]));
     Ok(())
 }
 
@@ -845,8 +1039,7 @@ impl Stage for ReportStage {
         seeds_section(&inp, &mut doc);
         truth_and_opening_section(&inp, &mut doc);
         condyle_gap_section(&inp, &mut doc);
-        opening_modes_figure(&inp, &mut doc)?;
-        side_modes_figure(&inp, &mut doc)?;
+        modes_section(&inp, &mut doc)?;
         bounds_section(&inp, &mut doc)?;
         synthesis_section(&inp, &mut doc)?;
         vs_truth_section(&inp, &mut doc);
@@ -866,7 +1059,9 @@ impl Stage for ReportStage {
         }
         for f in &doc.figs {
             w.add(&format!("{}.png", f.name), &f.png)?;
-            w.add(&format!("{}.svg", f.name), f.svg.as_bytes())?;
+            if let Some(svg) = &f.svg {
+                w.add(&format!("{}.svg", f.name), svg.as_bytes())?;
+            }
         }
         w.add(
             "summary.json",

@@ -87,6 +87,79 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
             "{tr}"
         );
     }
+    overlays_are_in_the_report_and_shown_for_any_frame(&wf, &rep, &frames);
+}
+
+/// The report's tracking overlays: linked from the page, with mask outlines and both models'
+/// silhouettes in their colours; `jawkit show tracking --frame N --out DIR` writes the same
+/// bytes for a frame the report shows, and any other tracked frame too.
+fn overlays_are_in_the_report_and_shown_for_any_frame(
+    wf: &std::path::Path,
+    rep: &std::path::Path,
+    frames: &[i64],
+) {
+    use jawkit_report::palette;
+    let html = std::fs::read_to_string(rep.join("index.html")).unwrap();
+    let mut shown: Vec<String> = std::fs::read_dir(rep)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("tracking_frame_") && n.ends_with(".png"))
+        .collect();
+    shown.sort();
+    assert!((2..=6).contains(&shown.len()), "{shown:?}");
+    for n in &shown {
+        let stem = n.trim_end_matches(".png");
+        assert!(
+            html.contains(&format!("href=\"#{stem}\"")),
+            "no link to {stem}"
+        );
+        assert!(html.contains(&format!("id=\"{stem}\"")), "no figure {stem}");
+    }
+    let png = std::fs::read(rep.join(&shown[0])).unwrap();
+    let img = image::load_from_memory(&png).unwrap().to_rgb8();
+    for (what, c) in [
+        ("mask outline", palette::MASK),
+        ("upper silhouette outline", palette::UPPER),
+        ("lower silhouette outline", palette::LOWER),
+    ] {
+        let n = img.pixels().filter(|p| p.0 == palette::rgb(c)).count();
+        assert!(n > 20, "{}: {what} has {n} pixels", shown[0]);
+    }
+    let out = wf.with_file_name("shown");
+    let frame: i64 = shown[0]["tracking_frame_".len()..shown[0].len() - 4]
+        .parse()
+        .unwrap();
+    for k in [frame, frames[frames.len() / 2 + 1]] {
+        let o = jawkit()
+            .args(["show", "tracking", "--frame", &k.to_string(), "--out"])
+            .arg(&out)
+            .arg("--workflow")
+            .arg(wf)
+            .output()
+            .unwrap();
+        ok(&o);
+        let written = out.join(format!("tracking_frame_{k:06}.png"));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("tracking_frame_"));
+        assert!(written.is_file(), "{}", written.display());
+    }
+    assert_eq!(
+        std::fs::read(out.join(&shown[0])).unwrap(),
+        png,
+        "the same picture as the report's"
+    );
+    let o = jawkit()
+        .args(["show", "tracking", "--frame", "100000", "--out"])
+        .arg(&out)
+        .arg("--workflow")
+        .arg(wf)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("frame 100000 was not tracked"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]

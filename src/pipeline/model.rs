@@ -93,7 +93,7 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
         .input("rig", out("reduction", "rig"))
         .input("params", out("reduction", "params"))
         .input("bounds", out("bounds", "bounds"))
-        .input("meshes", meshes);
+        .input("meshes", meshes.clone());
     if let Some(t) = &s.truth_poses {
         e = e.input("truth_poses", t.clone());
     }
@@ -117,7 +117,9 @@ pub fn add_model(b: &Builder<'_>, g: &mut Graph, s: &Sources) -> Result<String> 
             .input("errors", out("evaluation", "errors"))
             .input("synthesis", out("evaluation", "synthesis"))
             .input("paths", out("evaluation", "paths"))
-            .input("metrics", out("evaluation", "metrics")),
+            .input("figure_poses", out("evaluation", "figure_poses"))
+            .input("metrics", out("evaluation", "metrics"))
+            .input("meshes", meshes),
     )?;
     Ok(id("report"))
 }

@@ -15,6 +15,9 @@ pub struct TrackingReport {
     pub frames: Binding,
     /// `tracking_truth.frames` and `.summary`.
     pub truth: Option<(Binding, Binding)>,
+    /// What the overlays are drawn from: `calibration.cameras`, `synchronisation.offsets`,
+    /// `capture.video_files`, `capture.mask_files` and the capture folder (a location).
+    pub overlays: [(&'static str, Binding); 5],
 }
 
 /// Adds `<actor>/tracking_truth` when the actor has true poses (`truth_poses`, a capture
@@ -37,7 +40,7 @@ pub fn add(
                     .input("mask_files", out("capture", "mask_files"))
                     .input("cameras", out("calibration", "cameras"))
                     .input("offsets", out("synchronisation", "offsets"))
-                    .input("folder", folder),
+                    .input("folder", folder.clone()),
             )?;
             Some((
                 out("tracking_truth", "frames"),
@@ -50,6 +53,13 @@ pub fn add(
         poses: out("tracking", "poses"),
         frames: out("tracking", "frames"),
         truth,
+        overlays: [
+            ("tracking_cameras", out("calibration", "cameras")),
+            ("tracking_offsets", out("synchronisation", "offsets")),
+            ("video_files", out("capture", "video_files")),
+            ("mask_files", out("capture", "mask_files")),
+            ("capture_folder", folder),
+        ],
     })
 }
 
@@ -58,9 +68,12 @@ pub fn bind_report(n: Node, t: Option<&TrackingReport>) -> Node {
     let Some(t) = t else {
         return n;
     };
-    let n = n
+    let mut n = n
         .input("tracking_poses", t.poses.clone())
         .input("tracking_frames", t.frames.clone());
+    for (name, b) in &t.overlays {
+        n = n.input(name, b.clone());
+    }
     match &t.truth {
         Some((f, s)) => n
             .input("tracking_truth_frames", f.clone())

@@ -7,6 +7,11 @@
 //! cargo feature `wgpu`, a GPU backend in `gpu.rs`. This crate reads no files and knows no jaws
 //! beyond "teeth" and "boundary of interest".
 //!
+//! For the reports, the same rule fills two kinds of picture: [`shade`] renders meshes from an
+//! orthographic view with a z-buffer per mesh and Lambert shading (several meshes in their own
+//! colours, opaque or translucent, outlined), and [`overlay`] draws silhouettes and mask
+//! outlines over a camera's frame.
+//!
 //! # The coverage rule
 //! - No depth test: the model silhouette is the union of its triangles (front or back facing);
 //!   the boundary-of-interest silhouette is the union of its boi triangles.
@@ -35,7 +40,9 @@
 pub mod cpu;
 #[cfg(feature = "wgpu")]
 pub mod gpu;
+pub mod overlay;
 pub mod project;
+pub mod shade;
 pub mod timing;
 
 pub use cpu::CpuRasteriser;

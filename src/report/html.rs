@@ -27,11 +27,22 @@ pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
     s
 }
 
-/// A figure reference: `name.png` shown, `name.svg` linked, with a caption (escaped).
+/// A figure reference: `name.png` shown, `name.svg` linked, with a caption (escaped); the
+/// figure's id is its name, so `#name` links to it.
 pub fn figure(name: &str, caption: &str) -> String {
     let n = escape(name);
     format!(
-        "<figure><a href=\"{n}.svg\"><img src=\"{n}.png\" alt=\"{c}\" width=\"800\"></a><figcaption>{c} (<a href=\"{n}.svg\">SVG</a>)</figcaption></figure>\n",
+        "<figure id=\"{n}\"><a href=\"{n}.svg\"><img src=\"{n}.png\" alt=\"{c}\" width=\"800\"></a><figcaption>{c} (<a href=\"{n}.svg\">SVG</a>)</figcaption></figure>\n",
+        c = escape(caption)
+    )
+}
+
+/// A rendered picture (PNG only, shown at its own size up to the page width) with a caption;
+/// its id is its name.
+pub fn picture(name: &str, caption: &str) -> String {
+    let n = escape(name);
+    format!(
+        "<figure id=\"{n}\"><img src=\"{n}.png\" alt=\"{c}\" style=\"max-width: 100%\"><figcaption>{c}</figcaption></figure>\n",
         c = escape(caption)
     )
 }
@@ -70,6 +81,11 @@ mod tests {
             p.contains("<title>R &lt;1&gt;</title>")
                 && p.contains("fig5.png")
                 && p.contains("fig5.svg")
+                && p.contains("id=\"fig5\"")
+        );
+        let q = picture("fig12d", "worst <pose>");
+        assert!(
+            q.contains("fig12d.png") && !q.contains(".svg") && q.contains("worst &lt;pose&gt;")
         );
     }
 }

@@ -9,9 +9,12 @@
 //! Rendering is deterministic: the same description gives the same bytes.
 
 pub mod html;
+pub mod palette;
+pub mod picture;
 
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -36,25 +39,47 @@ pub fn register_fonts() -> Result<()> {
 /// A rendered figure.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Figure {
-    /// File stem (`fig5` gives `fig5.png` and `fig5.svg`).
+    /// File stem (`fig5` gives `fig5.png` and, for a plot, `fig5.svg`).
     pub name: String,
     /// PNG bytes.
     pub png: Vec<u8>,
-    /// SVG text.
-    pub svg: String,
+    /// SVG text, for a plot (a rendered picture of the jaw has none).
+    pub svg: Option<String>,
 }
 
-/// How a series is drawn.
+/// How a series is drawn; its legend entry shows the same mark.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Mark {
-    /// A polyline through the points in order.
+    /// A solid polyline through the points in order.
     Line,
+    /// A dashed polyline through the points in order.
+    Dashed,
     /// A closed polyline (the last point joins the first).
     Polygon,
-    /// Small dots.
+    /// Markers only (a dot unless the series names another [`Shape`]).
     Points,
     /// Vertical bars from 0 (e.g. singular values).
     Bars,
+}
+
+/// A marker drawn at every point of a series (and in its legend entry).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// A filled dot.
+    Dot,
+    /// A filled square.
+    Square,
+    /// A filled triangle.
+    Triangle,
+    /// A cross.
+    Cross,
+}
+
+impl Shape {
+    /// The `i`-th shape, cycling (e.g. one per actor).
+    pub fn nth(i: usize) -> Shape {
+        [Shape::Dot, Shape::Square, Shape::Triangle, Shape::Cross][i % 4]
+    }
 }
 
 /// One data series.
@@ -66,8 +91,10 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// How to draw it.
     pub mark: Mark,
-    /// Palette index (series with the same index share a colour).
+    /// Colour: an index into [`palette::COLORS`] (series with the same index share a colour).
     pub color: usize,
+    /// A marker at every point, besides the mark (`Mark::Points` without one draws dots).
+    pub marker: Option<Shape>,
 }
 
 /// An x–y chart.
@@ -87,6 +114,8 @@ pub struct Chart {
     pub equal_aspect: bool,
     /// Logarithmic y axis (for singular values).
     pub log_y: bool,
+    /// The x axis counts (k, a component, a frame): ticks at integers only.
+    pub integer_x: bool,
 }
 
 /// Overlaid histograms of several value sets on shared bins.
@@ -98,8 +127,8 @@ pub struct Histogram {
     pub title: String,
     /// x axis label.
     pub x_label: String,
-    /// (label, values) per set.
-    pub series: Vec<(String, Vec<f64>)>,
+    /// (label, values, palette index) per set.
+    pub series: Vec<(String, Vec<f64>, usize)>,
     /// Number of bins.
     pub bins: usize,
 }
@@ -107,19 +136,9 @@ pub struct Histogram {
 /// Figure size in pixels.
 pub const SIZE: (u32, u32) = (800, 520);
 
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(80, 80, 80),
-];
-
 fn color(i: usize) -> RGBColor {
-    PALETTE[i % PALETTE.len()]
+    let [r, g, b] = palette::rgb(i);
+    RGBColor(r, g, b)
 }
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -151,130 +170,311 @@ fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
     (pad(x), pad(y))
 }
 
+/// Integer tick positions in `[lo, hi]`: every integer, or every 2nd, 5th, 10th, 20th … so that
+/// there are at most `max` of them (at least one step of 1).
+pub fn integer_ticks(lo: f64, hi: f64, max: usize) -> Vec<f64> {
+    if !(lo.is_finite() && hi.is_finite()) || hi < lo {
+        return Vec::new();
+    }
+    let max = max.max(1) as f64;
+    let mut step = 1.0;
+    let mut k = 0;
+    while (hi.floor() - lo.ceil()) / step + 1.0 > max {
+        step *= [2.0, 2.5, 2.0][k % 3];
+        k += 1;
+    }
+    let first = (lo / step).ceil() * step + 0.0;
+    let n = ((hi - first) / step).floor() as i64;
+    (0..=n.max(-1)).map(|i| first + step * i as f64).collect()
+}
+
+/// A linear axis whose ticks are integers (from [`integer_ticks`]), labelled without a
+/// fractional part: plotters' own f64 axes put ticks at 1.5 or label 2 as "2.0".
+#[derive(Clone, Debug)]
+struct IntegerAxis {
+    lo: f64,
+    hi: f64,
+    ticks: Vec<f64>,
+}
+
+impl IntegerAxis {
+    fn new(lo: f64, hi: f64, max_ticks: usize) -> IntegerAxis {
+        IntegerAxis {
+            lo,
+            hi,
+            ticks: integer_ticks(lo, hi, max_ticks),
+        }
+    }
+}
+
+impl Ranged for IntegerAxis {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let t = (v - self.lo) / (self.hi - self.lo).max(1e-12);
+        limit.0 + (t * f64::from(limit.1 - limit.0)).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, _hint: H) -> Vec<f64> {
+        self.ticks.clone()
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+impl ValueFormatter<f64> for IntegerAxis {
+    fn format(v: &f64) -> String {
+        format!("{:.0}", v + 0.0)
+    }
+}
+
+/// Equal units on both axes: widens the smaller range to the plot area's shape.
+fn equalise(x: &mut (f64, f64), y: &mut (f64, f64)) {
+    // Plot area is roughly (w − 90) × (h − 100) pixels.
+    let (w, h) = ((SIZE.0 - 90) as f64, (SIZE.1 - 100) as f64);
+    let (sx, sy) = ((x.1 - x.0) / w, (y.1 - y.0) / h);
+    if sx > sy {
+        let m = 0.5 * (y.0 + y.1);
+        *y = (m - 0.5 * sx * h, m + 0.5 * sx * h);
+    } else {
+        let m = 0.5 * (x.0 + x.1);
+        *x = (m - 0.5 * sy * w, m + 0.5 * sy * w);
+    }
+}
+
+/// The lower end of a log axis: half the smallest positive value.
+fn log_floor(series: &[Series]) -> f64 {
+    let lo = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|v| *v > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if lo.is_finite() { lo * 0.5 } else { 1e-3 }
+}
+
 fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &Chart) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
-    let ((mut x0, mut x1), (mut y0, mut y1)) = bounds(&c.series);
+    let (mut x, mut y) = bounds(&c.series);
     if c.equal_aspect {
-        // Plot area is roughly (w − 90) × (h − 90) pixels; widen the smaller range to match.
-        let (w, h) = ((SIZE.0 - 90) as f64, (SIZE.1 - 100) as f64);
-        let (sx, sy) = ((x1 - x0) / w, (y1 - y0) / h);
-        if sx > sy {
-            let m = 0.5 * (y0 + y1);
-            y0 = m - 0.5 * sx * h;
-            y1 = m + 0.5 * sx * h;
-        } else {
-            let m = 0.5 * (x0 + x1);
-            x0 = m - 0.5 * sy * w;
-            x1 = m + 0.5 * sy * w;
-        }
+        equalise(&mut x, &mut y);
     }
     let mut b = ChartBuilder::on(&root);
     b.caption(&c.title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60);
+    let xs = IntegerAxis::new(x.0, x.1, 12);
     if c.log_y {
-        let lo = c
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
-            .filter(|v| *v > 0.0)
-            .fold(f64::INFINITY, f64::min);
-        let lo = if lo.is_finite() { lo * 0.5 } else { 1e-3 };
-        let mut ch = b
-            .build_cartesian_2d(x0..x1, (lo..y1.max(lo * 10.0)).log_scale())
-            .map_err(err)?;
-        ch.configure_mesh()
-            .x_desc(c.x_label.as_str())
-            .y_desc(c.y_label.as_str())
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
-        for s in &c.series {
-            let col = color(s.color);
-            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
-            let a = ch
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
-                .map_err(err)?;
-            if !s.label.is_empty() {
-                a.label(s.label.as_str())
-                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
-            }
-            ch.draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                .map_err(err)?;
+        let lo = log_floor(&c.series);
+        let ys = (lo..y.1.max(lo * 10.0)).log_scale();
+        if c.integer_x {
+            let mut ch = b.build_cartesian_2d(xs, ys).map_err(err)?;
+            finish_chart(&mut ch, c)?;
+        } else {
+            let mut ch = b.build_cartesian_2d(x.0..x.1, ys).map_err(err)?;
+            finish_chart(&mut ch, c)?;
         }
+    } else if c.integer_x {
+        let mut ch = b.build_cartesian_2d(xs, y.0..y.1).map_err(err)?;
+        finish_chart(&mut ch, c)?;
+    } else {
+        let mut ch = b.build_cartesian_2d(x.0..x.1, y.0..y.1).map_err(err)?;
+        finish_chart(&mut ch, c)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The axes, every series and the legend of a chart.
+fn finish_chart<'a, DB, X, Y>(
+    ch: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    c: &Chart,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    ch.configure_mesh()
+        .x_desc(c.x_label.as_str())
+        .y_desc(c.y_label.as_str())
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
+    for s in &c.series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite() && (!c.log_y || p.1 > 0.0))
+            .collect();
+        draw_series(ch, s, &pts)?;
+    }
+    if c.series.iter().any(|s| !s.label.is_empty()) {
         ch.configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
             .draw()
             .map_err(err)?;
-    } else {
-        let mut ch = b.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
-        ch.configure_mesh()
-            .x_desc(c.x_label.as_str())
-            .y_desc(c.y_label.as_str())
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
-        for s in &c.series {
-            let col = color(s.color);
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            let anno = match s.mark {
-                Mark::Line => ch
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(err)?,
-                Mark::Polygon => {
-                    let mut closed = pts.clone();
-                    if let Some(f) = pts.first() {
-                        closed.push(*f);
-                    }
-                    ch.draw_series(LineSeries::new(closed, col.stroke_width(2)))
-                        .map_err(err)?
-                }
-                Mark::Points => ch
-                    .draw_series(
-                        pts.iter()
-                            .map(|&p| Circle::new(p, 2, col.mix(0.6).filled())),
-                    )
-                    .map_err(err)?,
-                Mark::Bars => {
-                    let w = 0.35;
-                    ch.draw_series(pts.iter().map(|&(x, y)| {
-                        Rectangle::new([(x - w, 0.0), (x + w, y)], col.mix(0.8).filled())
-                    }))
-                    .map_err(err)?
-                }
-            };
-            if !s.label.is_empty() {
-                anno.label(s.label.as_str()).legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 4), (x + 16, y + 4)], col.filled())
-                });
-            }
-        }
-        if c.series.iter().any(|s| !s.label.is_empty()) {
-            ch.configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()
-                .map_err(err)?;
-        }
     }
-    root.present().map_err(err)?;
     Ok(())
+}
+
+/// A marker at `at` (data or pixel coordinates) drawn in `col`: one element type for every
+/// shape (a macro, as the composed element's type is only inferred).
+macro_rules! marker_element {
+    ($shape:expr, $col:expr, $at:expr) => {{
+        let m = marker_parts($shape);
+        let [a, b] = m.strokes;
+        EmptyElement::at($at)
+            + plotters::element::Polygon::new(m.fill, $col.filled())
+            + PathElement::new(a, $col.stroke_width(2))
+            + PathElement::new(b, $col.stroke_width(2))
+    }};
+}
+
+/// The legend entry of a mark (10 px right of `(x, y)` is its centre): a line for a line, a
+/// dashed line for a dashed one, a swatch for bars, the marker for points, and the marker over
+/// the line where a line has one.
+macro_rules! legend_mark {
+    ($mark:expr, $shape:expr, $col:expr, $xy:expr) => {{
+        let (seg_a, seg_b, fill) = legend_parts($mark, $col);
+        let m = marker_parts($shape);
+        let [a, b] = m.strokes;
+        EmptyElement::at($xy)
+            + PathElement::new(seg_a, $col.stroke_width(2))
+            + PathElement::new(seg_b, $col.stroke_width(2))
+            + Rectangle::new([(2, -5), (18, 5)], fill)
+            + plotters::element::Polygon::new(
+                m.fill.iter().map(|(x, y)| (x + 10, *y)).collect::<Vec<_>>(),
+                $col.filled(),
+            )
+            + PathElement::new(
+                a.iter().map(|(x, y)| (x + 10, *y)).collect::<Vec<_>>(),
+                $col.stroke_width(2),
+            )
+            + PathElement::new(
+                b.iter().map(|(x, y)| (x + 10, *y)).collect::<Vec<_>>(),
+                $col.stroke_width(2),
+            )
+    }};
+}
+
+/// Draws one series by its mark and marker, and gives it the matching legend entry.
+fn draw_series<'a, DB, X, Y>(
+    ch: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    s: &Series,
+    pts: &[(f64, f64)],
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let col = color(s.color);
+    let line = col.stroke_width(2);
+    let mut closed = pts.to_vec();
+    let anno = match s.mark {
+        Mark::Line => ch.draw_series(LineSeries::new(pts.to_vec(), line)),
+        Mark::Dashed => ch.draw_series(DashedLineSeries::new(pts.to_vec(), 8, 5, line)),
+        Mark::Polygon => {
+            closed.extend(pts.first().copied());
+            ch.draw_series(LineSeries::new(closed, line))
+        }
+        Mark::Points => ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()),
+        Mark::Bars => ch.draw_series(pts.iter().map(|&(x, y)| {
+            Rectangle::new([(x - 0.35, 0.0), (x + 0.35, y)], col.mix(0.8).filled())
+        })),
+    }
+    .map_err(err)?;
+    if !s.label.is_empty() {
+        let (mark, marker) = (s.mark, legend_marker(s));
+        anno.label(s.label.as_str())
+            .legend(move |(x, y)| legend_mark!(mark, marker, col, (x, y)));
+    }
+    let shape = match s.mark {
+        Mark::Points => Some(s.marker.unwrap_or(Shape::Dot)),
+        _ => s.marker,
+    };
+    if shape.is_some() {
+        ch.draw_series(pts.iter().map(|&p| marker_element!(shape, col, p)))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The marker a series' legend shows: its own, or a dot for `Mark::Points`.
+fn legend_marker(s: &Series) -> Option<Shape> {
+    match s.mark {
+        Mark::Points => Some(s.marker.unwrap_or(Shape::Dot)),
+        _ => s.marker,
+    }
+}
+
+/// A marker as pixel offsets around its point: a filled polygon and two strokes (a cross's),
+/// each empty where the shape has none, so that every marker is one element type.
+struct MarkerParts {
+    fill: Vec<(i32, i32)>,
+    strokes: [Vec<(i32, i32)>; 2],
+}
+
+/// The parts of a marker of radius 4 px (none for `None`).
+fn marker_parts(shape: Option<Shape>) -> MarkerParts {
+    let r = 4;
+    let none = MarkerParts {
+        fill: Vec::new(),
+        strokes: [Vec::new(), Vec::new()],
+    };
+    match shape {
+        None => none,
+        Some(Shape::Dot) => MarkerParts {
+            fill: (0..16)
+                .map(|i| {
+                    let a = std::f64::consts::TAU * f64::from(i) / 16.0;
+                    (
+                        (4.5 * a.cos()).round() as i32,
+                        (4.5 * a.sin()).round() as i32,
+                    )
+                })
+                .collect(),
+            ..none
+        },
+        Some(Shape::Square) => MarkerParts {
+            fill: vec![(-r, -r), (r, -r), (r, r), (-r, r)],
+            ..none
+        },
+        Some(Shape::Triangle) => MarkerParts {
+            fill: vec![(0, -r - 1), (r + 1, r), (-r - 1, r)],
+            ..none
+        },
+        Some(Shape::Cross) => MarkerParts {
+            fill: Vec::new(),
+            strokes: [vec![(-r, -r), (r, r)], vec![(-r, r), (r, -r)]],
+        },
+    }
+}
+
+/// The line segments and the swatch fill of a legend mark (pixel offsets; empty where none).
+fn legend_parts(mark: Mark, col: RGBColor) -> (Vec<(i32, i32)>, Vec<(i32, i32)>, ShapeStyle) {
+    let swatch = col.mix(0.8).filled();
+    let none = TRANSPARENT.filled();
+    match mark {
+        Mark::Line | Mark::Polygon => (vec![(0, 0), (20, 0)], Vec::new(), none),
+        Mark::Dashed => (vec![(0, 0), (7, 0)], vec![(13, 0), (20, 0)], none),
+        Mark::Bars => (Vec::new(), Vec::new(), swatch),
+        Mark::Points => (Vec::new(), Vec::new(), none),
+    }
 }
 
 /// The shared bins of a histogram: (lower edge, width).
 pub fn bins(h: &Histogram) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
-    for (_, v) in &h.series {
+    for (_, v, _) in &h.series {
         for &x in v.iter().filter(|x| x.is_finite()) {
             lo = lo.min(x);
             hi = hi.max(x);
@@ -294,7 +494,7 @@ pub fn counts(h: &Histogram) -> Vec<Vec<usize>> {
     let n = h.bins.max(1);
     h.series
         .iter()
-        .map(|(_, v)| {
+        .map(|(_, v, _)| {
             let mut c = vec![0usize; n];
             for &x in v.iter().filter(|x| x.is_finite()) {
                 let i = (((x - lo) / w) as usize).min(n - 1);
@@ -316,7 +516,7 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(lo..lo + w * n as f64, 0.0..top * 1.08)
+        .build_cartesian_2d(lo..lo + w * n as f64, IntegerAxis::new(0.0, top * 1.08, 10))
         .map_err(err)?;
     ch.configure_mesh()
         .x_desc(h.x_label.as_str())
@@ -324,15 +524,17 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(err)?;
-    for (si, ((label, _), counts)) in h.series.iter().zip(&c).enumerate() {
-        let col = color(si);
+    for ((label, _, ci), counts) in h.series.iter().zip(&c) {
+        let col = color(*ci);
         ch.draw_series(counts.iter().enumerate().map(|(i, &k)| {
             let x = lo + w * i as f64;
             Rectangle::new([(x, 0.0), (x + w, k as f64)], col.mix(0.45).filled())
         }))
         .map_err(err)?
         .label(label.as_str())
-        .legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], col.mix(0.6).filled()));
+        .legend(move |(x, y)| {
+            Rectangle::new([(x + 2, y - 5), (x + 18, y + 5)], col.mix(0.6).filled())
+        });
     }
     ch.configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -344,8 +546,10 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
     Ok(())
 }
 
-fn png_bytes(rgb: Vec<u8>) -> Result<Vec<u8>> {
-    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb)
+/// PNG bytes of a `width × height` RGB buffer (the encoder is deterministic: same pixels, same
+/// bytes).
+pub fn png_bytes(width: u32, height: u32, rgb: Vec<u8>) -> Result<Vec<u8>> {
+    let img = image::RgbImage::from_raw(width, height, rgb)
         .ok_or_else(|| anyhow!("figure buffer has the wrong size"))?;
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
@@ -386,8 +590,8 @@ fn render<T: Drawable>(item: &T) -> Result<Figure> {
     item.draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area())?;
     Ok(Figure {
         name: item.name().to_string(),
-        png: png_bytes(rgb)?,
-        svg,
+        png: png_bytes(SIZE.0, SIZE.1, rgb)?,
+        svg: Some(svg),
     })
 }
 
@@ -405,51 +609,128 @@ pub fn render_histogram(h: &Histogram) -> Result<Figure> {
 mod tests {
     use super::*;
 
-    fn chart() -> Chart {
+    fn series(label: &str, points: Vec<(f64, f64)>, mark: Mark, color: usize) -> Series {
+        Series {
+            label: label.into(),
+            points,
+            mark,
+            color,
+            marker: None,
+        }
+    }
+
+    fn chart(series: Vec<Series>) -> Chart {
         Chart {
             name: "t".into(),
             title: "Test chart".into(),
             x_label: "x (mm)".into(),
             y_label: "y (mm)".into(),
-            series: vec![
-                Series {
-                    label: "line".into(),
-                    points: (0..20)
-                        .map(|i| (i as f64, (i as f64 * 0.3).sin()))
-                        .collect(),
-                    mark: Mark::Line,
-                    color: 0,
-                },
-                Series {
-                    label: "dots".into(),
-                    points: vec![(1.0, 0.5), (2.0, -0.5)],
-                    mark: Mark::Points,
-                    color: 1,
-                },
-                Series {
-                    label: String::new(),
-                    points: vec![(0.0, 0.0), (5.0, 0.0), (5.0, 1.0)],
-                    mark: Mark::Polygon,
-                    color: 2,
-                },
-            ],
-            equal_aspect: true,
+            series,
+            equal_aspect: false,
             log_y: false,
+            integer_x: false,
         }
+    }
+
+    fn mixed() -> Chart {
+        let mut c = chart(vec![
+            series(
+                "line",
+                (0..20)
+                    .map(|i| (i as f64, (i as f64 * 0.3).sin()))
+                    .collect(),
+                Mark::Line,
+                0,
+            ),
+            series("dots", vec![(1.0, 0.5), (2.0, -0.5)], Mark::Points, 1),
+            series(
+                "",
+                vec![(0.0, 0.0), (5.0, 0.0), (5.0, 1.0)],
+                Mark::Polygon,
+                2,
+            ),
+        ]);
+        c.equal_aspect = true;
+        c
     }
 
     #[test]
     fn chart_renders_png_and_svg_deterministically() {
-        let a = render_chart(&chart()).unwrap();
+        let a = render_chart(&mixed()).unwrap();
         assert!(a.png.starts_with(&[0x89, b'P', b'N', b'G']));
-        assert!(a.svg.starts_with("<svg") && a.svg.contains("Test chart"));
-        let b = render_chart(&chart()).unwrap();
+        let svg = a.svg.as_deref().unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("Test chart"));
+        let b = render_chart(&mixed()).unwrap();
         assert_eq!(a, b);
-        let mut c = chart();
+        let mut c = mixed();
         c.log_y = true;
+        c.integer_x = true;
         c.equal_aspect = false;
         c.series[0].points = vec![(1.0, 10.0), (2.0, 0.7), (3.0, 0.07)];
-        assert!(render_chart(&c).unwrap().svg.contains("<svg"));
+        c.series[0].marker = Some(Shape::Square);
+        assert!(render_chart(&c).unwrap().svg.unwrap().contains("<svg"));
+    }
+
+    #[test]
+    fn integer_ticks_are_integers_and_few() {
+        assert_eq!(
+            integer_ticks(0.75, 6.25, 12),
+            [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        );
+        assert_eq!(integer_ticks(0.0, 4.0, 3), [0.0, 2.0, 4.0]);
+        let t = integer_ticks(-3.0, 830.0, 10);
+        assert!(t.len() <= 10 && t.len() >= 4, "{t:?}");
+        assert!(t.iter().all(|v| v.fract() == 0.0), "{t:?}");
+        assert_eq!(t[1] - t[0], 100.0);
+        assert!(integer_ticks(0.2, 0.8, 5).is_empty());
+    }
+
+    /// The bounding box (x0, y0, x1, y1) of the pixels near `c`, in a PNG.
+    fn bbox_of(png: &[u8], c: [u8; 3]) -> Option<(u32, u32, u32, u32)> {
+        let img = image::load_from_memory(png).unwrap().to_rgb8();
+        let near = |p: [u8; 3]| (0..3).all(|k| (i32::from(p[k]) - i32::from(c[k])).abs() < 30);
+        let mut b: Option<(u32, u32, u32, u32)> = None;
+        for (x, y, p) in img.enumerate_pixels() {
+            if near(p.0) {
+                let o = b.get_or_insert((x, y, x, y));
+                *o = (o.0.min(x), o.1.min(y), o.2.max(x), o.3.max(y));
+            }
+        }
+        b
+    }
+
+    /// The legend mark of a series whose points are all NaN: nothing of it is plotted, so its
+    /// colour marks only the legend.
+    fn legend_bbox(mark: Mark, marker: Option<Shape>) -> (u32, u32) {
+        let mut s = series(
+            "only in the legend",
+            vec![(f64::NAN, f64::NAN)],
+            mark,
+            palette::NLPCA,
+        );
+        s.marker = marker;
+        let f = render_chart(&chart(vec![s])).unwrap();
+        let (x0, y0, x1, y1) =
+            bbox_of(&f.png, palette::rgb(palette::NLPCA)).expect("a legend mark");
+        (x1 - x0 + 1, y1 - y0 + 1)
+    }
+
+    #[test]
+    fn legend_marks_match_what_is_drawn() {
+        let (w, h) = legend_bbox(Mark::Line, None);
+        assert!(w >= 18 && h <= 3, "a line is long and thin: {w} x {h}");
+        let (w, h) = legend_bbox(Mark::Points, None);
+        assert!(
+            (6..=11).contains(&w) && (6..=11).contains(&h),
+            "a dot: {w} x {h}"
+        );
+        let (w, h) = legend_bbox(Mark::Line, Some(Shape::Square));
+        assert!(
+            w >= 18 && (8..=11).contains(&h),
+            "a line with a square on it: {w} x {h}"
+        );
+        let (w, h) = legend_bbox(Mark::Bars, None);
+        assert!(w >= 14 && h >= 9, "a swatch for bars: {w} x {h}");
     }
 
     #[test]
@@ -459,8 +740,8 @@ mod tests {
             title: "errors".into(),
             x_label: "mm".into(),
             series: vec![
-                ("a".into(), vec![0.1, 0.2, 0.9, 1.0]),
-                ("b".into(), vec![0.5]),
+                ("a".into(), vec![0.1, 0.2, 0.9, 1.0], palette::PCA),
+                ("b".into(), vec![0.5], palette::NLPCA),
             ],
             bins: 4,
         };
@@ -469,6 +750,6 @@ mod tests {
         assert_eq!(c[0], vec![2, 0, 0, 2]);
         assert_eq!(c[1], vec![0, 0, 1, 0]);
         let f = render_histogram(&h).unwrap();
-        assert!(f.png.len() > 1000 && f.svg.contains("errors"));
+        assert!(f.png.len() > 1000 && f.svg.unwrap().contains("errors"));
     }
 }

@@ -4,6 +4,10 @@
 //! - `synthesis`: bounded, d1 d2 d3, nearest_frame, nearest_mm per synthesised pose;
 //! - `paths`: figure, series, point, frame, t, x y z (upper-teeth frame, mm), gap (signed
 //!   condyle distance to the eminence, mm, NaN where unknown): the points the report draws;
+//! - `figure_poses`: figure, series, t, frame, se(3) vector w1..w3 v1..v3 (the mandible in the
+//!   upper-teeth frame), gap_left and gap_right (mm, NaN where unknown): the poses the report
+//!   renders (the mandible at four values of each mode, the captured and reconstructed worst
+//!   pose);
 //! - `metrics`: key, value.
 
 use std::collections::BTreeMap;
@@ -214,6 +218,92 @@ impl Paths {
     }
 }
 
+/// One pose the report renders: the mandible placed by `xi` in the upper-teeth frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FigurePose {
+    /// Figure (`fig5`, `fig6`, `fig12d`).
+    pub figure: String,
+    /// Series within it (`pca1`, `nlpca1`, `lateral`, `protrusive`, `captured`, `final`).
+    pub series: String,
+    /// The mode's parameter (the error of the pose, mm, for `fig12d`).
+    pub t: f64,
+    /// The captured frame (−1 for a pose on a mode).
+    pub frame: i64,
+    /// The relative pose as an se(3) vector (ω, v).
+    pub xi: [f64; 6],
+    /// Signed gaps of the left and right condyle centres to the eminence (mm, NaN unknown).
+    pub gap: [f64; 2],
+    /// The left and right condyle centres placed by the pose (upper-teeth frame, mm; NaN where
+    /// the actor has no condyle landmarks).
+    pub condyles: [DVec3; 2],
+}
+
+const XI_COLUMNS: [&str; 6] = ["w1", "w2", "w3", "v1", "v2", "v3"];
+
+/// Writes `figure_poses`.
+pub fn write_figure_poses(rows: &[FigurePose]) -> Result<Batch> {
+    let mut b = TableBuilder::new()
+        .str(
+            "figure",
+            &rows.iter().map(|r| r.figure.as_str()).collect::<Vec<_>>(),
+        )
+        .str(
+            "series",
+            &rows.iter().map(|r| r.series.as_str()).collect::<Vec<_>>(),
+        )
+        .f64("t", rows.iter().map(|r| r.t).collect())
+        .i64("frame", rows.iter().map(|r| r.frame).collect());
+    for (j, name) in XI_COLUMNS.iter().enumerate() {
+        b = b.f64(name, rows.iter().map(|r| r.xi[j]).collect());
+    }
+    for (side, name) in ["left", "right"].iter().enumerate() {
+        for (axis, a) in ["x", "y", "z"].iter().enumerate() {
+            let v = rows
+                .iter()
+                .map(|r| r.condyles[side].to_array()[axis])
+                .collect();
+            b = b.f64(&format!("condyle_{name}_{a}"), v);
+        }
+    }
+    b.f64("gap_left", rows.iter().map(|r| r.gap[0]).collect())
+        .f64("gap_right", rows.iter().map(|r| r.gap[1]).collect())
+        .meta(
+            "frame",
+            "relative mandible poses T_upper^-1 T_lower as se(3) (rad, mm); gaps in mm",
+        )
+        .build()
+}
+
+/// Reads `figure_poses`.
+pub fn read_figure_poses(t: &Batch) -> Result<Vec<FigurePose>> {
+    let (figure, series) = (col_str(t, "figure")?, col_str(t, "series")?);
+    let (tt, frame) = (col_f64(t, "t")?, col_i64(t, "frame")?);
+    let xi: Vec<Vec<f64>> = XI_COLUMNS
+        .iter()
+        .map(|c| col_f64(t, c))
+        .collect::<Result<_>>()?;
+    let (gl, gr) = (col_f64(t, "gap_left")?, col_f64(t, "gap_right")?);
+    let mut c: Vec<Vec<f64>> = Vec::new();
+    for name in ["left", "right"] {
+        for a in ["x", "y", "z"] {
+            c.push(col_f64(t, &format!("condyle_{name}_{a}"))?);
+        }
+    }
+    let condyle =
+        |side: usize, i: usize| DVec3::new(c[3 * side][i], c[3 * side + 1][i], c[3 * side + 2][i]);
+    Ok((0..figure.len())
+        .map(|i| FigurePose {
+            figure: figure[i].clone(),
+            series: series[i].clone(),
+            t: tt[i],
+            frame: frame[i],
+            xi: std::array::from_fn(|j| xi[j][i]),
+            gap: [gl[i], gr[i]],
+            condyles: [condyle(0, i), condyle(1, i)],
+        })
+        .collect())
+}
+
 /// Writes `metrics`.
 pub fn write_metrics(m: &[(String, f64)]) -> Result<Batch> {
     TableBuilder::new()
@@ -277,6 +367,39 @@ mod tests {
             [(0.5, 0.25)]
         );
         assert_eq!(back.first_frame("fig5"), Some(-1));
+    }
+
+    #[test]
+    fn figure_poses_round_trip() {
+        let rows = vec![
+            FigurePose {
+                figure: "fig5".into(),
+                series: "pca1".into(),
+                t: -0.5,
+                frame: -1,
+                xi: [0.1, 0.2, 0.3, 1.0, 2.0, 3.0],
+                gap: [0.25, f64::NAN],
+                condyles: [DVec3::new(50.0, 10.0, 20.0), DVec3::new(-50.0, 10.0, 20.0)],
+            },
+            FigurePose {
+                figure: "fig12d".into(),
+                series: "final".into(),
+                t: 2.5,
+                frame: 7,
+                xi: [0.0; 6],
+                gap: [f64::NAN; 2],
+                condyles: [DVec3::NAN; 2],
+            },
+        ];
+        let back = read_figure_poses(&write_figure_poses(&rows).unwrap()).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0].xi, rows[0].xi);
+        assert_eq!(back[0].gap[0], 0.25);
+        assert!(back[0].gap[1].is_nan());
+        assert_eq!(back[1].frame, 7);
+        assert_eq!(back[0].condyles, rows[0].condyles);
+        assert!(back[1].condyles[1].x.is_nan());
+        assert_eq!(back[1].series, "final");
     }
 
     #[test]

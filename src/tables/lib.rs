@@ -13,7 +13,7 @@
 //! | [`rig`] | `rig`, `params` | reduction | bounds, evaluation, report |
 //! | [`bounds`] | `bounds` | bounds | evaluation, report |
 //! | [`cameras`] | `calibration.cameras`, `synchronisation.offsets` (readers only) | calibration, synchronisation | tracking, `jawkit bench tracking` |
-//! | [`evaluation`] | `errors`, `synthesis`, `paths`, `metrics` | evaluation | report, compare |
+//! | [`evaluation`] | `errors`, `synthesis`, `paths`, `figure_poses`, `metrics` | evaluation | report, compare |
 //! | [`tracking`] | `tracking.poses` (and its per-frame item results), `tracking.frames` | tracking | relative (as world poses), tracking_truth, report |
 //! | [`tracking_truth`] | `tracking_truth.frames`, `tracking_truth.summary` | tracking_truth | report |
 //! | [`vs_truth`] | `calibration.vs_truth`, `synchronisation.vs_truth` | calibration, synchronisation | report |

@@ -1,18 +1,24 @@
 //! The tracking section of the actor report, for a tracked actor: `poses.parquet` (the
 //! `tracking.poses` table, copied for users), the figures `tracking_area` (area error per
 //! frame, and the floor where truth exists) and `tracking_error` (the relative pose error per
-//! frame, mm, occluded frames marked), and `summary.json`'s `tracking`.
+//! frame, mm, occluded frames marked), and `summary.json`'s `tracking`; and, where the report
+//! has the capture's files, the overlays of a few frames ([`crate::overlays`]: the worst and the
+//! best by area error and [`EVEN_FRAMES`] evenly spaced), linked from the area-error plot.
 
 use std::collections::BTreeMap;
 
 use anyhow::Result;
 use jawkit_engine::Context;
-use jawkit_report::Mark;
+use jawkit_report::{Mark, html, palette};
 use jawkit_tables::tracking::{self, FrameRow, PoseRow};
 use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
 use serde_json::{Value, json};
 
-use super::{Doc, chart, series};
+use super::{Doc, integer_chart, series};
+use crate::overlays::{Scene, SceneTables, frame_name, pick_frames, tracked_by_frame};
+
+/// Evenly spaced frames overlaid besides the worst and the best.
+pub(super) const EVEN_FRAMES: usize = 4;
 
 /// What the report reads of the tracking.
 pub(super) struct TrackingInputs {
@@ -23,6 +29,34 @@ pub(super) struct TrackingInputs {
     frames: Vec<FrameRow>,
     /// `tracking_truth.frames` and `.summary`, where truth exists.
     truth: Option<(Vec<TruthFrame>, Vec<SummaryRow>)>,
+    /// What the overlays are drawn from, where the report has the capture's files.
+    scene: Option<Scene>,
+}
+
+/// The scene of the overlays, when every input it needs is bound.
+fn read_scene(cx: &Context<'_>, poses: &[PoseRow]) -> Result<Option<Scene>> {
+    let t = |n: &str| cx.read_optional_table(n);
+    let (Some(c), Some(o), Some(m), Some(v), Some(k)) = (
+        t("tracking_cameras")?,
+        t("tracking_offsets")?,
+        t("meshes")?,
+        t("video_files")?,
+        t("mask_files")?,
+    ) else {
+        return Ok(None);
+    };
+    let tables = SceneTables {
+        cameras: &c,
+        offsets: &o,
+        meshes: &m,
+        video_files: &v,
+        mask_files: &k,
+    };
+    Ok(Some(Scene::read(
+        cx.input_path("capture_folder")?,
+        &tables,
+        poses,
+    )?))
 }
 
 impl TrackingInputs {
@@ -45,8 +79,10 @@ impl TrackingInputs {
             )),
             _ => None,
         };
+        let poses = tracking::read(&poses)?;
         Ok(Some(TrackingInputs {
-            poses: tracking::read(&poses)?,
+            scene: read_scene(cx, &poses)?,
+            poses,
             poses_parquet: std::fs::read(cx.input_path("tracking_poses")?)?,
             frames,
             truth,
@@ -136,9 +172,11 @@ fn summary(t: &TrackingInputs) -> Value {
     s
 }
 
-/// Area error per frame and jaw (with the floor where truth exists).
-fn area_figure(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
+/// Area error per frame and jaw (with the floor where truth exists), the overlaid frames
+/// marked.
+fn area_figure(t: &TrackingInputs, picked: &[(i64, String)], doc: &mut Doc) -> Result<()> {
     let mut s = Vec::new();
+    let colors = [palette::UPPER, palette::LOWER];
     for (j, jaw) in ["upper", "lower"].iter().enumerate() {
         let pts = t
             .poses
@@ -146,7 +184,12 @@ fn area_figure(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
             .filter(|r| r.jaw.as_str() == *jaw)
             .map(|r| (r.frame as f64, r.area_error_pct))
             .collect();
-        s.push(series(&format!("{jaw}, tracked"), pts, Mark::Line, j));
+        s.push(series(
+            &format!("{jaw}, tracked"),
+            pts,
+            Mark::Line,
+            colors[j],
+        ));
     }
     if let Some((frames, _)) = &t.truth {
         for (j, jaw) in ["upper", "lower"].iter().enumerate() {
@@ -157,23 +200,60 @@ fn area_figure(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
             s.push(series(
                 &format!("{jaw}, at the true pose"),
                 pts,
-                Mark::Line,
-                j + 2,
+                Mark::Dashed,
+                colors[j],
             ));
         }
     }
-    doc.chart(&chart(
+    let by_frame = tracked_by_frame(&t.poses);
+    let marks: Vec<(f64, f64)> = picked
+        .iter()
+        .filter_map(|(k, _)| {
+            by_frame
+                .get(k)
+                .map(|b| (*k as f64, b.area_error_pct[0].max(b.area_error_pct[1])))
+        })
+        .collect();
+    if !marks.is_empty() {
+        s.push(series(
+            "overlaid below",
+            marks,
+            Mark::Points,
+            palette::TRUTH,
+        ));
+    }
+    doc.chart(&integer_chart(
         "tracking_area",
         "Tracking: area error per frame (E_SP / mask pixels)",
         "synchronised frame",
         "area error (%)",
         s,
-        false,
     ))?;
     doc.figure(
         "tracking_area",
-        "Area error per frame and jaw, tracked and (where truth exists) at the true poses",
+        &format!("Area error in % (mask pixels no model covers, over the mask pixels, all cameras) per synchronised frame and jaw over the {} tracked frames (solid){}; black dots: the frames overlaid below", t.poses.len() / 2, if t.truth.is_some() { ", and at the true poses, the floor (dashed)" } else { "" }),
     );
+    Ok(())
+}
+
+/// The overlays of the picked frames, each a picture with its caption, after a list of links.
+fn overlay_figures(scene: &Scene, picked: &[(i64, String)], doc: &mut Doc) -> Result<()> {
+    let links: Vec<String> = picked
+        .iter()
+        .map(|(k, why)| {
+            format!(
+                "<a href=\"#{}\">frame {k}</a> ({})",
+                frame_name(*k),
+                html::escape(why)
+            )
+        })
+        .collect();
+    doc.body
+        .push_str(&format!("<p>Overlays: {}.</p>\n", links.join(", ")));
+    for (k, why) in picked {
+        let f = scene.overlay(*k)?;
+        doc.picture(f, &format!("Synchronised frame {k} ({why}): per camera, the video frame in grey, cropped to the teeth, with the outline of both masks and the silhouettes of the upper and lower models at the tracked poses (filled translucent, outlined); `jawkit show tracking --frame {k} --out DIR` writes the same picture"));
+    }
     Ok(())
 }
 
@@ -188,20 +268,19 @@ fn error_figure(frames: &[TruthFrame], doc: &mut Doc) -> Result<()> {
         .filter(|f| f.occluded)
         .map(|f| (f.frame as f64, f.relative_mm))
         .collect();
-    doc.chart(&chart(
+    doc.chart(&integer_chart(
         "tracking_error",
         "Tracking against the truth: relative pose error per frame",
         "synchronised frame",
         "max mandible vertex distance (mm)",
         vec![
-            series("relative error", all, Mark::Line, 0),
-            series("occluded frames", occluded, Mark::Points, 1),
+            series("relative error", all, Mark::Line, palette::FINAL),
+            series("occluded frames", occluded, Mark::Points, palette::NLPCA),
         ],
-        false,
     ))?;
     doc.figure(
         "tracking_error",
-        "Relative pose error T_upper⁻¹ T_lower per frame (largest mandible-vertex distance to the truth); dots: occluded frames",
+        &format!("Relative pose error T_upper⁻¹ T_lower in mm per synchronised frame (largest mandible-vertex distance to the truth) over the {} frames with truth; dots: occluded frames", frames.len()),
     );
     Ok(())
 }
@@ -226,7 +305,14 @@ pub(super) fn section(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
         ));
     }
     doc.para(&text);
-    area_figure(t, doc)?;
+    let picked = match &t.scene {
+        Some(sc) => pick_frames(&sc.tracked, EVEN_FRAMES),
+        None => Vec::new(),
+    };
+    area_figure(t, &picked, doc)?;
+    if let Some(sc) = &t.scene {
+        overlay_figures(sc, &picked, doc)?;
+    }
     if let Some((frames, _)) = &t.truth {
         error_figure(frames, doc)?;
     }
