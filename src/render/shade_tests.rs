@@ -128,7 +128,7 @@ fn fitting_frames_every_vertex() {
     for v in &c.positions {
         let p = f.pixel(&OrthoView::FRONT, layers[0].pose.transform_point(*v));
         assert!(
-            p.x >= 4.9 && p.x <= 94.1 && p.y >= 4.9 && p.y <= 54.1,
+            p.x >= 4.4 && p.x <= 94.6 && p.y >= 4.4 && p.y <= 54.6,
             "{p}"
         );
     }

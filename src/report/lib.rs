@@ -460,7 +460,7 @@ fn marker_parts(shape: Option<Shape>) -> MarkerParts {
 
 /// The line segments and the swatch fill of a legend mark (pixel offsets; empty where none).
 fn legend_parts(mark: Mark, col: RGBColor) -> (Vec<(i32, i32)>, Vec<(i32, i32)>, ShapeStyle) {
-    let swatch = col.mix(0.8).filled();
+    let swatch = col.filled();
     let none = TRANSPARENT.filled();
     match mark {
         Mark::Line | Mark::Polygon => (vec![(0, 0), (20, 0)], Vec::new(), none),
