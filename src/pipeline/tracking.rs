@@ -16,6 +16,9 @@ pub struct TrackingReport {
     pub frames: Binding,
     /// `tracking_truth.frames` and `.summary`.
     pub truth: Option<(Binding, Binding)>,
+    /// What the overlays are drawn from: `calibration.cameras`, `synchronisation.offsets`,
+    /// `capture.video_files`, `capture.mask_files` and the capture folder (a location).
+    pub overlays: [(&'static str, Binding); 5],
 }
 
 /// Adds `<actor>/smoothing` after `<actor>/tracking`, and `<actor>/tracking_truth` (measuring
@@ -44,7 +47,7 @@ pub fn add(
                     .input("mask_files", out("capture", "mask_files"))
                     .input("cameras", out("calibration", "cameras"))
                     .input("offsets", out("synchronisation", "offsets"))
-                    .input("folder", folder),
+                    .input("folder", folder.clone()),
             )?;
             Some((
                 out("tracking_truth", "frames"),
@@ -57,6 +60,13 @@ pub fn add(
         poses: out("smoothing", "poses"),
         frames: out("tracking", "frames"),
         truth,
+        overlays: [
+            ("tracking_cameras", out("calibration", "cameras")),
+            ("tracking_offsets", out("synchronisation", "offsets")),
+            ("video_files", out("capture", "video_files")),
+            ("mask_files", out("capture", "mask_files")),
+            ("capture_folder", folder),
+        ],
     })
 }
 
@@ -65,9 +75,12 @@ pub fn bind_report(n: Node, t: Option<&TrackingReport>) -> Node {
     let Some(t) = t else {
         return n;
     };
-    let n = n
+    let mut n = n
         .input("tracking_poses", t.poses.clone())
         .input("tracking_frames", t.frames.clone());
+    for (name, b) in &t.overlays {
+        n = n.input(name, b.clone());
+    }
     match &t.truth {
         Some((f, s)) => n
             .input("tracking_truth_frames", f.clone())
