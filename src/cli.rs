@@ -199,7 +199,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_parser = parse_size)]
     pub board: (u32, u32),
     /// Square size (the unit of the extrinsics).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub square: f64,
     /// Write the result as JSON.
     #[arg(long)]

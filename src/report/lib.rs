@@ -458,8 +458,11 @@ fn marker_parts(shape: Option<Shape>) -> MarkerParts {
     }
 }
 
+/// A polyline of a legend mark, in pixel offsets from the legend entry (empty: none).
+type Segment = Vec<(i32, i32)>;
+
 /// The line segments and the swatch fill of a legend mark (pixel offsets; empty where none).
-fn legend_parts(mark: Mark, col: RGBColor) -> (Vec<(i32, i32)>, Vec<(i32, i32)>, ShapeStyle) {
+fn legend_parts(mark: Mark, col: RGBColor) -> (Segment, Segment, ShapeStyle) {
     let swatch = col.filled();
     let none = TRANSPARENT.filled();
     match mark {

@@ -73,7 +73,10 @@ mod tests {
                 assert_ne!(rgb(*a), rgb(*b));
             }
         }
-        assert!(UPPER != LOWER && MASK != UPPER && MASK != LOWER);
+        let jaws = [UPPER, LOWER, MASK];
+        for (i, a) in jaws.iter().enumerate() {
+            assert!(!jaws[i + 1..].contains(a));
+        }
         let actors: Vec<Rgb> = (0..7).map(|i| rgb(actor(i))).collect();
         for (i, a) in actors.iter().enumerate() {
             assert!(!actors[i + 1..].contains(a));

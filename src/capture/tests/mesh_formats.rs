@@ -139,10 +139,11 @@ fn scans_in_metres_or_micrometres_are_refused_saying_so() {
 
 #[test]
 fn degenerate_triangles_are_counted() {
-    let mut m = Mesh::default();
-    m.positions = vec![DVec3::ZERO, DVec3::X * 10.0, DVec3::X * 20.0];
-    m.triangles = vec![[0, 1, 2], [0, 0, 1]];
-    m.boi = vec![false; 2];
+    let m = Mesh {
+        positions: vec![DVec3::ZERO, DVec3::X * 10.0, DVec3::X * 20.0],
+        triangles: vec![[0, 1, 2], [0, 0, 1]],
+        boi: vec![false; 2],
+    };
     let w = quality_warning(&m).unwrap();
     assert!(w.contains("2 of 2 triangles are degenerate"), "{w}");
 }
