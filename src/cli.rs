@@ -578,7 +578,7 @@ fn show_tracking_frame(
     }
     let table =
         |stage: &str, output: &str| crate::bench::latest_table(store, &actor, stage, output);
-    let poses = jawkit_tables::tracking::read(&table("tracking", "poses")?)?;
+    let poses = jawkit_tables::tracking::read(&table("smoothing", "poses")?)?;
     let (cameras, offsets) = (
         table("calibration", "cameras")?,
         table("synchronisation", "offsets")?,

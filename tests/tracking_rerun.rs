@@ -55,29 +55,19 @@ fn a_mask_unreadable_or_of_the_wrong_size_is_named_and_the_frames_before_it_are_
     );
     let original = std::fs::read(broken).unwrap();
 
-    // Unreadable (cut short) before the first run: the frames before it are tracked and kept.
+    // Unreadable (cut short) before the first run: the capture's validation decodes every
+    // mask and names it before anything is tracked.
     truncate_png(broken);
     let (o, _) = run_summary(&wf, &["--until", "tracking"], "broken");
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains(&name) && err.contains("unreadable") && err.contains("frame"),
-        "{err}"
-    );
-    let synced: i64 = err
-        .split("synchronised frame ")
-        .nth(1)
-        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no synchronised frame in {err}"));
+    assert!(err.contains(&name) && err.contains("unreadable"), "{err}");
     std::fs::write(broken, &original).unwrap();
     erase_pixels(broken, 4); // re-segmented while fixing it
     let (o, s) = run_summary(&wf, &["--until", "tracking"], "fixed");
     ok(&o);
     let rows = read_poses(&poses_file(&wf));
-    let first = rows[0].frame;
     let (ran, cached) = items(&s);
-    assert_eq!(cached as i64, synced - first, "{s}");
     assert_eq!(ran + cached, rows.len() as u64 / 2, "{s}");
 
     // The wrong size after a good run: the capture's check names it, nothing is lost.
@@ -92,8 +82,11 @@ fn a_mask_unreadable_or_of_the_wrong_size_is_named_and_the_frames_before_it_are_
     std::fs::write(broken, &original).unwrap();
     let (o, s) = run_summary(&wf, &["--until", "tracking"], "restored");
     ok(&o);
-    let (_, cached) = items(&s);
-    assert!(cached as i64 >= synced - first, "{s}");
+    let (ran, cached) = items(&s);
+    assert!(
+        cached > 0 && ran > 0,
+        "the frames tracked before are kept: {s}"
+    );
 }
 
 #[test]

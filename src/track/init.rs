@@ -19,8 +19,16 @@ pub struct InitClick {
 }
 
 /// A triangulated point whose reprojection error (RMS over its cameras) exceeds this many
-/// pixels is refused: the clicks do not show one point.
+/// pixels at 640 px of image width is refused: the clicks do not show one point. The limit
+/// grows with the image ([`click_tolerance_px`]): a click is as far off in pixels as the image
+/// is wide, and at 1280×720 the simulator's clicks of grazing vertices miss by up to 11 px.
 pub const MAX_CLICK_RESIDUAL_PX: f64 = 8.0;
+
+/// The residual limit (px) for clicks in cameras up to `width` pixels wide:
+/// [`MAX_CLICK_RESIDUAL_PX`] × max(1, width / 640).
+pub fn click_tolerance_px(width: u32) -> f64 {
+    MAX_CLICK_RESIDUAL_PX * (f64::from(width) / 640.0).max(1.0)
+}
 
 /// The pose `T_world_from_mesh` that fits the clicked vertices of `mesh` (jaw `jaw`, for the
 /// messages) to their triangulated positions. Needs at least 3 clicks, each in at least 2
@@ -93,10 +101,11 @@ fn triangulate_click(
             obs.len()
         );
     }
+    let tolerance = click_tolerance_px(obs.iter().map(|(c, _)| c.width).max().unwrap_or(0));
     match triangulate_with_residual(&obs) {
-        Some((p, rms)) if rms <= MAX_CLICK_RESIDUAL_PX => Ok(p),
+        Some((p, rms)) if rms <= tolerance => Ok(p),
         Some((_, rms)) => bail!(
-            "init.yaml: {jaw} click {k} (vertex {}) in cameras {names:?} does not triangulate: its pixels miss one common point by {rms:.1} px RMS (at most {MAX_CLICK_RESIDUAL_PX} px); check that every camera's click is on the same vertex",
+            "init.yaml: {jaw} click {k} (vertex {}) in cameras {names:?} does not triangulate: its pixels miss one common point by {rms:.1} px RMS (at most {tolerance} px); check that every camera's click is on the same vertex",
             click.vertex
         ),
         None => bail!(

@@ -583,3 +583,12 @@ fn a_frame_is_occluded_when_lips_hide_most_of_a_jaws_clean_silhouette() {
     assert_eq!(f.visible_fraction[0], 1.0);
     assert!(f.occluded);
 }
+
+#[test]
+fn the_click_tolerance_grows_with_the_image() {
+    use crate::init::click_tolerance_px;
+    assert_eq!(click_tolerance_px(320), 8.0);
+    assert_eq!(click_tolerance_px(640), 8.0);
+    assert_eq!(click_tolerance_px(1280), 16.0);
+    assert_eq!(click_tolerance_px(1920), 24.0);
+}
