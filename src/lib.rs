@@ -12,4 +12,5 @@ pub mod overlays;
 pub mod pipeline;
 #[path = "../stages/mod.rs"]
 pub mod stages;
+pub mod tracked;
 pub mod workflow;

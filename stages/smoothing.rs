@@ -23,7 +23,7 @@ use jawkit_engine::{
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::tracker::fill_hidden;
-use jawkit_track::{Flag, JawFrame, JawModel};
+use jawkit_track::{JawFrame, JawModel};
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -95,16 +95,7 @@ fn frames_of(rows: &[PoseRow], jaw: Jaw) -> Result<(Vec<usize>, Vec<JawFrame>)> 
     let mut frames = Vec::new();
     for (i, r) in rows.iter().enumerate().filter(|(_, r)| r.jaw == jaw) {
         at.push(i);
-        frames.push(JawFrame {
-            pose: r.pose,
-            energy: r.energy,
-            area_error_pct: r.area_error_pct,
-            iterations: 0,
-            evaluations: 0,
-            flag: Flag::parse(&r.flag)?,
-            cameras: Vec::new(),
-            mask_px: u64::try_from(r.mask_px).unwrap_or(0),
-        });
+        frames.push(crate::tracked::jaw_frame(r)?);
     }
     Ok((at, frames))
 }

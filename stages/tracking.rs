@@ -24,8 +24,8 @@
 //! frame whose quantised pose (and flag) come out as before.
 //!
 //! # Hidden frames
-//! A jaw hidden in every mask ([`Flag::Hidden`]) is not tracked: its item stores the held
-//! previous pose, and later frames start from the tracked frames only, as in
+//! A jaw hidden in every mask ([`jawkit_track::Flag::Hidden`]) is not tracked: its item stores
+//! the held previous pose, and later frames start from the tracked frames only, as in
 //! [`Tracker::track_pair`]. After the last item, [`fill_hidden`] gives each hidden frame the
 //! pose interpolated between the tracked frames around it, over the whole sequence, as
 //! `track_pair` does, so the table matches the library's sequence (up to the quantised
@@ -53,7 +53,7 @@ use jawkit_tables::tracking::{self, FrameRow, PoseRow};
 use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden, start_from};
 use jawkit_track::{
-    Flag, InitClick, JawFrame, JawModel, Mode, Start, TrackCamera, Tracker, initial_pose,
+    InitClick, JawFrame, JawModel, Mode, Start, TrackCamera, Tracker, initial_pose,
 };
 use serde::{Deserialize, Serialize};
 
@@ -462,20 +462,6 @@ fn track_item(
     tracking::write_item(&rows, t0.elapsed().as_secs_f64() * 1e3)
 }
 
-/// A stored row as the tracker's frame result (what the next frame's start reads).
-fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
-    Ok(JawFrame {
-        pose: r.pose,
-        energy: r.energy,
-        area_error_pct: r.area_error_pct,
-        iterations: u32::try_from(r.iterations).unwrap_or(u32::MAX),
-        evaluations: 0,
-        flag: Flag::parse(&r.flag)?,
-        cameras: r.cameras.clone(),
-        mask_px: u64::try_from(r.mask_px).unwrap_or(0),
-    })
-}
-
 /// What the frames did, for the note.
 #[derive(Default)]
 struct Tally {
@@ -566,7 +552,7 @@ impl Stage for TrackingStage {
                 bail!("the stored result of frame {k} is not one upper and one lower row");
             }
             for (j, r) in got.iter().enumerate() {
-                history[j].push(jaw_frame(r)?);
+                history[j].push(crate::tracked::jaw_frame(r)?);
             }
             rows.extend(got);
             bar.inc(1);

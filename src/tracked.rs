@@ -1,0 +1,21 @@
+//! A stored `tracking.poses` row as the tracker's frame result: what the tracking stage reads
+//! back as the next frame's start, and what the smoothing stage smooths. It lives here because
+//! `jawkit-track` knows no tables and `jawkit-tables` no tracker, and no stage imports another.
+
+use anyhow::Result;
+use jawkit_tables::tracking::PoseRow;
+use jawkit_track::{Flag, JawFrame};
+
+/// The row as a [`JawFrame`] (no evaluation count: the table keeps none).
+pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
+    Ok(JawFrame {
+        pose: r.pose,
+        energy: r.energy,
+        area_error_pct: r.area_error_pct,
+        iterations: u32::try_from(r.iterations).unwrap_or(u32::MAX),
+        evaluations: 0,
+        flag: Flag::parse(&r.flag)?,
+        cameras: r.cameras.clone(),
+        mask_px: u64::try_from(r.mask_px).unwrap_or(0),
+    })
+}
