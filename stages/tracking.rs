@@ -17,14 +17,17 @@
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
 //! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
 //! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-3 rad, translation to
-//! 0.05 mm; the reference area error to quarter-octave buckets). The tracker starts from
+//! 0.05 mm; the reference area error and the reference mask size to quarter-octave buckets;
+//! the previous frame's fit where that frame was lost, a start of the re-initialisation, on
+//! the pose grid). The tracker starts from
 //! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
 //! frame whose quantised pose (and flag) come out as before.
 //!
 //! # Hidden frames
-//! A jaw hidden in every mask ([`jawkit_track::Flag::Hidden`]) is not tracked: its item stores
+//! A jaw hidden in every mask, or showing a sliver under a tenth of its largest recent mask
+//! ([`jawkit_track::Flag::Hidden`], `LostParams::min_mask_fraction`), is not tracked: its item stores
 //! the held previous pose, and later frames start from the tracked frames only, as in
 //! [`Tracker::track_pair`]. After the last item, [`fill_hidden`] gives each hidden frame the
 //! pose interpolated between the tracked frames around it, over the whole sequence, as

@@ -80,6 +80,10 @@ pub struct StartKey {
     pub before: Option<[i64; 6]>,
     /// [`Start::reference_area_error_pct`], as its bucket.
     pub reference: Option<i64>,
+    /// [`Start::lost_fit`], quantised.
+    pub lost_fit: Option<[i64; 6]>,
+    /// [`Start::reference_mask_px`], as its bucket ([`quantise_reference`]).
+    pub mask_reference: Option<i64>,
 }
 
 impl StartKey {
@@ -89,6 +93,8 @@ impl StartKey {
             previous: quantise_pose(&s.previous),
             before: s.before.as_ref().map(quantise_pose),
             reference: s.reference_area_error_pct.map(quantise_reference),
+            lost_fit: s.lost_fit.as_ref().map(quantise_pose),
+            mask_reference: s.reference_mask_px.map(quantise_reference),
         }
     }
 
@@ -98,11 +104,16 @@ impl StartKey {
             previous: dequantise_pose(&self.previous),
             before: self.before.as_ref().map(dequantise_pose),
             reference_area_error_pct: self.reference.map(dequantise_reference),
+            lost_fit: self.lost_fit.as_ref().map(dequantise_pose),
+            reference_mask_px: self.mask_reference.map(dequantise_reference),
         }
     }
 
     /// The text a cache key hashes: every integer in order, then whether `before` and the
-    /// reference are present (so that a missing part cannot alias the integers of another).
+    /// reference are present (so that a missing part cannot alias the integers of another),
+    /// then the lost fit's integers after the word `lost` and the mask reference's bucket after
+    /// the word `mask` where there are such (so a key without them reads as before they were
+    /// parts of a start).
     pub fn key_text(&self) -> String {
         let ints: Vec<i64> = self
             .previous
@@ -111,8 +122,16 @@ impl StartKey {
             .copied()
             .chain(self.reference.iter().copied())
             .collect();
+        let lost = match &self.lost_fit {
+            Some(q) => format!(" lost {q:?}"),
+            None => String::new(),
+        };
+        let mask = match self.mask_reference {
+            Some(b) => format!(" mask {b}"),
+            None => String::new(),
+        };
         format!(
-            "{ints:?} {} {}",
+            "{ints:?} {} {}{lost}{mask}",
             self.before.is_some(),
             self.reference.is_some()
         )
@@ -169,9 +188,16 @@ mod tests {
             previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
             before: Some(Pose::IDENTITY),
             reference_area_error_pct: Some(0.8),
+            lost_fit: Some(Pose::new(
+                DQuat::from_rotation_x(0.1),
+                DVec3::new(0.0, 5.0, 0.0),
+            )),
+            reference_mask_px: Some(4000.0),
         };
         let q = StartKey::of(&s);
         assert_eq!(StartKey::of(&q.start()), q);
+        assert!(q.lost_fit.is_some());
+        assert_eq!(q.mask_reference, Some(quantise_reference(4000.0)));
         assert_eq!(StartKey::of(&Start::initial(Pose::IDENTITY)).before, None);
     }
 
@@ -181,6 +207,8 @@ mod tests {
             previous: [1, 2, 3, 4, 5, 6],
             before: Some([0; 6]),
             reference: Some(-3),
+            lost_fit: None,
+            mask_reference: None,
         };
         assert_eq!(
             full.key_text(),
@@ -199,5 +227,19 @@ mod tests {
         };
         assert_ne!(only_reference.key_text(), full.key_text());
         assert!(only_reference.key_text().ends_with("false true"));
+        // A lost fit adds its integers after a word of its own.
+        let lost = StartKey {
+            lost_fit: Some([7; 6]),
+            ..full
+        };
+        assert_eq!(
+            lost.key_text(),
+            format!("{} lost [7, 7, 7, 7, 7, 7]", full.key_text())
+        );
+        let mask = StartKey {
+            mask_reference: Some(47),
+            ..lost
+        };
+        assert_eq!(mask.key_text(), format!("{} mask 47", lost.key_text()));
     }
 }

@@ -6,7 +6,7 @@ use jawkit_geometry::{Camera, Mesh, Pose, max_vertex_distance};
 use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
 use jawkit_render::{CpuRasteriser, Mask, project_mesh};
 
-use crate::tracker::fill_hidden;
+use crate::tracker::{fill_hidden, start_from};
 use crate::*;
 
 /// Seven boxes of different sizes along a curved arch (mm); the top faces of the three front
@@ -218,6 +218,8 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous,
         before: Some(before),
         reference_area_error_pct: Some(0.3),
+        lost_fit: None,
+        reference_mask_px: None,
     };
     let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
@@ -229,6 +231,8 @@ fn lost_tracking_is_flagged_and_reinitialised() {
         previous: truth(),
         before: Some(truth()),
         reference_area_error_pct: Some(0.3),
+        lost_fit: None,
+        reference_mask_px: None,
     };
     let f = tracker(Mode::Fast)
         .track_frame(&jaw, &refs, &[], None, &start)
@@ -591,4 +595,92 @@ fn the_click_tolerance_grows_with_the_image() {
     assert_eq!(click_tolerance_px(640), 8.0);
     assert_eq!(click_tolerance_px(1280), 16.0);
     assert_eq!(click_tolerance_px(1920), 24.0);
+}
+
+/// A frame of `pose` with `mask_px` pixels and `flag`, for the start tests.
+fn done_frame(pose: Pose, flag: Flag, mask_px: u64) -> JawFrame {
+    JawFrame {
+        pose,
+        energy: 0.0,
+        area_error_pct: 1.0,
+        iterations: 0,
+        evaluations: 0,
+        flag,
+        cameras: Vec::new(),
+        mask_px,
+    }
+}
+
+#[test]
+fn a_start_carries_the_last_lost_fit_and_the_largest_recent_mask() {
+    let a = Pose::new(DQuat::IDENTITY, DVec3::new(1.0, 0.0, 0.0));
+    let b = Pose::new(DQuat::IDENTITY, DVec3::new(2.0, 0.0, 0.0));
+    let lost = Pose::new(DQuat::IDENTITY, DVec3::new(9.0, 0.0, 0.0));
+    let mut done = vec![
+        done_frame(a, Flag::Ok, 4000),
+        done_frame(b, Flag::Ok, 1000),
+        done_frame(lost, Flag::Lost, 9000),
+    ];
+    done[0].area_error_pct = 4.0;
+    let s = start_from(&done, Pose::IDENTITY);
+    assert_eq!(s.previous, b, "lost frames seed no previous pose");
+    // The reference is the recent tracked frames at their best (lower quartile), not 4 %.
+    assert_eq!(s.reference_area_error_pct, Some(1.0));
+    assert_eq!(s.lost_fit, Some(lost));
+    // The largest of the tracked frames' masks: the lost frame's does not count.
+    assert_eq!(s.reference_mask_px, Some(4000.0));
+    done.push(done_frame(b, Flag::Hidden, 0));
+    assert_eq!(start_from(&done, Pose::IDENTITY).lost_fit, None);
+    assert_eq!(Start::initial(a).reference_mask_px, None);
+}
+
+#[test]
+fn a_sliver_of_the_recent_mask_is_hidden_and_held() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let px: u64 = masks.iter().map(Mask::count).sum();
+    let t = tracker(Mode::Fast);
+    let mut start = Start::initial(perturbed());
+    // Against a typical mask 20 times larger, this one is a sliver: hidden, held.
+    start.reference_mask_px = Some(px as f64 * 20.0);
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert_eq!(f.flag, Flag::Hidden);
+    assert_eq!(f.pose, perturbed());
+    // Against one of its own size, it is tracked.
+    start.reference_mask_px = Some(px as f64);
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert!(f.flag.is_tracked(), "{f:?}");
+}
+
+#[test]
+fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
+    let jaw = JawModel::new("lower", arch());
+    // The jaw moved 12 mm while hidden: beyond the ring around the last tracked pose.
+    let moved = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 12.0, 0.0, 0.0]);
+    let masks = masks_at(&moved);
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let lost_fit = euler::perturb(&moved, DVec3::ZERO, &[0.0, 0.0, 0.0, -0.4, 0.2, 0.0]);
+    let mut start = Start {
+        previous: truth(),
+        before: None,
+        reference_area_error_pct: Some(0.3),
+        lost_fit: None,
+        reference_mask_px: None,
+    };
+    // Short steps: no start walks more than about 2 mm.
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.max_iterations = 5;
+    t.params.fast.max_step_mm = 0.4;
+    assert_eq!(
+        t.track_frame(&jaw, &refs, &[], None, &start).unwrap().flag,
+        Flag::Lost
+    );
+    start.lost_fit = Some(lost_fit);
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
+    assert!(
+        max_vertex_distance(&jaw.mesh, &f.pose, &moved) < 0.3,
+        "{f:?}"
+    );
 }

@@ -92,8 +92,22 @@ pub struct Start {
     pub previous: Pose,
     /// The pose of the frame before that, for a constant-velocity prediction.
     pub before: Option<Pose>,
-    /// A typical area error of the recent frames (%), for the jump check.
+    /// The area error of the recent tracked frames at their best (%), for the jump check: the
+    /// lower quartile of the last ten, so that a run of fits a few times worse than the jaw's
+    /// usual (a wrong minimum after the lips part: 4–5 % where the jaw fits to 1 %) does not
+    /// become its own reference. The median let such a run pass as tracked for 25 frames, 13 mm
+    /// off; the lower quartile restarts it (on actor-a the upper jaw's p95 fell from 1.5 to
+    /// 0.65 mm, the lost frames rose from 33 to 69 jaw-frames).
     pub reference_area_error_pct: Option<f64>,
+    /// The previous frame's own fit when that frame was [`Flag::Lost`]: one more start of the
+    /// re-initialisation, so that a run of lost frames, each fitted to its masks, can walk to
+    /// a jaw that moved away while it was hidden (the ring around the last tracked pose
+    /// reaches a few mm only).
+    pub lost_fit: Option<Pose>,
+    /// The largest mask of the jaw in the recent tracked frames (pixels, all cameras), for the
+    /// sliver check ([`LostParams::min_mask_fraction`]): the largest, not the median, since a
+    /// mask shrinking between the lips over a few frames drags a median down with it.
+    pub reference_mask_px: Option<f64>,
 }
 
 impl Start {
@@ -103,6 +117,8 @@ impl Start {
             previous: pose,
             before: None,
             reference_area_error_pct: None,
+            lost_fit: None,
+            reference_mask_px: None,
         }
     }
 
@@ -134,6 +150,11 @@ pub struct LostParams {
     pub min_mask_px: u64,
     /// The ring is repeated at these multiples of its size (fast motion needs wide rings).
     pub ring_scales: Vec<f64>,
+    /// A frame whose masks of the jaw have fewer pixels than this fraction of the recent
+    /// tracked frames' ([`Start::reference_mask_px`]) is [`Flag::Hidden`] too (0: never): a
+    /// sliver of teeth between the lips does not fix a pose, and a fit to it slides (up to
+    /// 16 mm on actor-a's lip episodes) and takes the next frames' starts with it.
+    pub min_mask_fraction: f64,
 }
 
 impl Default for LostParams {
@@ -146,6 +167,7 @@ impl Default for LostParams {
             ring_trans_mm: 2.5,
             min_mask_px: 50,
             ring_scales: vec![1.0],
+            min_mask_fraction: 0.1,
         }
     }
 }
@@ -219,7 +241,7 @@ impl Tracker {
             });
         }
         let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
-        if mask_px < self.params.lost.min_mask_px {
+        if self.too_few_pixels(mask_px, start) {
             let e = eval.energy(&start.previous)?;
             return Ok(JawFrame {
                 pose: start.previous,
@@ -284,6 +306,17 @@ impl Tracker {
         })
     }
 
+    /// Whether the jaw shows too few mask pixels to be fitted: fewer than
+    /// [`LostParams::min_mask_px`], or than [`LostParams::min_mask_fraction`] of the recent
+    /// frames' typical count.
+    fn too_few_pixels(&self, mask_px: u64, start: &Start) -> bool {
+        let l = &self.params.lost;
+        let sliver = start
+            .reference_mask_px
+            .is_some_and(|r| (mask_px as f64) < l.min_mask_fraction * r);
+        mask_px < l.min_mask_px || sliver
+    }
+
     /// The lost-tracking checks: area error above the absolute limit or far above the recent
     /// reference, or (with a velocity) a pose far from the prediction.
     fn is_lost(&self, jaw: &JawModel, o: &Outcome, start: &Start) -> bool {
@@ -298,13 +331,15 @@ impl Tracker {
         area.is_nan() || area > limit || jumped
     }
 
-    /// The re-initialisation starts: the previous pose (no velocity), then rings of rotations
-    /// about each axis and translations along each axis, both signs, around it, one ring per
+    /// The re-initialisation starts: the previous pose (no velocity), the previous frame's
+    /// lost fit if any ([`Start::lost_fit`]), then rings of rotations about each axis and
+    /// translations along each axis, both signs, around the previous pose, one ring per
     /// [`LostParams::ring_scales`].
     fn restarts(&self, jaw: &JawModel, start: &Start) -> Vec<Pose> {
         let l = &self.params.lost;
         let centre = start.previous.transform_point(jaw.centroid);
         let mut out = vec![start.previous];
+        out.extend(start.lost_fit);
         let r = l.ring_rot_deg.to_radians();
         for &scale in &l.ring_scales {
             for k in 0..12 {
@@ -398,6 +433,8 @@ impl Tracker {
                         previous: r.pose,
                         before: None,
                         reference_area_error_pct: starts[j].reference_area_error_pct,
+                        lost_fit: starts[j].lost_fit,
+                        reference_mask_px: starts[j].reference_mask_px,
                     },
                 };
                 let f = self
@@ -474,7 +511,8 @@ fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they
-/// are consecutive frames) and the median area error of the last ten tracked frames.
+/// are consecutive frames), the lower quartile of the last ten tracked frames' area errors and
+/// the largest of their mask sizes, and the last frame's fit if it was lost.
 pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     let tracked: Vec<(usize, &JawFrame)> = done
         .iter()
@@ -490,16 +528,30 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
         .map(|i| tracked[i])
         .filter(|&(k, _)| k + 1 == last_k && last_k + 1 == done.len())
         .map(|(_, f)| f.pose);
-    let mut recent: Vec<f64> = tracked
-        .iter()
-        .rev()
-        .take(10)
-        .map(|(_, f)| f.area_error_pct)
-        .collect();
-    recent.sort_by(f64::total_cmp);
+    let recent = |value: fn(&JawFrame) -> f64| -> Vec<f64> {
+        tracked
+            .iter()
+            .rev()
+            .take(10)
+            .map(|(_, f)| value(f))
+            .collect()
+    };
     Start {
         previous: last.pose,
         before,
-        reference_area_error_pct: recent.get(recent.len() / 2).copied(),
+        reference_area_error_pct: lower_quartile(recent(|f| f.area_error_pct)),
+        lost_fit: lost_fit(done),
+        reference_mask_px: recent(|f| f.mask_px as f64).into_iter().reduce(f64::max),
     }
+}
+
+/// The lower quartile of `v` (none when empty).
+fn lower_quartile(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 4).copied()
+}
+
+/// The last frame's pose when it is [`Flag::Lost`] ([`Start::lost_fit`]).
+fn lost_fit(done: &[JawFrame]) -> Option<Pose> {
+    done.last().filter(|f| f.flag == Flag::Lost).map(|f| f.pose)
 }

@@ -9,8 +9,13 @@
 //!     [--max-jump MM] [--both-starts BOOL] [--smooth HALF_WINDOW] [--smooth-upper HALF_WINDOW] [--degree D]
 //!     [--from-truth BOOL] [--tracked BOOL] [--clean BOOL] [--iterations N] [--max-area PCT]
 //!     [--jump-factor F] [--min-step S] [--anneal N]
-//!     [--robust FROM,TO]
+//!     [--robust FROM,TO] [--cascade BOOL]
 //! ```
+//!
+//! `--cascade true` runs the incremental experiment instead ([`cascade`]): the frames tracked
+//! chained with quantised starts as the `tracking` stage keys them, then 5 scattered frames
+//! re-segmented (8 boundary pixels of cam0's lower mask) one at a time, each re-tracked with
+//! the frames after it until the start keys meet the first run's again.
 //!
 //! `--smooth` (default 4; 0: off) also reports the tracked poses smoothed by
 //! `jawkit_track::smooth` (degree `--degree`, default 2). `--clean true` replaces every mask by
@@ -51,6 +56,8 @@ use jawkit_track::measure::{
     floor_frame, mean, quantile, relative_error_mm, rotation_error_deg, translation_error_mm,
 };
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
+use jawkit_track::start_key::StartKey;
+use jawkit_track::tracker::{fill_hidden, start_from};
 use jawkit_track::{
     Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Pair, Params, TrackCamera, Tracker,
     initial_pose, occlusal_axis,
@@ -93,6 +100,8 @@ struct Args {
     jump_factor: f64,
     /// Convergence: the step (degrees and mm) below which Gauss–Newton stops.
     min_step: f64,
+    /// Run the incremental-cascade experiment instead (see [`cascade`]).
+    cascade: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -127,6 +136,7 @@ fn parse_args() -> Result<Args> {
         max_area: d.lost.max_area_error_pct,
         jump_factor: d.lost.area_jump_factor,
         min_step: d.fast.min_step_mm,
+        cascade: false,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -154,6 +164,7 @@ fn parse_args() -> Result<Args> {
             "--jump-factor" => a.jump_factor = value.parse()?,
             "--min-step" => a.min_step = value.parse()?,
             "--anneal" => a.anneal = value.parse()?,
+            "--cascade" => a.cascade = value.parse()?,
             "--robust" => {
                 let v: Vec<f64> = value.split(',').map(str::parse).collect::<Result<_, _>>()?;
                 a.robust = (v[0], *v.get(1).unwrap_or(&v[0]));
@@ -605,6 +616,9 @@ fn main() -> Result<()> {
         println!("{jaw}: the clicked initial pose is {e:.3} mm (max vertex) from the truth");
     }
     let fast = tracker(&scene, Mode::Fast, &args);
+    if args.cascade {
+        return cascade(&scene, &fast, &args);
+    }
     let (floor_area, occluded) = floor(&scene, &fast)?;
     println!(
         "{} frames from the init frame; {} cameras; floor (area error at the true poses): mean {:.3} %, median {:.3} %",
@@ -670,5 +684,113 @@ fn main() -> Result<()> {
             ms / fast_ms
         );
     }
+    Ok(())
+}
+
+/// One chained frame as the stage tracks it: keys of both jaws' starts, and the result.
+fn keyed_frame(
+    scene: &Scene,
+    t: &Tracker,
+    masks: &[Vec<Vec<Option<Mask>>>; 2],
+    hist: &[Vec<JawFrame>; 2],
+    k: usize,
+    a: &Args,
+) -> Result<([StartKey; 2], [JawFrame; 2])> {
+    let ks = [0, 1].map(|j| StartKey::of(&start_from(&hist[j], scene.init[j])));
+    let starts = [ks[0].start(), ks[1].start()];
+    let m = [refs(&masks[0][k]), refs(&masks[1][k])];
+    let f = t.track_pair_frame(
+        [&scene.jaws[0], &scene.jaws[1]],
+        [&m[0], &m[1]],
+        &starts,
+        a.rounds,
+    )?;
+    Ok((ks, f))
+}
+
+/// Flips `n` boundary teeth pixels (a teeth pixel with a background 4-neighbour) to background,
+/// evenly spaced: the small re-segmentation of `tests/tracking_rerun.rs`.
+fn flip_boundary(m: &mut Mask, n: usize) {
+    let (w, h) = (m.width as usize, m.height as usize);
+    let on = |d: &[u8], x: usize, y: usize| d[y * w + x] != 0;
+    let mut boundary = Vec::new();
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let d = &m.data;
+            if on(d, x, y)
+                && !(on(d, x - 1, y) && on(d, x + 1, y) && on(d, x, y - 1) && on(d, x, y + 1))
+            {
+                boundary.push(y * w + x);
+            }
+        }
+    }
+    let step = (boundary.len() / n).max(1);
+    for &i in boundary.iter().step_by(step).take(n) {
+        m.data[i] = 0;
+    }
+}
+
+/// The longest cascade [`cascade`] follows (a longer one is reported as this long).
+const CASCADE_CAP: usize = 60;
+
+/// The incremental experiment: tracks the frames chained with keyed starts (as the stage),
+/// then for each of 5 scattered frames flips 8 boundary pixels of cam0's lower mask and
+/// re-tracks from there until both jaws' start keys equal the first run's: prints how many
+/// frames each re-segmentation re-tracks, and the accuracy of the keyed chain.
+fn cascade(scene: &Scene, t: &Tracker, a: &Args) -> Result<()> {
+    let n = scene.truth[0].len();
+    let sw = Stopwatch::start();
+    let mut hist: [Vec<JawFrame>; 2] = Default::default();
+    let mut keys = Vec::new();
+    for k in 0..n {
+        let (key, f) = keyed_frame(scene, t, &scene.masks, &hist, k, a)?;
+        keys.push(key);
+        for (j, f) in f.into_iter().enumerate() {
+            hist[j].push(f);
+        }
+    }
+    let ms = sw.cpu_seconds() * 1e3 / n as f64;
+    let mut filled = hist.clone();
+    for (j, f) in filled.iter_mut().enumerate() {
+        fill_hidden(f, &scene.jaws[j]);
+    }
+    let (_, occluded) = floor(scene, t)?;
+    report(scene, "keyed chain", &filled, ms, &occluded);
+    if a.smooth > 0 {
+        report(
+            scene,
+            "keyed chain smoothed",
+            &smoothed(scene, &filled, a),
+            ms,
+            &occluded,
+        );
+    }
+    let mut total = 0;
+    for frac in [0.15, 0.33, 0.5, 0.68, 0.86] {
+        let p = (frac * n as f64) as usize;
+        let mut masks = scene.masks.clone();
+        if let Some(m) = masks[1][p][0].as_mut() {
+            flip_boundary(m, 8);
+        }
+        let mut h2 = [hist[0][..p].to_vec(), hist[1][..p].to_vec()];
+        let mut k = p;
+        while k < n {
+            let (key, f) = keyed_frame(scene, t, &masks, &h2, k, a)?;
+            if k > p && key == keys[k] || k - p >= CASCADE_CAP {
+                break;
+            }
+            for (j, f) in f.into_iter().enumerate() {
+                h2[j].push(f);
+            }
+            k += 1;
+        }
+        println!(
+            "re-segmented frame {p}: re-tracked {} frames ({p}..{})",
+            k - p,
+            k - 1
+        );
+        total += k - p;
+    }
+    println!("cascade total: {total} frames of {n} re-tracked");
     Ok(())
 }
