@@ -670,16 +670,16 @@ fn simulate(a: SimulateArgs) -> Result<i32> {
     let reporter = Reporter::new(a.quiet);
     let bar = reporter.bar("simulate", sim.item_count() as u64);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    jawkit_sim::write_capture_atomically(&sim, &a.out, &|d, _total| {
+    let video = match a.video {
+        VideoOut::Frames => jawkit_sim::mp4::VideoForm::Frames,
+        VideoOut::Mp4 => jawkit_sim::mp4::VideoForm::Mp4,
+    };
+    jawkit_sim::write_capture_atomically(&sim, &a.out, video, &|d, _total| {
         let before = done.swap(d, std::sync::atomic::Ordering::Relaxed);
         bar.inc(d.saturating_sub(before) as u64);
     })
     .with_context(|| format!("writing the capture folder {}", a.out.display()))?;
     bar.finish();
-    if a.video == VideoOut::Mp4 {
-        let cameras: Vec<String> = sim.cameras().iter().map(|c| c.name.clone()).collect();
-        jawkit_sim::mp4::encode_videos(&a.out, &cameras, jawkit_sim::FPS)?;
-    }
     if !a.quiet {
         eprintln!(
             "wrote {} in {:.1} s",

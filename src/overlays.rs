@@ -196,7 +196,8 @@ impl Scene {
             return Ok(None);
         };
         let p = self.root.join(video);
-        let grey = jawkit_capture::images::load_gray8(&p)
+        let camera_frame = u32::try_from(f).with_context(|| format!("{video}: frame {f}"))?;
+        let grey = jawkit_capture::video_file::load_frame_gray8(&p, camera_frame)
             .with_context(|| format!("synchronised frame {k}, camera {name}"))?;
         if grey.dimensions() != (cam.width, cam.height) {
             bail!(

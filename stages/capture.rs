@@ -8,7 +8,7 @@
 
 use anyhow::{Context as _, Result, anyhow};
 use jawkit_capture::tables::{meshes, truth};
-use jawkit_capture::{Capture, validate};
+use jawkit_capture::{Capture, validate_and_open};
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_table::{Batch, TableBuilder};
 use std::path::Path;
@@ -205,12 +205,14 @@ impl Stage for CaptureStage {
 
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let root = cx.input_path("folder")?.to_path_buf();
-        let report = validate(&root)
+        let (cap, report) = validate_and_open(&root)
             .map_err(|e| anyhow!("the capture folder {} is not valid:\n{e}", root.display()))?;
         for w in &report.warnings {
             cx.warn(&format!("{}: {}", w.file, w.message));
         }
-        let cap = Capture::open(&root).map_err(|e| anyhow!("{e}"))?;
+        for n in &report.notes {
+            cx.note(&format!("{}: {}", n.file, n.message));
+        }
         let h = Hashes(cx.input_tree("folder")?);
         cx.write_table("meta", &meta_table(&cap, &root)?)?;
         cx.write_table("calibration_files", &calibration_files_table(&cap, &h)?)?;

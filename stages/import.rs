@@ -3,8 +3,9 @@
 //!
 //! Reads: `poses`, a Parquet table of relative poses (frame, qw qx qy qz, tx ty tz) or a
 //! whitespace-separated text file of se(3) vectors (ωx ωy ωz in rad, vx vy vz in mm, one pose a
-//! line, as the authors' `JawPose.txt`); `mesh`, an OBJ in the lower-teeth frame for the error
-//! metric. Bad rows fail with the line or row number and what is wrong.
+//! line, as the authors' `JawPose.txt`); `mesh`, an OBJ, STL or PLY (read as a capture's scans
+//! are, `jawkit_capture::mesh_formats`: STL welded, vertex ids kept) in the lower-teeth frame
+//! for the error metric. Bad rows fail with the line or row number and what is wrong.
 //! Writes: `relative` (as the `relative` stage does; text vectors go through exp, and `log`
 //! gives them back to rounding) and `meshes` (name `mandible`, OBJ bytes).
 
@@ -28,7 +29,7 @@ static SPEC: StageSpec = StageSpec {
         },
         InputSpec {
             name: "mesh",
-            doc: "OBJ mesh for the error metric, lower-teeth frame (mm)",
+            doc: "OBJ, STL or PLY mesh for the error metric, lower-teeth frame (mm)",
             optional: false,
         },
     ],
@@ -92,8 +93,10 @@ impl Stage for ImportStage {
         };
         check_pose_count(rel.len(), &path)?;
         let mpath = cx.input_path("mesh")?.to_path_buf();
-        let obj = std::fs::read_to_string(&mpath)
+        let obj = jawkit_capture::mesh_formats::geometry_obj_bytes(&mpath)
             .with_context(|| format!("reading the mesh {}", mpath.display()))?;
+        let obj = String::from_utf8(obj)
+            .with_context(|| format!("mesh {}: an OBJ is UTF-8 text", mpath.display()))?;
         let mesh =
             Mesh::parse_obj(&obj).map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
         if mesh.positions.is_empty() {
@@ -102,6 +105,8 @@ impl Stage for ImportStage {
                 mpath.display()
             );
         }
+        jawkit_capture::mesh_formats::check_units(&mesh)
+            .map_err(|e| anyhow::anyhow!("mesh {}: {e}", mpath.display()))?;
         cx.note(&format!(
             "{} poses, mesh of {} vertices",
             rel.len(),

@@ -3,13 +3,16 @@
 //! Reads: nothing. Parameters: the `simulate:` map of an actor in workflow.yaml.
 //! Writes: `folder`, a capture folder exactly as capture-format.md lays down, `truth/` included.
 //! Work: `jawkit_sim`. Each calibration view and each video moment is an engine item, so a killed
-//! simulation resumes where it stopped.
+//! simulation resumes where it stopped. With `video: mp4` the items' JPEG frames are encoded
+//! into one MP4 per camera at the end (`jawkit_sim::mp4`, the bytes `jawkit simulate --video
+//! mp4` writes); the items are keyed with the parameters, `video` included, as every item is.
 
 use anyhow::Result;
 use jawkit_engine::{
     Context, Field, Item, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
     hash::KeyHasher,
 };
+use jawkit_sim::mp4::{Mp4Frames, VideoForm};
 use jawkit_table::{TableBuilder, col_binary, col_str, read_parquet};
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +33,8 @@ pub struct SimulateParams {
     pub size: [u32; 2],
     /// simulate sub-frame camera offsets by exposure integration of the flash
     pub subframe: bool,
+    /// how each camera's video is written: `frames` (video/<cam>/NNNNNN.jpg) or `mp4` (video/<cam>.mp4, H.264 by ffmpeg)
+    pub video: String,
 }
 
 impl Default for SimulateParams {
@@ -40,6 +45,7 @@ impl Default for SimulateParams {
             seed: 1,
             size: [640, 360],
             subframe: true,
+            video: "frames".into(),
         }
     }
 }
@@ -71,6 +77,11 @@ impl ParamSet for SimulateParams {
                 "subframe",
                 Range::Any,
                 "simulate sub-frame camera offsets by exposure integration of the flash",
+            ),
+            Field::new(
+                "video",
+                Range::OneOf(&["frames", "mp4"]),
+                "how each camera's video is written: `frames` (video/<cam>/NNNNNN.jpg) or `mp4` (video/<cam>.mp4, H.264 by ffmpeg)",
             ),
         ]
     }
@@ -128,6 +139,11 @@ impl Stage for SimulateStage {
                 .binary("bytes", &bytes)
                 .build()
         })?;
+        let video = VideoForm::parse(&cx.params::<SimulateParams>()?.video)?;
+        let mut mp4 = match video {
+            VideoForm::Mp4 => Some(Mp4Frames::new()?),
+            VideoForm::Frames => None,
+        };
         let w = cx.folder_writer("folder")?;
         for (p, b) in sim.static_files()? {
             w.add(&p, &b)?;
@@ -135,8 +151,17 @@ impl Stage for SimulateStage {
         for r in results {
             let t = read_parquet(&r)?;
             for (p, b) in col_str(&t, "path")?.iter().zip(col_binary(&t, "bytes")?) {
-                w.add(p, &b)?;
+                let taken = match mp4.as_mut() {
+                    Some(m) => m.take(p, &b)?,
+                    None => false,
+                };
+                if !taken {
+                    w.add(p, &b)?;
+                }
             }
+        }
+        for (p, b) in mp4.map_or(Ok(vec![]), |m| m.encode(jawkit_sim::FPS))? {
+            w.add(&p, &b)?;
         }
         cx.finish_folder("folder", w)
     }

@@ -12,6 +12,8 @@ use support::*;
 #[path = "support/capture.rs"]
 mod capture;
 use capture::*;
+#[path = "support/scans.rs"]
+mod scans;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -478,5 +480,46 @@ fn a_stored_folder_damaged_with_its_size_and_time_kept_is_recomputed() {
         std::fs::read(&frame).unwrap(),
         before,
         "the folder was rebuilt"
+    );
+}
+
+#[test]
+fn a_pose_only_actor_takes_its_mesh_as_stl_or_ply_and_refuses_one_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let jaw = jawkit_geometry::Mesh::parse_obj(jawkit_actor::assets::ARTISYNTH_JAW_OBJ).unwrap();
+    let wf = pose_only(dir.path(), 30, jawkit_actor::assets::ARTISYNTH_JAW_OBJ);
+    let text = std::fs::read_to_string(&wf).unwrap();
+    let imported = |file: &str, bytes: &[u8]| {
+        std::fs::write(dir.path().join(file), bytes).unwrap();
+        std::fs::write(&wf, text.replace("jaw.obj", file)).unwrap();
+        run_wf(&wf, &["--until", "import", "--quiet"])
+    };
+    for (file, bytes) in [
+        ("jaw.stl", scans::stl(&jaw)),
+        ("jaw.ply", scans::ply_binary(&jaw)),
+    ] {
+        ok(&imported(file, &bytes));
+        let (p, _) = show_table(&wf, &["import", "--output", "meshes", "--rows", "1"]);
+        let t = jawkit_table::read_parquet(&p).unwrap();
+        let m = jawkit_tables::meshes::read(&t, jawkit_tables::meshes::METRIC).unwrap();
+        assert_eq!(m.triangles.len(), jaw.triangles.len(), "{file}");
+        if file.ends_with(".ply") {
+            assert_eq!(
+                m.positions, jaw.positions,
+                "PLY keeps the ids and the coordinates"
+            );
+        } else {
+            assert!(
+                m.positions.len() <= jaw.positions.len(),
+                "welding never adds vertices"
+            );
+        }
+    }
+    let o = imported("jaw_m.stl", &scans::stl(&jaw.scaled(0.001)));
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("jaw_m.stl") && err.contains("in metres"),
+        "{err}"
     );
 }

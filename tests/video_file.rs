@@ -12,6 +12,10 @@ use jawkit_table::{col_bool, col_f64, col_i64, col_str, read_parquet};
 #[path = "support/cli.rs"]
 mod support;
 use support::*;
+#[path = "support/capture.rs"]
+mod capture;
+#[path = "support/scans.rs"]
+mod scans;
 
 /// The simulated capture: tiny, 16 frames, sub-frame offsets.
 const SIM: &[&str] = &[
@@ -266,4 +270,232 @@ fn a_video_file_that_is_not_a_video_is_refused_naming_the_file() {
     )
     .unwrap();
     refused(&wf, &["video/cam1.mp4", "not a video ffprobe can read"]);
+}
+
+/// A `poses: tracking` workflow with one `capture:` actor per (name, folder), its store in
+/// `dir/store`, its reports in `dir/reports`, and model stages cut short (a few dozen poses
+/// need no more; the model is not what these tests measure).
+fn tracking_workflow(dir: &Path, actors: &[(&str, &Path)]) -> PathBuf {
+    let mut text = "poses: tracking\nstore: store\nreports: reports\nactors:\n".to_string();
+    for (name, cap) in actors {
+        text += &format!("  {name}:\n    capture: {}\n", cap.display());
+    }
+    text += "params:\n  nlpca: {iterations: 150, seeds: [1], nu_candidates: [0.001]}\n\
+             \x20 reduction: {part_iterations: 150, refine_iterations: 150}\n\
+             \x20 evaluation: {synthesis_poses: 60}\n";
+    let p = dir.join("workflow.yaml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The rotation angle (degrees) and translation distance (mm) between two poses.
+fn pose_gap(a: &jawkit_geometry::Pose, b: &jawkit_geometry::Pose) -> (f64, f64) {
+    (
+        a.rotation.angle_between(b.rotation).to_degrees(),
+        (a.translation - b.translation).length(),
+    )
+}
+
+/// An actor's `summary.json`.
+fn summary(dir: &Path, actor: &str) -> serde_json::Value {
+    let p = dir.join("reports").join(actor).join("summary.json");
+    serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap()
+}
+
+/// Largest rotation (degrees) and translation (mm) by which the MP4 + scanner-mesh capture's
+/// tracked poses may differ from the frames + OBJ capture's. Tracking reads masks, meshes,
+/// calibration and integer sync offsets, never video pixels, and both captures share the
+/// masks and the calibration shots, so what differs is the meshes: the STL's f32 corners
+/// (under 4e-6 mm from the OBJ's at these sizes), its welded vertex order, and the boundary of
+/// interest given by vertices (a triangle whose three corners are marked joins it). These
+/// move the fit far less than its own error against the truth (the tiny preset's relative
+/// error is about a millimetre): 0.05 mm and 0.05° is a twentieth of that, and a sixth of a
+/// pixel at 640x360 (about 0.3 mm per pixel at the teeth).
+const SAME_FIT: (f64, f64) = (0.05, 0.05);
+
+#[test]
+fn an_mp4_capture_with_stl_and_ply_scans_tracks_to_the_report_as_frames_and_obj_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let (frames, mp4) = (dir.path().join("frames"), dir.path().join("mp4"));
+    let sim = ["--frames", "20", "--seed", "3"];
+    simulate_tiny(&frames, &sim);
+    simulate_tiny(&mp4, &[&sim[..], &["--video", "mp4"]].concat());
+    let (upper, lower) = scans::convert_meshes(&mp4, scans::Ply::Binary);
+    scans::boi_by_vertices(&frames);
+    {
+        let c = jawkit_capture::Capture::open(&mp4).unwrap();
+        let u = c.load_mesh(jawkit_capture::Jaw::Upper).unwrap();
+        let l = c.load_mesh(jawkit_capture::Jaw::Lower).unwrap();
+        let n = |m: &jawkit_geometry::Mesh| m.boi.iter().filter(|&&b| b).count();
+        eprintln!("DEBUG boi upper {} -> {}, lower {} -> {}", n(&upper), n(&u), n(&lower), n(&l));
+    }
+    // Usable; the scans' open rims (the gum line) are notes, not warnings (the simulated
+    // masks' gaps in the flash are the only warnings).
+    let (code, text) = capture::check(&mp4);
+    assert_ne!(code, 1, "{text}");
+    assert!(!text.contains("warning: meshes/"), "{text}");
+    assert!(
+        text.contains("note: meshes/upper.stl: not watertight"),
+        "{text}"
+    );
+    let wf = tracking_workflow(dir.path(), &[("frames", &frames), ("mp4", &mp4)]);
+    ok(&run(&wf, &[]));
+    let poses = |actor: &str| {
+        let args = [
+            "tracking", "--output", "poses", "--rows", "1", "--actor", actor,
+        ];
+        read_poses(&show_table(&wf, &args).0)
+    };
+    let (a, b) = (poses("frames"), poses("mp4"));
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() >= 20, "{} rows", a.len());
+    let mut worst = (0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(&b) {
+        let (r, t) = pose_gap(&x.pose, &y.pose);
+        eprintln!("DEBUG {} {} {} {} {r:.2e} {t:.2e}", x.frame, x.jaw, x.flag, y.flag);
+    }
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.frame, x.jaw, &x.flag), (y.frame, y.jaw, &y.flag));
+        let (r, t) = pose_gap(&x.pose, &y.pose);
+        worst = (worst.0.max(r), worst.1.max(t));
+    }
+    eprintln!(
+        "mp4 + STL/PLY against frames + OBJ: worst {:.2e} deg, {:.2e} mm",
+        worst.0, worst.1
+    );
+    assert!(worst.0 <= SAME_FIT.0 && worst.1 <= SAME_FIT.1, "{worst:?}");
+    // Against the truth: both fits are equally far from it.
+    let (sa, sb) = (summary(dir.path(), "frames"), summary(dir.path(), "mp4"));
+    let rel = |s: &serde_json::Value, q: &str| s["tracking"]["relative_mm"][q].as_f64().unwrap();
+    eprintln!(
+        "relative_mm median: frames {}, mp4 {}",
+        rel(&sa, "median"),
+        rel(&sb, "median")
+    );
+    for q in ["median", "p95"] {
+        assert!(
+            (rel(&sa, q) - rel(&sb, q)).abs() <= SAME_FIT.1,
+            "{q}: {sa} / {sb}"
+        );
+    }
+    mp4_overlays_show_the_decoded_frame(&wf, dir.path());
+}
+
+/// The MP4 actor's tracking overlays: the report's pictures, and `jawkit show tracking` for a
+/// frame, decode the frame from `video/<cam>.mp4`; the picture is the frames actor's, but for
+/// the video's compression (a mean difference of a few grey levels; a wrong frame or a failed
+/// decode would differ in the teeth's place, the flash's brightness or everywhere).
+fn mp4_overlays_show_the_decoded_frame(wf: &Path, dir: &Path) {
+    let shown: Vec<String> = std::fs::read_dir(dir.join("reports/mp4"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("tracking_frame_") && n.ends_with(".png"))
+        .collect();
+    assert!(!shown.is_empty(), "no overlays in the mp4 report");
+    let name = &shown[0];
+    let k = &name["tracking_frame_".len()..name.len() - 4];
+    let show = |actor: &str| {
+        let out = dir.join(format!("shown-{actor}"));
+        let o = jawkit()
+            .args(["show", "tracking", "--frame", k, "--actor", actor, "--out"])
+            .arg(&out)
+            .arg("--workflow")
+            .arg(wf)
+            .output()
+            .unwrap();
+        ok(&o);
+        std::fs::read(out.join(name)).unwrap()
+    };
+    let shown_png = show("mp4");
+    assert_eq!(
+        shown_png,
+        std::fs::read(dir.join("reports/mp4").join(name)).unwrap()
+    );
+    let img = |p: &[u8]| image::load_from_memory(p).unwrap().to_rgb8();
+    let (m, f) = (img(&shown_png), img(&show("frames")));
+    assert_eq!(m.dimensions(), f.dimensions(), "{name}");
+    let diff = m
+        .as_raw()
+        .iter()
+        .zip(f.as_raw())
+        .map(|(&p, &q)| (p as f64 - q as f64).abs())
+        .sum::<f64>()
+        / m.as_raw().len() as f64;
+    eprintln!("{name}: mp4 against frames, mean difference {diff:.2} levels");
+    assert!(diff < 3.0, "{name}: mean difference {diff}");
+}
+
+/// The stored folder of the `simulate` stage of a workflow's only actor (`jawkit show`).
+fn simulated_folder(wf: &Path) -> PathBuf {
+    let o = jawkit()
+        .args(["show", "simulate", "--workflow"])
+        .arg(wf)
+        .output()
+        .unwrap();
+    ok(&o);
+    PathBuf::from(String::from_utf8(o.stdout).unwrap().trim())
+}
+
+#[test]
+fn the_simulate_stage_writes_mp4_with_video_mp4_as_jawkit_simulate_does_and_caches_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let wf = dir.path().join("workflow.yaml");
+    let write = |video: &str| {
+        let actor =
+            format!("{{preset: tiny, frames: 4, seed: 2, size: [160, 90], video: {video}}}");
+        std::fs::write(
+            &wf,
+            format!("store: store\nactors:\n  s:\n    simulate: {actor}\n"),
+        )
+        .unwrap();
+    };
+    write("mp4");
+    let (o, s) = run_summary(&wf, &["--until", "capture", "--quiet"], "mp4");
+    ok(&o);
+    assert_eq!(stage(&s, "capture")["status"], "ran", "{s}");
+    let folder = simulated_folder(&wf);
+    let cli = dir.path().join("cli");
+    let args = [
+        "--frames",
+        "4",
+        "--seed",
+        "2",
+        "--size",
+        "160x90",
+        "--subframe",
+    ];
+    simulate_tiny(&cli, &[&args[..], &["--video", "mp4"]].concat());
+    assert_eq!(files(&folder), files(&cli));
+    for cam in ["cam0", "cam1", "cam2"] {
+        let f = format!("video/{cam}.mp4");
+        let same = std::fs::read(folder.join(&f)).unwrap() == std::fs::read(cli.join(&f)).unwrap();
+        assert!(same, "{f}: the stage's bytes are not jawkit simulate's");
+    }
+    // Cached as it is; `video: frames` is another capture, JPEG folders again.
+    let (o, s) = run_summary(&wf, &["--until", "simulate", "--quiet"], "again");
+    ok(&o);
+    assert_eq!(stage(&s, "simulate")["status"], "cached", "{s}");
+    write("frames");
+    let (o, s) = run_summary(&wf, &["--until", "simulate", "--quiet"], "frames");
+    ok(&o);
+    assert_eq!(stage(&s, "simulate")["status"], "ran", "{s}");
+    let listed = files(&simulated_folder(&wf));
+    assert!(
+        listed.contains(&"video/cam0/000000.jpg".to_string()),
+        "{listed:?}"
+    );
+    assert!(!listed.iter().any(|f| f.ends_with(".mp4")), "{listed:?}");
+    write("avi");
+    let o = run(&wf, &["--until", "simulate"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("video"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

@@ -1,6 +1,7 @@
 //! `jawkit check CAPTURE_DIR`: the user's checker. It runs [`crate::validate`] on a folder
 //! without a workflow and turns the outcome into a listing of every defect (file and what to
-//! fix) and an exit code: 0 clean, 1 errors, 3 warnings only.
+//! fix) and an exit code: 0 clean, 1 errors, 3 warnings only. Notes (facts that change no
+//! result, such as a scan open at the gum line) are listed after them and count for nothing.
 
 use std::fmt;
 use std::path::Path;
@@ -16,6 +17,8 @@ pub struct Checked {
     pub errors: Vec<Issue>,
     /// Warnings (the folder works; the user may want to fix them).
     pub warnings: Vec<Issue>,
+    /// Notes of a valid folder (they change no result, nor the exit code).
+    pub notes: Vec<Issue>,
     /// The inventory, for a valid folder.
     pub report: Option<ValidationReport>,
 }
@@ -35,12 +38,14 @@ pub fn check(path: impl AsRef<Path>) -> Checked {
             root,
             errors: vec![],
             warnings: report.warnings.clone(),
+            notes: report.notes.clone(),
             report: Some(report),
         },
         Err(e) => Checked {
             root,
             errors: e.errors,
             warnings: e.warnings,
+            notes: vec![],
             report: None,
         },
     }
@@ -61,7 +66,7 @@ impl Checked {
 
 impl fmt::Display for Checked {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for i in self.errors.iter().chain(&self.warnings) {
+        for i in self.errors.iter().chain(&self.warnings).chain(&self.notes) {
             writeln!(f, "{i}")?;
         }
         let verdict = match (self.errors.len(), self.warnings.len()) {
@@ -87,9 +92,15 @@ mod tests {
             root: "cap".into(),
             errors: vec![],
             warnings: vec![],
+            notes: vec![Issue::note("meshes/upper.stl", "open at the gum line")],
             report: None,
         };
-        assert_eq!(c.exit_code(), CLEAN);
+        assert_eq!(c.exit_code(), CLEAN, "a note changes nothing");
+        assert!(
+            c.to_string().contains("note: meshes/upper.stl: open"),
+            "{c}"
+        );
+        assert!(c.to_string().contains("cap: clean"), "{c}");
         c.warnings
             .push(Issue::warning("masks/cam0", "2 of 9 frames have no mask"));
         assert_eq!(c.exit_code(), WARNINGS);

@@ -156,6 +156,7 @@ impl Capture {
         let (capture, issues) = scan(path.as_ref())?;
         let (errors, warnings): (Vec<Issue>, Vec<Issue>) = issues
             .into_iter()
+            .filter(|i| i.severity != Severity::Note)
             .partition(|i| i.severity == Severity::Error);
         match capture {
             Some(c) if errors.is_empty() => Ok(c),

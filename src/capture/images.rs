@@ -127,6 +127,38 @@ pub fn check_mask(path: &Path) -> Result<Mask> {
     Ok(Mask::from_image(&img))
 }
 
+/// [`check_mask`] for validating thousands of masks: the same checks (PNG content, every pixel
+/// decodable), decoding into `buf` (reused from one call to the next, so no fresh buffer is
+/// allocated and page-faulted per mask) and returning the header instead of a [`Mask`].
+pub fn check_mask_into(path: &Path, buf: &mut Vec<u8>) -> Result<ImageHeader> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let format = image::guess_format(&bytes).ok();
+    if format != Some(ImageFormat::Png) {
+        let what = format.map_or("not an image".to_string(), |f| format!("{f:?} data"));
+        bail!(
+            "{}: the mask is {what}, not PNG: save masks as lossless PNG (8-bit grey or RGBA); a JPEG's compression moves the mask's edges",
+            path.display()
+        );
+    }
+    let undecodable = || {
+        format!(
+            "{}: the PNG cannot be decoded (truncated or damaged): export the mask again",
+            path.display()
+        )
+    };
+    let decoder = image::codecs::png::PngDecoder::new(std::io::Cursor::new(&bytes))
+        .with_context(undecodable)?;
+    let (width, height) = decoder.dimensions();
+    let color = decoder.color_type();
+    buf.resize(decoder.total_bytes() as usize, 0);
+    decoder.read_image(buf).with_context(undecodable)?;
+    Ok(ImageHeader {
+        width,
+        height,
+        color,
+    })
+}
+
 /// Width, height and pixel type of an image, read from its header only (no pixel decoding).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ImageHeader {
@@ -256,6 +288,16 @@ mod tests {
             e.contains("half.png") && e.contains("cannot be decoded"),
             "{e}"
         );
+        // The validator's form: the same verdicts, the header, the buffer reused.
+        let mut buf = Vec::new();
+        let h = check_mask_into(&ok, &mut buf).unwrap();
+        assert_eq!((h.width, h.height, h.color), (64, 48, ColorType::L8));
+        assert_eq!(buf.len(), 64 * 48);
+        let e = format!("{:#}", check_mask_into(&half, &mut buf).unwrap_err());
+        assert!(
+            e.contains("half.png") && e.contains("cannot be decoded"),
+            "{e}"
+        );
         let jpeg = dir.path().join("lossy.png");
         let grey = GrayImage::from_pixel(64, 48, Luma([200]));
         std::fs::write(&jpeg, encoded(&grey, image::ImageFormat::Jpeg)).unwrap();
@@ -264,6 +306,8 @@ mod tests {
             e.contains("lossy.png") && e.contains("Jpeg data, not PNG"),
             "{e}"
         );
+        let e = format!("{:#}", check_mask_into(&jpeg, &mut buf).unwrap_err());
+        assert!(e.contains("Jpeg data, not PNG"), "{e}");
     }
 
     #[test]

@@ -10,6 +10,9 @@ use std::fmt;
 /// How bad a defect is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Severity {
+    /// Worth knowing, changes nothing: the pipeline runs and its results are as good (e.g. a
+    /// scan open at the gum line, which the silhouettes do not see). Printed, never counted.
+    Note,
     /// The pipeline can run; the result may be poorer or the user may want to know.
     Warning,
     /// The folder breaks the contract; the pipeline must not run on it.
@@ -37,6 +40,15 @@ impl Issue {
         }
     }
 
+    /// A note: a fact about the folder that changes no result.
+    pub fn note(file: impl Into<String>, message: impl Into<String>) -> Issue {
+        Issue {
+            severity: Severity::Note,
+            file: file.into(),
+            message: message.into(),
+        }
+    }
+
     /// A warning-level issue.
     pub fn warning(file: impl Into<String>, message: impl Into<String>) -> Issue {
         Issue {
@@ -52,6 +64,7 @@ impl fmt::Display for Issue {
         let level = match self.severity {
             Severity::Error => "error",
             Severity::Warning => "warning",
+            Severity::Note => "note",
         };
         write!(f, "{level}: {}: {}", self.file, self.message)
     }
@@ -62,6 +75,8 @@ impl fmt::Display for Issue {
 pub struct ValidationReport {
     /// Defects that do not stop the pipeline.
     pub warnings: Vec<Issue>,
+    /// Facts that change no result ([`Severity::Note`]).
+    pub notes: Vec<Issue>,
     /// Camera name → number of video frames.
     pub frames: Vec<(String, usize)>,
     /// Number of mask files found (all cameras and jaws).
@@ -87,7 +102,7 @@ impl fmt::Display for ValidationReport {
             self.calibration_shots,
             if self.has_truth { ", with truth/" } else { "" }
         )?;
-        for w in &self.warnings {
+        for w in self.warnings.iter().chain(&self.notes) {
             writeln!(f, "{w}")?;
         }
         Ok(())

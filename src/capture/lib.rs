@@ -35,5 +35,5 @@ pub use poses::{
     write_poses_parquet,
 };
 pub use types::*;
-pub use validate::validate;
+pub use validate::{validate, validate_and_open};
 pub use video_file::{VideoStream, is_video_file};

@@ -1,6 +1,6 @@
 //! Scanner meshes: `meshes/<name>.obj`, `.stl` (binary or ASCII) or `.ply` (binary or ASCII),
 //! read into one [`Mesh`] with stable vertex ids, a boundary of interest, and the checks of
-//! the capture format (units, watertightness, degenerate faces).
+//! the capture format (units; watertightness and degenerate faces, which are noted).
 //!
 //! - **OBJ**: jawkit-geometry's parser (vertex id = position of the `v` line, `g boi` faces).
 //! - **STL** (crate `stl_io`): a triangle soup with no shared vertices. Corners are welded by
@@ -51,17 +51,7 @@ pub fn boi_side_file(mesh: &Path) -> PathBuf {
 /// Reads a mesh file by its extension (`.obj`, `.stl`, `.ply`), with its side file of
 /// boundary-of-interest vertex ids where there is one. Errors name the file.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
-    let file = path.display().to_string();
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let (mut mesh, vertex_boi) = match ext.as_str() {
-        "obj" => (crate::obj::read_obj(path)?, None),
-        "stl" => (read_stl(path)?, None),
-        "ply" => read_ply(path)?,
-        _ => bail!("{file}: unknown mesh format: give .obj, .stl or .ply"),
-    };
+    let (mut mesh, vertex_boi) = read_mesh_file(path)?;
     let side = boi_side_file(path);
     let mut marked = vertex_boi.unwrap_or_default();
     if side.is_file() {
@@ -69,6 +59,38 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     }
     mark_boi(&mut mesh, &marked);
     Ok(mesh)
+}
+
+/// Reads the mesh file alone by its extension (no side file): the mesh (an OBJ's `g boi`
+/// faces flagged) and the vertices a PLY `boi` property marks, if it has one.
+fn read_mesh_file(path: &Path) -> Result<(Mesh, Option<BTreeSet<u32>>)> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    Ok(match ext.as_str() {
+        "obj" => (crate::obj::read_obj(path)?, None),
+        "stl" => (read_stl(path)?, None),
+        "ply" => read_ply(path)?,
+        _ => bail!(
+            "{}: unknown mesh format: give .obj, .stl or .ply",
+            path.display()
+        ),
+    })
+}
+
+/// A mesh file of any format as OBJ text with its vertex ids, for a use that needs only the
+/// vertices and triangles (e.g. the error metric's mesh of a pose-only actor): no side file
+/// is read, and a PLY `boi` property is dropped. An OBJ is returned as it is.
+pub fn geometry_obj_bytes(path: &Path) -> Result<Vec<u8>> {
+    let is_obj = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    if is_obj {
+        return std::fs::read(path)
+            .with_context(|| format!("cannot read mesh file {}", path.display()));
+    }
+    Ok(read_mesh_file(path)?.0.to_obj_string().into_bytes())
 }
 
 /// The mesh as OBJ bytes, the form the pipeline's `meshes` table keeps: an OBJ without a side
@@ -318,10 +340,13 @@ pub fn check_units(mesh: &Mesh) -> Result<(), String> {
     Ok(())
 }
 
-/// Defects that do not stop the silhouette (it needs only the triangles): open edges (not
-/// watertight: an edge not shared by exactly two triangles) and degenerate triangles (a
-/// repeated corner or zero area). `None` for a clean mesh; else one sentence for one warning.
-pub fn quality_warning(mesh: &Mesh) -> Option<String> {
+/// Facts about a mesh's surface that change no result, for a note: open edges (not watertight:
+/// an edge not shared by exactly two triangles, as a scan's rim at the gum line) and
+/// degenerate triangles (a repeated corner or zero area). The silhouettes are the union of
+/// the projected triangles, so an open surface gives the silhouette of the closed one unless
+/// a camera looks through a hole, and a degenerate triangle covers no pixel. `None` for a
+/// clean mesh; else one sentence.
+pub fn quality_note(mesh: &Mesh) -> Option<String> {
     let degenerate = (0..mesh.triangles.len())
         .filter(|&i| {
             let t = mesh.triangles[i];
@@ -344,18 +369,15 @@ pub fn quality_warning(mesh: &Mesh) -> Option<String> {
     let mut parts = Vec::new();
     if open > 0 {
         parts.push(format!(
-            "the mesh is not watertight ({open} of {} edges are not shared by exactly two triangles)",
+            "not watertight ({open} of {} edges are not shared by exactly two triangles: a scan's rim at the gum line, or holes); the silhouettes need only the triangles, so this changes no fit unless a camera looks through a hole",
             edges.len()
         ));
     }
     if degenerate > 0 {
         parts.push(format!(
-            "{degenerate} of {} triangles are degenerate (a repeated corner or zero area)",
+            "{degenerate} of {} triangles are degenerate (a repeated corner or zero area); they cover no pixel",
             mesh.triangles.len()
         ));
     }
-    Some(format!(
-        "{}: the silhouettes still work, but repair the scan (close holes, remove degenerate faces) for the best fit",
-        parts.join("; ")
-    ))
+    Some(parts.join("; "))
 }

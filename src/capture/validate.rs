@@ -17,6 +17,14 @@ use crate::types::{Generator, InitYaml, Jaw, Landmarks, TruthCameras, TruthSync,
 ///
 /// `Ok` carries the warnings and an inventory; `Err` lists every error (and the warnings).
 pub fn validate(path: impl AsRef<Path>) -> Result<ValidationReport, ValidationErrors> {
+    validate_and_open(path).map(|(_, report)| report)
+}
+
+/// [`validate`], also returning the opened [`Capture`] of a valid folder, so that a caller
+/// who needs both scans the folder once (the scan probes every video file with ffprobe).
+pub fn validate_and_open(
+    path: impl AsRef<Path>,
+) -> Result<(Capture, ValidationReport), ValidationErrors> {
     let root = path.as_ref();
     let root_text = root.display().to_string();
     let (capture, mut issues) = match scan(root) {
@@ -40,26 +48,33 @@ pub fn validate(path: impl AsRef<Path>) -> Result<ValidationReport, ValidationEr
         check_calibration_cameras(c, &mut issues);
         check_truth(c, &mut issues);
     }
+    let (notes, issues): (Vec<Issue>, Vec<Issue>) = issues
+        .into_iter()
+        .partition(|i| i.severity == Severity::Note);
     let (errors, warnings): (Vec<Issue>, Vec<Issue>) = issues
         .into_iter()
         .partition(|i| i.severity == Severity::Error);
     match capture {
-        Some(c) if errors.is_empty() => Ok(ValidationReport {
-            warnings,
-            frames: c
-                .cameras()
-                .iter()
-                .map(|cam| (cam.clone(), c.frame_count(cam)))
-                .collect(),
-            masks: c
-                .masks
-                .values()
-                .flat_map(|m| m.values())
-                .map(|v| v.len())
-                .sum(),
-            calibration_shots: c.calibration.values().map(|v| v.len()).sum(),
-            has_truth: c.truth.is_some(),
-        }),
+        Some(c) if errors.is_empty() => {
+            let report = ValidationReport {
+                warnings,
+                notes,
+                frames: c
+                    .cameras()
+                    .iter()
+                    .map(|cam| (cam.clone(), c.frame_count(cam)))
+                    .collect(),
+                masks: c
+                    .masks
+                    .values()
+                    .flat_map(|m| m.values())
+                    .map(|v| v.len())
+                    .sum(),
+                calibration_shots: c.calibration.values().map(|v| v.len()).sum(),
+                has_truth: c.truth.is_some(),
+            };
+            Ok((c, report))
+        }
         _ => Err(ValidationErrors {
             root: root_text,
             errors,
@@ -157,8 +172,8 @@ fn check_mesh(
         issues.push(Issue::error(rel, e));
         return None;
     }
-    if let Some(w) = crate::mesh_formats::quality_warning(mesh) {
-        issues.push(Issue::warning(rel, w));
+    if let Some(w) = crate::mesh_formats::quality_note(mesh) {
+        issues.push(Issue::note(rel, w));
     }
     if teeth && !mesh.boi.iter().any(|&b| b) {
         issues.push(Issue::warning(
@@ -214,7 +229,9 @@ fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
     }
     let headers: Vec<_> = jobs
         .par_iter()
-        .map(|j| checked_header(&c.path(j.path), j.mask))
+        .map_init(Vec::new, |buf, j| {
+            checked_header(&c.path(j.path), j.mask, buf)
+        })
         .collect();
     let (w, h) = c.image_size();
     // (folder, width, height) → the files of that folder with that wrong size.
@@ -285,13 +302,18 @@ fn check_images(c: &Capture, issues: &mut Vec<Issue>) {
     }
 }
 
-/// An image's header, after the deep check: a mask decoded in full as PNG
-/// ([`crate::images::check_mask`]), a JPEG frame or shot checked for its end marker.
-fn checked_header(path: &Path, mask: bool) -> anyhow::Result<crate::images::ImageHeader> {
-    let header = read_header(path)?;
+/// An image's header, after the deep check: a mask decoded in full as PNG into `buf`
+/// ([`crate::images::check_mask_into`]), a JPEG frame or shot checked for its end marker.
+fn checked_header(
+    path: &Path,
+    mask: bool,
+    buf: &mut Vec<u8>,
+) -> anyhow::Result<crate::images::ImageHeader> {
     if mask {
-        crate::images::check_mask(path)?;
-    } else if is_jpeg(path)? && !crate::images::jpeg_is_complete(&tail(path)?) {
+        return crate::images::check_mask_into(path, buf);
+    }
+    let header = read_header(path)?;
+    if is_jpeg(path)? && !crate::images::jpeg_is_complete(&tail(path)?) {
         anyhow::bail!(
             "the JPEG is truncated (no end-of-image marker): the file was cut short; copy or export it again"
         );

@@ -270,6 +270,38 @@ pub fn decode_frames(
     check_decode(path, first, count, n, status.success(), &errors)
 }
 
+/// Frame `frame` of a video file as 8-bit grey (Rec. 709 luma, as [`crate::load_gray8`] turns
+/// a frame file grey): probes the file, then decodes from the key frame before `frame`.
+/// Errors name the file and the frame.
+pub fn frame_gray8(path: &Path, frame: u32) -> Result<image::GrayImage> {
+    let s = probe(path)?;
+    if frame >= s.frames {
+        bail!(
+            "{}: no frame {frame}: the video has {} frames (0..{})",
+            path.display(),
+            s.frames,
+            s.frames - 1
+        );
+    }
+    let mut got = None;
+    decode_frames(path, &s, frame, 1, |_, img| {
+        got = Some(img.into_luma8());
+        Ok(())
+    })?;
+    got.ok_or_else(|| anyhow!("{}: frame {frame} was not decoded", path.display()))
+}
+
+/// Frame `frame` of a camera's video as 8-bit grey, whichever form it has: a video file
+/// (`video/<cam>.mp4`, decoded by [`frame_gray8`]) or a frame file (`video/<cam>/NNNNNN.jpg`,
+/// which is that frame alone).
+pub fn load_frame_gray8(path: &Path, frame: u32) -> Result<image::GrayImage> {
+    if is_video_file(&path.to_string_lossy()) {
+        frame_gray8(path, frame)
+    } else {
+        crate::load_gray8(path)
+    }
+}
+
 /// Everything a reader gives, lossily as text.
 fn read_all(mut r: impl Read) -> Vec<u8> {
     let mut v = Vec::new();

@@ -15,6 +15,79 @@ use jawkit_capture::video_file::{missing_program, tool};
 /// The x264 constant rate factor: visually lossless, as good action cameras record.
 pub const CRF: u32 = 18;
 
+/// How a simulated camera's video is written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VideoForm {
+    /// A folder of numbered JPEG frames, `video/<cam>/NNNNNN.jpg`.
+    #[default]
+    Frames,
+    /// One MP4 file, `video/<cam>.mp4`, encoded from those frames ([`encode_folder`]).
+    Mp4,
+}
+
+impl VideoForm {
+    /// `frames` or `mp4`, as workflow.yaml and `jawkit simulate --video` name them.
+    pub fn parse(name: &str) -> Result<VideoForm> {
+        match name {
+            "frames" => Ok(VideoForm::Frames),
+            "mp4" => Ok(VideoForm::Mp4),
+            other => bail!("video `{other}`: give `frames` or `mp4`"),
+        }
+    }
+}
+
+/// The camera of a frame file `video/<cam>/NNNNNN.jpg`, or `None` for any other path.
+pub fn frame_camera(rel: &str) -> Option<&str> {
+    let rest = rel.strip_prefix("video/")?;
+    let (cam, file) = rest.split_once('/')?;
+    (file.ends_with(".jpg") && !file.contains('/')).then_some(cam)
+}
+
+/// Collects a capture's JPEG frames in a temporary folder, camera by camera, and encodes each
+/// camera's into its MP4 ([`encode_folder`], so the bytes are those `jawkit simulate --video
+/// mp4` writes): the `simulate` stage's path to MP4 videos.
+pub struct Mp4Frames {
+    dir: tempfile::TempDir,
+    cameras: std::collections::BTreeSet<String>,
+}
+
+impl Mp4Frames {
+    /// An empty collection in a new temporary folder.
+    pub fn new() -> Result<Mp4Frames> {
+        Ok(Mp4Frames {
+            dir: tempfile::tempdir().context("creating a temporary folder for the MP4 frames")?,
+            cameras: Default::default(),
+        })
+    }
+
+    /// Takes the file `rel` if it is a frame (`video/<cam>/NNNNNN.jpg`: returns true), else
+    /// leaves it to the caller (false).
+    pub fn take(&mut self, rel: &str, bytes: &[u8]) -> Result<bool> {
+        let Some(cam) = frame_camera(rel) else {
+            return Ok(false);
+        };
+        let path = self.dir.path().join(rel);
+        std::fs::create_dir_all(path.parent().expect("video/<cam>/"))?;
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        self.cameras.insert(cam.to_string());
+        Ok(true)
+    }
+
+    /// Encodes every camera's frames at `fps`: `(video/<cam>.mp4, bytes)` per camera, in
+    /// camera-name order.
+    pub fn encode(self, fps: f64) -> Result<Vec<(String, Vec<u8>)>> {
+        let mut out = Vec::new();
+        for cam in &self.cameras {
+            let folder = self.dir.path().join("video").join(cam);
+            let file = self.dir.path().join(format!("{cam}.mp4"));
+            encode_folder(&folder, &file, fps)
+                .with_context(|| format!("encoding camera {cam}'s frames"))?;
+            out.push((format!("video/{cam}.mp4"), std::fs::read(&file)?));
+        }
+        Ok(out)
+    }
+}
+
 /// Replaces every camera's `video/<cam>/` frame folder of the capture at `out` with
 /// `video/<cam>.mp4` at `fps` frames per second.
 pub fn encode_videos(out: &Path, cameras: &[String], fps: f64) -> Result<()> {
@@ -93,6 +166,41 @@ mod tests {
             });
             img.save(dir.join(format!("{i:06}.jpg"))).unwrap();
         }
+    }
+
+    #[test]
+    fn frames_are_known_by_path_and_forms_by_name() {
+        assert_eq!(frame_camera("video/cam1/000004.jpg"), Some("cam1"));
+        assert_eq!(frame_camera("video/cam1.mp4"), None);
+        assert_eq!(frame_camera("masks/cam1/upper/000004.png"), None);
+        assert_eq!(VideoForm::parse("mp4").unwrap(), VideoForm::Mp4);
+        assert!(
+            VideoForm::parse("avi")
+                .unwrap_err()
+                .to_string()
+                .contains("`frames` or `mp4`")
+        );
+    }
+
+    #[test]
+    fn collected_frames_encode_to_the_bytes_of_the_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        frames(&dir.path().join("video/cam0"), 6);
+        let folder_mp4 = dir.path().join("cam0.mp4");
+        encode_folder(&dir.path().join("video/cam0"), &folder_mp4, 24.0).unwrap();
+        let mut m = Mp4Frames::new().unwrap();
+        for i in 0..6 {
+            let rel = format!("video/cam0/{i:06}.jpg");
+            assert!(
+                m.take(&rel, &std::fs::read(dir.path().join(&rel)).unwrap())
+                    .unwrap()
+            );
+        }
+        assert!(!m.take("masks/cam0/upper/000000.png", b"png").unwrap());
+        let out = m.encode(24.0).unwrap();
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].0, "video/cam0.mp4");
+        assert_eq!(out[0].1, std::fs::read(&folder_mp4).unwrap());
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! then the expensive items — each calibration shot in every camera, then every moment of the
 //! video timeline — each written file by file with `jawkit_table::write_atomic`.
 
+use crate::mp4::VideoForm;
 use crate::simulation::Simulation;
 use crate::streams::{self, rng_for};
 use crate::{BOARD, CALIBRATION_SHOTS, FPS, JPEG_QUALITY, image_ops, masks, render, video};
@@ -337,14 +338,21 @@ pub fn write_capture(
 /// validate); a second run that finishes later into the same `out` fails, naming the folder
 /// it left its own complete copy in, so nothing is lost. Partial folders of runs no longer
 /// alive are removed first. `out` must be absent or an empty folder.
+/// With [`VideoForm::Mp4`] each camera's frames are encoded into `video/<cam>.mp4` inside the
+/// partial folder, so the published folder has its videos in their final form.
 pub fn write_capture_atomically(
     sim: &Simulation,
     out: &Path,
+    video: VideoForm,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<()> {
     let partial = partial_folder(out)?;
     remove_dead_partials(out);
     write_capture(sim, &partial, progress)?;
+    if video == VideoForm::Mp4 {
+        let cameras: Vec<String> = sim.cameras().iter().map(|c| c.name.clone()).collect();
+        crate::mp4::encode_videos(&partial, &cameras, FPS)?;
+    }
     publish_folder(&partial, out)
 }
 

@@ -659,14 +659,23 @@ fn a_scan_in_metres_two_formats_of_one_mesh_and_an_open_mesh_are_reported() {
     )
     .unwrap();
     let report = validate(r).unwrap_or_else(|e| panic!("{e}"));
-    // Warned once for the file, and the capture still validates.
+    // Noted once for the file (a note, not a warning: the silhouettes do not see it), and
+    // the capture still validates.
     let open: Vec<_> = report
-        .warnings
+        .notes
         .iter()
         .filter(|w| w.message.contains("not watertight"))
         .collect();
     assert_eq!(open.len(), 1, "{report}");
     assert_eq!(open[0].file, "meshes/lower.ply");
+    assert_eq!(open[0].severity, Severity::Note);
+    assert!(
+        !report
+            .warnings
+            .iter()
+            .any(|w| w.message.contains("watertight")),
+        "{report}"
+    );
 }
 
 #[test]

@@ -32,7 +32,7 @@ fn binary_and_ascii_stl_weld_to_one_tetrahedron_with_ids_in_first_appearance_ord
     }
     assert_eq!(bin.triangles[0], [0, 1, 2]);
     assert_eq!(
-        quality_warning(&bin),
+        quality_note(&bin),
         None,
         "welded, the tetrahedron is watertight"
     );
@@ -85,7 +85,7 @@ fn binary_ply_polygons_are_fan_triangulated() {
     let m = read_mesh(&write(dir.path(), "q.ply", &binary_ply_quad())).unwrap();
     assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
     assert_eq!(m.positions[2].to_array(), [20.0, 20.0, 0.0]);
-    let w = quality_warning(&m).expect("an open square is not watertight");
+    let w = quality_note(&m).expect("an open square is not watertight");
     assert!(w.contains("not watertight (4 of 5 edges"), "{w}");
 }
 
@@ -144,6 +144,6 @@ fn degenerate_triangles_are_counted() {
         triangles: vec![[0, 1, 2], [0, 0, 1]],
         boi: vec![false; 2],
     };
-    let w = quality_warning(&m).unwrap();
+    let w = quality_note(&m).unwrap();
     assert!(w.contains("2 of 2 triangles are degenerate"), "{w}");
 }

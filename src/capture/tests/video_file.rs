@@ -158,3 +158,32 @@ fn a_file_that_is_not_a_video_is_refused() {
     let e = format!("{:#}", probe(&p).unwrap_err());
     assert!(e.contains("cam1.mov") && e.contains("not a video"), "{e}");
 }
+
+#[test]
+fn one_frame_is_decoded_grey_as_a_frame_file_would_be_and_a_frame_past_the_end_is_named() {
+    use jawkit_capture::video_file::{frame_gray8, load_frame_gray8};
+    let dir = tempfile::tempdir().unwrap();
+    let p = pattern(dir.path(), "a.mp4");
+    let all = decoded(&p, 0, 40);
+    for k in [0, 17, 39] {
+        let grey = load_frame_gray8(&p, k).unwrap();
+        assert_eq!(grey.dimensions(), (64, 48));
+        let want = image::RgbImage::from_raw(64, 48, all[k as usize].clone()).unwrap();
+        let want = image::DynamicImage::ImageRgb8(want).into_luma8();
+        assert_eq!(
+            grey, want,
+            "frame {k}: the frame the whole stream gives there, in grey"
+        );
+    }
+    let e = format!("{:#}", frame_gray8(&p, 40).unwrap_err());
+    assert!(
+        e.contains("a.mp4") && e.contains("no frame 40") && e.contains("40 frames"),
+        "{e}"
+    );
+    // A frame file is that frame alone, whatever the number.
+    let jpg = dir.path().join("000003.png");
+    image::GrayImage::from_pixel(8, 4, image::Luma([9]))
+        .save(&jpg)
+        .unwrap();
+    assert_eq!(load_frame_gray8(&jpg, 3).unwrap().get_pixel(7, 3).0, [9]);
+}

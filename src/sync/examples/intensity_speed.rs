@@ -1,9 +1,12 @@
-//! Measures the parallel mean-intensity loader: writes synthetic colour frames (a gradient with
-//! noise, PNG and JPEG) into a temporary folder, then times `mean_intensities` over them; then
-//! encodes the JPEG frames into an MP4 as `jawkit simulate --video mp4` does (libx264, crf 18)
-//! and times the synchronisation stage's path through it: chunks of 64 frames decoded by
-//! ffmpeg (`jawkit_capture::video_file`, one decoder thread) and their means, one chunk after
-//! the other, in wall time and in CPU time of this process and its ffmpeg children together.
+//! Measures synchronisation's frame read (decode + mean intensity) for PNG, JPEG and MP4 the
+//! same way: writes synthetic colour frames (a gradient with noise) as PNG and JPEG into a
+//! temporary folder and encodes the JPEGs into an MP4 as `jawkit simulate --video mp4` does
+//! (libx264, crf 18); then reads each on one thread, in the stage's code path (a frame file
+//! by `mean_intensity`; the MP4 in chunks of 64 frames decoded by ffmpeg,
+//! `jawkit_capture::video_file`, one decoder thread), and reports frames per CPU-second: the
+//! CPU time of this process and of its ffmpeg children together (`/proc/self/stat`), which a
+//! loaded machine does not inflate as it does wall time. Wall time and the stage's parallel
+//! loader for frame files are printed too.
 //!
 //! `cargo run --release -p jawkit-sync --example intensity_speed -- [FRAMES] [WIDTH] [HEIGHT]`
 
@@ -51,31 +54,20 @@ fn main() -> anyhow::Result<()> {
         t.elapsed().as_secs_f64()
     );
     for (name, paths) in [("png", &pngs), ("jpg", &jpgs)] {
-        let t = Instant::now();
-        let decoded: Vec<_> = paths.iter().map(image::open).collect::<Result<_, _>>()?;
-        let decode_only = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        for img in &decoded {
-            std::hint::black_box(jawkit_sync::mean_intensity_of_dynamic(
-                img,
-                jawkit_sync::Transfer::default(),
-            ));
+        let (t, cpu0) = (Instant::now(), cpu_seconds()?);
+        let mut first = None;
+        for p in paths.iter() {
+            let m = jawkit_sync::mean_intensity(p, jawkit_sync::Transfer::default())?;
+            first.get_or_insert(m);
         }
-        let mean_only = t.elapsed().as_secs_f64();
-        drop(decoded);
-        println!(
-            "  {name}: decode alone, 1 thread: {:.2} ms/frame; mean of decoded: {:.2} ms/frame",
-            1000.0 * decode_only / frames as f64,
-            1000.0 * mean_only / frames as f64
-        );
+        let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds()? - cpu0);
+        report(name, frames, w, h, wall, cpu, first.unwrap_or(0.0));
         let t = Instant::now();
-        let m = jawkit_sync::mean_intensities(paths, jawkit_sync::Transfer::default())?;
-        let s = t.elapsed().as_secs_f64();
+        jawkit_sync::mean_intensities(paths, jawkit_sync::Transfer::default())?;
         println!(
-            "mean intensity of {frames} {name} frames {w}x{h}: {s:.2} s ({:.2} ms/frame, {} threads), first {:.2}",
-            1000.0 * s / frames as f64,
+            "  {name}, the stage's parallel loader ({} threads): {:.1} frames/s wall",
             rayon::current_num_threads(),
-            m[0]
+            frames as f64 / t.elapsed().as_secs_f64()
         );
     }
     mp4_rate(dir.path(), frames, w, h)
@@ -105,14 +97,18 @@ fn mp4_rate(dir: &std::path::Path, frames: usize, w: u32, h: u32) -> anyhow::Res
         })?;
     }
     let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds()? - cpu0);
-    println!(
-        "mean intensity of {frames} mp4 frames {w}x{h} (chunks of 64, one ffmpeg thread): {:.1} frames/s wall, {:.2} CPU-ms/frame ({:.1} frames per CPU-s), first {:.2}",
-        frames as f64 / wall,
-        1000.0 * cpu / frames as f64,
-        frames as f64 / cpu,
-        first.unwrap_or(0.0)
-    );
+    report("mp4", frames, w, h, wall, cpu, first.unwrap_or(0.0));
     Ok(())
+}
+
+/// One line per format: the rate per CPU-second (the comparable figure) and per wall second.
+fn report(name: &str, frames: usize, w: u32, h: u32, wall: f64, cpu: f64, first: f64) {
+    println!(
+        "{name} {w}x{h}, {frames} frames, decode + mean on one thread: {:.1} frames per CPU-s ({:.2} CPU-ms/frame), {:.1} frames/s wall; first mean {first:.2}",
+        frames as f64 / cpu,
+        1000.0 * cpu / frames as f64,
+        frames as f64 / wall
+    );
 }
 
 /// CPU seconds of this process and of its children that have ended (`/proc/self/stat`).

@@ -1,5 +1,6 @@
-//! Synchronises the cameras of a capture folder from its video and, where `truth/sync.yaml`
-//! exists, compares with the truth (continuous offsets, relative to `cameras[0]`).
+//! Synchronises the cameras of a capture folder from its video (frame folders or video files,
+//! `video/<cam>.mp4`) and, where `truth/sync.yaml` exists, compares with the truth (continuous
+//! offsets, relative to `cameras[0]`).
 //!
 //! `cargo run -p jawkit-sync --example sync_folder -- CAPTURE_DIR [linear|srgb]` (the optional
 //! second argument replaces the default gamma-2.2 linearisation, to see its effect).
@@ -25,13 +26,18 @@ fn main() -> anyhow::Result<()> {
     let mut series = BTreeMap::new();
     let mut frames = 0;
     for cam in capture.cameras() {
-        let paths: Vec<PathBuf> = capture
-            .video_files(cam)
-            .iter()
-            .map(|f| capture.path(&f.path))
-            .collect();
-        frames += paths.len();
-        series.insert(cam.clone(), mean_intensities(&paths, transfer)?);
+        let files = capture.video_files(cam);
+        frames += files.len();
+        let means = match files.first() {
+            Some(f) if jawkit_capture::is_video_file(&f.path) => {
+                video_means(&capture.path(&f.path), transfer)?
+            }
+            _ => {
+                let paths: Vec<PathBuf> = files.iter().map(|f| capture.path(&f.path)).collect();
+                mean_intensities(&paths, transfer)?
+            }
+        };
+        series.insert(cam.clone(), means);
     }
     let t_read = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -76,4 +82,17 @@ fn main() -> anyhow::Result<()> {
         println!("vs truth: offsets_exact {exact}, subframe_err_max {worst:.4} frames");
     }
     Ok(())
+}
+
+/// The mean intensity of every frame of a video file (`video/<cam>.mp4`), decoded by ffmpeg
+/// in one pass (`jawkit_capture::video_file`).
+fn video_means(path: &std::path::Path, transfer: Transfer) -> anyhow::Result<Vec<f64>> {
+    use jawkit_capture::video_file;
+    let stream = video_file::probe(path)?;
+    let mut means = Vec::with_capacity(stream.frames as usize);
+    video_file::decode_frames(path, &stream, 0, stream.frames, |_, img| {
+        means.push(jawkit_sync::mean_intensity_of_dynamic(&img, transfer));
+        Ok(())
+    })?;
+    Ok(means)
 }
