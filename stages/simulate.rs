@@ -140,29 +140,41 @@ impl Stage for SimulateStage {
                 .build()
         })?;
         let video = VideoForm::parse(&cx.params::<SimulateParams>()?.video)?;
-        let mut mp4 = match video {
-            VideoForm::Mp4 => Some(Mp4Frames::new()?),
-            VideoForm::Frames => None,
-        };
         let w = cx.folder_writer("folder")?;
-        for (p, b) in sim.static_files()? {
-            w.add(&p, &b)?;
-        }
-        for r in results {
-            let t = read_parquet(&r)?;
-            for (p, b) in col_str(&t, "path")?.iter().zip(col_binary(&t, "bytes")?) {
-                let taken = match mp4.as_mut() {
-                    Some(m) => m.take(p, &b)?,
-                    None => false,
-                };
-                if !taken {
-                    w.add(p, &b)?;
-                }
-            }
-        }
-        for (p, b) in mp4.map_or(Ok(vec![]), |m| m.encode(jawkit_sim::FPS))? {
-            w.add(&p, &b)?;
-        }
+        write_folder(&w, &sim, &results, video)?;
         cx.finish_folder("folder", w)
     }
+}
+
+/// Adds the capture's files to the folder: the static ones, then every item's, and with
+/// [`VideoForm::Mp4`] each camera's frames as one `video/<cam>.mp4` instead of its JPEGs.
+fn write_folder(
+    w: &jawkit_engine::store::TreeWriter,
+    sim: &jawkit_sim::Simulation,
+    results: &[std::path::PathBuf],
+    video: VideoForm,
+) -> Result<()> {
+    let mut mp4 = match video {
+        VideoForm::Mp4 => Some(Mp4Frames::new()?),
+        VideoForm::Frames => None,
+    };
+    for (p, b) in sim.static_files()? {
+        w.add(&p, &b)?;
+    }
+    for r in results {
+        let t = read_parquet(r)?;
+        for (p, b) in col_str(&t, "path")?.iter().zip(col_binary(&t, "bytes")?) {
+            let taken = match mp4.as_mut() {
+                Some(m) => m.take(p, &b)?,
+                None => false,
+            };
+            if !taken {
+                w.add(p, &b)?;
+            }
+        }
+    }
+    for (p, b) in mp4.map_or(Ok(vec![]), |m| m.encode(jawkit_sim::FPS))? {
+        w.add(&p, &b)?;
+    }
+    Ok(())
 }

@@ -304,14 +304,15 @@ fn summary(dir: &Path, actor: &str) -> serde_json::Value {
 
 /// Largest rotation (degrees) and translation (mm) by which the MP4 + scanner-mesh capture's
 /// tracked poses may differ from the frames + OBJ capture's. Tracking reads masks, meshes,
-/// calibration and integer sync offsets, never video pixels, and both captures share the
-/// masks and the calibration shots, so what differs is the meshes: the STL's f32 corners
-/// (under 4e-6 mm from the OBJ's at these sizes), its welded vertex order, and the boundary of
-/// interest given by vertices (a triangle whose three corners are marked joins it). These
-/// move the fit far less than its own error against the truth (the tiny preset's relative
-/// error is about a millimetre): 0.05 mm and 0.05° is a twentieth of that, and a sixth of a
-/// pixel at 640x360 (about 0.3 mm per pixel at the teeth).
-const SAME_FIT: (f64, f64) = (0.05, 0.05);
+/// calibration and integer sync offsets, never video pixels; both captures share the masks
+/// and the calibration shots, and the OBJs are given the boundary of interest by vertices as
+/// the STL and PLY are (`scans::boi_by_vertices`: by vertices it holds 401 upper and 708
+/// lower triangles of the tiny preset, against the OBJ groups' 372 and 637, enough to turn
+/// frame 24's upper fit from reinitialised to lost). What is left is the STL's f32 corners (within 4e-6 mm of
+/// the OBJ's at these sizes) and its welded vertex order; the PLY's doubles are exact.
+/// Measured: 3.8e-6 degrees and 3.1e-6 mm at worst, the lower jaw bit-identical. 1e-3 is 250
+/// times that, and 300 times below a pixel at the teeth (about 0.3 mm).
+const SAME_FIT: (f64, f64) = (1e-3, 1e-3);
 
 #[test]
 fn an_mp4_capture_with_stl_and_ply_scans_tracks_to_the_report_as_frames_and_obj_do() {
@@ -319,16 +320,13 @@ fn an_mp4_capture_with_stl_and_ply_scans_tracks_to_the_report_as_frames_and_obj_
     let (frames, mp4) = (dir.path().join("frames"), dir.path().join("mp4"));
     let sim = ["--frames", "20", "--seed", "3"];
     simulate_tiny(&frames, &sim);
-    simulate_tiny(&mp4, &[&sim[..], &["--video", "mp4"]].concat());
-    let (upper, lower) = scans::convert_meshes(&mp4, scans::Ply::Binary);
+    // What `--video mp4` writes: the same folder, each camera's frames encoded by the same
+    // function (the first test compares the two forms' synchronisation and calibration).
+    capture::copy_tree(&frames, &mp4);
+    let cams = ["cam0", "cam1", "cam2"].map(String::from);
+    jawkit_sim::mp4::encode_videos(&mp4, &cams, jawkit_sim::FPS).unwrap();
+    scans::convert_meshes(&mp4, scans::Ply::Binary);
     scans::boi_by_vertices(&frames);
-    {
-        let c = jawkit_capture::Capture::open(&mp4).unwrap();
-        let u = c.load_mesh(jawkit_capture::Jaw::Upper).unwrap();
-        let l = c.load_mesh(jawkit_capture::Jaw::Lower).unwrap();
-        let n = |m: &jawkit_geometry::Mesh| m.boi.iter().filter(|&&b| b).count();
-        eprintln!("DEBUG boi upper {} -> {}, lower {} -> {}", n(&upper), n(&u), n(&lower), n(&l));
-    }
     // Usable; the scans' open rims (the gum line) are notes, not warnings (the simulated
     // masks' gaps in the flash are the only warnings).
     let (code, text) = capture::check(&mp4);
@@ -350,10 +348,6 @@ fn an_mp4_capture_with_stl_and_ply_scans_tracks_to_the_report_as_frames_and_obj_
     assert_eq!(a.len(), b.len());
     assert!(a.len() >= 20, "{} rows", a.len());
     let mut worst = (0.0f64, 0.0f64);
-    for (x, y) in a.iter().zip(&b) {
-        let (r, t) = pose_gap(&x.pose, &y.pose);
-        eprintln!("DEBUG {} {} {} {} {r:.2e} {t:.2e}", x.frame, x.jaw, x.flag, y.flag);
-    }
     for (x, y) in a.iter().zip(&b) {
         assert_eq!((x.frame, x.jaw, &x.flag), (y.frame, y.jaw, &y.flag));
         let (r, t) = pose_gap(&x.pose, &y.pose);
