@@ -192,12 +192,20 @@ pub fn crate_refs(src: &str) -> BTreeSet<String> {
 /// Which of the sibling modules `siblings` (modules beside this one, e.g. the other files of
 /// `stages/`) the source names: as the head of a path (`log::read_se3`), as the last segment of
 /// `super::log` or `stages::log`, or inside a group `super::{log, pca::X}`.
+///
+/// A head counts only where it can be the sibling: not after `::` (`jawkit_tables::pca::X` is
+/// the crate's module), and not when the source imports that name from a crate
+/// (`use jawkit_tables::{pca, tracking::{self, Row}}`: then `pca::read` and `tracking::read`
+/// are the crate's modules, as an explicit import shadows every other name). Without this, a
+/// stage that reads another stage's table through `jawkit_tables::<stage>` would count that
+/// stage's code, and every crate it runs, as its own.
 pub fn sibling_refs(src: &str, siblings: &BTreeSet<String>) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
-    for s in siblings {
+    let imported = crate_imports(src, siblings);
+    for s in siblings.iter().filter(|s| !imported.contains(*s)) {
         let as_head = words(src, s)
             .into_iter()
-            .any(|i| src[i + s.len()..].starts_with("::"));
+            .any(|i| src[i + s.len()..].starts_with("::") && !src[..i].ends_with("::"));
         let as_tail = ["super::", "stages::"]
             .iter()
             .any(|p| src.contains(&format!("{p}{s}")) && tail_word(src, p, s));
@@ -241,6 +249,71 @@ fn braced(src: &str) -> &str {
         }
     }
     src
+}
+
+/// The names that the `use` declarations of a source bring in from outside the root crate's
+/// stage modules: every leaf, `self` of a group (its parent's name) and `as` rename of a `use`
+/// whose path starts with a name other than `super`, `self`, `crate`, `stages` or one of
+/// `siblings`. `use jawkit_tables::{pca, tracking::{self, Row as R}};` brings `pca`,
+/// `tracking` and `R`. The word `use` in a string (`"use --clamp"`) is not followed by a path
+/// and brings nothing.
+pub fn crate_imports(src: &str, siblings: &BTreeSet<String>) -> BTreeSet<String> {
+    let local = ["super", "self", "crate", "stages"];
+    let mut out = BTreeSet::new();
+    for at in words(src, "use") {
+        let end = src[at..].find(';').map_or(src.len(), |n| at + n);
+        let tree = src[at + 3..end]
+            .trim()
+            .trim_start_matches("::")
+            .trim_start();
+        let root = ident_at(tree, 0);
+        let is_path = tree[root.len()..].starts_with("::");
+        if is_path && !local.contains(&root) && !siblings.contains(root) {
+            use_tree_names(tree, "", &mut out);
+        }
+    }
+    out
+}
+
+/// The names a use tree (`a::b::{self, c as d}`) brings in; `parent` is the segment before it.
+fn use_tree_names(tree: &str, parent: &str, out: &mut BTreeSet<String>) {
+    let tree = tree.trim();
+    if let Some(inner) = tree.strip_prefix('{') {
+        let inner = inner.strip_suffix('}').unwrap_or(inner);
+        for part in top_level_split(inner) {
+            use_tree_names(part, parent, out);
+        }
+        return;
+    }
+    let head = ident_at(tree, 0);
+    let rest = tree[head.len()..].trim_start();
+    if let Some(sub) = rest.strip_prefix("::") {
+        use_tree_names(sub, head, out);
+    } else if let Some(alias) = rest.strip_prefix("as") {
+        out.insert(ident_at(alias.trim_start(), 0).to_string());
+    } else if head == "self" {
+        out.insert(parent.to_string());
+    } else if !head.is_empty() {
+        out.insert(head.to_string());
+    }
+}
+
+/// `src` split at the commas outside braces.
+fn top_level_split(src: &str) -> Vec<&str> {
+    let (mut parts, mut depth, mut from) = (Vec::new(), 0usize, 0);
+    for (i, c) in src.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' => depth = depth.saturating_sub(1),
+            ',' if depth == 0 => {
+                parts.push(&src[from..i]);
+                from = i + 1;
+            }
+            _ => {}
+        }
+    }
+    parts.push(&src[from..]);
+    parts
 }
 
 /// The `use …;` declarations of a source, joined: what a parent module such as `stages/mod.rs`

@@ -17,6 +17,13 @@ pub fn table() -> impl Iterator<Item = (&'static str, Components)> {
     generated::STAGES.iter().copied()
 }
 
+/// Every file the fingerprint read when this build was made (path relative to the workspace
+/// root, BLAKE3 of its bytes): what a test compares with the files on disk to know that this
+/// build is of them (`tests/code_fingerprint_e2e.rs`).
+pub fn sources() -> impl Iterator<Item = (&'static str, Hash)> {
+    generated::SOURCES.iter().map(|(p, h)| (*p, Hash(*h)))
+}
+
 /// The code fingerprint of `stage`, as the engine's [`jawkit_engine::Node::with_code`] takes it.
 ///
 /// # Panics

@@ -71,6 +71,36 @@ fn sibling_modules_are_found_in_every_path_shape() {
 }
 
 #[test]
+fn a_crate_module_of_a_stage_name_is_not_the_sibling() {
+    let siblings = set(&["pca", "tracking", "tracking_truth", "bounds", "log"]);
+    // The report reads the tables of other stages: `jawkit_tables::pca` is not `stages/pca.rs`.
+    let src = "use jawkit_tables::{bounds, pca};\n\
+               use jawkit_tables::tracking::{self, FrameRow};\n\
+               use jawkit_tables::tracking_truth::{SummaryRow, self as truth};\n\
+               let a = pca::read(x); tracking::read_frames(); bounds::read();\n\
+               jawkit_tables::log::read_se3(t); bail!(\"use pca::X; instead\");";
+    assert_eq!(
+        scan::crate_imports(src, &siblings),
+        set(&[
+            "FrameRow",
+            "SummaryRow",
+            "bounds",
+            "pca",
+            "tracking",
+            "truth"
+        ])
+    );
+    assert!(scan::sibling_refs(src, &siblings).is_empty());
+    // A sibling imported through `super` still counts, and so does a head the source does not
+    // import from a crate.
+    let src = "use super::tracking;\nuse jawkit_tables::pca;\nlet x = log::read(); pca::f();";
+    assert_eq!(
+        scan::sibling_refs(src, &siblings),
+        set(&["log", "tracking"])
+    );
+}
+
+#[test]
 fn a_parent_module_names_its_children_only_in_use_declarations() {
     let src = "pub use common::Row;\npub fn all() -> Vec<X> { vec![simulate::Simulate] }\n";
     let uses = scan::use_declarations(src);
@@ -179,6 +209,13 @@ fn a_stage_fingerprint_follows_crate_dependencies_transitively() {
             "capture does not run {c}: {capture:?}"
         );
     }
+    // The report reads the tracking stage's tables, not its code (the `tracking` it names is
+    // `jawkit_tables::tracking`): a change to the tracker does not rerun it.
+    let report = components("report");
+    for c in ["stages/tracking.rs", "stages/pca.rs", "jawkit-track"] {
+        assert!(!report.contains(c), "report does not run {c}: {report:?}");
+    }
+    assert!(report.contains("src/overlays.rs") && report.contains("jawkit-render"));
     // One component, one hash, whichever stage carries it.
     let learn = |s: &str| {
         jawkit::fingerprint::of(s)

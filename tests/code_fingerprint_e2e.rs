@@ -90,6 +90,30 @@ fn sync_copy(src: &Path, dst: &Path, files: &BTreeSet<PathBuf>, edited: &[&str])
     }
 }
 
+/// Checks that the copy holds the sources this build was made from: every file build.rs read
+/// for this build's code fingerprint has the same bytes in the copy, except the two edited
+/// ones. A source edited after this build was compiled (while the test suite runs, say) would
+/// otherwise show up as a code change the comments did not make: in session 5, an edit to
+/// `src/track/init.rs` 28 s before the copy was taken made the report's reasons name
+/// `jawkit-track`.
+fn assert_copy_is_this_build(repo: &Path) {
+    let stale: Vec<&str> = jawkit::fingerprint::sources()
+        .filter(|(p, _)| ![LEARN_FILE, SIM_FILE].contains(p))
+        .filter(|(p, h)| {
+            std::fs::read(repo.join(p))
+                .map(|b| jawkit_engine::Hash::of_bytes(&b))
+                .ok()
+                != Some(*h)
+        })
+        .map(|(p, _)| p)
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "the working tree is not what this build was made from: {stale:?} changed since; \
+         rebuild (`cargo test --release --test code_fingerprint_e2e`) without editing meanwhile"
+    );
+}
+
 /// Copies this build's artefacts of non-workspace packages into `to`, once each: the
 /// `.fingerprint/` and `build/` entries not named `jawkit…`, and the libraries (`lib*`) and
 /// dependency files (`*.d`) of `deps/` (not the test executables). Those are what the copy can
@@ -252,6 +276,7 @@ fn a_library_change_reruns_the_stages_that_run_it_and_names_it() {
     }
     // The copy holds the comments from the start: the unchanged build is this one.
     sync_copy(here, &repo, &files, &[LEARN_FILE, SIM_FILE]);
+    assert_copy_is_this_build(&repo);
     let seeded = seed_target(&this_target(), &target);
     eprintln!(
         "copy refreshed, {seeded} dependency artefacts seeded, in {:.1} s",
@@ -301,21 +326,10 @@ fn a_library_change_reruns_the_stages_that_run_it_and_names_it() {
         // Besides its own code, a stage may wait on a stale one before it (status cannot see
         // through a stage that has not rerun yet).
         let (own, waits) = reasons.split_at(learn.contains(stage) as usize);
-        if learn.contains(stage) && stage != "report" {
+        if learn.contains(stage) {
             assert_eq!(own, ["code changed: jawkit-learn"], "{stage}: {st:?}");
         }
-        // Known defect (session 5, after the figures merge): the report also names
-        // `jawkit-track`, which the change did not touch; to be explained.
-        if stage == "report" {
-            assert_eq!(
-                own.first().map(String::as_str),
-                Some("code changed: jawkit-learn")
-            );
-        }
-        let waits = waits
-            .iter()
-            .filter(|r| !(stage == "report" && *r == "code changed: jawkit-track"))
-            .all(|r| r.starts_with("it reads from"));
+        let waits = waits.iter().all(|r| r.starts_with("it reads from"));
         assert!(waits, "{stage}: {reasons:?}");
     }
     let explain = jawkit(&new, &["explain", "nlpca", "--actor", "tiny"], &wf);
