@@ -1,23 +1,52 @@
-//! Measures the rig in use on a built actor (issue 11's targets): IK residual and time for
-//! targets taken from captured poses, Gauss–Newton against the paper's dense sampling, and
-//! `rig validate`'s acceptance of the captured poses and rejection of poses made invalid on
-//! purpose (3 mm of extra lateral shift at full opening; 5° of extra roll about the
-//! front-to-back axis through the condyles' midpoint).
+//! Measures the rig in use on a built actor (issue 11's targets): `rig pose` against the
+//! evaluation's reconstructions, IK residual and time for targets taken from captured poses,
+//! Gauss–Newton against the paper's dense sampling, and `rig validate`'s acceptance of the
+//! captured poses and rejection of poses made invalid on purpose (3 mm of extra lateral shift
+//! at full opening; 5° of extra roll about the front-to-back axis through the condyles'
+//! midpoint).
 //!
 //! `cargo run --release --example rig_bench [-- WORKFLOW [ACTOR]]` (default `workflow.yaml`,
-//! `actor-a`) after `jawkit run`. The captured poses and the condyles are the synthetic
-//! actor's truth, regenerated from its preset, frame count and seed in the workflow.
+//! `actor-a`) after `jawkit run`. The captured poses are what the model was built from: the
+//! store's latest `relative` table (with `poses: tracking`, the smoothed tracked poses). A
+//! `simulate:` actor's truth (regenerated from its preset, frame count and seed) gives the
+//! condyle centres for the roll, and its true poses are rated as well. IK times are the solving
+//! thread's CPU time (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`), so they do not count other
+//! work on the machine; wall-clock times are printed beside them.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow};
 use glam::DVec3;
 use jawkit_engine::{Engine, Reporter};
-use jawkit_geometry::Pose;
+use jawkit_geometry::{Pose, max_point_distance};
 use jawkit_rig::ik::{sample, solve_point};
 use jawkit_rig::validate::{DEFAULT_THRESHOLD_MM, rolled, shifted, validate};
 use jawkit_rig::{Decoder, RigModel};
+
+/// The calling thread's CPU time in seconds, from `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`
+/// (nanoseconds, brought up to date when read). `/proc/thread-self/schedstat`, which
+/// `jawkit_render::timing` reads, only advances at context switches and scheduler ticks (4 ms
+/// here), far coarser than one IK solve. Declared here rather than through the `libc` crate:
+/// a new dependency of the root package would change the workspace manifest, which every
+/// stage's key covers.
+fn thread_cpu_seconds() -> f64 {
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, t: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: `t` is a valid, writable timespec; the call only writes it.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    t.sec as f64 + t.nsec as f64 * 1e-9
+}
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -47,6 +76,7 @@ fn ik(m: &RigModel, poses: &[Pose]) {
         ("from the previous frame (a drag)", true),
     ] {
         let (mut res, mut ms, mut sres, mut sms) = (vec![], vec![], vec![], vec![]);
+        let mut cpu_ms = vec![];
         let mut valid = true;
         for (f, t) in poses.iter().enumerate().step_by(7).skip(1) {
             let from = if drag {
@@ -56,7 +86,9 @@ fn ik(m: &RigModel, poses: &[Pose]) {
             };
             for &i in &ids {
                 let target = t.transform_point(pts[i]);
+                let cpu = thread_cpu_seconds();
                 let g = solve_point(m, pts[i], target, from);
+                cpu_ms.push((thread_cpu_seconds() - cpu) * 1e3);
                 let s = sample(m, &[pts[i]], &[target], from);
                 valid &= m.bounds.contains(g.d) && m.bounds.contains(s.d);
                 res.push(g.residual_mm);
@@ -67,12 +99,15 @@ fn ik(m: &RigModel, poses: &[Pose]) {
         }
         let n = res.len();
         let within = res.iter().filter(|r| **r <= 0.5).count();
-        let fast = ms.iter().filter(|t| **t <= 5.0).count();
+        let fast = cpu_ms.iter().filter(|t| **t <= 5.0).count();
         println!(
-            "IK {name}, {n} targets: Gauss-Newton residual median {:.4} / p95 {:.4} / max {:.4} mm ({within} of {n} ≤ 0.5 mm), time median {:.3} / p99 {:.3} / max {:.3} ms ({fast} of {n} ≤ 5 ms); dense sampling residual median {:.4} / max {:.4} mm, time median {:.3} / max {:.3} ms; all within bounds: {valid}",
+            "IK {name}, {n} targets: Gauss-Newton residual median {:.4} / p95 {:.4} / max {:.4} mm ({within} of {n} ≤ 0.5 mm), thread CPU time median {:.3} / p99 {:.3} / max {:.3} ms ({fast} of {n} ≤ 5 ms), wall median {:.3} / p99 {:.3} / max {:.3} ms; dense sampling residual median {:.4} / max {:.4} mm, wall median {:.3} / max {:.3} ms; all within bounds: {valid}",
             quantile(&mut res.clone(), 0.5),
             quantile(&mut res.clone(), 0.95),
             quantile(&mut res, 1.0),
+            quantile(&mut cpu_ms.clone(), 0.5),
+            quantile(&mut cpu_ms.clone(), 0.99),
+            quantile(&mut cpu_ms, 1.0),
             quantile(&mut ms.clone(), 0.5),
             quantile(&mut ms.clone(), 0.99),
             quantile(&mut ms, 1.0),
@@ -108,6 +143,90 @@ fn rate(m: &RigModel, name: &str, poses: &[Pose], want_valid: bool) {
     );
 }
 
+/// `rig pose` (the command's own code, `jawkit_rig::cmd::pose`) against the evaluation stage's
+/// reconstruction errors: for every frame whose captured d is inside the bounds, the largest
+/// mandible-vertex distance of T(d) to the captured pose must be the evaluation's `error_mm`.
+fn pose_vs_evaluation(
+    m: &RigModel,
+    captured: &BTreeMap<i64, Pose>,
+    params: &jawkit_table::Batch,
+    errors: &jawkit_table::Batch,
+) -> Result<()> {
+    use jawkit_table::{col_f64, col_i64, col_str};
+    let name = match m.decoder {
+        Decoder::Eq5 => "final",
+        Decoder::Refined => "refined",
+    };
+    let (model, frame, err) = (
+        col_str(errors, "model")?,
+        col_i64(errors, "frame")?,
+        col_f64(errors, "error_mm")?,
+    );
+    let want: BTreeMap<i64, f64> = (0..model.len())
+        .filter(|&r| model[r] == name)
+        .map(|r| (frame[r], err[r]))
+        .collect();
+    let (frames, d1, d2, d3) = (
+        col_i64(params, "frame")?,
+        col_f64(params, "d1")?,
+        col_f64(params, "d2")?,
+        col_f64(params, "d3")?,
+    );
+    let (mut worst, mut n, mut outside) = (0f64, 0, 0);
+    for (i, f) in frames.iter().enumerate() {
+        let Ok(v) = jawkit_rig::cmd::pose(m, [d1[i], d2[i], d3[i]], false) else {
+            outside += 1; // a captured d on or beyond the alpha shape's edge
+            continue;
+        };
+        let q: Vec<f64> = serde_json::from_value(v["quaternion"].clone())?;
+        let t: [f64; 3] = serde_json::from_value(v["translation"].clone())?;
+        let p = Pose::new(
+            glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]),
+            DVec3::from_array(t),
+        );
+        let got = max_point_distance(&m.mandible.positions, &captured[f], &p);
+        let w = want
+            .get(f)
+            .ok_or_else(|| anyhow!("evaluation has no `{name}` error for frame {f}"))?;
+        worst = worst.max((got - w).abs());
+        n += 1;
+    }
+    println!(
+        "rig pose vs the evaluation's `{name}` reconstructions: {n} frames, largest difference in the error {worst:.1e} mm ({outside} captured d outside the bounds skipped)"
+    );
+    Ok(())
+}
+
+/// `rig validate`'s verdicts on the captured (tracked) poses against how far tracking was from
+/// the truth at each frame (`tracking_truth.frames`): a tracked pose that the validator rejects
+/// may be a tracking error rather than a fault of the rig.
+fn rejections_vs_tracking(m: &RigModel, captured: &BTreeMap<i64, Pose>, truth: &[(i64, f64)]) {
+    let rows: Vec<(i64, Pose)> = captured.iter().map(|(f, p)| (*f, *p)).collect();
+    let v = validate(m, &rows, DEFAULT_THRESHOLD_MM);
+    let err: BTreeMap<i64, f64> = truth.iter().copied().collect();
+    let (mut rej, mut acc): (Vec<f64>, Vec<f64>) = (vec![], vec![]);
+    for x in &v {
+        if let Some(e) = err.get(&x.frame).filter(|e| e.is_finite()) {
+            if x.valid { acc.push(*e) } else { rej.push(*e) }
+        }
+    }
+    let good = acc.iter().chain(&rej).filter(|e| **e <= 1.0).count();
+    let good_acc = acc.iter().filter(|e| **e <= 1.0).count();
+    if rej.is_empty() || acc.is_empty() {
+        return;
+    }
+    println!(
+        "validate vs tracking error (relative_mm against the truth): the {} rejected tracked poses are tracked {:.2} mm (median) / {:.2} mm (p10) off, the {} accepted {:.2} mm; of the {} tracked within 1 mm of the truth, {good_acc} accepted ({:.1} %)",
+        rej.len(),
+        quantile(&mut rej.clone(), 0.5),
+        quantile(&mut rej, 0.1),
+        acc.len(),
+        quantile(&mut acc, 0.5),
+        good,
+        100.0 * good_acc as f64 / good.max(1) as f64
+    );
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let wf = PathBuf::from(args.first().map(String::as_str).unwrap_or("workflow.yaml"));
@@ -115,7 +234,27 @@ fn main() -> Result<()> {
     let w = jawkit::workflow::Workflow::load(&wf, &[])?;
     let g = jawkit::pipeline::build(&w)?;
     let engine = Engine::open_read_only(&w.store, Reporter::silent())?;
-    let (poses, condyles) = truth(&w, actor).context("the actor's truth")?;
+    let st = jawkit_engine::status(&engine.store, &g)?;
+    let hint = jawkit_rig::store::build_command(&wf, &[], actor);
+    let latest = |node: &str, output: &str| {
+        jawkit_rig::store::table(
+            &engine.store,
+            &st,
+            &format!("{actor}/{node}"),
+            output,
+            &hint,
+        )
+    };
+    let captured: BTreeMap<i64, Pose> =
+        jawkit_tables::relative::read(&latest("relative", "relative")?)?
+            .into_iter()
+            .collect();
+    let poses: Vec<Pose> = captured.values().copied().collect();
+    let (params, errors) = (
+        latest("reduction", "params")?,
+        latest("evaluation", "errors")?,
+    );
+    let (truth_poses, condyles) = truth(&w, actor).context("the actor's truth")?;
     for decoder in [Decoder::Refined, Decoder::Eq5] {
         let origin = jawkit_rig::store::Origin {
             workflow: &wf,
@@ -123,9 +262,19 @@ fn main() -> Result<()> {
             actor,
         };
         let m = jawkit_rig::store::load(&engine.store, &g, &origin, decoder)?;
-        println!("== {actor}, {decoder} rig, {} captured poses", poses.len());
+        println!(
+            "== {actor}, {decoder} rig, {} captured poses (the `relative` table)",
+            poses.len()
+        );
+        pose_vs_evaluation(&m, &captured, &params, &errors)?;
         ik(&m, &poses);
         rate(&m, "captured poses", &poses, true);
+        if let Ok(t) = latest("tracking_truth", "frames") {
+            let rows = jawkit_tables::tracking_truth::read_frames(&t)?;
+            let errs: Vec<(i64, f64)> = rows.iter().map(|r| (r.frame, r.relative_mm)).collect();
+            rejections_vs_tracking(&m, &captured, &errs);
+        }
+        rate(&m, "true poses (the simulator's)", &truth_poses, true);
         let open: Vec<Pose> = poses
             .iter()
             .filter(|p| m.encode(p)[0] >= 0.9)

@@ -228,6 +228,7 @@ fn keyframes_play_and_download_as_glb_and_parquet() {
     let played = &k["played"];
     assert_eq!(played["frames"], 31, "{played}");
     assert!(played["shown"].as_u64().unwrap() >= 2, "{played}");
+    playback_shows_the_pose_due(played, keys);
     let glb = std::fs::read(k["files"]["glb"].as_str().unwrap()).unwrap();
     let (doc, _) = jawkit_rig::glb::read(&glb).unwrap();
     assert_eq!(doc["nodes"][1]["name"], "mandible");
@@ -253,6 +254,55 @@ fn keyframes_play_and_download_as_glb_and_parquet() {
         s.page["status"], "",
         "the page reported: {}",
         s.page["status"]
+    );
+}
+
+/// Playback is time-based (drive.js keeps the page busy three times for 150 ms while it plays):
+/// every drawn frame shows the keys' linear interpolation at its own time, frames were dropped,
+/// and the second of animation took a second, not longer.
+fn playback_shows_the_pose_due(played: &Value, keys: &[Value]) {
+    let (k0, k1) = (
+        DVec3::from(vec3(&keys[0]["d"])),
+        DVec3::from(vec3(&keys[1]["d"])),
+    );
+    let (t0, t1) = (
+        keys[0]["t"].as_f64().unwrap(),
+        keys[1]["t"].as_f64().unwrap(),
+    );
+    let samples = played["samples"].as_array().unwrap();
+    let mut prev: Option<(f64, u64)> = None;
+    let mut longest_gap: f64 = 0.0;
+    for s in samples {
+        let t = s["t"].as_f64().unwrap();
+        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        let want = k0 + w * (k1 - k0);
+        let got = DVec3::from(vec3(&s["d"]));
+        assert!(
+            (got - want).abs().max_element() < 1e-9,
+            "at t = {t}: {got:?} vs {want:?}"
+        );
+        if let Some((pt, _)) = prev {
+            assert!(t >= pt, "time went back: {pt} then {t}");
+            longest_gap = longest_gap.max(t - pt);
+        }
+        prev = Some((t, s["frame"].as_u64().unwrap()));
+    }
+    let last = samples.last().unwrap()["t"].as_f64().unwrap();
+    assert_eq!(last, t1, "the last frame shown is the last key's");
+    assert!(
+        longest_gap > 0.1,
+        "no frame was dropped (longest gap {longest_gap} s)"
+    );
+    let seconds = played["seconds"].as_f64().unwrap();
+    assert!(
+        (t1 - t0..t1 - t0 + 0.5).contains(&seconds),
+        "the animation of {} s played in {seconds} s",
+        t1 - t0
+    );
+    eprintln!(
+        "playback: {} drawn frames for 31 animation frames, longest gap {:.0} ms, {seconds:.2} s",
+        samples.len(),
+        1000.0 * longest_gap
     );
 }
 

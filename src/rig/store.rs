@@ -25,8 +25,15 @@ pub fn build_command(workflow: &Path, sets: &[String], actor: &str) -> String {
     )
 }
 
-/// Reads output `output` of the up-to-date run of `node`.
-fn table(store: &Store, st: &[NodeState], node: &str, output: &str, hint: &str) -> Result<Batch> {
+/// Reads output `output` of the up-to-date run of `node` (`st` is `jawkit_engine::status`'s
+/// answer); a stale or missing run is an error that names `hint`, the command that builds it.
+pub fn table(
+    store: &Store,
+    st: &[NodeState],
+    node: &str,
+    output: &str,
+    hint: &str,
+) -> Result<Batch> {
     let s = st
         .iter()
         .find(|s| s.node == node)

@@ -95,6 +95,13 @@ async function keyframes(page) {
   await page.click('#add-key');
   const keys = await page.evaluate(() => window.jawkitViewer.state.keys);
   await page.click('#play');
+  // Drop frames on purpose: three times during the second of playback, the page is busy for
+  // 150 ms (as a slow software renderer would keep it); the pose shown must still be the one due.
+  await page.waitForFunction(() => window.jawkitViewer.state.playing !== null, null, { timeout: 10000 });
+  for (let i = 0; i < 3; i++) {
+    await page.evaluate(() => new Promise((f) => requestAnimationFrame(() => { const t = performance.now(); while (performance.now() - t < 150); f(); })));
+    await page.waitForTimeout(80);
+  }
   await page.waitForFunction(() => window.jawkitViewer.stats.played !== null, null, { timeout: 10000 });
   const played = await page.evaluate(() => window.jawkitViewer.stats.played);
   const files = {};

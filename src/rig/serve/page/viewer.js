@@ -328,26 +328,42 @@ function animationRequest() {
 async function play() {
   try {
     const r = await (await post('/api/animate.json', animationRequest())).json();
-    state.playing = { frames: r.frames, start: performance.now(), shown: 0 };
+    state.playing = { frames: r.frames, start: performance.now(), shown: 0, samples: [] };
     $('status').textContent = r.moved ? `${r.moved} frames were moved onto the bounds` : '';
   } catch (err) {
     $('status').textContent = err.message;
   }
 }
 
-/** Shows the animation frame due now (by time, frames at the requested rate). */
+/**
+ * Shows the pose due now. Playback is time-based: each drawn frame shows d at its own time,
+ * interpolated linearly between the two animation frames (at the requested rate) around it, so
+ * a frame the browser drops (software rendering, a busy page) is skipped, never shown late, and
+ * the animation lasts as long as its keys say. The last frame is shown at the last key's time.
+ */
 function playStep() {
   const p = state.playing;
   if (!p) return;
-  const t = p.frames[0].t + (performance.now() - p.start) / 1000;
-  let i = p.frames.findIndex((f) => f.t > t) - 1;
-  if (i < 0) i = t >= p.frames[p.frames.length - 1].t ? p.frames.length - 1 : 0;
-  setD(p.frames[i].d);
+  const f = p.frames;
+  const elapsed = (performance.now() - p.start) / 1000;
+  const t = Math.min(f[0].t + elapsed, f[f.length - 1].t);
+  const d = dAt(f, t);
+  setD(d);
   p.shown++;
-  if (i === p.frames.length - 1) {
-    stats.played = { frames: p.frames.length, shown: p.shown, seconds: (performance.now() - p.start) / 1000 };
+  if (p.samples.length < 600) p.samples.push({ t, d, frame: stats.frames });
+  if (t >= f[f.length - 1].t) {
+    stats.played = { frames: f.length, shown: p.shown, seconds: elapsed, samples: p.samples };
     state.playing = null;
   }
+}
+
+/** d at time `t` of frames `f` (sorted by t): linear between the frames around `t`. */
+function dAt(f, t) {
+  const j = f.findIndex((x) => x.t > t);
+  if (j <= 0) return [...f[j < 0 ? f.length - 1 : 0].d];
+  const [a, b] = [f[j - 1], f[j]];
+  const w = (t - a.t) / (b.t - a.t);
+  return a.d.map((v, k) => v + w * (b.d[k] - v));
 }
 
 async function download(ext) {
