@@ -13,7 +13,9 @@
 //!   with and without the d1-dependent bounds, and the distance to the closest captured pose;
 //! - `paths` (figure, series, point, frame, t, x y z in the upper-teeth frame, gap): the points
 //!   the report draws (Fig. 5 opening modes with condyles, Fig. 6 lateral and protrusive modes)
-//!   with each condyle's signed gap to the eminence (mm, NaN if unknown);
+//!   with each condyle's signed gap to the eminence (mm, NaN if unknown), and, where truth
+//!   exists, the eminence itself (figure `eminence`: the true condyle centres the gaps are
+//!   measured to);
 //! - `figure_poses` (figure, series, t, frame, se(3) vector, gaps): the poses the report renders
 //!   as pictures of the mandible: [`FIGURE_VALUES`] values of PCA-1 and NLPCA-1 (Fig. 5), of d2
 //!   and d3 (Fig. 6), evenly over each mode's captured range, and the final model's worst pose,
@@ -378,6 +380,25 @@ impl Figures<'_> {
         }
     }
 
+    /// The eminence samples the gaps are measured to (figure `eminence`, series `truth`): both
+    /// condyle centres at every true pose, `frames` being the true poses' frames in the order
+    /// the samples were taken.
+    fn eminence_points(&mut self, frames: Option<Vec<i64>>) {
+        let (Some(e), Some(frames)) = (&self.eminence, frames) else {
+            return;
+        };
+        for (point, side) in [("condyle_left", &e.left), ("condyle_right", &e.right)] {
+            let key = Key {
+                figure: "eminence",
+                series: "truth",
+                point,
+            };
+            for (f, q) in frames.iter().zip(side) {
+                self.paths.push(key, *f, 0.0, *q, 0.0);
+            }
+        }
+    }
+
     /// A one-parameter mode drawn as a curve of `steps` samples over `ts`.
     fn mode(&mut self, figure: &str, series: &str, ts: &[f64], mode: &[Xi]) {
         let nf = vec![-1i64; ts.len()];
@@ -549,20 +570,57 @@ fn opening_figure(
     Ok(metrics)
 }
 
-/// Fig. 6: the lateral and protrusive parts of the rig over the captured d2 and d3 ranges.
-fn side_modes_figure(inp: &Inputs, figs: &mut Figures<'_>, steps: usize) {
+/// Fig. 6: the rig's lateral excursion and protrusion, T(d1*, d2, 0) and T(d1*, 0, d3), each
+/// at the opening d1* where the bounds allow the widest d2 (or d3) range (sampled at 41
+/// openings), over that range: every pose drawn is one the rig allows. Without bounds there,
+/// the closed jaw over the captured range. Returns the metrics `fig6_lateral_d1` and
+/// `fig6_protrusive_d1` (the openings used).
+fn side_modes_figure(inp: &Inputs, figs: &mut Figures<'_>, steps: usize) -> Vec<(String, f64)> {
+    let mut metrics = Vec::new();
     for (j, name) in [(1usize, "lateral"), (2, "protrusive")] {
-        let (lo, hi) = range(inp.d.iter().map(|d| d[j]));
-        let part = |t: f64| {
-            let mut dd = [0.0; 3];
+        let (d1, (lo, hi)) = widest_opening(&inp.shapes, j)
+            .unwrap_or_else(|| (0.0, range(inp.d.iter().map(|d| d[j]))));
+        let pose = |t: f64| {
+            let mut dd = [d1, 0.0, 0.0];
             dd[j] = t;
-            inp.final_rig().parts(dd)[j]
+            inp.final_rig().decode(dd)
         };
         let ts = sweep(lo, hi, steps);
-        let mode: Vec<Xi> = ts.iter().map(|&t| part(t)).collect();
+        let mode: Vec<Xi> = ts.iter().map(|&t| pose(t)).collect();
         figs.mode("fig6", name, &ts, &mode);
-        figs.render_mode("fig6", name, (lo, hi), part);
+        figs.render_mode("fig6", name, (lo, hi), pose);
+        metrics.push((format!("fig6_{name}_d1"), d1));
     }
+    metrics
+}
+
+/// The opening d1, of 41 evenly over the bounds' d1 range, at which the valid range of d2
+/// (`j` = 1) or d3 (`j` = 2) is widest, with that range ([`closed_range`] at each opening).
+fn widest_opening(shapes: &Bounds, j: usize) -> Option<(f64, (f64, f64))> {
+    let (lo, hi) = shapes.d1_range();
+    (0..=40)
+        .map(|i| lo + (hi - lo) * f64::from(i) / 40.0)
+        .filter_map(|d1| {
+            let valid = if j == 1 {
+                shapes.d2_range(d1)
+            } else {
+                shapes.d3_range(d1)
+            };
+            closed_range(&valid).map(|r| (d1, r))
+        })
+        .max_by(|a, b| (a.1.1 - a.1.0).total_cmp(&(b.1.1 - b.1.0)))
+}
+
+/// The interval of `valid` that holds 0 (the rest pose), else the widest; None if empty.
+fn closed_range(valid: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let holds = valid.iter().find(|(lo, hi)| *lo <= 0.0 && 0.0 <= *hi);
+    holds
+        .or_else(|| {
+            valid
+                .iter()
+                .max_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0)))
+        })
+        .copied()
 }
 
 /// Fig. 12d: the final model's worst pose, captured and reconstructed (the error in `t`).
@@ -626,9 +684,10 @@ impl Stage for EvaluationStage {
             condyles: inp.condyles.as_ref(),
             eminence,
         };
+        figs.eminence_points(inp.truth_xi.as_ref().map(|t| t.keys().copied().collect()));
         let mut metrics = opening_figure(&inp, &mut figs, &mut errors, prm.mode_steps)?;
         metrics.extend(hierarchy_metrics(&inp)?);
-        side_modes_figure(&inp, &mut figs, prm.mode_steps);
+        metrics.extend(side_modes_figure(&inp, &mut figs, prm.mode_steps));
         worst_pose_figure(&inp, &fit, &mut figs);
         let synth = synthesis(&inp, prm.synthesis_poses, prm.synthesis_seed)?;
         cx.note(&format!(
@@ -646,6 +705,16 @@ impl Stage for EvaluationStage {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_side_modes_sweep_the_interval_of_the_rest_pose() {
+        assert_eq!(
+            closed_range(&[(-3.0, -1.0), (-0.5, 2.0), (3.0, 9.0)]),
+            Some((-0.5, 2.0))
+        );
+        assert_eq!(closed_range(&[(1.0, 2.0), (3.0, 9.0)]), Some((3.0, 9.0)));
+        assert_eq!(closed_range(&[]), None);
+    }
 
     #[test]
     fn a_seed_warning_needs_three_seeds_and_a_median_twice_the_kept() {

@@ -34,6 +34,8 @@ use jawkit_tables::{bounds, evaluation, models, pca, rig, vs_truth};
 use serde_json::{Value, json};
 
 mod jaw_figures;
+#[cfg(test)]
+mod tests;
 mod tracking_section;
 
 use jaw_figures::{JawMeshes, ModeSpec};
@@ -731,9 +733,41 @@ fn opening_pictures(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             zoom: Some(("fig5", series)),
         };
         let f = jaw_figures::mode_picture(&inp.meshes, &inp.figure_poses, &inp.paths, &spec)?;
-        doc.picture(f, &format!("Fig. 5{}: the mandible at four values of the {model} code, evenly over the code range of the opening poses, seen from the actor's left (anterior on the left){}; below, where the condyles are known, a zoom (30 mm across) on the left condyle with the captured condyle centres (grey dots: where truth exists, the eminence surface the anatomy gap is measured against), the mode's condyle path and this pose's condyle centre, and its signed gap to the eminence in mm (negative: sunk in)", &name[4..], if context.is_empty() { String::new() } else { format!(", with the {context} translucent") }));
+        doc.picture(f, &format!("Fig. 5{}: the mandible at four values of the {model} code, evenly over the code range of the opening poses, seen from the actor's left (anterior on the left){}; below, where the condyles are known, a zoom (20 mm across) on the left condyle: {}, the mode's condyle path and this pose's condyle centre (black dot){}", &name[4..], if context.is_empty() { String::new() } else { format!(", with the {context} translucent") }, zoom_what(inp), zoom_gap(inp)));
     }
     Ok(())
+}
+
+/// What a condyle zoom draws as the eminence, for the captions.
+fn zoom_what(inp: &Inputs) -> String {
+    let n = inp
+        .paths
+        .select(
+            Key {
+                figure: "eminence",
+                series: "truth",
+                point: "condyle_left",
+            },
+            Axis::Y,
+            Axis::Z,
+        )
+        .len();
+    if n == 0 {
+        "the captured condyle centres of the opening poses (grey dots; without truth there is no eminence to measure a gap to)".into()
+    } else {
+        format!(
+            "the eminence as `anatomy` samples it, the true left-condyle centres of all {n} frames (grey dots; the CT skull mesh stops short of the joint, so no bone is drawn there)"
+        )
+    }
+}
+
+/// How a condyle zoom shows the gap, for the captions.
+fn zoom_gap(inp: &Inputs) -> &'static str {
+    if inp.paths.first_frame("eminence").is_some() {
+        ", its gap to the eminence (purple line to the nearest eminence point) and the gap in mm (the distance to that point, negative when below it: sunk in), the penetration depth Fig. 5d plots"
+    } else {
+        ""
+    }
 }
 
 /// Fig. 5c: the incisal point and the left condyle along the PCA-1 and NLPCA-1 opening modes,
@@ -770,14 +804,14 @@ fn opening_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
         true,
     ))?;
     doc.figure("fig5", &format!("Fig. 5c: paths in mm (upper-teeth frame, side view) of the incisal point (front) and the left condyle centre (back) along the PCA-1 and NLPCA-1 opening modes (lines), with the {captured} captured opening poses (grey dots)"));
-    let gp = inp.path("fig5", "pca1", "condyle_left", Axis::T, Axis::Gap);
+    let gp = gap_by_opening(inp, "pca1");
     if gp.iter().any(|p| p.1.is_finite()) {
-        let gn = inp.path("fig5", "nlpca1", "condyle_left", Axis::T, Axis::Gap);
+        let gn = gap_by_opening(inp, "nlpca1");
         let steps = gp.len();
         doc.chart(&chart(
             "fig5_gap",
             "Fig. 5d: left condyle gap to the eminence along each mode",
-            "mode parameter",
+            "opening: incisal point below its highest captured position (mm)",
             "gap (mm, + lifted off)",
             vec![
                 series("PCA-1", gp, Mark::Line, palette::PCA),
@@ -785,9 +819,23 @@ fn opening_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             ],
             false,
         ))?;
-        doc.figure("fig5_gap", &format!("Fig. 5d: signed gap in mm of the left condyle centre to the eminence (sampled by the true condyle centres; positive: lifted off) along the PCA-1 and NLPCA-1 opening modes, {steps} samples each over the code range of the opening poses"));
+        doc.figure("fig5_gap", &format!("Fig. 5d: signed gap in mm of the left condyle centre to the eminence (sampled by the true condyle centres; positive: lifted off, negative: sunk in) along the PCA-1 and NLPCA-1 opening modes, {steps} samples each over the code range of the opening poses, against the opening they give (the two codes have different scales, so the x axis is the incisal point's drop in mm, 0 at the highest captured opening pose)"));
     }
     Ok(())
+}
+
+/// (opening, gap) along a Fig. 5 mode: the incisal point's drop in mm below its highest
+/// captured position, and the left condyle's gap, row by row (the mode's points of one code
+/// are written together).
+fn gap_by_opening(inp: &Inputs, series: &str) -> Vec<(f64, f64)> {
+    let top = inp
+        .path("fig5", "captured", "incisal", Axis::T, Axis::Z)
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let z = inp.path("fig5", series, "incisal", Axis::T, Axis::Z);
+    let gap = inp.path("fig5", series, "condyle_left", Axis::T, Axis::Gap);
+    z.iter().zip(&gap).map(|(a, g)| (top - a.1, g.1)).collect()
 }
 
 /// Fig. 6a and 6b as pictures: the mandible at four values of d2 (from the front) and of d3
@@ -827,15 +875,30 @@ fn side_mode_pictures(inp: &Inputs, doc: &mut Doc) -> Result<()> {
             zoom: Some(("fig6", "protrusive")),
         },
     ];
+    let (l1, p1) = (
+        side_opening(inp, "lateral"),
+        side_opening(inp, "protrusive"),
+    );
     let captions = [
-        "Fig. 6a: the mandible placed by the lateral part Phi2(d2) of the final rig at four values of d2 (mm of incisal travel to the actor's left; negative is to the right), evenly over the captured d2 range, seen from the front: the actor's left is on the right of each panel; the black line is the skull's midline",
-        "Fig. 6b: the mandible placed by the protrusive part Phi3(d3) at four values of d3 (mm of incisal travel forwards; negative is backwards), evenly over the captured d3 range, seen from the actor's left (anterior on the left); below, where the condyles are known, a zoom on the left condyle as in Fig. 5",
+        format!(
+            "Fig. 6a: the mandible placed by the final rig at T(d1, d2, 0) for four values of d2 (mm of incisal travel to the actor's left; negative is to the right), evenly over the valid d2 range at the opening where the bounds allow the widest one ({l1}), seen from the front: the actor's left is on the right of each panel; the black line is the skull's midline"
+        ),
+        format!(
+            "Fig. 6b: the mandible placed by the final rig at T(d1, 0, d3) for four values of d3 (mm of incisal travel forwards; negative is backwards), evenly over the valid d3 range at the opening where the bounds allow the widest one ({p1}), seen from the actor's left (anterior on the left); below, where the condyles are known, a zoom on the left condyle as in Fig. 5"
+        ),
     ];
     for (spec, caption) in specs.iter().zip(captions) {
         let f = jaw_figures::mode_picture(&inp.meshes, &inp.figure_poses, &inp.paths, spec)?;
-        doc.picture(f, caption);
+        doc.picture(f, &caption);
     }
     Ok(())
+}
+
+/// The opening Fig. 6's `lateral` or `protrusive` poses are drawn at, for the captions.
+fn side_opening(inp: &Inputs, mode: &str) -> String {
+    inp.metrics
+        .get(&format!("fig6_{mode}_d1"))
+        .map_or("the closed jaw".into(), |d1| format!("d1 = {d1:.2}"))
 }
 
 /// Fig. 6c and 6d: the lateral (top view) and protrusive (side view) paths of the rig.
@@ -893,11 +956,11 @@ fn side_modes_figure(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     ))?;
     doc.figure(
         "fig6a_paths",
-        &format!("Fig. 6c: paths in mm (upper-teeth frame, seen from above: the actor's left is +x, anterior is -y) of the incisal point and both condyle centres along the lateral part Phi2(d2), {steps} samples over the captured d2 range"),
+        &format!("Fig. 6c: paths in mm (upper-teeth frame, seen from above: the actor's left is +x, anterior is -y) of the incisal point and both condyle centres along the lateral excursion T(d1, d2, 0), {steps} samples over the valid d2 range at {}", side_opening(inp, "lateral")),
     );
     doc.figure(
         "fig6b_paths",
-        &format!("Fig. 6d: paths in mm (side view, anterior is -y) of the incisal point and the left condyle centre along the protrusive part Phi3(d3), {steps} samples over the captured d3 range"),
+        &format!("Fig. 6d: paths in mm (side view, anterior is -y) of the incisal point and the left condyle centre along the protrusion T(d1, 0, d3), {steps} samples over the valid d3 range at {}", side_opening(inp, "protrusive")),
     );
     Ok(())
 }
@@ -914,29 +977,9 @@ fn bounds_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
         ),
         ("fig7b", "d1d3", 2, "d3: incisal travel forwards (mm)"),
     ] {
-        let mut s = vec![series(
-            "captured poses",
-            inp.d.iter().map(|d| (d[0], d[j])).collect(),
-            Mark::Points,
-            palette::CAPTURED,
-        )];
+        let points = inp.d.iter().map(|d| (d[0], d[j])).collect();
         let loops = inp.bounds.loops.get(sh).cloned().unwrap_or_default();
-        for (i, l) in loops.into_iter().enumerate() {
-            s.push(series(
-                if i == 0 { "alpha shape" } else { "" },
-                l,
-                Mark::Polygon,
-                palette::BOUNDS,
-            ));
-        }
-        doc.chart(&chart(
-            name,
-            &format!("Fig. 7: bounds of {ylab} against d1 (alpha = {alpha})"),
-            "d1: opening (0 closed, 1 widest captured)",
-            ylab,
-            s,
-            false,
-        ))?;
+        doc.chart(&fig7_chart(name, ylab, alpha, points, loops))?;
     }
     doc.h2("Bounds");
     doc.para(&format!("Alpha shapes (alpha radius {alpha}, with each axis divided by its captured span) of the captured parameters; the valid range of d2 or d3 at an opening d1 is where the vertical line cuts the shape. d1 is the opening as a fraction of the captured range; d2 and d3 are millimetres of incisal-point travel to the left and forwards, 0 at the rest pose."));
@@ -944,6 +987,54 @@ fn bounds_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
     doc.figure("fig7a", &format!("Fig. 7a: (d1, d2) of the {n} captured poses (grey dots; d1 a fraction, d2 in mm) with the boundary of their alpha shape (line)"));
     doc.figure("fig7b", &format!("Fig. 7b: (d1, d3) of the {n} captured poses (grey dots; d1 a fraction, d3 in mm) with the boundary of their alpha shape (line)"));
     Ok(())
+}
+
+/// One chart of Fig. 7: the captured (d1, d2 or d3) as grey dots, the alpha shape's boundary
+/// loops as lines.
+fn fig7_chart(
+    name: &str,
+    ylab: &str,
+    alpha: f64,
+    points: Vec<(f64, f64)>,
+    loops: Vec<Vec<(f64, f64)>>,
+) -> Chart {
+    let mut s = vec![series(
+        "captured poses",
+        points,
+        Mark::Points,
+        palette::CAPTURED,
+    )];
+    for (i, l) in loops.into_iter().enumerate() {
+        s.push(series(
+            if i == 0 { "alpha shape" } else { "" },
+            l,
+            Mark::Polygon,
+            palette::BOUNDS,
+        ));
+    }
+    chart(
+        name,
+        &format!("Fig. 7: bounds of {ylab} against d1 (alpha = {alpha})"),
+        "d1: opening (0 closed, 1 widest captured)",
+        ylab,
+        s,
+        false,
+    )
+}
+
+/// Fig. 13: the distances to the closest captured pose of poses synthesised with and without
+/// the bounds, as overlaid histograms.
+fn fig13_histogram(with: Vec<f64>, without: Vec<f64>) -> Histogram {
+    Histogram {
+        name: "fig13".into(),
+        title: "Fig. 13: synthesised poses, distance to the closest captured pose".into(),
+        x_label: "distance (mm)".into(),
+        series: vec![
+            ("with bounds".into(), with, palette::FINAL),
+            ("without bounds".into(), without, palette::UNBOUNDED),
+        ],
+        bins: 40,
+    }
 }
 
 /// Fig. 13: synthesised poses with and without the bounds, by distance to the closest captured
@@ -966,16 +1057,7 @@ fn synthesis_section(inp: &Inputs, doc: &mut Doc) -> Result<()> {
         row("with bounds", &with, sw),
         row("without bounds", &without, so),
     ];
-    doc.histogram(&Histogram {
-        name: "fig13".into(),
-        title: "Fig. 13: synthesised poses, distance to the closest captured pose".into(),
-        x_label: "distance (mm)".into(),
-        series: vec![
-            ("with bounds".into(), with, palette::FINAL),
-            ("without bounds".into(), without, palette::UNBOUNDED),
-        ],
-        bins: 40,
-    })?;
+    doc.histogram(&fig13_histogram(with, without))?;
     doc.h2("Synthesis");
     doc.table(&["draws", "poses", "mean (mm)", "max (mm)"], &rows);
     doc.figure("fig13", &format!("Fig. 13: histograms of the distance in mm (largest mandible-vertex distance) of each synthesised pose to its closest captured pose (of {}), for {} random rig parameters drawn with and {} without the d1-dependent bounds; the y axis counts synthesised poses", inp.poses(), rows[0][1], rows[1][1]));

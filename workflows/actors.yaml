@@ -2,7 +2,8 @@
 #   jawkit run --workflow workflows/actors.yaml
 # writes reports/<actor>/ for each actor and reports/index.html, the cross-actor comparison:
 # per actor and k, which model wins and by how much, and the Fig. 12 histograms of every actor
-# overlaid. Like the default workflow, the model stages use the actors' true poses.
+# overlaid. Unlike the default workflow (`poses: tracking`), the model stages use the actors' true
+# poses, so that the three actors are compared on the model alone (no tracking overlays).
 poses: truth
 
 store: ../.jawkit/store

@@ -269,20 +269,21 @@ fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &Chart) -> Re
     let xs = IntegerAxis::new(x.0, x.1, 12);
     if c.log_y {
         let lo = log_floor(&c.series);
-        let ys = (lo..y.1.max(lo * 10.0)).log_scale();
+        let yr = (lo, y.1.max(lo * 10.0));
+        let ys = (yr.0..yr.1).log_scale();
         if c.integer_x {
             let mut ch = b.build_cartesian_2d(xs, ys).map_err(err)?;
-            finish_chart(&mut ch, c)?;
+            finish_chart(&mut ch, c, (x, yr))?;
         } else {
             let mut ch = b.build_cartesian_2d(x.0..x.1, ys).map_err(err)?;
-            finish_chart(&mut ch, c)?;
+            finish_chart(&mut ch, c, (x, yr))?;
         }
     } else if c.integer_x {
         let mut ch = b.build_cartesian_2d(xs, y.0..y.1).map_err(err)?;
-        finish_chart(&mut ch, c)?;
+        finish_chart(&mut ch, c, (x, y))?;
     } else {
         let mut ch = b.build_cartesian_2d(x.0..x.1, y.0..y.1).map_err(err)?;
-        finish_chart(&mut ch, c)?;
+        finish_chart(&mut ch, c, (x, y))?;
     }
     root.present().map_err(err)?;
     Ok(())
@@ -292,6 +293,7 @@ fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &Chart) -> Re
 fn finish_chart<'a, DB, X, Y>(
     ch: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     c: &Chart,
+    ranges: ((f64, f64), (f64, f64)),
 ) -> Result<()>
 where
     DB: DrawingBackend + 'a,
@@ -301,6 +303,8 @@ where
     ch.configure_mesh()
         .x_desc(c.x_label.as_str())
         .y_desc(c.y_label.as_str())
+        .x_label_formatter(&|v| tick_text(*v))
+        .y_label_formatter(&|v| tick_text(*v))
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(err)?;
@@ -315,6 +319,7 @@ where
     }
     if c.series.iter().any(|s| !s.label.is_empty()) {
         ch.configure_series_labels()
+            .position(legend_corner(c, ranges.0, ranges.1))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
@@ -322,6 +327,58 @@ where
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// A tick label with as many decimals as it needs (`-50`, `0.25`), not plotters' fixed ones
+/// (`-50.0`).
+fn tick_text(v: f64) -> String {
+    let t = format!("{:.4}", v + 0.0);
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    if t == "-0" { "0".into() } else { t.into() }
+}
+
+/// The corner of the plot where the legend covers the fewest data: of the four corner boxes (a
+/// third of the plot's width, and a line of height per legend entry), the one with the fewest
+/// points in it, a line counting at every point and half-way between (upper right on a tie).
+/// `(x0, x1)` and `(y0, y1)` are the plotted ranges.
+fn legend_corner(c: &Chart, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+    let fy = |y: f64| if c.log_y { y.max(1e-300).log10() } else { y };
+    let (ylo, yhi) = (fy(y0), fy(y1));
+    let entries = c.series.iter().filter(|s| !s.label.is_empty()).count();
+    let (w, h) = (1.0 / 3.0, (0.08 * entries as f64 + 0.04).min(0.6));
+    let unit = |(x, y): (f64, f64)| ((x - x0) / (x1 - x0), (fy(y) - ylo) / (yhi - ylo));
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for s in &c.series {
+        let finite: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
+        pts.extend(finite.iter().map(|p| unit(*p)));
+        if matches!(s.mark, Mark::Line | Mark::Dashed | Mark::Polygon) {
+            pts.extend(finite.windows(2).map(|p| {
+                let (a, b) = (unit(p[0]), unit(p[1]));
+                (0.5 * (a.0 + b.0), 0.5 * (a.1 + b.1))
+            }));
+        }
+    }
+    let corners = [
+        (SeriesLabelPosition::UpperRight, (1.0 - w, 1.0 - h)),
+        (SeriesLabelPosition::UpperLeft, (0.0, 1.0 - h)),
+        (SeriesLabelPosition::LowerRight, (1.0 - w, 0.0)),
+        (SeriesLabelPosition::LowerLeft, (0.0, 0.0)),
+    ];
+    let inside = |(bx, by): (f64, f64)| {
+        pts.iter()
+            .filter(|(x, y)| (bx..=bx + w).contains(x) && (by..=by + h).contains(y))
+            .count()
+    };
+    corners
+        .into_iter()
+        .min_by_key(|(_, b)| inside(*b))
+        .map(|(p, _)| p)
+        .expect("four corners")
 }
 
 /// A marker at `at` (data or pixel coordinates) drawn in `col`: one element type for every
@@ -364,6 +421,49 @@ macro_rules! legend_mark {
     }};
 }
 
+/// The "on" pieces of a dashed polyline, `on` px of dash and `off` px of gap (by `to_px`), the
+/// pattern running on across vertices, each piece a straight segment in data coordinates.
+/// Drawn one by one, like [`Mark::Line`]'s segments, so that no join is ever made: plotters
+/// mitres the join of a 2 px line at a sharp turn into a spike far out of the plot (a frame
+/// series that jumps up and back down, as the tracking area error does, is full of them).
+fn dash_pieces(
+    pts: &[(f64, f64)],
+    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
+    (on, off): (f64, f64),
+) -> Vec<[(f64, f64); 2]> {
+    let mut out = Vec::new();
+    let mut phase = 0.0;
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (pa, pb) = (to_px(&a), to_px(&b));
+        let len = f64::from(pb.0 - pa.0).hypot(f64::from(pb.1 - pa.1));
+        let at = |t: f64| (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+        let mut done = 0.0;
+        while done < len {
+            let pos = phase % (on + off);
+            let (dash, left) = if pos < on {
+                (true, on - pos)
+            } else {
+                (false, on + off - pos)
+            };
+            let step = left.min(len - done);
+            if dash {
+                out.push([at(done / len), at((done + step) / len)]);
+            }
+            done += step;
+            phase += step;
+        }
+    }
+    out
+}
+
+/// A polyline as its segments, each its own element (no joins: [`dash_pieces`] says why).
+fn segments(pts: &[(f64, f64)], style: ShapeStyle) -> Vec<PathElement<(f64, f64)>> {
+    pts.windows(2)
+        .map(|w| PathElement::new(vec![w[0], w[1]], style))
+        .collect()
+}
+
 /// Draws one series by its mark and marker, and gives it the matching legend entry.
 fn draw_series<'a, DB, X, Y>(
     ch: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
@@ -379,11 +479,18 @@ where
     let line = col.stroke_width(2);
     let mut closed = pts.to_vec();
     let anno = match s.mark {
-        Mark::Line => ch.draw_series(LineSeries::new(pts.to_vec(), line)),
-        Mark::Dashed => ch.draw_series(DashedLineSeries::new(pts.to_vec(), 8, 5, line)),
+        Mark::Line => ch.draw_series(segments(pts, line)),
+        Mark::Dashed => {
+            let pieces = dash_pieces(pts, |p| ch.backend_coord(p), (8.0, 5.0));
+            ch.draw_series(
+                pieces
+                    .into_iter()
+                    .map(|p| PathElement::new(p.to_vec(), line)),
+            )
+        }
         Mark::Polygon => {
             closed.extend(pts.first().copied());
-            ch.draw_series(LineSeries::new(closed, line))
+            ch.draw_series(segments(&closed, line))
         }
         Mark::Points => ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()),
         Mark::Bars => ch.draw_series(pts.iter().map(|&(x, y)| {
@@ -524,6 +631,7 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
     ch.configure_mesh()
         .x_desc(h.x_label.as_str())
         .y_desc("poses")
+        .x_label_formatter(&|v| tick_text(*v))
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(err)?;
@@ -540,6 +648,7 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         });
     }
     ch.configure_series_labels()
+        .position(histogram_corner(&c))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
@@ -547,6 +656,25 @@ fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogra
         .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// The upper corner whose third of the bins is lower (upper right on a tie): where the legend
+/// covers the fewest bars.
+fn histogram_corner(counts: &[Vec<usize>]) -> SeriesLabelPosition {
+    let n = counts.iter().map(Vec::len).max().unwrap_or(0);
+    let third = n.div_ceil(3);
+    let tallest = |r: std::ops::Range<usize>| {
+        counts
+            .iter()
+            .flat_map(|c| c[r.clone()].iter().copied())
+            .max()
+            .unwrap_or(0)
+    };
+    if tallest(0..third) < tallest(n - third..n) {
+        SeriesLabelPosition::UpperLeft
+    } else {
+        SeriesLabelPosition::UpperRight
+    }
 }
 
 /// PNG bytes of a `width × height` RGB buffer (the encoder is deterministic: same pixels, same
@@ -734,6 +862,71 @@ mod tests {
         );
         let (w, h) = legend_bbox(Mark::Bars, None);
         assert!(w >= 14 && h >= 9, "a swatch for bars: {w} x {h}");
+    }
+
+    #[test]
+    fn tick_labels_have_the_decimals_they_need() {
+        assert_eq!(tick_text(-50.0), "-50");
+        assert_eq!(tick_text(0.30000000000000004), "0.3");
+        assert_eq!(tick_text(-0.0), "0");
+        assert_eq!(tick_text(2.5), "2.5");
+        assert_eq!(tick_text(0.001), "0.001");
+    }
+
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        // Data fill the upper right: the legend goes to the upper left.
+        let pts: Vec<(f64, f64)> = (0..50)
+            .map(|i| (8.0 + 0.04 * f64::from(i), 9.0 + 0.02 * f64::from(i)))
+            .chain([(0.0, 0.0), (10.0, 0.0)])
+            .collect();
+        let c = chart(vec![series("dots", pts, Mark::Points, 0)]);
+        let ((x0, x1), (y0, y1)) = bounds(&c.series);
+        assert!(matches!(
+            legend_corner(&c, (x0, x1), (y0, y1)),
+            SeriesLabelPosition::UpperLeft
+        ));
+        // A line through the upper left and upper right: the legend goes below.
+        let line = vec![(0.0, 10.0), (5.0, 10.0), (10.0, 10.0), (10.0, 0.0)];
+        let c = chart(vec![series("line", line, Mark::Line, 0)]);
+        let ((x0, x1), (y0, y1)) = bounds(&c.series);
+        assert!(matches!(
+            legend_corner(&c, (x0, x1), (y0, y1)),
+            SeriesLabelPosition::LowerLeft
+        ));
+        // Histograms: the legend sits over the lower third of the bins.
+        assert!(matches!(
+            histogram_corner(&[vec![1, 1, 9, 9, 9, 9]]),
+            SeriesLabelPosition::UpperLeft
+        ));
+        assert!(matches!(
+            histogram_corner(&[vec![9, 9, 1, 1, 1, 1]]),
+            SeriesLabelPosition::UpperRight
+        ));
+    }
+
+    #[test]
+    fn a_series_that_jumps_up_and_down_stays_inside_the_plot() {
+        // Hundreds of frames a pixel apart, every other one 40 up: sharp turns everywhere.
+        let pts: Vec<(f64, f64)> = (0..800)
+            .map(|i| (f64::from(i), if i % 2 == 0 { 1.0 } else { 41.0 }))
+            .collect();
+        for mark in [Mark::Line, Mark::Dashed] {
+            let c = chart(vec![series("", pts.clone(), mark, palette::NLPCA)]);
+            let f = render_chart(&c).unwrap();
+            let (_, y0, _, y1) = bbox_of(&f.png, palette::rgb(palette::NLPCA)).unwrap();
+            assert!(
+                y0 > 30 && y1 < SIZE.1 - 40,
+                "{mark:?}: strokes from y = {y0} to {y1} leave the plot"
+            );
+        }
+        // Dashes run on across vertices: 13 px periods, 8 of them drawn.
+        let d = dash_pieces(
+            &[(0.0, 0.0), (10.0, 0.0), (26.0, 0.0)],
+            |p| (p.0 as i32, 0),
+            (8.0, 5.0),
+        );
+        assert_eq!(d, [[(0.0, 0.0), (8.0, 0.0)], [(13.0, 0.0), (21.0, 0.0)]]);
     }
 
     #[test]

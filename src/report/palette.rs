@@ -43,6 +43,8 @@ pub const MASK: usize = 6;
 pub const BOUNDS: usize = 3;
 /// Rig poses drawn without bounds (Fig. 13; with bounds they are [`FINAL`]'s).
 pub const UNBOUNDED: usize = 5;
+/// A condyle's gap to the eminence (the condyle zooms of Fig. 5 and 6b).
+pub const GAP: usize = 4;
 /// A second quantity of one model (e.g. the standard deviation beside the singular value).
 pub const SECOND: usize = 2;
 

@@ -3,9 +3,11 @@
 //!
 //! - Fig. 5a and 5b: the mandible at four values of PCA-1 and of NLPCA-1 from the actor's left,
 //!   with the skull (or the upper teeth) where the capture has one, and under each a zoom on
-//!   the left condyle: the captured condyle centres (the eminence, where truth exists), the
-//!   mode's condyle path and this pose's condyle centre with its signed gap (what `anatomy`
-//!   measures: negative is sunk into the eminence);
+//!   the left condyle: the eminence that `anatomy` measures the gap to (where truth exists:
+//!   the true condyle centres of every frame, since the CT skull mesh stops short of the
+//!   joint; else the captured condyle centres), the mode's condyle path, and this pose's
+//!   condyle centre with its gap drawn to the nearest eminence point and written in mm
+//!   (negative: sunk into the eminence);
 //! - Fig. 6a: d2 (lateral) from the front, the actor's right and left named; Fig. 6b: d3
 //!   (protrusive) from the left, forwards and backwards named, with condyle zooms;
 //! - Fig. 12d: the final model's worst pose, captured and reconstructed, overlaid translucent
@@ -25,7 +27,7 @@ use jawkit_tables::meshes;
 /// A panel's size (px).
 pub(super) const PANEL: (u32, u32) = (240, 200);
 /// The width of a condyle zoom (mm).
-const ZOOM_MM: f64 = 30.0;
+const ZOOM_MM: f64 = 20.0;
 /// The background of the renders.
 const BACKGROUND: Rgb = [255, 255, 255];
 /// The opacity of the skull over the mandible (the zygomatic arch is lateral to the condyle);
@@ -178,7 +180,7 @@ pub(super) fn mode_picture(
         });
     }
     if spec.zoom.is_some() && zoomable {
-        legend.extend(zoom_keys(col));
+        legend.extend(zoom_keys(col, !left_eminence(paths).is_empty()));
     }
     render_picture(&Picture {
         name: spec.name.into(),
@@ -189,13 +191,48 @@ pub(super) fn mode_picture(
     })
 }
 
-fn zoom_keys(col: Rgb) -> Vec<Key> {
-    vec![
+/// The eminence samples of the left condyle (the true condyle centres `anatomy` measures gaps
+/// to; empty without truth).
+fn left_eminence(paths: &Paths) -> Vec<DVec3> {
+    let k = PathKey {
+        figure: "eminence",
+        series: "truth",
+        point: "condyle_left",
+    };
+    let xy = paths.select(k, Axis::X, Axis::Y);
+    let z = paths.select(k, Axis::Z, Axis::T);
+    xy.into_iter()
+        .zip(z)
+        .map(|((x, y), (z, _))| DVec3::new(x, y, z))
+        .collect()
+}
+
+/// The eminence sample nearest to `p`: the point `jawkit_model::anatomy::SampledEminence::gap`
+/// measures the gap to (the same rule; a test checks that the two agree).
+fn nearest(samples: &[DVec3], p: DVec3) -> Option<DVec3> {
+    samples.iter().copied().min_by(|a, b| {
+        (*a - p)
+            .length_squared()
+            .total_cmp(&(*b - p).length_squared())
+    })
+}
+
+fn zoom_keys(col: Rgb, eminence: bool) -> Vec<Key> {
+    let first = if eminence {
         Key {
-            label: "captured condyle centres".into(),
+            label: "eminence (true condyle centres)".into(),
             color: palette::rgb(palette::CAPTURED),
             mark: KeyMark::Dot,
-        },
+        }
+    } else {
+        Key {
+            label: "captured condyle centres (opening poses)".into(),
+            color: palette::rgb(palette::CAPTURED),
+            mark: KeyMark::Dot,
+        }
+    };
+    let mut keys = vec![
+        first,
         Key {
             label: "the mode's condyle path".into(),
             color: col,
@@ -206,11 +243,20 @@ fn zoom_keys(col: Rgb) -> Vec<Key> {
             color: palette::rgb(palette::TRUTH),
             mark: KeyMark::Dot,
         },
-    ]
+    ];
+    if eminence {
+        keys.push(Key {
+            label: "gap to the nearest eminence point".into(),
+            color: palette::rgb(palette::GAP),
+            mark: KeyMark::Line,
+        });
+    }
+    keys
 }
 
-/// A zoom on the left condyle of one pose, with the captured centres, the mode's path and
-/// the pose's centre and gap.
+/// A zoom on the left condyle of one pose: the eminence that `anatomy` measures the gap to (or,
+/// without truth, the captured condyle centres), the mode's path, and the pose's centre with
+/// its gap drawn to the nearest eminence point and written in mm.
 fn condyle_zoom(
     m: &JawMeshes,
     p: &FigurePose,
@@ -229,20 +275,37 @@ fn condyle_zoom(
         let q = framing.pixel_of(DVec2::new(x, y));
         (q.x, q.y)
     };
+    let at = |q: DVec3| {
+        let v = spec.view.coords(q);
+        to_px((v.x, v.y))
+    };
     let key = |figure, series| PathKey {
         figure,
         series,
         point: "condyle_left",
     };
-    let mut overlays: Vec<Overlay> = paths
-        .select(key("fig5", "captured"), a, b)
-        .into_iter()
-        .map(|q| Overlay::Dot {
-            at: to_px(q),
-            radius: 2,
-            color: palette::rgb(palette::CAPTURED),
-        })
-        .collect();
+    let eminence = left_eminence(paths);
+    let grey = palette::rgb(palette::CAPTURED);
+    let mut overlays: Vec<Overlay> = if eminence.is_empty() {
+        paths
+            .select(key("fig5", "captured"), a, b)
+            .into_iter()
+            .map(|q| Overlay::Dot {
+                at: to_px(q),
+                radius: 2,
+                color: grey,
+            })
+            .collect()
+    } else {
+        eminence
+            .iter()
+            .map(|q| Overlay::Dot {
+                at: at(*q),
+                radius: 1,
+                color: grey,
+            })
+            .collect()
+    };
     let path: Vec<(f64, f64)> = paths
         .select(key(figure, series), a, b)
         .into_iter()
@@ -255,9 +318,16 @@ fn condyle_zoom(
             width: 2,
         });
     }
+    if let Some(q) = nearest(&eminence, p.condyles[0]) {
+        overlays.push(Overlay::Line {
+            points: vec![at(p.condyles[0]), at(q)],
+            color: palette::rgb(palette::GAP),
+            width: 3,
+        });
+    }
     overlays.push(Overlay::Dot {
         at: to_px((c.x, c.y)),
-        radius: 4,
+        radius: 2,
         color: palette::rgb(palette::TRUTH),
     });
     overlays.push(text((4.0, 4.0), &gap_text(p.gap[0]), 13));
@@ -438,6 +508,121 @@ mod tests {
         assert!(side.rgb.chunks(3).any(|p| p == green));
         let fig = worst_pose_picture(&m, &[cap, rec]).unwrap().unwrap();
         assert!(fig.svg.is_none() && fig.png.starts_with(&[0x89, b'P']));
+    }
+
+    /// Where `img` has colour `c` (within the tolerance of [`close`]).
+    fn pixels_of(img: &image::RgbImage, c: Rgb) -> Vec<(u32, u32)> {
+        img.enumerate_pixels()
+            .filter(|(_, _, p)| close(p.0, c) && (0..3).all(|k| p.0[k].abs_diff(c[k]) < 25))
+            .map(|(x, y, _)| (x, y))
+            .collect()
+    }
+
+    #[test]
+    fn a_condyle_zoom_draws_the_eminence_and_the_gap_to_its_nearest_point() {
+        let m = JawMeshes {
+            mandible: block(),
+            context: None,
+        };
+        // The condyle centre sits on the block's top back edge, 1 mm under an eminence that
+        // runs along y at z = 6: sunk in by 1 mm, its nearest eminence point straight above.
+        let condyle = DVec3::new(20.0, 5.0, 5.0);
+        let p = FigurePose {
+            figure: "fig5".into(),
+            series: "pca1".into(),
+            t: 0.0,
+            frame: -1,
+            xi: [0.0; 6],
+            gap: [-1.0, 0.0],
+            condyles: [condyle, DVec3::new(-20.0, 5.0, 5.0)],
+        };
+        let mut paths = Paths::default();
+        let key = PathKey {
+            figure: "eminence",
+            series: "truth",
+            point: "condyle_left",
+        };
+        for i in 0..21 {
+            let q = DVec3::new(20.0, -5.0 + 0.5 * f64::from(i), 6.0);
+            paths.push(key, i64::from(i), 0.0, q, 0.0);
+        }
+        let spec = ModeSpec {
+            name: "fig5a",
+            title: "t".into(),
+            key: ("fig5", "pca1"),
+            view: OrthoView::SIDE,
+            color: palette::PCA,
+            label: &|t| format!("t = {t}"),
+            ends: ("", ""),
+            zoom: Some(("fig5", "pca1")),
+        };
+        let panel = condyle_zoom(&m, &p, &paths, &spec, ("fig5", "pca1"));
+        let fig = render_picture(&Picture {
+            name: "zoom".into(),
+            title: String::new(),
+            columns: 1,
+            panels: vec![panel],
+            legend: Vec::new(),
+        })
+        .unwrap();
+        let img = image::load_from_memory(&fig.png).unwrap().to_rgb8();
+        let gap = pixels_of(&img, palette::rgb(palette::GAP));
+        let grey = pixels_of(&img, palette::rgb(palette::CAPTURED));
+        let black = pixels_of(&img, palette::rgb(palette::TRUTH));
+        assert!(
+            !gap.is_empty() && grey.len() > 21,
+            "the gap and the eminence are drawn"
+        );
+        let span = |v: &[(u32, u32)], f: fn(&(u32, u32)) -> u32| {
+            v.iter().map(f).max().unwrap() - v.iter().map(f).min().unwrap()
+        };
+        // 20 mm over 240 px: the 1 mm gap is a vertical stroke of about 12 px, above the centre
+        // and below the eminence's row of dots.
+        assert!(span(&gap, |p| p.0) <= 4, "vertical: {gap:?}");
+        assert!(
+            (8..=15).contains(&span(&gap, |p| p.1)),
+            "1 mm long: {gap:?}"
+        );
+        let (gx, top, bottom) = (
+            gap[0].0,
+            gap.iter().map(|p| p.1).min().unwrap(),
+            gap.iter().map(|p| p.1).max().unwrap(),
+        );
+        let near = |q: &(u32, u32), y: u32| q.0.abs_diff(gx) <= 5 && q.1.abs_diff(y) <= 5;
+        assert!(
+            black.iter().any(|q| near(q, bottom)),
+            "the stroke starts at the condyle centre (black dot) below"
+        );
+        assert!(
+            grey.iter().any(|q| near(q, top)),
+            "and ends at the eminence (grey dots) above"
+        );
+        let below = grey.iter().filter(|q| q.1 > bottom + 2).count();
+        assert_eq!(below, 0, "no eminence point under the condyle");
+    }
+
+    #[test]
+    fn the_zoom_draws_the_gap_to_the_point_anatomy_measures_it_to() {
+        use jawkit_model::anatomy::SampledEminence;
+        let left: Vec<DVec3> = (0..40)
+            .map(|i| {
+                let a = 0.1 * f64::from(i);
+                DVec3::new(20.0 + a.sin(), 10.0 * a.cos(), 40.0 + 3.0 * a)
+            })
+            .collect();
+        let e = SampledEminence {
+            left: left.clone(),
+            right: Vec::new(),
+        };
+        for p in [
+            DVec3::new(20.0, 3.0, 45.0),
+            DVec3::new(21.0, -8.0, 30.0),
+            DVec3::new(19.0, 9.0, 60.0),
+        ] {
+            let q = nearest(&left, p).unwrap();
+            assert!(((p - q).length() - e.gap(0, p).abs()).abs() < 1e-12);
+        }
+        assert_eq!(nearest(&[], DVec3::ZERO), None);
     }
 
     #[test]
