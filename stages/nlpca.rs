@@ -6,6 +6,9 @@
 //! from k (`jawkit_learn::Nlpca::grow`) with ν = `chain_nu`, and beside it the rig's k = 5
 //! networks from Scholz's random starts, every seed, ν chosen on held-out frames (set `rig`);
 //! `pca` and `random` train every k on its own from PCA's solution or random weights.
+//! Bounds (`bound`): `pca` (default) minimises E_H subject to every nested error E_{1..j}
+//! staying at or below PCA's E_{1..j} (`jawkit_learn::nlpca::constrained`), `none` is E_H alone.
+//! `rig_start` says where the chain's rig networks start (`chain`: grown from its k = 4).
 //! Writes: `models` (one row per trained network: set `all`, `rig` or `opening`, k, seed, ν, kept, the
 //! training report and the weights as JSON `jawkit_learn::NlpcaWeights`) and `nu_selection` (the held-out
 //! error of each ν candidate). Work: `jawkit_model::training` on `jawkit_learn::Nlpca`
@@ -17,10 +20,10 @@ use anyhow::Result;
 use jawkit_engine::{
     Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
 };
-use jawkit_learn::{NlpcaConfig, Optimiser};
+use jawkit_learn::{Bound, NlpcaConfig, Optimiser};
 use jawkit_model::Xi;
 use jawkit_model::rig::RIG_K;
-use jawkit_model::training::{Plan, Start, Trained};
+use jawkit_model::training::{Plan, RigStart, Start, Trained};
 use jawkit_tables::{meshes, models, se3, truth};
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +54,10 @@ pub struct NlpcaParams {
     pub start: StartName,
     /// weight decay of the chained models k = 1..6 (`start: chain`); one nu serves every k (README)
     pub chain_nu: f64,
+    /// `pca` (every training that starts at PCA's solution or grows from a smaller model minimises E_H subject to each nested error E_1..j staying at or below PCA's: never worse than PCA at any level; random starts are unbounded) or `none` (Scholz's E_H alone)
+    pub bound: BoundName,
+    /// where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)
+    pub rig_start: RigStartName,
 }
 
 impl Default for NlpcaParams {
@@ -66,6 +73,8 @@ impl Default for NlpcaParams {
             optimiser: OptimiserName::Lbfgs,
             start: StartName::Chain,
             chain_nu: 1e-4,
+            bound: BoundName::Pca,
+            rig_start: RigStartName::Random,
         }
     }
 }
@@ -123,13 +132,23 @@ impl ParamSet for NlpcaParams {
                 Range::at_least(0.0),
                 "weight decay of the chained models k = 1..6 (`start: chain`); one nu serves every k (README)",
             ),
+            Field::new(
+                "bound",
+                Range::OneOf(&["pca", "none"]),
+                "`pca` (every training that starts at PCA's solution or grows from a smaller model minimises E_H subject to each nested error E_1..j staying at or below PCA's: never worse than PCA at any level; random starts are unbounded) or `none` (Scholz's E_H alone)",
+            ),
+            Field::new(
+                "rig_start",
+                Range::OneOf(&["random", "chain", "pca"]),
+                "where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 3,
+    version: 4,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {
@@ -234,6 +253,49 @@ impl StartName {
     }
 }
 
+/// The `bound` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundName {
+    /// Each nested error at or below PCA's.
+    Pca,
+    /// Scholz's E_H alone.
+    None,
+}
+
+impl BoundName {
+    /// The learner's bound.
+    pub fn bound(self) -> Bound {
+        match self {
+            BoundName::Pca => Bound::Pca,
+            BoundName::None => Bound::None,
+        }
+    }
+}
+
+/// The `rig_start` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RigStartName {
+    /// Grown from the chain's k = 4.
+    Chain,
+    /// PCA's solution.
+    Pca,
+    /// Scholz's random weights.
+    Random,
+}
+
+impl RigStartName {
+    /// The plan's rig start.
+    pub fn rig(self) -> RigStart {
+        match self {
+            RigStartName::Chain => RigStart::Chain,
+            RigStartName::Pca => RigStart::Pca,
+            RigStartName::Random => RigStart::Random,
+        }
+    }
+}
+
 impl Stage for NlpcaStage {
     fn spec(&self) -> &'static StageSpec {
         &SPEC
@@ -257,6 +319,8 @@ impl Stage for NlpcaStage {
             lever_mm: Some(lever),
             start: prm.start.start(),
             chain_nu: prm.chain_nu,
+            bound: prm.bound.bound(),
+            rig: prm.rig_start.rig(),
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);

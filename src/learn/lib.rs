@@ -24,7 +24,9 @@ pub mod pca;
 
 pub use alpha::AlphaShape;
 pub use error::LearnError;
-pub use nlpca::{Grow, Hierarchy, Init, Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, TrainReport};
+pub use nlpca::{
+    Bound, Grow, Hierarchy, Init, Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, TrainReport,
+};
 pub use optim::{Objective, OptimReport};
 pub use pca::Pca;
 

@@ -51,11 +51,12 @@
 //! [`Nlpca::flip_component`].
 
 mod config;
+pub mod constrained;
 mod decoder;
 pub mod init;
 mod kernel;
 
-pub use config::{NlpcaConfig, Optimiser};
+pub use config::{Bound, NlpcaConfig, Optimiser};
 pub use init::Init;
 
 use rand::{RngExt, SeedableRng};
@@ -92,6 +93,10 @@ pub struct TrainReport {
     /// The objective at the initial weights (NaN where unknown).
     #[serde(default = "nan")]
     pub start_objective: f64,
+    /// Under [`Bound::Pca`]: the largest relative excess of a nested error over PCA's,
+    /// max_j E_{1..j} / (B_j + τ) − 1 (≤ 0 when no bound is exceeded); None without bounds.
+    #[serde(default)]
+    pub bound_excess: Option<f64>,
 }
 
 fn nan() -> f64 {
@@ -148,7 +153,7 @@ impl Nlpca {
                 .collect(),
             Init::Pca { reach } => init::pca_weights(lay, &scaled, reach, &mut rng)?,
         };
-        Ok(fit(lay, weights, mean, scale, &scaled, config, None))
+        fit(lay, weights, mean, scale, &scaled, config, Warm::default())
     }
 
     /// Trains a model with one component more than this one, starting from it (a warm start,
@@ -199,15 +204,20 @@ impl Nlpca {
         };
         let weights = init::warm_weights(lay, &start, &scaled, &residual, &mut rng)?;
         let free = (grow == Grow::NewOnly).then(|| init::new_only(lay, self.lay));
-        Ok(fit(
+        let smaller: f64 = residual.iter().map(|r| 0.5 * dot(r, r)).sum();
+        let warm = Warm {
+            free: free.as_deref(),
+            smaller: Some(smaller),
+        };
+        fit(
             lay,
             weights,
             self.mean.clone(),
             self.scale.clone(),
             &scaled,
             config,
-            free.as_deref(),
-        ))
+            warm,
+        )
     }
 
     /// Flips every component whose decoder direction at c = 0 has a negative largest entry
@@ -446,6 +456,7 @@ impl Nlpca {
                 iterations: 0,
                 evaluations: 0,
                 start_objective: f64::NAN,
+                bound_excess: None,
             },
         })
     }
@@ -540,7 +551,17 @@ fn scale_rows<R: AsRef<[f64]>>(data: &[R], mean: &[f64], scale: &[f64]) -> Vec<V
         .collect()
 }
 
-/// Minimises the objective on the scaled rows from `weights` and makes the model (signs fixed).
+/// What a warm start ([`Nlpca::grow`]) tells the training.
+#[derive(Default, Clone, Copy)]
+struct Warm<'a> {
+    /// The indices of the weights trained, all if None.
+    free: Option<&'a [usize]>,
+    /// The smaller model's full reconstruction error E_{1..k} on the scaled rows.
+    smaller: Option<f64>,
+}
+
+/// Minimises the objective on the scaled rows from `weights` (under `config.bound`'s bounds)
+/// and makes the model (signs fixed).
 fn fit(
     lay: Layout,
     mut weights: Vec<f64>,
@@ -548,25 +569,21 @@ fn fit(
     scale: Vec<f64>,
     scaled: &[Vec<f64>],
     config: &NlpcaConfig,
-    free: Option<&[usize]>,
-) -> Nlpca {
+    warm: Warm<'_>,
+) -> Result<Nlpca, LearnError> {
+    let free = warm.free;
     let mut objective = TiledObjective::new(lay, scaled, config.weight_decay);
     let start = objective.evaluate(&weights, None);
-    let run = match free {
-        None => minimise(&mut objective, &mut weights, config),
-        Some(free) => {
-            let mut sub: Vec<f64> = free.iter().map(|&i| weights[i]).collect();
-            let mut masked = Masked {
-                inner: &mut objective,
-                full: weights.clone(),
-                grad: vec![0.0; weights.len()],
-                free,
-            };
-            let run = minimise(&mut masked, &mut sub, config);
-            for (&i, v) in free.iter().zip(&sub) {
-                weights[i] = *v;
-            }
-            run
+    let (run, excess) = match config.bound {
+        Bound::None => (
+            minimise_some(&mut objective, &mut weights, config, free),
+            None,
+        ),
+        Bound::Pca => {
+            let caps = constrained::pca_caps(scaled, lay.k, warm.smaller)?;
+            let (run, excess) =
+                minimise_bounded(&mut objective, &mut weights, config, free, caps, start);
+            (run, Some(excess))
         }
     };
     let value = objective.evaluate(&weights, None);
@@ -584,21 +601,86 @@ fn fit(
             iterations: run.iterations,
             evaluations: run.evaluations,
             start_objective: start,
+            bound_excess: excess,
         },
     };
     model.fix_signs();
-    model
+    Ok(model)
+}
+
+/// [`minimise`] over the weights `free` (all if None), the others held.
+fn minimise_some<O: optim::Objective>(
+    objective: &mut O,
+    weights: &mut [f64],
+    config: &NlpcaConfig,
+    free: Option<&[usize]>,
+) -> OptimReport {
+    let Some(free) = free else {
+        return minimise(objective, weights, config);
+    };
+    let mut sub: Vec<f64> = free.iter().map(|&i| weights[i]).collect();
+    let mut masked = Masked {
+        inner: objective,
+        full: weights.to_vec(),
+        grad: vec![0.0; weights.len()],
+        free,
+    };
+    let run = minimise(&mut masked, &mut sub, config);
+    for (&i, v) in free.iter().zip(&sub) {
+        weights[i] = *v;
+    }
+    run
+}
+
+/// The augmented-Lagrangian rounds of [`Bound::Pca`] (`nlpca/constrained.rs`) from `weights`,
+/// whose objective is `start`: (the optimiser's work summed over rounds, the largest relative
+/// excess over the caps at the end).
+fn minimise_bounded(
+    objective: &mut TiledObjective,
+    weights: &mut [f64],
+    config: &NlpcaConfig,
+    free: Option<&[usize]>,
+    caps: Vec<f64>,
+    start: f64,
+) -> (OptimReport, f64) {
+    let mut phi = constrained::Constrained::new(objective, caps, start);
+    let mut total = OptimReport {
+        value: f64::NAN,
+        iterations: 0,
+        evaluations: 0,
+    };
+    let mut excess = phi.excess(weights);
+    let later = NlpcaConfig {
+        iterations: ((config.iterations as f64 * constrained::LATER_ROUNDS) as usize).max(1),
+        ..config.clone()
+    };
+    for round in 0..constrained::ROUNDS {
+        let cfg = if round == 0 { config } else { &later };
+        let run = minimise_some(&mut phi, weights, cfg, free);
+        total.iterations += run.iterations;
+        total.evaluations += run.evaluations;
+        total.value = run.value;
+        let before = excess;
+        excess = phi.update(weights);
+        if excess <= constrained::FEASIBLE {
+            break;
+        }
+        if excess > 0.25 * before {
+            phi.mu *= 10.0;
+        }
+    }
+    (total, excess)
 }
 
 /// The objective as a function of some of the weights (`free`), the others held at `full`'s.
-struct Masked<'a> {
-    inner: &'a mut TiledObjective,
+struct Masked<'a, O> {
+    inner: &'a mut O,
     full: Vec<f64>,
     grad: Vec<f64>,
     free: &'a [usize],
 }
 
-impl Masked<'_> {
+impl<O> Masked<'_, O> {
     fn place(&mut self, x: &[f64]) {
         for (&i, v) in self.free.iter().zip(x) {
             self.full[i] = *v;
@@ -606,15 +688,15 @@ impl Masked<'_> {
     }
 }
 
-impl optim::Objective for Masked<'_> {
+impl<O: optim::Objective> optim::Objective for Masked<'_, O> {
     fn value(&mut self, x: &[f64]) -> f64 {
         self.place(x);
-        self.inner.evaluate(&self.full, None)
+        self.inner.value(&self.full)
     }
 
     fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         self.place(x);
-        let v = self.inner.evaluate(&self.full, Some(&mut self.grad));
+        let v = self.inner.value_and_gradient(&self.full, &mut self.grad);
         for (g, &i) in grad.iter_mut().zip(self.free) {
             *g = self.grad[i];
         }

@@ -15,9 +15,14 @@
 //!
 //! Every training is seeded and runs on its own (rayon over trainings), so the results are
 //! bit-identical whatever the thread count.
+//!
+//! With [`Plan::bound`] = [`Bound::Pca`] every training minimises Scholz's E_H subject to each
+//! nested error E_{1..j} staying at or below PCA's on the same terms
+//! (`jawkit_learn::nlpca::constrained`): the method's objective over the networks that never
+//! lose to PCA at any level. [`Plan::rig`] says where a chain's rig networks start.
 
 use anyhow::{Result, anyhow};
-use jawkit_learn::{Grow, Init, Nlpca, NlpcaConfig, Optimiser};
+use jawkit_learn::{Bound, Grow, Init, Nlpca, NlpcaConfig, Optimiser};
 
 use crate::Xi;
 
@@ -49,6 +54,25 @@ pub struct Plan {
     /// The weight decay of a chain's models ([`Start::Chain`]; one ν serves every k, see
     /// [`Plan::chain_nu_scores`]).
     pub chain_nu: f64,
+    /// The bounds of every training that starts at PCA's solution or grows from a smaller
+    /// model: [`Bound::Pca`] keeps each nested error at or below PCA's
+    /// (`jawkit_learn::nlpca::constrained`), [`Bound::None`] is Scholz's plain E_H. Random
+    /// starts are always trained without bounds (they do not meet them to begin with).
+    pub bound: Bound,
+    /// Where a chain's rig networks (`select_k`, every seed) start ([`Start::Chain`] only).
+    pub rig: RigStart,
+}
+
+/// Where the rig's `select_k` networks of a chain start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RigStart {
+    /// Scholz's random weights, ν chosen on held-out frames.
+    Random,
+    /// PCA's solution, ν chosen on held-out frames (the seed draws the spare units).
+    Pca,
+    /// Grown from the chain's `select_k − 1` model with ν = `chain_nu`, one per seed (the
+    /// seed draws the spare units).
+    Chain,
 }
 
 /// Where the trainings of a plan start.
@@ -199,6 +223,13 @@ impl Plan {
             optimiser: self.optimiser,
             column_weights: self.lever_mm.map(crate::metric::se3_weights),
             init,
+            // The bounds need a start that meets them (PCA's, or a bounded smaller model):
+            // from random weights the constrained rounds end far from feasible (issue 13).
+            bound: if init == Init::Random {
+                Bound::None
+            } else {
+                self.bound
+            },
         }
     }
 
@@ -214,6 +245,9 @@ impl Plan {
         let top = self.max_k.max(self.select_k);
         self.nu_candidates.len()
             + match self.start {
+                Start::Chain if self.rig == RigStart::Chain => {
+                    return top + self.seeds.len();
+                }
                 Start::Chain => top + self.seeds.len(),
                 Start::Random | Start::Pca => self.model_configs(0.0, Init::Random).len(),
             }
@@ -241,6 +275,17 @@ impl Plan {
         score: Score<'_>,
         done: &(dyn Fn() + Sync),
     ) -> Result<Outcome> {
+        if self.rig == RigStart::Chain {
+            let chain = self.chain(split.all, self.chain_nu, done)?;
+            let rig = self.grown_rig(split.all, &chain, done)?;
+            let nu_scores = self.nu_scores_of(&rig, split, score);
+            return Ok(Outcome {
+                nu_scores,
+                nu: self.chain_nu,
+                models: chain,
+                rig,
+            });
+        }
         let (chain, rig) = rayon::join(
             || self.chain(split.all, self.chain_nu, done),
             || self.run_separate(split, score, done),
@@ -252,6 +297,61 @@ impl Plan {
             models: chain?,
             rig: rig.models,
         })
+    }
+
+    /// The rig's `select_k` networks grown from the chain's `select_k − 1` model, one per seed
+    /// ([`RigStart::Chain`]; for `select_k` = 1, trained from PCA's solution), the lowest
+    /// objective kept.
+    fn grown_rig(
+        &self,
+        data: &[Xi],
+        chain: &[Trained],
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Vec<Trained>> {
+        use rayon::prelude::*;
+        let k = self.select_k;
+        let from = chain.iter().find(|t| t.k + 1 == k);
+        let grown: Vec<Result<Trained>> = self
+            .seeds
+            .par_iter()
+            .with_max_len(1)
+            .map(|&seed| {
+                let c = self.config_with(k, seed, self.chain_nu, Init::PCA);
+                let m = match from {
+                    Some(p) => p.model.grow(data, &c, Grow::All),
+                    None => Nlpca::train(data, &c),
+                };
+                done();
+                let model =
+                    m.map_err(|e| anyhow!("nlpca: rig network k = {k} seed {seed}: {e}"))?;
+                Ok(Trained {
+                    k,
+                    seed,
+                    nu: self.chain_nu,
+                    kept: false,
+                    model,
+                })
+            })
+            .collect();
+        let mut rig = grown.into_iter().collect::<Result<Vec<_>>>()?;
+        keep_lowest(&mut rig.iter_mut().collect::<Vec<_>>());
+        Ok(rig)
+    }
+
+    /// The one ν of grown rig networks as a [`NuScore`] (chosen), measured with the kept one's
+    /// error on the held-out and the training frames (it saw both: a chain's ν is fixed, not
+    /// chosen on held-out frames).
+    fn nu_scores_of(&self, rig: &[Trained], split: &Split<'_>, score: Score<'_>) -> Vec<NuScore> {
+        rig.iter()
+            .filter(|t| t.kept)
+            .map(|t| NuScore {
+                k: t.k,
+                nu: t.nu,
+                chosen: true,
+                heldout: mean_score(&t.model, split.held, score),
+                train: mean_score(&t.model, split.train, score),
+            })
+            .collect()
     }
 
     /// One chain on `data` with weight decay `nu`: k = 1 from PCA's solution, each k + 1 grown
@@ -420,9 +520,9 @@ impl Plan {
             train,
             held,
         } = *split;
-        let init = match self.start {
-            Start::Pca => Init::PCA,
-            Start::Random | Start::Chain => Init::Random,
+        let init = match (self.start, self.rig) {
+            (Start::Pca, _) | (Start::Chain, RigStart::Pca | RigStart::Chain) => Init::PCA,
+            (Start::Random, _) | (Start::Chain, RigStart::Random) => Init::Random,
         };
         let configs: Vec<NlpcaConfig> = self
             .nu_candidates
@@ -502,6 +602,8 @@ mod tests {
             lever_mm: Some(crate::metric::lever_arm(&testutil::mandible_points())),
             start: Start::Random,
             chain_nu: 1e-4,
+            bound: Bound::None,
+            rig: RigStart::Random,
         };
         let pts = testutil::mandible_points();
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
@@ -549,6 +651,8 @@ mod tests {
             lever_mm: None,
             start: Start::Random,
             chain_nu: 1e-4,
+            bound: Bound::None,
+            rig: RigStart::Random,
         };
         let t = plan.train_passage(&data[..30], 1e-3).unwrap().unwrap();
         assert_eq!(t.len(), 3);
@@ -579,6 +683,8 @@ mod tests {
             lever_mm: Some(crate::metric::lever_arm(&pts)),
             start: Start::Chain,
             chain_nu: 1e-4,
+            bound: Bound::None,
+            rig: RigStart::Random,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let count = std::sync::atomic::AtomicUsize::new(0);
@@ -625,5 +731,61 @@ mod tests {
             let best = of_k.iter().find(|s| s.chosen).unwrap();
             assert!(of_k.iter().all(|s| s.heldout >= best.heldout));
         }
+    }
+
+    #[test]
+    fn a_bounded_chain_grows_the_rig_from_its_smaller_model() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let plan = Plan {
+            max_k: 3,
+            select_k: 3,
+            seeds: vec![1, 2],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-3, 1e-4],
+            holdout_every: 5,
+            iterations: 60,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: Some(crate::metric::lever_arm(&pts)),
+            start: Start::Chain,
+            chain_nu: 1e-4,
+            bound: Bound::Pca,
+            rig: RigStart::Chain,
+        };
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let a = plan
+            .run_with_progress(&data, &score, &|| {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            })
+            .unwrap();
+        // No held-out trainings: the chain, then one grown rig network per seed.
+        assert_eq!(plan.trainings(), 3 + 2);
+        assert_eq!(count.into_inner(), plan.trainings());
+        // Every model starts at PCA or grows from a bounded one, so every one is bounded.
+        for t in a.models.iter().chain(&a.rig) {
+            assert!(t.model.report.bound_excess.is_some(), "k = {}", t.k);
+        }
+        // The rig: k = 3 grown from the chain's k = 2 with chain_nu, one per seed, one kept.
+        assert_eq!(a.rig.len(), 2);
+        assert!(a.rig.iter().all(|t| t.k == 3 && t.nu == 1e-4));
+        assert_eq!(a.rig.iter().filter(|t| t.kept).count(), 1);
+        let k2 = a.kept(2).unwrap();
+        let grown = k2
+            .model
+            .grow(&data, &plan.config_with(3, 1, 1e-4, Init::PCA), Grow::All)
+            .unwrap();
+        assert_eq!(grown.to_params(), a.rig[0].model.to_params());
+        // One ν, reported as chosen.
+        assert_eq!(a.nu, 1e-4);
+        assert_eq!(a.nu_scores.len(), 1);
+        assert!(a.nu_scores[0].chosen && a.nu_scores[0].k == 3);
+        // Random starts are never bounded (they do not meet the bounds to begin with).
+        let random = Plan {
+            start: Start::Random,
+            ..plan.clone()
+        };
+        assert_eq!(random.config(3, 1, 1e-4).bound, Bound::None);
+        assert_eq!(plan.config(3, 1, 1e-4).bound, Bound::Pca);
     }
 }

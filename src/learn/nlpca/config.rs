@@ -57,6 +57,20 @@ pub struct NlpcaConfig {
     /// Where the weights start ([`Init::Random`], Scholz's, unless set).
     #[serde(default)]
     pub init: Init,
+    /// Bounds on the nested errors during training ([`Bound::None`], Scholz's, unless set).
+    #[serde(default)]
+    pub bound: Bound,
+}
+
+/// Which bounds the nested errors E_{1..j} are trained under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Bound {
+    /// None: E_H + ν Σ w² is minimised over every network (Scholz's).
+    #[default]
+    None,
+    /// E_H + ν Σ w² is minimised subject to E_{1..j} ≤ PCA's E_{1..j} on the same data for
+    /// every j ≤ k (`nlpca/constrained.rs`): never worse than PCA at any level of the hierarchy.
+    Pca,
 }
 
 impl NlpcaConfig {
@@ -72,6 +86,7 @@ impl NlpcaConfig {
             optimiser: Self::DEFAULT_OPTIMISER,
             column_weights: None,
             init: Init::Random,
+            bound: Bound::None,
         }
     }
 

@@ -185,6 +185,10 @@ pub(super) struct TiledObjective {
     err_lanes: Vec<Lanes>,
     /// E_S per sub-network after the last evaluation.
     pub(super) errors: Vec<f64>,
+    /// The weight of each sub-network's E_S in the objective: 1 for the nested ones and
+    /// [`TAIL_WEIGHT`] for 2..k (Scholz's E_H) unless [`TiledObjective::set_subnet_weights`]
+    /// changed them.
+    weights: Vec<f64>,
 }
 
 impl TiledObjective {
@@ -216,7 +220,20 @@ impl TiledObjective {
             grad_lanes: vec![[0.0; LANES]; lay.len()],
             err_lanes: vec![[0.0; LANES]; lay.subnets()],
             errors: vec![0.0; lay.subnets()],
+            weights: default_weights(lay),
         }
+    }
+
+    /// Weighs sub-network s's E_S by `w[s]` in the value and gradient of later evaluations
+    /// (one weight per sub-network, in the order of [`TiledObjective::errors`]).
+    pub(super) fn set_subnet_weights(&mut self, w: &[f64]) {
+        assert_eq!(w.len(), self.weights.len(), "one weight per sub-network");
+        self.weights.copy_from_slice(w);
+    }
+
+    /// The layout of the network this objective trains.
+    pub(super) fn layout(&self) -> Layout {
+        self.lay
     }
 
     /// E_H + ν Σ w², and its gradient when `grad` is given. The forward pass is the same with
@@ -262,11 +279,15 @@ impl TiledObjective {
             let mask = if t + 1 == tiles { self.last_mask } else { None };
             self.tile_pass(t, mask.as_ref(), w, with_grad);
         }
-        let k = self.lay.k;
         let mut total = 0.0;
-        for (s, (e, l)) in self.errors.iter_mut().zip(&self.err_lanes).enumerate() {
+        for ((e, l), w) in self
+            .errors
+            .iter_mut()
+            .zip(&self.err_lanes)
+            .zip(&self.weights)
+        {
             *e = 0.5 * reduce(l);
-            total += if s < k { *e } else { TAIL_WEIGHT * *e };
+            total += w * *e;
         }
         if let Some(g) = grad {
             for ((g, l), w) in g.iter_mut().zip(&self.grad_lanes).zip(w) {
@@ -292,6 +313,7 @@ impl TiledObjective {
             dc,
             grad_lanes: g,
             err_lanes,
+            weights,
             ..
         } = self;
         let x = &x[t * d..(t + 1) * d];
@@ -307,7 +329,7 @@ impl TiledObjective {
         for s in 0..lay.subnets() {
             let a3 = &mut a3[s * h..(s + 1) * h];
             decoder_forward(lay, s, &p, c, z, a3);
-            output_error(lay, s, &p, x, mask, a3, r, &mut err_lanes[s]);
+            output_error(lay, weights[s], &p, x, mask, a3, r, &mut err_lanes[s]);
             if with_grad {
                 output_backward(lay, &p, r, a3, g);
             }
@@ -373,13 +395,14 @@ fn decoder_forward(
     tanh_tiles(a3);
 }
 
-/// Sub-network `s`'s output residuals `r` (d) against the data `x`, masked, added squared to
-/// `err`; then weighted by the sub-network's weight in E_H for the back-propagation.
+/// A sub-network's output residuals `r` (d) against the data `x`, masked, added squared to
+/// `err`; then multiplied by the sub-network's `weight` in the objective for the
+/// back-propagation (a weight of 1 leaves the residuals' bits as they are).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn output_error(
     lay: Layout,
-    s: usize,
+    weight: f64,
     p: &Weights,
     x: &[Tile],
     mask: Option<&Tile>,
@@ -397,11 +420,7 @@ fn output_error(
             y = std::array::from_fn(|q| y[q] * m[q]);
         }
         add_dot_fold(err, &y, &y);
-        r[o] = if s < lay.k {
-            y
-        } else {
-            scale_tile(TAIL_WEIGHT, &y)
-        };
+        r[o] = scale_tile(weight, &y);
     }
 }
 
@@ -509,6 +528,13 @@ impl Objective for TiledObjective {
     fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         self.evaluate(x, Some(grad))
     }
+}
+
+/// Scholz's weights of the sub-networks in E_H: 1 for E_{1..j}, [`TAIL_WEIGHT`] for E_{2..k}.
+pub(super) fn default_weights(lay: Layout) -> Vec<f64> {
+    (0..lay.subnets())
+        .map(|s| if s < lay.k { 1.0 } else { TAIL_WEIGHT })
+        .collect()
 }
 
 /// Decoder of one code vector in scaled units, with the same operation order as the training.

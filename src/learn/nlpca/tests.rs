@@ -677,3 +677,203 @@ fn the_rank_one_fit_recovers_a_rank_one_map() {
         }
     }
 }
+
+/// Noisy points along a curved 1-D path through 4-D space, with a weaker second and third
+/// direction: a small curve data set on which E_H and the full reconstruction disagree.
+fn curve(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let t = rng.random::<f64>() * 2.0 - 1.0;
+            let v = rng.random::<f64>() * 2.0 - 1.0;
+            let w = rng.random::<f64>() * 2.0 - 1.0;
+            vec![
+                3.0 * t,
+                3.0 * t * t + 0.4 * v,
+                (2.0 * t).sin() + 0.3 * v * t + 0.1 * w,
+                0.5 * v + 0.2 * w + 0.02 * (rng.random::<f64>() - 0.5),
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn pca_caps_hold_at_a_pca_start() {
+    // The caps are PCA's nested errors (+ τ): a start at PCA meets every one to the tanh's
+    // curvature, so the constrained problem starts feasible.
+    let data = curve(120, 1);
+    for k in 1..=3 {
+        let cfg = NlpcaConfig {
+            iterations: 0,
+            init: Init::Pca { reach: 1e-5 },
+            ..NlpcaConfig::new(k)
+        };
+        let m = Nlpca::train(&data, &cfg).unwrap();
+        let scaled = scale_rows(&data, m.mean(), m.scale());
+        let caps = constrained::pca_caps(&scaled, k, None).unwrap();
+        let total: f64 = 0.5 * scaled.iter().map(|x| dot(x, x)).sum::<f64>();
+        let tau = constrained::SLACK * total;
+        let g = constrained::violations(&m.report.subnet_errors[..k], &caps);
+        for (j, (g, c)) in g.iter().zip(&caps).enumerate() {
+            assert!(*g <= 0.0, "k = {k}, E_1..{}: {g}", j + 1);
+            // Equal to PCA's own error: the slack is all that separates them.
+            let e = m.report.subnet_errors[j];
+            assert!((e - (c - tau)).abs() <= 1e-7 * c, "{e} {c} {tau}");
+        }
+    }
+}
+
+#[test]
+fn the_constrained_objective_has_the_gradient_of_its_value() {
+    // Φ with active constraints and non-zero multipliers, against central differences.
+    let data = curve(30, 2);
+    let lay = Layout { d: 4, h: 6, k: 2 };
+    let scaled: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().map(|v| v * 0.03).collect())
+        .collect();
+    let mut inner = TiledObjective::new(lay, &scaled, 0.01);
+    let caps = constrained::pca_caps(&scaled, 2, None).unwrap();
+    let mut phi = constrained::Constrained::new(&mut inner, caps, 2.0);
+    phi.lambda = vec![0.3, 0.0];
+    phi.mu = 5.0;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    assert!(phi.excess(&w) > 0.0, "the test needs an active constraint");
+    let mut g = vec![0.0; w.len()];
+    let f0 = optim::Objective::value_and_gradient(&mut phi, &w, &mut g);
+    assert_eq!(f0, optim::Objective::value(&mut phi, &w));
+    let step = 1e-6;
+    for i in 0..w.len() {
+        let mut wp = w.clone();
+        wp[i] += step;
+        let fp = optim::Objective::value(&mut phi, &wp);
+        wp[i] -= 2.0 * step;
+        let fm = optim::Objective::value(&mut phi, &wp);
+        let fd = (fp - fm) / (2.0 * step);
+        assert!(
+            (fd - g[i]).abs() <= 1e-5 * (1.0 + g[i].abs()),
+            "weight {i}: {fd} vs {}",
+            g[i]
+        );
+    }
+}
+
+/// ½ Σ ‖(x − mean) · scale‖² over `data`: the total of the model's scaled units.
+fn scaled_total(m: &Nlpca, data: &[Vec<f64>]) -> f64 {
+    data.iter()
+        .map(|x| {
+            x.iter()
+                .zip(m.mean())
+                .zip(m.scale())
+                .map(|((x, mu), s)| 0.5 * ((x - mu) * s).powi(2))
+                .sum::<f64>()
+        })
+        .sum()
+}
+
+/// The property of [`Bound::Pca`]: every nested error at most PCA's (to τ and FEASIBLE), and
+/// E_H at most PCA's E_H.
+fn assert_never_worse_than_pca(m: &Nlpca, data: &[Vec<f64>], what: &str) {
+    let pca = Pca::fit(data).unwrap();
+    let lin = m
+        .hierarchy_of(data, |x, kept| pca.reconstruct_subset(x, kept))
+        .unwrap();
+    let own = m.hierarchy(data).unwrap();
+    let what = format!(
+        "{what}: {own:?} vs PCA {lin:?}, {:?}",
+        m.report.bound_excess
+    );
+    assert!(
+        m.report.bound_excess.unwrap() <= constrained::FEASIBLE,
+        "{what}"
+    );
+    let tau = constrained::SLACK * scaled_total(m, data);
+    for j in 0..m.components() {
+        let cap = (lin.subnet_errors[j] + tau) * (1.0 + constrained::FEASIBLE);
+        assert!(own.subnet_errors[j] <= cap, "E_1..{}: {what}", j + 1);
+    }
+    assert!(
+        own.hierarchical_error <= lin.hierarchical_error * (1.0 + 1e-3),
+        "{what}"
+    );
+}
+
+#[test]
+fn the_pca_bound_never_loses_to_pca_and_keeps_e_h_below_pcas() {
+    // A property over seeded curve data sets and k, from PCA's start and grown k − 1 → k as
+    // the chain does: the constrained optimum is no worse than PCA at any level of the
+    // hierarchy, and its E_H is at most PCA's.
+    for seed in 0..4u64 {
+        let data = curve(150, 10 + seed);
+        let cfg = |k: usize| NlpcaConfig {
+            iterations: 1500,
+            weight_decay: 1e-4,
+            seed,
+            init: Init::PCA,
+            bound: Bound::Pca,
+            ..NlpcaConfig::new(k)
+        };
+        let mut prev: Option<Nlpca> = None;
+        for k in 1..=3 {
+            let m = Nlpca::train(&data, &cfg(k)).unwrap();
+            assert_never_worse_than_pca(&m, &data, &format!("seed {seed}, k = {k}, PCA start"));
+            if let Some(p) = &prev {
+                let g = p.grow(&data, &cfg(k), Grow::All).unwrap();
+                assert_never_worse_than_pca(&g, &data, &format!("seed {seed}, k = {k}, grown"));
+            }
+            prev = Some(m);
+        }
+    }
+}
+
+#[test]
+fn the_pca_bound_is_deterministic_and_off_by_default() {
+    let data = curve(100, 7);
+    let cfg = NlpcaConfig {
+        iterations: 600,
+        init: Init::PCA,
+        bound: Bound::Pca,
+        ..NlpcaConfig::new(2)
+    };
+    let a = Nlpca::train(&data, &cfg).unwrap();
+    let b = Nlpca::train(&data, &cfg).unwrap();
+    assert_eq!(a.to_params(), b.to_params());
+    assert!(a.report.bound_excess.unwrap() <= constrained::FEASIBLE);
+    let plain = Nlpca::train(&data, &NlpcaConfig::new(2)).unwrap();
+    assert_eq!(NlpcaConfig::new(2).bound, Bound::None);
+    assert!(plain.report.bound_excess.is_none());
+}
+
+#[test]
+fn a_grown_model_is_capped_by_the_smaller_one_where_pca_is_exact() {
+    // d = 4: PCA bounds levels 1..3; the grown k = 4 model's last level is held to the k = 3
+    // model's full reconstruction, so a component more never reconstructs worse.
+    let data = curve(120, 5);
+    let cfg = |k: usize| NlpcaConfig {
+        iterations: 600,
+        weight_decay: 1e-4,
+        init: Init::PCA,
+        bound: Bound::Pca,
+        ..NlpcaConfig::new(k)
+    };
+    let m3 = Nlpca::train(&data, &cfg(3)).unwrap();
+    let m4 = m3.grow(&data, &cfg(4), Grow::All).unwrap();
+    let e3 = m3.report.subnet_errors[2];
+    let e4 = m4.report.subnet_errors[3];
+    let tau = constrained::SLACK * scaled_total(&m3, &data);
+    assert!(
+        e4 <= (e3 + tau) * (1.0 + constrained::FEASIBLE),
+        "{e4} vs {e3}"
+    );
+    assert!(m4.report.bound_excess.unwrap() <= constrained::FEASIBLE);
+    // The caps: PCA's below d, the smaller model's at d (and the lower of both below d).
+    let scaled = scale_rows(&data, m3.mean(), m3.scale());
+    let pca = constrained::pca_caps(&scaled, 4, None).unwrap();
+    assert_eq!(pca.len(), 3);
+    let grown = constrained::pca_caps(&scaled, 4, Some(e3)).unwrap();
+    assert_eq!(grown.len(), 4);
+    assert!((grown[3] - (e3 + tau)).abs() <= 1e-15 * grown[3]);
+    let below = constrained::pca_caps(&scaled, 3, Some(0.0)).unwrap();
+    assert!(below[2] < pca[2] && below[..2] == pca[..2]);
+}

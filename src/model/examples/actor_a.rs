@@ -10,11 +10,11 @@ use std::time::Instant;
 use glam::DVec3;
 use jawkit_actor::{ActorTruth, Landmarks, PassageKind, generate, preset};
 use jawkit_geometry::se3;
-use jawkit_learn::{NlpcaConfig, Pca};
+use jawkit_learn::{Bound, NlpcaConfig, Pca};
 use jawkit_model::anatomy::{GapStats, SampledEminence, condyle_positions, mode_gaps};
 use jawkit_model::metric::{Nearest, Stats, pose_errors};
 use jawkit_model::rig::{RefineConfig, RefinedRig, Rig};
-use jawkit_model::training::{Outcome, Plan, Start, Trained};
+use jawkit_model::training::{Outcome, Plan, RigStart, Start, Trained};
 use jawkit_model::{Bounds, Xi, bounds};
 
 fn v(x: Vec<f64>) -> Xi {
@@ -118,6 +118,15 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             _ => Start::Chain,
         },
         chain_nu: std::env::var("CHAIN_NU").map_or(1e-4, |v| v.parse().unwrap()),
+        bound: match std::env::var("BOUND").as_deref() {
+            Ok("none") => Bound::None,
+            _ => Bound::Pca,
+        },
+        rig: match std::env::var("RIG").as_deref() {
+            Ok("random") => RigStart::Random,
+            Ok("pca") => RigStart::Pca,
+            _ => RigStart::Chain,
+        },
     };
     println!("lever arm {:?} mm", plan.lever_mm);
     if let Ok(nus) = std::env::var("NUS") {

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use jawkit_actor::{generate, preset};
 use jawkit_geometry::se3;
-use jawkit_learn::{Grow, Init, Nlpca, NlpcaConfig, Pca};
+use jawkit_learn::{Bound, Grow, Init, Nlpca, NlpcaConfig, Pca};
 use jawkit_model::Xi;
 use jawkit_model::metric::{Stats, lever_arm, pose_errors, se3_weights};
 
@@ -33,6 +33,21 @@ fn main() -> anyhow::Result<()> {
         .map(|k| err(&|x| pca.reconstruct(x, k).unwrap().try_into().unwrap()))
         .collect();
     println!("{name}: PCA-k mean {pca_err:.3?}");
+    let wxs: Vec<Xi> = xs
+        .iter()
+        .map(|x| std::array::from_fn(|j| x[j] * cw[j]))
+        .collect();
+    let wpca = Pca::fit(&wxs)?;
+    let wpca_err: Vec<f64> = (1..=6)
+        .map(|k| {
+            err(&|x| {
+                let w: Xi = std::array::from_fn(|j| x[j] * cw[j]);
+                let r = wpca.reconstruct(&w, k).unwrap();
+                std::array::from_fn(|j| r[j] / cw[j])
+            })
+        })
+        .collect();
+    println!("{name}: weighted PCA-k mean {wpca_err:.3?} (weights {cw:.3?})");
     for nu in nus {
         let cfg = |k: usize, init: Init| NlpcaConfig {
             iterations,
@@ -40,6 +55,10 @@ fn main() -> anyhow::Result<()> {
             weight_decay: nu,
             column_weights: Some(cw.clone()),
             init,
+            bound: match std::env::var("BOUND").as_deref() {
+                Ok("pca") => Bound::Pca,
+                _ => Bound::None,
+            },
             hidden: std::env::var("HIDDEN")
                 .ok()
                 .map(|f| 2 + f.parse::<usize>().unwrap() * k),
