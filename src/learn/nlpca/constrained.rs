@@ -30,8 +30,8 @@
 //! Φ(w) = E_H + ν Σ w² + (S / 2μ) Σ_j [max(0, λ_j + μ g_j)² − λ_j²]
 //!
 //! S is the objective at the start (so μ is dimensionless), τ = [`SLACK`] times the data's
-//! total ½ Σ ‖x‖² (a floor for a bound of zero, as B_d is). ∂Φ/∂E_{1..j} = 1 + S max(0, λ_j
-//! + μ g_j) / c_j, so each evaluation is two passes of the kernel: one for the errors, one
+//! total ½ Σ ‖x‖² (a floor for a bound of zero, as B_d is).
+//! ∂Φ/∂E_{1..j} = 1 + S max(0, λ_j + μ g_j) / c_j, so each evaluation is two passes of the kernel: one for the errors, one
 //! for the gradient with the sub-networks weighted by these derivatives. Each round minimises
 //! Φ with the configured optimiser, then updates λ_j ← max(0, λ_j + μ g_j), and multiplies μ by
 //! 10 where the largest violation did not fall to a quarter. The rounds stop once every
