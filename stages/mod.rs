@@ -89,6 +89,8 @@ mod tests {
         ("nlpca", "optimiser", "\"lbfgs\""),
         ("nlpca", "start", "\"chain\""),
         ("nlpca", "chain_nu", "0.0001"),
+        ("nlpca", "bound", "\"pca\""),
+        ("nlpca", "rig_start", "\"random\""),
         ("reduction", "part_iterations", "3000"),
         ("reduction", "refine_hidden", "24"),
         ("reduction", "refine_nu", "0.000001"),
