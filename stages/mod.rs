@@ -71,6 +71,7 @@ mod tests {
         ("simulate", "seed", "1"),
         ("simulate", "size", "[640, 360]"),
         ("simulate", "subframe", "true"),
+        ("simulate", "video", "\"frames\""),
         ("synchronisation", "chunk", "64"),
         ("synchronisation", "gamma", "2.2"),
         ("tracking", "mode", "\"fast\""),
