@@ -161,7 +161,7 @@ fn flip_boundary(p: &Path, n: usize) {
 /// hidden, lost fits as restarts, the lower-quartile reference). The cascade from frame 41 now
 /// stops at once; the one from frame 86 runs to the end through the lost frames, where the
 /// result is chaotic in its start. On actor-a (`track_capture --cascade true`, the stage's
-/// keys, 833 frames) the same 5 re-segmentations re-track 1–10 frames each in clear passages,
+/// keys, 833 frames) the same 5 re-segmentations re-track 1–16 frames each in clear passages,
 /// and 60 or more in the lip episode at frame 124. Every other frame's rows stay
 /// byte-identical but for untracked runs interpolated from a re-tracked neighbour
 /// (stages/tracking.rs, "Hidden frames").
