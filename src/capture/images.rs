@@ -109,21 +109,9 @@ pub fn jpeg_is_complete(bytes: &[u8]) -> bool {
 /// Checks a mask file fully: PNG content (a lossless format; JPEG bytes named `.png` are
 /// refused, since lossy compression moves the mask's edges) and every pixel decodable.
 pub fn check_mask(path: &Path) -> Result<Mask> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let format = image::guess_format(&bytes).ok();
-    if format != Some(ImageFormat::Png) {
-        let what = format.map_or("not an image".to_string(), |f| format!("{f:?} data"));
-        bail!(
-            "{}: the mask is {what}, not PNG: save masks as lossless PNG (8-bit grey or RGBA); a JPEG's compression moves the mask's edges",
-            path.display()
-        );
-    }
-    let img = image::load_from_memory_with_format(&bytes, ImageFormat::Png).with_context(|| {
-        format!(
-            "{}: the PNG cannot be decoded (truncated or damaged): export the mask again",
-            path.display()
-        )
-    })?;
+    let bytes = read_png(path)?;
+    let img = image::load_from_memory_with_format(&bytes, ImageFormat::Png)
+        .with_context(|| undecodable(path))?;
     Ok(Mask::from_image(&img))
 }
 
@@ -131,6 +119,22 @@ pub fn check_mask(path: &Path) -> Result<Mask> {
 /// decodable), decoding into `buf` (reused from one call to the next, so no fresh buffer is
 /// allocated and page-faulted per mask) and returning the header instead of a [`Mask`].
 pub fn check_mask_into(path: &Path, buf: &mut Vec<u8>) -> Result<ImageHeader> {
+    let bytes = read_png(path)?;
+    let decoder = image::codecs::png::PngDecoder::new(std::io::Cursor::new(&bytes))
+        .with_context(|| undecodable(path))?;
+    let (width, height) = decoder.dimensions();
+    let color = decoder.color_type();
+    buf.resize(decoder.total_bytes() as usize, 0);
+    decoder.read_image(buf).with_context(|| undecodable(path))?;
+    Ok(ImageHeader {
+        width,
+        height,
+        color,
+    })
+}
+
+/// A mask file's bytes, refused unless they are PNG (by content, not by name).
+fn read_png(path: &Path) -> Result<Vec<u8>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot open {}", path.display()))?;
     let format = image::guess_format(&bytes).ok();
     if format != Some(ImageFormat::Png) {
@@ -140,23 +144,15 @@ pub fn check_mask_into(path: &Path, buf: &mut Vec<u8>) -> Result<ImageHeader> {
             path.display()
         );
     }
-    let undecodable = || {
-        format!(
-            "{}: the PNG cannot be decoded (truncated or damaged): export the mask again",
-            path.display()
-        )
-    };
-    let decoder = image::codecs::png::PngDecoder::new(std::io::Cursor::new(&bytes))
-        .with_context(undecodable)?;
-    let (width, height) = decoder.dimensions();
-    let color = decoder.color_type();
-    buf.resize(decoder.total_bytes() as usize, 0);
-    decoder.read_image(buf).with_context(undecodable)?;
-    Ok(ImageHeader {
-        width,
-        height,
-        color,
-    })
+    Ok(bytes)
+}
+
+/// The error of a PNG mask that does not decode.
+fn undecodable(path: &Path) -> String {
+    format!(
+        "{}: the PNG cannot be decoded (truncated or damaged): export the mask again",
+        path.display()
+    )
 }
 
 /// Width, height and pixel type of an image, read from its header only (no pixel decoding).
