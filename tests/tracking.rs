@@ -145,14 +145,7 @@ fn overlays_are_in_the_report_and_shown_for_any_frame(
         .parse()
         .unwrap();
     for k in [frame, frames[frames.len() / 2 + 1]] {
-        let o = jawkit()
-            .args(["show", "tracking", "--frame", &k.to_string(), "--out"])
-            .arg(&out)
-            .arg("--workflow")
-            .arg(wf)
-            .output()
-            .unwrap();
-        ok(&o);
+        let o = show_tracking(wf, &k.to_string(), None, &out);
         let written = out.join(format!("tracking_frame_{k:06}.png"));
         assert!(String::from_utf8_lossy(&o.stdout).contains("tracking_frame_"));
         assert!(written.is_file(), "{}", written.display());

@@ -390,14 +390,7 @@ fn mp4_overlays_show_the_decoded_frame(wf: &Path, dir: &Path) {
     let k = &name["tracking_frame_".len()..name.len() - 4];
     let show = |actor: &str| {
         let out = dir.join(format!("shown-{actor}"));
-        let o = jawkit()
-            .args(["show", "tracking", "--frame", k, "--actor", actor, "--out"])
-            .arg(&out)
-            .arg("--workflow")
-            .arg(wf)
-            .output()
-            .unwrap();
-        ok(&o);
+        show_tracking(wf, k, Some(actor), &out);
         std::fs::read(out.join(name)).unwrap()
     };
     let shown_png = show("mp4");

@@ -21,6 +21,24 @@ pub fn ok(o: &Output) {
     );
 }
 
+/// `jawkit show tracking --frame K [--actor A] --out OUT --workflow WF`, which must succeed.
+pub fn show_tracking(wf: &Path, frame: &str, actor: Option<&str>, out: &Path) -> Output {
+    let mut c = jawkit();
+    c.args(["show", "tracking", "--frame", frame]);
+    if let Some(a) = actor {
+        c.args(["--actor", a]);
+    }
+    let o = c
+        .arg("--out")
+        .arg(out)
+        .arg("--workflow")
+        .arg(wf)
+        .output()
+        .unwrap();
+    ok(&o);
+    o
+}
+
 /// `jawkit simulate --preset tiny --quiet ARGS --out OUT`, which must succeed.
 pub fn simulate_tiny(out: &Path, args: &[&str]) {
     let o = jawkit()
