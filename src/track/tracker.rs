@@ -307,8 +307,8 @@ impl Tracker {
     }
 
     /// Whether the jaw shows too few mask pixels to be fitted: fewer than
-    /// [`LostParams::min_mask_px`], or than [`LostParams::min_mask_fraction`] of the recent
-    /// frames' typical count.
+    /// [`LostParams::min_mask_px`], or than [`LostParams::min_mask_fraction`] of the largest
+    /// mask of the recent tracked frames ([`Start::reference_mask_px`]).
     fn too_few_pixels(&self, mask_px: u64, start: &Start) -> bool {
         let l = &self.params.lost;
         let sliver = start
@@ -338,8 +338,6 @@ impl Tracker {
     /// around the same stale pose was futile: on actor-a dropping it there cut the tracking
     /// time by a fifth (279 → 216 ms per frame) at the same accuracy.
     fn restarts(&self, jaw: &JawModel, start: &Start) -> Vec<Pose> {
-        let l = &self.params.lost;
-        let centre = start.previous.transform_point(jaw.centroid);
         let mut out = vec![start.previous];
         out.extend(start.lost_fit);
         if start.lost_fit.is_some() {
@@ -347,6 +345,8 @@ impl Tracker {
             // again is futile; the lost fit is what walks to the jaw.
             return out;
         }
+        let l = &self.params.lost;
+        let centre = start.previous.transform_point(jaw.centroid);
         let r = l.ring_rot_deg.to_radians();
         for &scale in &l.ring_scales {
             for k in 0..12 {
