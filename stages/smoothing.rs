@@ -5,7 +5,10 @@
 //! by a local quadratic fit over the tracked frames within `upper` or `lower` frames on each
 //! side (`jawkit_track::smooth`, weighted by each frame's mask pixels: a jaw nearly hidden
 //! behind the lips counts for little), then every untracked frame (hidden, lost, skipped) given the
-//! pose interpolated between the smoothed frames around it. Flags, energies, area errors and
+//! pose interpolated between the smoothed frames around it (`gap_upper`, `gap_lower`: linear, or
+//! a cubic Hermite curve with the velocities next to the gap, `jawkit_track::gaps`; a velocity
+//! is taken only from frames fitted to at least half the jaw's median mask, since a fit to a
+//! sliver between the lips slides). Flags, energies, area errors and
 //! iterations stay those of the frame's own fit.
 //!
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
@@ -21,8 +24,9 @@ use jawkit_engine::{
     Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
 };
 use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
-use jawkit_track::tracker::fill_hidden;
+use jawkit_track::tracker::fill_hidden_pair;
 use jawkit_track::{JawFrame, JawModel};
 use serde::{Deserialize, Serialize};
 
@@ -37,13 +41,49 @@ pub struct SmoothingParams {
     pub upper: u32,
     /// half window (frames) of the lower jaw's local quadratic; 0: its poses as tracked
     pub lower: u32,
+    /// how the upper jaw's untracked frames are filled: `linear` or `hermite`
+    pub gap_upper: String,
+    /// how the lower jaw's untracked frames are filled: `linear` or `hermite`
+    pub gap_lower: String,
+    /// frames next to a gap that give a Hermite fill its end velocities
+    pub velocity_frames: u32,
+    /// fill the lower jaw relative to the upper (true) or in the world (false)
+    pub lower_relative: bool,
+    /// the fewest mask pixels (fraction of the jaw's median) of a frame whose velocity a Hermite fill takes
+    pub velocity_min_weight: f64,
+}
+
+impl SmoothingParams {
+    /// The gap rule these parameters name (the ranges have been checked).
+    pub fn gap_rule(&self) -> GapRule {
+        let gap = |name: &str| match name {
+            "hermite" => Gap::Hermite(self.velocity_frames as usize),
+            _ => Gap::Linear,
+        };
+        GapRule {
+            upper: gap(&self.gap_upper),
+            lower: gap(&self.gap_lower),
+            lower_relative: self.lower_relative,
+            velocity_min_weight: self.velocity_min_weight,
+        }
+    }
 }
 
 impl Default for SmoothingParams {
     fn default() -> Self {
+        let rule = GapRule::default();
+        let name = |g: Gap| match g {
+            Gap::Linear => "linear",
+            Gap::Hermite(_) => "hermite",
+        };
         SmoothingParams {
             upper: 15,
             lower: 4,
+            gap_upper: name(rule.upper).into(),
+            gap_lower: name(rule.lower).into(),
+            velocity_frames: VELOCITY_FRAMES as u32,
+            lower_relative: rule.lower_relative,
+            velocity_min_weight: rule.velocity_min_weight,
         }
     }
 }
@@ -61,13 +101,38 @@ impl ParamSet for SmoothingParams {
                 Range::between(0.0, 100.0),
                 "half window (frames) of the lower jaw's local quadratic in time; 0: its poses as tracked",
             ),
+            Field::new(
+                "gap_upper",
+                Range::OneOf(&["linear", "hermite"]),
+                "how the upper jaw's untracked frames (hidden, lost, skipped) are filled between the smoothed frames around them: `linear` (centroid straight, rotation by slerp) or `hermite` (a cubic with the ends' velocities)",
+            ),
+            Field::new(
+                "gap_lower",
+                Range::OneOf(&["linear", "hermite"]),
+                "the same for the lower jaw",
+            ),
+            Field::new(
+                "velocity_frames",
+                Range::between(1.0, 20.0),
+                "frames next to each end of a gap over which a `hermite` fill takes the end's velocity",
+            ),
+            Field::new(
+                "lower_relative",
+                Range::Any,
+                "fill the lower jaw's gaps in its pose relative to the upper jaw (true) or in the world (false)",
+            ),
+            Field::new(
+                "velocity_min_weight",
+                Range::between(0.0, 1.0),
+                "a `hermite` fill takes a velocity only from frames fitted to at least this fraction of the jaw's median mask pixels (0: all tracked frames): a fit to a sliver between the lips slides, and the curve would carry the slide across the gap",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "smoothing",
-    version: 1,
+    version: 2,
     doc: "each jaw's tracked poses smoothed in time (local quadratic), untracked frames interpolated",
     inputs: &[
         InputSpec {
@@ -113,7 +178,7 @@ impl Stage for SmoothingStage {
             jawkit_tables::meshes::read(&meshes, "upper")?,
             jawkit_tables::meshes::read(&meshes, "lower")?,
         );
-        let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower])?;
+        let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower], &prm.gap_rule())?;
         cx.note(&format!(
             "{} rows smoothed over ±{} (upper) and ±{} (lower) frames",
             rows.len(),
@@ -125,21 +190,38 @@ impl Stage for SmoothingStage {
 }
 
 /// The rows with each jaw's tracked poses smoothed over `windows[jaw]` frames on each side
-/// (0: as tracked) and its untracked frames interpolated between the smoothed ones.
+/// (0: as tracked) and its untracked frames filled between the smoothed ones by `rule`.
 fn smooth_rows(
     mut rows: Vec<PoseRow>,
     jaws: &[JawModel; 2],
     windows: [u32; 2],
+    rule: &GapRule,
 ) -> Result<Vec<PoseRow>> {
+    let mut at = Vec::new();
+    let mut frames = Vec::new();
     for ((jaw, model), window) in Jaw::BOTH.iter().zip(jaws).zip(windows) {
-        let (at, mut frames) = frames_of(&rows, *jaw)?;
+        let (a, mut f) = frames_of(&rows, *jaw)?;
         let p = SmoothParams {
             half_window: window as usize,
             ..SmoothParams::default()
         };
-        smooth_frames(&mut frames, model, &p);
-        fill_hidden(&mut frames, model);
-        for (i, f) in at.into_iter().zip(frames) {
+        smooth_frames(&mut f, model, &p);
+        at.push(a);
+        frames.push(f);
+    }
+    let [upper, lower] = &mut frames[..] else {
+        unreachable!("two jaws")
+    };
+    if upper.len() != lower.len() {
+        anyhow::bail!(
+            "tracking.poses has {} upper rows and {} lower rows: one of each per frame expected",
+            upper.len(),
+            lower.len()
+        );
+    }
+    fill_hidden_pair([upper, lower], [&jaws[0], &jaws[1]], rule);
+    for (a, f) in at.into_iter().zip(&frames) {
+        for (i, f) in a.into_iter().zip(f) {
             rows[i].pose = f.pose;
         }
     }
@@ -214,14 +296,14 @@ mod tests {
     #[test]
     fn smoothing_removes_frame_to_frame_noise_and_keeps_a_quadratic_motion() {
         let jaws = [model("upper"), model("lower")];
-        let exact = smooth_rows(rows(truth, -1), &jaws, [15, 4]).unwrap();
+        let exact = smooth_rows(rows(truth, -1), &jaws, [15, 4], &GapRule::default()).unwrap();
         assert!(
             worst(&exact, &jaws[0]) < 1e-6,
             "a quadratic passes unchanged"
         );
         let raw = rows(noisy, -1);
         let before = worst(&raw, &jaws[0]);
-        let after = smooth_rows(raw.clone(), &jaws, [15, 4]).unwrap();
+        let after = smooth_rows(raw.clone(), &jaws, [15, 4], &GapRule::default()).unwrap();
         assert!(
             worst(&after, &jaws[0]) < 0.2 * before,
             "{} vs {before}",
@@ -236,7 +318,10 @@ mod tests {
             );
         }
         // Window 0: the poses as tracked.
-        assert_eq!(smooth_rows(raw.clone(), &jaws, [0, 0]).unwrap(), raw);
+        assert_eq!(
+            smooth_rows(raw.clone(), &jaws, [0, 0], &GapRule::default()).unwrap(),
+            raw
+        );
     }
 
     #[test]
@@ -249,10 +334,29 @@ mod tests {
                 truth(k)
             }
         };
-        let out = smooth_rows(rows(far, 12), &jaws, [0, 0]).unwrap();
+        let out = smooth_rows(rows(far, 12), &jaws, [0, 0], &GapRule::default()).unwrap();
         let r = out.iter().find(|r| r.frame == 12).unwrap();
         assert_eq!(r.flag, "lost");
         // Linear between frames 11 and 13 of a quadratic: within the curvature's 0.005 mm.
         assert!(max_vertex_distance(&jaws[0].mesh, &r.pose, &truth(12)) < 0.05);
+    }
+
+    #[test]
+    fn the_parameters_name_the_gap_rule_and_the_defaults_are_the_library_s() {
+        let p = SmoothingParams {
+            gap_upper: "hermite".into(),
+            velocity_frames: 5,
+            lower_relative: true,
+            velocity_min_weight: 0.25,
+            ..SmoothingParams::default()
+        };
+        let want = GapRule {
+            upper: Gap::Hermite(5),
+            lower: Gap::Hermite(5),
+            lower_relative: true,
+            velocity_min_weight: 0.25,
+        };
+        assert_eq!(p.gap_rule(), want);
+        assert_eq!(SmoothingParams::default().gap_rule(), GapRule::default());
     }
 }

@@ -29,8 +29,8 @@
 //! A jaw hidden in every mask, or showing a sliver under a tenth of its largest recent mask
 //! ([`jawkit_track::Flag::Hidden`], `LostParams::min_mask_fraction`), is not tracked: its item stores
 //! the held previous pose, and later frames start from the tracked frames only, as in
-//! [`Tracker::track_pair`]. After the last item, [`fill_hidden`] gives each hidden frame the
-//! pose interpolated between the tracked frames around it, over the whole sequence, as
+//! [`Tracker::track_pair`]. After the last item, [`fill_hidden_pair`] gives each hidden frame the
+//! pose interpolated (the default [`GapRule`]) between the tracked frames around it, over the whole sequence, as
 //! `track_pair` does, so the table matches the library's sequence (up to the quantised
 //! starts). The interpolation is applied to the table, not stored in items, so no item's key
 //! depends on a later frame; the price is that re-tracking a tracked frame on either side of
@@ -53,8 +53,9 @@ use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_i64, col_str};
 use jawkit_tables::cameras;
 use jawkit_tables::tracking::{self, FrameRow, PoseRow};
+use jawkit_track::gaps::GapRule;
 use jawkit_track::start_key::{StartKey, quantised};
-use jawkit_track::tracker::{fill_hidden, start_from};
+use jawkit_track::tracker::{fill_hidden_pair, start_from};
 use jawkit_track::{
     InitClick, JawFrame, JawModel, Mode, Start, TrackCamera, Tracker, initial_pose,
 };
@@ -562,8 +563,13 @@ impl Stage for TrackingStage {
         }
         bar.finish();
         tally.backend = tracker.as_ref().map(Tracker::backend);
-        for (j, frames) in history.iter_mut().enumerate() {
-            fill_hidden(frames, &inp.jaws[j]);
+        let [upper, lower] = &mut history;
+        fill_hidden_pair(
+            [upper, lower],
+            [&inp.jaws[0], &inp.jaws[1]],
+            &GapRule::default(),
+        );
+        for (j, frames) in history.iter().enumerate() {
             for (i, f) in frames.iter().enumerate() {
                 rows[2 * i + j].pose = f.pose;
             }

@@ -7,7 +7,10 @@
 //! rotation and translation errors, the relative pose error (largest mandible-vertex
 //! distance), the floor (the area error at the true poses, with the calibrated cameras: what a
 //! perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
-//! than three quarters of a jaw's clean silhouette at the true poses); and their median, p95 and mean
+//! than three quarters of a jaw's clean silhouette at the true poses), and the gap floor
+//! ([`jawkit_track::measure::gap_floor`]: the relative error left by filling the frames a jaw
+//! was hidden or had no mask, from the true poses around them, as the tracker fills them from
+//! its own); and their median, p95 and mean
 //! over all frames, the occluded ones and the clear ones. Work: `jawkit_track::measure`. It is
 //! its own stage so that the tracking stage never reads the truth.
 
@@ -18,8 +21,10 @@ use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
 use jawkit_tables::{cameras, meshes, relative, tracking};
+use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
-    Spread, floor_frame, mean, relative_error_mm, rotation_error_deg, translation_error_mm,
+    Spread, floor_frame, gap_floor, mean, relative_error_mm, rotation_error_deg,
+    translation_error_mm,
 };
 use jawkit_track::{JawModel, TrackCamera, Tracker};
 
@@ -36,8 +41,8 @@ const fn input(name: &'static str, doc: &'static str) -> InputSpec {
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking_truth",
-    version: 1,
-    doc: "the tracked poses against the truth: pose errors, relative error, the floor and occlusion per frame",
+    version: 2,
+    doc: "the tracked poses against the truth: pose errors, relative error, the floors and occlusion per frame",
     inputs: &[
         input("poses", "smoothing.poses (the smoothed tracked poses)"),
         input("truth_poses", "capture.truth_poses"),
@@ -52,7 +57,7 @@ static SPEC: StageSpec = StageSpec {
         OutputSpec {
             name: "frames",
             kind: OutputKind::Table,
-            doc: "per frame: rotation and translation error per jaw, relative error (mm), the floor area error, occluded",
+            doc: "per frame: rotation and translation error per jaw, relative error (mm), the floor area error, occluded, the gap floor (mm)",
         },
         OutputSpec {
             name: "summary",
@@ -62,49 +67,79 @@ static SPEC: StageSpec = StageSpec {
     ],
 };
 
-/// Every tracked frame that has true poses: (frame, tracked [upper, lower], true [upper, lower]).
-type Pairs = Vec<(i64, [Pose; 2], [Pose; 2])>;
+/// One tracked frame that has true poses.
+struct Pair {
+    frame: i64,
+    /// Tracked `[upper, lower]`.
+    got: [Pose; 2],
+    /// True `[upper, lower]`.
+    truth: [Pose; 2],
+    /// Per jaw, whether the tracker saw it (not hidden, not skipped).
+    seen: [bool; 2],
+}
 
-fn pairs(cx: &Context<'_>) -> Result<Pairs> {
+fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
     let rows = tracking::read(&cx.read_table("poses")?)?;
     let truth: std::collections::BTreeMap<i64, [Pose; 2]> =
         relative::read_world_pairs(&cx.read_table("truth_poses")?)?
             .into_iter()
             .collect();
+    let seen = |flag: &str| !matches!(flag, "hidden" | "skipped");
     let mut out = Vec::new();
     for r in rows.chunks(2) {
         let [u, l] = r else {
             bail!("the tracked poses have an odd number of rows");
         };
         if let Some(t) = truth.get(&u.frame) {
-            out.push((u.frame, [u.pose, l.pose], *t));
+            out.push(Pair {
+                frame: u.frame,
+                got: [u.pose, l.pose],
+                truth: *t,
+                seen: [seen(&u.flag), seen(&l.flag)],
+            });
         }
     }
     Ok(out)
 }
 
+/// Per pair, the gap floor (mm): [`gap_floor`] against the truth, by the default rule (the
+/// smoothing stage's default, [`GapRule::default`]).
+fn gap_floors(mandible: &Mesh, jaws: [&JawModel; 2], pairs: &[Pair]) -> Vec<f64> {
+    let truth: Vec<[Pose; 2]> = pairs.iter().map(|p| p.truth).collect();
+    let seen: Vec<[bool; 2]> = pairs.iter().map(|p| p.seen).collect();
+    let filled = gap_floor(&truth, &seen, jaws, &GapRule::default());
+    truth
+        .iter()
+        .zip(filled)
+        .map(|(t, f)| relative_error_mm(mandible, *t, f))
+        .collect()
+}
+
 /// One frame's errors; `floor` at the true poses with the frame's masks.
 fn measure_frame(
     mandible: &Mesh,
-    (frame, got, truth): &(i64, [Pose; 2], [Pose; 2]),
+    p: &Pair,
     floor: jawkit_track::measure::FloorFrame,
+    gap_floor_mm: f64,
 ) -> TruthFrame {
     TruthFrame {
-        frame: *frame,
-        relative_mm: relative_error_mm(mandible, *truth, *got),
-        rotation_deg: [0, 1].map(|j| rotation_error_deg(&truth[j], &got[j])),
-        translation_mm: [0, 1].map(|j| translation_error_mm(&truth[j], &got[j])),
+        frame: p.frame,
+        relative_mm: relative_error_mm(mandible, p.truth, p.got),
+        rotation_deg: [0, 1].map(|j| rotation_error_deg(&p.truth[j], &p.got[j])),
+        translation_mm: [0, 1].map(|j| translation_error_mm(&p.truth[j], &p.got[j])),
         floor_area_error_pct: floor.area_error_pct,
         visible_fraction: floor.visible_fraction,
         occluded: floor.occluded,
+        gap_floor_mm,
     }
 }
 
 /// Median, p95 and mean of each measure over all, occluded and clear frames.
 pub fn summarise(frames: &[TruthFrame]) -> Vec<SummaryRow> {
     type Measure = (&'static str, fn(&TruthFrame) -> Vec<f64>);
-    let measures: [Measure; 6] = [
+    let measures: [Measure; 7] = [
         ("relative_mm", |f| vec![f.relative_mm]),
+        ("gap_floor_mm", |f| vec![f.gap_floor_mm]),
         ("rotation_deg.upper", |f| vec![f.rotation_deg[0]]),
         ("rotation_deg.lower", |f| vec![f.rotation_deg[1]]),
         ("translation_mm.upper", |f| vec![f.translation_mm[0]]),
@@ -160,20 +195,26 @@ impl Stage for TrackingTruthStage {
             jawkit_track::Params::default(),
             Box::new(CpuRasteriser::new()),
         );
+        let gaps = gap_floors(&mandible, [&jaws[0], &jaws[1]], &pairs);
         let mut frames = Vec::new();
-        for p in &pairs {
-            let masks = crate::bench::load_masks(&capture, &names, &offsets, p.0, 1)
-                .with_context(|| format!("the masks of synchronised frame {}", p.0))?;
+        for (p, gap) in pairs.iter().zip(gaps) {
+            let masks = crate::bench::load_masks(&capture, &names, &offsets, p.frame, 1)
+                .with_context(|| format!("the masks of synchronised frame {}", p.frame))?;
             let refs: [Vec<Option<&Mask>>; 2] =
                 [0, 1].map(|j| masks[j][0].iter().map(Option::as_ref).collect());
-            let floor = floor_frame(&counter, [&jaws[0], &jaws[1]], [&refs[0], &refs[1]], p.2)?;
-            frames.push(measure_frame(&mandible, p, floor));
+            let floor = floor_frame(
+                &counter,
+                [&jaws[0], &jaws[1]],
+                [&refs[0], &refs[1]],
+                p.truth,
+            )?;
+            frames.push(measure_frame(&mandible, p, floor, gap));
         }
         let summary = summarise(&frames);
-        if let Some(r) = summary.first() {
+        if let [r, g, ..] = &summary[..] {
             cx.note(&format!(
-                "{} frames against the truth: relative error median {:.3} mm, p95 {:.3} mm",
-                r.frames, r.median, r.p95
+                "{} frames against the truth: relative error median {:.3} mm, p95 {:.3} mm (gap floor: p95 {:.3} mm, mean {:.3} mm)",
+                r.frames, r.median, r.p95, g.p95, g.mean
             ));
         }
         cx.write_table("frames", &tracking_truth::write_frames(&frames)?)?;
@@ -194,6 +235,7 @@ mod tests {
             floor_area_error_pct: [0.5, f64::NAN],
             visible_fraction: [0.9, 0.9],
             occluded,
+            gap_floor_mm: rel / 4.0,
         }
     }
 
@@ -221,6 +263,7 @@ mod tests {
         assert_eq!((clear.frames, clear.mean), (2, 2.0));
         // NaN (no mask) is left out of the floor.
         assert_eq!(get("floor_area_error_pct", "all").mean, 0.5);
-        assert_eq!(s.len(), 18);
+        assert_eq!(get("gap_floor_mm", "all").mean, 0.5);
+        assert_eq!(s.len(), 21);
     }
 }

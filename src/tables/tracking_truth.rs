@@ -6,9 +6,11 @@
 //! per jaw `rotation_deg_{upper,lower}` and `translation_mm_{upper,lower}` (world pose errors),
 //! `floor_area_error_pct_{upper,lower}` (the area error at the true pose: what a perfect
 //! tracker would report), `visible_fraction_{upper,lower}` (the fraction of the jaw's clean
-//! silhouette at the true poses that is mask) and `occluded` (lips or tongue hide more than
+//! silhouette at the true poses that is mask), `occluded` (lips or tongue hide more than
 //! three quarters of a jaw's clean silhouette, where it is the front-most jaw at the true
-//! poses).
+//! poses) and `gap_floor_mm` (the relative error of the truth with the frames the tracker
+//! could not see filled by the tracker's own rule from the true poses around them: 0 where
+//! both jaws were seen).
 //!
 //! `tracking_truth.summary`: one row per measure and subset (`all`, `occluded`, `clear`):
 //! `measure`, `subset`, `frames`, `mean`, `median`, `p95`.
@@ -33,6 +35,8 @@ pub struct TruthFrame {
     pub visible_fraction: [f64; 2],
     /// Whether a jaw is occluded at its true pose.
     pub occluded: bool,
+    /// The gap floor, mm: the relative error of the truth with the unseen jaws filled in.
+    pub gap_floor_mm: f64,
 }
 
 /// Writes `tracking_truth.frames`.
@@ -56,6 +60,7 @@ pub fn write_frames(rows: &[TruthFrame]) -> Result<Batch> {
         .f64("visible_fraction_upper", col(&|r| r.visible_fraction[0]))
         .f64("visible_fraction_lower", col(&|r| r.visible_fraction[1]))
         .bool("occluded", rows.iter().map(|r| r.occluded).collect())
+        .f64("gap_floor_mm", col(&|r| r.gap_floor_mm))
         .build()
 }
 
@@ -74,6 +79,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
         c("floor_area_error_pct_lower")?,
     );
     let (vu, vl) = (c("visible_fraction_upper")?, c("visible_fraction_lower")?);
+    let gap = c("gap_floor_mm")?;
     Ok((0..frame.len())
         .map(|i| TruthFrame {
             frame: frame[i],
@@ -83,6 +89,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
             floor_area_error_pct: [fu[i], fl[i]],
             visible_fraction: [vu[i], vl[i]],
             occluded: occ[i],
+            gap_floor_mm: gap[i],
         })
         .collect())
 }
@@ -153,10 +160,12 @@ mod tests {
             floor_area_error_pct: [0.5, f64::NAN],
             visible_fraction: [0.75, 0.25],
             occluded: true,
+            gap_floor_mm: 1.5,
         }];
         let back = read_frames(&write_frames(&f).unwrap()).unwrap();
         assert_eq!(back[0].rotation_deg, [0.1, 0.2]);
         assert_eq!(back[0].visible_fraction, [0.75, 0.25]);
+        assert_eq!(back[0].gap_floor_mm, 1.5);
         assert!(back[0].floor_area_error_pct[1].is_nan() && back[0].occluded);
         let s = vec![SummaryRow {
             measure: "relative_mm".into(),

@@ -26,6 +26,7 @@ pub mod edt;
 pub mod energy;
 pub mod euler;
 pub mod fast;
+pub mod gaps;
 pub mod golden;
 pub mod init;
 pub mod measure;

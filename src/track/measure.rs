@@ -9,6 +9,9 @@
 //!   1 − [`OCCLUDED_VISIBLE_FRACTION`] of a jaw's clean silhouette (the pixels where it is the
 //!   front-most of the two jaws at the true poses, so that the other jaw's overlap does not
 //!   count as occlusion);
+//! - [`gap_floor`]: the truth with every frame the tracker could not see (a jaw hidden or
+//!   without masks) filled from the true poses around it by the tracker's own rule: the error
+//!   that a tracker perfect on every visible frame would still make in the gaps;
 //! - [`quantile`], [`mean`] and [`Spread`]: the summaries, over the finite values only.
 
 use anyhow::Result;
@@ -70,6 +73,29 @@ pub fn relative_error_mm(mandible: &Mesh, truth: [Pose; 2], got: [Pose; 2]) -> f
     let t = truth[0].inverse().compose(&truth[1]);
     let g = got[0].inverse().compose(&got[1]);
     max_vertex_distance(mandible, &t, &g)
+}
+
+/// The true poses (`[upper, lower]` per consecutive frame) with each jaw's frames where
+/// `seen[k][j]` is false filled from the true poses of the seen frames around them by `rule`
+/// ([`crate::gaps::fill_pair`], as the smoothing fills the tracked poses).
+/// [`relative_error_mm`] of the result against the truth is the gap floor: no tracker that
+/// fills the gaps so does better there.
+pub fn gap_floor(
+    truth: &[[Pose; 2]],
+    seen: &[[bool; 2]],
+    jaws: [&JawModel; 2],
+    rule: &crate::gaps::GapRule,
+) -> Vec<[Pose; 2]> {
+    let mut out = truth.to_vec();
+    // The true poses' velocities are exact: every seen frame is steady.
+    crate::gaps::fill_pair(
+        &mut out,
+        seen,
+        seen,
+        [jaws[0].centroid, jaws[1].centroid],
+        rule,
+    );
+    out
 }
 
 /// The angle (degrees) of the rotation between a true and a tracked pose.
@@ -232,5 +258,38 @@ mod tests {
         );
         let e = relative_error_mm(&mesh, [upper, lower], [upper, off]);
         assert!((e - 0.5).abs() < 1e-9, "{e}");
+    }
+
+    #[test]
+    fn the_gap_floor_is_the_truth_where_seen_and_the_fill_where_not() {
+        let mesh = Mesh {
+            positions: vec![DVec3::new(10.0, 0.0, 0.0), DVec3::new(0.0, 5.0, 0.0)],
+            ..Mesh::default()
+        };
+        let jaw = JawModel::new("lower", mesh);
+        // the lower jaw opens and closes again while hidden (frames 2..=6): a fill from the
+        // ends cannot know, so the floor there is the opening; the upper jaw is always seen
+        let opening = |k: usize| (k as f64 * std::f64::consts::PI / 8.0).sin() * 0.2;
+        let truth: Vec<[Pose; 2]> = (0..9)
+            .map(|k| {
+                let l = Pose::new(DQuat::from_rotation_x(opening(k)), DVec3::ZERO);
+                [Pose::IDENTITY, l]
+            })
+            .collect();
+        let seen: Vec<[bool; 2]> = (0..9).map(|k| [true, !(2..=6).contains(&k)]).collect();
+        let rule = crate::gaps::GapRule {
+            lower: crate::gaps::Gap::Linear,
+            ..Default::default()
+        };
+        let filled = gap_floor(&truth, &seen, [&jaw, &jaw], &rule);
+        for k in 0..9 {
+            assert_eq!(filled[k][0], truth[k][0]);
+            let e = relative_error_mm(&jaw.mesh, truth[k], filled[k]);
+            if seen[k][1] {
+                assert_eq!(e, 0.0, "frame {k}");
+            } else {
+                assert!(e > 0.1, "frame {k}: {e}");
+            }
+        }
     }
 }

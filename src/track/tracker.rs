@@ -10,7 +10,8 @@ use jawkit_render::{Mask, Rasteriser};
 use crate::energy::Evaluator;
 use crate::euler::perturb;
 use crate::paper::Outcome;
-use crate::{JawModel, Mode, Params, TrackCamera, fast, paper};
+use crate::smooth::sample_weights;
+use crate::{JawModel, Mode, Params, TrackCamera, fast, gaps, paper};
 
 /// How a frame's pose came about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -472,39 +473,45 @@ impl Tracker {
                 out[j].push(f);
             }
         }
-        for (j, frames) in out.iter_mut().enumerate() {
-            fill_hidden(frames, pair.jaws[j]);
-        }
+        let [upper, lower] = &mut out;
+        fill_hidden_pair([upper, lower], pair.jaws, &gaps::GapRule::default());
         Ok(out)
     }
 }
 
 /// Gives every frame that is not tracked ([`Flag::Hidden`], [`Flag::Lost`] or
 /// [`Flag::Skipped`]) and has tracked frames before and after it the pose interpolated between
-/// the nearest ones (the centroid linearly, the rotation by slerp, in proportion to the frame
-/// number): a lost frame's best fit is not to be trusted, and its neighbours' motion is the
-/// better estimate. Flags stay as they are; a frame without a tracked frame on both sides
-/// keeps its pose.
+/// the nearest ones, linearly ([`gaps::fill_gaps`]): a lost frame's best fit is not to be
+/// trusted, and its neighbours' motion is the better estimate. Flags stay as they are; a frame
+/// without a tracked frame on both sides keeps its pose.
 pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
-    let tracked: Vec<usize> = (0..frames.len())
-        .filter(|&k| frames[k].flag.is_tracked())
+    let known: Vec<bool> = frames.iter().map(|f| f.flag.is_tracked()).collect();
+    let mut poses: Vec<Pose> = frames.iter().map(|f| f.pose).collect();
+    gaps::fill_gaps(&mut poses, &known, jaw.centroid, gaps::Gap::Linear);
+    for (f, p) in frames.iter_mut().zip(poses) {
+        f.pose = p;
+    }
+}
+
+/// [`fill_hidden`] for both jaws of a sequence (`frames = [upper, lower]`, the same frames) by
+/// `rule` ([`gaps::fill_pair`]), a Hermite velocity taken only from frames whose fit had at
+/// least [`gaps::GapRule::velocity_min_weight`] of the jaw's median mask.
+pub fn fill_hidden_pair(frames: [&mut [JawFrame]; 2], jaws: [&JawModel; 2], rule: &gaps::GapRule) {
+    let [upper, lower] = frames;
+    let n = upper.len().min(lower.len());
+    let (wu, wl) = (sample_weights(upper), sample_weights(lower));
+    let known: Vec<[bool; 2]> = (0..n)
+        .map(|k| [upper[k].flag.is_tracked(), lower[k].flag.is_tracked()])
         .collect();
-    for w in tracked.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let (pa, pb) = (frames[a].pose, frames[b].pose);
-        let (ca, cb) = (
-            pa.transform_point(jaw.centroid),
-            pb.transform_point(jaw.centroid),
-        );
-        for (i, f) in frames[a + 1..b].iter_mut().enumerate() {
-            if f.flag.is_tracked() {
-                continue;
-            }
-            let s = (i + 1) as f64 / (b - a) as f64;
-            let rotation = pa.rotation.slerp(pb.rotation, s).normalize();
-            let c = ca.lerp(cb, s);
-            f.pose = Pose::new(rotation, c - rotation * jaw.centroid);
-        }
+    let steady: Vec<[bool; 2]> = (0..n)
+        .map(|k| [wu[k], wl[k]].map(|w| w >= rule.velocity_min_weight))
+        .collect();
+    let mut poses: Vec<[Pose; 2]> = (0..n).map(|k| [upper[k].pose, lower[k].pose]).collect();
+    let centroids = [jaws[0].centroid, jaws[1].centroid];
+    gaps::fill_pair(&mut poses, &known, &steady, centroids, rule);
+    for (k, [u, l]) in poses.into_iter().enumerate() {
+        upper[k].pose = u;
+        lower[k].pose = l;
     }
 }
 

@@ -118,6 +118,7 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
         "frames": frames,
         "vs_truth": {"upper": jaw("upper"), "lower": jaw("lower")},
         "relative_mm": spread(rows, "relative_mm", subset),
+        "gap_floor_mm": spread(rows, "gap_floor_mm", subset),
     })
 }
 
@@ -166,6 +167,7 @@ fn summary(t: &TrackingInputs) -> Value {
         s["floor_area_error_pct"] = json!(floor);
         s["vs_truth"] = all["vs_truth"].clone();
         s["relative_mm"] = all["relative_mm"].clone();
+        s["gap_floor_mm"] = all["gap_floor_mm"].clone();
         s["occluded"] = vs_truth(rows, "occluded");
         s["clear"] = vs_truth(rows, "clear");
     }
@@ -297,11 +299,14 @@ pub(super) fn section(t: &TrackingInputs, doc: &mut Doc) -> Result<()> {
         s["retracked"]["frames"]
     );
     if let Some(r) = s["relative_mm"].as_object() {
+        let f = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
         text.push_str(&format!(
-            " Against the truth: relative pose error median {:.3} mm, p95 {:.3} mm; floor (area error at the true poses) {:.3} %.",
-            r["median"].as_f64().unwrap_or(f64::NAN),
-            r["p95"].as_f64().unwrap_or(f64::NAN),
-            s["floor_area_error_pct"].as_f64().unwrap_or(f64::NAN)
+            " Against the truth: relative pose error median {:.3} mm, p95 {:.3} mm; floor (area error at the true poses) {:.3} %; gap floor (the true poses filled over the frames where a jaw was hidden, as the tracker fills them) median {:.3} mm, p95 {:.3} mm.",
+            f(&r["median"]),
+            f(&r["p95"]),
+            f(&s["floor_area_error_pct"]),
+            f(&s["gap_floor_mm"]["median"]),
+            f(&s["gap_floor_mm"]["p95"]),
         ));
     }
     doc.para(&text);

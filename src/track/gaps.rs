@@ -1,0 +1,433 @@
+//! Poses for the frames a tracker could not fit (hidden, lost, skipped), from the tracked
+//! frames around each gap.
+//!
+//! - [`Gap::Linear`]: the centroid linearly and the rotation by slerp, in proportion to the
+//!   frame number;
+//! - [`Gap::Hermite`]: a cubic Hermite curve through the two ends with the velocities of the
+//!   tracked frames next to them (over up to [`VELOCITY_FRAMES`]; centroid and rotation vector
+//!   about the first end), where both sides have one; a jaw that keeps moving through a gap
+//!   is followed further than a straight line follows it.
+//!
+//! [`GapRule`] picks one per jaw. Its default, linear for the upper jaw (the head moves
+//! slowly, so an end's velocity is mostly its fit's noise) and Hermite for the lower, was
+//! measured on actor-a's default run (833 frames; `relative_mm` over all frames, after the
+//! smoothing stage):
+//!
+//! | lower jaw's rule | mean | median | p95 | p99 | max (mm) |
+//! |---|---|---|---|---|---|
+//! | linear | 1.03 | 0.474 | 5.21 | 11.0 | 15.7 |
+//! | Hermite, velocities from every tracked frame | 1.02 | 0.479 | 2.93 | 15.7 | 24.6 |
+//! | Hermite, velocities from frames of ≥ ¼ the median mask (the default) | 0.91 | 0.479 | 3.68 | 8.9 | 15.7 |
+//! | the same, ≥ ½ | 0.98 | 0.478 | 4.56 | 8.9 | 15.7 |
+//!
+//! Without the mask guard ([`GapRule::velocity_min_weight`]) the curve carries a fit's slide
+//! on a shrinking mask (the lips closing) across the gap: 24 mm at worst. The gap floor, the
+//! truth filled over the same hidden frames by the default rule, is 0.55 mm at the p95 (2.03
+//! by the linear rule; [`crate::measure::gap_floor`]).
+//!
+//! [`fill_gaps`] works on plain poses and a known/unknown mask so that the same rule gives
+//! the tracker its poses and the truth measure its floor ([`crate::measure::gap_floor`]).
+
+use glam::DVec3;
+use jawkit_geometry::Pose;
+use jawkit_geometry::se3::{so3_exp, so3_log};
+
+/// How a gap between tracked frames is filled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Gap {
+    /// Straight between the ends.
+    Linear,
+    /// Cubic Hermite with the ends' velocities, each over up to this many frames next to the
+    /// end (linear where an end has none).
+    Hermite(usize),
+}
+
+/// How both jaws' gaps are filled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GapRule {
+    /// The upper jaw's rule.
+    pub upper: Gap,
+    /// The lower jaw's rule.
+    pub lower: Gap,
+    /// Fill the lower jaw's pose relative to the upper (T_upper⁻¹ T_lower, composed with the
+    /// upper's pose, tracked or filled), not in the world: the head's motion then comes from
+    /// the upper jaw and only the mandible's own motion is interpolated.
+    pub lower_relative: bool,
+    /// A frame's velocity counts for a Hermite fill only if its fit had at least this fraction
+    /// of the jaw's median mask pixels ([`crate::smooth::sample_weights`]; 0: every tracked
+    /// frame): a fit to a sliver between the lips slides, and a Hermite curve would carry the
+    /// slide on across the gap.
+    pub velocity_min_weight: f64,
+}
+
+impl Default for GapRule {
+    fn default() -> Self {
+        GapRule {
+            upper: Gap::Linear,
+            lower: Gap::Hermite(VELOCITY_FRAMES),
+            lower_relative: false,
+            velocity_min_weight: VELOCITY_MIN_WEIGHT,
+        }
+    }
+}
+
+/// Fills both jaws' gaps (`poses[k] = [upper, lower]`, `known[k]` likewise) by `rule`, a
+/// Hermite velocity taken only from known frames that are also `steady`; `centroids` are the
+/// jaws' rotation centres in mesh coordinates.
+pub fn fill_pair(
+    poses: &mut [[Pose; 2]],
+    known: &[[bool; 2]],
+    steady: &[[bool; 2]],
+    centroids: [DVec3; 2],
+    rule: &GapRule,
+) {
+    let column = |p: &[[Pose; 2]], j: usize| -> Vec<Pose> { p.iter().map(|x| x[j]).collect() };
+    let mut upper = column(poses, 0);
+    let of = |m: &[[bool; 2]], j: usize| -> Vec<bool> { m.iter().map(|k| k[j]).collect() };
+    let (known_upper, steady_upper) = (of(known, 0), of(steady, 0));
+    fill_steady(
+        &mut upper,
+        &known_upper,
+        &steady_upper,
+        centroids[0],
+        rule.upper,
+    );
+    let (known_lower, steady_lower) = (of(known, 1), of(steady, 1));
+    let mut lower = column(poses, 1);
+    if rule.lower_relative {
+        let mut rel: Vec<Pose> = upper
+            .iter()
+            .zip(&lower)
+            .map(|(u, l)| u.inverse().compose(l))
+            .collect();
+        fill_steady(
+            &mut rel,
+            &known_lower,
+            &steady_lower,
+            centroids[1],
+            rule.lower,
+        );
+        lower = upper.iter().zip(rel).map(|(u, r)| u.compose(&r)).collect();
+    } else {
+        fill_steady(
+            &mut lower,
+            &known_lower,
+            &steady_lower,
+            centroids[1],
+            rule.lower,
+        );
+    }
+    for ((p, u), l) in poses.iter_mut().zip(upper).zip(lower) {
+        *p = [u, l];
+    }
+}
+
+/// Gives every pose with `known[k] == false` that has known poses before and after it the
+/// pose interpolated between the nearest ones (rotations about `centroid`, in mesh
+/// coordinates). Known poses and poses outside the first and last known one stay.
+pub fn fill_gaps(poses: &mut [Pose], known: &[bool], centroid: DVec3, gap: Gap) {
+    fill_steady(poses, known, known, centroid, gap);
+}
+
+/// [`fill_gaps`] with the Hermite velocities taken only from known frames that are `steady`
+/// (an end that is not, or whose neighbour is not, has no velocity, and its gap is filled
+/// linearly).
+pub fn fill_steady(poses: &mut [Pose], known: &[bool], steady: &[bool], centroid: DVec3, gap: Gap) {
+    let idx: Vec<usize> = (0..poses.len()).filter(|&k| known[k]).collect();
+    let velocity_known: Vec<bool> = known.iter().zip(steady).map(|(k, s)| *k && *s).collect();
+    for w in idx.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b == a + 1 {
+            continue;
+        }
+        let ends = End::pair(poses, &velocity_known, a, b, centroid, gap);
+        for (i, p) in poses[a + 1..b].iter_mut().enumerate() {
+            *p = ends.at((i + 1) as f64 / (b - a) as f64, centroid);
+        }
+    }
+}
+
+/// The two ends of a gap as centroid and rotation, with per-gap velocities (the change over
+/// the whole gap, as a Hermite curve in `s ∈ [0, 1]` wants them), zero for linear.
+struct End {
+    start: Pose,
+    centres: [DVec3; 2],
+    /// The end rotation's vector relative to the start's.
+    turn: DVec3,
+    /// Velocities (per unit s) of the centroid and the rotation vector at both ends.
+    velocity: Option<[(DVec3, DVec3); 2]>,
+}
+
+impl End {
+    fn pair(poses: &[Pose], known: &[bool], a: usize, b: usize, c: DVec3, gap: Gap) -> End {
+        let (pa, pb) = (poses[a], poses[b]);
+        let turn = so3_log(pb.rotation * pa.rotation.inverse());
+        let span = (b - a) as f64;
+        let velocity = match gap {
+            Gap::Linear => None,
+            Gap::Hermite(frames) => {
+                // `known` here is the frames a velocity may come from: the end itself too.
+                let before = run_before(known, a, frames)
+                    .filter(|_| known[a])
+                    .map(|m| step(&poses[a - m], &pa, c, m));
+                let after = run_after(known, b, frames)
+                    .filter(|_| known[b])
+                    .map(|m| step(&pb, &poses[b + m], c, m));
+                before
+                    .zip(after)
+                    .map(|(va, vb)| [(va.0 * span, va.1 * span), (vb.0 * span, vb.1 * span)])
+            }
+        };
+        End {
+            start: pa,
+            centres: [pa.transform_point(c), pb.transform_point(c)],
+            turn,
+            velocity,
+        }
+    }
+
+    fn at(&self, s: f64, c: DVec3) -> Pose {
+        let (centre, rotvec) = match self.velocity {
+            None => (self.centres[0].lerp(self.centres[1], s), self.turn * s),
+            Some([(ca, ra), (cb, rb)]) => (
+                hermite(self.centres[0], self.centres[1], ca, cb, s),
+                hermite(DVec3::ZERO, self.turn, ra, rb, s),
+            ),
+        };
+        let rotation = (so3_exp(rotvec) * self.start.rotation).normalize();
+        Pose::new(rotation, centre - rotation * c)
+    }
+}
+
+/// The default [`GapRule::velocity_min_weight`].
+pub const VELOCITY_MIN_WEIGHT: f64 = 0.25;
+
+/// The default number of frames next to a gap's end that give its velocity: one frame's
+/// difference carries a frame's tracking noise, which the tangent multiplies by the gap's
+/// length.
+pub const VELOCITY_FRAMES: usize = 3;
+
+/// How many known frames (1..=`frames`) run back without a gap from known frame `a`; `None`
+/// if frame `a − 1` is not known.
+fn run_before(known: &[bool], a: usize, frames: usize) -> Option<usize> {
+    let m = (1..=frames.min(a)).take_while(|&m| known[a - m]).count();
+    (m > 0).then_some(m)
+}
+
+/// How many known frames (1..=`frames`) run on without a gap after known frame `b`; `None` if
+/// frame `b + 1` is not known.
+fn run_after(known: &[bool], b: usize, frames: usize) -> Option<usize> {
+    let m = (1..=frames)
+        .take_while(|&m| b + m < known.len() && known[b + m])
+        .count();
+    (m > 0).then_some(m)
+}
+
+/// The centroid's and the rotation vector's change per frame from `p` to `q`, `m` frames
+/// later.
+fn step(p: &Pose, q: &Pose, c: DVec3, m: usize) -> (DVec3, DVec3) {
+    let m = m as f64;
+    (
+        (q.transform_point(c) - p.transform_point(c)) / m,
+        so3_log(q.rotation * p.rotation.inverse()) / m,
+    )
+}
+
+/// The cubic Hermite curve from `p0` to `p1` with end tangents `m0`, `m1`, at `s ∈ [0, 1]`.
+fn hermite(p0: DVec3, p1: DVec3, m0: DVec3, m1: DVec3, s: f64) -> DVec3 {
+    let (s2, s3) = (s * s, s * s * s);
+    p0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+        + m0 * (s3 - 2.0 * s2 + s)
+        + p1 * (-2.0 * s3 + 3.0 * s2)
+        + m1 * (s3 - s2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    fn pose_at(t: f64) -> Pose {
+        // a jaw turning about x at 2°/frame and moving along y and z like a parabola
+        let r = DQuat::from_rotation_x((2.0 * t).to_radians());
+        Pose::new(r, DVec3::new(0.0, 0.5 * t, 0.02 * t * t))
+    }
+
+    fn gapped(n: usize, gap: std::ops::Range<usize>) -> (Vec<Pose>, Vec<bool>) {
+        let known: Vec<bool> = (0..n).map(|k| !gap.contains(&k)).collect();
+        let poses = (0..n)
+            .map(|k| {
+                if known[k] {
+                    pose_at(k as f64)
+                } else {
+                    Pose::IDENTITY
+                }
+            })
+            .collect();
+        (poses, known)
+    }
+
+    fn worst(poses: &[Pose], c: DVec3) -> f64 {
+        (0..poses.len())
+            .map(|k| {
+                let t = pose_at(k as f64);
+                (poses[k].transform_point(c) - t.transform_point(c)).length()
+                    + so3_log(poses[k].rotation * t.rotation.inverse()).length()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn known_poses_and_the_ends_stay() {
+        let (mut p, known) = gapped(10, 0..2);
+        let before = p.clone();
+        fill_gaps(&mut p, &known, DVec3::ZERO, Gap::Hermite(3));
+        assert_eq!(p, before, "a gap with no known pose before it is left");
+    }
+
+    #[test]
+    fn hermite_follows_a_uniform_motion_exactly_and_the_velocity_spans_three_frames() {
+        let c = DVec3::new(3.0, -1.0, 2.0);
+        let uniform = |t: f64| {
+            let r = DQuat::from_rotation_y((1.5 * t).to_radians());
+            // the centroid moves uniformly: translation = centre(t) − r·c
+            Pose::new(r, DVec3::new(0.3 * t, -0.2 * t, 0.1 * t) - r * c)
+        };
+        let known: Vec<bool> = (0..20).map(|k| !(6..14).contains(&k)).collect();
+        let mut p: Vec<Pose> = (0..20)
+            .map(|k| {
+                if known[k] {
+                    uniform(k as f64)
+                } else {
+                    Pose::IDENTITY
+                }
+            })
+            .collect();
+        fill_gaps(&mut p, &known, c, Gap::Hermite(3));
+        for (k, q) in p.iter().enumerate() {
+            let t = uniform(k as f64);
+            assert!(
+                (q.transform_point(c) - t.transform_point(c)).length() < 1e-9,
+                "frame {k}"
+            );
+            assert!(
+                so3_log(q.rotation * t.rotation.inverse()).length() < 1e-9,
+                "frame {k}"
+            );
+        }
+        assert_eq!(run_before(&known, 5, 3), Some(3));
+        assert_eq!(run_after(&known, 14, 3), Some(3));
+        assert_eq!(run_after(&known, 18, 3), Some(1));
+        assert_eq!(run_before(&known, 1, 3), Some(1));
+        assert_eq!(run_before(&known, 0, 3), None);
+        assert_eq!(run_before(&known, 5, 1), Some(1));
+    }
+
+    #[test]
+    fn linear_follows_a_uniform_motion_exactly() {
+        let c = DVec3::new(0.0, 0.0, 0.0);
+        let uniform = |t: f64| {
+            Pose::new(
+                DQuat::from_rotation_x((2.0 * t).to_radians()),
+                DVec3::new(0.0, 0.5 * t, 0.0),
+            )
+        };
+        let known: Vec<bool> = (0..12).map(|k| !(3..9).contains(&k)).collect();
+        let mut p: Vec<Pose> = (0..12).map(|k| uniform(k as f64)).collect();
+        for (k, q) in p.iter_mut().enumerate() {
+            if !known[k] {
+                *q = Pose::IDENTITY;
+            }
+        }
+        fill_gaps(&mut p, &known, c, Gap::Linear);
+        for (k, q) in p.iter().enumerate() {
+            let t = uniform(k as f64);
+            assert!((q.translation - t.translation).length() < 1e-9, "frame {k}");
+            assert!(
+                so3_log(q.rotation * t.rotation.inverse()).length() < 1e-9,
+                "frame {k}"
+            );
+        }
+    }
+
+    #[test]
+    fn hermite_follows_an_accelerating_motion_closer_than_linear() {
+        let c = DVec3::new(1.0, 2.0, 3.0);
+        let (mut lin, known) = gapped(30, 8..22);
+        let mut her = lin.clone();
+        fill_gaps(&mut lin, &known, c, Gap::Linear);
+        fill_gaps(&mut her, &known, c, Gap::Hermite(3));
+        let (el, eh) = (worst(&lin, c), worst(&her, c));
+        assert!(eh < 0.5 * el, "hermite {eh} against linear {el}");
+    }
+
+    #[test]
+    fn hermite_without_a_neighbour_velocity_is_linear() {
+        let c = DVec3::ZERO;
+        // the gap starts at frame 1: frame 0 is known but has no known frame before it
+        let (mut lin, known) = gapped(10, 1..5);
+        let mut her = lin.clone();
+        fill_gaps(&mut lin, &known, c, Gap::Linear);
+        fill_gaps(&mut her, &known, c, Gap::Hermite(3));
+        assert_eq!(lin, her);
+    }
+
+    #[test]
+    fn a_relative_fill_keeps_the_head_motion_of_the_tracked_upper_jaw() {
+        // the head sways (not linear in time), the mandible opens uniformly relative to it;
+        // the lower jaw is hidden in frames 5..12, the upper tracked throughout
+        let c = [DVec3::new(0.0, 10.0, 0.0), DVec3::new(0.0, -10.0, 0.0)];
+        let head = |k: usize| {
+            let t = k as f64;
+            Pose::new(
+                DQuat::from_rotation_z(0.1 * (t * 0.7).sin()),
+                DVec3::new(2.0 * (t * 0.5).sin(), 0.0, 0.0),
+            )
+        };
+        // the opening turns about the lower jaw's centroid, which the fill rotates about
+        let open = |k: usize| {
+            let r = DQuat::from_rotation_x(0.01 * k as f64);
+            Pose::new(r, c[1] - r * c[1])
+        };
+        let truth: Vec<[Pose; 2]> = (0..18)
+            .map(|k| [head(k), head(k).compose(&open(k))])
+            .collect();
+        let known: Vec<[bool; 2]> = (0..18).map(|k| [true, !(5..12).contains(&k)]).collect();
+        let rel_error = |rule: &GapRule| {
+            let mut p = truth.clone();
+            fill_pair(&mut p, &known, &known, c, rule);
+            (0..18)
+                .map(|k| {
+                    let got = p[k][0].inverse().compose(&p[k][1]);
+                    let want = open(k);
+                    (got.transform_point(c[1]) - want.transform_point(c[1])).length()
+                        + so3_log(got.rotation * want.rotation.inverse()).length()
+                })
+                .fold(0.0, f64::max)
+        };
+        let relative = GapRule {
+            upper: Gap::Linear,
+            lower: Gap::Linear,
+            lower_relative: true,
+            velocity_min_weight: 0.0,
+        };
+        let world = GapRule {
+            lower_relative: false,
+            ..relative
+        };
+        assert!(rel_error(&relative) < 1e-9, "{}", rel_error(&relative));
+        assert!(rel_error(&world) > 0.1, "{}", rel_error(&world));
+    }
+
+    #[test]
+    fn an_end_whose_frames_are_not_steady_gives_no_velocity() {
+        let c = DVec3::new(1.0, 2.0, 3.0);
+        let (mut lin, known) = gapped(30, 8..22);
+        let mut her = lin.clone();
+        // the frames before the gap were fitted to slivers: no velocity there, so linear
+        let steady: Vec<bool> = (0..30).map(|k| !(5..8).contains(&k)).collect();
+        fill_gaps(&mut lin, &known, c, Gap::Linear);
+        fill_steady(&mut her, &known, &steady, c, Gap::Hermite(3));
+        assert_eq!(lin, her);
+    }
+}
