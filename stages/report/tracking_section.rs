@@ -270,6 +270,10 @@ fn error_figure(frames: &[TruthFrame], doc: &mut Doc) -> Result<()> {
         .filter(|f| f.occluded)
         .map(|f| (f.frame as f64, f.relative_mm))
         .collect();
+    let gap = frames
+        .iter()
+        .map(|f| (f.frame as f64, f.gap_floor_mm))
+        .collect();
     doc.chart(&integer_chart(
         "tracking_error",
         "Tracking against the truth: relative pose error per frame",
@@ -277,12 +281,13 @@ fn error_figure(frames: &[TruthFrame], doc: &mut Doc) -> Result<()> {
         "max mandible vertex distance (mm)",
         vec![
             series("relative error", all, Mark::Line, palette::FINAL),
+            series("gap floor", gap, Mark::Line, palette::GAP),
             series("occluded frames", occluded, Mark::Points, palette::NLPCA),
         ],
     ))?;
     doc.figure(
         "tracking_error",
-        &format!("Relative pose error T_upper⁻¹ T_lower in mm per synchronised frame (largest mandible-vertex distance to the truth) over the {} frames with truth; dots: occluded frames", frames.len()),
+        &format!("Relative pose error T_upper⁻¹ T_lower in mm per synchronised frame (largest mandible-vertex distance to the truth) over the {} frames with truth; dots: occluded frames; gap floor: the true poses filled over the frames where a jaw was hidden, by the same rule (0 where both jaws were seen)", frames.len()),
     );
     Ok(())
 }
