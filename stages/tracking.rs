@@ -34,8 +34,12 @@
 //! `track_pair` does, so the table matches the library's sequence (up to the quantised
 //! starts). The interpolation is applied to the table, not stored in items, so no item's key
 //! depends on a later frame; the price is that re-tracking a tracked frame on either side of
-//! a hidden run can rewrite that run's rows (derived, not re-tracked: the run's own items stay
-//! cached when their quantised starts do).
+//! a hidden run, or one of the lower jaw's velocity frames next to it
+//! (`jawkit_track::gaps::VELOCITY_FRAMES`), can rewrite that run's rows (derived, not
+//! re-tracked: the run's own items stay cached when their quantised starts do). Which frames
+//! give a velocity depends on their mask against the jaw's median mask over the sequence
+//! (`GapRule::velocity_min_weight`), so a re-segmentation that moves the median can, rarely,
+//! change a fill elsewhere; the rows stay derived from cached items.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -223,31 +223,26 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
 }
 
 /// The untracked frames (hidden, lost, skipped) whose interpolated pose may change without
-/// re-tracking: those with a re-tracked frame among the tracked frames around them (the stage
-/// interpolates an untracked run between the nearest tracked frames before and after it, over
-/// the whole table).
+/// re-tracking: those with a re-tracked frame among the tracked frames that fill them (the
+/// stage fills an untracked run from the nearest tracked frames before and after it, and the
+/// lower jaw's Hermite fill also from the velocity frames next to those,
+/// `jawkit_track::gaps::VELOCITY_FRAMES`).
 fn reinterpolated(rows: &[jawkit_tables::tracking::PoseRow], retracked: &[i64]) -> Vec<i64> {
+    let reach = jawkit_track::gaps::VELOCITY_FRAMES;
     let mut out = Vec::new();
     for jaw in ["upper", "lower"] {
         let of_jaw: Vec<_> = rows.iter().filter(|r| r.jaw.as_str() == jaw).collect();
         for (i, r) in of_jaw.iter().enumerate() {
-            if r.flag == "ok" || r.flag == "reinitialised" {
+            if is_tracked(r) {
                 continue;
             }
-            let before = of_jaw[..i]
-                .iter()
-                .rev()
-                .find(|r| is_tracked(r))
-                .map(|r| r.frame);
-            let after = of_jaw[i + 1..]
-                .iter()
-                .find(|r| is_tracked(r))
-                .map(|r| r.frame);
-            if [before, after]
-                .iter()
-                .flatten()
-                .any(|f| retracked.contains(f))
-            {
+            let before = of_jaw[..i].iter().rev().skip_while(|r| !is_tracked(r));
+            let after = of_jaw[i + 1..].iter().skip_while(|r| !is_tracked(r));
+            let filling = before
+                .take_while(|r| is_tracked(r))
+                .take(reach + 1)
+                .chain(after.take_while(|r| is_tracked(r)).take(reach + 1));
+            if filling.map(|r| r.frame).any(|f| retracked.contains(&f)) {
                 out.push(r.frame);
             }
         }
