@@ -22,8 +22,9 @@ use glam::DVec3;
 use jawkit_engine::{Engine, Reporter};
 use jawkit_geometry::{Pose, max_point_distance};
 use jawkit_rig::ik::{sample, solve_point};
-use jawkit_rig::validate::{DEFAULT_THRESHOLD_MM, rolled, shifted, validate};
+use jawkit_rig::validate::{DEFAULT_THRESHOLD_MM, Verdict, rolled, shifted, validate};
 use jawkit_rig::{Decoder, RigModel};
+use jawkit_tables::tracking_truth::TruthFrame;
 
 /// The calling thread's CPU time in seconds, from `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`
 /// (nanoseconds, brought up to date when read). `/proc/thread-self/schedstat`, which
@@ -143,6 +144,19 @@ fn rate(m: &RigModel, name: &str, poses: &[Pose], want_valid: bool) {
     );
 }
 
+/// The captured frames rejected, with their distance, when there are at most ten of them.
+fn few_rejected(m: &RigModel, captured: &BTreeMap<i64, Pose>) {
+    let rows: Vec<(i64, Pose)> = captured.iter().map(|(f, p)| (*f, *p)).collect();
+    let out: Vec<String> = validate(m, &rows, DEFAULT_THRESHOLD_MM)
+        .iter()
+        .filter(|v| !v.valid)
+        .map(|v| format!("frame {} ({:.2} mm)", v.frame, v.distance_mm))
+        .collect();
+    if !out.is_empty() && out.len() <= 10 {
+        println!("  rejected: {}", out.join(", "));
+    }
+}
+
 /// `rig pose` (the command's own code, `jawkit_rig::cmd::pose`) against the evaluation stage's
 /// reconstruction errors: for every frame whose captured d is inside the bounds, the largest
 /// mandible-vertex distance of T(d) to the captured pose must be the evaluation's `error_mm`.
@@ -197,34 +211,106 @@ fn pose_vs_evaluation(
     Ok(())
 }
 
+/// The share of `v` with `valid == want`, as "k of n (p %)".
+fn share(v: &[&Verdict], want: bool) -> String {
+    let k = v.iter().filter(|x| x.valid == want).count();
+    format!(
+        "{k} of {} ({:.1} %)",
+        v.len(),
+        100.0 * k as f64 / v.len().max(1) as f64
+    )
+}
+
+/// Median of the finite values (NaN when there are none).
+fn median(v: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = v.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    quantile(&mut v, 0.5)
+}
+
 /// `rig validate`'s verdicts on the captured (tracked) poses against how far tracking was from
-/// the truth at each frame (`tracking_truth.frames`): a tracked pose that the validator rejects
-/// may be a tracking error rather than a fault of the rig.
-fn rejections_vs_tracking(m: &RigModel, captured: &BTreeMap<i64, Pose>, truth: &[(i64, f64)]) {
+/// the truth at each frame (`tracking_truth.frames`; its `relative_mm` is the same metric as
+/// `distance_mm`, the largest mandible-vertex distance): which criterion rejects, in the clear
+/// and the occluded frames, and how the verdict goes on the frames tracked close to the truth.
+/// A tracked pose that the validator rejects may be a tracking error rather than a fault of the
+/// rig.
+fn rejections_vs_tracking(m: &RigModel, captured: &BTreeMap<i64, Pose>, truth: &[TruthFrame]) {
     let rows: Vec<(i64, Pose)> = captured.iter().map(|(f, p)| (*f, *p)).collect();
     let v = validate(m, &rows, DEFAULT_THRESHOLD_MM);
-    let err: BTreeMap<i64, f64> = truth.iter().copied().collect();
-    let (mut rej, mut acc): (Vec<f64>, Vec<f64>) = (vec![], vec![]);
-    for x in &v {
-        if let Some(e) = err.get(&x.frame).filter(|e| e.is_finite()) {
-            if x.valid { acc.push(*e) } else { rej.push(*e) }
-        }
-    }
-    let good = acc.iter().chain(&rej).filter(|e| **e <= 1.0).count();
-    let good_acc = acc.iter().filter(|e| **e <= 1.0).count();
-    if rej.is_empty() || acc.is_empty() {
-        return;
-    }
+    let by_frame: BTreeMap<i64, &TruthFrame> = truth.iter().map(|t| (t.frame, t)).collect();
+    let pairs: Vec<(&Verdict, &TruthFrame)> = v
+        .iter()
+        .filter_map(|x| by_frame.get(&x.frame).map(|t| (x, *t)))
+        .collect();
+    let pick = |f: &dyn Fn(&Verdict, &TruthFrame) -> bool| -> Vec<&Verdict> {
+        pairs
+            .iter()
+            .filter(|(x, t)| f(x, t))
+            .map(|(x, _)| *x)
+            .collect()
+    };
+    let err = |want: bool| {
+        median(
+            pairs
+                .iter()
+                .filter(|(x, _)| x.valid == want)
+                .map(|(_, t)| t.relative_mm),
+        )
+    };
+    let rejected = pick(&|x, _| !x.valid);
     println!(
-        "validate vs tracking error (relative_mm against the truth): the {} rejected tracked poses are tracked {:.2} mm (median) / {:.2} mm (p10) off, the {} accepted {:.2} mm; of the {} tracked within 1 mm of the truth, {good_acc} accepted ({:.1} %)",
-        rej.len(),
-        quantile(&mut rej.clone(), 0.5),
-        quantile(&mut rej, 0.1),
-        acc.len(),
-        quantile(&mut acc, 0.5),
-        good,
-        100.0 * good_acc as f64 / good.max(1) as f64
+        "validate vs tracking error (relative_mm against the truth, the same max-vertex metric): {} rejected, tracked {:.2} mm off the truth (median), the accepted {:.2} mm; the verdict is distance_mm alone: of the rejected, {} have the encoder's d in bounds (the pose is in range but off the rig's surface), {} out of bounds",
+        rejected.len(),
+        err(false),
+        err(true),
+        rejected.iter().filter(|x| x.in_bounds).count(),
+        rejected.iter().filter(|x| !x.in_bounds).count(),
     );
+    for (name, occ) in [("clear", false), ("occluded", true)] {
+        let sub = pick(&|_, t| t.occluded == occ);
+        let err = median(
+            pairs
+                .iter()
+                .filter(|(_, t)| t.occluded == occ)
+                .map(|(_, t)| t.relative_mm),
+        );
+        let out = sub.iter().filter(|x| !x.in_bounds).count();
+        println!(
+            "  {name} frames: {} accepted; tracking error median {err:.2} mm; encoder's d out of bounds {out}",
+            share(&sub, true)
+        );
+    }
+    for within in [0.5, 1.0] {
+        let near = pick(&|_, t| t.relative_mm <= within);
+        println!(
+            "  tracked within {within} mm of the truth: {} accepted; their rejected have distance_mm median {:.2}",
+            share(&near, true),
+            median(near.iter().filter(|x| !x.valid).map(|x| x.distance_mm))
+        );
+    }
+}
+
+/// The share of each pose set accepted at several thresholds: the trade-off between accepting
+/// valid poses and rejecting perturbed ones, which the threshold sets.
+fn thresholds(m: &RigModel, sets: &[(&str, &[Pose])]) {
+    for (name, poses) in sets {
+        let rows: Vec<(i64, Pose)> = poses
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i as i64, *p))
+            .collect();
+        let v = validate(m, &rows, DEFAULT_THRESHOLD_MM);
+        let line: Vec<String> = [0.6, 0.8, 1.0, 1.25, 1.5, 2.0]
+            .iter()
+            .map(|t| {
+                let k = v.iter().filter(|x| x.distance_mm <= *t).count();
+                format!("{t} mm {:.1} %", 100.0 * k as f64 / v.len() as f64)
+            })
+            .collect();
+        println!("  accepted at threshold, {name}: {}", line.join(", "));
+    }
 }
 
 fn main() -> Result<()> {
@@ -269,10 +355,10 @@ fn main() -> Result<()> {
         pose_vs_evaluation(&m, &captured, &params, &errors)?;
         ik(&m, &poses);
         rate(&m, "captured poses", &poses, true);
+        few_rejected(&m, &captured);
         if let Ok(t) = latest("tracking_truth", "frames") {
             let rows = jawkit_tables::tracking_truth::read_frames(&t)?;
-            let errs: Vec<(i64, f64)> = rows.iter().map(|r| (r.frame, r.relative_mm)).collect();
-            rejections_vs_tracking(&m, &captured, &errs);
+            rejections_vs_tracking(&m, &captured, &rows);
         }
         rate(&m, "true poses (the simulator's)", &truth_poses, true);
         let open: Vec<Pose> = poses
@@ -300,6 +386,15 @@ fn main() -> Result<()> {
             "5° roll about the condyles' front-to-back axis (±)",
             &roll,
             false,
+        );
+        thresholds(
+            &m,
+            &[
+                ("captured", &poses),
+                ("true", &truth_poses),
+                ("3 mm shift", &shift),
+                ("5° roll", &roll),
+            ],
         );
     }
     Ok(())

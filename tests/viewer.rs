@@ -337,6 +337,29 @@ fn median_max(v: &[Value], key: &str) -> String {
     format!("{:.2}, {:.2}", x[x.len() / 2], x[x.len() - 1])
 }
 
+/// A software renderer draws Lambert shading (the physically based shader made the first
+/// frame 0.1 s slower there), a GPU the physically based one; the skull-less actor's page asks
+/// for no skull.
+#[test]
+fn software_rendering_gets_lambert_shading() {
+    let load = &session().page["load"];
+    let want = if load["software"].as_bool().unwrap() {
+        "MeshLambertMaterial"
+    } else {
+        "MeshStandardMaterial"
+    };
+    assert_eq!(load["material"], want, "{}", load["webgl"]);
+    let res = load["resources"].as_array().unwrap();
+    assert!(
+        res.iter().any(|r| r["path"] == "/api/mesh/mandible"),
+        "{res:?}"
+    );
+    assert!(
+        res.iter().all(|r| r["path"] != "/api/mesh/skull"),
+        "{res:?}"
+    );
+}
+
 #[test]
 fn the_page_loads_fast_and_a_slider_step_shows_in_the_next_frame() {
     let page = &session().page;
@@ -359,6 +382,27 @@ fn the_page_loads_fast_and_a_slider_step_shows_in_the_next_frame() {
             .unwrap_or_default()
             .trim()
     );
+    let marks = &page["load"]["marks"];
+    let phases = [
+        "scripts",
+        "scene",
+        "rig",
+        "meshes",
+        "submitted",
+        "firstFrame",
+    ];
+    let at: Vec<f64> = phases.iter().map(|k| marks[k].as_f64().unwrap()).collect();
+    eprintln!(
+        "viewer: load phases (ms from navigation): {}",
+        phases
+            .iter()
+            .zip(&at)
+            .map(|(k, t)| format!("{k} {t:.0}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    assert!(at.windows(2).all(|w| w[0] <= w[1]), "{marks}");
+    assert_eq!(at[5], load);
     // Sanity bounds only (the machine may be loaded): the README has the measured numbers.
     assert!(load < 10_000.0, "the page took {load} ms to show the jaw");
     let mut sorted = frames.clone();

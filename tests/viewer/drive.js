@@ -133,6 +133,10 @@ async function main() {
       domContentLoadedMs: performance.getEntriesByType('navigation')[0].domContentLoadedEventEnd,
       webgl: (() => { const g = document.createElement('canvas').getContext('webgl2'); const x = g && g.getExtension('WEBGL_debug_renderer_info'); return x ? g.getParameter(x.UNMASKED_RENDERER_WEBGL) : String(!!g); })(),
       title: document.getElementById('title').textContent,
+      software: window.jawkitViewer.stats.renderer.software,
+      material: window.jawkitViewer.view.mandible.material.type,
+      // What the page requested.
+      resources: performance.getEntriesByType('resource').map((e) => ({ path: new URL(e.name).pathname, initiator: e.initiatorType })),
     }));
     const poses = await sliders(page);
     const slider = await steps(page);

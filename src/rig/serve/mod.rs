@@ -86,7 +86,8 @@ impl Serve {
             Err(r) => return r,
         };
         let path = rq.url().split('?').next().unwrap_or("/");
-        routes::handle(&self.viewer, rq.method().as_str(), path, &body)
+        let reply = routes::handle(&self.viewer, rq.method().as_str(), path, &body);
+        routes::revalidate(reply, header(rq, "If-None-Match").as_deref())
     }
 }
 
@@ -110,24 +111,38 @@ fn read_body(rq: &mut Request) -> std::result::Result<Vec<u8>, Reply> {
     Ok(body)
 }
 
+/// The value of the request's header `name`, if it has one.
+fn header(rq: &Request, name: &'static str) -> Option<String> {
+    rq.headers()
+        .iter()
+        .find(|h| h.field.equiv(name))
+        .map(|h| h.value.as_str().to_string())
+}
+
 /// Whether the request's `Host` is this server (127.0.0.1 or localhost at `port`).
 fn host_ok(rq: &Request, port: u16) -> bool {
-    let host = rq
-        .headers()
-        .iter()
-        .find(|h| h.field.equiv("Host"))
-        .map(|h| h.value.as_str().to_ascii_lowercase());
+    let host = header(rq, "Host").map(|h| h.to_ascii_lowercase());
     host.is_some_and(|h| routes::host_allowed(&h, port))
 }
 
 /// A [`Reply`] as a tiny_http response.
 fn response(r: Reply) -> Response<std::io::Cursor<Vec<u8>>> {
     let mut out = Response::from_data(r.body).with_status_code(r.status);
+    // A tagged answer may be kept but is revalidated at every use (`no-cache`): another model
+    // served on the same port has other tags, so a stale copy is never shown.
+    let cache = if r.etag.is_some() {
+        "no-cache"
+    } else {
+        "no-store"
+    };
     let mut headers = vec![
         ("Content-Type", r.content_type.to_string()),
-        ("Cache-Control", "no-store".to_string()),
+        ("Cache-Control", cache.to_string()),
         ("X-Content-Type-Options", "nosniff".to_string()),
     ];
+    if let Some(tag) = r.etag {
+        headers.push(("ETag", tag));
+    }
     if let Some(name) = r.filename {
         headers.push((
             "Content-Disposition",

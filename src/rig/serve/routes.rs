@@ -10,7 +10,10 @@
 //! | `POST /api/animate.json` | `{keys: [{t, d}], fps, smooth}` → `{frames: [{t, d}], moved}` |
 //! | `POST /api/animate.glb`, `.parquet` | the same keys → the file `rig animate` writes |
 //!
-//! A bad request gets status 400 and `{"error": ...}` naming the field or key at fault.
+//! A bad request gets status 400 and `{"error": ...}` naming the field or key at fault. The
+//! GET answers (the page, the rig, the meshes) carry an entity tag of their bytes and are
+//! revalidated at each use ([`revalidate`]: 304 when unchanged), so a reload transfers nothing;
+//! the POST answers are not stored.
 
 use anyhow::{Context, Result, bail};
 use glam::DVec3;
@@ -34,6 +37,10 @@ pub struct Reply {
     pub body: Vec<u8>,
     /// A download's file name (`Content-Disposition: attachment`).
     pub filename: Option<String>,
+    /// The entity tag of an answer that is the same at every request to this server (the page,
+    /// its scripts, the rig, the meshes): the browser keeps it and revalidates it ([`revalidate`]).
+    /// `None`: not to be stored (`Cache-Control: no-store`).
+    pub etag: Option<String>,
 }
 
 impl Reply {
@@ -44,6 +51,17 @@ impl Reply {
             content_type,
             body,
             filename: None,
+            etag: None,
+        }
+    }
+
+    /// A 200 that the browser may keep: its entity tag is the first 128 bits of the body's
+    /// BLAKE3 hash, so it changes exactly when the body does (another model, another build).
+    pub fn cached(content_type: &'static str, body: Vec<u8>) -> Reply {
+        let etag = format!("\"{}\"", &jawkit_engine::Hash::of_bytes(&body).hex()[..32]);
+        Reply {
+            etag: Some(etag),
+            ..Reply::ok(content_type, body)
         }
     }
 
@@ -116,10 +134,12 @@ pub fn host_allowed(host: &str, port: u16) -> bool {
 /// The answer to `method path` with `body`.
 pub fn handle(v: &Viewer, method: &str, path: &str, body: &[u8]) -> Reply {
     match (method, path) {
-        ("GET", "/api/rig") => Reply::ok("application/json", v.rig.clone()),
-        ("GET", "/api/mesh/mandible") => Reply::ok("application/octet-stream", v.mandible.clone()),
+        ("GET", "/api/rig") => Reply::cached("application/json", v.rig.clone()),
+        ("GET", "/api/mesh/mandible") => {
+            Reply::cached("application/octet-stream", v.mandible.clone())
+        }
         ("GET", "/api/mesh/skull") => match &v.skull {
-            Some(b) => Reply::ok("application/octet-stream", b.clone()),
+            Some(b) => Reply::cached("application/octet-stream", b.clone()),
             None => Reply::error(404, "this actor has no skull or upper-teeth mesh"),
         },
         ("POST", "/api/ik") => answer(ik(&v.model, body)),
@@ -127,10 +147,32 @@ pub fn handle(v: &Viewer, method: &str, path: &str, body: &[u8]) -> Reply {
             animate(&v.model, &p["/api/animate.".len()..], body)
         }
         ("GET", p) => match super::assets::get(p) {
-            Some((kind, bytes)) => Reply::ok(kind, bytes.to_vec()),
+            Some((kind, bytes)) => Reply::cached(kind, bytes.to_vec()),
             None => Reply::error(404, &format!("GET {p}: no such page or file")),
         },
         _ => Reply::error(405, &format!("{method} {path}: not a route of this viewer")),
+    }
+}
+
+/// `r`, or a 304 with no body when the request's `If-None-Match` (a list of entity tags, or
+/// `*`) names `r`'s entity tag: the browser's stored copy is still this answer (RFC 9110 §13.1.2,
+/// the weak comparison, as for GET).
+pub fn revalidate(r: Reply, if_none_match: Option<&str>) -> Reply {
+    let (Some(etag), Some(list)) = (&r.etag, if_none_match) else {
+        return r;
+    };
+    let tag = etag.trim_start_matches("W/");
+    let hit = list
+        .split(',')
+        .map(str::trim)
+        .any(|t| t == "*" || t.trim_start_matches("W/") == tag);
+    if r.status != 200 || !hit {
+        return r;
+    }
+    Reply {
+        status: 304,
+        body: Vec::new(),
+        ..r
     }
 }
 
@@ -334,6 +376,48 @@ mod tests {
             msg.contains("the page's keys: key 2 has the same time t = 1 as key 1"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn what_never_changes_is_revalidated_and_the_rest_not_stored() {
+        let v = viewer();
+        let mesh = handle(&v, "GET", "/api/mesh/mandible", b"");
+        let tag = mesh.etag.clone().unwrap();
+        assert_eq!(tag.len(), 34);
+        assert!(tag.starts_with('"') && tag.ends_with('"'));
+        // The same answer has the same tag; another answer another.
+        assert_eq!(
+            handle(&v, "GET", "/api/mesh/mandible", b"").etag,
+            Some(tag.clone())
+        );
+        let rig = handle(&v, "GET", "/api/rig", b"").etag.unwrap();
+        assert_ne!(rig, tag);
+        for p in ["/", "/viewer.js", "/three/three.core.min.js"] {
+            assert!(handle(&v, "GET", p, b"").etag.is_some(), "{p}");
+        }
+        let hit = revalidate(mesh, Some(&format!("\"x\", W/{tag}")));
+        assert_eq!((hit.status, hit.body.len()), (304, 0));
+        let again = |h: Option<&str>| revalidate(handle(&v, "GET", "/api/mesh/mandible", b""), h);
+        assert_eq!(again(Some("*")).status, 304);
+        let miss = again(Some("\"0123\""));
+        assert_eq!(
+            (miss.status, miss.body.len()),
+            (
+                200,
+                8 + 12 * v.model.mandible.positions.len() + 12 * v.model.mandible.triangles.len()
+            )
+        );
+        assert_eq!(again(None).status, 200);
+        // Answers computed from the request are never stored, and an error is not revalidated.
+        let body =
+            json!({"point": [0.0, 0.0, 0.0], "target": [0.0, 0.0, 0.0], "from": [0.0, 0.0, 0.0]});
+        assert!(
+            handle(&v, "POST", "/api/ik", body.to_string().as_bytes())
+                .etag
+                .is_none()
+        );
+        let missing = handle(&v, "GET", "/api/mesh/skull", b"");
+        assert_eq!(revalidate(missing, Some("*")).status, 404);
     }
 
     #[test]

@@ -46,8 +46,15 @@ async function getMesh(name) {
   return g;
 }
 
+/**
+ * Bone, matte. A software renderer (SwiftShader, llvmpipe) gets Lambert shading: the physically
+ * based shader's longer fragment program made SwiftShader's first frame of actor-a 0.1 s slower
+ * (300 against 205 ms median to compile and draw, README), a GPU gets the physically based one.
+ */
 function material(color) {
-  return new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide });
+  const side = THREE.DoubleSide;
+  if (stats.renderer.software) return new THREE.MeshLambertMaterial({ color, side });
+  return new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side });
 }
 
 /** Whether WebGL is drawn in software (the renderer's name, where the browser gives it). */
@@ -211,6 +218,7 @@ function loop() {
       pendingInput = null;
     }
     if (stats.loadMs === null) {
+      marks.submitted = performance.now();
       finish();
       stats.loadMs = performance.now();
       stats.marks = { ...marks, firstFrame: stats.loadMs };
@@ -423,11 +431,14 @@ function mandiblePoint() {
 async function main() {
   marks.scripts = performance.now();
   makeScene($('view'));
+  marks.scene = performance.now();
   try {
+    // The mandible is on its way while the rig document is read.
+    const mandibleMesh = getMesh('mandible');
     const doc = await getJson('/api/rig');
     state.doc = doc;
     marks.rig = performance.now();
-    const [mandible, skull] = await Promise.all([getMesh('mandible'), doc.viewer.skull ? getMesh('skull') : null]);
+    const [mandible, skull] = await Promise.all([mandibleMesh, doc.viewer.skull ? getMesh('skull') : null]);
     marks.meshes = performance.now();
     $('title').textContent = `${doc.actor}: ${doc.model} rig`;
     view.restPose = rig.pose(doc, [0, 0, 0]);
