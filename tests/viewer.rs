@@ -337,8 +337,8 @@ fn median_max(v: &[Value], key: &str) -> String {
     format!("{:.2}, {:.2}", x[x.len() / 2], x[x.len() - 1])
 }
 
-/// A software renderer draws Lambert shading (the physically based shader made the first
-/// frame 0.1 s slower there), a GPU the physically based one; the skull-less actor's page asks
+/// A software renderer draws Lambert shading (the physically based shader made actor-a's first
+/// frame 0.13 s slower there), a GPU the physically based one; the skull-less actor's page asks
 /// for no skull.
 #[test]
 fn software_rendering_gets_lambert_shading() {

@@ -48,8 +48,8 @@ async function getMesh(name) {
 
 /**
  * Bone, matte. A software renderer (SwiftShader, llvmpipe) gets Lambert shading: the physically
- * based shader's longer fragment program made SwiftShader's first frame of actor-a 0.1 s slower
- * (300 against 205 ms median to compile and draw, README), a GPU gets the physically based one.
+ * based shader's longer fragment program took SwiftShader 311 ms median to compile and draw
+ * actor-a's first frame against 178 (README), a GPU gets the physically based one.
  */
 function material(color) {
   const side = THREE.DoubleSide;
