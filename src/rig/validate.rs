@@ -6,11 +6,17 @@
 //! - **in_bounds**: the rig's own parameters of T, d = Φ_extr(log T) (the encoder, as the
 //!   `params` table has them for the captured poses), lie within the alpha-shape bounds;
 //! - **distance_mm**: the distance from T to the model, the largest distance any mandible
-//!   vertex moves between T and its best valid reconstruction T(d*). d* is the smaller of two
-//!   candidates under that metric: the encoder's d moved onto the bounds, and the least-squares
-//!   fit of the rig's mandible to T's over at most [`FIT_VERTICES`] evenly spread vertices
-//!   (Gauss–Newton with projection onto the bounds, [`crate::ik::fit`]), so T(d*) is always a
-//!   pose the rig allows;
+//!   vertex moves between T and its best valid reconstruction T(d*). d* is the best under that
+//!   metric of four candidates, each within the bounds, so T(d*) is always a pose the rig
+//!   allows: the encoder's d moved onto the bounds, the captured d nearest to the encoder's
+//!   (each parameter in units of its captured span), and the least-squares fit of the rig's
+//!   mandible to T's over at most [`FIT_VERTICES`] evenly spread vertices from each of those two
+//!   (Gauss–Newton with projection onto the bounds, [`crate::ik::fit`]). The second start is
+//!   needed at the alpha shape's thin ends: there the projection keeps d1 and can move d2 or d3
+//!   far (to another interval of the slice), and a fit from it can stop on the boundary far
+//!   from the pose (actor-a's most lateral true pose was 13 mm "from" the rig that way, 0.09 mm
+//!   from the second start). Every candidate is an upper bound on the distance to the rig, so
+//!   more of them only make it tighter;
 //! - **valid**: distance_mm ≤ the threshold, [`DEFAULT_THRESHOLD_MM`] unless given. A pose the
 //!   rig cannot reach within its bounds is far from every valid reconstruction, so the distance
 //!   alone is the verdict; in_bounds says whether the encoder's reading of it was in range.
@@ -92,26 +98,62 @@ pub fn read_poses(path: &Path) -> Result<Vec<(i64, Pose)>> {
     rows.with_context(|| what.clone())
 }
 
-/// Every `stride`-th vertex, at most [`FIT_VERTICES`].
-fn fit_points(m: &RigModel) -> Vec<DVec3> {
-    let pts = &m.mandible.positions;
-    let stride = pts.len().div_ceil(FIT_VERTICES).max(1);
-    pts.iter().step_by(stride).copied().collect()
+/// What the verdicts share: the fit's vertices and the captured d within the bounds.
+pub struct Search {
+    /// Every `stride`-th mandible vertex, at most [`FIT_VERTICES`].
+    pub points: Vec<DVec3>,
+    /// The captured d that the bounds hold (the second start, module docs).
+    pub starts: Vec<[f64; 3]>,
+}
+
+impl Search {
+    /// The search of `m`.
+    pub fn new(m: &RigModel) -> Search {
+        let pts = &m.mandible.positions;
+        let stride = pts.len().div_ceil(FIT_VERTICES).max(1);
+        Search {
+            points: pts.iter().step_by(stride).copied().collect(),
+            starts: m
+                .captured
+                .iter()
+                .copied()
+                .filter(|d| m.bounds.contains(*d))
+                .collect(),
+        }
+    }
+
+    /// The start nearest to `d`, each parameter in units of its captured span.
+    fn nearest(&self, m: &RigModel, d: [f64; 3]) -> Option<[f64; 3]> {
+        let far = |c: &[f64; 3]| {
+            (0..3)
+                .map(|j| ((c[j] - d[j]) / m.span[j]).powi(2))
+                .sum::<f64>()
+        };
+        self.starts
+            .iter()
+            .copied()
+            .min_by(|a, b| far(a).total_cmp(&far(b)))
+    }
 }
 
 /// The verdict on one pose (module docs).
-pub fn verdict(m: &RigModel, pts: &[DVec3], frame: i64, t: &Pose, threshold_mm: f64) -> Verdict {
+pub fn verdict(m: &RigModel, s: &Search, frame: i64, t: &Pose, threshold_mm: f64) -> Verdict {
     let x = se3::log(t);
     let enc = m.encode(t);
-    let start = project(&m.region, enc).unwrap_or(enc);
-    let targets: Vec<DVec3> = pts.iter().map(|p| t.transform_point(*p)).collect();
-    let fitted = fit(m, pts, &targets, start, 30).d;
+    let targets: Vec<DVec3> = s.points.iter().map(|p| t.transform_point(*p)).collect();
+    let mut candidates = vec![project(&m.region, enc).unwrap_or(enc)];
+    candidates.extend(s.nearest(m, enc));
+    let fits: Vec<[f64; 3]> = candidates
+        .iter()
+        .map(|start| fit(m, &s.points, &targets, *start, 30).d)
+        .collect();
+    candidates.extend(fits);
     let all = &m.mandible.positions;
-    let (d, distance_mm) = [start, fitted]
+    let (d, distance_mm) = candidates
         .into_iter()
         .map(|d| (d, pose_error(all, &x, &m.xi(d))))
         .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("two candidates");
+        .expect("at least two candidates");
     Verdict {
         frame,
         in_bounds: m.bounds.contains(enc),
@@ -123,10 +165,10 @@ pub fn verdict(m: &RigModel, pts: &[DVec3], frame: i64, t: &Pose, threshold_mm: 
 
 /// The verdicts on many poses, in their order.
 pub fn validate(m: &RigModel, poses: &[(i64, Pose)], threshold_mm: f64) -> Vec<Verdict> {
-    let pts = fit_points(m);
+    let s = Search::new(m);
     poses
         .iter()
-        .map(|(f, t)| verdict(m, &pts, *f, t, threshold_mm))
+        .map(|(f, t)| verdict(m, &s, *f, t, threshold_mm))
         .collect()
 }
 
@@ -181,17 +223,41 @@ mod verdicts {
     use super::*;
     use crate::testutil;
 
+    /// A pose the rig itself makes at a d within the bounds is on the rig: 0 mm from it. The
+    /// captured d include the alpha shape's vertices, where the region's projection and the
+    /// bounds' test can disagree by rounding (actor-a's most lateral true pose was 13 mm "from"
+    /// the rig that way).
+    #[test]
+    fn the_rigs_own_poses_within_the_bounds_are_on_it() {
+        let m = testutil::model();
+        let s = Search::new(&m);
+        let mut n = 0;
+        for (i, d) in m.captured.iter().enumerate() {
+            if !m.bounds.contains(*d) {
+                continue;
+            }
+            n += 1;
+            let v = verdict(&m, &s, i as i64, &m.pose(*d), DEFAULT_THRESHOLD_MM);
+            assert!(
+                v.valid && v.distance_mm < 1e-6,
+                "captured d {i} {d:?}: {v:?}"
+            );
+            assert!(m.bounds.contains(v.d), "{v:?}");
+        }
+        assert!(n > m.captured.len() / 2, "{n} of {}", m.captured.len());
+    }
+
     #[test]
     fn captured_poses_are_close_and_perturbed_ones_far() {
         let m = testutil::model();
-        let pts = fit_points(&m);
+        let s = Search::new(&m);
         let near = m.pose(project(&m.region, m.captured[77]).unwrap());
-        let v = verdict(&m, &pts, 77, &near, DEFAULT_THRESHOLD_MM);
+        let v = verdict(&m, &s, 77, &near, DEFAULT_THRESHOLD_MM);
         assert!(v.valid && v.distance_mm < 1e-4, "{v:?}");
         let c = [DVec3::new(50.0, 10.0, 20.0), DVec3::new(-50.0, 10.0, 20.0)];
         let w = verdict(
             &m,
-            &pts,
+            &s,
             77,
             &rolled(&near, c, 5f64.to_radians()),
             DEFAULT_THRESHOLD_MM,
