@@ -91,6 +91,7 @@ mod tests {
         ("nlpca", "start", "\"chain\""),
         ("nlpca", "chain_nu", "0.0001"),
         ("nlpca", "bound", "\"pca\""),
+        ("nlpca", "input_map", "\"moments\""),
         ("nlpca", "rig_start", "\"random\""),
         ("reduction", "part_iterations", "3000"),
         ("reduction", "refine_hidden", "24"),

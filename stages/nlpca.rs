@@ -9,12 +9,16 @@
 //! Bounds (`bound`): `pca` (default) minimises E_H subject to every nested error E_{1..j}
 //! staying at or below PCA's E_{1..j} (`jawkit_learn::nlpca::constrained`), `none` is E_H alone.
 //! `rig_start` says where the chain's rig networks start (`chain`: grown from its k = 4).
+//! `input_map` is the training metric: `moments` (default) maps the se(3) vectors so that the
+//! squared error is the mean squared displacement of the mandible's vertices, cross terms
+//! included (`jawkit_model::metric::displacement_map`); `lever` weighs the columns alone.
 //! Writes: `models` (one row per trained network: set `all`, `rig` or `opening`, k, seed, ν, kept, the
 //! training report and the weights as JSON `jawkit_learn::NlpcaWeights`) and `nu_selection` (the held-out
 //! error of each ν candidate). Work: `jawkit_model::training` on `jawkit_learn::Nlpca`
 //! ([6, 2+2k, k, 2+2k, 6], tanh hidden layers, E_H with the 0.01 tail term, weights in
-//! [−0.1, 0.1], rotations weighed by the `rotation_lever` in mm per radian, then the data scaled
-//! by 0.1 / max std). All trainings run in parallel and are seeded.
+//! [−0.1, 0.1], the se(3) vectors mapped by the mandible's displacement map (`input_map:
+//! moments`) or their rotations weighed by the `rotation_lever` in mm per radian (`lever`), then
+//! the data scaled by 0.1 / max std). All trainings run in parallel and are seeded.
 
 use anyhow::Result;
 use jawkit_engine::{
@@ -56,6 +60,8 @@ pub struct NlpcaParams {
     pub chain_nu: f64,
     /// `pca` (every training that starts at PCA's solution or grows from a smaller model minimises E_H subject to each nested error E_1..j staying at or below PCA's: never worse than PCA at any level; random starts are unbounded) or `none` (Scholz's E_H alone)
     pub bound: BoundName,
+    /// the training metric: `moments` (the se(3) error mapped so that its square is the mean squared displacement of the mandible's vertices, rotation–translation cross terms included: the Cholesky factor of their second moments) or `lever` (one lever arm per column, `rotation_lever`, no cross terms)
+    pub input_map: InputMapName,
     /// where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)
     pub rig_start: RigStartName,
 }
@@ -75,6 +81,7 @@ impl Default for NlpcaParams {
             chain_nu: 1e-4,
             bound: BoundName::Pca,
             rig_start: RigStartName::Random,
+            input_map: InputMapName::Moments,
         }
     }
 }
@@ -138,6 +145,11 @@ impl ParamSet for NlpcaParams {
                 "`pca` (every training that starts at PCA's solution or grows from a smaller model minimises E_H subject to each nested error E_1..j staying at or below PCA's: never worse than PCA at any level; random starts are unbounded) or `none` (Scholz's E_H alone)",
             ),
             Field::new(
+                "input_map",
+                Range::OneOf(&["moments", "lever"]),
+                "the training metric: `moments` (the se(3) error mapped so that its square is the mean squared displacement of the mandible's vertices, rotation–translation cross terms included: the Cholesky factor of their second moments) or `lever` (one lever arm per column, `rotation_lever`, no cross terms)",
+            ),
+            Field::new(
                 "rig_start",
                 Range::OneOf(&["random", "chain", "pca"]),
                 "where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)",
@@ -148,7 +160,7 @@ impl ParamSet for NlpcaParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 4,
+    version: 5,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {
@@ -273,6 +285,34 @@ impl BoundName {
     }
 }
 
+/// The `input_map` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InputMapName {
+    /// The mandible vertices' second moments (`jawkit_model::metric::displacement_map`).
+    Moments,
+    /// One lever arm per column (`rotation_lever`).
+    Lever,
+}
+
+impl InputMapName {
+    /// The plan's input map for the mandible `points`.
+    pub fn map(self, points: &[glam::DVec3]) -> Result<Option<Vec<f64>>> {
+        match self {
+            InputMapName::Lever => Ok(None),
+            InputMapName::Moments => jawkit_model::metric::displacement_map(points)
+                .map(Some)
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "the mandible's vertices lie on a line (or there are none): \
+                         their second moments give no input map; set \
+                         params.nlpca.input_map=lever"
+                    )
+                }),
+        }
+    }
+}
+
 /// The `rig_start` parameter.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -317,6 +357,7 @@ impl Stage for NlpcaStage {
             iterations: prm.iterations,
             optimiser: prm.optimiser.optimiser(),
             lever_mm: Some(lever),
+            input_map: prm.input_map.map(&mesh.positions)?,
             start: prm.start.start(),
             chain_nu: prm.chain_nu,
             bound: prm.bound.bound(),
@@ -354,10 +395,11 @@ impl Stage for NlpcaStage {
             .filter_map(|k| out.kept(k).map(|t| format!("{}", t.nu)))
             .collect();
         cx.note(&format!(
-            "{} NLPCA trainings in {:.2} s; nu per k = [{}]; rotation lever {lever:.1} mm/rad",
+            "{} NLPCA trainings in {:.2} s; nu per k = [{}]; rotation lever {lever:.1} mm/rad; input map {}",
             plan.trainings() + rows.len() - out.models.len() - out.rig.len(),
             t0.elapsed().as_secs_f64(),
-            nus.join(", ")
+            nus.join(", "),
+            if plan.input_map.is_some() { "moments" } else { "none" }
         ));
         cx.write_table("models", &models::write(&rows, lever)?)?;
         cx.write_table("nu_selection", &models::write_nu(&out.nu_scores)?)

@@ -163,8 +163,9 @@ impl Stage for ReductionStage {
 }
 
 /// The Eq. 5 rig of every seed's k = 5 network, in parallel (none kept yet). The two
-/// one-component parts of a rig are trained with the ν and rotation lever of the network they
-/// split (the documented rule; every row of the models table carries both).
+/// one-component parts of a rig are trained with the ν and the training metric of the network
+/// they split (the documented rule): its input map where it has one, else its rotation lever
+/// (every row of the models table carries ν and the lever, the weights the map).
 fn build_rigs(
     models: &[ModelRow],
     xs: &[jawkit_model::Xi],
@@ -186,7 +187,11 @@ fn build_rigs(
                 iterations: part_iterations,
                 seed: g.seed,
                 weight_decay: g.nu,
-                column_weights: Some(jawkit_model::metric::se3_weights(g.lever_mm)),
+                column_weights: match g.model.input_map() {
+                    Some(_) => None,
+                    None => Some(jawkit_model::metric::se3_weights(g.lever_mm)),
+                },
+                input_map: g.model.input_map().map(<[f64]>::to_vec),
                 ..NlpcaConfig::new(1)
             };
             Rig::build(&g.model, xs, &part, incisal).map(|rig| RigRow {

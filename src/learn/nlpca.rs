@@ -54,10 +54,12 @@ mod config;
 pub mod constrained;
 mod decoder;
 pub mod init;
+mod input;
 mod kernel;
 
 pub use config::{Bound, NlpcaConfig, Optimiser};
 pub use init::Init;
+pub use input::map_of_form;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -117,6 +119,11 @@ pub struct NlpcaWeights {
     /// The factor applied to each column after centring (length d): the column weight times
     /// 0.1 / the largest weighted standard deviation.
     pub scale: Vec<f64>,
+    /// A d × d matrix M (row-major) applied after `scale`: the network's input is
+    /// M (scale ⊙ (x − mean)) and a data point is mean + (M⁻¹ y) ⊘ scale of its output y
+    /// ([`NlpcaConfig::input_map`]); absent (the identity) unless the training had one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_map: Option<Vec<f64>>,
 }
 
 /// A trained hierarchical NLPCA model.
@@ -124,8 +131,7 @@ pub struct NlpcaWeights {
 pub struct Nlpca {
     lay: Layout,
     weights: Vec<f64>,
-    mean: Vec<f64>,
-    scale: Vec<f64>,
+    input: input::Input,
     /// How the training went (for a model made by [`Nlpca::from_params`], the report is empty:
     /// zero iterations and NaN errors).
     pub report: TrainReport,
@@ -139,8 +145,8 @@ impl Nlpca {
     pub fn train<R: AsRef<[f64]>>(data: &[R], config: &NlpcaConfig) -> Result<Nlpca, LearnError> {
         config.validate()?;
         let d = check_rows(data, "NLPCA input")?;
-        let (mean, scale) = scaling(data, d, config)?;
-        let scaled = scale_rows(data, &mean, &scale);
+        let input = scaling(data, d, config)?;
+        let scaled = input.rows(data);
         let lay = Layout {
             d,
             h: config.hidden_units(),
@@ -153,7 +159,7 @@ impl Nlpca {
                 .collect(),
             Init::Pca { reach } => init::pca_weights(lay, &scaled, reach, &mut rng)?,
         };
-        fit(lay, weights, mean, scale, &scaled, config, Warm::default())
+        fit(lay, weights, input, &scaled, config, Warm::default())
     }
 
     /// Trains a model with one component more than this one, starting from it (a warm start,
@@ -178,7 +184,7 @@ impl Nlpca {
                 found: d,
             });
         }
-        let scaled = scale_rows(data, &self.mean, &self.scale);
+        let scaled = self.input.rows(data);
         let residual: Vec<Vec<f64>> = scaled
             .iter()
             .map(|x| {
@@ -209,15 +215,7 @@ impl Nlpca {
             free: free.as_deref(),
             smaller: Some(smaller),
         };
-        fit(
-            lay,
-            weights,
-            self.mean.clone(),
-            self.scale.clone(),
-            &scaled,
-            config,
-            warm,
-        )
+        fit(lay, weights, self.input.clone(), &scaled, config, warm)
     }
 
     /// Flips every component whose decoder direction at c = 0 has a negative largest entry
@@ -265,13 +263,19 @@ impl Nlpca {
 
     /// The mean subtracted from the data.
     pub fn mean(&self) -> &[f64] {
-        &self.mean
+        &self.input.mean
     }
 
     /// The factor applied to each column after centring (column weight × 0.1 / largest
     /// weighted std).
     pub fn scale(&self) -> &[f64] {
-        &self.scale
+        &self.input.scale
+    }
+
+    /// The input map M applied after [`Nlpca::scale`] (d × d, row-major), if the model has one
+    /// ([`NlpcaWeights::input_map`]).
+    pub fn input_map(&self) -> Option<&[f64]> {
+        self.input.mix.as_ref().map(|m| m.forward.as_slice())
     }
 
     /// Φ_extr: the k components of `x` (original units in).
@@ -284,13 +288,7 @@ impl Nlpca {
                 found: x.len(),
             });
         }
-        let xs: Vec<f64> = x
-            .iter()
-            .zip(&self.mean)
-            .zip(&self.scale)
-            .map(|((x, m), s)| (x - m) * s)
-            .collect();
-        Ok(self.encode_scaled(&xs))
+        Ok(self.encode_scaled(&self.input.scaled(x)))
     }
 
     /// Φ_extr in scaled units.
@@ -328,12 +326,7 @@ impl Nlpca {
                 found: c.len(),
             });
         }
-        Ok(decode_one(self.lay, &self.weights, c)
-            .iter()
-            .zip(&self.mean)
-            .zip(&self.scale)
-            .map(|((y, m), s)| y / s + m)
-            .collect())
+        Ok(self.input.unscaled(&decode_one(self.lay, &self.weights, c)))
     }
 
     /// Φ_gen(Φ_extr(x)).
@@ -391,9 +384,41 @@ impl Nlpca {
         NlpcaWeights {
             layer_sizes: vec![d, h, k, h, d],
             weights: self.weights.clone(),
-            mean: self.mean.clone(),
-            scale: self.scale.clone(),
+            mean: self.input.mean.clone(),
+            scale: self.input.scale.clone(),
+            input_map: self.input_map().map(<[f64]>::to_vec),
         }
+    }
+
+    /// The same network without an input map: M folded into the first and the last layer
+    /// (W1 ← W1 M, W4 ← M⁻¹ W4, b4 ← M⁻¹ b4), so that encode and decode give the same values
+    /// (to rounding) with only the mean and the per-column scale, for readers that know no
+    /// input map (the rig export, the viewer). Its scaled units, and so its E_H, are no longer
+    /// the training's. A model without a map is returned as it is.
+    pub fn without_input_map(&self) -> Nlpca {
+        let Some(mix) = &self.input.mix else {
+            return self.clone();
+        };
+        let Layout { d, h, .. } = self.lay;
+        let lay = self.lay;
+        let mut out = self.clone();
+        for i in 0..h {
+            let row = &self.weights[lay.w1() + i * d..lay.w1() + (i + 1) * d];
+            for j in 0..d {
+                out.weights[lay.w1() + i * d + j] =
+                    (0..d).map(|t| row[t] * mix.forward[t * d + j]).sum();
+            }
+        }
+        for i in 0..h {
+            let col: Vec<f64> = (0..d).map(|o| self.weights[lay.w4() + o * h + i]).collect();
+            for (o, v) in mix.unapply(&col).into_iter().enumerate() {
+                out.weights[lay.w4() + o * h + i] = v;
+            }
+        }
+        let b4 = mix.unapply(&self.weights[lay.b4()..lay.b4() + d]);
+        out.weights[lay.b4()..lay.b4() + d].copy_from_slice(&b4);
+        out.input.mix = None;
+        out
     }
 
     /// Rebuilds a model from [`Nlpca::to_params`]' output, checking every length.
@@ -443,11 +468,19 @@ impl Nlpca {
                 "NlpcaWeights: scale must be positive and every weight and mean finite".into(),
             ));
         }
+        let mix = params
+            .input_map
+            .as_ref()
+            .map(|m| input::Mix::new(lay.d, m, "NlpcaWeights input_map"))
+            .transpose()?;
         Ok(Nlpca {
             lay,
             weights: params.weights.clone(),
-            mean: params.mean.clone(),
-            scale: params.scale.clone(),
+            input: input::Input {
+                mean: params.mean.clone(),
+                scale: params.scale.clone(),
+                mix,
+            },
             report: TrainReport {
                 objective: f64::NAN,
                 hierarchical_error: f64::NAN,
@@ -516,13 +549,8 @@ impl Nlpca {
         for x in data {
             let x = x.as_ref();
             for (e, set) in errors.iter_mut().zip(&sets) {
-                let y = reconstruct(x, set)?;
-                *e += 0.5
-                    * x.iter()
-                        .zip(&y)
-                        .zip(&self.scale)
-                        .map(|((x, y), s)| ((x - y) * s).powi(2))
-                        .sum::<f64>();
+                let r = self.input.scaled_difference(x, &reconstruct(x, set)?);
+                *e += 0.5 * dot(&r, &r);
             }
         }
         let hierarchical_error = errors
@@ -537,26 +565,12 @@ impl Nlpca {
     }
 }
 
-/// `(x − mean) · scale`, row by row.
-fn scale_rows<R: AsRef<[f64]>>(data: &[R], mean: &[f64], scale: &[f64]) -> Vec<Vec<f64>> {
-    data.iter()
-        .map(|row| {
-            row.as_ref()
-                .iter()
-                .zip(mean)
-                .zip(scale)
-                .map(|((x, m), s)| (x - m) * s)
-                .collect()
-        })
-        .collect()
-}
-
 /// What a warm start ([`Nlpca::grow`]) tells the training.
 #[derive(Default, Clone, Copy)]
 struct Warm<'a> {
     /// The indices of the weights trained, all if None.
     free: Option<&'a [usize]>,
-    /// The smaller model's full reconstruction error E_{1..k} on the scaled rows.
+    /// The smaller model's full reconstruction error E_{1..k − 1} on the scaled rows.
     smaller: Option<f64>,
 }
 
@@ -565,8 +579,7 @@ struct Warm<'a> {
 fn fit(
     lay: Layout,
     mut weights: Vec<f64>,
-    mean: Vec<f64>,
-    scale: Vec<f64>,
+    input: input::Input,
     scaled: &[Vec<f64>],
     config: &NlpcaConfig,
     warm: Warm<'_>,
@@ -591,8 +604,7 @@ fn fit(
     let mut model = Nlpca {
         lay,
         weights,
-        mean,
-        scale,
+        input,
         report: TrainReport {
             objective: value,
             hierarchical_error: value - penalty,
@@ -705,12 +717,14 @@ impl<O: optim::Objective> optim::Objective for Masked<'_, O> {
 }
 
 /// The data's mean and the per-column factor applied after centring: the column weight times
-/// 0.1 / the largest weighted standard deviation (n − 1 normalised).
+/// 0.1 / the largest weighted standard deviation (n − 1 normalised); or, with an input map M
+/// ([`NlpcaConfig::input_map`]), one factor 0.1 / the largest standard deviation of the mapped
+/// columns, and M after it.
 fn scaling<R: AsRef<[f64]>>(
     data: &[R],
     d: usize,
     config: &NlpcaConfig,
-) -> Result<(Vec<f64>, Vec<f64>), LearnError> {
+) -> Result<input::Input, LearnError> {
     let n = data.len();
     if n < 2 {
         return Err(LearnError::Degenerate(
@@ -722,35 +736,53 @@ fn scaling<R: AsRef<[f64]>>(
         axpy(1.0, row.as_ref(), &mut mean);
     }
     mean.iter_mut().for_each(|m| *m /= n as f64);
+    if let Some(m) = &config.input_map {
+        let mix = input::Mix::new(d, m, "NlpcaConfig input_map")?;
+        let f = input::mapped_factor(data, &mean, &mix).ok_or_else(no_spread)?;
+        return Ok(input::Input {
+            mean,
+            scale: vec![f; d],
+            mix: Some(mix),
+        });
+    }
+    let col_weights = column_weights(config, d)?;
     let mut var = vec![0.0; d];
     for row in data {
         for ((v, x), m) in var.iter_mut().zip(row.as_ref()).zip(&mean) {
             *v += (x - m) * (x - m);
         }
     }
-    let col_weights = match &config.column_weights {
-        None => vec![1.0; d],
-        Some(w) if w.len() == d => w.clone(),
-        Some(w) => {
-            return Err(LearnError::WrongLength {
-                what: "NlpcaConfig column_weights (one per data column)".into(),
-                expected: d,
-                found: w.len(),
-            });
-        }
-    };
     let max_std = var
         .iter()
         .zip(&col_weights)
         .map(|(v, w)| w * (v / (n - 1) as f64).sqrt())
         .fold(0.0, f64::max);
     if max_std.is_nan() || max_std <= 0.0 {
-        return Err(LearnError::Degenerate(
-            "NLPCA input has zero spread in every column: nothing to learn".into(),
-        ));
+        return Err(no_spread());
     }
     let scale = col_weights.iter().map(|w| w * 0.1 / max_std).collect();
-    Ok((mean, scale))
+    Ok(input::Input {
+        mean,
+        scale,
+        mix: None,
+    })
+}
+
+fn no_spread() -> LearnError {
+    LearnError::Degenerate("NLPCA input has zero spread in every column: nothing to learn".into())
+}
+
+/// The configured column weights (all 1 unless set), checked against d.
+fn column_weights(config: &NlpcaConfig, d: usize) -> Result<Vec<f64>, LearnError> {
+    match &config.column_weights {
+        None => Ok(vec![1.0; d]),
+        Some(w) if w.len() == d => Ok(w.clone()),
+        Some(w) => Err(LearnError::WrongLength {
+            what: "NlpcaConfig column_weights (one per data column)".into(),
+            expected: d,
+            found: w.len(),
+        }),
+    }
 }
 
 /// Runs `config`'s minimiser on `objective` from `weights` (in place).

@@ -71,6 +71,40 @@ pub fn se3_weights(lever_mm: f64) -> Vec<f64> {
     vec![lever_mm, lever_mm, lever_mm, 1.0, 1.0, 1.0]
 }
 
+/// The input map (6 × 6, row-major, upper triangular) under which the squared length of an
+/// se(3) difference δ = (δω, δv) is the mean squared displacement of `points`:
+/// ‖R δ‖² = (1/N) Σ_p ‖δω × p + δv‖² to first order. With A_p = [−[p]×, I] (the displacement
+/// of p as a linear map of δ), M = (1/N) Σ_p A_pᵀ A_p = [[⟨‖p‖²⟩ I − ⟨p pᵀ⟩, [p̄]×], [−[p̄]×, I]]
+/// and R is its Cholesky factor (M = Rᵀ R). Unlike one lever arm per column
+/// ([`se3_weights`]) it keeps the cross terms: a rotation about an axis far from the points
+/// moves them almost like a translation, and the two can cancel. None for fewer than three
+/// points not on one line (M is then singular).
+pub fn displacement_map(points: &[DVec3]) -> Option<Vec<f64>> {
+    if points.is_empty() {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mut m = [[0.0; 6]; 6];
+    for p in points {
+        let a = displacement_jacobian(*p);
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v += (0..3).map(|r| a[r][i] * a[r][j]).sum::<f64>() / n;
+            }
+        }
+    }
+    jawkit_learn::nlpca::map_of_form(6, &m.concat())
+}
+
+/// A_p = [−[p]×, I]: the displacement δω × p + δv of the point p as a 3 × 6 matrix of (δω, δv).
+fn displacement_jacobian(p: DVec3) -> [[f64; 6]; 3] {
+    [
+        [0.0, p.z, -p.y, 1.0, 0.0, 0.0],
+        [-p.z, 0.0, p.x, 0.0, 1.0, 0.0],
+        [p.y, -p.x, 0.0, 0.0, 0.0, 1.0],
+    ]
+}
+
 /// [`pose_error`] of each pair `(a[i], b[i])`, computed in parallel (each value on its own, so
 /// the result does not depend on scheduling).
 pub fn pose_errors(points: &[DVec3], a: &[Xi], b: &[Xi]) -> Vec<f64> {
@@ -173,6 +207,73 @@ mod tests {
                 )
             })
             .collect()
+    }
+
+    /// ‖R δ‖² against the mean squared displacement of the points, summed vertex by vertex,
+    /// for seeded random δ (a property test), and R upper triangular.
+    #[test]
+    fn displacement_map_gives_the_mean_squared_displacement() {
+        use rand::{RngExt, SeedableRng};
+        let pts = cloud();
+        let r = displacement_map(&pts).expect("a 3-D cloud");
+        for i in 0..6 {
+            for j in 0..i {
+                assert_eq!(r[i * 6 + j], 0.0, "R is upper triangular");
+            }
+            assert!(r[i * 6 + i] > 0.0);
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..50 {
+            let d: [f64; 6] = std::array::from_fn(|_| rng.random::<f64>() * 2.0 - 1.0);
+            let (w, v) = (DVec3::new(d[0], d[1], d[2]), DVec3::new(d[3], d[4], d[5]));
+            let brute = pts
+                .iter()
+                .map(|p| (w.cross(*p) + v).length_squared())
+                .sum::<f64>()
+                / pts.len() as f64;
+            let rd: f64 = (0..6)
+                .map(|i| (0..6).map(|j| r[i * 6 + j] * d[j]).sum::<f64>().powi(2))
+                .sum();
+            assert!((rd - brute).abs() < 1e-9 * brute, "{rd} against {brute}");
+        }
+    }
+
+    /// For small δ the map's length is close to the exact RMS displacement between the poses
+    /// exp(0) and exp(δ), and a rotation about the points' centroid moves them far less than
+    /// the same rotation about the origin (the cross terms a lever arm per column misses).
+    #[test]
+    fn displacement_map_matches_small_motions_and_keeps_the_cross_terms() {
+        let pts = cloud();
+        let r = displacement_map(&pts).unwrap();
+        let len = |d: &Xi| {
+            (0..6)
+                .map(|i| (0..6).map(|j| r[i * 6 + j] * d[j]).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let d: Xi = [1e-4, -2e-4, 3e-4, 0.01, -0.02, 0.005];
+        let t = se3::exp(d);
+        let exact = (pts
+            .iter()
+            .map(|p| (t.transform_point(*p) - *p).length_squared())
+            .sum::<f64>()
+            / pts.len() as f64)
+            .sqrt();
+        assert!(
+            (len(&d) - exact).abs() < 1e-3 * exact,
+            "{} against {exact}",
+            len(&d)
+        );
+        let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+        let w = DVec3::new(0.0, 0.0, 1e-3);
+        let about_centroid: Xi = {
+            let v = -w.cross(c);
+            [w.x, w.y, w.z, v.x, v.y, v.z]
+        };
+        let about_origin: Xi = [w.x, w.y, w.z, 0.0, 0.0, 0.0];
+        assert!(len(&about_centroid) < 0.9 * len(&about_origin));
+        assert!(displacement_map(&[]).is_none());
+        assert!(displacement_map(&[DVec3::X, 2.0 * DVec3::X]).is_none());
     }
 
     #[test]

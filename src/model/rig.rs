@@ -457,6 +457,7 @@ impl RefinedRig {
             weights,
             mean: vec![0.0; d],
             scale: base.general.scale().to_vec(),
+            input_map: base.general.input_map().map(<[f64]>::to_vec),
         };
         let mut residual =
             Nlpca::from_params(&params).map_err(|e| anyhow!("residual decoder: {e}"))?;

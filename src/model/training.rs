@@ -49,6 +49,11 @@ pub struct Plan {
     /// training error ([`crate::metric::lever_arm`]); `None` trains on the raw vectors (1 rad
     /// counted like 1 mm), as the paper does.
     pub lever_mm: Option<f64>,
+    /// An input map (6 × 6, row-major) that replaces the lever arm's column weights when set:
+    /// the training error is then the quadratic form it defines, e.g. the mandible vertices'
+    /// mean squared displacement with the rotation–translation cross terms
+    /// ([`crate::metric::displacement_map`]).
+    pub input_map: Option<Vec<f64>>,
     /// Where each training starts.
     pub start: Start,
     /// The weight decay of a chain's models ([`Start::Chain`]; one ν serves every k, see
@@ -221,7 +226,11 @@ impl Plan {
             iterations: self.iterations,
             seed,
             optimiser: self.optimiser,
-            column_weights: self.lever_mm.map(crate::metric::se3_weights),
+            column_weights: match self.input_map {
+                Some(_) => None,
+                None => self.lever_mm.map(crate::metric::se3_weights),
+            },
+            input_map: self.input_map.clone(),
             init,
             // The bounds need a start that meets them (PCA's, or a bounded smaller model):
             // from random weights the constrained rounds end far from feasible (issue 13).
@@ -600,6 +609,7 @@ mod tests {
             iterations: 40,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: Some(crate::metric::lever_arm(&testutil::mandible_points())),
+            input_map: None,
             start: Start::Random,
             chain_nu: 1e-4,
             bound: Bound::None,
@@ -649,6 +659,7 @@ mod tests {
             iterations: 30,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: None,
+            input_map: None,
             start: Start::Random,
             chain_nu: 1e-4,
             bound: Bound::None,
@@ -681,6 +692,7 @@ mod tests {
             iterations: 40,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: Some(crate::metric::lever_arm(&pts)),
+            input_map: None,
             start: Start::Chain,
             chain_nu: 1e-4,
             bound: Bound::None,
@@ -747,6 +759,7 @@ mod tests {
             iterations: 60,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: Some(crate::metric::lever_arm(&pts)),
+            input_map: None,
             start: Start::Chain,
             chain_nu: 1e-4,
             bound: Bound::Pca,

@@ -2,7 +2,7 @@
 //! The schema is `docs/rig-export.md` (`"schema": "jawkit-rig/1"`); a test re-evaluates a pose
 //! from the JSON alone with an evaluator of its own.
 
-use jawkit_learn::NlpcaWeights;
+use jawkit_learn::Nlpca;
 use jawkit_model::rig::{Rig, Unit};
 use jawkit_model::{Xi, bounds::Shape};
 use serde_json::{Value, json};
@@ -13,8 +13,11 @@ use crate::model::{Decoder, RigModel};
 pub const SCHEMA: &str = "jawkit-rig/1";
 
 /// The decoder half of a [d, h, k, h, d] network: the layers from the component layer on, as
-/// row-major matrices, with the data mean and scale (`x = y / scale + mean`).
-fn net(w: &NlpcaWeights) -> Value {
+/// row-major matrices, with the data mean and scale (`x = y / scale + mean`). A network trained
+/// with an input map M has it folded into its output layer (`Nlpca::without_input_map`), so the
+/// schema stays one scale per column.
+fn net(n: &Nlpca) -> Value {
+    let w = &n.without_input_map().to_params();
     let (d, h, k) = (w.layer_sizes[0], w.layer_sizes[1], w.layer_sizes[2]);
     let enc = h * d + h + k * h + k;
     let rows = |m: &[f64], r: usize, c: usize| -> Vec<Vec<f64>> {
@@ -50,15 +53,14 @@ fn rest(r: &Rig) -> Xi {
 
 /// The export document of `m` (schema: `docs/rig-export.md`), with a check pose at `check`.
 pub fn document(m: &RigModel, check: [f64; 3]) -> Value {
-    let p = m.eq5.to_params();
     let (lo, hi) = m.bounds.d1_range();
     let mut decoders = json!({
-        "general": net(&p.general),
-        "lateral": net(&p.lateral),
-        "protrusive": net(&p.protrusive),
+        "general": net(&m.eq5.general),
+        "lateral": net(&m.eq5.lateral),
+        "protrusive": net(&m.eq5.protrusive),
     });
     if m.decoder == Decoder::Refined {
-        decoders["residual"] = net(&m.refined.to_params().residual);
+        decoders["residual"] = net(&m.refined.residual);
     }
     json!({
         "schema": SCHEMA,
@@ -81,4 +83,79 @@ pub fn document(m: &RigModel, check: [f64; 3]) -> Value {
         "incisal_point": m.incisal.to_array(),
         "check": {"d": check, "xi": m.xi(check)},
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use jawkit_learn::NlpcaConfig;
+
+    /// The schema's decoder lines (`docs/rig-export.md`), evaluated from the JSON alone.
+    fn evaluate(net: &Value, c: &[f64]) -> Vec<f64> {
+        let num = |v: &Value| v.as_f64().expect("a number");
+        let rows = |v: &Value| -> Vec<Vec<f64>> {
+            v.as_array()
+                .unwrap()
+                .iter()
+                .map(|r| r.as_array().unwrap().iter().map(num).collect())
+                .collect()
+        };
+        let vec = |v: &Value| -> Vec<f64> { v.as_array().unwrap().iter().map(num).collect() };
+        let a: Vec<f64> = rows(&net["W1"])
+            .iter()
+            .zip(vec(&net["b1"]))
+            .map(|(r, b)| (b + r.iter().zip(c).map(|(w, c)| w * c).sum::<f64>()).tanh())
+            .collect();
+        let (scale, mean) = (vec(&net["scale"]), vec(&net["mean"]));
+        rows(&net["W2"])
+            .iter()
+            .zip(vec(&net["b2"]))
+            .enumerate()
+            .map(|(o, (r, b))| {
+                (b + r.iter().zip(&a).map(|(w, a)| w * a).sum::<f64>()) / scale[o] + mean[o]
+            })
+            .collect()
+    }
+
+    /// A network trained with an input map is exported with the map folded in: the schema's
+    /// three lines give its decoder's output, and the document has no field for the map.
+    #[test]
+    fn a_network_with_an_input_map_exports_its_decoder_exactly() {
+        let data: Vec<Vec<f64>> = (0..60)
+            .map(|i| {
+                let t = i as f64 * 0.1 - 3.0;
+                vec![
+                    0.1 * t,
+                    0.02 * t * t,
+                    0.01 * t.sin(),
+                    t,
+                    0.5 * t * t,
+                    0.2 * t,
+                ]
+            })
+            .collect();
+        let map: Vec<f64> = (0..36)
+            .map(|i| match (i / 6).cmp(&(i % 6)) {
+                std::cmp::Ordering::Equal => 1.0 + (i / 6) as f64,
+                std::cmp::Ordering::Less => (i as f64 * 0.7).cos(),
+                std::cmp::Ordering::Greater => 0.0,
+            })
+            .collect();
+        let cfg = NlpcaConfig {
+            iterations: 30,
+            input_map: Some(map),
+            ..NlpcaConfig::new(2)
+        };
+        let n = Nlpca::train(&data, &cfg).unwrap();
+        assert!(n.input_map().is_some());
+        let doc = net(&n);
+        assert!(doc.get("input_map").is_none());
+        for x in data.iter().step_by(7) {
+            let c = n.encode(x).unwrap();
+            let want = n.decode(&c).unwrap();
+            for (a, b) in evaluate(&doc, &c).iter().zip(&want) {
+                assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+            }
+        }
+    }
 }

@@ -54,6 +54,15 @@ pub struct NlpcaConfig {
     /// the squared error a squared displacement.
     #[serde(default)]
     pub column_weights: Option<Vec<f64>>,
+    /// A d × d matrix M (row-major, invertible) applied to the centred data instead of
+    /// column weights, then one factor so that the largest mapped column has a standard
+    /// deviation of 0.1: the error of a reconstruction x̂ is then ½ ‖M (x̂ − x)‖² (times that
+    /// factor squared), a quadratic form with cross terms between the columns. For an se(3)
+    /// vector and M the Cholesky factor of the mandible vertices' second moments it is the
+    /// mean squared vertex displacement, rotation–translation cross terms included
+    /// (`jawkit_model::metric::displacement_map`). Cannot be combined with `column_weights`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_map: Option<Vec<f64>>,
     /// Where the weights start ([`Init::Random`], Scholz's, unless set).
     #[serde(default)]
     pub init: Init,
@@ -85,6 +94,7 @@ impl NlpcaConfig {
             seed: 0,
             optimiser: Self::DEFAULT_OPTIMISER,
             column_weights: None,
+            input_map: None,
             init: Init::Random,
             bound: Bound::None,
         }
@@ -176,6 +186,13 @@ impl NlpcaConfig {
                 "column_weights",
                 bad_w.to_string(),
                 "every column weight must be finite and > 0",
+            );
+        }
+        if self.input_map.is_some() && self.column_weights.is_some() {
+            return bad(
+                "input_map",
+                "set".into(),
+                "set either column_weights or input_map, not both",
             );
         }
         Ok(())

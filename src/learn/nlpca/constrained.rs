@@ -46,7 +46,8 @@
 //! E_{1..k} ≤ E_{1..k−1} of the k − 1 model (+ τ), the cap being the lower of this and PCA's.
 //! A component more should never reconstruct worse; the warm start meets this bound (its new
 //! component starts at the best rank-one fit to the smaller model's residual), and at k = d it
-//! is the only bound of the last level.
+//! is the only bound of the last level. (Holding the new level to the warm start's own
+//! E_{1..k}, a tighter cap, was measured and made actor-a's NLPCA-4..6 worse in mm: issue 13.)
 
 use super::kernel::{TiledObjective, default_weights, dot};
 use crate::optim::Objective;

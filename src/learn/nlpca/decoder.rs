@@ -74,9 +74,9 @@ impl Nlpca {
                 a[i] = tanh(z);
             }
             delta.fill(0.0);
-            for o in 0..d {
-                // y = ys / scale + mean, so ∂L/∂ys = u / scale.
-                let dy = u[o] / self.scale[o];
+            // y = mean + (M⁻¹ ys) ⊘ scale, so ∂L/∂ys = M⁻ᵀ (u ⊘ scale).
+            let dys = self.input.pull_back(u);
+            for (o, &dy) in dys.iter().enumerate() {
                 g[lay.b4() - start + o] += dy;
                 for i in 0..h {
                     g[lay.w4() - start + o * h + i] += dy * a[i];
@@ -152,7 +152,6 @@ impl Objective for DecoderFit<'_> {
     }
     fn value_and_gradient(&mut self, p: &[f64], grad: &mut [f64]) -> f64 {
         self.model.set_decoder_params(p).expect("length checked");
-        let s = self.model.scale.clone();
         let mut e = 0.0;
         let upstream: Vec<Vec<f64>> = self
             .codes
@@ -160,16 +159,9 @@ impl Objective for DecoderFit<'_> {
             .zip(&self.targets)
             .map(|(c, t)| {
                 let y = self.model.decode(c).expect("length checked");
-                y.iter()
-                    .zip(t)
-                    .zip(&s)
-                    .map(|((y, t), s)| {
-                        let r = (y - t) * s;
-                        e += 0.5 * r * r;
-                        // ∂(½ r²)/∂y = r · s.
-                        r * s
-                    })
-                    .collect()
+                let r = self.model.input.scaled_difference(&y, t);
+                e += 0.5 * dot(&r, &r);
+                self.model.input.difference_gradient(&r)
             })
             .collect();
         let g = self

@@ -263,9 +263,31 @@ fn params_round_trip_and_validation() {
 
 #[test]
 fn decoder_vjp_matches_central_differences() {
+    check_decoder_vjp(None);
+    check_decoder_vjp(Some(mixing(3)));
+}
+
+/// A seeded invertible d × d map with cross terms (upper triangular, diagonal 1..2).
+fn mixing(d: usize) -> Vec<f64> {
+    (0..d * d)
+        .map(|i| {
+            let (r, c) = (i / d, i % d);
+            match r.cmp(&c) {
+                std::cmp::Ordering::Equal => 1.0 + 0.3 * r as f64,
+                std::cmp::Ordering::Less => ((i as f64) * 0.77).sin(),
+                std::cmp::Ordering::Greater => 0.0,
+            }
+        })
+        .collect()
+}
+
+/// The decoder's vector–Jacobian product against central differences, with the input map
+/// `map` (None: Scholz's one factor).
+fn check_decoder_vjp(map: Option<Vec<f64>>) {
     let data = surface(20, 3, 8);
     let mut cfg = NlpcaConfig::new(2);
     cfg.iterations = 20;
+    cfg.input_map = map;
     let mut m = Nlpca::train(&data, &cfg).unwrap();
     let codes: Vec<Vec<f64>> = data.iter().map(|x| m.encode(x).unwrap()).collect();
     // L = Σ_n u_n · Φ_gen(c_n) for fixed u_n, so ∂L/∂y_n = u_n.
@@ -603,13 +625,103 @@ fn a_pca_start_trains_below_pcas_hierarchical_error() {
 #[test]
 fn hierarchy_of_a_model_is_its_training_error() {
     let data = surface(80, 4, 8);
-    let mut cfg = NlpcaConfig::new(3);
-    cfg.iterations = 80;
+    for map in [None, Some(mixing(4))] {
+        let mut cfg = NlpcaConfig::new(3);
+        cfg.iterations = 80;
+        cfg.input_map = map;
+        let m = Nlpca::train(&data, &cfg).unwrap();
+        let h = m.hierarchy(&data).unwrap();
+        assert!(rel(h.hierarchical_error, m.report.hierarchical_error) < 1e-9);
+        for (a, b) in h.subnet_errors.iter().zip(&m.report.subnet_errors) {
+            assert!(rel(*a, *b) < 1e-8, "{h:?} {:?}", m.report);
+        }
+    }
+}
+
+#[test]
+fn an_input_map_equals_pre_mapped_data() {
+    // Training with the input map M is training on the rows M x without one: the scaled
+    // training data agree to rounding, so after a short training the models agree to rounding
+    // too, and the mapped model's reconstruction is M⁻¹ of the plain one's.
+    let data = surface(80, 4, 6);
+    let map = mixing(4);
+    let apply = |x: &[f64]| input::mat_vec(&map, x);
+    let pre: Vec<Vec<f64>> = data.iter().map(|x| apply(x)).collect();
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 25;
+    let plain = Nlpca::train(&pre, &cfg).unwrap();
+    cfg.input_map = Some(map.clone());
+    let mapped = Nlpca::train(&data, &cfg).unwrap();
+    assert!(
+        rel(mapped.report.objective, plain.report.objective) < 1e-9,
+        "{:?} vs {:?}",
+        mapped.report,
+        plain.report
+    );
+    assert_eq!(mapped.input_map(), Some(map.as_slice()));
+    for (x, xp) in data.iter().zip(&pre) {
+        let (c, cp) = (mapped.encode(x).unwrap(), plain.encode(xp).unwrap());
+        for (a, b) in c.iter().zip(&cp) {
+            assert!((a - b).abs() < 1e-8, "components {c:?} vs {cp:?}");
+        }
+        let y = apply(&mapped.reconstruct(x).unwrap());
+        let yp = plain.reconstruct(xp).unwrap();
+        for (a, b) in y.iter().zip(&yp) {
+            assert!((a - b).abs() < 1e-8 * (1.0 + a.abs()), "{y:?} vs {yp:?}");
+        }
+    }
+}
+
+#[test]
+fn an_input_map_survives_the_round_trip_and_folds_into_the_layers() {
+    let data = surface(60, 3, 2);
+    let cfg = NlpcaConfig {
+        iterations: 40,
+        input_map: Some(mixing(3)),
+        ..NlpcaConfig::new(2)
+    };
     let m = Nlpca::train(&data, &cfg).unwrap();
-    let h = m.hierarchy(&data).unwrap();
-    assert!(rel(h.hierarchical_error, m.report.hierarchical_error) < 1e-9);
-    for (a, b) in h.subnet_errors.iter().zip(&m.report.subnet_errors) {
-        assert!(rel(*a, *b) < 1e-8, "{h:?} {:?}", m.report);
+    let back = Nlpca::from_params(&m.to_params()).unwrap();
+    let folded = m.without_input_map();
+    assert!(folded.input_map().is_none());
+    assert!(folded.to_params().input_map.is_none());
+    for x in &data {
+        assert_eq!(back.reconstruct(x).unwrap(), m.reconstruct(x).unwrap());
+        for (a, b) in folded.encode(x).unwrap().iter().zip(m.encode(x).unwrap()) {
+            assert!((a - b).abs() < 1e-12, "code {a} vs {b}");
+        }
+        let c = m.encode(x).unwrap();
+        for (a, b) in folded.decode(&c).unwrap().iter().zip(m.decode(&c).unwrap()) {
+            assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "decode {a} vs {b}");
+        }
+    }
+    // A model without a map is its own fold and has no input_map in its parameters.
+    let plain = Nlpca::train(
+        &data,
+        &NlpcaConfig {
+            input_map: None,
+            ..cfg.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(plain.without_input_map(), plain);
+    assert!(plain.to_params().input_map.is_none());
+    // Bad maps are refused, naming the setting or the field.
+    let mut bad = m.to_params();
+    bad.input_map = Some(vec![1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0]);
+    let e = Nlpca::from_params(&bad).unwrap_err();
+    assert!(e.to_string().contains("input_map is singular"), "{e}");
+    for (map, weights, word) in [
+        (vec![1.0; 4], None, "input_map"),
+        (mixing(3), Some(vec![1.0; 3]), "input_map"),
+    ] {
+        let c = NlpcaConfig {
+            input_map: Some(map),
+            column_weights: weights,
+            ..cfg.clone()
+        };
+        let e = Nlpca::train(&data, &c).unwrap_err();
+        assert!(e.to_string().contains(word), "{e}");
     }
 }
 
@@ -709,7 +821,7 @@ fn pca_caps_hold_at_a_pca_start() {
             ..NlpcaConfig::new(k)
         };
         let m = Nlpca::train(&data, &cfg).unwrap();
-        let scaled = scale_rows(&data, m.mean(), m.scale());
+        let scaled = m.input.rows(&data);
         let caps = constrained::pca_caps(&scaled, k, None).unwrap();
         let total: f64 = 0.5 * scaled.iter().map(|x| dot(x, x)).sum::<f64>();
         let tau = constrained::SLACK * total;
@@ -759,17 +871,9 @@ fn the_constrained_objective_has_the_gradient_of_its_value() {
     }
 }
 
-/// ½ Σ ‖(x − mean) · scale‖² over `data`: the total of the model's scaled units.
+/// ½ Σ ‖M ((x − mean) · scale)‖² over `data`: the total of the model's scaled units.
 fn scaled_total(m: &Nlpca, data: &[Vec<f64>]) -> f64 {
-    data.iter()
-        .map(|x| {
-            x.iter()
-                .zip(m.mean())
-                .zip(m.scale())
-                .map(|((x, mu), s)| 0.5 * ((x - mu) * s).powi(2))
-                .sum::<f64>()
-        })
-        .sum()
+    m.input.rows(data).iter().map(|x| 0.5 * dot(x, x)).sum()
 }
 
 /// The property of [`Bound::Pca`]: every nested error at most PCA's (to τ and FEASIBLE), and
@@ -828,6 +932,48 @@ fn the_pca_bound_never_loses_to_pca_and_keeps_e_h_below_pcas() {
 }
 
 #[test]
+fn the_pca_bound_holds_under_an_input_map() {
+    // The bounds are PCA's in the mapped units, so the property holds there too.
+    let data = curve(150, 21);
+    let cfg = |k: usize| NlpcaConfig {
+        iterations: 1500,
+        weight_decay: 1e-4,
+        seed: 3,
+        init: Init::PCA,
+        bound: Bound::Pca,
+        input_map: Some(mixing(data[0].len())),
+        ..NlpcaConfig::new(k)
+    };
+    let one = Nlpca::train(&data, &cfg(1)).unwrap();
+    let mapped: Vec<Vec<f64>> = one.input.rows(&data);
+    let two = one.grow(&data, &cfg(2), Grow::All).unwrap();
+    for (m, what) in [(&one, "k = 1"), (&two, "k = 2, grown")] {
+        // PCA of the mapped rows is the linear model the bounds are taken from.
+        let pca = Pca::fit(&mapped).unwrap();
+        let lin = m
+            .hierarchy_of(&data, |x, kept| {
+                let z = pca.reconstruct_subset(&m.input.scaled(x), kept)?;
+                Ok(m.input.unscaled(&z))
+            })
+            .unwrap();
+        let own = m.hierarchy(&data).unwrap();
+        assert!(
+            m.report.bound_excess.unwrap() <= constrained::FEASIBLE,
+            "{what}"
+        );
+        let tau = constrained::SLACK * scaled_total(m, &data);
+        for j in 0..m.components() {
+            let cap = (lin.subnet_errors[j] + tau) * (1.0 + constrained::FEASIBLE);
+            assert!(own.subnet_errors[j] <= cap, "{what}: {own:?} vs {lin:?}");
+        }
+        assert!(
+            own.hierarchical_error <= lin.hierarchical_error * (1.0 + 1e-3),
+            "{what}"
+        );
+    }
+}
+
+#[test]
 fn the_pca_bound_is_deterministic_and_off_by_default() {
     let data = curve(100, 7);
     let cfg = NlpcaConfig {
@@ -868,7 +1014,7 @@ fn a_grown_model_is_capped_by_the_smaller_one_where_pca_is_exact() {
     );
     assert!(m4.report.bound_excess.unwrap() <= constrained::FEASIBLE);
     // The caps: PCA's below d, the smaller model's at d (and the lower of both below d).
-    let scaled = scale_rows(&data, m3.mean(), m3.scale());
+    let scaled = m3.input.rows(&data);
     let pca = constrained::pca_caps(&scaled, 4, None).unwrap();
     assert_eq!(pca.len(), 3);
     let grown = constrained::pca_caps(&scaled, 4, Some(e3)).unwrap();
@@ -876,4 +1022,37 @@ fn a_grown_model_is_capped_by_the_smaller_one_where_pca_is_exact() {
     assert!((grown[3] - (e3 + tau)).abs() <= 1e-15 * grown[3]);
     let below = constrained::pca_caps(&scaled, 3, Some(0.0)).unwrap();
     assert!(below[2] < pca[2] && below[..2] == pca[..2]);
+    // The warm start meets the cap: its new component, the best rank-one fit to the smaller
+    // model's residual, lowers E_1..4 below the smaller model's E_1..3.
+    let start = warm_start_errors(&m3, &data, &cfg(4));
+    assert!(start[3] < e3, "start {} vs smaller {e3}", start[3]);
+}
+
+/// The sub-network errors at the weights where [`Nlpca::grow`] (`Grow::All`) starts from
+/// `small` with `config`.
+fn warm_start_errors(small: &Nlpca, data: &[Vec<f64>], config: &NlpcaConfig) -> Vec<f64> {
+    let scaled = small.input.rows(data);
+    let residual: Vec<Vec<f64>> = scaled
+        .iter()
+        .map(|x| {
+            let y = decode_one(small.lay, &small.weights, &small.encode_scaled(x));
+            x.iter().zip(&y).map(|(x, y)| x - y).collect()
+        })
+        .collect();
+    let lay = Layout {
+        d: small.lay.d,
+        h: config.hidden_units(),
+        k: config.components,
+    };
+    let start = init::Start {
+        old: small.lay,
+        old_w: &small.weights,
+        reach: init::DEFAULT_REACH,
+        keep_old: false,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let w = init::warm_weights(lay, &start, &scaled, &residual, &mut rng).unwrap();
+    let mut objective = TiledObjective::new(lay, &scaled, config.weight_decay);
+    objective.evaluate(&w, None);
+    objective.errors.clone()
 }

@@ -32,6 +32,8 @@ struct Setup<'a> {
     iterations: usize,
     /// The plan's per-column weights (from its lever arm), if any.
     cw: Option<Vec<f64>>,
+    /// The plan's input map, if any (replaces `cw`).
+    map: Option<Vec<f64>>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -55,6 +57,7 @@ fn main() -> anyhow::Result<()> {
         xs: &xs,
         iterations,
         cw: plan.lever_mm.map(jawkit_model::metric::se3_weights),
+        map: plan.input_map.clone(),
     };
     if std::env::var("NU_BY_K").is_ok() {
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(pts, a, b);
@@ -112,6 +115,12 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             Ok(x) => Some(x.parse()?),
             Err(_) => Some(jawkit_model::metric::lever_arm(pts)),
         },
+        // `MAP=lever` trains on the lever arm's column weights, otherwise the mandible's
+        // displacement map (the `nlpca` stage's default `input_map: moments`).
+        input_map: match std::env::var("MAP").as_deref() {
+            Ok("lever") => None,
+            _ => jawkit_model::metric::displacement_map(pts),
+        },
         start: match std::env::var("START").as_deref() {
             Ok("random") => Start::Random,
             Ok("pca") => Start::Pca,
@@ -128,7 +137,11 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             _ => RigStart::Chain,
         },
     };
-    println!("lever arm {:?} mm", plan.lever_mm);
+    println!(
+        "lever arm {:?} mm; input map {}",
+        plan.lever_mm,
+        plan.input_map.is_some()
+    );
     if let Ok(nus) = std::env::var("NUS") {
         plan.nu_candidates = nus.split(',').map(|x| x.parse().unwrap()).collect();
     }
@@ -224,7 +237,8 @@ fn build_rigs(s: &Setup, out: &Outcome) -> anyhow::Result<Rig> {
             iterations: s.iterations,
             seed: tr.seed,
             weight_decay: out.nu,
-            column_weights: s.cw.clone(),
+            column_weights: if s.map.is_some() { None } else { s.cw.clone() },
+            input_map: s.map.clone(),
             ..NlpcaConfig::new(1)
         };
         let rig = Rig::build(&tr.model, xs, &part, s.truth.landmarks.incisal)?;
