@@ -51,9 +51,14 @@ fn rows(wf: &Path, actor: &str, stage: &str, output: &str) -> usize {
     show_table(wf, &args).1
 }
 
-/// Small model settings, so that the whole pipeline runs in seconds.
+/// Small model settings, so that the whole pipeline runs in seconds: short trainings for a test
+/// of plumbing, and α widened as in `tests/tracking.rs`: the rig of 20
+/// frames trained 150 iterations spreads its parameters too thinly for actor-a's α = 0.23 (the
+/// bounds stage then refuses it, naming the α it needs; with the moments input map, the
+/// smallest circumradius was 0.25).
 const FAST_MODEL: &str = "params:\n  nlpca: {iterations: 150, seeds: [1, 2], nu_candidates: [0.001]}\n\
      \x20 reduction: {part_iterations: 150, refine_iterations: 150}\n\
+     \x20 bounds: {alpha: 10.0}\n\
      \x20 evaluation: {synthesis_poses: 60}\n";
 
 #[test]
