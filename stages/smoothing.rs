@@ -7,8 +7,8 @@
 //! behind the lips counts for little), then every untracked frame (hidden, lost, skipped) given the
 //! pose interpolated between the smoothed frames around it (`gap_upper`, `gap_lower`: linear, or
 //! a cubic Hermite curve with the velocities next to the gap, `jawkit_track::gaps`; a velocity
-//! is taken only from frames fitted to at least half the jaw's median mask, since a fit to a
-//! sliver between the lips slides). Flags, energies, area errors and
+//! is taken only from frames fitted to at least `velocity_min_weight` of the jaw's median mask,
+//! a quarter by default, since a fit to a sliver between the lips slides). Flags, energies, area errors and
 //! iterations stay those of the frame's own fit.
 //!
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move

@@ -26,7 +26,7 @@ use jawkit_track::measure::{
     Spread, floor_frame, gap_floor, mean, relative_error_mm, rotation_error_deg,
     translation_error_mm,
 };
-use jawkit_track::{JawModel, TrackCamera, Tracker};
+use jawkit_track::{Flag, JawModel, TrackCamera, Tracker};
 
 /// The stage.
 pub struct TrackingTruthStage;
@@ -84,7 +84,9 @@ fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
         relative::read_world_pairs(&cx.read_table("truth_poses")?)?
             .into_iter()
             .collect();
-    let seen = |flag: &str| !matches!(flag, "hidden" | "skipped");
+    let seen = |flag: &str| -> Result<bool> {
+        Ok(!matches!(Flag::parse(flag)?, Flag::Hidden | Flag::Skipped))
+    };
     let mut out = Vec::new();
     for r in rows.chunks(2) {
         let [u, l] = r else {
@@ -95,7 +97,7 @@ fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
                 frame: u.frame,
                 got: [u.pose, l.pose],
                 truth: *t,
-                seen: [seen(&u.flag), seen(&l.flag)],
+                seen: [seen(&u.flag)?, seen(&l.flag)?],
             });
         }
     }

@@ -81,10 +81,8 @@ pub fn fill_pair(
     centroids: [DVec3; 2],
     rule: &GapRule,
 ) {
-    let column = |p: &[[Pose; 2]], j: usize| -> Vec<Pose> { p.iter().map(|x| x[j]).collect() };
     let mut upper = column(poses, 0);
-    let of = |m: &[[bool; 2]], j: usize| -> Vec<bool> { m.iter().map(|k| k[j]).collect() };
-    let (known_upper, steady_upper) = (of(known, 0), of(steady, 0));
+    let (known_upper, steady_upper) = (column(known, 0), column(steady, 0));
     fill_steady(
         &mut upper,
         &known_upper,
@@ -92,7 +90,7 @@ pub fn fill_pair(
         centroids[0],
         rule.upper,
     );
-    let (known_lower, steady_lower) = (of(known, 1), of(steady, 1));
+    let (known_lower, steady_lower) = (column(known, 1), column(steady, 1));
     let mut lower = column(poses, 1);
     if rule.lower_relative {
         let mut rel: Vec<Pose> = upper
@@ -122,6 +120,11 @@ pub fn fill_pair(
     }
 }
 
+/// One jaw's values of a per-frame `[upper, lower]` sequence.
+fn column<T: Copy>(pairs: &[[T; 2]], jaw: usize) -> Vec<T> {
+    pairs.iter().map(|p| p[jaw]).collect()
+}
+
 /// Gives every pose with `known[k] == false` that has known poses before and after it the
 /// pose interpolated between the nearest ones (rotations about `centroid`, in mesh
 /// coordinates). Known poses and poses outside the first and last known one stay.
@@ -134,13 +137,13 @@ pub fn fill_gaps(poses: &mut [Pose], known: &[bool], centroid: DVec3, gap: Gap) 
 /// linearly).
 pub fn fill_steady(poses: &mut [Pose], known: &[bool], steady: &[bool], centroid: DVec3, gap: Gap) {
     let idx: Vec<usize> = (0..poses.len()).filter(|&k| known[k]).collect();
-    let velocity_known: Vec<bool> = known.iter().zip(steady).map(|(k, s)| *k && *s).collect();
+    let velocity_from: Vec<bool> = known.iter().zip(steady).map(|(k, s)| *k && *s).collect();
     for w in idx.windows(2) {
         let (a, b) = (w[0], w[1]);
         if b == a + 1 {
             continue;
         }
-        let ends = End::pair(poses, &velocity_known, a, b, centroid, gap);
+        let ends = End::pair(poses, &velocity_from, a, b, centroid, gap);
         for (i, p) in poses[a + 1..b].iter_mut().enumerate() {
             *p = ends.at((i + 1) as f64 / (b - a) as f64, centroid);
         }
@@ -159,19 +162,20 @@ struct End {
 }
 
 impl End {
-    fn pair(poses: &[Pose], known: &[bool], a: usize, b: usize, c: DVec3, gap: Gap) -> End {
+    /// The gap between known frames `a` and `b`; a velocity comes only from frames where
+    /// `velocity_from` holds, the end itself included.
+    fn pair(poses: &[Pose], velocity_from: &[bool], a: usize, b: usize, c: DVec3, gap: Gap) -> End {
         let (pa, pb) = (poses[a], poses[b]);
         let turn = so3_log(pb.rotation * pa.rotation.inverse());
         let span = (b - a) as f64;
         let velocity = match gap {
             Gap::Linear => None,
             Gap::Hermite(frames) => {
-                // `known` here is the frames a velocity may come from: the end itself too.
-                let before = run_before(known, a, frames)
-                    .filter(|_| known[a])
+                let before = run_before(velocity_from, a, frames)
+                    .filter(|_| velocity_from[a])
                     .map(|m| step(&poses[a - m], &pa, c, m));
-                let after = run_after(known, b, frames)
-                    .filter(|_| known[b])
+                let after = run_after(velocity_from, b, frames)
+                    .filter(|_| velocity_from[b])
                     .map(|m| step(&pb, &poses[b + m], c, m));
                 before
                     .zip(after)
