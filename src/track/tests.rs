@@ -6,7 +6,8 @@ use jawkit_geometry::{Camera, Mesh, Pose, max_vertex_distance};
 use jawkit_render::cpu::{Rect, triangle_spans, triangle_vertices};
 use jawkit_render::{CpuRasteriser, Mask, project_mesh};
 
-use crate::tracker::{fill_hidden, start_from};
+use crate::gaps::{Gap, GapRule};
+use crate::tracker::{fill_hidden_pair, start_from};
 use crate::*;
 
 /// Seven boxes of different sizes along a curved arch (mm); the top faces of the three front
@@ -512,7 +513,13 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
     frames[3].flag = Flag::Lost; // a lost frame between: interpolated too, flag kept
     frames.push(frame(end, Flag::Ok));
     frames.push(frame(end, Flag::Hidden));
-    fill_hidden(&mut frames, &jaw);
+    let mut other = frames.clone();
+    let linear = GapRule {
+        upper: Gap::Linear,
+        lower: Gap::Linear,
+        ..GapRule::default()
+    };
+    fill_hidden_pair([&mut frames, &mut other], [&jaw, &jaw], &linear);
     let r = DQuat::from_rotation_z(0.1);
     let half = Pose::new(r, c - r * c + DVec3::new(2.0, 0.0, 0.0));
     assert!(max_vertex_distance(&jaw.mesh, &frames[2].pose, &half) < 1e-9);

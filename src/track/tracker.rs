@@ -28,7 +28,7 @@ pub enum Flag {
     /// The jaw is (nearly) hidden in every mask (fewer than [`LostParams::min_mask_px`] mask
     /// pixels over all cameras, e.g. behind the lips): not tracked; the previous pose is held
     /// ([`Tracker::track_pair`] then interpolates it between the tracked frames around it,
-    /// [`fill_hidden`]).
+    /// [`fill_hidden_pair`]).
     Hidden,
 }
 
@@ -480,22 +480,12 @@ impl Tracker {
 }
 
 /// Gives every frame that is not tracked ([`Flag::Hidden`], [`Flag::Lost`] or
-/// [`Flag::Skipped`]) and has tracked frames before and after it the pose interpolated between
-/// the nearest ones, linearly ([`gaps::fill_gaps`]): a lost frame's best fit is not to be
-/// trusted, and its neighbours' motion is the better estimate. Flags stay as they are; a frame
-/// without a tracked frame on both sides keeps its pose.
-pub fn fill_hidden(frames: &mut [JawFrame], jaw: &JawModel) {
-    let known: Vec<bool> = frames.iter().map(|f| f.flag.is_tracked()).collect();
-    let mut poses: Vec<Pose> = frames.iter().map(|f| f.pose).collect();
-    gaps::fill_gaps(&mut poses, &known, jaw.centroid, gaps::Gap::Linear);
-    for (f, p) in frames.iter_mut().zip(poses) {
-        f.pose = p;
-    }
-}
-
-/// [`fill_hidden`] for both jaws of a sequence (`frames = [upper, lower]`, the same frames) by
-/// `rule` ([`gaps::fill_pair`]), a Hermite velocity taken only from frames whose fit had at
-/// least [`gaps::GapRule::velocity_min_weight`] of the jaw's median mask.
+/// [`Flag::Skipped`]) and has tracked frames before and after it the pose filled between the
+/// nearest ones, for both jaws of a sequence (`frames = [upper, lower]`, the same frames), by
+/// `rule` ([`gaps::fill_pair`]): a lost frame's best fit is not to be trusted, and its
+/// neighbours' motion is the better estimate. A Hermite velocity is taken only from frames
+/// whose fit had at least [`gaps::GapRule::velocity_min_weight`] of the jaw's median mask.
+/// Flags stay as they are; a frame without a tracked frame on both sides keeps its pose.
 pub fn fill_hidden_pair(frames: [&mut [JawFrame]; 2], jaws: [&JawModel; 2], rule: &gaps::GapRule) {
     let [upper, lower] = frames;
     let n = upper.len().min(lower.len());

@@ -52,12 +52,13 @@ use jawkit_geometry::se3::so3_log;
 use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
     floor_frame, mean, quantile, relative_error_mm, rotation_error_deg, translation_error_mm,
 };
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::start_key::StartKey;
-use jawkit_track::tracker::{fill_hidden, start_from};
+use jawkit_track::tracker::{fill_hidden_pair, start_from};
 use jawkit_track::{
     Flag, InitClick, JawFrame, JawModel, Mode, OtherJaw, Pair, Params, TrackCamera, Tracker,
     initial_pose, occlusal_axis,
@@ -751,9 +752,9 @@ fn cascade(scene: &Scene, t: &Tracker, a: &Args) -> Result<()> {
     }
     let ms = sw.cpu_seconds() * 1e3 / n as f64;
     let mut filled = hist.clone();
-    for (j, f) in filled.iter_mut().enumerate() {
-        fill_hidden(f, &scene.jaws[j]);
-    }
+    let [upper, lower] = &mut filled;
+    let jaws = [&scene.jaws[0], &scene.jaws[1]];
+    fill_hidden_pair([upper, lower], jaws, &GapRule::default());
     let (_, occluded) = floor(scene, t)?;
     report(scene, "keyed chain", &filled, ms, &occluded);
     if a.smooth > 0 {
