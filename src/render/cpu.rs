@@ -174,33 +174,55 @@ fn ceil_div(a: i64, b: i64) -> i64 {
 /// Calls `span(row, x_first, x_last)` (inclusive, within `rect`) for every row of pixel centres
 /// that the triangle covers by the coverage rule. Degenerate triangles and triangles with a
 /// vertex that does not snap cover nothing.
-pub fn triangle_spans(v: [[f32; 2]; 3], rect: Rect, mut span: impl FnMut(u32, u32, u32)) {
-    let (Some(a), Some(mut b), Some(mut c)) = (snap(v[0]), snap(v[1]), snap(v[2])) else {
+pub fn triangle_spans(v: [[f32; 2]; 3], rect: Rect, span: impl FnMut(u32, u32, u32)) {
+    if let (Some(a), Some(b), Some(c)) = (snap(v[0]), snap(v[1]), snap(v[2])) {
+        snapped_spans([a, b, c], rect, span);
+    }
+}
+
+/// Calls `span(t, row, x_first, x_last)` for every triangle `t` of `mesh` (in order) and row
+/// it covers within `rect`, as [`triangle_spans`] does, snapping each vertex once rather than
+/// once per triangle that uses it.
+pub fn mesh_spans(mesh: &ProjectedMesh, rect: Rect, mut span: impl FnMut(usize, u32, u32, u32)) {
+    let snapped: Vec<Option<[i64; 2]>> = mesh.vertices.iter().map(|&v| snap(v)).collect();
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let [a, b, c] = tri.map(|i| snapped[i as usize]);
+        if let (Some(a), Some(b), Some(c)) = (a, b, c) {
+            snapped_spans([a, b, c], rect, |row, x0, x1| span(t, row, x0, x1));
+        }
+    }
+}
+
+/// The first pixel index at or after the fixed-point coordinate `v` (⌈v / ONE⌉).
+fn first_centre(v: i64) -> i64 {
+    -((-v) >> SUBPIXEL_BITS)
+}
+
+/// The last pixel index at or before the fixed-point coordinate `v` (⌊v / ONE⌋).
+fn last_centre(v: i64) -> i64 {
+    v >> SUBPIXEL_BITS
+}
+
+/// [`triangle_spans`] of a triangle already snapped to fixed point. The bounding box of pixel
+/// centres is tested first: most triangles of a scan are smaller than a pixel, and most of
+/// those hold no centre.
+fn snapped_spans(v: [[i64; 2]; 3], rect: Rect, mut span: impl FnMut(u32, u32, u32)) {
+    let [a, mut b, mut c] = v;
+    let ymin = first_centre(a[1].min(b[1]).min(c[1])).max(i64::from(rect.y0));
+    let ymax = last_centre(a[1].max(b[1]).max(c[1])).min(i64::from(rect.y1) - 1);
+    let xmin = first_centre(a[0].min(b[0]).min(c[0])).max(i64::from(rect.x0));
+    let xmax = last_centre(a[0].max(b[0]).max(c[0])).min(i64::from(rect.x1) - 1);
+    if xmin > xmax || ymin > ymax {
         return;
-    };
+    }
     let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    if area == 0 || rect.is_empty() {
+    if area == 0 {
         return;
     }
     if area < 0 {
         std::mem::swap(&mut b, &mut c);
     }
     let edges = [Edge::new(a, b), Edge::new(b, c), Edge::new(c, a)];
-    let ymin = ceil_div(a[1].min(b[1]).min(c[1]), ONE).max(i64::from(rect.y0));
-    let ymax = a[1]
-        .max(b[1])
-        .max(c[1])
-        .div_euclid(ONE)
-        .min(i64::from(rect.y1) - 1);
-    let xmin = ceil_div(a[0].min(b[0]).min(c[0]), ONE).max(i64::from(rect.x0));
-    let xmax = a[0]
-        .max(b[0])
-        .max(c[0])
-        .div_euclid(ONE)
-        .min(i64::from(rect.x1) - 1);
-    if xmin > xmax {
-        return;
-    }
     // Narrow boxes (most triangles of a scan are a pixel or two across): testing the few
     // centres of a row directly is cheaper than the three divisions of solving for the span.
     let narrow = xmax - xmin < SCAN_MAX_WIDTH;
@@ -223,18 +245,23 @@ pub fn triangle_spans(v: [[f32; 2]; 3], rect: Rect, mut span: impl FnMut(u32, u3
 const SCAN_MAX_WIDTH: i64 = 6;
 
 /// Narrows `[lo, hi]` to the centres of row `j` inside all three edges by testing each centre
-/// (the inside of a triangle is convex, so those centres are contiguous).
+/// (the inside of a triangle is convex, so those centres are contiguous). Each edge function
+/// is stepped along the row, and a centre is inside when no edge's value is negative (the
+/// sign bit of their bitwise or).
 fn scan_row(edges: &[Edge; 3], j: i64, lo: &mut i64, hi: &mut i64) {
-    let value = |e: &Edge, i: i64| e.dx * (j * ONE - e.ay) - e.dy * (i * ONE - e.ax) - e.bias;
-    let inside = |i: i64| edges.iter().all(|e| value(e, i) >= 0);
+    let mut value = edges.map(|e| e.dx * (j * ONE - e.ay) - e.dy * (*lo * ONE - e.ax) - e.bias);
+    let step = edges.map(|e| -e.dy * ONE);
     let mut first = None;
     let mut last = *lo - 1;
     for i in *lo..=*hi {
-        if inside(i) {
+        if (value[0] | value[1] | value[2]) >= 0 {
             first.get_or_insert(i);
             last = i;
         } else if first.is_some() {
             break;
+        }
+        for (v, s) in value.iter_mut().zip(step) {
+            *v += s;
         }
     }
     match first {
@@ -303,17 +330,14 @@ pub fn count_view(view: &View<'_>) -> Result<Counts> {
             flags.resize(mask.data.len(), 0);
         }
         let (mut rmin, mut rmax, mut cmin, mut cmax) = (u32::MAX, 0u32, u32::MAX, 0u32);
-        for t in 0..mesh.triangles.len() {
+        mesh_spans(mesh, rect, |t, row, x0, x1| {
             let bits = if mesh.boi[t] { 3u8 } else { 1u8 };
-            triangle_spans(triangle_vertices(mesh, t), rect, |row, x0, x1| {
-                let base = row as usize * w as usize;
-                flags[base + x0 as usize..=base + x1 as usize]
-                    .iter_mut()
-                    .for_each(|f| *f |= bits);
-                (rmin, rmax, cmin, cmax) =
-                    (rmin.min(row), rmax.max(row), cmin.min(x0), cmax.max(x1));
-            });
-        }
+            let base = row as usize * w as usize;
+            flags[base + x0 as usize..=base + x1 as usize]
+                .iter_mut()
+                .for_each(|f| *f |= bits);
+            (rmin, rmax, cmin, cmax) = (rmin.min(row), rmax.max(row), cmin.min(x0), cmax.max(x1));
+        });
         let mut counts = Counts {
             mask: mask.count(),
             uncovered: 0,
@@ -391,19 +415,22 @@ pub fn rasterise_ids(mesh: &ProjectedMesh, vertex_depth: &[f32], rect: Rect) -> 
     let (w, h) = (rect.width() as usize, rect.height() as usize);
     let mut ids = vec![IdBuffer::NONE; w * h];
     let mut depth = vec![f32::INFINITY; w * h];
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let z = tri.iter().map(|&v| vertex_depth[v as usize]).sum::<f32>();
-        triangle_spans(triangle_vertices(mesh, t), rect, |row, x0, x1| {
-            let base = (row - rect.y0) as usize * w;
-            let range = base + (x0 - rect.x0) as usize..=base + (x1 - rect.x0) as usize;
-            for (id, d) in ids[range.clone()].iter_mut().zip(&mut depth[range]) {
-                if z < *d {
-                    *d = z;
-                    *id = t as u32;
-                }
+    let depths: Vec<f32> = mesh
+        .triangles
+        .iter()
+        .map(|tri| tri.iter().map(|&v| vertex_depth[v as usize]).sum::<f32>())
+        .collect();
+    mesh_spans(mesh, rect, |t, row, x0, x1| {
+        let z = depths[t];
+        let base = (row - rect.y0) as usize * w;
+        let range = base + (x0 - rect.x0) as usize..=base + (x1 - rect.x0) as usize;
+        for (id, d) in ids[range.clone()].iter_mut().zip(&mut depth[range]) {
+            if z < *d {
+                *d = z;
+                *id = t as u32;
             }
-        });
-    }
+        }
+    });
     IdBuffer { rect, ids }
 }
 

@@ -138,6 +138,66 @@ fn spans_equal_the_rule_pixel_by_pixel() {
 }
 
 #[test]
+fn small_triangles_equal_the_rule_pixel_by_pixel() {
+    // A scan's triangles are mostly a pixel or smaller: the bounding-box rejection and the
+    // stepped narrow scan must agree with the rule there too.
+    let mut rng = Lcg(11);
+    for _ in 0..3000 {
+        let c = [rng.next() * 8.0 + 1.0, rng.next() * 8.0 + 1.0];
+        let size = 0.2 + rng.next() * 3.0;
+        let v = [0, 1, 2].map(|_| {
+            [
+                c[0] + (rng.next() - 0.5) * size,
+                c[1] + (rng.next() - 0.5) * size,
+            ]
+        });
+        assert_eq!(
+            pixels(v, Rect::full(10, 10)),
+            brute_force(v, 10, 10),
+            "{v:?}"
+        );
+    }
+}
+
+#[test]
+fn mesh_spans_are_each_triangles_spans_in_order() {
+    let mut rng = Lcg(5);
+    let vertices: Vec<[f32; 2]> = (0..60)
+        .map(|_| [rng.next() * 14.0 - 1.0, rng.next() * 12.0 - 1.0])
+        .collect();
+    let triangles: Vec<[u32; 3]> = (0..80)
+        .map(|_| [0, 1, 2].map(|_| (rng.next() * 59.99) as u32))
+        .collect();
+    let n = triangles.len();
+    let m = mesh(vertices, triangles, vec![false; n]);
+    let rect = Rect {
+        x0: 2,
+        y0: 1,
+        x1: 11,
+        y1: 9,
+    };
+    let mut expect = Vec::new();
+    for t in 0..n {
+        triangle_spans(triangle_vertices(&m, t), rect, |row, x0, x1| {
+            expect.push((t, row, x0, x1));
+        });
+    }
+    let mut got = Vec::new();
+    mesh_spans(&m, rect, |t, row, x0, x1| got.push((t, row, x0, x1)));
+    assert!(!expect.is_empty());
+    assert_eq!(got, expect);
+}
+
+#[test]
+fn first_and_last_centres_are_ceiling_and_floor_in_pixels() {
+    for v in [-513, -512, -511, -1, 0, 1, 255, 256, 257, 1000] {
+        assert_eq!(first_centre(v), ceil_div(v, ONE), "{v}");
+        assert_eq!(last_centre(v), v.div_euclid(ONE), "{v}");
+    }
+    assert_eq!((first_centre(1), last_centre(1)), (1, 0)); // no centre in [1/256, 1/256]
+}
+
+#[test]
 fn a_fan_tiles_without_gaps_or_double_counts() {
     // Triangles around a shared centre tile the polygon: per-triangle sets are disjoint.
     let mut rng = Lcg(11);

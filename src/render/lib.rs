@@ -74,7 +74,8 @@ pub struct Mask {
 impl Mask {
     /// The number of teeth (non-zero) pixels.
     pub fn count(&self) -> u64 {
-        self.data.iter().map(|&b| u64::from(b != 0)).sum()
+        // `filter().count()` vectorises (byte compares); a `u64` sum per byte did not.
+        self.data.iter().filter(|&&b| b != 0).count() as u64
     }
 
     /// Whether pixel (x, y) is teeth; pixels outside the mask are not.

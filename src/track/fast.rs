@@ -37,7 +37,7 @@
 use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
-use jawkit_render::cpu::{Rect, rasterise_ids, triangle_spans, triangle_vertices};
+use jawkit_render::cpu::{Rect, mesh_spans, rasterise_ids};
 use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
@@ -737,6 +737,9 @@ fn attract_uncovered(
 ) {
     let roi = cover.roi;
     let at = |x: u32, y: u32| cover.id(x, y);
+    if !any_far_uncovered(v.mask, cover) {
+        return; // the feature transform (a tenth of the tracker's time) would find nothing
+    }
     let nearest = FeatureTransform::new(roi, |x, y| at(x, y).is_some());
     let cam = &v.camera.camera;
     for y in roi.y0..roi.y1 {
@@ -758,6 +761,20 @@ fn attract_uncovered(
             normal.add(cam, point, centre, d / dist, dist - 0.5, w / dist);
         }
     }
+}
+
+/// Whether some mask pixel of the region is uncovered and has no covered pixel among its 8
+/// neighbours: only such a pixel lies [`ATTRACT_MIN_PX`] (more than √2) or further from the
+/// silhouette.
+fn any_far_uncovered(mask: &Mask, cover: &Coverage) -> bool {
+    let roi = cover.roi;
+    let covered = |x: i64, y: i64| x >= 0 && y >= 0 && cover.id(x as u32, y as u32).is_some();
+    (roi.y0..roi.y1).any(|y| {
+        (roi.x0..roi.x1).any(|x| {
+            let (x, y) = (i64::from(x), i64::from(y));
+            mask.get(x, y) && !(-1..=1).any(|dy| (-1..=1).any(|dx| covered(x + dx, y + dy)))
+        })
+    })
 }
 
 /// A model pixel outside the mask counts only where its way out of the mask points towards
@@ -791,12 +808,10 @@ impl Coverage {
     fn new(pm: &ProjectedMesh, roi: Rect) -> Coverage {
         let w = roi.width() as usize;
         let mut ids = vec![u32::MAX; w * roi.height() as usize];
-        for t in 0..pm.triangles.len() {
-            triangle_spans(triangle_vertices(pm, t), roi, |row, x0, x1| {
-                let base = (row - roi.y0) as usize * w;
-                ids[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
-            });
-        }
+        mesh_spans(pm, roi, |t, row, x0, x1| {
+            let base = (row - roi.y0) as usize * w;
+            ids[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
+        });
         Coverage { roi, ids }
     }
 
@@ -891,4 +906,70 @@ fn mask_bounds(mask: &Mask) -> Option<Rect> {
         (y0, y1) = (y0.min(y as u32), y as u32 + 1);
     }
     (x0 != u32::MAX).then_some(Rect { x0, y0, x1, y1 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A coverage of `roi` from a predicate (triangle 0 where covered).
+    fn coverage(roi: Rect, on: impl Fn(u32, u32) -> bool) -> Coverage {
+        let ids = (roi.y0..roi.y1)
+            .flat_map(|y| (roi.x0..roi.x1).map(move |x| (x, y)))
+            .map(|(x, y)| if on(x, y) { 0 } else { u32::MAX })
+            .collect();
+        Coverage { roi, ids }
+    }
+
+    #[test]
+    fn far_uncovered_pixels_are_those_the_feature_transform_finds_far() {
+        let (w, h) = (24u32, 18u32);
+        let roi = Rect {
+            x0: 2,
+            y0: 3,
+            x1: 20,
+            y1: 16,
+        };
+        let mut seed = 9u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as f64 / (1u64 << 31) as f64
+        };
+        let mut seen = [0; 2];
+        for _ in 0..200 {
+            // A covered disc and a mask disc, offset by up to 3 px: near and far misses.
+            let (cx, cy, r) = (11.0 + next() * 2.0, 9.0 + next() * 2.0, 3.0 + next() * 2.0);
+            let (mx, my) = (cx + (next() - 0.5) * 6.0, cy + (next() - 0.5) * 6.0);
+            let disc = |x: u32, y: u32, ox: f64, oy: f64| {
+                (f64::from(x) - ox).powi(2) + (f64::from(y) - oy).powi(2) <= r * r
+            };
+            let cover = coverage(roi, |x, y| disc(x, y, cx, cy));
+            let data = (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .map(|(x, y)| u8::from(disc(x, y, mx, my)))
+                .collect();
+            let mask = Mask {
+                width: w,
+                height: h,
+                data,
+            };
+            let ft = FeatureTransform::new(roi, |x, y| cover.id(x, y).is_some());
+            let far = (roi.y0..roi.y1).any(|y| {
+                (roi.x0..roi.x1).any(|x| {
+                    mask.get(i64::from(x), i64::from(y))
+                        && cover.id(x, y).is_none()
+                        && ft.nearest(x, y).is_some_and(|(qx, qy)| {
+                            let d =
+                                (f64::from(qx) - f64::from(x)).hypot(f64::from(qy) - f64::from(y));
+                            d >= ATTRACT_MIN_PX
+                        })
+                })
+            });
+            assert_eq!(any_far_uncovered(&mask, &cover), far);
+            seen[usize::from(far)] += 1;
+        }
+        assert!(seen[0] > 10 && seen[1] > 10, "both cases: {seen:?}");
+    }
 }
