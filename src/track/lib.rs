@@ -31,6 +31,7 @@ pub mod golden;
 pub mod init;
 pub mod measure;
 pub mod paper;
+pub mod reacquire;
 pub mod smooth;
 pub mod start_key;
 pub mod tracker;

@@ -675,7 +675,8 @@ fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
         lost_fit: None,
         reference_mask_px: None,
     };
-    // Short steps: no start walks more than about 2 mm.
+    // Short steps: no start walks more than about 2 mm. Without the centroid start (the
+    // next test; off by default), only the lost fit reaches the jaw.
     let mut t = tracker(Mode::Fast);
     t.params.fast.max_iterations = 5;
     t.params.fast.max_step_mm = 0.4;
@@ -684,6 +685,37 @@ fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
         Flag::Lost
     );
     start.lost_fit = Some(lost_fit);
+    let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
+    assert!(
+        max_vertex_distance(&jaw.mesh, &f.pose, &moved) < 0.3,
+        "{f:?}"
+    );
+}
+
+#[test]
+fn a_jaw_that_moved_while_hidden_is_found_from_its_mask_centroid() {
+    let jaw = JawModel::new("lower", arch());
+    // Moved 12 mm while hidden, no lost fit to walk from: the ring cannot reach it, the
+    // centroid start can.
+    let moved = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 12.0, -3.0, 0.0]);
+    let masks = masks_at(&moved);
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let start = Start {
+        previous: truth(),
+        before: None,
+        reference_area_error_pct: Some(0.3),
+        lost_fit: None,
+        reference_mask_px: None,
+    };
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.max_iterations = 5;
+    t.params.fast.max_step_mm = 0.4;
+    assert_eq!(
+        t.track_frame(&jaw, &refs, &[], None, &start).unwrap().flag,
+        Flag::Lost
+    );
+    t.params.lost.centroid_start = true;
     let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
     assert!(

@@ -11,7 +11,7 @@ use crate::energy::Evaluator;
 use crate::euler::perturb;
 use crate::paper::Outcome;
 use crate::smooth::sample_weights;
-use crate::{JawModel, Mode, Params, TrackCamera, fast, gaps, paper};
+use crate::{JawModel, Mode, Params, TrackCamera, fast, gaps, paper, reacquire};
 
 /// How a frame's pose came about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,6 +156,13 @@ pub struct LostParams {
     /// sliver of teeth between the lips does not fix a pose, and a fit to it slides (up to
     /// 16 mm on actor-a's lip episodes) and takes the next frames' starts with it.
     pub min_mask_fraction: f64,
+    /// Re-initialisation also starts from the previous pose moved so that the model's
+    /// silhouette centroid meets the mask's in every camera ([`reacquire::centroid_start`]):
+    /// a jaw that moved while hidden comes back beyond the rings' reach. Off by default: on
+    /// actor-a's default run it changed little (lost jaw-frames 80 → 75, `relative_mm`
+    /// 0.479 / 3.97 → 0.482 / 3.98 mm, Eq. 5 0.997 → 1.027 mm), but with
+    /// `min_mask_fraction` 0.25 it keeps the lower jaw found (p95 5.1 mm, 46 mm without it).
+    pub centroid_start: bool,
 }
 
 impl Default for LostParams {
@@ -169,6 +176,7 @@ impl Default for LostParams {
             min_mask_px: 50,
             ring_scales: vec![1.0],
             min_mask_fraction: 0.1,
+            centroid_start: false,
         }
     }
 }
@@ -284,7 +292,7 @@ impl Tracker {
         let mut flag = Flag::Ok;
         if self.is_lost(jaw, &best, start) {
             flag = Flag::Lost;
-            for from in self.restarts(jaw, start) {
+            for from in self.restarts(&eval, jaw, start) {
                 let o = run(&from)?;
                 iterations += o.iterations;
                 if o.energy.energy < best.energy.energy {
@@ -338,9 +346,13 @@ impl Tracker {
     /// previous pose, one ring per [`LostParams::ring_scales`]. After a lost frame the ring
     /// around the same stale pose was futile: on actor-a dropping it there cut the tracking
     /// time by a fifth (279 → 216 ms per frame) at the same accuracy.
-    fn restarts(&self, jaw: &JawModel, start: &Start) -> Vec<Pose> {
+    fn restarts(&self, eval: &Evaluator<'_>, jaw: &JawModel, start: &Start) -> Vec<Pose> {
         let mut out = vec![start.previous];
         out.extend(start.lost_fit);
+        if self.params.lost.centroid_start {
+            let views: Vec<_> = eval.views().iter().map(|(c, m)| (&c.camera, *m)).collect();
+            out.extend(reacquire::centroid_start(jaw, &views, &start.previous));
+        }
         if start.lost_fit.is_some() {
             // The frame before was lost after its own ring: a ring around the same stale pose
             // again is futile; the lost fit is what walks to the jaw.

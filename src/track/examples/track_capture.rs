@@ -6,7 +6,7 @@
 //! cargo run --release -p jawkit-track --example track_capture -- DIR [--frames N]
 //!     [--paper-frames M] [--polish EVALS] [--rounds R] [--prior W] [--safeguard BOOL]
 //!     [--min-px N] [--over W] [--lips BOOL] [--ring-scales A,B] [--attract W]
-//!     [--max-jump MM] [--both-starts BOOL] [--smooth HALF_WINDOW] [--smooth-upper HALF_WINDOW] [--degree D]
+//!     [--max-jump MM] [--both-starts BOOL] [--centroid-start BOOL] [--smooth HALF_WINDOW] [--smooth-upper HALF_WINDOW] [--degree D]
 //!     [--from-truth BOOL] [--tracked BOOL] [--clean BOOL] [--iterations N] [--max-area PCT]
 //!     [--jump-factor F] [--min-step S] [--anneal N]
 //!     [--robust FROM,TO] [--cascade BOOL]
@@ -30,7 +30,7 @@
 //! earlier scheme). The other options set the `Params` fields of the same names
 //! (`fast.prior_weight`, `fast.paper_safeguard`, `lost.min_mask_px`,
 //! `fast.over_coverage_weight`, lip sides from `occlusal_axis`, `lost.ring_scales`,
-//! `fast.attraction_weight`, `lost.max_jump_mm`, `fast.also_from_previous`). The diagnostic run started at the true
+//! `fast.attraction_weight`, `lost.max_jump_mm`, `fast.also_from_previous`, `lost.centroid_start`). The diagnostic run started at the true
 //! poses sees the other jaw at its true pose; note that a motion prior pulls it to the truth.
 //! Set `JAWKIT_TRACK_DEBUG=1` for per-frame lines (mask pixels, true motion, errors, flags).
 //!
@@ -80,6 +80,8 @@ struct Args {
     attract: f64,
     max_jump: f64,
     both_starts: bool,
+    /// `lost.centroid_start`.
+    centroid_start: bool,
     /// Smoother half window (0: none) and degree.
     smooth: usize,
     /// The upper jaw's half window (the head moves slowly); default `smooth`.
@@ -125,6 +127,7 @@ fn parse_args() -> Result<Args> {
         attract: d.fast.attraction_weight,
         max_jump: d.lost.max_jump_mm,
         both_starts: d.fast.also_from_previous,
+        centroid_start: d.lost.centroid_start,
         smooth: jawkit_track::smooth::SmoothParams::default().half_window,
         smooth_upper: None,
         degree: jawkit_track::smooth::SmoothParams::default().degree,
@@ -154,6 +157,7 @@ fn parse_args() -> Result<Args> {
             "--attract" => a.attract = value.parse()?,
             "--max-jump" => a.max_jump = value.parse()?,
             "--both-starts" => a.both_starts = value.parse()?,
+            "--centroid-start" => a.centroid_start = value.parse()?,
             "--smooth" => a.smooth = value.parse()?,
             "--smooth-upper" => a.smooth_upper = Some(value.parse()?),
             "--degree" => a.degree = value.parse()?,
@@ -339,6 +343,7 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.fast.attraction_weight = a.attract;
     params.lost.max_jump_mm = a.max_jump;
     params.fast.also_from_previous = a.both_starts;
+    params.lost.centroid_start = a.centroid_start;
     params.fast.max_iterations = a.iterations;
     params.fast.anneal_iterations = a.anneal;
     params.fast.robust_px = a.robust;

@@ -1,0 +1,174 @@
+//! A start for a jaw that the tracker lost: the last pose moved so that the model's silhouette
+//! centroid meets the mask's in every camera.
+//!
+//! A jaw that moves while the lips hide it (the mandible opening behind closed lips) comes
+//! back several millimetres from where it was last tracked, beyond the reach of the rings of
+//! small rotations and translations around that pose; the fit from there settles in a wrong
+//! minimum and walks back over several frames. The masks say where the teeth are: per camera,
+//! the centroid of the mask's pixels against the centroid of the model's silhouette at the last
+//! pose gives an image shift; the jaw centre's projection shifted by it in two or more cameras
+//! triangulates to the jaw centre's new position. The start is the last pose translated
+//! there (the rotation is left to the optimiser).
+
+use glam::{DVec2, DVec3};
+use jawkit_geometry::{Camera, Pose, triangulate};
+use jawkit_render::cpu::{Rect, rasterise_ids};
+use jawkit_render::{Mask, project_mesh_with_depth};
+
+use crate::JawModel;
+
+/// The last pose `from`, translated so that the model's silhouette centroid meets the mask's
+/// centroid in every view (`(camera, mask)`); `None` with fewer than two views where both
+/// the mask and the silhouette have pixels, or where the centres do not triangulate.
+pub fn centroid_start(jaw: &JawModel, views: &[(&Camera, &Mask)], from: &Pose) -> Option<Pose> {
+    let centre = from.transform_point(jaw.centroid);
+    let targets: Vec<(&Camera, DVec2)> = views
+        .iter()
+        .filter_map(|&(cam, mask)| {
+            let shift = mask_centroid(mask)? - silhouette_centroid(jaw, from, cam, mask)?;
+            Some((cam, cam.project(centre)? + shift))
+        })
+        .collect();
+    if targets.len() < 2 {
+        return None;
+    }
+    let moved = triangulate(&targets)?;
+    Some(translated(from, moved - centre))
+}
+
+/// `p` moved by `d` (world).
+fn translated(p: &Pose, d: DVec3) -> Pose {
+    Pose::new(p.rotation, p.translation + d)
+}
+
+/// The mean pixel position of the mask's teeth pixels (`None` if it has none).
+pub fn mask_centroid(mask: &Mask) -> Option<DVec2> {
+    let w = mask.width.max(1) as usize;
+    let (mut sum, mut n) = (DVec2::ZERO, 0u64);
+    for (y, row) in mask.data.chunks_exact(w).enumerate() {
+        for (x, _) in row.iter().enumerate().filter(|(_, b)| **b != 0) {
+            sum += DVec2::new(x as f64, y as f64);
+            n += 1;
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// The mean pixel position of the model's silhouette at `pose` in `cam`, within the image of
+/// `mask`'s size (`None` if it covers no pixel).
+fn silhouette_centroid(jaw: &JawModel, pose: &Pose, cam: &Camera, mask: &Mask) -> Option<DVec2> {
+    let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
+    let ids = rasterise_ids(&pm, &depth, Rect::full(mask.width, mask.height));
+    let w = ids.rect.width().max(1) as usize;
+    let (mut sum, mut n) = (DVec2::ZERO, 0u64);
+    for (i, _) in ids.ids.iter().enumerate().filter(|(_, t)| **t != u32::MAX) {
+        sum += DVec2::new((i % w) as f64, (i / w) as f64);
+        n += 1;
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+    use jawkit_geometry::Mesh;
+
+    /// A closed box of half-sizes `h` about the origin.
+    fn cube(h: DVec3) -> Mesh {
+        let positions = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { -h.x } else { h.x },
+                    if i & 2 == 0 { -h.y } else { h.y },
+                    if i & 4 == 0 { -h.z } else { h.z },
+                )
+            })
+            .collect();
+        let quads = [
+            [0, 1, 3, 2],
+            [4, 6, 7, 5],
+            [0, 4, 5, 1],
+            [2, 3, 7, 6],
+            [0, 2, 6, 4],
+            [1, 5, 7, 3],
+        ];
+        let triangles: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        let boi = vec![false; triangles.len()];
+        Mesh {
+            positions,
+            triangles,
+            boi,
+        }
+    }
+
+    fn cameras() -> Vec<Camera> {
+        [-60.0, 60.0]
+            .map(|x| {
+                Camera::pinhole(
+                    320,
+                    240,
+                    400.0,
+                    400.0,
+                    159.5,
+                    119.5,
+                    Camera::look_at(DVec3::new(x, -200.0, 10.0), DVec3::ZERO, DVec3::Z),
+                )
+            })
+            .to_vec()
+    }
+
+    /// The model's silhouette at `pose` as a mask.
+    fn mask_at(jaw: &JawModel, pose: &Pose, cam: &Camera) -> Mask {
+        let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
+        let ids = rasterise_ids(&pm, &depth, Rect::full(cam.width, cam.height));
+        Mask {
+            width: cam.width,
+            height: cam.height,
+            data: ids.ids.iter().map(|&t| u8::from(t != u32::MAX)).collect(),
+        }
+    }
+
+    #[test]
+    fn the_start_recovers_a_translation_and_keeps_the_rotation() {
+        let jaw = JawModel::new("box", cube(DVec3::new(12.0, 6.0, 4.0)));
+        let cams = cameras();
+        let last = Pose::new(DQuat::from_rotation_z(0.1), DVec3::new(1.0, 0.0, -2.0));
+        let truth = Pose::new(
+            last.rotation,
+            last.translation + DVec3::new(6.0, -3.0, -8.0),
+        );
+        let masks: Vec<Mask> = cams.iter().map(|c| mask_at(&jaw, &truth, c)).collect();
+        let views: Vec<(&Camera, &Mask)> = cams.iter().zip(&masks).collect();
+        let got = centroid_start(&jaw, &views, &last).unwrap();
+        assert_eq!(got.rotation, last.rotation);
+        // A pure translation moves the silhouette almost rigidly: within a fraction of a mm.
+        let err = (got.translation - truth.translation).length();
+        assert!(err < 0.5, "{err} mm from the truth (moved 10.4 mm)");
+        // One view does not triangulate.
+        assert!(centroid_start(&jaw, &views[..1], &last).is_none());
+    }
+
+    #[test]
+    fn the_mask_centroid_is_the_mean_pixel() {
+        let mut data = vec![0u8; 6 * 4];
+        for (x, y) in [(1, 1), (3, 1), (2, 3)] {
+            data[y * 6 + x] = 255;
+        }
+        let m = Mask {
+            width: 6,
+            height: 4,
+            data,
+        };
+        assert_eq!(mask_centroid(&m), Some(DVec2::new(2.0, 5.0 / 3.0)));
+        let empty = Mask {
+            width: 6,
+            height: 4,
+            data: vec![0; 24],
+        };
+        assert_eq!(mask_centroid(&empty), None);
+    }
+}
