@@ -675,8 +675,8 @@ fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
         lost_fit: None,
         reference_mask_px: None,
     };
-    // Short steps: no start walks more than about 2 mm. Without the centroid start (the
-    // next test; off by default), only the lost fit reaches the jaw.
+    // Short steps: no start walks more than about 2 mm. Without the centroid start (off by
+    // default), only the lost fit reaches the jaw.
     let mut t = tracker(Mode::Fast);
     t.params.fast.max_iterations = 5;
     t.params.fast.max_step_mm = 0.4;
@@ -691,30 +691,8 @@ fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
         max_vertex_distance(&jaw.mesh, &f.pose, &moved) < 0.3,
         "{f:?}"
     );
-}
-
-#[test]
-fn a_jaw_that_moved_while_hidden_is_found_from_its_mask_centroid() {
-    let jaw = JawModel::new("lower", arch());
-    // Moved 12 mm while hidden, no lost fit to walk from: the ring cannot reach it, the
-    // centroid start can.
-    let moved = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 12.0, -3.0, 0.0]);
-    let masks = masks_at(&moved);
-    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
-    let start = Start {
-        previous: truth(),
-        before: None,
-        reference_area_error_pct: Some(0.3),
-        lost_fit: None,
-        reference_mask_px: None,
-    };
-    let mut t = tracker(Mode::Fast);
-    t.params.fast.max_iterations = 5;
-    t.params.fast.max_step_mm = 0.4;
-    assert_eq!(
-        t.track_frame(&jaw, &refs, &[], None, &start).unwrap().flag,
-        Flag::Lost
-    );
+    // No lost fit, but the centroid start: it reaches the jaw too.
+    start.lost_fit = None;
     t.params.lost.centroid_start = true;
     let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
     assert_eq!(f.flag, Flag::Reinitialised, "{f:?}");
@@ -722,4 +700,20 @@ fn a_jaw_that_moved_while_hidden_is_found_from_its_mask_centroid() {
         max_vertex_distance(&jaw.mesh, &f.pose, &moved) < 0.3,
         "{f:?}"
     );
+}
+
+#[test]
+fn the_centroid_start_recovers_a_translation_and_keeps_the_rotation() {
+    let jaw = JawModel::new("lower", arch());
+    let cams = cameras();
+    let last = truth();
+    let moved = euler::perturb(&last, DVec3::ZERO, &[0.0, 0.0, 0.0, 6.0, -3.0, -8.0]);
+    let masks = masks_at(&moved);
+    let views: Vec<(&Camera, &Mask)> = cams.iter().map(|c| &c.camera).zip(&masks).collect();
+    let got = crate::reacquire::centroid_start(&jaw, &views, &last).unwrap();
+    assert_eq!(got.rotation, last.rotation);
+    // A translation moves the silhouettes almost rigidly: within a fraction of a mm of 10.4.
+    let err = (got.translation - moved.translation).length();
+    assert!(err < 0.5, "{err} mm from the truth");
+    assert!(crate::reacquire::centroid_start(&jaw, &views[..1], &last).is_none());
 }
