@@ -15,8 +15,12 @@
 //!   re-initialisation; [`Tracker::track_sequence`] runs one jaw's frames in order;
 //!   [`Tracker::track_pair`] runs both jaws jointly (each frame: upper, lower, again, each
 //!   hidden by the other at its latest pose), flags jaws without mask pixels
-//!   [`Flag::Hidden`] and interpolates them between tracked frames. Build the models with
-//!   [`JawModel::pair`] so that the fast mode knows on which side the lips are.
+//!   [`Flag::Hidden`] and interpolates them between tracked frames ([`gaps`]). Build the
+//!   models with [`JawModel::pair`] so that the fast mode knows on which side the lips are.
+//! - [`reacquire`]: an optional re-initialisation start for a jaw that moved while hidden,
+//!   from the masks' centroids.
+//! - [`start_key`]: a frame's start as integers, the part of a per-frame cache key that says
+//!   where the frame starts.
 //!
 //! The crate reads no files: meshes, cameras, masks and clicks come in memory.
 
