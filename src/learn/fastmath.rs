@@ -116,15 +116,21 @@ pub(crate) fn dot_lanes<const L: usize>(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// v[0] for one value, else the pairwise sum of the two halves.
+/// The pairwise sum of the `L` values (L a power of two): the sum of the first half plus the
+/// sum of the second, recursively, computed level by level (neighbours added, then
+/// neighbouring sums), which is the same additions in the same order, without recursion, so
+/// that it inlines.
 #[inline(always)]
-fn pairwise_sum(v: &[f64]) -> f64 {
-    if v.len() == 1 {
-        v[0]
-    } else {
-        let h = v.len() / 2;
-        pairwise_sum(&v[..h]) + pairwise_sum(&v[h..])
+fn pairwise_sum<const L: usize>(v: &[f64; L]) -> f64 {
+    let mut v = *v;
+    let mut n = L;
+    while n > 1 {
+        for i in 0..n / 2 {
+            v[i] = v[2 * i] + v[2 * i + 1];
+        }
+        n /= 2;
     }
+    v[0]
 }
 
 #[cfg(test)]

@@ -33,6 +33,7 @@ pub struct OptimReport {
 /// Dot product with eight fixed partial sums: deterministic, vectorisable, and with enough
 /// independent additions in flight that the L-BFGS two-loop recursion (2m dot products per
 /// iteration) is not bound by the latency of one accumulator.
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     crate::fastmath::dot_lanes::<8>(a, b)
 }
@@ -429,7 +430,42 @@ impl Corrections {
 /// The L-BFGS two-loop recursion (Nocedal and Wright, Algorithm 7.4): d = −H g with the
 /// inverse Hessian estimate H of the correction pairs (oldest first) and the initial scaling
 /// γ = sᵀy / yᵀy of the newest pair (with no pair: steepest descent of length at most 1).
+///
+/// Where the CPU has AVX2 the same code is compiled for it (4 lanes instead of SSE2's 2):
+/// Rust neither fuses nor reorders these additions and products, so the bits are the same.
 fn two_loop(
+    d: &mut [f64],
+    g: &[f64],
+    s_hist: &[Vec<f64>],
+    y_hist: &[Vec<f64>],
+    rho_hist: &[f64],
+    alpha: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { two_loop_avx2(d, g, s_hist, y_hist, rho_hist, alpha) };
+    }
+    two_loop_body(d, g, s_hist, y_hist, rho_hist, alpha)
+}
+
+/// [`two_loop`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn two_loop_avx2(
+    d: &mut [f64],
+    g: &[f64],
+    s_hist: &[Vec<f64>],
+    y_hist: &[Vec<f64>],
+    rho_hist: &[f64],
+    alpha: &mut [f64],
+) {
+    two_loop_body(d, g, s_hist, y_hist, rho_hist, alpha)
+}
+
+/// [`two_loop`] without the choice of instruction set.
+#[inline(always)]
+fn two_loop_body(
     d: &mut [f64],
     g: &[f64],
     s_hist: &[Vec<f64>],
@@ -555,6 +591,33 @@ fn wolfe_line_search<O: Objective>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_two_loop_recursion_is_the_same_on_both_instruction_sets() {
+        // `two_loop` takes the AVX2 path where the CPU has it; `two_loop_body` here is the
+        // baseline build. 37 values leave a remainder after the 8 lanes.
+        let v = |seed: f64, n: usize| -> Vec<f64> {
+            (0..n).map(|i| (seed * (i as f64 + 1.0)).sin()).collect()
+        };
+        let n = 37;
+        let s_hist: Vec<Vec<f64>> = (0..5).map(|m| v(0.3 + m as f64, n)).collect();
+        let y_hist: Vec<Vec<f64>> = (0..5).map(|m| v(1.7 + m as f64, n)).collect();
+        let rho: Vec<f64> = s_hist
+            .iter()
+            .zip(&y_hist)
+            .map(|(s, y)| 1.0 / dot(s, y))
+            .collect();
+        let g = v(0.11, n);
+        let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+        let (mut a1, mut a2) = (vec![0.0; 5], vec![0.0; 5]);
+        two_loop(&mut d1, &g, &s_hist, &y_hist, &rho, &mut a1);
+        two_loop_body(&mut d2, &g, &s_hist, &y_hist, &rho, &mut a2);
+        assert!(d1.iter().zip(&d2).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(
+            d1.iter().zip(&g).any(|(d, g)| *d != -g),
+            "the pairs change d"
+        );
+    }
 
     /// The Rosenbrock function in 4 dimensions (minimum 0 at all ones).
     struct Rosenbrock;

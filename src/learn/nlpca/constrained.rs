@@ -31,8 +31,9 @@
 //!
 //! S is the objective at the start (so μ is dimensionless), τ = [`SLACK`] times the data's
 //! total ½ Σ ‖x‖² (a floor for a bound of zero, as B_d is).
-//! ∂Φ/∂E_{1..j} = 1 + S max(0, λ_j + μ g_j) / c_j, so each evaluation is two passes of the kernel: one for the errors, one
-//! for the gradient with the sub-networks weighted by these derivatives. Each round minimises
+//! ∂Φ/∂E_{1..j} = 1 + S max(0, λ_j + μ g_j) / c_j, so each evaluation is one forward pass of
+//! the kernel for the errors (its state kept) and one backward pass for the gradient with the
+//! sub-networks weighted by these derivatives. Each round minimises
 //! Φ with the configured optimiser, then updates λ_j ← max(0, λ_j + μ g_j), and multiplies μ by
 //! 10 where the largest violation did not fall to a quarter. The rounds stop once every
 //! g_j ≤ [`FEASIBLE`], or after [`ROUNDS`]; the first round may use the configured iterations,
@@ -176,15 +177,18 @@ impl Objective for Constrained<'_> {
         self.with_penalty(plain)
     }
 
+    /// One forward pass (the errors, kept), then one backward pass with the sub-networks
+    /// weighted by ∂Φ/∂E_S at those errors.
     fn value_and_gradient(&mut self, w: &[f64], grad: &mut [f64]) -> f64 {
-        let plain = self.plain(w);
+        self.inner.set_subnet_weights(&self.base);
+        let plain = self.inner.forward(w);
         let value = self.with_penalty(plain);
         let mut weights = self.base.clone();
         for ((w, s), c) in weights.iter_mut().zip(self.shifted()).zip(&self.caps) {
             *w += self.scale * s / c;
         }
         self.inner.set_subnet_weights(&weights);
-        self.inner.evaluate(w, Some(grad));
+        self.inner.backward(w, grad);
         self.inner.set_subnet_weights(&self.base);
         value
     }

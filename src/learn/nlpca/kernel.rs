@@ -189,6 +189,56 @@ pub(super) struct TiledObjective {
     /// [`TAIL_WEIGHT`] for 2..k (Scholz's E_H) unless [`TiledObjective::set_subnet_weights`]
     /// changed them.
     weights: Vec<f64>,
+    /// The forward pass of every tile, kept for a later backward pass
+    /// ([`TiledObjective::forward`]): per tile, [`Saved::per_tile`] tiles (empty until used).
+    saved: Vec<Tile>,
+    /// Whether `saved` holds a forward pass that no backward pass has used yet.
+    fresh: bool,
+}
+
+/// Where one tile's forward state lies in [`TiledObjective::saved`]: the encoder activations
+/// (h), the components (k), every sub-network's decoder activations (subnets × h) and its
+/// masked output residuals before weighting (subnets × d).
+#[derive(Clone, Copy)]
+struct Saved {
+    h: usize,
+    k: usize,
+    subnets: usize,
+    d: usize,
+}
+
+impl Saved {
+    fn of(lay: Layout) -> Saved {
+        Saved {
+            h: lay.h,
+            k: lay.k,
+            subnets: lay.subnets(),
+            d: lay.d,
+        }
+    }
+
+    fn per_tile(&self) -> usize {
+        self.h + self.k + self.subnets * (self.h + self.d)
+    }
+
+    /// Tile `t`'s state cut into (a1, c, a3, residuals).
+    #[inline(always)]
+    fn split<'a>(
+        &self,
+        saved: &'a mut [Tile],
+        t: usize,
+    ) -> (
+        &'a mut [Tile],
+        &'a mut [Tile],
+        &'a mut [Tile],
+        &'a mut [Tile],
+    ) {
+        let tile = &mut saved[t * self.per_tile()..(t + 1) * self.per_tile()];
+        let (a1, rest) = tile.split_at_mut(self.h);
+        let (c, rest) = rest.split_at_mut(self.k);
+        let (a3, res) = rest.split_at_mut(self.subnets * self.h);
+        (a1, c, a3, res)
+    }
 }
 
 impl TiledObjective {
@@ -221,6 +271,8 @@ impl TiledObjective {
             err_lanes: vec![[0.0; LANES]; lay.subnets()],
             errors: vec![0.0; lay.subnets()],
             weights: default_weights(lay),
+            saved: Vec::new(),
+            fresh: false,
         }
     }
 
@@ -274,11 +326,27 @@ impl TiledObjective {
             self.grad_lanes.fill([0.0; LANES]);
         }
         self.err_lanes.fill([0.0; LANES]);
-        let tiles = self.x.len() / self.lay.d;
+        let tiles = self.tiles();
         for t in 0..tiles {
             let mask = if t + 1 == tiles { self.last_mask } else { None };
             self.tile_pass(t, mask.as_ref(), w, with_grad);
         }
+        let total = self.total();
+        if let Some(g) = grad {
+            self.gradient(w, g);
+        }
+        total + self.nu * dot(w, w)
+    }
+
+    /// The number of tiles.
+    fn tiles(&self) -> usize {
+        self.x.len() / self.lay.d
+    }
+
+    /// E_S per sub-network from the error lanes (into [`TiledObjective::errors`]) and their
+    /// weighted sum.
+    #[inline(always)]
+    fn total(&mut self) -> f64 {
         let mut total = 0.0;
         for ((e, l), w) in self
             .errors
@@ -289,12 +357,144 @@ impl TiledObjective {
             *e = 0.5 * reduce(l);
             total += w * *e;
         }
-        if let Some(g) = grad {
-            for ((g, l), w) in g.iter_mut().zip(&self.grad_lanes).zip(w) {
-                *g = reduce(l) + 2.0 * self.nu * w;
-            }
+        total
+    }
+
+    /// The gradient from the gradient lanes, with the weight decay's 2ν w.
+    #[inline(always)]
+    fn gradient(&self, w: &[f64], grad: &mut [f64]) {
+        for ((g, l), w) in grad.iter_mut().zip(&self.grad_lanes).zip(w) {
+            *g = reduce(l) + 2.0 * self.nu * w;
         }
-        total + self.nu * dot(w, w)
+    }
+
+    /// The forward half of [`TiledObjective::evaluate`]: the value at `w` (and the errors
+    /// E_S), with every tile's forward state kept, so that [`TiledObjective::backward`] can
+    /// then give the gradient under sub-network weights chosen after seeing these errors
+    /// (the bounded objective, `constrained.rs`) without a second forward pass. The same
+    /// operations in the same order as `evaluate`, so the same bits.
+    pub(super) fn forward(&mut self, w: &[f64]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { self.forward_avx2_fma(w) };
+        }
+        self.forward_body(w)
+    }
+
+    /// [`TiledObjective::forward`] compiled for AVX2 and FMA (see `evaluate_avx2_fma`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forward_avx2_fma(&mut self, w: &[f64]) -> f64 {
+        self.forward_body(w)
+    }
+
+    /// [`TiledObjective::forward`] without the choice of instruction set.
+    #[inline(always)]
+    pub(super) fn forward_body(&mut self, w: &[f64]) -> f64 {
+        let tiles = self.tiles();
+        let per_tile = Saved::of(self.lay).per_tile();
+        self.saved.resize(tiles * per_tile, [0.0; TILE]);
+        self.err_lanes.fill([0.0; LANES]);
+        for t in 0..tiles {
+            let mask = if t + 1 == tiles { self.last_mask } else { None };
+            self.tile_forward(t, mask.as_ref(), w);
+        }
+        self.fresh = true;
+        self.total() + self.nu * dot(w, w)
+    }
+
+    /// The gradient at the `w` of the last [`TiledObjective::forward`] under the sub-network
+    /// weights set now ([`TiledObjective::set_subnet_weights`]): what `evaluate(w, grad)`
+    /// would give with those weights, bit for bit. Uses up the kept forward state (the
+    /// back-propagation writes over it), so it needs a `forward` before each call.
+    pub(super) fn backward(&mut self, w: &[f64], grad: &mut [f64]) {
+        assert!(
+            self.fresh,
+            "TiledObjective::backward needs a forward pass first"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { self.backward_avx2_fma(w, grad) };
+        }
+        self.backward_body(w, grad)
+    }
+
+    /// [`TiledObjective::backward`] compiled for AVX2 and FMA (see `evaluate_avx2_fma`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn backward_avx2_fma(&mut self, w: &[f64], grad: &mut [f64]) {
+        self.backward_body(w, grad)
+    }
+
+    /// [`TiledObjective::backward`] without the choice of instruction set.
+    #[inline(always)]
+    pub(super) fn backward_body(&mut self, w: &[f64], grad: &mut [f64]) {
+        self.fresh = false;
+        self.grad_lanes.fill([0.0; LANES]);
+        for t in 0..self.tiles() {
+            self.tile_backward(t, w);
+        }
+        self.gradient(w, grad);
+    }
+
+    /// The forward half of [`TiledObjective::tile_pass`] into tile `t`'s kept state, the
+    /// residuals kept before their sub-network's weight.
+    #[inline(always)]
+    fn tile_forward(&mut self, t: usize, mask: Option<&Tile>, w: &[f64]) {
+        let lay = self.lay;
+        let (d, h) = (lay.d, lay.h);
+        let TiledObjective {
+            x,
+            z,
+            err_lanes,
+            saved,
+            ..
+        } = self;
+        let x = &x[t * d..(t + 1) * d];
+        let p = lay.split(w);
+        let (a1, c, a3, res) = Saved::of(lay).split(saved, t);
+        affine_tiles(a1, p.w1, p.b1, x);
+        tanh_tiles(a1);
+        affine_tiles(c, p.w2, p.b2, a1);
+        for (z, &b) in z.iter_mut().zip(p.b3) {
+            *z = [b; TILE];
+        }
+        for s in 0..lay.subnets() {
+            let a3 = &mut a3[s * h..(s + 1) * h];
+            decoder_forward(lay, s, &p, c, z, a3);
+            let r = &mut res[s * d..(s + 1) * d];
+            output_error(lay, 1.0, &p, x, mask, a3, r, &mut err_lanes[s]);
+        }
+    }
+
+    /// The backward half of [`TiledObjective::tile_pass`] from tile `t`'s kept state: each
+    /// sub-network's residuals times its weight, then the same back-propagation.
+    #[inline(always)]
+    fn tile_backward(&mut self, t: usize, w: &[f64]) {
+        let lay = self.lay;
+        let (d, h) = (lay.d, lay.h);
+        let TiledObjective {
+            x,
+            r,
+            dc,
+            grad_lanes: g,
+            weights,
+            saved,
+            ..
+        } = self;
+        let x = &x[t * d..(t + 1) * d];
+        let p = lay.split(w);
+        let (a1, c, a3, res) = Saved::of(lay).split(saved, t);
+        for s in 0..lay.subnets() {
+            for o in 0..d {
+                r[o] = scale_tile(weights[s], &res[s * d + o]);
+            }
+            output_backward(lay, &p, r, &mut a3[s * h..(s + 1) * h], g);
+        }
+        components_backward(lay, &p, a3, c, dc, g);
+        encoder_backward(lay, &p, x, a1, dc, g);
     }
 
     /// Adds tile `t`'s squared errors to `err_lanes` and, when `with_grad`, its gradient

@@ -418,6 +418,64 @@ fn vectorised_and_baseline_paths_agree_bitwise() {
 }
 
 #[test]
+fn a_kept_forward_pass_gives_evaluates_gradient_under_later_weights() {
+    // The bounded objective's one-pass evaluation: `forward` (errors, state kept), then
+    // `backward` under sub-network weights set after it, must be `evaluate` under those
+    // weights bit for bit, on both instruction-set paths; 300 samples cover a partial tile.
+    let lay = Layout { d: 5, h: 8, k: 3 };
+    let data = surface(300, 5, 17);
+    let scaled: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().map(|v| v * 0.05).collect())
+        .collect();
+    let mut batch = TiledObjective::new(lay, &scaled, 0.001);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    let later = [1.7, 1.0, 2.5, 0.3];
+    let mut want = vec![0.0; w.len()];
+    batch.set_subnet_weights(&later);
+    batch.evaluate(&w, Some(&mut want));
+    let base = super::kernel::default_weights(lay);
+    for body in [false, true] {
+        batch.set_subnet_weights(&base);
+        let f = if body {
+            batch.forward_body(&w)
+        } else {
+            batch.forward(&w)
+        };
+        assert_eq!(f.to_bits(), batch.evaluate(&w, None).to_bits());
+        batch.forward(&w);
+        let errors = batch.errors.clone();
+        batch.set_subnet_weights(&later);
+        let mut got = vec![0.0; w.len()];
+        if body {
+            batch.backward_body(&w, &mut got);
+        } else {
+            batch.backward(&w, &mut got);
+        }
+        assert_eq!(errors, batch.errors, "the backward pass leaves the errors");
+        assert!(
+            want.iter()
+                .zip(&got)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+    }
+}
+
+#[test]
+#[should_panic(expected = "needs a forward pass first")]
+fn a_backward_pass_without_its_forward_pass_is_refused() {
+    let lay = Layout { d: 3, h: 4, k: 1 };
+    let scaled = vec![vec![0.1, 0.0, -0.1], vec![0.0, 0.1, 0.05]];
+    let mut batch = TiledObjective::new(lay, &scaled, 0.001);
+    let w = vec![0.1; lay.len()];
+    let mut g = vec![0.0; w.len()];
+    batch.forward(&w);
+    batch.backward(&w, &mut g);
+    batch.backward(&w, &mut g);
+}
+
+#[test]
 fn default_reaches_conjugate_gradients_error() {
     // The default optimiser (long-memory L-BFGS with early stopping) must reach Scholz's
     // conjugate gradient's hierarchical error (within 0.2 %) on a small k = 3 problem, for two
