@@ -98,6 +98,7 @@ mod tests {
         ("nlpca", "bound", "\"pca\""),
         ("nlpca", "input_map", "\"moments\""),
         ("nlpca", "rig_start", "\"random\""),
+        ("nlpca", "grow_last", "\"new\""),
         ("reduction", "part_iterations", "3000"),
         ("reduction", "refine_hidden", "24"),
         ("reduction", "refine_nu", "0.000001"),

@@ -9,6 +9,8 @@
 //! Bounds (`bound`): `pca` (default) minimises E_H subject to every nested error E_{1..j}
 //! staying at or below PCA's E_{1..j} (`jawkit_learn::nlpca::constrained`), `none` is E_H alone.
 //! `rig_start` says where the chain's rig networks start (`chain`: grown from its k = 4).
+//! `grow_last` says how the chain grows its k = 6 model, where PCA gives no bound: `new`
+//! (default) trains the new component alone, keeping the k = 5 model's sub-networks exactly.
 //! `input_map` is the training metric: `moments` (default) maps the se(3) vectors so that the
 //! squared error is the mean squared displacement of the mandible's vertices, cross terms
 //! included (`jawkit_model::metric::displacement_map`); `lever` weighs the columns alone.
@@ -24,7 +26,7 @@ use anyhow::Result;
 use jawkit_engine::{
     Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
 };
-use jawkit_learn::{Bound, NlpcaConfig, Optimiser};
+use jawkit_learn::{Bound, Grow, NlpcaConfig, Optimiser};
 use jawkit_model::Xi;
 use jawkit_model::rig::RIG_K;
 use jawkit_model::training::{Plan, RigStart, Start, Trained};
@@ -64,6 +66,8 @@ pub struct NlpcaParams {
     pub input_map: InputMapName,
     /// where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)
     pub rig_start: RigStartName,
+    /// how the chain grows its k = 6 model (the full se(3), where PCA is exact and gives no bound): `new` trains only the new component's weights, so every sub-network of the k = 5 model is kept exactly and the full reconstruction can only improve on it (NLPCA-6 ≤ NLPCA-5), `all` trains every weight as for k < 6
+    pub grow_last: GrowLastName,
 }
 
 impl Default for NlpcaParams {
@@ -82,6 +86,7 @@ impl Default for NlpcaParams {
             bound: BoundName::Pca,
             rig_start: RigStartName::Random,
             input_map: InputMapName::Moments,
+            grow_last: GrowLastName::New,
         }
     }
 }
@@ -154,13 +159,18 @@ impl ParamSet for NlpcaParams {
                 Range::OneOf(&["random", "chain", "pca"]),
                 "where the rig's k = 5 networks start with `start: chain`: `random` (Scholz's random weights, nu chosen on held-out frames: the best Eq. 5 fit, README), `chain` (grown from the chain's k = 4, one per seed, nu = `chain_nu`) or `pca` (PCA's solution, nu chosen on held-out frames)",
             ),
+            Field::new(
+                "grow_last",
+                Range::OneOf(&["new", "all"]),
+                "how the chain grows its k = 6 model (the full se(3), where PCA is exact and gives no bound): `new` trains only the new component's weights, so every sub-network of the k = 5 model is kept exactly and the full reconstruction can only improve on it (NLPCA-6 ≤ NLPCA-5), `all` trains every weight as for k < 6",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 5,
+    version: 6,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {
@@ -313,6 +323,26 @@ impl InputMapName {
     }
 }
 
+/// The `grow_last` parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GrowLastName {
+    /// Only the new component's weights ([`Grow::NewOnly`]).
+    New,
+    /// Every weight ([`Grow::All`]).
+    All,
+}
+
+impl GrowLastName {
+    /// The plan's way of growing the last level.
+    pub fn grow(self) -> Grow {
+        match self {
+            GrowLastName::New => Grow::NewOnly,
+            GrowLastName::All => Grow::All,
+        }
+    }
+}
+
 /// The `rig_start` parameter.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -362,6 +392,7 @@ impl Stage for NlpcaStage {
             chain_nu: prm.chain_nu,
             bound: prm.bound.bound(),
             rig: prm.rig_start.rig(),
+            grow_last: prm.grow_last.grow(),
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);

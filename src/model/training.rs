@@ -66,6 +66,14 @@ pub struct Plan {
     pub bound: Bound,
     /// Where a chain's rig networks (`select_k`, every seed) start ([`Start::Chain`] only).
     pub rig: RigStart,
+    /// How a chain grows its model with k = d components (d the data's dimension: 6 for se(3)
+    /// vectors), where PCA reconstructs exactly and so gives no bound: [`Grow::NewOnly`] trains
+    /// the new component alone, so that every sub-network of the d − 1 model is kept exactly
+    /// and the full reconstruction can only improve on it (issue 13: with [`Grow::All`] NLPCA-6
+    /// came out 4–10 % above NLPCA-5 on the pose-only actor for four chain seeds of five, a
+    /// trade the hierarchical error makes for its first levels); every k < d grows with
+    /// [`Grow::All`].
+    pub grow_last: Grow,
 }
 
 /// Where the rig's `select_k` networks of a chain start.
@@ -363,15 +371,22 @@ impl Plan {
             .collect()
     }
 
+    /// Which weights the chain trains when it grows a model to `k` components on data of
+    /// dimension `d`: [`Plan::grow_last`] at k ≥ d, [`Grow::All`] below.
+    fn grow_of(&self, k: usize, d: usize) -> Grow {
+        if k >= d { self.grow_last } else { Grow::All }
+    }
+
     /// One chain on `data` with weight decay `nu`: k = 1 from PCA's solution, each k + 1 grown
-    /// from k ([`Grow::All`]), the first seed; every model kept (one per k).
+    /// from k ([`Grow::All`]; at k = d as [`Plan::grow_last`] says), the first seed; every
+    /// model kept (one per k).
     fn chain(&self, data: &[Xi], nu: f64, done: &(dyn Fn() + Sync)) -> Result<Vec<Trained>> {
         let mut models: Vec<Trained> = Vec::new();
         for k in 1..=self.max_k.max(self.select_k) {
             let c = self.config_with(k, self.seeds[0], nu, Init::PCA);
             let m = match models.last() {
                 None => Nlpca::train(data, &c),
-                Some(p) => p.model.grow(data, &c, Grow::All),
+                Some(p) => p.model.grow(data, &c, self.grow_of(k, p.model.dim())),
             };
             done();
             let model =
@@ -614,6 +629,7 @@ mod tests {
             chain_nu: 1e-4,
             bound: Bound::None,
             rig: RigStart::Random,
+            grow_last: Grow::NewOnly,
         };
         let pts = testutil::mandible_points();
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
@@ -664,6 +680,7 @@ mod tests {
             chain_nu: 1e-4,
             bound: Bound::None,
             rig: RigStart::Random,
+            grow_last: Grow::NewOnly,
         };
         let t = plan.train_passage(&data[..30], 1e-3).unwrap().unwrap();
         assert_eq!(t.len(), 3);
@@ -697,6 +714,7 @@ mod tests {
             chain_nu: 1e-4,
             bound: Bound::None,
             rig: RigStart::Random,
+            grow_last: Grow::NewOnly,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let count = std::sync::atomic::AtomicUsize::new(0);
@@ -764,6 +782,7 @@ mod tests {
             chain_nu: 1e-4,
             bound: Bound::Pca,
             rig: RigStart::Chain,
+            grow_last: Grow::NewOnly,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let count = std::sync::atomic::AtomicUsize::new(0);
@@ -800,5 +819,61 @@ mod tests {
         };
         assert_eq!(random.config(3, 1, 1e-4).bound, Bound::None);
         assert_eq!(plan.config(3, 1, 1e-4).bound, Bound::Pca);
+    }
+
+    #[test]
+    fn a_chain_completes_the_last_level_with_the_new_component_alone() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let plan = Plan {
+            max_k: 6,
+            select_k: 5,
+            seeds: vec![1],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-4],
+            holdout_every: 5,
+            iterations: 300,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: None,
+            input_map: crate::metric::displacement_map(&pts),
+            start: Start::Chain,
+            chain_nu: 1e-4,
+            bound: Bound::Pca,
+            rig: RigStart::Chain,
+            grow_last: Grow::NewOnly,
+        };
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let a = plan.run(&data, &score).unwrap();
+        let (k5, k6) = (&a.kept(5).unwrap().model, &a.kept(6).unwrap().model);
+        // Every sub-network of the k = 5 model is kept exactly: k = 6 = d only adds.
+        for x in data.iter().step_by(7) {
+            for j in 1..=5 {
+                assert_eq!(
+                    k6.reconstruct_first(x, j).unwrap(),
+                    k5.reconstruct_first(x, j).unwrap(),
+                    "E_1..{j}"
+                );
+            }
+        }
+        // The full reconstruction is held at the k = 5 model's (its bound, whose floor τ is
+        // 1e-7 of the data's total, here 0.5 % of E_1..5: these toy poses leave almost nothing
+        // after three components).
+        let (e5, e6) = (k5.hierarchy(&data).unwrap(), k6.hierarchy(&data).unwrap());
+        assert!(
+            e6.subnet_errors[5] <= e5.subnet_errors[4] * 1.01,
+            "{e6:?} vs {e5:?}"
+        );
+        // Growing every weight (the previous scheme) moves the smaller levels.
+        let all = Plan {
+            grow_last: Grow::All,
+            ..plan.clone()
+        };
+        let b = all.run(&data, &score).unwrap();
+        let b6 = &b.kept(6).unwrap().model;
+        assert_eq!(b.kept(5).unwrap().model.to_params(), k5.to_params());
+        assert!(
+            data.iter()
+                .any(|x| b6.reconstruct_first(x, 1).unwrap() != k5.reconstruct_first(x, 1).unwrap())
+        );
     }
 }

@@ -10,7 +10,7 @@ use std::time::Instant;
 use glam::DVec3;
 use jawkit_actor::{ActorTruth, Landmarks, PassageKind, generate, preset};
 use jawkit_geometry::se3;
-use jawkit_learn::{Bound, NlpcaConfig, Pca};
+use jawkit_learn::{Bound, Grow, NlpcaConfig, Pca};
 use jawkit_model::anatomy::{GapStats, SampledEminence, condyle_positions, mode_gaps};
 use jawkit_model::metric::{Nearest, Stats, pose_errors};
 use jawkit_model::rig::{RefineConfig, RefinedRig, Rig};
@@ -135,6 +135,11 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             Ok("random") => RigStart::Random,
             Ok("pca") => RigStart::Pca,
             _ => RigStart::Chain,
+        },
+        // `GROW_LAST=all` grows the k = 6 model with every weight trained, as before session 8.
+        grow_last: match std::env::var("GROW_LAST").as_deref() {
+            Ok("all") => Grow::All,
+            _ => Grow::NewOnly,
         },
     };
     println!(

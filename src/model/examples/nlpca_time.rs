@@ -59,6 +59,7 @@ fn main() -> anyhow::Result<()> {
         chain_nu: 1e-4,
         bound: Bound::Pca,
         rig: RigStart::Random,
+        grow_last: Grow::NewOnly,
     };
     let random = Plan {
         start: Start::Random,
@@ -70,7 +71,9 @@ fn main() -> anyhow::Result<()> {
         let c = plan.config(k, 1, plan.chain_nu);
         let (m, s) = timed(&format!("chain k = {k}"), || match &last {
             None => Nlpca::train(&xs, &c).unwrap(),
-            Some(p) => p.grow(&xs, &c, Grow::All).unwrap(),
+            Some(p) => p
+                .grow(&xs, &c, if k >= 6 { Grow::NewOnly } else { Grow::All })
+                .unwrap(),
         });
         total[0] += s;
         last = Some(m);
