@@ -267,7 +267,7 @@ fn keyframes_play_and_download_as_glb_and_parquet() {
 }
 
 /// Playback is time-based (drive.js keeps the page busy three times for 150 ms while it plays):
-/// every drawn frame shows the keys' linear interpolation at its own time, frames were dropped,
+/// every drawn frame shows the pose due at its own time ([`due`], to 1e-9), frames were dropped,
 /// and the second of animation took a second, not longer.
 fn playback_shows_the_pose_due(played: &Value, keys: &[Value]) {
     let (k0, k1) = (
@@ -279,23 +279,15 @@ fn playback_shows_the_pose_due(played: &Value, keys: &[Value]) {
         keys[1]["t"].as_f64().unwrap(),
     );
     let samples = played["samples"].as_array().unwrap();
+    let fps = (played["frames"].as_f64().unwrap() - 1.0) / (t1 - t0);
     let mut prev: Option<(f64, u64)> = None;
     let mut longest_gap: f64 = 0.0;
     for s in samples {
         let t = s["t"].as_f64().unwrap();
-        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-        // The linear path between two valid keys may leave the alpha shape's bounds (a key
-        // left by drag-IK on the boundary): the page then shows it moved onto the bounds, as
-        // `rig pose --clamp` moves it.
-        let linear = k0 + w * (k1 - k0);
-        let want = DVec3::from(clamped(linear.to_array()));
         let got = DVec3::from(vec3(&s["d"]));
-        // Within the bounds the page shows the interpolation exactly. Moved onto them, the
-        // page (the exported polygons, rig.js) and `--clamp` (the Region) were seen to differ
-        // by up to 4e-4 in d3 on this test's rig after session 7's NLPCA metric; not explained.
-        let tolerance = if want == linear { 1e-9 } else { 1e-3 };
+        let want = due(t, (t0, k0), (t1, k1), fps);
         assert!(
-            (got - want).abs().max_element() < tolerance,
+            (got - want).abs().max_element() < 1e-9,
             "at t = {t}: {got:?} vs {want:?}"
         );
         if let Some((pt, _)) = prev {
@@ -321,6 +313,34 @@ fn playback_shows_the_pose_due(played: &Value, keys: &[Value]) {
         samples.len(),
         1000.0 * longest_gap
     );
+}
+
+/// The d the page is to show at time `t` of a linear animation from key `(t0, k0)` to
+/// `(t1, k1)` at `fps`: between the animation frames around `t` (at `t0 + i / fps`, each the
+/// keys' interpolation moved onto the bounds, as `rig animate` makes them), linearly, then
+/// moved onto the bounds (`rig pose --clamp`). Within the bounds that is the keys'
+/// interpolation at `t` itself. Where the path leaves them it is not `--clamp` of that
+/// interpolation: the blend of two boundary points lies off a curved boundary. Session 7's test
+/// expected the latter and saw the page off by up to 2e-3 in d3; the page also recorded the
+/// blend before moving it onto the bounds. It now records what it shows.
+fn due(t: f64, (t0, k0): (f64, DVec3), (t1, k1): (f64, DVec3), fps: f64) -> DVec3 {
+    let on_bounds = |d: DVec3| DVec3::from(clamped(d.to_array()));
+    let frame = |i: f64| {
+        let ti = t0 + i / fps;
+        on_bounds(k0 + (ti - t0) / (t1 - t0) * (k1 - k0))
+    };
+    let last = ((t1 - t0) * fps + 1e-9).floor();
+    let i = ((t - t0) * fps).floor().clamp(0.0, last);
+    if i >= last {
+        return frame(last);
+    }
+    let w = (t - (t0 + i / fps)) * fps;
+    let blend = frame(i) + w * (frame(i + 1.0) - frame(i));
+    if in_bounds(blend.to_array()) {
+        blend
+    } else {
+        on_bounds(blend)
+    }
 }
 
 #[test]

@@ -358,7 +358,8 @@ function playStep() {
   const d = dAt(f, t);
   setD(d);
   p.shown++;
-  if (p.samples.length < 600) p.samples.push({ t, d, frame: stats.frames });
+  // What is shown: d moved onto the bounds (setD), not the blend of the two frames.
+  if (p.samples.length < 600) p.samples.push({ t, d: [...state.d], frame: stats.frames });
   if (t >= f[f.length - 1].t) {
     stats.played = { frames: f.length, shown: p.shown, seconds: elapsed, samples: p.samples };
     state.playing = null;
