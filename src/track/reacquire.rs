@@ -12,7 +12,7 @@
 
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose, triangulate};
-use jawkit_render::cpu::{Rect, rasterise_ids};
+use jawkit_render::cpu::{IdBuffer, Rect, rasterise_ids};
 use jawkit_render::{Mask, project_mesh_with_depth};
 
 use crate::JawModel;
@@ -43,15 +43,7 @@ fn translated(p: &Pose, d: DVec3) -> Pose {
 
 /// The mean pixel position of the mask's teeth pixels (`None` if it has none).
 pub fn mask_centroid(mask: &Mask) -> Option<DVec2> {
-    let w = mask.width.max(1) as usize;
-    let (mut sum, mut n) = (DVec2::ZERO, 0u64);
-    for (y, row) in mask.data.chunks_exact(w).enumerate() {
-        for (x, _) in row.iter().enumerate().filter(|(_, b)| **b != 0) {
-            sum += DVec2::new(x as f64, y as f64);
-            n += 1;
-        }
-    }
-    (n > 0).then(|| sum / n as f64)
+    mean_position(mask.width, mask.data.iter().map(|&b| b != 0))
 }
 
 /// The mean pixel position of the model's silhouette at `pose` in `cam`, within the image of
@@ -59,9 +51,15 @@ pub fn mask_centroid(mask: &Mask) -> Option<DVec2> {
 fn silhouette_centroid(jaw: &JawModel, pose: &Pose, cam: &Camera, mask: &Mask) -> Option<DVec2> {
     let (pm, depth) = project_mesh_with_depth(&jaw.mesh, pose, cam);
     let ids = rasterise_ids(&pm, &depth, Rect::full(mask.width, mask.height));
-    let w = ids.rect.width().max(1) as usize;
+    mean_position(mask.width, ids.ids.iter().map(|&t| t != IdBuffer::NONE))
+}
+
+/// The mean (x, y) of the set pixels of a row-major image `width` pixels wide (`None` if none
+/// is set).
+fn mean_position(width: u32, set: impl Iterator<Item = bool>) -> Option<DVec2> {
+    let w = width.max(1) as usize;
     let (mut sum, mut n) = (DVec2::ZERO, 0u64);
-    for (i, _) in ids.ids.iter().enumerate().filter(|(_, t)| **t != u32::MAX) {
+    for (i, _) in set.enumerate().filter(|(_, on)| *on) {
         sum += DVec2::new((i % w) as f64, (i / w) as f64);
         n += 1;
     }

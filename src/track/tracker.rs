@@ -292,7 +292,7 @@ impl Tracker {
         let mut flag = Flag::Ok;
         if self.is_lost(jaw, &best, start) {
             flag = Flag::Lost;
-            for from in self.restarts(&eval, jaw, start) {
+            for from in self.restarts(&eval, start) {
                 let o = run(&from)?;
                 iterations += o.iterations;
                 if o.energy.energy < best.energy.energy {
@@ -346,7 +346,8 @@ impl Tracker {
     /// previous pose, one ring per [`LostParams::ring_scales`]. After a lost frame the ring
     /// around the same stale pose was futile: on actor-a dropping it there cut the tracking
     /// time by a fifth (279 → 216 ms per frame) at the same accuracy.
-    fn restarts(&self, eval: &Evaluator<'_>, jaw: &JawModel, start: &Start) -> Vec<Pose> {
+    fn restarts(&self, eval: &Evaluator<'_>, start: &Start) -> Vec<Pose> {
+        let jaw = eval.jaw();
         let mut out = vec![start.previous];
         out.extend(start.lost_fit);
         if self.params.lost.centroid_start {
