@@ -335,12 +335,9 @@ fn due(t: f64, (t0, k0): (f64, DVec3), (t1, k1): (f64, DVec3), fps: f64) -> DVec
         return frame(last);
     }
     let w = (t - (t0 + i / fps)) * fps;
-    let blend = frame(i) + w * (frame(i + 1.0) - frame(i));
-    if in_bounds(blend.to_array()) {
-        blend
-    } else {
-        on_bounds(blend)
-    }
+    let (a, b) = (frame(i), frame(i + 1.0));
+    // `--clamp` keeps a d within the bounds as it is.
+    on_bounds(a + w * (b - a))
 }
 
 #[test]
