@@ -373,7 +373,7 @@ impl Plan {
 
     /// Which weights the chain trains when it grows a model to `k` components on data of
     /// dimension `d`: [`Plan::grow_last`] at k ≥ d, [`Grow::All`] below.
-    fn grow_of(&self, k: usize, d: usize) -> Grow {
+    pub fn grow_of(&self, k: usize, d: usize) -> Grow {
         if k >= d { self.grow_last } else { Grow::All }
     }
 

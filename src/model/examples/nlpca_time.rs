@@ -71,9 +71,7 @@ fn main() -> anyhow::Result<()> {
         let c = plan.config(k, 1, plan.chain_nu);
         let (m, s) = timed(&format!("chain k = {k}"), || match &last {
             None => Nlpca::train(&xs, &c).unwrap(),
-            Some(p) => p
-                .grow(&xs, &c, if k >= 6 { Grow::NewOnly } else { Grow::All })
-                .unwrap(),
+            Some(p) => p.grow(&xs, &c, plan.grow_of(k, 6)).unwrap(),
         });
         total[0] += s;
         last = Some(m);
