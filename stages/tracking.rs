@@ -16,8 +16,8 @@
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
 //! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
-//! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-3 rad, translation to
-//! 0.05 mm; the reference area error and the reference mask size to quarter-octave buckets;
+//! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-2 rad, translation to
+//! 0.5 mm, coarse so that a re-tracked frame's result usually rounds as before; the reference area error and the reference mask size to quarter-octave buckets;
 //! the previous frame's fit where that frame was lost, a start of the re-initialisation, on
 //! the pose grid). The tracker starts from
 //! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
@@ -122,7 +122,7 @@ impl ParamSet for TrackingParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking",
-    version: 2,
+    version: 3,
     doc: "per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering",
     inputs: &[
         InputSpec {

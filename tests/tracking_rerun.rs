@@ -152,21 +152,15 @@ fn flip_boundary(p: &Path, n: usize) {
 }
 
 /// The issue's target, measured: 240 frames tracked, 5 scattered frames re-segmented (a few
-/// boundary pixels of one camera's mask), rerun. Prints the numbers. About 7 minutes on 2
-/// cores, so it runs on demand (`cargo test --release --test tracking_rerun -- --ignored
-/// --nocapture`). Measured on the `tiny` preset (640×360, which tracks worse than actor-a:
-/// 7 % area error, 60 lost jaw-frames of 480): 30 frames re-tracked with the fast optimiser
-/// of session 4 (12 iterations every frame), 213 with session 5's (2.5× faster, stopping at
-/// the first step that does not lower the cost), 169 with session 6's robustness (slivers
-/// hidden, lost fits as restarts, the lower-quartile reference). The cascade from frame 41 now
-/// stops at once; the one from frame 86 runs to the end through the lost frames, where the
-/// result is chaotic in its start. On actor-a (`track_capture --cascade true`, the stage's
-/// keys, 833 frames) the same 5 re-segmentations re-track 1–16 frames each in clear passages,
-/// and 60 or more in the lip episode at frame 124. Every other frame's rows stay
+/// boundary pixels of one camera's mask), rerun; prints the numbers (`--nocapture`). About
+/// 90 s on 2 cores. On the `tiny` preset (640×360, which tracks worse than actor-a: 7 % area
+/// error, 55 lost jaw-frames of 480) this re-tracks 6 frames (41, 86–87, 129, 174, 219) since
+/// session 9's start-key grid (`jawkit_track::start_key`: 1e-2 rad, 0.5 mm); on the grid
+/// before it (1e-3 rad, 0.05 mm) 169, the cascade from frame 86 running to the end through
+/// the lost frames, where the result is chaotic in its start. Every other frame's rows stay
 /// byte-identical but for untracked runs interpolated from a re-tracked neighbour
-/// (stages/tracking.rs, "Hidden frames").
+/// (stages/tracking.rs, "Hidden frames"; here frame 223).
 #[test]
-#[ignore = "issue 10's incremental target is not met: 169 of 240 frames re-track (the cascade runs through lost frames); run with --ignored"]
 fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     let dir = tempfile::tempdir().unwrap();
     let cap = dir.path().join("cap");

@@ -14,13 +14,22 @@ use jawkit_geometry::Pose;
 
 use crate::Start;
 
-/// Step of the quantised rotation vector (rad). Coarser than the tracker's sensitivity to its
-/// start, so that a re-tracked frame whose pose moves less than this leaves the next frame's
-/// key unchanged (1e-4 rad and 1e-3 mm re-tracked a single re-segmented frame's whole tail;
-/// this grid, 0.06° and 0.05 mm, well below the tracking error, stops it within a few frames).
-pub const ROTATION_STEP_RAD: f64 = 1e-3;
-/// Step of the quantised translation (mm).
-pub const TRANSLATION_STEP_MM: f64 = 0.05;
+/// Step of the quantised rotation vector (rad), 0.57°: about 0.3 mm at the teeth, the size of
+/// the translation step.
+///
+/// Why this coarse: a re-tracked frame leaves the next frame's key unchanged only where its
+/// result rounds to the same integers, so the grid must be coarse against how far the result
+/// moves when the start moves by one step. The tracker converges to a few µm in clear
+/// passages, but a re-segmentation still moves its result by 0.01–0.1 mm, and on the old grid
+/// (1e-3 rad, 0.05 mm) that crossed a step in most frames: on actor-a 5 re-segmentations
+/// re-tracked 122 of 833 frames (60 of them in a lip episode) and 123 of the first 240. On this
+/// grid, 8 of 833 and 5 of 240 (`track_capture --cascade true`); 5e-3 rad and 0.25 mm re-tracked
+/// 16 and 44. Starting up to half a step (0.25 mm) off the previous pose is well inside the
+/// optimiser's reach (the jaws move up to 5 mm between frames); the smoothed `relative_mm`
+/// median moved from 0.500 to 0.527 mm on that run, p95 4.09 to 4.05 mm.
+pub const ROTATION_STEP_RAD: f64 = 1e-2;
+/// Step of the quantised translation (mm); see [`ROTATION_STEP_RAD`].
+pub const TRANSLATION_STEP_MM: f64 = 0.5;
 /// Buckets per octave of the quantised reference area error.
 pub const REFERENCE_BUCKETS_PER_OCTAVE: f64 = 4.0;
 
