@@ -17,5 +17,6 @@ pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
         flag: Flag::parse(&r.flag)?,
         cameras: r.cameras.clone(),
         mask_px: u64::try_from(r.mask_px).unwrap_or(0),
+        curvature: r.curvature,
     })
 }

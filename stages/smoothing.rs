@@ -26,8 +26,8 @@ use jawkit_engine::{
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
-use jawkit_track::tracker::fill_hidden_pair;
-use jawkit_track::{JawFrame, JawModel};
+use jawkit_track::tracker::{fill_hidden_pair, undetermined_fits};
+use jawkit_track::{Flag, JawFrame, JawModel};
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -51,6 +51,8 @@ pub struct SmoothingParams {
     pub lower_relative: bool,
     /// the fewest mask pixels (fraction of the jaw's median) of a frame whose velocity a Hermite fill takes
     pub velocity_min_weight: f64,
+    /// a tracked frame whose fit's curvature is below this fraction of the jaw's median is filled as a hidden one
+    pub min_curvature_fraction: f64,
 }
 
 impl SmoothingParams {
@@ -84,6 +86,7 @@ impl Default for SmoothingParams {
             velocity_frames: VELOCITY_FRAMES as u32,
             lower_relative: rule.lower_relative,
             velocity_min_weight: rule.velocity_min_weight,
+            min_curvature_fraction: 0.0,
         }
     }
 }
@@ -126,13 +129,18 @@ impl ParamSet for SmoothingParams {
                 Range::between(0.0, 1.0),
                 "a `hermite` fill takes a velocity only from frames fitted to at least this fraction of the jaw's median mask pixels (0: all tracked frames): a fit to a sliver between the lips slides, and the curve would carry the slide across the gap",
             ),
+            Field::new(
+                "min_curvature_fraction",
+                Range::between(0.0, 1.0),
+                "a tracked frame whose fit the masks fix less firmly than this fraction of the jaw's median (the `curvature` column: the data cost's weakest curvature) is reported `hidden` and filled between its neighbours (0: none): a fit to a sliver between the lips slides along the motion the masks leave free",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "smoothing",
-    version: 2,
+    version: 3,
     doc: "each jaw's tracked poses smoothed in time (local quadratic), untracked frames interpolated",
     inputs: &[
         InputSpec {
@@ -178,15 +186,32 @@ impl Stage for SmoothingStage {
             jawkit_tables::meshes::read(&meshes, "upper")?,
             jawkit_tables::meshes::read(&meshes, "lower")?,
         );
+        let (rows, weak) = hide_undetermined(rows, prm.min_curvature_fraction)?;
         let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower], &prm.gap_rule())?;
         cx.note(&format!(
-            "{} rows smoothed over ±{} (upper) and ±{} (lower) frames",
+            "{} rows smoothed over ±{} (upper) and ±{} (lower) frames; {weak} fits the masks did not fix filled as hidden",
             rows.len(),
             prm.upper,
             prm.lower
         ));
         cx.write_table("poses", &tracking::write(&rows)?)
     }
+}
+
+/// The rows with each jaw's undetermined fits ([`undetermined_fits`] at `fraction`) flagged
+/// `hidden`, and how many there were.
+fn hide_undetermined(mut rows: Vec<PoseRow>, fraction: f64) -> Result<(Vec<PoseRow>, usize)> {
+    let mut n = 0;
+    for jaw in Jaw::BOTH {
+        let (at, frames) = frames_of(&rows, jaw)?;
+        for (i, weak) in at.into_iter().zip(undetermined_fits(&frames, fraction)) {
+            if weak {
+                rows[i].flag = Flag::Hidden.as_str().into();
+                n += 1;
+            }
+        }
+    }
+    Ok((rows, n))
 }
 
 /// The rows with each jaw's tracked poses smoothed over `windows[jaw]` frames on each side
@@ -280,6 +305,7 @@ mod tests {
             flag: if k == lost { "lost" } else { "ok" }.into(),
             cameras: vec!["cam0".into()],
             mask_px: 1000,
+            curvature: 200.0,
         };
         (0..30)
             .flat_map(|k| [row(k, Jaw::Upper), row(k, Jaw::Lower)])
@@ -339,6 +365,31 @@ mod tests {
         assert_eq!(r.flag, "lost");
         // Linear between frames 11 and 13 of a quadratic: within the curvature's 0.005 mm.
         assert!(max_vertex_distance(&jaws[0].mesh, &r.pose, &truth(12)) < 0.05);
+    }
+
+    #[test]
+    fn a_fit_the_masks_did_not_fix_is_hidden_and_filled_between_its_neighbours() {
+        let jaws = [model("upper"), model("lower")];
+        let slid = |k: i64| {
+            if k == 12 {
+                Pose::new(DQuat::IDENTITY, DVec3::new(0.0, 30.0, 0.0))
+            } else {
+                truth(k)
+            }
+        };
+        let mut raw = rows(slid, -1);
+        for r in raw.iter_mut().filter(|r| r.frame == 12) {
+            r.curvature = 3.0; // against 200 in every other frame
+        }
+        let (kept, n) = hide_undetermined(raw.clone(), 0.0).unwrap();
+        assert_eq!((kept, n), (raw.clone(), 0), "0: nothing is hidden");
+        let (marked, n) = hide_undetermined(raw, 0.05).unwrap();
+        assert_eq!(n, 2, "frame 12 of both jaws");
+        let out = smooth_rows(marked, &jaws, [0, 0], &GapRule::default()).unwrap();
+        for r in out.iter().filter(|r| r.frame == 12) {
+            assert_eq!(r.flag, "hidden");
+            assert!(max_vertex_distance(&jaws[0].mesh, &r.pose, &truth(12)) < 0.05);
+        }
     }
 
     #[test]

@@ -465,6 +465,7 @@ fn track_item(
             flag: f.flag.as_str().to_string(),
             cameras: f.cameras.clone(),
             mask_px: i64::try_from(f.mask_px).unwrap_or(i64::MAX),
+            curvature: f.curvature,
         })
         .collect();
     tracking::write_item(&rows, t0.elapsed().as_secs_f64() * 1e3)

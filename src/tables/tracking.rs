@@ -39,6 +39,10 @@ pub struct PoseRow {
     pub cameras: Vec<String>,
     /// The jaw's mask pixels over those cameras.
     pub mask_px: i64,
+    /// How firmly the masks fix the pose: the fit's weakest curvature
+    /// (`jawkit_track::fast::weakest_curvature`, squared pixels per mm² of model motion); NaN
+    /// where there is none (not fitted, paper mode, or a table written without the column).
+    pub curvature: f64,
 }
 
 /// Writes the rows in the order given.
@@ -68,6 +72,7 @@ fn builder(rows: &[PoseRow]) -> TableBuilder {
         .str("flag", &flags)
         .str("cameras", &cameras)
         .i64("mask_px", rows.iter().map(|r| r.mask_px).collect())
+        .f64("curvature", col(&|r| r.curvature))
         .meta(
             "pose",
             "T_world_from_mesh per synchronised frame and jaw; t in mm; energy = E_SP + lambda E_BND (px); area_error_pct = E_SP / mask px",
@@ -154,6 +159,11 @@ pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
     let (energy, area) = (c("energy")?, c("area_error_pct")?);
     let (frame, iterations) = (col_i64(t, "frame")?, col_i64(t, "iterations")?);
     let mask_px = col_i64(t, "mask_px")?;
+    // Tables written before the column (or by other tools) read as "not known".
+    let curvature = match t.column_by_name("curvature") {
+        Some(_) => col_f64(t, "curvature")?,
+        None => vec![f64::NAN; frame.len()],
+    };
     let (jaw, flag, cameras) = (
         col_str(t, "jaw")?,
         col_str(t, "flag")?,
@@ -184,6 +194,7 @@ pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
                     cameras[i].split(',').map(str::to_string).collect()
                 },
                 mask_px: mask_px[i],
+                curvature: curvature[i],
             })
         })
         .collect()
@@ -214,6 +225,7 @@ mod tests {
                 flag: "ok".into(),
                 cameras: vec!["cam0".into(), "cam1".into()],
                 mask_px: 812,
+                curvature: 123.5,
             },
             PoseRow {
                 frame: 4,
@@ -225,6 +237,7 @@ mod tests {
                 flag: "skipped".into(),
                 cameras: vec![],
                 mask_px: 0,
+                curvature: f64::NAN,
             },
         ];
         let t = write(&rows).unwrap();
@@ -249,5 +262,28 @@ mod tests {
         let rel = crate::relative::read_world(&t).unwrap();
         assert_eq!(rel.len(), 1);
         assert!((rel[0].1.translation - p.translation).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_table_without_the_curvature_column_reads_it_as_unknown() {
+        let row = PoseRow {
+            frame: 1,
+            jaw: Jaw::Upper,
+            pose: Pose::IDENTITY,
+            energy: 1.0,
+            area_error_pct: 1.0,
+            iterations: 1,
+            flag: "ok".into(),
+            cameras: vec!["cam0".into()],
+            mask_px: 10,
+            curvature: 5.0,
+        };
+        let full = write(std::slice::from_ref(&row)).unwrap();
+        let i = full.schema().index_of("curvature").unwrap();
+        let mut without = full.clone();
+        without.remove_column(i);
+        let back = read(&without).unwrap();
+        assert!(back[0].curvature.is_nan());
+        assert_eq!(back[0].mask_px, row.mask_px);
     }
 }

@@ -313,7 +313,7 @@ pub fn optimise(
     start: &Pose,
     p: &FastParams,
 ) -> Result<Outcome> {
-    let (pose, iterations) = gauss_newton(eval, views, start, p);
+    let (pose, iterations, curvature) = gauss_newton(eval, views, start, p);
     let mut pose = pose;
     let mut energy = eval.energy(&pose)?;
     // A safeguard: the smooth energy only stands in for the paper's; where the paper energy
@@ -331,33 +331,37 @@ pub fn optimise(
         pose,
         energy,
         iterations,
+        curvature: Some(curvature),
     })
 }
 
 /// The Gauss–Newton iteration from `start`: while the robust scale anneals every step is
 /// taken; then the cheapest pose is kept, and the iteration ends at the first step that does
 /// not lower the cost, at a step below the thresholds, or after `max_iterations`. Returns the
-/// pose and the iterations run.
+/// pose, the iterations run and the masks' weakest curvature there ([`weakest_curvature`] of
+/// the normal equations set up at the returned pose, or at the last pose where none was kept).
 fn gauss_newton(
     eval: &Evaluator<'_>,
     views: &[PreparedView<'_>],
     start: &Pose,
     p: &FastParams,
-) -> (Pose, u32) {
+) -> (Pose, u32, f64) {
     let deg = std::f64::consts::PI / 180.0;
     let radius = rms_radius(eval.jaw());
     let mut pose = *start;
-    let mut best: Option<(f64, Pose)> = None;
+    let mut best: Option<(f64, Pose, f64)> = None;
+    let mut curvature = 0.0;
     let mut iterations = 0;
     while iterations < p.max_iterations {
         iterations += 1;
         let sigma = robust_scale(p, iterations);
         let normal = normal_at(eval, views, &pose, start, sigma, p, radius);
+        curvature = weakest_curvature(&normal.data, radius);
         if iterations > p.anneal_iterations {
-            if best.is_some_and(|(cost, _)| normal.cost >= cost) {
+            if best.is_some_and(|(cost, _, _)| normal.cost >= cost) {
                 break;
             }
-            best = Some((normal.cost, pose));
+            best = Some((normal.cost, pose, curvature));
         }
         let Some((omega, t)) = normal.solve(p.damping) else {
             break;
@@ -371,7 +375,23 @@ fn gauss_newton(
         let centre = pose.transform_point(eval.jaw().centroid);
         pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
     }
-    (best.map_or(pose, |(_, b)| b), iterations)
+    match best {
+        Some((_, b, c)) => (b, iterations, c),
+        None => (pose, iterations, curvature),
+    }
+}
+
+/// The smallest eigenvalue of normal equations `h` in `(ω, t)` about the centroid, rescaled
+/// to model motion: the rotation by `radius` (the model's RMS radius), so that a unit step in
+/// any direction moves the vertices by about 1 mm RMS. It is the curvature of the data cost
+/// (squared-pixel units) along the motion the masks constrain least, per mm² of that motion,
+/// comparable with [`FastParams::prior_weight`] (the prior's curvature in the same units).
+pub fn weakest_curvature(h: &Matrix6<f64>, radius: f64) -> f64 {
+    let d = |i: usize| if i < 3 { 1.0 / radius } else { 1.0 };
+    Matrix6::from_fn(|i, j| h[(i, j)] * d(i) * d(j))
+        .symmetric_eigen()
+        .eigenvalues
+        .min()
 }
 
 /// The robust scale (px) of iteration `i` (from 1): `robust_px.0` falling linearly to
@@ -414,6 +434,7 @@ fn normal_at(
             &mut normal,
         );
     }
+    normal.data = normal.h;
     if p.prior_weight > 0.0 {
         normal.add_prior(pose, start, jaw.centroid, p.prior_weight, radius);
     }
@@ -459,6 +480,8 @@ fn polish(
 #[derive(Default)]
 struct Normal {
     h: Matrix6<f64>,
+    /// `h` before the motion prior: the masks' own constraint.
+    data: Matrix6<f64>,
     g: Vector6<f64>,
     cost: f64,
     residuals: usize,
@@ -919,6 +942,20 @@ mod tests {
             .map(|(x, y)| if on(x, y) { 0 } else { u32::MAX })
             .collect();
         Coverage { roi, ids }
+    }
+
+    #[test]
+    fn the_weakest_curvature_scales_rotation_by_the_radius() {
+        // Diagonal normal equations: rotation curvatures 800, 900, 1000 (px² per rad²),
+        // translation 50, 60, 70 (px² per mm²). At a radius of 10 mm a rotation of 0.1 rad moves
+        // the vertices by about 1 mm, so the rotations count 8, 9 and 10 per mm².
+        let h = Matrix6::from_diagonal(&Vector6::new(800.0, 900.0, 1000.0, 50.0, 60.0, 70.0));
+        assert!((weakest_curvature(&h, 10.0) - 8.0).abs() < 1e-9);
+        assert!((weakest_curvature(&h, 1.0) - 50.0).abs() < 1e-9);
+        // A motion the data does not see at all has no curvature.
+        let mut flat = h;
+        flat[(5, 5)] = 0.0;
+        assert!(weakest_curvature(&flat, 10.0).abs() < 1e-9);
     }
 
     #[test]

@@ -65,6 +65,9 @@ pub struct Outcome {
     pub energy: Energy,
     /// Outer iterations (paper: alternation rounds; fast: Gauss–Newton steps).
     pub iterations: u32,
+    /// Fast mode: the masks' weakest curvature at the pose ([`crate::fast::weakest_curvature`]);
+    /// the paper's optimiser computes none.
+    pub curvature: Option<f64>,
 }
 
 /// The energy as a function of the six parameters, remembering the first error (the line
@@ -143,6 +146,7 @@ pub fn optimise(eval: &Evaluator<'_>, start: &Pose, p: &PaperParams) -> Result<O
         pose,
         energy: eval.energy(&pose)?,
         iterations: rounds,
+        curvature: None,
     })
 }
 

@@ -187,6 +187,7 @@ mod tests {
             flag,
             cameras: Vec::new(),
             mask_px: 1000,
+            curvature: f64::NAN,
         }
     }
 

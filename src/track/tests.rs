@@ -501,6 +501,7 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
         flag,
         cameras: Vec::new(),
         mask_px: 1000,
+        curvature: f64::NAN,
     };
     let c = jaw.centroid;
     // Rotation by 0.2 rad about z through the centroid, plus 4 mm along x, over 4 frames.
@@ -615,6 +616,7 @@ fn done_frame(pose: Pose, flag: Flag, mask_px: u64) -> JawFrame {
         flag,
         cameras: Vec::new(),
         mask_px,
+        curvature: f64::NAN,
     }
 }
 
@@ -716,4 +718,89 @@ fn the_centroid_start_recovers_a_translation_and_keeps_the_rotation() {
     let err = (got.translation - moved.translation).length();
     assert!(err < 0.5, "{err} mm from the truth");
     assert!(crate::reacquire::centroid_start(&jaw, &views[..1], &last).is_none());
+}
+
+#[test]
+fn the_curvature_falls_when_the_masks_show_only_a_sliver() {
+    let jaw = JawModel::new("lower", arch());
+    let t = tracker(Mode::Fast);
+    let start = Start::initial(truth());
+    let full = masks_at(&truth());
+    let refs: Vec<Option<&Mask>> = full.iter().map(Some).collect();
+    let whole = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    // Keep the mask's top rows only (a few pixels of each camera's silhouette, as the lips
+    // leave them): far less of the jaw's motion is pinned down (here about a tenth).
+    let sliver: Vec<Mask> = full
+        .iter()
+        .map(|m| {
+            let top = (0..m.height)
+                .find(|&y| (0..m.width).any(|x| m.data[(y * m.width + x) as usize] != 0))
+                .unwrap();
+            let mut s = m.clone();
+            for (i, p) in s.data.iter_mut().enumerate() {
+                if i as u32 / m.width > top + 3 {
+                    *p = 0;
+                }
+            }
+            s
+        })
+        .collect();
+    let refs: Vec<Option<&Mask>> = sliver.iter().map(Some).collect();
+    let mut few = tracker(Mode::Fast);
+    few.params.lost.min_mask_px = 0;
+    few.params.lost.min_mask_fraction = 0.0;
+    let thin = few.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+    assert!(whole.curvature.is_finite() && thin.curvature.is_finite());
+    assert!(
+        thin.curvature < 0.2 * whole.curvature,
+        "sliver {} against whole {}",
+        thin.curvature,
+        whole.curvature
+    );
+    // The paper's optimiser has no curvature to give.
+    let paper = tracker(Mode::Paper);
+    let refs: Vec<Option<&Mask>> = full.iter().map(Some).collect();
+    assert!(
+        paper
+            .track_frame(&jaw, &refs, &[], None, &start)
+            .unwrap()
+            .curvature
+            .is_nan()
+    );
+}
+
+#[test]
+fn undetermined_fits_are_the_tracked_frames_far_below_the_median_curvature() {
+    let frame = |c: f64, flag: Flag| JawFrame {
+        curvature: c,
+        ..done_frame(Pose::IDENTITY, flag, 100)
+    };
+    let frames = vec![
+        frame(200.0, Flag::Ok),
+        frame(180.0, Flag::Ok),
+        frame(5.0, Flag::Ok),
+        frame(1.0, Flag::Lost),
+        frame(f64::NAN, Flag::Hidden),
+        frame(15.0, Flag::Reinitialised),
+        frame(220.0, Flag::Ok),
+    ];
+    // Median of the tracked curvatures 5, 15, 180, 200, 220: 180.
+    assert_eq!(
+        crate::tracker::undetermined_fits(&frames, 0.05),
+        [false, false, true, false, false, false, false]
+    );
+    assert_eq!(
+        crate::tracker::undetermined_fits(&frames, 0.1),
+        [false, false, true, false, false, true, false]
+    );
+    assert!(
+        crate::tracker::undetermined_fits(&frames, 0.0)
+            .iter()
+            .all(|w| !w)
+    );
+    assert!(
+        crate::tracker::undetermined_fits(&frames[4..5], 0.5)
+            .iter()
+            .all(|w| !w)
+    );
 }

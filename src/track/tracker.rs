@@ -84,6 +84,11 @@ pub struct JawFrame {
     /// The jaw's mask pixels over those cameras: how much the fit had to go on (the smoother
     /// weighs frames by it).
     pub mask_px: u64,
+    /// Fast mode: how firmly the masks fix the pose, the data cost's weakest curvature at it
+    /// ([`fast::weakest_curvature`], squared pixels per mm² of model motion); NaN where the
+    /// jaw was not fitted or the paper's optimiser fitted it. On actor-a about 100–700 where
+    /// the teeth show, under 10 where the lips leave a sliver (the fit slides there).
+    pub curvature: f64,
 }
 
 /// Where a frame starts.
@@ -247,6 +252,7 @@ impl Tracker {
                 flag: Flag::Skipped,
                 cameras,
                 mask_px: 0,
+                curvature: f64::NAN,
             });
         }
         let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
@@ -261,6 +267,7 @@ impl Tracker {
                 flag: Flag::Hidden,
                 cameras,
                 mask_px,
+                curvature: f64::NAN,
             });
         }
         let prepared = match self.params.mode {
@@ -312,6 +319,7 @@ impl Tracker {
             flag,
             cameras,
             mask_px,
+            curvature: best.curvature.unwrap_or(f64::NAN),
         })
     }
 
@@ -525,6 +533,34 @@ fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
         later.evaluations += e.evaluations;
     }
     later
+}
+
+/// Which tracked frames the masks did not fix: those whose [`JawFrame::curvature`] is below
+/// `fraction` of the median over the tracked frames with one (none where `fraction` is 0 or
+/// no frame has one). Such a fit (a sliver of teeth between the lips) slides along the motion
+/// the masks leave free, so its pose is better filled between its neighbours, as a hidden
+/// frame's is. A relative limit, like [`gaps::GapRule::velocity_min_weight`]'s, because the
+/// curvature scales with the image size and the cameras.
+pub fn undetermined_fits(frames: &[JawFrame], fraction: f64) -> Vec<bool> {
+    let known: Vec<f64> = frames
+        .iter()
+        .filter(|f| f.flag.is_tracked() && f.curvature.is_finite())
+        .map(|f| f.curvature)
+        .collect();
+    let Some(median) = median(known) else {
+        return vec![false; frames.len()];
+    };
+    let limit = fraction * median;
+    frames
+        .iter()
+        .map(|f| f.flag.is_tracked() && f.curvature < limit)
+        .collect()
+}
+
+/// The median (the upper one of an even count; none when empty).
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied()
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they
