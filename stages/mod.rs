@@ -85,6 +85,7 @@ mod tests {
         ("smoothing", "velocity_frames", "3"),
         ("smoothing", "lower_relative", "false"),
         ("smoothing", "velocity_min_weight", "0.25"),
+        ("smoothing", "min_curvature_fraction", "0.0"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),
