@@ -11,6 +11,9 @@
 //! `rig_start` says where the chain's rig networks start (`chain`: grown from its k = 4).
 //! `grow_last` says how the chain grows its k = 6 model, where PCA gives no bound: `new`
 //! (default) trains the new component alone, keeping the k = 5 model's sub-networks exactly.
+//! `refine_iterations` and `refine_slack`: each chained model with 2 ≤ k ≤ 5 under `bound: pca`
+//! ends with a refinement phase (`jawkit_learn::Nlpca::refine`) that minimises its full
+//! reconstruction with every term of E_H held within the slack of its trained value.
 //! `input_map` is the training metric: `moments` (default) maps the se(3) vectors so that the
 //! squared error is the mean squared displacement of the mandible's vertices, cross terms
 //! included (`jawkit_model::metric::displacement_map`); `lever` weighs the columns alone.
@@ -68,6 +71,10 @@ pub struct NlpcaParams {
     pub rig_start: RigStartName,
     /// how the chain grows its k = 6 model (the full se(3), where PCA is exact and gives no bound): `new` trains only the new component's weights, so every sub-network of the k = 5 model is kept exactly and the full reconstruction can only improve on it (NLPCA-6 ≤ NLPCA-5), `all` trains every weight as for k < 6
     pub grow_last: GrowLastName,
+    /// iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 5 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's
+    pub refine_iterations: usize,
+    /// how far (relative) each term of E_H may rise in the refinement phase
+    pub refine_slack: f64,
 }
 
 impl Default for NlpcaParams {
@@ -87,6 +94,8 @@ impl Default for NlpcaParams {
             rig_start: RigStartName::Random,
             input_map: InputMapName::Moments,
             grow_last: GrowLastName::New,
+            refine_iterations: 1000,
+            refine_slack: 0.02,
         }
     }
 }
@@ -164,13 +173,23 @@ impl ParamSet for NlpcaParams {
                 Range::OneOf(&["new", "all"]),
                 "how the chain grows its k = 6 model (the full se(3), where PCA is exact and gives no bound): `new` trains only the new component's weights, so every sub-network of the k = 5 model is kept exactly and the full reconstruction can only improve on it (NLPCA-6 ≤ NLPCA-5), `all` trains every weight as for k < 6",
             ),
+            Field::new(
+                "refine_iterations",
+                Range::at_least(0.0),
+                "iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 5 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's",
+            ),
+            Field::new(
+                "refine_slack",
+                Range::at_least(0.0),
+                "how far (relative) each term of E_H may rise in the refinement phase",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 6,
+    version: 7,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {
@@ -393,6 +412,10 @@ impl Stage for NlpcaStage {
             bound: prm.bound.bound(),
             rig: prm.rig_start.rig(),
             grow_last: prm.grow_last.grow(),
+            refine: jawkit_learn::Refine {
+                iterations: prm.refine_iterations,
+                slack: prm.refine_slack,
+            },
         };
         let t0 = std::time::Instant::now();
         let score = |a: &Xi, b: &Xi| jawkit_model::metric::pose_error(&mesh.positions, a, b);

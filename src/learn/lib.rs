@@ -25,7 +25,7 @@ pub mod pca;
 pub use alpha::AlphaShape;
 pub use error::LearnError;
 pub use nlpca::{
-    Bound, Grow, Hierarchy, Init, Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, TrainReport,
+    Bound, Grow, Hierarchy, Init, Nlpca, NlpcaConfig, NlpcaWeights, Optimiser, Refine, TrainReport,
 };
 pub use optim::{Objective, OptimReport};
 pub use pca::Pca;

@@ -218,6 +218,66 @@ impl Nlpca {
         fit(lay, weights, self.input.clone(), &scaled, config, warm)
     }
 
+    /// The final refinement phase ([`Refine`]): from this trained model (on `data`, the rows it
+    /// was trained on), minimises the full reconstruction error E_{1..k} subject to every term
+    /// of E_H, E_{1..j} for j = 1..k and E_{2..k}, staying within `refine.slack` (relative) of
+    /// its value in this model, and at every level that PCA bounds at or below PCA's
+    /// (`constrained::pca_caps`). So E_H rises by at most that fraction while the full
+    /// reconstruction, which E_H weighs like any level though it is thousands of times smaller
+    /// than E_1, gets the optimiser's attention. The refined weights are kept only if they meet
+    /// these caps (to [`constrained::FEASIBLE`]) and lower E_{1..k}; otherwise this model is
+    /// returned as it is. The report is on `config`'s terms (E_H + ν Σ w²), its iterations
+    /// this model's plus the phase's. A model with one component is returned unchanged (its
+    /// E_H is E_{1..1}: there is nothing to trade).
+    pub fn refine<R: AsRef<[f64]>>(
+        &self,
+        data: &[R],
+        config: &NlpcaConfig,
+        refine: Refine,
+    ) -> Result<Nlpca, LearnError> {
+        config.validate()?;
+        let d = check_rows(data, "NLPCA input")?;
+        if d != self.lay.d {
+            return Err(LearnError::WrongLength {
+                what: "NLPCA refinement data (one column per model input)".into(),
+                expected: self.lay.d,
+                found: d,
+            });
+        }
+        if self.lay.k < 2 || refine.iterations == 0 {
+            return Ok(self.clone());
+        }
+        let scaled = self.input.rows(data);
+        let mut plain = TiledObjective::new(self.lay, &scaled, config.weight_decay);
+        let scale = plain.evaluate(&self.weights, None);
+        let own = plain.errors.clone();
+        let caps = refine_caps(
+            &own,
+            &constrained::pca_caps(&scaled, self.lay.k, None)?,
+            refine,
+        );
+        let mut weights = self.weights.clone();
+        let mut bare = TiledObjective::new(self.lay, &scaled, 0.0);
+        let mut base = vec![0.0; own.len()];
+        base[self.lay.k - 1] = 1.0;
+        let cfg = NlpcaConfig {
+            iterations: refine.iterations,
+            ..config.clone()
+        };
+        let phi = constrained::Constrained::with_base(&mut bare, caps, scale, base);
+        let (run, excess) = rounds(phi, &mut weights, &cfg, None);
+        let better = bare.evaluate(&weights, None) < own[self.lay.k - 1];
+        if excess > constrained::FEASIBLE || !better {
+            return Ok(self.clone());
+        }
+        let mut out = self.clone();
+        out.weights = weights;
+        let nu = config.weight_decay;
+        out.report = refined_report(&mut plain, &out.weights, nu, &scaled, (&self.report, &run))?;
+        out.fix_signs();
+        Ok(out)
+    }
+
     /// Flips every component whose decoder direction at c = 0 has a negative largest entry
     /// (the sign convention of the module docs).
     fn fix_signs(&mut self) {
@@ -507,6 +567,15 @@ pub enum Grow {
     NewOnly,
 }
 
+/// The final refinement phase of a trained model ([`Nlpca::refine`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Refine {
+    /// Optimiser iterations of the phase's first augmented-Lagrangian round (0: no phase).
+    pub iterations: usize,
+    /// How far (relative) each term of E_H may rise above its value at the start.
+    pub slack: f64,
+}
+
 /// The terms of the hierarchical error of a reconstruction, in a model's scaled units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hierarchy {
@@ -655,7 +724,20 @@ fn minimise_bounded(
     caps: Vec<f64>,
     start: f64,
 ) -> (OptimReport, f64) {
-    let mut phi = constrained::Constrained::new(objective, caps, start);
+    let phi = constrained::Constrained::new(objective, caps, start);
+    rounds(phi, weights, config, free)
+}
+
+/// The augmented-Lagrangian rounds on Φ from `weights` (in place): the first with `config`'s
+/// iterations, each later one with [`constrained::LATER_ROUNDS`] of them, until the largest
+/// relative violation is at most [`constrained::FEASIBLE`] or [`constrained::ROUNDS`] are
+/// done. Returns the optimiser's work summed over rounds and that violation at the end.
+fn rounds(
+    mut phi: constrained::Constrained<'_>,
+    weights: &mut [f64],
+    config: &NlpcaConfig,
+    free: Option<&[usize]>,
+) -> (OptimReport, f64) {
     let mut total = OptimReport {
         value: f64::NAN,
         iterations: 0,
@@ -682,6 +764,47 @@ fn minimise_bounded(
         }
     }
     (total, excess)
+}
+
+/// The caps of the refinement phase ([`Nlpca::refine`]): each term `own[s]` of E_H times
+/// 1 + slack, and at most PCA's cap `pca[s]` where PCA bounds that level.
+fn refine_caps(own: &[f64], pca: &[f64], refine: Refine) -> Vec<f64> {
+    own.iter()
+        .enumerate()
+        .map(|(s, e)| {
+            let c = e * (1.0 + refine.slack);
+            pca.get(s).map_or(c, |p| c.min(*p))
+        })
+        .collect()
+}
+
+/// The report of a refined model: its objective on the training's terms (`plain`: E_H +
+/// ν Σ w²), the excess over PCA's caps, and the iterations of the training (`before`) plus
+/// the refinement's (`run`).
+fn refined_report(
+    plain: &mut TiledObjective,
+    weights: &[f64],
+    nu: f64,
+    scaled: &[Vec<f64>],
+    (before, run): (&TrainReport, &OptimReport),
+) -> Result<TrainReport, LearnError> {
+    let value = plain.evaluate(weights, None);
+    let penalty = nu * dot(weights, weights);
+    let lay = plain.layout();
+    let pca = constrained::pca_caps(scaled, lay.k, None)?;
+    let excess = constrained::violations(&plain.errors, &pca)
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(TrainReport {
+        objective: value,
+        hierarchical_error: value - penalty,
+        subnet_errors: plain.errors.clone(),
+        weight_penalty: penalty,
+        iterations: before.iterations + run.iterations,
+        evaluations: before.evaluations + run.evaluations,
+        start_objective: before.start_objective,
+        bound_excess: before.bound_excess.map(|_| excess),
+    })
 }
 
 /// The objective as a function of some of the weights (`free`), the others held at `full`'s.

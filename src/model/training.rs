@@ -22,7 +22,7 @@
 //! lose to PCA at any level. [`Plan::rig`] says where a chain's rig networks start.
 
 use anyhow::{Result, anyhow};
-use jawkit_learn::{Bound, Grow, Init, Nlpca, NlpcaConfig, Optimiser};
+use jawkit_learn::{Bound, Grow, Init, Nlpca, NlpcaConfig, Optimiser, Refine};
 
 use crate::Xi;
 
@@ -74,6 +74,12 @@ pub struct Plan {
     /// trade the hierarchical error makes for its first levels); every k < d grows with
     /// [`Grow::All`].
     pub grow_last: Grow,
+    /// The final refinement phase of every chained model with 2 ≤ k < d under [`Bound::Pca`]
+    /// ([`Nlpca::refine`]): its full reconstruction E_{1..k} minimised with every term of E_H
+    /// held within `slack` of the trained value and at or below PCA's (issue 13: the trained
+    /// E_{1..k} sits on PCA's bound, where E_H's weights trade it for E_1, so the reported
+    /// error ranked NLPCA-4 and -5 against PCA by chance). `iterations` 0: no phase.
+    pub refine: Refine,
 }
 
 /// Where the rig's `select_k` networks of a chain start.
@@ -387,7 +393,8 @@ impl Plan {
             let m = match models.last() {
                 None => Nlpca::train(data, &c),
                 Some(p) => p.model.grow(data, &c, self.grow_of(k, p.model.dim())),
-            };
+            }
+            .and_then(|m| self.refined(m, data, &c));
             done();
             let model =
                 m.map_err(|e| anyhow!("nlpca: chained training k = {k} with ν = {nu}: {e}"))?;
@@ -400,6 +407,23 @@ impl Plan {
             });
         }
         Ok(models)
+    }
+
+    /// A chained model after [`Plan::refine`]'s phase: refined for 2 ≤ k < d under
+    /// [`Bound::Pca`] (at k = d PCA gives no bound, and [`Grow::NewOnly`] keeps the smaller
+    /// model's levels), returned as it is otherwise.
+    fn refined(
+        &self,
+        m: Nlpca,
+        data: &[Xi],
+        c: &NlpcaConfig,
+    ) -> Result<Nlpca, jawkit_learn::LearnError> {
+        let k = m.components();
+        if self.bound == Bound::Pca && k >= 2 && k < m.dim() {
+            m.refine(data, c, self.refine)
+        } else {
+            Ok(m)
+        }
     }
 
     /// The held-out error of a chain per ν candidate and k, each chain trained on the
@@ -611,6 +635,11 @@ mod tests {
     use super::*;
     use crate::testutil;
 
+    const NO_REFINE: Refine = Refine {
+        iterations: 0,
+        slack: 0.0,
+    };
+
     #[test]
     fn plan_keeps_one_model_per_k_and_is_deterministic() {
         let data = testutil::jaw_poses(100, 3);
@@ -630,6 +659,7 @@ mod tests {
             bound: Bound::None,
             rig: RigStart::Random,
             grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
         };
         let pts = testutil::mandible_points();
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
@@ -681,6 +711,7 @@ mod tests {
             bound: Bound::None,
             rig: RigStart::Random,
             grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
         };
         let t = plan.train_passage(&data[..30], 1e-3).unwrap().unwrap();
         assert_eq!(t.len(), 3);
@@ -715,6 +746,7 @@ mod tests {
             bound: Bound::None,
             rig: RigStart::Random,
             grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let count = std::sync::atomic::AtomicUsize::new(0);
@@ -783,6 +815,7 @@ mod tests {
             bound: Bound::Pca,
             rig: RigStart::Chain,
             grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let count = std::sync::atomic::AtomicUsize::new(0);
@@ -841,6 +874,7 @@ mod tests {
             bound: Bound::Pca,
             rig: RigStart::Chain,
             grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
         };
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let a = plan.run(&data, &score).unwrap();
@@ -875,5 +909,63 @@ mod tests {
             data.iter()
                 .any(|x| b6.reconstruct_first(x, 1).unwrap() != k5.reconstruct_first(x, 1).unwrap())
         );
+    }
+
+    #[test]
+    fn a_bounded_chain_refines_its_models_from_two_components_on() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let off = Plan {
+            max_k: 3,
+            select_k: 3,
+            seeds: vec![1],
+            other_k_seeds: 1,
+            nu_candidates: vec![1e-4],
+            holdout_every: 5,
+            iterations: 800,
+            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
+            lever_mm: None,
+            input_map: crate::metric::displacement_map(&pts),
+            start: Start::Chain,
+            chain_nu: 1e-4,
+            bound: Bound::Pca,
+            rig: RigStart::Chain,
+            grow_last: Grow::NewOnly,
+            refine: NO_REFINE,
+        };
+        let on = Plan {
+            refine: Refine {
+                iterations: 200,
+                slack: 0.02,
+            },
+            ..off.clone()
+        };
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let (a, b) = (
+            on.run(&data, &score).unwrap(),
+            off.run(&data, &score).unwrap(),
+        );
+        let (on1, off1) = (&a.kept(1).unwrap().model, &b.kept(1).unwrap().model);
+        // k = 1: E_H is E_1 alone, nothing to refine.
+        assert_eq!(on1.to_params(), off1.to_params());
+        // k = 2: the same training, then the phase, which lowers the full reconstruction.
+        let (on2, off2) = (&a.kept(2).unwrap().model, &b.kept(2).unwrap().model);
+        let c = on.config_with(2, 1, 1e-4, Init::PCA);
+        assert_eq!(
+            off2.refine(&data, &c, on.refine).unwrap().to_params(),
+            on2.to_params()
+        );
+        assert!(
+            on2.report.subnet_errors[1] < off2.report.subnet_errors[1],
+            "{:?} vs {:?}",
+            on2.report,
+            off2.report
+        );
+        // Without bounds there is no phase (its caps are the bounded training's).
+        let free = Plan {
+            bound: Bound::None,
+            ..on.clone()
+        };
+        assert_eq!(free.refined(off2.clone(), &data, &c).unwrap(), *off2);
     }
 }

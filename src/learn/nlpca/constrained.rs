@@ -119,6 +119,17 @@ impl<'a> Constrained<'a> {
     /// S = `scale`.
     pub(super) fn new(inner: &'a mut TiledObjective, caps: Vec<f64>, scale: f64) -> Self {
         let base = default_weights(inner.layout());
+        Self::with_base(inner, caps, scale, base)
+    }
+
+    /// [`Constrained::new`] with the sub-networks weighed by `base` in the plain objective
+    /// instead of E_H's weights (the refinement phase: only the full reconstruction).
+    pub(super) fn with_base(
+        inner: &'a mut TiledObjective,
+        caps: Vec<f64>,
+        scale: f64,
+        base: Vec<f64>,
+    ) -> Self {
         Constrained {
             lambda: vec![0.0; caps.len()],
             inner,

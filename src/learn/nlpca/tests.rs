@@ -1114,3 +1114,83 @@ fn warm_start_errors(small: &Nlpca, data: &[Vec<f64>], config: &NlpcaConfig) -> 
     objective.evaluate(&w, None);
     objective.errors.clone()
 }
+
+/// A bounded k-component model on `data`, from PCA's start (as the chain's k = 1).
+fn bounded(data: &[Vec<f64>], k: usize, iterations: usize) -> (Nlpca, NlpcaConfig) {
+    let cfg = NlpcaConfig {
+        iterations,
+        weight_decay: 1e-4,
+        seed: 2,
+        init: Init::PCA,
+        bound: Bound::Pca,
+        ..NlpcaConfig::new(k)
+    };
+    (Nlpca::train(data, &cfg).unwrap(), cfg)
+}
+
+#[test]
+fn the_refinement_caps_are_the_own_terms_with_slack_and_at_most_pcas() {
+    let refine = Refine {
+        iterations: 1,
+        slack: 0.1,
+    };
+    // Levels 1..2 bounded by PCA (the first is the tighter of the two caps), the tail not.
+    let caps = refine_caps(&[10.0, 2.0, 50.0], &[10.5, 3.0], refine);
+    assert_eq!(caps, vec![10.5, 2.0 * 1.1, 50.0 * 1.1]);
+}
+
+#[test]
+fn a_refinement_lowers_the_full_reconstruction_and_keeps_every_term_within_its_slack() {
+    let data = curve(150, 31);
+    let refine = Refine {
+        iterations: 600,
+        slack: 0.02,
+    };
+    for k in 2..=3 {
+        let (m, cfg) = bounded(&data, k, 800);
+        let r = m.refine(&data, &cfg, refine).unwrap();
+        let (before, after) = (&m.report.subnet_errors, &r.report.subnet_errors);
+        let what = format!("k = {k}: {before:?} -> {after:?}");
+        // The full reconstruction falls (by a tenth at least on this curved data) ...
+        assert!(after[k - 1] < 0.9 * before[k - 1], "{what}");
+        // ... every other term of E_H stays within its slack (to the feasibility tolerance),
+        for (s, (a, b)) in after.iter().zip(before).enumerate() {
+            let cap = b * (1.0 + refine.slack) * (1.0 + constrained::FEASIBLE);
+            assert!(s == k - 1 || *a <= cap, "term {s}: {what}");
+        }
+        assert!(
+            r.report.hierarchical_error <= m.report.hierarchical_error * (1.0 + refine.slack),
+            "{what}"
+        );
+        // ... never above PCA at any level, and the report is the model's own error.
+        assert_never_worse_than_pca(&r, &data, &format!("refined {what}"));
+        let own = r.hierarchy(&data).unwrap();
+        for (a, b) in own.subnet_errors.iter().zip(after) {
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{what}");
+        }
+        assert!(r.report.iterations > m.report.iterations);
+        // Deterministic.
+        let again = m.refine(&data, &cfg, refine).unwrap();
+        assert_eq!(again.to_params(), r.to_params());
+    }
+}
+
+#[test]
+fn a_refinement_leaves_one_component_and_zero_iterations_alone() {
+    let data = curve(80, 32);
+    let (m1, cfg1) = bounded(&data, 1, 300);
+    let on = Refine {
+        iterations: 200,
+        slack: 0.02,
+    };
+    assert_eq!(m1.refine(&data, &cfg1, on).unwrap(), m1);
+    let (m2, cfg2) = bounded(&data, 2, 300);
+    let off = Refine {
+        iterations: 0,
+        slack: 0.02,
+    };
+    assert_eq!(m2.refine(&data, &cfg2, off).unwrap(), m2);
+    let wrong: Vec<Vec<f64>> = data.iter().map(|r| r[..3].to_vec()).collect();
+    let err = m2.refine(&wrong, &cfg2, on).unwrap_err().to_string();
+    assert!(err.contains("refinement data"), "{err}");
+}

@@ -141,6 +141,12 @@ fn plan_from_env(pts: &[DVec3], iterations: usize) -> anyhow::Result<Plan> {
             Ok("all") => Grow::All,
             _ => Grow::NewOnly,
         },
+        // `REFINE=0` drops the chain's final refinement phase (the stage's default: 1000
+        // iterations, slack 0.02).
+        refine: jawkit_learn::Refine {
+            iterations: std::env::var("REFINE").map_or(1000, |v| v.parse().unwrap()),
+            slack: 0.02,
+        },
     };
     println!(
         "lever arm {:?} mm; input map {}",
