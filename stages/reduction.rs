@@ -12,7 +12,9 @@
 //! offset once); components 2–5 are grouped into lateral and protrusive by how they move the
 //! incisal point; d1 grows with opening and is a fraction of the captured range (0 closed,
 //! 1 widest), d2 is mm of incisal travel towards the actor's left, d3 mm forwards (both 0 at
-//! the rest pose).
+//! the rest pose). The two parts are then backfitted to the poses (`backfit_rounds`,
+//! `backfit_iterations`: `jawkit_model::rig::Rig::backfit`), Eq. 5 fitted as the additive
+//! model it is.
 
 use anyhow::{Result, anyhow};
 use jawkit_engine::{
@@ -41,6 +43,10 @@ pub struct ReductionParams {
     pub refine_nu: f64,
     /// L-BFGS iterations fitting the residual decoder
     pub refine_iterations: usize,
+    /// backfitting rounds of Eq. 5's two parts (each round fine-tunes D23's decoder to the poses minus the other two parts, then D45's); 0: none
+    pub backfit_rounds: usize,
+    /// L-BFGS iterations of each part's decoder per backfitting round
+    pub backfit_iterations: usize,
 }
 
 impl Default for ReductionParams {
@@ -50,6 +56,8 @@ impl Default for ReductionParams {
             refine_hidden: 24,
             refine_nu: 0.000001,
             refine_iterations: 2000,
+            backfit_rounds: 2,
+            backfit_iterations: 500,
         }
     }
 }
@@ -77,13 +85,23 @@ impl ParamSet for ReductionParams {
                 Range::at_least(1.0),
                 "L-BFGS iterations fitting the residual decoder",
             ),
+            Field::new(
+                "backfit_rounds",
+                Range::at_least(0.0),
+                "backfitting rounds of Eq. 5's two parts (each round fine-tunes D23's decoder to the poses minus the other two parts, then D45's); 0: none",
+            ),
+            Field::new(
+                "backfit_iterations",
+                Range::at_least(0.0),
+                "L-BFGS iterations of each part's decoder per backfitting round",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "reduction",
-    version: 5,
+    version: 6,
     doc: "D23/D45 reduction to the three-parameter rig (Eq. 5) plus a refined rig",
     inputs: &[
         InputSpec {
@@ -135,7 +153,7 @@ impl Stage for ReductionStage {
         let truth = truth::read_optional(cx.read_optional_table("truth")?.as_ref())?;
         let landmark = truth.landmarks()?.map(|l| l.incisal);
         let incisal = incisal_point(&mesh.positions, landmark);
-        let mut rigs = build_rigs(&models, &se3.xs, prm.part_iterations, incisal)?;
+        let mut rigs = build_rigs(&models, &se3.xs, &prm, incisal)?;
         let all: Vec<&Rig> = rigs.iter().map(|r| &r.rig).collect();
         let best = kept_rig(&all, &se3.xs, &mesh.positions)
             .ok_or_else(|| anyhow!("no k = {RIG_K} model"))?;
@@ -165,11 +183,12 @@ impl Stage for ReductionStage {
 /// The Eq. 5 rig of every seed's k = 5 network, in parallel (none kept yet). The two
 /// one-component parts of a rig are trained with the ν and the training metric of the network
 /// they split (the documented rule): its input map where it has one, else its rotation lever
-/// (every row of the models table carries ν and the lever, the weights the map).
+/// (every row of the models table carries ν and the lever, the weights the map); then they
+/// are backfitted (`Rig::backfit`, same ν).
 fn build_rigs(
     models: &[ModelRow],
     xs: &[jawkit_model::Xi],
-    part_iterations: usize,
+    prm: &ReductionParams,
     incisal: glam::DVec3,
 ) -> Result<Vec<RigRow>> {
     use rayon::prelude::*;
@@ -184,7 +203,7 @@ fn build_rigs(
         .with_max_len(1)
         .map(|g| {
             let part = NlpcaConfig {
-                iterations: part_iterations,
+                iterations: prm.part_iterations,
                 seed: g.seed,
                 weight_decay: g.nu,
                 column_weights: match g.model.input_map() {
@@ -194,7 +213,15 @@ fn build_rigs(
                 input_map: g.model.input_map().map(<[f64]>::to_vec),
                 ..NlpcaConfig::new(1)
             };
-            Rig::build(&g.model, xs, &part, incisal).map(|rig| RigRow {
+            let mut rig = Rig::build(&g.model, xs, &part, incisal)?;
+            rig.backfit(
+                xs,
+                prm.backfit_rounds,
+                prm.backfit_iterations,
+                g.nu,
+                incisal,
+            )?;
+            Ok(RigRow {
                 seed: g.seed,
                 kept: false,
                 rig,

@@ -151,6 +151,26 @@ pub struct RigParams {
     pub units: [Unit; 3],
 }
 
+/// What one part of Eq. 5 must add for every pose: x − Φ1 − Φ_other + 2 o, where Φ_other is
+/// the other part `other` decoding its code `codes[n][j]` (network units) and Φ1 `phi1[n]`.
+fn backfit_targets(
+    data: &[Xi],
+    phi1: &[Xi],
+    other: &Nlpca,
+    codes: &[[f64; 3]],
+    j: usize,
+    o: &Xi,
+) -> Vec<Xi> {
+    data.iter()
+        .zip(phi1)
+        .zip(codes)
+        .map(|((x, p1), c)| {
+            let p = to_xi(other.decode(&[c[j]]).expect("k = 1"));
+            std::array::from_fn(|i| x[i] - p1[i] - p[i] + 2.0 * o[i])
+        })
+        .collect()
+}
+
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
@@ -277,6 +297,62 @@ impl Rig {
         };
         rig.orient_and_scale(data, incisal);
         Ok(rig)
+    }
+
+    /// Backfitting (Hastie and Tibshirani's algorithm for additive models): Eq. 5 is the
+    /// additive model Φ1(d1) + Φ2(d2) + Φ3(d3) − 2 o, but its two one-component parts were each
+    /// fitted to their own data set (D23, D45), not to what the poses need of them. Each round
+    /// fine-tunes the lateral part's decoder to x − Φ1 − Φ3 + 2 o, then the protrusive part's
+    /// to x − Φ1 − Φ2 + 2 o, over the captured poses `data` with every pose's codes held
+    /// (`Nlpca::fine_tune_decoder`: at most `iterations` L-BFGS iterations, weight decay `nu`,
+    /// the part's own scaled units). The encoders, Φ1 and o stay as they are, so each step can
+    /// only lower the squared error of the composed se(3) vectors in those units; the units of
+    /// d2 and d3 are fitted again afterwards (`incisal`, as in [`Rig::build`]).
+    pub fn backfit(
+        &mut self,
+        data: &[Xi],
+        rounds: usize,
+        iterations: usize,
+        nu: f64,
+        incisal: DVec3,
+    ) -> Result<()> {
+        if rounds == 0 || iterations == 0 {
+            return Ok(());
+        }
+        let codes: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
+        let o = self.offset();
+        let phi1: Vec<Xi> = codes
+            .iter()
+            .map(|c| {
+                to_xi(
+                    self.general
+                        .decode(&[c[0], 0.0, 0.0, 0.0, 0.0])
+                        .expect("k = 5"),
+                )
+            })
+            .collect();
+        for _ in 0..rounds {
+            for lateral in [true, false] {
+                let (own, other, j) = if lateral {
+                    (&self.lateral, &self.protrusive, 1)
+                } else {
+                    (&self.protrusive, &self.lateral, 2)
+                };
+                let targets = backfit_targets(data, &phi1, other, &codes, 3 - j, &o);
+                let part_codes: Vec<[f64; 1]> = codes.iter().map(|c| [c[j]]).collect();
+                let mut tuned = own.clone();
+                tuned
+                    .fine_tune_decoder(&targets, &part_codes, nu, iterations)
+                    .map_err(|e| anyhow!("backfitting the rig's part {}: {e}", j + 1))?;
+                *(if lateral {
+                    &mut self.lateral
+                } else {
+                    &mut self.protrusive
+                }) = tuned;
+            }
+        }
+        self.orient_and_scale(data, incisal);
+        Ok(())
     }
 
     /// The network codes (c1 of the general model, and the lateral and protrusive parts' codes)
@@ -676,5 +752,61 @@ mod tests {
         assert_eq!(lowest_mean_error(&recs, &data, &pts), Some(1));
         assert_eq!(lowest_mean_error(&[], &data, &pts), None);
         assert_eq!(kept_rig(&[], &data, &pts), None);
+    }
+
+    /// Σ ‖x − Φ(d(x))‖² over `data`: Eq. 5's squared error in raw se(3) units.
+    fn eq5_squared_error(rig: &Rig, data: &[Xi]) -> f64 {
+        data.iter()
+            .map(|x| {
+                let y = rig.decode(rig.encode(x));
+                (0..6).map(|i| (x[i] - y[i]).powi(2)).sum::<f64>()
+            })
+            .sum()
+    }
+
+    #[test]
+    fn backfitting_lowers_eq5s_error_and_keeps_the_codes_and_units() {
+        let data = testutil::jaw_poses(120, 11);
+        let pts = testutil::mandible_points();
+        let general = Nlpca::train(&data, &quick(5, 1)).unwrap();
+        let rig = Rig::build(&general, &data, &quick(1, 2), testutil::INCISAL).unwrap();
+        let mut fitted = rig.clone();
+        fitted
+            .backfit(&data, 2, 200, 0.0, testutil::INCISAL)
+            .unwrap();
+        // The parts are fitted to what the poses need of them: a lower squared error (the
+        // parts' scaled units are the raw ones times one factor each, and ν = 0, so every
+        // step lowers it; by more than rounding: 4.6 % here), and a lower mean error in mm.
+        let (before, after) = (
+            eq5_squared_error(&rig, &data),
+            eq5_squared_error(&fitted, &data),
+        );
+        assert!(after < 0.99 * before, "{before} -> {after}");
+        let mm = |r: &Rig| {
+            let rec: Vec<Xi> = data.iter().map(|x| r.decode(r.encode(x))).collect();
+            crate::metric::Stats::of(&crate::metric::pose_errors(&pts, &data, &rec)).mean
+        };
+        assert!(mm(&fitted) < mm(&rig), "{} -> {}", mm(&rig), mm(&fitted));
+        // The encoders are untouched: the network codes of every pose are the same, d1's unit
+        // too, and d2, d3 stay 0 at the rest pose.
+        for x in data.iter().step_by(13) {
+            let (a, b) = (rig.codes(x), fitted.codes(x));
+            assert_eq!(a[0], b[0]);
+            assert_eq!(a[1].abs(), b[1].abs());
+            assert_eq!(a[2].abs(), b[2].abs());
+        }
+        assert_eq!(fitted.units[0], rig.units[0]);
+        let o = fitted.offset();
+        assert!((fitted.lateral.encode(&o).unwrap()[0] - fitted.units[1].offset).abs() < 1e-15);
+        assert!((fitted.protrusive.encode(&o).unwrap()[0] - fitted.units[2].offset).abs() < 1e-15);
+        // Deterministic, and no rounds leave the rig as it is.
+        let mut again = rig.clone();
+        again
+            .backfit(&data, 2, 200, 0.0, testutil::INCISAL)
+            .unwrap();
+        assert_eq!(again.to_params(), fitted.to_params());
+        let mut none = rig.clone();
+        none.backfit(&data, 0, 200, 0.0, testutil::INCISAL).unwrap();
+        assert_eq!(none.to_params(), rig.to_params());
     }
 }
