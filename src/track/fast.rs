@@ -349,19 +349,19 @@ fn gauss_newton(
     let deg = std::f64::consts::PI / 180.0;
     let radius = rms_radius(eval.jaw());
     let mut pose = *start;
-    let mut best: Option<(f64, Pose, f64)> = None;
-    let mut curvature = 0.0;
+    let mut best: Option<(f64, Pose, Matrix6<f64>)> = None;
+    let mut data = Matrix6::zeros();
     let mut iterations = 0;
     while iterations < p.max_iterations {
         iterations += 1;
         let sigma = robust_scale(p, iterations);
         let normal = normal_at(eval, views, &pose, start, sigma, p, radius);
-        curvature = weakest_curvature(&normal.data, radius);
+        data = normal.data;
         if iterations > p.anneal_iterations {
             if best.is_some_and(|(cost, _, _)| normal.cost >= cost) {
                 break;
             }
-            best = Some((normal.cost, pose, curvature));
+            best = Some((normal.cost, pose, data));
         }
         let Some((omega, t)) = normal.solve(p.damping) else {
             break;
@@ -375,10 +375,8 @@ fn gauss_newton(
         let centre = pose.transform_point(eval.jaw().centroid);
         pose = perturb_rotvec(&pose, centre, omega * scale, t * scale);
     }
-    match best {
-        Some((_, b, c)) => (b, iterations, c),
-        None => (pose, iterations, curvature),
-    }
+    let (pose, data) = best.map_or((pose, data), |(_, b, d)| (b, d));
+    (pose, iterations, weakest_curvature(&data, radius))
 }
 
 /// The smallest eigenvalue of normal equations `h` in `(ω, t)` about the centroid, rescaled

@@ -542,25 +542,17 @@ fn merge(earlier: Option<JawFrame>, mut later: JawFrame) -> JawFrame {
 /// frame's is. A relative limit, like [`gaps::GapRule::velocity_min_weight`]'s, because the
 /// curvature scales with the image size and the cameras.
 pub fn undetermined_fits(frames: &[JawFrame], fraction: f64) -> Vec<bool> {
-    let known: Vec<f64> = frames
+    let tracked: Vec<f64> = frames
         .iter()
-        .filter(|f| f.flag.is_tracked() && f.curvature.is_finite())
+        .filter(|f| f.flag.is_tracked())
         .map(|f| f.curvature)
         .collect();
-    let Some(median) = median(known) else {
-        return vec![false; frames.len()];
-    };
-    let limit = fraction * median;
+    // NaN (no finite curvature among them) compares false below: nothing is undetermined.
+    let limit = fraction * crate::measure::quantile(&tracked, 0.5);
     frames
         .iter()
         .map(|f| f.flag.is_tracked() && f.curvature < limit)
         .collect()
-}
-
-/// The median (the upper one of an even count; none when empty).
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied()
 }
 
 /// The start of the next frame from the results so far: the last two tracked poses (if they
