@@ -854,28 +854,39 @@ mod tests {
         assert_eq!(plan.config(3, 1, 1e-4).bound, Bound::Pca);
     }
 
-    #[test]
-    fn a_chain_completes_the_last_level_with_the_new_component_alone() {
-        let data = testutil::jaw_poses(100, 3);
-        let pts = testutil::mandible_points();
-        let plan = Plan {
-            max_k: 6,
-            select_k: 5,
+    /// The stage's bounded chain on the displacement metric (one seed, ν = 1e-4, chained
+    /// rig, no refinement) with the given levels and iterations.
+    fn bounded_chain(
+        pts: &[glam::DVec3],
+        max_k: usize,
+        select_k: usize,
+        iterations: usize,
+    ) -> Plan {
+        Plan {
+            max_k,
+            select_k,
             seeds: vec![1],
             other_k_seeds: 1,
             nu_candidates: vec![1e-4],
             holdout_every: 5,
-            iterations: 300,
+            iterations,
             optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
             lever_mm: None,
-            input_map: crate::metric::displacement_map(&pts),
+            input_map: crate::metric::displacement_map(pts),
             start: Start::Chain,
             chain_nu: 1e-4,
             bound: Bound::Pca,
             rig: RigStart::Chain,
             grow_last: Grow::NewOnly,
             refine: NO_REFINE,
-        };
+        }
+    }
+
+    #[test]
+    fn a_chain_completes_the_last_level_with_the_new_component_alone() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let plan = bounded_chain(&pts, 6, 5, 300);
         let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
         let a = plan.run(&data, &score).unwrap();
         let (k5, k6) = (&a.kept(5).unwrap().model, &a.kept(6).unwrap().model);
@@ -915,24 +926,7 @@ mod tests {
     fn a_bounded_chain_refines_its_models_from_two_components_on() {
         let data = testutil::jaw_poses(100, 3);
         let pts = testutil::mandible_points();
-        let off = Plan {
-            max_k: 3,
-            select_k: 3,
-            seeds: vec![1],
-            other_k_seeds: 1,
-            nu_candidates: vec![1e-4],
-            holdout_every: 5,
-            iterations: 800,
-            optimiser: NlpcaConfig::DEFAULT_OPTIMISER,
-            lever_mm: None,
-            input_map: crate::metric::displacement_map(&pts),
-            start: Start::Chain,
-            chain_nu: 1e-4,
-            bound: Bound::Pca,
-            rig: RigStart::Chain,
-            grow_last: Grow::NewOnly,
-            refine: NO_REFINE,
-        };
+        let off = bounded_chain(&pts, 3, 3, 800);
         let on = Plan {
             refine: Refine {
                 iterations: 200,
