@@ -4,9 +4,10 @@
 
 use anyhow::Result;
 use jawkit_tables::tracking::PoseRow;
-use jawkit_track::{Flag, JawFrame};
+use jawkit_track::{Flag, JawFrame, Seed};
 
-/// The row as a [`JawFrame`] (no evaluation count: the table keeps none).
+/// The row as a [`JawFrame`] (no evaluation count: the table keeps none), handing on its own
+/// pose and area error (see [`seeded_frame`] for an item's first-pass fit).
 pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
     Ok(JawFrame {
         pose: r.pose,
@@ -18,5 +19,21 @@ pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
         cameras: r.cameras.clone(),
         mask_px: u64::try_from(r.mask_px).unwrap_or(0),
         curvature: r.curvature,
+        seed: Seed {
+            pose: r.pose,
+            area_error_pct: r.area_error_pct,
+        },
+    })
+}
+
+/// The row as a [`JawFrame`] that hands on `seed` (the first pass' fit that the tracking
+/// stage stores beside the reported pose in each item, `jawkit_tables::tracking::ItemSeed`).
+pub fn seeded_frame(r: &PoseRow, seed: &jawkit_tables::tracking::ItemSeed) -> Result<JawFrame> {
+    Ok(JawFrame {
+        seed: Seed {
+            pose: seed.pose,
+            area_error_pct: seed.area_error_pct,
+        },
+        ..jaw_frame(r)?
     })
 }

@@ -78,6 +78,7 @@ mod tests {
         ("tracking", "backend", "\"auto\""),
         ("tracking", "lambda", "0.4"),
         ("tracking", "rounds", "1"),
+        ("tracking", "refine", "true"),
         ("smoothing", "upper", "15"),
         ("smoothing", "lower", "4"),
         ("smoothing", "gap_upper", "\"linear\""),

@@ -15,7 +15,9 @@
 //! any camera has a mask for, in order, one engine item per frame ([`Context::item`]). A
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
-//! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before, QUANTISED
+//! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before (from
+//! their seeds: the first pass' fits, which each item stores beside the pose it reports, so
+//! that the fast mode's second pass, `params.tracking.refine`, changes no start), QUANTISED
 //! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-2 rad, translation to
 //! 0.5 mm, coarse so that a re-tracked frame's result usually rounds as before; the reference area error and the reference mask size to quarter-octave buckets;
 //! the previous frame's fit where that frame was lost, a start of the re-initialisation, on
@@ -80,6 +82,8 @@ pub struct TrackingParams {
     pub lambda: f64,
     /// turns of upper and lower per frame, each jaw hidden by the other at its latest pose
     pub rounds: u32,
+    /// fast mode: a second pass without the boundary-of-interest term where the masks fix the pose
+    pub refine: bool,
 }
 
 impl Default for TrackingParams {
@@ -89,6 +93,7 @@ impl Default for TrackingParams {
             backend: "auto".into(),
             lambda: 0.4,
             rounds: 1,
+            refine: true,
         }
     }
 }
@@ -116,13 +121,18 @@ impl ParamSet for TrackingParams {
                 Range::between(1.0, 10.0),
                 "turns of upper and lower per frame, each jaw hidden by the other at its latest pose",
             ),
+            Field::new(
+                "refine",
+                Range::Any,
+                "fast mode: a second pass without the boundary-of-interest term where the masks fix the pose (`jawkit_track::fast::Refine`)",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking",
-    version: 3,
+    version: 4,
     doc: "per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering",
     inputs: &[
         InputSpec {
@@ -410,7 +420,16 @@ fn rasteriser(backend: &str) -> Result<Box<dyn Rasteriser>> {
 
 /// The tracker of the parameters.
 fn make_tracker(inp: &Inputs, prm: &TrackingParams) -> Result<Tracker> {
-    let params = jawkit_track::Params {
+    Ok(Tracker::new(
+        inp.cameras.clone(),
+        tracker_params(prm),
+        rasteriser(&prm.backend)?,
+    ))
+}
+
+/// The library's parameters for the stage's.
+fn tracker_params(prm: &TrackingParams) -> jawkit_track::Params {
+    let mut params = jawkit_track::Params {
         mode: if prm.mode == "paper" {
             Mode::Paper
         } else {
@@ -419,11 +438,10 @@ fn make_tracker(inp: &Inputs, prm: &TrackingParams) -> Result<Tracker> {
         lambda: prm.lambda,
         ..jawkit_track::Params::default()
     };
-    Ok(Tracker::new(
-        inp.cameras.clone(),
-        params,
-        rasteriser(&prm.backend)?,
-    ))
+    if !prm.refine {
+        params.fast.refine = None;
+    }
+    params
 }
 
 /// The work of one item: loads the frame's masks, tracks both jaws, returns the two rows.
@@ -468,7 +486,14 @@ fn track_item(
             curvature: f.curvature,
         })
         .collect();
-    tracking::write_item(&rows, t0.elapsed().as_secs_f64() * 1e3)
+    let seeds: Vec<tracking::ItemSeed> = res
+        .iter()
+        .map(|f| tracking::ItemSeed {
+            pose: f.seed.pose,
+            area_error_pct: f.seed.area_error_pct,
+        })
+        .collect();
+    tracking::write_item(&rows, &seeds, t0.elapsed().as_secs_f64() * 1e3)
 }
 
 /// What the frames did, for the note.
@@ -557,11 +582,12 @@ impl Stage for TrackingStage {
                 tally.cached += 1;
             }
             let got = tracking::read(&batch)?;
+            let seeds = tracking::item_seeds(&batch)?;
             if got.len() != 2 || got[0].jaw != Jaw::Upper || got[1].jaw != Jaw::Lower {
                 bail!("the stored result of frame {k} is not one upper and one lower row");
             }
-            for (j, r) in got.iter().enumerate() {
-                history[j].push(crate::tracked::jaw_frame(r)?);
+            for (j, (r, s)) in got.iter().zip(&seeds).enumerate() {
+                history[j].push(crate::tracked::seeded_frame(r, s)?);
             }
             rows.extend(got);
             bar.inc(1);
@@ -589,6 +615,21 @@ impl Stage for TrackingStage {
 mod tests {
     use super::*;
     use jawkit_geometry::Camera;
+
+    #[test]
+    fn the_parameters_choose_the_mode_lambda_and_second_pass() {
+        let d = tracker_params(&TrackingParams::default());
+        assert_eq!(d.mode, Mode::Fast);
+        assert!(d.fast.refine.is_some());
+        let p = tracker_params(&TrackingParams {
+            mode: "paper".into(),
+            lambda: 0.7,
+            refine: false,
+            ..TrackingParams::default()
+        });
+        assert_eq!((p.mode, p.lambda), (Mode::Paper, 0.7));
+        assert!(p.fast.refine.is_none());
+    }
 
     #[test]
     fn a_mask_of_the_wrong_size_or_unreadable_is_an_error_naming_file_and_frame() {

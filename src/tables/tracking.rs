@@ -5,7 +5,10 @@
 //! (E_SP over the mask pixels, %), `iterations`, `flag` (`ok`, `reinitialised`, `lost`,
 //! `skipped`, `hidden`), `cameras` (the cameras whose masks took part, comma-joined) and
 //! `mask_px` (the jaw's mask pixels over those cameras).
-//! An item result has one more column, `wall_ms` ([`write_item`]), left out of the poses.
+//! An item result has more columns, left out of the poses ([`write_item`]): `wall_ms`, and
+//! the seed the frame hands on to the next one's start (the tracker's first-pass fit,
+//! [`ItemSeed`]): `seed_qw seed_qx seed_qy seed_qz seed_tx seed_ty seed_tz` and
+//! `seed_area_error_pct`.
 //!
 //! `tracking.frames`: one row per frame of the latest run, `frame`, `wall_ms` (the wall time
 //! of its tracking, ms, measured when it was tracked, in this run or an earlier one),
@@ -79,11 +82,55 @@ fn builder(rows: &[PoseRow]) -> TableBuilder {
         )
 }
 
-/// An item's result: the rows of one frame and the wall time of its tracking (ms).
-pub fn write_item(rows: &[PoseRow], wall_ms: f64) -> Result<Batch> {
+/// What an item's row hands on to the next frame's start: the first-pass fit of the jaw (the
+/// row's pose is the refined one) and its area error (%).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ItemSeed {
+    /// The first pass' `T_world_from_mesh`.
+    pub pose: Pose,
+    /// Its E_SP over the mask pixels, % (NaN where not evaluated).
+    pub area_error_pct: f64,
+}
+
+/// An item's result: the rows of one frame, each row's seed and the wall time of its tracking
+/// (ms).
+pub fn write_item(rows: &[PoseRow], seeds: &[ItemSeed], wall_ms: f64) -> Result<Batch> {
+    if seeds.len() != rows.len() {
+        return Err(anyhow!(
+            "tracking item: {} rows but {} seeds",
+            rows.len(),
+            seeds.len()
+        ));
+    }
+    let col = |f: &dyn Fn(&ItemSeed) -> f64| seeds.iter().map(f).collect::<Vec<f64>>();
     builder(rows)
         .f64("wall_ms", vec![wall_ms; rows.len()])
+        .f64("seed_qw", col(&|s| s.pose.rotation.w))
+        .f64("seed_qx", col(&|s| s.pose.rotation.x))
+        .f64("seed_qy", col(&|s| s.pose.rotation.y))
+        .f64("seed_qz", col(&|s| s.pose.rotation.z))
+        .f64("seed_tx", col(&|s| s.pose.translation.x))
+        .f64("seed_ty", col(&|s| s.pose.translation.y))
+        .f64("seed_tz", col(&|s| s.pose.translation.z))
+        .f64("seed_area_error_pct", col(&|s| s.area_error_pct))
         .build()
+}
+
+/// The seeds of an item's result ([`write_item`]), one per row.
+pub fn item_seeds(t: &Batch) -> Result<Vec<ItemSeed>> {
+    let c = |n: &str| col_f64(t, n);
+    let (qw, qx, qy, qz) = (c("seed_qw")?, c("seed_qx")?, c("seed_qy")?, c("seed_qz")?);
+    let (tx, ty, tz) = (c("seed_tx")?, c("seed_ty")?, c("seed_tz")?);
+    let area = c("seed_area_error_pct")?;
+    Ok((0..qw.len())
+        .map(|i| ItemSeed {
+            pose: Pose::new(
+                DQuat::from_xyzw(qx[i], qy[i], qz[i], qw[i]),
+                DVec3::new(tx[i], ty[i], tz[i]),
+            ),
+            area_error_pct: area[i],
+        })
+        .collect())
 }
 
 /// The wall time (ms) of an item's result; NaN where it has none.
@@ -245,10 +292,26 @@ mod tests {
         assert_eq!(back[0], rows[0]);
         assert_eq!(back[1].pose, p);
         assert!(back[1].energy.is_nan() && back[1].cameras.is_empty());
-        let item = write_item(&rows, 12.5).unwrap();
+        let seeds = [
+            ItemSeed {
+                pose: Pose::new(DQuat::from_rotation_y(0.1), DVec3::new(4.0, 5.0, 6.0)),
+                area_error_pct: 0.5,
+            },
+            ItemSeed {
+                pose: p,
+                area_error_pct: f64::NAN,
+            },
+        ];
+        let item = write_item(&rows, &seeds, 12.5).unwrap();
         assert_eq!(read(&item).unwrap()[0], rows[0]);
         assert_eq!(item_wall_ms(&item), 12.5);
         assert!(item_wall_ms(&t).is_nan());
+        let back = item_seeds(&item).unwrap();
+        assert_eq!(back[0], seeds[0]);
+        assert_eq!(back[1].pose, p);
+        assert!(back[1].area_error_pct.is_nan());
+        assert!(item_seeds(&t).is_err(), "a poses table has no seeds");
+        assert!(write_item(&rows, &seeds[..1], 1.0).is_err());
         let frames = vec![FrameRow {
             frame: 4,
             wall_ms: 3.0,

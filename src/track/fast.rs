@@ -33,6 +33,11 @@
 //! between the contours, as the paper's pixel counts do, and a far blob does not dominate.
 //! The step is Levenberg-damped; the iteration stops when the step is below the thresholds,
 //! and the pose of lowest smooth cost is kept.
+//!
+//! Where the first pass ends with the pose firmly fixed by the masks, a second pass
+//! ([`Refine`]) starts from it without the boundary-of-interest term, with over-coverage on
+//! the lip's side counted within a pixel of the mask and a flatter robust weight: terms that
+//! hold a jaw the lips all but hide, but that bias it where its teeth show.
 
 use anyhow::Result;
 use glam::{DVec2, DVec3};
@@ -96,6 +101,75 @@ pub struct FastParams {
     /// Also start from the previous pose (not only from the constant-velocity prediction)
     /// and keep the lower paper energy: for jerky motion, where the prediction overshoots.
     pub also_from_previous: bool,
+    /// Over-coverage on the lip's side within this distance (px) of the mask still counts
+    /// (negative: none does). The lip explains a model that reaches far under it, but within
+    /// the mask noise of the boundary the mask's edge is the teeth's own: without the band the
+    /// one-sided term lets the model follow every outward excursion of the noise, a bias
+    /// towards the lip.
+    pub lip_band_px: f64,
+    /// The boundary-of-interest term's weight, times the energy's λ (1: the paper's balance).
+    pub boi_weight: f64,
+    /// A second Gauss–Newton pass with other terms from the fit that the tracker keeps, after
+    /// its lost check and restarts ([`refine`]; none: no second pass).
+    pub refine: Option<Refine>,
+}
+
+/// The second pass of [`optimise`]: the same optimiser from the first pass' pose, with the
+/// terms that are least biased where the masks fix the pose firmly, run only there.
+///
+/// The boundary-of-interest term holds a jaw that the lips all but cover (tracking actor-a
+/// without it loses the lower jaw), but where the teeth show it biases the fit: the roof of
+/// the front teeth lies where the tongue, the lips and the other jaw hide it, and the term
+/// drags it into the mask. Started at the true poses without the motion prior (actor-a, 833
+/// frames, `relative_mm` median / p95 smoothed), the first pass ends 0.391 / 2.28 mm off, a
+/// pass without the term, with the lip band and the flatter robust weight 0.326 / 1.03 mm.
+/// The tracker runs it after the first pass, from that pass' fit (the chain of starts stays
+/// the first pass', [`crate::Seed`]): on actor-a's 833 frames the tracked median falls from
+/// 0.490 to 0.431 mm (12 iterations with annealing: 0.417, but twice the time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refine {
+    /// [`FastParams::boi_weight`] of the second pass.
+    pub boi_weight: f64,
+    /// [`FastParams::lip_band_px`] of the second pass.
+    pub lip_band_px: f64,
+    /// [`FastParams::robust_px`] of the second pass.
+    pub robust_px: (f64, f64),
+    /// [`FastParams::anneal_iterations`] of the second pass.
+    pub anneal_iterations: u32,
+    /// [`FastParams::max_iterations`] of the second pass.
+    pub max_iterations: u32,
+    /// The second pass runs where the first pass' weakest curvature
+    /// ([`weakest_curvature`]) is at least this: where the masks fix the pose. On actor-a
+    /// it is 130–1,800 where the teeth show and under 10 where the lips leave a sliver.
+    pub min_curvature: f64,
+}
+
+impl Default for Refine {
+    fn default() -> Self {
+        Refine {
+            boi_weight: 0.0,
+            lip_band_px: 1.0,
+            robust_px: (3.0, 3.0),
+            anneal_iterations: 1,
+            max_iterations: 3,
+            min_curvature: 50.0,
+        }
+    }
+}
+
+impl Refine {
+    /// `p` with this pass' terms, and no further pass.
+    fn params(&self, p: &FastParams) -> FastParams {
+        FastParams {
+            boi_weight: self.boi_weight,
+            lip_band_px: self.lip_band_px,
+            robust_px: self.robust_px,
+            anneal_iterations: self.anneal_iterations,
+            max_iterations: self.max_iterations,
+            refine: None,
+            ..p.clone()
+        }
+    }
 }
 
 impl Default for FastParams {
@@ -118,6 +192,9 @@ impl Default for FastParams {
             paper_safeguard: false,
             attraction_weight: 1.0,
             also_from_previous: false,
+            lip_band_px: -1.0,
+            boi_weight: 1.0,
+            refine: Some(Refine::default()),
         }
     }
 }
@@ -335,6 +412,29 @@ pub fn optimise(
     })
 }
 
+/// The second pass ([`FastParams::refine`]) from a first pass' outcome `first`, where that
+/// one's curvature reaches [`Refine::min_curvature`]; otherwise (or without a second pass)
+/// `first` itself. Iterations add up; the curvature stays the first pass' (what the gate
+/// read).
+pub fn refine(
+    eval: &Evaluator<'_>,
+    views: &[PreparedView<'_>],
+    first: Outcome,
+    p: &FastParams,
+) -> Result<Outcome> {
+    let firm = |r: &Refine| first.curvature.is_some_and(|c| c >= r.min_curvature);
+    let Some(r) = p.refine.filter(firm) else {
+        return Ok(first);
+    };
+    let (pose, more, _) = gauss_newton(eval, views, &first.pose, &r.params(p));
+    Ok(Outcome {
+        pose,
+        energy: eval.energy(&pose)?,
+        iterations: first.iterations + more,
+        curvature: first.curvature,
+    })
+}
+
 /// The Gauss–Newton iteration from `start`: while the robust scale anneals every step is
 /// taken; then the cheapest pose is kept, and the iteration ends at the first step that does
 /// not lower the cost, at a step below the thresholds, or after `max_iterations`. Returns the
@@ -416,21 +516,16 @@ fn normal_at(
     let jaw = eval.jaw();
     let centre = pose.transform_point(jaw.centroid);
     let mut normal = Normal::default();
+    let terms = Terms {
+        roi_pad: p.roi_pad_px,
+        sigma,
+        over: p.over_coverage_weight,
+        attract: p.attraction_weight,
+        boi: eval.lambda() * p.boi_weight,
+        lip_band: p.lip_band_px,
+    };
     for v in views {
-        accumulate_view(
-            v,
-            jaw,
-            pose,
-            centre,
-            eval.lambda(),
-            (
-                p.roi_pad_px,
-                sigma,
-                p.over_coverage_weight,
-                p.attraction_weight,
-            ),
-            &mut normal,
-        );
+        accumulate_view(v, jaw, pose, centre, &terms, &mut normal);
     }
     normal.data = normal.h;
     if p.prior_weight > 0.0 {
@@ -545,10 +640,17 @@ fn accumulate_view(
     jaw: &JawModel,
     pose: &Pose,
     centre: DVec3,
-    lambda: f64,
-    (roi_pad, sigma, over, attract): (u32, f64, f64, f64),
+    terms: &Terms,
     normal: &mut Normal,
 ) {
+    let Terms {
+        roi_pad,
+        sigma,
+        over,
+        attract,
+        boi,
+        lip_band,
+    } = *terms;
     let cam = &v.camera.camera;
     let pm = project_mesh(&jaw.mesh, pose, cam);
     let Some(roi) = region(&pm, v.mask_box, roi_pad, v.mask) else {
@@ -583,9 +685,29 @@ fn accumulate_view(
             let (a, b) = (cam.project(centre)?, cam.project(centre + l)?);
             Some((b - a).normalize_or_zero())
         }),
+        lip_band,
     };
     at.contour_terms(&|p| cover.covers(p), sigma, over, normal);
-    at.boi_terms(lambda, normal);
+    if boi > 0.0 {
+        at.boi_terms(boi, normal);
+    }
+}
+
+/// The weights and scales of one iteration's residual terms.
+#[derive(Clone, Copy)]
+struct Terms {
+    /// [`FastParams::roi_pad_px`].
+    roi_pad: u32,
+    /// The robust scale of over-coverage (px) at this iteration.
+    sigma: f64,
+    /// [`FastParams::over_coverage_weight`].
+    over: f64,
+    /// [`FastParams::attraction_weight`].
+    attract: f64,
+    /// The boundary-of-interest weight: λ × [`FastParams::boi_weight`].
+    boi: f64,
+    /// [`FastParams::lip_band_px`].
+    lip_band: f64,
 }
 
 /// One camera's view of the jaw at the current pose: what the residual terms share.
@@ -600,6 +722,8 @@ struct ViewAt<'a, 'v> {
     /// The image direction of the lip side at the model's centre (unit; the direction varies
     /// little over the teeth).
     lip: Option<DVec2>,
+    /// [`FastParams::lip_band_px`].
+    lip_band: f64,
 }
 
 impl ViewAt<'_, '_> {
@@ -681,7 +805,7 @@ impl ViewAt<'_, '_> {
                     continue;
                 };
                 let x = self.pose.transform_point(p0 + (p1 - p0) * f);
-                if s > 0.0 && (self.hidden(q, x) || self.lip_side(grad)) {
+                if s > 0.0 && (self.hidden(q, x) || (self.lip_side(grad) && s > self.lip_band)) {
                     continue; // over-coverage behind the other jaw or the lip: explained
                 }
                 // Inside the mask: the mask extends beyond the model, always an error.

@@ -43,7 +43,7 @@ pub mod tracker;
 pub use energy::{Energy, Evaluator};
 pub use fast::OtherJaw;
 pub use init::{InitClick, initial_pose};
-pub use tracker::{Flag, JawFrame, Pair, Start, Tracker};
+pub use tracker::{Flag, JawFrame, Pair, Seed, Start, Tracker};
 
 use glam::DVec3;
 use jawkit_geometry::{Camera, Mesh};

@@ -188,6 +188,10 @@ mod tests {
             cameras: Vec::new(),
             mask_px: 1000,
             curvature: f64::NAN,
+            seed: crate::Seed {
+                pose,
+                area_error_pct: 0.0,
+            },
         }
     }
 

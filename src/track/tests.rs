@@ -208,11 +208,12 @@ fn lost_tracking_is_flagged_and_reinitialised() {
     let jaw = JawModel::new("lower", arch());
     let masks = masks_at(&truth());
     let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
-    // A wild velocity puts the prediction 3 mm off; one short step cannot recover from there,
-    // but the restart from the previous pose can.
+    // A wild velocity puts the prediction 3 mm off; one short step cannot recover from there
+    // (and no second pass follows it), but the restart from the previous pose can.
     let mut t = tracker(Mode::Fast);
     t.params.fast.max_iterations = 2;
     t.params.fast.max_step_mm = 0.4;
+    t.params.fast.refine = None;
     let previous = euler::perturb(&truth(), DVec3::ZERO, &[0.0, 0.0, 0.0, 0.1, 0.0, 0.0]);
     let before = euler::perturb(&previous, DVec3::ZERO, &[0.0, 0.0, 0.0, -3.0, 0.0, 0.0]);
     let start = Start {
@@ -502,6 +503,10 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
         cameras: Vec::new(),
         mask_px: 1000,
         curvature: f64::NAN,
+        seed: Seed {
+            pose,
+            area_error_pct: 0.0,
+        },
     };
     let c = jaw.centroid;
     // Rotation by 0.2 rad about z through the centroid, plus 4 mm along x, over 4 frames.
@@ -617,6 +622,10 @@ fn done_frame(pose: Pose, flag: Flag, mask_px: u64) -> JawFrame {
         cameras: Vec::new(),
         mask_px,
         curvature: f64::NAN,
+        seed: Seed {
+            pose,
+            area_error_pct: 1.0,
+        },
     }
 }
 
@@ -803,4 +812,98 @@ fn undetermined_fits_are_the_tracked_frames_far_below_the_median_curvature() {
             .iter()
             .all(|w| !w)
     );
+}
+
+/// The masks at the truth with the boundary of interest's pixels cut out, as a tongue or the
+/// other jaw hides the roof of the front teeth: the boundary-of-interest term drags the
+/// model's roof into the mask.
+fn masks_without_boi() -> Vec<Mask> {
+    let mut boi = arch();
+    let keep: Vec<[u32; 3]> = boi
+        .triangles
+        .iter()
+        .zip(&boi.boi)
+        .filter(|(_, b)| **b)
+        .map(|(t, _)| *t)
+        .collect();
+    boi.boi = vec![true; keep.len()];
+    boi.triangles = keep;
+    let mut masks = masks_at(&truth());
+    for (m, c) in masks.iter_mut().zip(cameras()) {
+        let roof = render_mask(&boi, &truth(), &c.camera);
+        for (p, r) in m.data.iter_mut().zip(&roof.data) {
+            if *r != 0 {
+                *p = 0;
+            }
+        }
+    }
+    masks
+}
+
+/// The fast optimiser's error (max vertex distance from the truth, mm) on `masks` from the
+/// perturbed start, with the second pass `refine`.
+fn refined_error(masks: &[Mask], refine: Option<fast::Refine>) -> f64 {
+    let jaw = JawModel::new("lower", arch());
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let mut t = tracker(Mode::Fast);
+    t.params.fast.refine = refine;
+    let f = t
+        .track_frame(&jaw, &refs, &[], None, &Start::initial(perturbed()))
+        .unwrap();
+    max_vertex_distance(&jaw.mesh, &f.pose, &truth())
+}
+
+#[test]
+fn the_second_pass_without_the_boundary_of_interest_undoes_its_drag() {
+    let masks = masks_without_boi();
+    let one = refined_error(&masks, None);
+    let two = refined_error(&masks, Some(fast::Refine::default()));
+    // Measured: 0.232 mm with one pass, 0.178 with two (the staircase of the masks is most of it).
+    assert!(two < 0.85 * one, "two passes {two:.4} mm, one {one:.4} mm");
+    assert!(two < 0.25, "two passes {two:.4} mm");
+}
+
+#[test]
+fn the_second_pass_runs_only_where_the_first_one_is_firm() {
+    let masks = masks_without_boi();
+    let never = fast::Refine {
+        min_curvature: f64::INFINITY,
+        ..fast::Refine::default()
+    };
+    assert_eq!(
+        refined_error(&masks, Some(never)),
+        refined_error(&masks, None)
+    );
+    let always = fast::Refine {
+        min_curvature: 0.0,
+        ..fast::Refine::default()
+    };
+    assert_ne!(
+        refined_error(&masks, Some(always)),
+        refined_error(&masks, None)
+    );
+}
+
+#[test]
+fn the_second_pass_leaves_the_chain_of_starts_alone() {
+    let jaw = JawModel::new("lower", arch());
+    let masks = masks_without_boi();
+    let frames: Vec<Vec<Option<&Mask>>> =
+        (0..4).map(|_| masks.iter().map(Some).collect()).collect();
+    let run = |refine: Option<fast::Refine>| {
+        let mut t = tracker(Mode::Fast);
+        t.params.fast.refine = refine;
+        t.track_sequence(&jaw, &frames, &[], perturbed()).unwrap()
+    };
+    let (one, two) = (run(None), run(Some(fast::Refine::default())));
+    for (a, b) in one.iter().zip(&two) {
+        // The same starts, fits and flags: only the reported pose moves.
+        assert_eq!(a.seed, b.seed);
+        assert_eq!(a.flag, b.flag);
+        assert_eq!(a.pose, a.seed.pose);
+        assert_ne!(b.pose, b.seed.pose);
+    }
+    let err = |p: &Pose| max_vertex_distance(&jaw.mesh, p, &truth());
+    let last = &two[3];
+    assert!(err(&last.pose) < err(&last.seed.pose), "{last:?}");
 }

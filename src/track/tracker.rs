@@ -89,6 +89,20 @@ pub struct JawFrame {
     /// jaw was not fitted or the paper's optimiser fitted it. On actor-a about 100–700 where
     /// the teeth show, under 10 where the lips leave a sliver (the fit slides there).
     pub curvature: f64,
+    /// What the frame hands on to the next frame's start.
+    pub seed: Seed,
+}
+
+/// What a frame hands on to the next frame's start ([`start_from`]): its first pass' fit and
+/// that fit's area error. The fast mode's second pass ([`fast::Refine`]) refines only the pose
+/// reported, so the chain of starts, the lost checks and the flags are the same with it or
+/// without it: a second pass cannot lose a jaw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seed {
+    /// The first pass' pose.
+    pub pose: Pose,
+    /// Its E_SP over the mask pixels, % (NaN where not evaluated).
+    pub area_error_pct: f64,
 }
 
 /// Where a frame starts.
@@ -253,6 +267,10 @@ impl Tracker {
                 cameras,
                 mask_px: 0,
                 curvature: f64::NAN,
+                seed: Seed {
+                    pose: start.prediction(),
+                    area_error_pct: f64::NAN,
+                },
             });
         }
         let mask_px: u64 = eval.views().iter().map(|(_, m)| m.count()).sum();
@@ -268,6 +286,10 @@ impl Tracker {
                 cameras,
                 mask_px,
                 curvature: f64::NAN,
+                seed: Seed {
+                    pose: start.previous,
+                    area_error_pct: e.area_error_pct(),
+                },
             });
         }
         let prepared = match self.params.mode {
@@ -310,6 +332,15 @@ impl Tracker {
                 flag = Flag::Reinitialised;
             }
         }
+        let seed = Seed {
+            pose: best.pose,
+            area_error_pct: best.energy.area_error_pct(),
+        };
+        if self.params.mode == Mode::Fast && flag.is_tracked() {
+            let more = best.iterations;
+            best = fast::refine(&eval, &prepared, best, &self.params.fast)?;
+            iterations += best.iterations - more;
+        }
         Ok(JawFrame {
             pose: best.pose,
             energy: best.energy.energy,
@@ -320,6 +351,7 @@ impl Tracker {
             cameras,
             mask_px,
             curvature: best.curvature.unwrap_or(f64::NAN),
+            seed,
         })
     }
 
@@ -459,7 +491,7 @@ impl Tracker {
                 let start = match (round, &result[j]) {
                     (0, _) | (_, None) => starts[j],
                     (_, Some(r)) => Start {
-                        previous: r.pose,
+                        previous: r.seed.pose,
                         before: None,
                         reference_area_error_pct: starts[j].reference_area_error_pct,
                         lost_fit: starts[j].lost_fit,
@@ -469,7 +501,7 @@ impl Tracker {
                 let f = self
                     .track_frame(jaws[j], masks[j], &[], Some(&other), &start)
                     .with_context(|| format!("{} jaw", jaws[j].name))?;
-                current[j] = f.pose;
+                current[j] = f.seed.pose;
                 result[j] = Some(merge(result[j].take(), f));
             }
         }
@@ -555,9 +587,9 @@ pub fn undetermined_fits(frames: &[JawFrame], fraction: f64) -> Vec<bool> {
         .collect()
 }
 
-/// The start of the next frame from the results so far: the last two tracked poses (if they
-/// are consecutive frames), the lower quartile of the last ten tracked frames' area errors and
-/// the largest of their mask sizes, and the last frame's fit if it was lost.
+/// The start of the next frame from the results so far (their [`Seed`]s): the last two tracked
+/// poses (if they are consecutive frames), the lower quartile of the last ten tracked frames'
+/// area errors and the largest of their mask sizes, and the last frame's fit if it was lost.
 pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     let tracked: Vec<(usize, &JawFrame)> = done
         .iter()
@@ -572,7 +604,7 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
         .checked_sub(2)
         .map(|i| tracked[i])
         .filter(|&(k, _)| k + 1 == last_k && last_k + 1 == done.len())
-        .map(|(_, f)| f.pose);
+        .map(|(_, f)| f.seed.pose);
     let recent = |value: fn(&JawFrame) -> f64| -> Vec<f64> {
         tracked
             .iter()
@@ -582,9 +614,9 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
             .collect()
     };
     Start {
-        previous: last.pose,
+        previous: last.seed.pose,
         before,
-        reference_area_error_pct: lower_quartile(recent(|f| f.area_error_pct)),
+        reference_area_error_pct: lower_quartile(recent(|f| f.seed.area_error_pct)),
         lost_fit: lost_fit(done),
         reference_mask_px: recent(|f| f.mask_px as f64).into_iter().reduce(f64::max),
     }
@@ -598,5 +630,7 @@ fn lower_quartile(mut v: Vec<f64>) -> Option<f64> {
 
 /// The last frame's pose when it is [`Flag::Lost`] ([`Start::lost_fit`]).
 fn lost_fit(done: &[JawFrame]) -> Option<Pose> {
-    done.last().filter(|f| f.flag == Flag::Lost).map(|f| f.pose)
+    done.last()
+        .filter(|f| f.flag == Flag::Lost)
+        .map(|f| f.seed.pose)
 }

@@ -9,8 +9,15 @@
 //!     [--max-jump MM] [--both-starts BOOL] [--centroid-start BOOL] [--smooth HALF_WINDOW] [--smooth-upper HALF_WINDOW] [--degree D]
 //!     [--from-truth BOOL] [--tracked BOOL] [--clean BOOL] [--iterations N] [--max-area PCT]
 //!     [--jump-factor F] [--min-step S] [--anneal N]
-//!     [--robust FROM,TO] [--cascade BOOL]
+//!     [--robust FROM,TO] [--cascade BOOL] [--refine BOOL] [--lip-band PX] [--boi-weight W]
+//!     [--both-ways BOOL] [--refine-robust FROM,TO] [--refine-anneal N] [--refine-iterations N]
 //! ```
+//!
+//! `--refine false` drops the fast mode's second pass (`fast.refine`); `--refine-robust`, `--refine-anneal` and
+//! `--refine-iterations` set its `robust_px`, `anneal_iterations` and `max_iterations`;
+//! `--lip-band` and `--boi-weight` set the first pass' `fast.lip_band_px` and `fast.boi_weight`. `--both-ways
+//! true` also tracks from the last frame backwards and keeps the lower-energy fit per frame
+//! and jaw ([`backwards`]).
 //!
 //! `--cascade true` runs the incremental experiment instead ([`cascade`]): the frames tracked
 //! chained with quantised starts as the `tracking` stage keys them, then 5 scattered frames
@@ -105,6 +112,17 @@ struct Args {
     min_step: f64,
     /// Run the incremental-cascade experiment instead (see [`cascade`]).
     cascade: bool,
+    /// `fast.refine`: the second pass (on by default).
+    refine: bool,
+    /// `fast.lip_band_px` and `fast.boi_weight` (of the first pass).
+    lip_band: f64,
+    boi_weight: f64,
+    /// The second pass' robust scale, annealing iterations and iterations.
+    refine_robust: (f64, f64),
+    refine_anneal: u32,
+    refine_iterations: u32,
+    /// Also track backwards from the last frame and keep, per frame and jaw, the lower energy.
+    both_ways: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -141,6 +159,13 @@ fn parse_args() -> Result<Args> {
         jump_factor: d.lost.area_jump_factor,
         min_step: d.fast.min_step_mm,
         cascade: false,
+        refine: d.fast.refine.is_some(),
+        lip_band: d.fast.lip_band_px,
+        boi_weight: d.fast.boi_weight,
+        refine_robust: d.fast.refine.unwrap_or_default().robust_px,
+        refine_anneal: d.fast.refine.unwrap_or_default().anneal_iterations,
+        refine_iterations: d.fast.refine.unwrap_or_default().max_iterations,
+        both_ways: false,
     };
     while let Some(flag) = it.next() {
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -170,6 +195,16 @@ fn parse_args() -> Result<Args> {
             "--min-step" => a.min_step = value.parse()?,
             "--anneal" => a.anneal = value.parse()?,
             "--cascade" => a.cascade = value.parse()?,
+            "--refine" => a.refine = value.parse()?,
+            "--lip-band" => a.lip_band = value.parse()?,
+            "--boi-weight" => a.boi_weight = value.parse()?,
+            "--refine-robust" => {
+                let v: Vec<f64> = value.split(',').map(str::parse).collect::<Result<_, _>>()?;
+                a.refine_robust = (v[0], *v.get(1).unwrap_or(&v[0]));
+            }
+            "--refine-anneal" => a.refine_anneal = value.parse()?,
+            "--refine-iterations" => a.refine_iterations = value.parse()?,
+            "--both-ways" => a.both_ways = value.parse()?,
             "--robust" => {
                 let v: Vec<f64> = value.split(',').map(str::parse).collect::<Result<_, _>>()?;
                 a.robust = (v[0], *v.get(1).unwrap_or(&v[0]));
@@ -351,6 +386,16 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
     params.lost.area_jump_factor = a.jump_factor;
     params.fast.min_step_mm = a.min_step;
     params.fast.min_step_deg = a.min_step;
+    params.fast.lip_band_px = a.lip_band;
+    params.fast.boi_weight = a.boi_weight;
+    if let Some(r) = params.fast.refine.as_mut() {
+        r.robust_px = a.refine_robust;
+        r.anneal_iterations = a.refine_anneal;
+        r.max_iterations = a.refine_iterations;
+    }
+    if !a.refine {
+        params.fast.refine = None;
+    }
     Tracker::new(
         scene.cameras.clone(),
         params,
@@ -361,7 +406,12 @@ fn tracker(scene: &Scene, mode: Mode, a: &Args) -> Tracker {
 }
 
 /// Tracks both jaws over the first `n` frames; returns the results and thread-CPU ms per frame.
-fn run(scene: &Scene, t: &Tracker, n: usize, rounds: u32) -> Result<([Vec<JawFrame>; 2], f64)> {
+fn run(
+    scene: &Scene,
+    t: &Tracker,
+    n: usize,
+    (rounds, both_ways): (u32, bool),
+) -> Result<([Vec<JawFrame>; 2], f64)> {
     let sw = Stopwatch::start();
     if rounds > 0 {
         let frames: [Vec<Vec<Option<&Mask>>>; 2] =
@@ -371,7 +421,10 @@ fn run(scene: &Scene, t: &Tracker, n: usize, rounds: u32) -> Result<([Vec<JawFra
             frames: [&frames[0], &frames[1]],
             initial: scene.init,
         };
-        let out = t.track_pair(&pair, rounds)?;
+        let mut out = t.track_pair(&pair, rounds)?;
+        if both_ways {
+            backwards(scene, t, &frames, rounds, &mut out)?;
+        }
         return Ok((out, sw.cpu_seconds() * 1e3 / n as f64));
     }
     let mut out: [Vec<JawFrame>; 2] = Default::default();
@@ -382,6 +435,50 @@ fn run(scene: &Scene, t: &Tracker, n: usize, rounds: u32) -> Result<([Vec<JawFra
         *slot = t.track_sequence(&scene.jaws[j], &frames, &others, scene.init[j])?;
     }
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
+}
+
+/// `--both-ways`: tracks the frames again from the last one backwards (starting at the forward
+/// fit there) and keeps, per frame and jaw, the backward fit where only it is tracked or both
+/// are and its paper energy is lower; then fills the untracked frames again.
+fn backwards(
+    scene: &Scene,
+    t: &Tracker,
+    frames: &[Vec<Vec<Option<&Mask>>>; 2],
+    rounds: u32,
+    out: &mut [Vec<JawFrame>; 2],
+) -> Result<()> {
+    let n = out[0].len();
+    let back: [Vec<Vec<Option<&Mask>>>; 2] =
+        [0, 1].map(|j| frames[j].iter().rev().cloned().collect());
+    let pair = Pair {
+        jaws: [&scene.jaws[0], &scene.jaws[1]],
+        frames: [&back[0], &back[1]],
+        initial: [out[0][n - 1].pose, out[1][n - 1].pose],
+    };
+    let mut b = t.track_pair(&pair, rounds)?;
+    for (j, bj) in b.iter_mut().enumerate() {
+        bj.reverse();
+        let mut took = 0;
+        for (f, g) in out[j].iter_mut().zip(bj.iter()) {
+            let take = match (f.flag.is_tracked(), g.flag.is_tracked()) {
+                (true, true) => g.energy < f.energy,
+                (false, true) => true,
+                _ => false,
+            };
+            if take {
+                *f = g.clone();
+                took += 1;
+            }
+        }
+        println!("both ways: jaw {j} took {took} backward frames");
+    }
+    let [u, l] = out;
+    fill_hidden_pair(
+        [u, l],
+        [&scene.jaws[0], &scene.jaws[1]],
+        &GapRule::default(),
+    );
+    Ok(())
 }
 
 /// A diagnostic: every frame started from its TRUE pose (no tracking): how far the optimiser
@@ -634,7 +731,7 @@ fn main() -> Result<()> {
         quantile(&floor_area, 0.5)
     );
     let (res, ms) = if args.tracked {
-        run(&scene, &fast, n, args.rounds)?
+        run(&scene, &fast, n, (args.rounds, args.both_ways))?
     } else {
         run_from_truth(&scene, &fast, n, args.rounds)?
     };
@@ -674,9 +771,9 @@ fn main() -> Result<()> {
     }
     let m = args.paper_frames.min(n);
     if m > 0 {
-        let (fast_m, fast_ms) = run(&scene, &fast, m, args.rounds)?;
+        let (fast_m, fast_ms) = run(&scene, &fast, m, (args.rounds, false))?;
         let paper = tracker(&scene, Mode::Paper, &args);
-        let (res, ms) = run(&scene, &paper, m, args.rounds.min(1))?;
+        let (res, ms) = run(&scene, &paper, m, (args.rounds.min(1), false))?;
         report(&scene, "paper", &res, ms, &occluded[..m]);
         report(
             &scene,
