@@ -12,9 +12,9 @@
 //! offset once); components 2–5 are grouped into lateral and protrusive by how they move the
 //! incisal point; d1 grows with opening and is a fraction of the captured range (0 closed,
 //! 1 widest), d2 is mm of incisal travel towards the actor's left, d3 mm forwards (both 0 at
-//! the rest pose). The two parts are then backfitted to the poses (`backfit_rounds`,
-//! `backfit_iterations`: `jawkit_model::rig::Rig::backfit`), Eq. 5 fitted as the additive
-//! model it is.
+//! the rest pose). The three parts' decoders (Φ1 its own, starting as Φ_gen(c1, 0, 0, 0, 0))
+//! are then fitted together to the poses (`parts_fit_iterations`:
+//! `jawkit_model::rig::Rig::fit_parts`), Eq. 5 fitted as the additive model it is.
 
 use anyhow::{Result, anyhow};
 use jawkit_engine::{
@@ -43,10 +43,12 @@ pub struct ReductionParams {
     pub refine_nu: f64,
     /// L-BFGS iterations fitting the residual decoder
     pub refine_iterations: usize,
-    /// backfitting rounds of Eq. 5's two parts (each round fine-tunes D23's decoder to the poses minus the other two parts, then D45's); 0: none
-    pub backfit_rounds: usize,
-    /// L-BFGS iterations of each part's decoder per backfitting round
-    pub backfit_iterations: usize,
+    /// L-BFGS iterations fitting Eq. 5's three part decoders together to the poses (codes held); 0: the parts as trained
+    pub parts_fit_iterations: usize,
+    /// tanh units each of Eq. 5's part decoders is widened to before that fit (the new units start at zero output); at most its own: none added
+    pub parts_fit_hidden: usize,
+    /// weight decay of that fit (ν Σ w² over the three decoders, in the k = 5 network's scaled units)
+    pub parts_fit_nu: f64,
 }
 
 impl Default for ReductionParams {
@@ -56,8 +58,9 @@ impl Default for ReductionParams {
             refine_hidden: 24,
             refine_nu: 0.000001,
             refine_iterations: 2000,
-            backfit_rounds: 2,
-            backfit_iterations: 500,
+            parts_fit_iterations: 1000,
+            parts_fit_hidden: 12,
+            parts_fit_nu: 0.0,
         }
     }
 }
@@ -86,14 +89,19 @@ impl ParamSet for ReductionParams {
                 "L-BFGS iterations fitting the residual decoder",
             ),
             Field::new(
-                "backfit_rounds",
+                "parts_fit_iterations",
                 Range::at_least(0.0),
-                "backfitting rounds of Eq. 5's two parts (each round fine-tunes D23's decoder to the poses minus the other two parts, then D45's); 0: none",
+                "L-BFGS iterations fitting Eq. 5's three part decoders together to the poses (codes held); 0: the parts as trained",
             ),
             Field::new(
-                "backfit_iterations",
+                "parts_fit_hidden",
                 Range::at_least(0.0),
-                "L-BFGS iterations of each part's decoder per backfitting round",
+                "tanh units each of Eq. 5's part decoders is widened to before that fit (the new units start at zero output); at most its own: none added",
+            ),
+            Field::new(
+                "parts_fit_nu",
+                Range::at_least(0.0),
+                "weight decay of that fit (ν Σ w² over the three decoders, in the k = 5 network's scaled units)",
             ),
         ]
     }
@@ -101,7 +109,7 @@ impl ParamSet for ReductionParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "reduction",
-    version: 6,
+    version: 7,
     doc: "D23/D45 reduction to the three-parameter rig (Eq. 5) plus a refined rig",
     inputs: &[
         InputSpec {
@@ -184,7 +192,7 @@ impl Stage for ReductionStage {
 /// one-component parts of a rig are trained with the ν and the training metric of the network
 /// they split (the documented rule): its input map where it has one, else its rotation lever
 /// (every row of the models table carries ν and the lever, the weights the map); then they
-/// are backfitted (`Rig::backfit`, same ν).
+/// are fitted together with Φ1 (`Rig::fit_parts`, same ν).
 fn build_rigs(
     models: &[ModelRow],
     xs: &[jawkit_model::Xi],
@@ -214,11 +222,12 @@ fn build_rigs(
                 ..NlpcaConfig::new(1)
             };
             let mut rig = Rig::build(&g.model, xs, &part, incisal)?;
-            rig.backfit(
+            let nu = prm.parts_fit_nu;
+            rig.fit_parts(
                 xs,
-                prm.backfit_rounds,
-                prm.backfit_iterations,
-                g.nu,
+                prm.parts_fit_iterations,
+                prm.parts_fit_hidden,
+                nu,
                 incisal,
             )?;
             Ok(RigRow {

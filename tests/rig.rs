@@ -462,7 +462,7 @@ fn evaluate(doc: &serde_json::Value, d: [f64; 3]) -> Pose {
         })
         .collect();
     let (p1, p2, p3, o) = (
-        net("general", &[c[0], 0.0, 0.0, 0.0, 0.0]),
+        net("opening", &[c[0]]),
         net("lateral", &[c[1]]),
         net("protrusive", &[c[2]]),
         net("general", &[0.0; 5]),
@@ -501,7 +501,7 @@ fn export_evaluates_without_jawkit_and_matches_rig_pose() {
             &["--model", model, "--out", out.to_str().unwrap()],
         ));
         let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-        assert_eq!(doc["schema"], "jawkit-rig/1");
+        assert_eq!(doc["schema"], "jawkit-rig/2");
         for want in [
             serde_json::from_value(doc["check"]["d"].clone()).unwrap(),
             d[40],

@@ -120,8 +120,13 @@ fn part_slope(net: &Nlpca, c: &[f64], incisal: DVec3, axis: &dyn Fn(DVec3) -> f6
 /// The rig of Eq. 5.
 #[derive(Clone, Debug)]
 pub struct Rig {
-    /// Φ_gen / Φ_extr: the k = 5 model (component 1 oriented: d1 grows with opening).
+    /// Φ_gen / Φ_extr: the k = 5 model (component 1 oriented: d1 grows with opening). Its
+    /// encoder gives every code, its decoder the rest pose o and the part data.
     pub general: Nlpca,
+    /// Φ1: the one-component network of the general model's component 1
+    /// (`Nlpca::component`), whose decoder starts as Φ_gen(c1, 0, 0, 0, 0) and is fitted with
+    /// the other two parts ([`Rig::fit_parts`]).
+    pub opening: Nlpca,
     /// The one-component NLPCA of the lateral data set (Φ2).
     pub lateral: Nlpca,
     /// The one-component NLPCA of the protrusive data set (Φ3).
@@ -139,6 +144,8 @@ pub struct Rig {
 pub struct RigParams {
     /// [`Rig::general`].
     pub general: NlpcaWeights,
+    /// [`Rig::opening`].
+    pub opening: NlpcaWeights,
     /// [`Rig::lateral`].
     pub lateral: NlpcaWeights,
     /// [`Rig::protrusive`].
@@ -151,24 +158,26 @@ pub struct RigParams {
     pub units: [Unit; 3],
 }
 
-/// What one part of Eq. 5 must add for every pose: x − Φ1 − Φ_other + 2 o, where Φ_other is
-/// the other part `other` decoding its code `codes[n][j]` (network units) and Φ1 `phi1[n]`.
-fn backfit_targets(
-    data: &[Xi],
-    phi1: &[Xi],
-    other: &Nlpca,
-    codes: &[[f64; 3]],
-    j: usize,
-    o: &Xi,
-) -> Vec<Xi> {
-    data.iter()
-        .zip(phi1)
-        .zip(codes)
-        .map(|((x, p1), c)| {
-            let p = to_xi(other.decode(&[c[j]]).expect("k = 1"));
-            std::array::from_fn(|i| x[i] - p1[i] - p[i] + 2.0 * o[i])
+/// `net` widened to `hidden` tanh units (as it is if it has as many): each new unit
+/// tanh(w (c − q)) with its bend q at the next of evenly spaced quantiles of the codes `c` and
+/// w = 2 / their standard deviation, so that the new units cover the codes' range the way a
+/// spline's knots do.
+fn widened(net: &Nlpca, c: &[f64], hidden: usize) -> Nlpca {
+    let extra = hidden.saturating_sub(net.hidden());
+    if extra == 0 {
+        return net.clone();
+    }
+    let mut sorted = c.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let s = std_dev(c);
+    let w = if s > 0.0 { 2.0 / s } else { 1.0 };
+    let units: Vec<(Vec<f64>, f64)> = (0..extra)
+        .map(|i| {
+            let at = ((i as f64 + 0.5) / extra as f64 * sorted.len() as f64) as usize;
+            (vec![w], -w * sorted[at.min(sorted.len() - 1)])
         })
-        .collect()
+        .collect();
+    net.widened(&units).expect("one component")
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
@@ -285,6 +294,7 @@ impl Rig {
         );
         let mut rig = Rig {
             general: general.clone(),
+            opening: general.component(0),
             lateral: lat.map_err(|e| {
                 anyhow!("training the lateral part (one-component NLPCA of D23): {e}")
             })?,
@@ -299,58 +309,50 @@ impl Rig {
         Ok(rig)
     }
 
-    /// Backfitting (Hastie and Tibshirani's algorithm for additive models): Eq. 5 is the
-    /// additive model Φ1(d1) + Φ2(d2) + Φ3(d3) − 2 o, but its two one-component parts were each
-    /// fitted to their own data set (D23, D45), not to what the poses need of them. Each round
-    /// fine-tunes the lateral part's decoder to x − Φ1 − Φ3 + 2 o, then the protrusive part's
-    /// to x − Φ1 − Φ2 + 2 o, over the captured poses `data` with every pose's codes held
-    /// (`Nlpca::fine_tune_decoder`: at most `iterations` L-BFGS iterations, weight decay `nu`,
-    /// the part's own scaled units). The encoders, Φ1 and o stay as they are, so each step can
-    /// only lower the squared error of the composed se(3) vectors in those units; the units of
-    /// d2 and d3 are fitted again afterwards (`incisal`, as in [`Rig::build`]).
-    pub fn backfit(
+    /// Fits Eq. 5 as the additive model it is: the decoders of its three parts, Φ1 (the
+    /// opening network), Φ2 and Φ3, fine-tuned together (`Nlpca::fine_tune_sum`) so that
+    /// Φ1(c1) + Φ2(c2) + Φ3(c3) − 2 o reconstructs the captured poses `data`, every pose's codes
+    /// held, in the general model's scaled units (the training's metric), weight decay `nu`, at
+    /// most `iterations` L-BFGS iterations. A part with fewer than `hidden` tanh units is first
+    /// widened to `hidden` (`Nlpca::widened`: the new units bend at quantiles of its codes and
+    /// start with zero output weights, so the rig is unchanged until the fit uses them). Each part was fitted to its own data set (Φ1 is the
+    /// general network's first component, Φ2 and Φ3 the one-component NLPCAs of D23 and D45),
+    /// not to what the poses need of it. The encoders, o and so the codes stay as they are;
+    /// the error can only fall (L-BFGS never returns a worse point); the units of d2 and d3 are
+    /// fitted again afterwards (`incisal`, as in [`Rig::build`]). 0 iterations: unchanged.
+    pub fn fit_parts(
         &mut self,
         data: &[Xi],
-        rounds: usize,
         iterations: usize,
+        hidden: usize,
         nu: f64,
         incisal: DVec3,
     ) -> Result<()> {
-        if rounds == 0 || iterations == 0 {
+        if iterations == 0 {
             return Ok(());
         }
         let codes: Vec<[f64; 3]> = data.iter().map(|x| self.codes(x)).collect();
-        let o = self.offset();
-        let phi1: Vec<Xi> = codes
-            .iter()
-            .map(|c| {
-                to_xi(
-                    self.general
-                        .decode(&[c[0], 0.0, 0.0, 0.0, 0.0])
-                        .expect("k = 5"),
-                )
-            })
+        let per_part: Vec<Vec<Vec<f64>>> = (0..3)
+            .map(|j| codes.iter().map(|c| vec![c[j]]).collect())
             .collect();
-        for _ in 0..rounds {
-            for lateral in [true, false] {
-                let (own, other, j) = if lateral {
-                    (&self.lateral, &self.protrusive, 1)
-                } else {
-                    (&self.protrusive, &self.lateral, 2)
-                };
-                let targets = backfit_targets(data, &phi1, other, &codes, 3 - j, &o);
-                let part_codes: Vec<[f64; 1]> = codes.iter().map(|c| [c[j]]).collect();
-                let mut tuned = own.clone();
-                tuned
-                    .fine_tune_decoder(&targets, &part_codes, nu, iterations)
-                    .map_err(|e| anyhow!("backfitting the rig's part {}: {e}", j + 1))?;
-                *(if lateral {
-                    &mut self.lateral
-                } else {
-                    &mut self.protrusive
-                }) = tuned;
-            }
-        }
+        let minus_2o: Vec<f64> = self.offset().iter().map(|o| -2.0 * o).collect();
+        let parts = [&self.opening, &self.lateral, &self.protrusive];
+        let mut parts: [Nlpca; 3] = std::array::from_fn(|j| {
+            let c: Vec<f64> = codes.iter().map(|c| c[j]).collect();
+            widened(parts[j], &c, hidden)
+        });
+        Nlpca::fine_tune_sum(
+            &mut parts,
+            &per_part,
+            data,
+            &minus_2o,
+            &self.general,
+            nu,
+            iterations,
+        )
+        .map_err(|e| anyhow!("fitting the rig's three parts to the poses: {e}"))?;
+        let [opening, lateral, protrusive] = parts;
+        (self.opening, self.lateral, self.protrusive) = (opening, lateral, protrusive);
         self.orient_and_scale(data, incisal);
         Ok(())
     }
@@ -384,6 +386,7 @@ impl Rig {
         let mut c1 = col(0);
         if correlation(&c1, &down) < 0.0 {
             self.general.flip_component(0);
+            self.opening.flip_component(0);
             c1.iter_mut().for_each(|c| *c = -*c);
         }
         let (lo, hi) = c1
@@ -422,11 +425,7 @@ impl Rig {
     pub fn parts(&self, d: [f64; 3]) -> [Xi; 3] {
         let d: [f64; 3] = std::array::from_fn(|j| self.units[j].to_code(d[j]));
         [
-            to_xi(
-                self.general
-                    .decode(&[d[0], 0.0, 0.0, 0.0, 0.0])
-                    .expect("k = 5"),
-            ),
+            to_xi(self.opening.decode(&[d[0]]).expect("k = 1")),
             to_xi(self.lateral.decode(&[d[1]]).expect("k = 1")),
             to_xi(self.protrusive.decode(&[d[2]]).expect("k = 1")),
         ]
@@ -442,6 +441,7 @@ impl Rig {
     pub fn to_params(&self) -> RigParams {
         RigParams {
             general: self.general.to_params(),
+            opening: self.opening.to_params(),
             lateral: self.lateral.to_params(),
             protrusive: self.protrusive.to_params(),
             lateral_group: self.lateral_group.clone(),
@@ -452,13 +452,23 @@ impl Rig {
 
     /// Rebuilds a rig from [`Rig::to_params`].
     pub fn from_params(p: &RigParams) -> Result<Rig> {
-        let m = |q: &NlpcaWeights, what: &str| {
-            Nlpca::from_params(q).map_err(|e| anyhow!("rig part `{what}`: {e}"))
+        let m = |q: &NlpcaWeights, what: &str, k: usize| {
+            let net = Nlpca::from_params(q).map_err(|e| anyhow!("rig part `{what}`: {e}"))?;
+            if net.components() != k || net.dim() != 6 {
+                bail!(
+                    "rig part `{what}`: a network of {k} component(s) on 6-D se(3) vectors is \
+                     needed (got k = {}, d = {}): rerun the reduction stage",
+                    net.components(),
+                    net.dim()
+                );
+            }
+            Ok(net)
         };
         Ok(Rig {
-            general: m(&p.general, "general")?,
-            lateral: m(&p.lateral, "lateral")?,
-            protrusive: m(&p.protrusive, "protrusive")?,
+            general: m(&p.general, "general", 5)?,
+            opening: m(&p.opening, "opening", 1)?,
+            lateral: m(&p.lateral, "lateral", 1)?,
+            protrusive: m(&p.protrusive, "protrusive", 1)?,
             lateral_group: p.lateral_group.clone(),
             protrusive_group: p.protrusive_group.clone(),
             units: p.units,
@@ -765,30 +775,56 @@ mod tests {
     }
 
     #[test]
-    fn backfitting_lowers_eq5s_error_and_keeps_the_codes_and_units() {
+    fn fitting_the_parts_lowers_eq5s_error_and_keeps_the_codes_and_units() {
         let data = testutil::jaw_poses(120, 11);
         let pts = testutil::mandible_points();
-        let general = Nlpca::train(&data, &quick(5, 1)).unwrap();
+        // The general model in the mandible displacement metric, as the pipeline trains it:
+        // the fit measures the error in its units.
+        let general = Nlpca::train(
+            &data,
+            &NlpcaConfig {
+                input_map: crate::metric::displacement_map(&pts),
+                ..quick(5, 1)
+            },
+        )
+        .unwrap();
         let rig = Rig::build(&general, &data, &quick(1, 2), testutil::INCISAL).unwrap();
+        // Before the fit Φ1 is the general network's first component.
+        let d = rig.encode(&data[5]);
+        let c1 = rig.units[0].to_code(d[0]);
+        let want = general_part(&rig, c1);
+        let got = rig.parts(d)[0];
+        for j in 0..6 {
+            assert!((got[j] - want[j]).abs() < 1e-12, "{got:?} vs {want:?}");
+        }
         let mut fitted = rig.clone();
         fitted
-            .backfit(&data, 2, 200, 0.0, testutil::INCISAL)
+            .fit_parts(&data, 200, 12, 0.0, testutil::INCISAL)
             .unwrap();
-        // The parts are fitted to what the poses need of them: a lower squared error (the
-        // parts' scaled units are the raw ones times one factor each, and ν = 0, so every
-        // step lowers it; by more than rounding: 4.6 % here), and a lower mean error in mm.
+        // The parts are fitted to what the poses need of them: a lower squared error in the
+        // general model's units (what the fit minimises, ν = 0), and a lower mean error in mm,
+        // by more than rounding.
         let (before, after) = (
-            eq5_squared_error(&rig, &data),
-            eq5_squared_error(&fitted, &data),
+            eq5_scaled_error(&rig, &data),
+            eq5_scaled_error(&fitted, &data),
         );
-        assert!(after < 0.99 * before, "{before} -> {after}");
+        eprintln!(
+            "scaled {before} -> {after}, raw {} -> {}",
+            eq5_squared_error(&rig, &data),
+            eq5_squared_error(&fitted, &data)
+        );
+        assert!(after < 0.98 * before, "{before} -> {after}");
         let mm = |r: &Rig| {
             let rec: Vec<Xi> = data.iter().map(|x| r.decode(r.encode(x))).collect();
             crate::metric::Stats::of(&crate::metric::pose_errors(&pts, &data, &rec)).mean
         };
+        eprintln!("mm {} -> {}", mm(&rig), mm(&fitted));
         assert!(mm(&fitted) < mm(&rig), "{} -> {}", mm(&rig), mm(&fitted));
-        // The encoders are untouched: the network codes of every pose are the same, d1's unit
-        // too, and d2, d3 stay 0 at the rest pose.
+        // Φ1 has moved off the general network's component; the general network has not.
+        assert_ne!(fitted.opening.to_params(), rig.opening.to_params());
+        assert_eq!(fitted.general.to_params(), rig.general.to_params());
+        // The encoders are untouched: the network codes of every pose are the same (up to a
+        // part's sign), d1's unit too, and d2, d3 stay 0 at the rest pose.
         for x in data.iter().step_by(13) {
             let (a, b) = (rig.codes(x), fitted.codes(x));
             assert_eq!(a[0], b[0]);
@@ -799,14 +835,60 @@ mod tests {
         let o = fitted.offset();
         assert!((fitted.lateral.encode(&o).unwrap()[0] - fitted.units[1].offset).abs() < 1e-15);
         assert!((fitted.protrusive.encode(&o).unwrap()[0] - fitted.units[2].offset).abs() < 1e-15);
-        // Deterministic, and no rounds leave the rig as it is.
+        // Deterministic, round-trips through params, and 0 iterations leave the rig as it is.
         let mut again = rig.clone();
         again
-            .backfit(&data, 2, 200, 0.0, testutil::INCISAL)
+            .fit_parts(&data, 200, 12, 0.0, testutil::INCISAL)
             .unwrap();
         assert_eq!(again.to_params(), fitted.to_params());
+        let back = Rig::from_params(&fitted.to_params()).unwrap();
+        assert_eq!(back.decode(d), fitted.decode(d));
         let mut none = rig.clone();
-        none.backfit(&data, 0, 200, 0.0, testutil::INCISAL).unwrap();
+        none.fit_parts(&data, 0, 12, 0.0, testutil::INCISAL)
+            .unwrap();
         assert_eq!(none.to_params(), rig.to_params());
+    }
+
+    #[test]
+    fn fitting_the_parts_never_raises_the_error_at_any_iteration_cap() {
+        // L-BFGS returns its best point, so every cap gives at most the start's error (ν = 0:
+        // the objective is the squared error itself, in the general model's units).
+        let data = testutil::jaw_poses(80, 4);
+        let general = Nlpca::train(&data, &quick(5, 3)).unwrap();
+        let rig = Rig::build(&general, &data, &quick(1, 4), testutil::INCISAL).unwrap();
+        let start = eq5_scaled_error(&rig, &data);
+        let mut last = start;
+        for cap in [1, 5, 40] {
+            let mut r = rig.clone();
+            r.fit_parts(&data, cap, 12, 0.0, testutil::INCISAL).unwrap();
+            let e = eq5_scaled_error(&r, &data);
+            assert!(e <= start * (1.0 + 1e-12), "cap {cap}: {start} -> {e}");
+            last = e;
+        }
+        assert!(last < start, "{start} -> {last}");
+    }
+
+    /// Φ_gen(c1, 0, 0, 0, 0) of the rig's general network.
+    fn general_part(rig: &Rig, c1: f64) -> Xi {
+        to_xi(rig.general.decode(&[c1, 0.0, 0.0, 0.0, 0.0]).unwrap())
+    }
+
+    /// ½ Σ ‖M scale ⊙ (x − Φ(d(x)))‖² over `data`: Eq. 5's error in the general model's
+    /// scaled units (its input map when it has one), what [`Rig::fit_parts`] minimises.
+    fn eq5_scaled_error(rig: &Rig, data: &[Xi]) -> f64 {
+        let (scale, map) = (rig.general.scale(), rig.general.input_map());
+        data.iter()
+            .map(|x| {
+                let y = rig.decode(rig.encode(x));
+                let v: Vec<f64> = (0..6).map(|i| (x[i] - y[i]) * scale[i]).collect();
+                let r: Vec<f64> = match map {
+                    Some(m) => (0..6)
+                        .map(|i| (0..6).map(|j| m[i * 6 + j] * v[j]).sum())
+                        .collect(),
+                    None => v,
+                };
+                0.5 * r.iter().map(|r| r * r).sum::<f64>()
+            })
+            .sum()
     }
 }

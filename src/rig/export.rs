@@ -1,5 +1,5 @@
 //! `rig export`: the rig as one JSON document that another tool can evaluate without jawkit.
-//! The schema is `docs/rig-export.md` (`"schema": "jawkit-rig/1"`); a test re-evaluates a pose
+//! The schema is `docs/rig-export.md` (`"schema": "jawkit-rig/2"`); a test re-evaluates a pose
 //! from the JSON alone with an evaluator of its own.
 
 use jawkit_learn::Nlpca;
@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use crate::model::{Decoder, RigModel};
 
 /// The schema name and version of the document.
-pub const SCHEMA: &str = "jawkit-rig/1";
+pub const SCHEMA: &str = "jawkit-rig/2";
 
 /// The decoder half of a [d, h, k, h, d] network: the layers from the component layer on, as
 /// row-major matrices, with the data mean and scale (`x = y / scale + mean`). A network trained
@@ -56,6 +56,7 @@ pub fn document(m: &RigModel, check: [f64; 3]) -> Value {
     let (lo, hi) = m.bounds.d1_range();
     let mut decoders = json!({
         "general": net(&m.eq5.general),
+        "opening": net(&m.eq5.opening),
         "lateral": net(&m.eq5.lateral),
         "protrusive": net(&m.eq5.protrusive),
     });

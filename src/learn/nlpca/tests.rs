@@ -370,6 +370,160 @@ fn fine_tuning_the_decoder_recovers_a_perturbed_decoder() {
 }
 
 #[test]
+fn a_component_network_encodes_and_decodes_as_its_component() {
+    for map in [None, Some(mixing(3))] {
+        let data = surface(40, 3, 5);
+        let mut cfg = NlpcaConfig::new(3);
+        cfg.iterations = 30;
+        cfg.input_map = map;
+        let m = Nlpca::train(&data, &cfg).unwrap();
+        for j in 0..3 {
+            let one = m.component(j);
+            assert_eq!(
+                (one.components(), one.dim(), one.hidden()),
+                (1, 3, m.hidden())
+            );
+            for x in data.iter().step_by(7) {
+                let c = m.encode(x).unwrap()[j];
+                assert!((one.encode(x).unwrap()[0] - c).abs() < 1e-14);
+                let mut full = vec![0.0; 3];
+                full[j] = c;
+                let (a, b) = (one.decode(&[c]).unwrap(), m.decode(&full).unwrap());
+                for (a, b) in a.iter().zip(&b) {
+                    assert!((a - b).abs() < 1e-12, "component {j}: {a} vs {b}");
+                }
+            }
+            // It round-trips as a network of its own.
+            let back = Nlpca::from_params(&one.to_params()).unwrap();
+            assert_eq!(back.decode(&[0.3]).unwrap(), one.decode(&[0.3]).unwrap());
+        }
+    }
+}
+
+#[test]
+fn a_widened_network_encodes_and_decodes_exactly_as_before() {
+    let data = surface(30, 3, 2);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 20;
+    cfg.input_map = Some(mixing(3));
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let wide = m
+        .widened(&[(vec![1.5, -0.5], 0.3), (vec![-2.0, 0.1], -0.7)])
+        .unwrap();
+    assert_eq!(wide.hidden(), m.hidden() + 2);
+    for x in data.iter().step_by(5) {
+        let c = m.encode(x).unwrap();
+        assert_eq!(wide.encode(x).unwrap(), c);
+        assert_eq!(wide.decode(&c).unwrap(), m.decode(&c).unwrap());
+    }
+    // The new units' decoder inputs are where they were put, and they are live: a decoder
+    // fit moves their output weights.
+    let codes: Vec<Vec<f64>> = data.iter().map(|x| m.encode(x).unwrap()).collect();
+    let mut fitted = wide.clone();
+    let shifted: Vec<Vec<f64>> = data
+        .iter()
+        .map(|x| x.iter().map(|v| v * 1.1).collect())
+        .collect();
+    fitted.fine_tune_decoder(&shifted, &codes, 0.0, 20).unwrap();
+    let h = wide.hidden();
+    let w4 = &fitted.decoder_params()[h * 2 + h..];
+    assert!((0..3).any(|o| w4[o * h + h - 1] != 0.0));
+    assert!(m.widened(&[(vec![1.0], 0.0)]).is_err());
+}
+
+#[test]
+fn fine_tuning_a_sum_of_one_part_in_its_own_units_is_fine_tuning_its_decoder() {
+    let data = surface(50, 3, 21);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 25;
+    cfg.input_map = Some(mixing(3));
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let codes: Vec<Vec<f64>> = data.iter().map(|x| m.encode(x).unwrap()).collect();
+    let mut alone = m.clone();
+    let a = alone.fine_tune_decoder(&data, &codes, 1e-4, 30).unwrap();
+    let mut parts = [m.clone()];
+    let b = Nlpca::fine_tune_sum(&mut parts, &[codes], &data, &[0.0; 3], &m, 1e-4, 30).unwrap();
+    // The same objective to rounding (the sum's loop adds in another order), so the same
+    // optimum along the same path.
+    assert!(
+        (a.value - b.value).abs() < 1e-9 * a.value,
+        "{} vs {}",
+        a.value,
+        b.value
+    );
+    let gap = parts[0]
+        .decoder_params()
+        .iter()
+        .zip(alone.decoder_params())
+        .fold(0.0f64, |g, (x, y)| g.max((x - y).abs()));
+    assert!(gap < 1e-6, "decoders differ by {gap}");
+}
+
+#[test]
+fn fine_tuning_a_sum_recovers_an_additive_target_and_never_raises_its_objective() {
+    // Targets that two one-component decoders plus an offset reproduce exactly; perturb both
+    // decoders and fit them together back to it. Every iteration cap ends at or below the
+    // start (L-BFGS keeps its best point), and a long fit almost reaches zero.
+    let data = surface(60, 3, 14);
+    let mut cfg = NlpcaConfig::new(2);
+    cfg.iterations = 40;
+    let m = Nlpca::train(&data, &cfg).unwrap();
+    let codes: Vec<Vec<Vec<f64>>> = (0..2)
+        .map(|j| data.iter().map(|x| vec![m.encode(x).unwrap()[j]]).collect())
+        .collect();
+    let offset = [0.5, -1.0, 2.0];
+    let exact = [m.component(0), m.component(1)];
+    let targets: Vec<Vec<f64>> = (0..data.len())
+        .map(|n| {
+            let (a, b) = (
+                exact[0].decode(&codes[0][n]).unwrap(),
+                exact[1].decode(&codes[1][n]).unwrap(),
+            );
+            (0..3).map(|i| a[i] + b[i] + offset[i]).collect()
+        })
+        .collect();
+    let perturbed: Vec<Nlpca> = exact
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            let w: Vec<f64> = p
+                .decoder_params()
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v + 0.05 * (i as f64 * 0.9).sin())
+                .collect();
+            p.set_decoder_params(&w).unwrap();
+            p
+        })
+        .collect();
+    let start = {
+        let mut parts = perturbed.clone();
+        Nlpca::fine_tune_sum(&mut parts, &codes, &targets, &offset, &m, 0.0, 0)
+            .unwrap()
+            .value
+    };
+    assert!(start > 0.0);
+    let mut last = start;
+    for cap in [1, 10, 400] {
+        let mut parts = perturbed.clone();
+        let r = Nlpca::fine_tune_sum(&mut parts, &codes, &targets, &offset, &m, 0.0, cap).unwrap();
+        assert!(r.value <= start, "cap {cap}: {start} -> {}", r.value);
+        // The encoders are untouched.
+        assert_eq!(
+            parts[0].encode(&data[0]).unwrap(),
+            exact[0].encode(&data[0]).unwrap()
+        );
+        last = r.value;
+    }
+    assert!(last < 1e-4 * start, "{start} -> {last}");
+    // Mismatched code sets are refused by name.
+    let mut parts = perturbed.clone();
+    let err =
+        Nlpca::fine_tune_sum(&mut parts, &codes[..1], &targets, &offset, &m, 0.0, 5).unwrap_err();
+    assert!(err.to_string().contains("code sets"), "{err}");
+}
+
+#[test]
 fn both_optimisers_train() {
     // From the same start, both minimisers lower the objective far below its initial value,
     // and conjugate gradient (more evaluations per iteration) is not worse at equal iterations

@@ -1,4 +1,4 @@
-// The rig evaluated from its export document (docs/rig-export.md, "jawkit-rig/1") alone:
+// The rig evaluated from its export document (docs/rig-export.md, "jawkit-rig/2") alone:
 // T(d) and the bounds, in the page, so that a slider step needs no round trip. The browser test
 // (tests/viewer.rs) checks T(d) against `jawkit rig pose` and the ranges against its bounds check.
 
@@ -12,7 +12,7 @@ export function net(n, c) {
 export function xi(doc, d) {
   const c = d.map((v, j) => v / doc.parameters[j].unit.gain + doc.parameters[j].unit.code_offset);
   const dec = doc.decoders;
-  const p1 = net(dec.general, [c[0], 0, 0, 0, 0]);
+  const p1 = net(dec.opening, [c[0]]);
   const p2 = net(dec.lateral, [c[1]]);
   const p3 = net(dec.protrusive, [c[2]]);
   const o = net(dec.general, [0, 0, 0, 0, 0]);
