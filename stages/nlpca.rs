@@ -11,7 +11,7 @@
 //! `rig_start` says where the chain's rig networks start (`chain`: grown from its k = 4).
 //! `grow_last` says how the chain grows its k = 6 model, where PCA gives no bound: `new`
 //! (default) trains the new component alone, keeping the k = 5 model's sub-networks exactly.
-//! `refine_iterations` and `refine_slack`: each chained model with 2 ≤ k ≤ 5 under `bound: pca`
+//! `refine_iterations` and `refine_slack`: each chained model with 2 ≤ k ≤ 6 under `bound: pca`
 //! ends with a refinement phase (`jawkit_learn::Nlpca::refine`) that minimises its full
 //! reconstruction with every term of E_H held within the slack of its trained value.
 //! `input_map` is the training metric: `moments` (default) maps the se(3) vectors so that the
@@ -71,7 +71,7 @@ pub struct NlpcaParams {
     pub rig_start: RigStartName,
     /// how the chain grows its k = 6 model (the full se(3), where PCA is exact and gives no bound): `new` trains only the new component's weights, so every sub-network of the k = 5 model is kept exactly and the full reconstruction can only improve on it (NLPCA-6 ≤ NLPCA-5), `all` trains every weight as for k < 6
     pub grow_last: GrowLastName,
-    /// iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 5 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's
+    /// iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 6 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's
     pub refine_iterations: usize,
     /// how far (relative) each term of E_H may rise in the refinement phase
     pub refine_slack: f64,
@@ -176,7 +176,7 @@ impl ParamSet for NlpcaParams {
             Field::new(
                 "refine_iterations",
                 Range::at_least(0.0),
-                "iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 5 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's",
+                "iterations of the final refinement phase of the chained models with 2 ≤ k ≤ 6 under `bound: pca` (0: none): each one's full reconstruction E_1..k minimised with every term of E_H held within `refine_slack` of the trained value and at or below PCA's",
             ),
             Field::new(
                 "refine_slack",
@@ -189,7 +189,7 @@ impl ParamSet for NlpcaParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 7,
+    version: 8,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {

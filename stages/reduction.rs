@@ -192,7 +192,7 @@ impl Stage for ReductionStage {
 /// one-component parts of a rig are trained with the ν and the training metric of the network
 /// they split (the documented rule): its input map where it has one, else its rotation lever
 /// (every row of the models table carries ν and the lever, the weights the map); then they
-/// are fitted together with Φ1 (`Rig::fit_parts`, same ν).
+/// are fitted together with Φ1 (`Rig::fit_parts`, with `parts_fit_nu`).
 fn build_rigs(
     models: &[ModelRow],
     xs: &[jawkit_model::Xi],

@@ -18,6 +18,22 @@
 //!
 //! i.e. each part contributes its displacement from the rest pose ([`compose`], tested).
 //!
+//! # The parts fitted together
+//!
+//! Each part is first fitted to its own data set: Φ1 is the general network's first component,
+//! Φ2 and Φ3 one-component NLPCAs of D23 and D45. None is fitted to what the poses need of it,
+//! and Eq. 5 is an additive model, so [`Rig::fit_parts`] fits the three decoders together to
+//! the captured poses, every pose's codes held (its encoders stay the paper's). For that Φ1
+//! gets a decoder of its own ([`Rig::opening`], `Nlpca::component`: it starts as
+//! Φ_gen(c1, 0, 0, 0, 0) exactly), since the general network's decoder also gives o and the
+//! part data, and the parts may be widened first (`Nlpca::widened`: exact until the fit uses
+//! the new units). o stays the general network's rest pose, counted once; after the fit it is
+//! the constant of the additive model, and each part's value at d = 0 is what the fit made it.
+//! On actor-a's true poses this takes Eq. 5 from 0.398 mm (the two lateral and protrusive
+//! parts backfitted, Φ1 as it was) to 0.333 mm; the additive form's floor with these codes is
+//! about 0.32–0.33 mm, with every pose's codes free too about 0.18–0.21 mm (example
+//! `eq5_limit`, README).
+//!
 //! # Which components are lateral
 //!
 //! The paper's components 2–3 are lateral and 4–5 protrusive. That order is a fact of its data,

@@ -74,7 +74,7 @@ pub struct Plan {
     /// trade the hierarchical error makes for its first levels); every k < d grows with
     /// [`Grow::All`].
     pub grow_last: Grow,
-    /// The final refinement phase of every chained model with 2 ≤ k < d under [`Bound::Pca`]
+    /// The final refinement phase of every chained model with 2 ≤ k ≤ d under [`Bound::Pca`]
     /// ([`Nlpca::refine`]): its full reconstruction E_{1..k} minimised with every term of E_H
     /// held within `slack` of the trained value and at or below PCA's (issue 13: the trained
     /// E_{1..k} sits on PCA's bound, where E_H's weights trade it for E_1, so the reported
@@ -409,9 +409,12 @@ impl Plan {
         Ok(models)
     }
 
-    /// A chained model after [`Plan::refine`]'s phase: refined for 2 ≤ k < d under
-    /// [`Bound::Pca`] (at k = d PCA gives no bound, and [`Grow::NewOnly`] keeps the smaller
-    /// model's levels), returned as it is otherwise.
+    /// A chained model after [`Plan::refine`]'s phase: refined for 2 ≤ k ≤ d under
+    /// [`Bound::Pca`], returned as it is otherwise. At k = d PCA bounds every level but the
+    /// last (it reconstructs exactly), so the phase holds levels 1..d − 1 at PCA's bounds and
+    /// within the slack of the grown model's, which [`Grow::NewOnly`] made the k = d − 1
+    /// model's, and lowers the full reconstruction, which growing the new component alone
+    /// could not trade against them (issue 13: NLPCA-6 up to 2.4 % above NLPCA-5).
     fn refined(
         &self,
         m: Nlpca,
@@ -419,7 +422,7 @@ impl Plan {
         c: &NlpcaConfig,
     ) -> Result<Nlpca, jawkit_learn::LearnError> {
         let k = m.components();
-        if self.bound == Bound::Pca && k >= 2 && k < m.dim() {
+        if self.bound == Bound::Pca && k >= 2 && k <= m.dim() {
             m.refine(data, c, self.refine)
         } else {
             Ok(m)
@@ -920,6 +923,46 @@ mod tests {
             data.iter()
                 .any(|x| b6.reconstruct_first(x, 1).unwrap() != k5.reconstruct_first(x, 1).unwrap())
         );
+    }
+
+    #[test]
+    fn a_bounded_chain_refines_its_last_level_within_the_slack_of_the_grown_model() {
+        let data = testutil::jaw_poses(100, 3);
+        let pts = testutil::mandible_points();
+        let refine = Refine {
+            iterations: 200,
+            slack: 0.02,
+        };
+        let plan = Plan {
+            refine,
+            ..bounded_chain(&pts, 6, 5, 300)
+        };
+        let score = |a: &Xi, b: &Xi| crate::metric::pose_error(&pts, a, b);
+        let out = plan.run(&data, &score).unwrap();
+        let (k5, k6) = (&out.kept(5).unwrap().model, &out.kept(6).unwrap().model);
+        // k = 6 = d: the k = 5 model grown by its new component alone, then the phase.
+        let c = plan.config_with(6, 1, 1e-4, Init::PCA);
+        let grown = k5.grow(&data, &c, Grow::NewOnly).unwrap();
+        let refined = grown.refine(&data, &c, refine).unwrap();
+        assert_eq!(refined.to_params(), k6.to_params());
+        // The phase never raises the full reconstruction and holds every other term of E_H
+        // within the slack of the grown model's (to the constraint's feasibility tolerance).
+        // (On these toy poses three components leave almost nothing and it finds no better
+        // point; `jawkit_learn`'s refinement test has it lower E_1..d at k = d.)
+        let (g, r) = (
+            grown.hierarchy(&data).unwrap(),
+            k6.hierarchy(&data).unwrap(),
+        );
+        assert!(r.subnet_errors[5] <= g.subnet_errors[5], "{r:?} vs {g:?}");
+        for j in 0..5 {
+            let cap = g.subnet_errors[j] * (1.0 + refine.slack);
+            assert!(
+                r.subnet_errors[j] <= cap * (1.0 + jawkit_learn::nlpca::constrained::FEASIBLE),
+                "E_1..{}: {} above {cap}",
+                j + 1,
+                r.subnet_errors[j]
+            );
+        }
     }
 
     #[test]

@@ -1300,7 +1300,8 @@ fn a_refinement_lowers_the_full_reconstruction_and_keeps_every_term_within_its_s
         iterations: 600,
         slack: 0.02,
     };
-    for k in 2..=3 {
+    // k = 4 = d too: PCA bounds levels 1..3 only, the last is held by its own slack.
+    for k in 2..=4 {
         let (m, cfg) = bounded(&data, k, 800);
         let r = m.refine(&data, &cfg, refine).unwrap();
         let (before, after) = (&m.report.subnet_errors, &r.report.subnet_errors);
@@ -1316,8 +1317,11 @@ fn a_refinement_lowers_the_full_reconstruction_and_keeps_every_term_within_its_s
             r.report.hierarchical_error <= m.report.hierarchical_error * (1.0 + refine.slack),
             "{what}"
         );
-        // ... never above PCA at any level, and the report is the model's own error.
-        assert_never_worse_than_pca(&r, &data, &format!("refined {what}"));
+        // ... never above PCA at any level it bounds (below d: at k = d PCA is exact), and
+        // the report is the model's own error.
+        if k < 4 {
+            assert_never_worse_than_pca(&r, &data, &format!("refined {what}"));
+        }
         let own = r.hierarchy(&data).unwrap();
         for (a, b) in own.subnet_errors.iter().zip(after) {
             assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{what}");

@@ -89,8 +89,8 @@ fn plan(pts: &[glam::DVec3], s: u64, iters: usize) -> Plan {
     }
 }
 
-/// One candidate of level k grown from `last` (trained at k = 1), refined below k = 6; the
-/// refinement's effect goes to stderr.
+/// One candidate of level k grown from `last` (trained at k = 1), then refined (k = 1 is left
+/// as it is); the refinement's effect goes to stderr.
 fn candidate(
     xs: &[Xi],
     plan: &Plan,
@@ -105,9 +105,6 @@ fn candidate(
         None => Nlpca::train(xs, &cfg).unwrap(),
         Some(p) => p.grow(xs, &cfg, plan.grow_of(k, 6)).unwrap(),
     };
-    if k == 6 {
-        return m;
-    }
     let r = m.refine(xs, &cfg, refine).unwrap();
     eprintln!(
         "{tag} k{k}: E_k {:.3e} -> {:.3e}, E_H {:.5} -> {:.5}, it {} -> {}",
