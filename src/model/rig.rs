@@ -29,10 +29,10 @@
 //! part data, and the parts may be widened first (`Nlpca::widened`: exact until the fit uses
 //! the new units). o stays the general network's rest pose, counted once; after the fit it is
 //! the constant of the additive model, and each part's value at d = 0 is what the fit made it.
-//! On actor-a's true poses this takes Eq. 5 from 0.398 mm (the two lateral and protrusive
-//! parts backfitted, Φ1 as it was) to 0.333 mm; the additive form's floor with these codes is
-//! about 0.32–0.33 mm, with every pose's codes free too about 0.18–0.21 mm (example
-//! `eq5_limit`, README).
+//! On actor-a's true poses this takes Eq. 5 from 0.398 mm (the lateral and protrusive parts
+//! backfitted, Φ1 as it was) to 0.333 mm, within 0.02 mm of the additive form's floor with
+//! these codes (0.315–0.321 mm: every part a free polynomial curve, example `eq5_limit`); with
+//! every pose's codes free too the floor is 0.17–0.22 mm (README).
 //!
 //! # Which components are lateral
 //!

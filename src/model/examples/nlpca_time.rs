@@ -1,5 +1,5 @@
 //! Where the `nlpca` stage's time goes (issue 13): the stage's 19 trainings with its default
-//! plan (the bounded chain k = 1..6 with the refinement phase of k = 2..5, the rig's three ν candidates on the held-out split and its
+//! plan (the bounded chain k = 1..6 with the refinement phase of k = 2..6, the rig's three ν candidates on the held-out split and its
 //! five random-start seeds, five NLPCA-1 of the opening passage) on a synthetic actor's true
 //! poses, one after another on one thread, each timed by the thread's CPU time
 //! (`/proc/thread-self/schedstat`, so other work on the machine counts less than in wall
@@ -78,7 +78,7 @@ fn main() -> anyhow::Result<()> {
             Some(p) => p.grow(&xs, &c, plan.grow_of(k, 6)).unwrap(),
         });
         total[0] += s;
-        let m = if (2..6).contains(&k) {
+        let m = if (2..=6).contains(&k) {
             let (r, s) = timed(&format!("chain k = {k} refined"), || {
                 m.refine(&xs, &c, plan.refine).unwrap()
             });
