@@ -59,16 +59,11 @@ fn builder(rows: &[PoseRow]) -> TableBuilder {
     let jaws: Vec<&str> = rows.iter().map(|r| r.jaw.as_str()).collect();
     let cameras: Vec<String> = rows.iter().map(|r| r.cameras.join(",")).collect();
     let flags: Vec<&str> = rows.iter().map(|r| r.flag.as_str()).collect();
-    TableBuilder::new()
+    let poses: Vec<Pose> = rows.iter().map(|r| r.pose).collect();
+    let b = TableBuilder::new()
         .i64("frame", rows.iter().map(|r| r.frame).collect())
-        .str("jaw", &jaws)
-        .f64("qw", col(&|r| r.pose.rotation.w))
-        .f64("qx", col(&|r| r.pose.rotation.x))
-        .f64("qy", col(&|r| r.pose.rotation.y))
-        .f64("qz", col(&|r| r.pose.rotation.z))
-        .f64("tx", col(&|r| r.pose.translation.x))
-        .f64("ty", col(&|r| r.pose.translation.y))
-        .f64("tz", col(&|r| r.pose.translation.z))
+        .str("jaw", &jaws);
+    pose_columns(b, "", &poses)
         .f64("energy", col(&|r| r.energy))
         .f64("area_error_pct", col(&|r| r.area_error_pct))
         .i64("iterations", rows.iter().map(|r| r.iterations).collect())
@@ -102,33 +97,54 @@ pub fn write_item(rows: &[PoseRow], seeds: &[ItemSeed], wall_ms: f64) -> Result<
             seeds.len()
         ));
     }
-    let col = |f: &dyn Fn(&ItemSeed) -> f64| seeds.iter().map(f).collect::<Vec<f64>>();
-    builder(rows)
-        .f64("wall_ms", vec![wall_ms; rows.len()])
-        .f64("seed_qw", col(&|s| s.pose.rotation.w))
-        .f64("seed_qx", col(&|s| s.pose.rotation.x))
-        .f64("seed_qy", col(&|s| s.pose.rotation.y))
-        .f64("seed_qz", col(&|s| s.pose.rotation.z))
-        .f64("seed_tx", col(&|s| s.pose.translation.x))
-        .f64("seed_ty", col(&|s| s.pose.translation.y))
-        .f64("seed_tz", col(&|s| s.pose.translation.z))
-        .f64("seed_area_error_pct", col(&|s| s.area_error_pct))
+    let poses: Vec<Pose> = seeds.iter().map(|s| s.pose).collect();
+    let b = builder(rows).f64("wall_ms", vec![wall_ms; rows.len()]);
+    pose_columns(b, "seed_", &poses)
+        .f64(
+            "seed_area_error_pct",
+            seeds.iter().map(|s| s.area_error_pct).collect(),
+        )
         .build()
+}
+
+/// Adds the columns `{prefix}qw … {prefix}tz` of `poses`.
+fn pose_columns(b: TableBuilder, prefix: &str, poses: &[Pose]) -> TableBuilder {
+    let col = |f: &dyn Fn(&Pose) -> f64| poses.iter().map(f).collect::<Vec<f64>>();
+    let name = |n: &str| format!("{prefix}{n}");
+    b.f64(&name("qw"), col(&|p| p.rotation.w))
+        .f64(&name("qx"), col(&|p| p.rotation.x))
+        .f64(&name("qy"), col(&|p| p.rotation.y))
+        .f64(&name("qz"), col(&|p| p.rotation.z))
+        .f64(&name("tx"), col(&|p| p.translation.x))
+        .f64(&name("ty"), col(&|p| p.translation.y))
+        .f64(&name("tz"), col(&|p| p.translation.z))
+}
+
+/// Reads the columns `{prefix}qw … {prefix}tz` as poses.
+fn read_pose_columns(t: &Batch, prefix: &str) -> Result<Vec<Pose>> {
+    let c = |n: &str| col_f64(t, &format!("{prefix}{n}"));
+    let (qw, qx, qy, qz) = (c("qw")?, c("qx")?, c("qy")?, c("qz")?);
+    let (tx, ty, tz) = (c("tx")?, c("ty")?, c("tz")?);
+    Ok((0..qw.len())
+        .map(|i| {
+            Pose::new(
+                DQuat::from_xyzw(qx[i], qy[i], qz[i], qw[i]),
+                DVec3::new(tx[i], ty[i], tz[i]),
+            )
+        })
+        .collect())
 }
 
 /// The seeds of an item's result ([`write_item`]), one per row.
 pub fn item_seeds(t: &Batch) -> Result<Vec<ItemSeed>> {
-    let c = |n: &str| col_f64(t, n);
-    let (qw, qx, qy, qz) = (c("seed_qw")?, c("seed_qx")?, c("seed_qy")?, c("seed_qz")?);
-    let (tx, ty, tz) = (c("seed_tx")?, c("seed_ty")?, c("seed_tz")?);
-    let area = c("seed_area_error_pct")?;
-    Ok((0..qw.len())
-        .map(|i| ItemSeed {
-            pose: Pose::new(
-                DQuat::from_xyzw(qx[i], qy[i], qz[i], qw[i]),
-                DVec3::new(tx[i], ty[i], tz[i]),
-            ),
-            area_error_pct: area[i],
+    let poses = read_pose_columns(t, "seed_")?;
+    let area = col_f64(t, "seed_area_error_pct")?;
+    Ok(poses
+        .into_iter()
+        .zip(area)
+        .map(|(pose, area_error_pct)| ItemSeed {
+            pose,
+            area_error_pct,
         })
         .collect())
 }
@@ -201,8 +217,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<FrameRow>> {
 /// Reads the rows; an unknown jaw name is an error naming the row.
 pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
     let c = |n: &str| col_f64(t, n);
-    let (qw, qx, qy, qz) = (c("qw")?, c("qx")?, c("qy")?, c("qz")?);
-    let (tx, ty, tz) = (c("tx")?, c("ty")?, c("tz")?);
+    let poses = read_pose_columns(t, "")?;
     let (energy, area) = (c("energy")?, c("area_error_pct")?);
     let (frame, iterations) = (col_i64(t, "frame")?, col_i64(t, "iterations")?);
     let mask_px = col_i64(t, "mask_px")?;
@@ -227,10 +242,7 @@ pub fn read(t: &Batch) -> Result<Vec<PoseRow>> {
                         jaw[i]
                     )
                 })?,
-                pose: Pose::new(
-                    DQuat::from_xyzw(qx[i], qy[i], qz[i], qw[i]),
-                    DVec3::new(tx[i], ty[i], tz[i]),
-                ),
+                pose: poses[i],
                 energy: energy[i],
                 area_error_pct: area[i],
                 iterations: iterations[i],

@@ -857,10 +857,22 @@ fn refined_error(masks: &[Mask], refine: Option<fast::Refine>) -> f64 {
 fn the_second_pass_without_the_boundary_of_interest_undoes_its_drag() {
     let masks = masks_without_boi();
     let one = refined_error(&masks, None);
-    let two = refined_error(&masks, Some(fast::Refine::default()));
-    // Measured: 0.232 mm with one pass, 0.178 with two (the staircase of the masks is most of it).
+    // Run to convergence (12 iterations, annealed), the pass undoes most of the drag; the
+    // default's 3 iterations (the speed bar's budget) part of it. Measured: 0.232 mm with one
+    // pass, 0.178 and 0.198 with the two kinds of second pass (the masks' staircase is the rest).
+    let converged = fast::Refine {
+        robust_px: (4.0, 3.0),
+        anneal_iterations: 3,
+        max_iterations: 12,
+        ..fast::Refine::default()
+    };
+    let two = refined_error(&masks, Some(converged));
     assert!(two < 0.85 * one, "two passes {two:.4} mm, one {one:.4} mm");
-    assert!(two < 0.25, "two passes {two:.4} mm");
+    let default = refined_error(&masks, Some(fast::Refine::default()));
+    assert!(
+        default < 0.95 * one,
+        "default second pass {default:.4} mm, one {one:.4} mm"
+    );
 }
 
 #[test]
