@@ -26,6 +26,15 @@ pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
     })
 }
 
+/// The frame's seed as the tracking stage stores it in an item (the inverse of
+/// [`seeded_frame`]'s use of it).
+pub fn item_seed(f: &JawFrame) -> jawkit_tables::tracking::ItemSeed {
+    jawkit_tables::tracking::ItemSeed {
+        pose: f.seed.pose,
+        area_error_pct: f.seed.area_error_pct,
+    }
+}
+
 /// The row as a [`JawFrame`] that hands on `seed` (the first pass' fit that the tracking
 /// stage stores beside the reported pose in each item, `jawkit_tables::tracking::ItemSeed`).
 pub fn seeded_frame(r: &PoseRow, seed: &jawkit_tables::tracking::ItemSeed) -> Result<JawFrame> {

@@ -19,9 +19,10 @@
 //! their seeds: the first pass' fits, which each item stores beside the pose it reports, so
 //! that the fast mode's second pass, `params.tracking.refine`, changes no start), QUANTISED
 //! ([`StartKey`], `jawkit_track::start_key`: rotation vector to 1e-2 rad, translation to
-//! 0.5 mm, coarse so that a re-tracked frame's result usually rounds as before; the reference area error and the reference mask size to quarter-octave buckets;
-//! the previous frame's fit where that frame was lost, a start of the re-initialisation, on
-//! the pose grid). The tracker starts from
+//! 0.5 mm, coarse so that a re-tracked frame's result usually rounds as before; the
+//! reference area error and the reference mask size to quarter-octave buckets; the previous
+//! frame's fit where that frame was lost, a start of the re-initialisation, on the pose
+//! grid). The tracker starts from
 //! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
@@ -486,13 +487,7 @@ fn track_item(
             curvature: f.curvature,
         })
         .collect();
-    let seeds: Vec<tracking::ItemSeed> = res
-        .iter()
-        .map(|f| tracking::ItemSeed {
-            pose: f.seed.pose,
-            area_error_pct: f.seed.area_error_pct,
-        })
-        .collect();
+    let seeds: Vec<tracking::ItemSeed> = res.iter().map(crate::tracked::item_seed).collect();
     tracking::write_item(&rows, &seeds, t0.elapsed().as_secs_f64() * 1e3)
 }
 

@@ -176,14 +176,7 @@ impl Nlpca {
         grow: Grow,
     ) -> Result<Nlpca, LearnError> {
         config.validate()?;
-        let d = check_rows(data, "NLPCA input")?;
-        if d != self.lay.d {
-            return Err(LearnError::WrongLength {
-                what: "NLPCA warm-start data (one column per model input)".into(),
-                expected: self.lay.d,
-                found: d,
-            });
-        }
+        let d = self.check_input(data, "NLPCA warm-start data")?;
         let scaled = self.input.rows(data);
         let residual: Vec<Vec<f64>> = scaled
             .iter()
@@ -218,6 +211,20 @@ impl Nlpca {
         fit(lay, weights, self.input.clone(), &scaled, config, warm)
     }
 
+    /// Checks that `data` are rows of this model's inputs (`what`, e.g. "NLPCA refinement
+    /// data", names them in the error); returns their width.
+    fn check_input<R: AsRef<[f64]>>(&self, data: &[R], what: &str) -> Result<usize, LearnError> {
+        let d = check_rows(data, "NLPCA input")?;
+        if d != self.lay.d {
+            return Err(LearnError::WrongLength {
+                what: format!("{what} (one column per model input)"),
+                expected: self.lay.d,
+                found: d,
+            });
+        }
+        Ok(d)
+    }
+
     /// The final refinement phase ([`Refine`]): from this trained model (on `data`, the rows it
     /// was trained on), minimises the full reconstruction error E_{1..k} subject to every term
     /// of E_H, E_{1..j} for j = 1..k and E_{2..k}, staying within `refine.slack` (relative) of
@@ -236,14 +243,7 @@ impl Nlpca {
         refine: Refine,
     ) -> Result<Nlpca, LearnError> {
         config.validate()?;
-        let d = check_rows(data, "NLPCA input")?;
-        if d != self.lay.d {
-            return Err(LearnError::WrongLength {
-                what: "NLPCA refinement data (one column per model input)".into(),
-                expected: self.lay.d,
-                found: d,
-            });
-        }
+        self.check_input(data, "NLPCA refinement data")?;
         if self.lay.k < 2 || refine.iterations == 0 {
             return Ok(self.clone());
         }

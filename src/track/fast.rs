@@ -114,8 +114,9 @@ pub struct FastParams {
     pub refine: Option<Refine>,
 }
 
-/// The second pass of [`optimise`]: the same optimiser from the first pass' pose, with the
-/// terms that are least biased where the masks fix the pose firmly, run only there.
+/// The second pass ([`refine`]): the same Gauss–Newton iteration from the fit that the
+/// tracker keeps, with the terms that are least biased where the masks fix the pose firmly,
+/// run only there.
 ///
 /// The boundary-of-interest term holds a jaw that the lips all but cover (tracking actor-a
 /// without it loses the lower jaw), but where the teeth show it biases the fit: the roof of

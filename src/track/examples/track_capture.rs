@@ -13,11 +13,11 @@
 //!     [--both-ways BOOL] [--refine-robust FROM,TO] [--refine-anneal N] [--refine-iterations N]
 //! ```
 //!
-//! `--refine false` drops the fast mode's second pass (`fast.refine`); `--refine-robust`, `--refine-anneal` and
-//! `--refine-iterations` set its `robust_px`, `anneal_iterations` and `max_iterations`;
-//! `--lip-band` and `--boi-weight` set the first pass' `fast.lip_band_px` and `fast.boi_weight`. `--both-ways
-//! true` also tracks from the last frame backwards and keeps the lower-energy fit per frame
-//! and jaw ([`backwards`]).
+//! `--refine false` drops the fast mode's second pass (`fast.refine`); `--refine-robust`,
+//! `--refine-anneal` and `--refine-iterations` set its `robust_px`, `anneal_iterations` and
+//! `max_iterations`; `--lip-band` and `--boi-weight` set the first pass' `fast.lip_band_px`
+//! and `fast.boi_weight`. `--both-ways true` also tracks from the last frame backwards and
+//! keeps the lower-energy fit per frame and jaw ([`backwards`]).
 //!
 //! `--cascade true` runs the incremental experiment instead ([`cascade`]): the frames tracked
 //! chained with quantised starts as the `tracking` stage keys them, then 5 scattered frames
