@@ -8,7 +8,11 @@
 //! pose interpolated between the smoothed frames around it (`gap_upper`, `gap_lower`: linear, or
 //! a cubic Hermite curve with the velocities next to the gap, `jawkit_track::gaps`; a velocity
 //! is taken only from frames fitted to at least `velocity_min_weight` of the jaw's median mask,
-//! a quarter by default, since a fit to a sliver between the lips slides). Flags, energies, area errors and
+//! a quarter by default, since a fit to a sliver between the lips slides). Before that, a
+//! tracked fit the masks fixed less firmly than `min_curvature_upper` (0.4) or
+//! `min_curvature_lower` (0.25) of its jaw's median curvature is flagged `hidden` and filled
+//! as one: a fit to the few teeth the lips leave slides along the motion they leave free, and
+//! on actor-a such fits were most of the frames over 2 mm. Energies, area errors and
 //! iterations stay those of the frame's own fit.
 //!
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
@@ -51,8 +55,10 @@ pub struct SmoothingParams {
     pub lower_relative: bool,
     /// the fewest mask pixels (fraction of the jaw's median) of a frame whose velocity a Hermite fill takes
     pub velocity_min_weight: f64,
-    /// a tracked frame whose fit's curvature is below this fraction of the jaw's median is filled as a hidden one
-    pub min_curvature_fraction: f64,
+    /// an upper jaw's tracked frame whose fit's curvature is below this fraction of the jaw's median is filled as a hidden one
+    pub min_curvature_upper: f64,
+    /// the same for the lower jaw
+    pub min_curvature_lower: f64,
 }
 
 impl SmoothingParams {
@@ -86,7 +92,8 @@ impl Default for SmoothingParams {
             velocity_frames: VELOCITY_FRAMES as u32,
             lower_relative: rule.lower_relative,
             velocity_min_weight: rule.velocity_min_weight,
-            min_curvature_fraction: 0.0,
+            min_curvature_upper: 0.4,
+            min_curvature_lower: 0.25,
         }
     }
 }
@@ -130,9 +137,14 @@ impl ParamSet for SmoothingParams {
                 "a `hermite` fill takes a velocity only from frames fitted to at least this fraction of the jaw's median mask pixels (0: all tracked frames): a fit to a sliver between the lips slides, and the curve would carry the slide across the gap",
             ),
             Field::new(
-                "min_curvature_fraction",
+                "min_curvature_upper",
                 Range::between(0.0, 1.0),
-                "a tracked frame whose fit the masks fix less firmly than this fraction of the jaw's median (the `curvature` column: the data cost's weakest curvature) is reported `hidden` and filled between its neighbours (0: none): a fit to a sliver between the lips slides along the motion the masks leave free",
+                "an upper jaw's tracked frame whose fit the masks fix less firmly than this fraction of the jaw's median (the `curvature` column: the data cost's weakest curvature) is reported `hidden` and filled between its neighbours (0: none): a fit to a sliver under the lip slides along the motion the masks leave free",
+            ),
+            Field::new(
+                "min_curvature_lower",
+                Range::between(0.0, 1.0),
+                "the same for the lower jaw",
             ),
         ]
     }
@@ -140,7 +152,7 @@ impl ParamSet for SmoothingParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "smoothing",
-    version: 3,
+    version: 4,
     doc: "each jaw's tracked poses smoothed in time (local quadratic), untracked frames interpolated",
     inputs: &[
         InputSpec {
@@ -186,7 +198,8 @@ impl Stage for SmoothingStage {
             jawkit_tables::meshes::read(&meshes, "upper")?,
             jawkit_tables::meshes::read(&meshes, "lower")?,
         );
-        let (rows, weak) = hide_undetermined(rows, prm.min_curvature_fraction)?;
+        let fractions = [prm.min_curvature_upper, prm.min_curvature_lower];
+        let (rows, weak) = hide_undetermined(rows, fractions)?;
         let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower], &prm.gap_rule())?;
         cx.note(&format!(
             "{} rows smoothed over ±{} (upper) and ±{} (lower) frames; {weak} fits the masks did not fix filled as hidden",
@@ -198,11 +211,11 @@ impl Stage for SmoothingStage {
     }
 }
 
-/// The rows with each jaw's undetermined fits ([`undetermined_fits`] at `fraction`) flagged
-/// `hidden`, and how many there were.
-fn hide_undetermined(mut rows: Vec<PoseRow>, fraction: f64) -> Result<(Vec<PoseRow>, usize)> {
+/// The rows with each jaw's undetermined fits ([`undetermined_fits`] at the jaw's fraction,
+/// upper then lower) flagged `hidden`, and how many there were.
+fn hide_undetermined(mut rows: Vec<PoseRow>, fractions: [f64; 2]) -> Result<(Vec<PoseRow>, usize)> {
     let mut n = 0;
-    for jaw in Jaw::BOTH {
+    for (jaw, fraction) in Jaw::BOTH.into_iter().zip(fractions) {
         let (at, frames) = frames_of(&rows, jaw)?;
         for (i, weak) in at.into_iter().zip(undetermined_fits(&frames, fraction)) {
             if weak {
@@ -381,9 +394,15 @@ mod tests {
         for r in raw.iter_mut().filter(|r| r.frame == 12) {
             r.curvature = 3.0; // against 200 in every other frame
         }
-        let (kept, n) = hide_undetermined(raw.clone(), 0.0).unwrap();
+        let (kept, n) = hide_undetermined(raw.clone(), [0.0, 0.0]).unwrap();
         assert_eq!((kept, n), (raw.clone(), 0), "0: nothing is hidden");
-        let (marked, n) = hide_undetermined(raw, 0.05).unwrap();
+        let (one, n) = hide_undetermined(raw.clone(), [0.0, 0.05]).unwrap();
+        assert_eq!(n, 1, "the lower jaw's fraction serves the lower jaw only");
+        assert!(
+            one.iter()
+                .all(|r| (r.flag == "hidden") == (r.frame == 12 && r.jaw == Jaw::Lower))
+        );
+        let (marked, n) = hide_undetermined(raw, [0.05, 0.05]).unwrap();
         assert_eq!(n, 2, "frame 12 of both jaws");
         let out = smooth_rows(marked, &jaws, [0, 0], &GapRule::default()).unwrap();
         for r in out.iter().filter(|r| r.frame == 12) {

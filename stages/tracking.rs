@@ -28,6 +28,20 @@
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
 //! frame whose quantised pose (and flag) come out as before.
 //!
+//! # The backward repair
+//! With `params.tracking.backward` (the default), after the forward chain the stretches where
+//! it lost a jaw ([`jawkit_track::backward::windows`]: clusters of lost or re-initialised
+//! frames, each up to the end of the first run of `ok` frames after it, the anchor) are
+//! tracked again backwards in time, both jaws together, from the anchor's fit: frame i starts
+//! from the backward results of the frames after it, as a forward frame does from those
+//! before. In a frame of a jaw's window, that jaw's backward fit replaces the forward one where
+//! it is tracked and the forward one is not, or has the higher paper energy. A backward item
+//! is keyed as a forward one is (its masks, the shared tables, its quantised start), in its
+//! own key domain, and listed in `frames` with `pass = backward`. Its chain starts at the
+//! anchor's stored result, so re-tracking a frame changes the backward items of its window
+//! only where their quantised starts change, and a window moves only when the flags that
+//! define it do.
+//!
 //! # Hidden frames
 //! A jaw hidden in every mask, or showing a sliver under a tenth of its largest recent mask
 //! ([`jawkit_track::Flag::Hidden`], `LostParams::min_mask_fraction`), is not tracked: its item stores
@@ -60,6 +74,7 @@ use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_i64, col_str};
 use jawkit_tables::cameras;
 use jawkit_tables::tracking::{self, FrameRow, PoseRow};
+use jawkit_track::backward::{self, BackwardParams, Window, backward_start, prefer_backward};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden_pair, start_from};
@@ -85,6 +100,8 @@ pub struct TrackingParams {
     pub rounds: u32,
     /// fast mode: a second pass without the boundary-of-interest term where the masks fix the pose
     pub refine: bool,
+    /// track the stretches where the forward chain lost a jaw again, backwards from the firm frames after them
+    pub backward: bool,
 }
 
 impl Default for TrackingParams {
@@ -95,6 +112,7 @@ impl Default for TrackingParams {
             lambda: 0.4,
             rounds: 1,
             refine: true,
+            backward: true,
         }
     }
 }
@@ -127,13 +145,18 @@ impl ParamSet for TrackingParams {
                 Range::Any,
                 "fast mode: a second pass without the boundary-of-interest term where the masks fix the pose (`jawkit_track::fast::Refine`)",
             ),
+            Field::new(
+                "backward",
+                Range::Any,
+                "track each stretch where the forward chain lost a jaw again, backwards from the firm frames after it, and keep per frame the fit of lower paper energy (`jawkit_track::backward`)",
+            ),
         ]
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking",
-    version: 4,
+    version: 5,
     doc: "per frame, the upper and lower teeth poses fitted to the masks by silhouette rendering",
     inputs: &[
         InputSpec {
@@ -330,19 +353,50 @@ fn read_masks(
     Ok(out)
 }
 
+/// Which chain an item belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pass {
+    /// Every frame in order, each from the frames before it.
+    Forward,
+    /// The backward repair ([`jawkit_track::backward`]), each frame from the frames after it.
+    Backward,
+}
+
+impl Pass {
+    /// The domain of the item keys: a backward item never shares a key with a forward one.
+    fn key_domain(self) -> &'static str {
+        match self {
+            Pass::Forward => "tracking/frame/1",
+            Pass::Backward => "tracking/backward/1",
+        }
+    }
+
+    /// The item's id (the engine's record of why it ran names it).
+    fn item_id(self, k: i64) -> String {
+        match self {
+            Pass::Forward => format!("frame {k:06}"),
+            Pass::Backward => format!("frame {k:06} backward"),
+        }
+    }
+
+    /// The `pass` column of `tracking.frames`.
+    fn name(self) -> &'static str {
+        match self {
+            Pass::Forward => "forward",
+            Pass::Backward => "backward",
+        }
+    }
+}
+
 /// The item of synchronised frame k (see the module documentation).
-fn frame_item(
-    inp: &Inputs,
-    k: i64,
-    masks: &[Vec<Option<&MaskFile>>; 2],
-    starts: &[StartKey; 2],
-) -> Item {
-    let mut h = KeyHasher::new("tracking/frame/1");
+fn frame_item(inp: &Inputs, pass: Pass, k: i64, starts: &[StartKey; 2]) -> Item {
+    let masks = inp.frame_masks(k);
+    let mut h = KeyHasher::new(pass.key_domain());
     h.str(&k.to_string());
     for s in &inp.shared {
         h.hash(s);
     }
-    for per_jaw in masks {
+    for per_jaw in &masks {
         for m in per_jaw {
             h.str(m.map_or("-", |m| m.hash.as_str()));
         }
@@ -351,7 +405,7 @@ fn frame_item(
         h.str(&s.key_text());
     }
     Item {
-        id: format!("frame {k:06}"),
+        id: pass.item_id(k),
         key: h.finish(),
     }
 }
@@ -495,6 +549,10 @@ fn track_item(
 #[derive(Default)]
 struct Tally {
     ran: Vec<i64>,
+    /// Frames re-tracked by the backward repair (latest first).
+    ran_backward: Vec<i64>,
+    /// Jaw-frames whose backward fit was kept.
+    backward_taken: usize,
     cached: usize,
     seconds: f64,
     backend: Option<String>,
@@ -518,19 +576,27 @@ fn note(rows: &[PoseRow], t: &Tally) -> String {
     } else {
         format!("frames {}", tracking::compact_ranges(&t.ran))
     };
+    let items = t.ran.len() + t.ran_backward.len();
     let speed = match &t.backend {
         Some(b) => format!(
-            "{:.1} ms per tracked frame ({b})",
-            t.seconds * 1e3 / t.ran.len().max(1) as f64
+            "{:.1} ms per tracked item ({b})",
+            t.seconds * 1e3 / items.max(1) as f64
         ),
         None => "nothing tracked".to_string(),
     };
+    let mut backward = t.ran_backward.clone();
+    backward.sort_unstable();
+    let backward = match backward.is_empty() {
+        true => "none".to_string(),
+        false => format!("frames {}", tracking::compact_ranges(&backward)),
+    };
     format!(
-        "{} frames: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; re-tracked: {retracked}",
+        "{} frames: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; backward repair: {} jaw-frames kept, re-tracked {backward}; re-tracked: {retracked}",
         rows.len() / 2,
-        t.ran.len(),
+        items,
         t.cached,
-        flags.join(", ")
+        flags.join(", "),
+        t.backward_taken
     )
 }
 
@@ -542,52 +608,19 @@ impl Stage for TrackingStage {
     fn run(&self, cx: &mut Context<'_>) -> Result<()> {
         let prm = cx.params::<TrackingParams>()?;
         let inp = Inputs::read(cx)?;
-        let initial = inp.initial_poses()?;
-        let mut history: [Vec<JawFrame>; 2] = Default::default();
-        let mut rows: Vec<PoseRow> = Vec::new();
-        let mut tracker: Option<Tracker> = None;
-        let mut tally = Tally::default();
-        let mut frames: Vec<FrameRow> = Vec::new();
-        let range = inp.frames()?;
-        let bar = cx.progress("frames", (range.end() - range.start() + 1) as u64);
-        for k in range {
-            let starts = [0, 1].map(|j| StartKey::of(&start_from(&history[j], initial[j])));
-            let files = inp.frame_masks(k);
-            let item = frame_item(&inp, k, &files, &starts);
-            let parts = frame_parts(&inp, &files, &starts);
-            let t0 = Instant::now();
-            let (batch, why) = cx.item_with_parts(&item, &parts, || {
-                if tracker.is_none() {
-                    tracker = Some(make_tracker(&inp, &prm)?);
-                }
-                let t = tracker.as_ref().context("tracker made")?;
-                let starts = [starts[0].start(), starts[1].start()];
-                track_item(&inp, t, k, &files, &starts, prm.rounds)
-            })?;
-            frames.push(FrameRow {
-                frame: k,
-                wall_ms: tracking::item_wall_ms(&batch),
-                retracked: why.is_some(),
-                reason: why.clone().unwrap_or_default(),
-            });
-            if why.is_some() {
-                tally.ran.push(k);
-                tally.seconds += t0.elapsed().as_secs_f64();
-            } else {
-                tally.cached += 1;
-            }
-            let got = tracking::read(&batch)?;
-            let seeds = tracking::item_seeds(&batch)?;
-            if got.len() != 2 || got[0].jaw != Jaw::Upper || got[1].jaw != Jaw::Lower {
-                bail!("the stored result of frame {k} is not one upper and one lower row");
-            }
-            for (j, (r, s)) in got.iter().zip(&seeds).enumerate() {
-                history[j].push(crate::tracked::seeded_frame(r, s)?);
-            }
-            rows.extend(got);
-            bar.inc(1);
+        let mut run = Run::new(&inp, &prm)?;
+        run.forward(cx)?;
+        if prm.backward {
+            run.backward(cx)?;
         }
-        bar.finish();
+        let Run {
+            mut history,
+            mut rows,
+            mut tally,
+            frames,
+            tracker,
+            ..
+        } = run;
         tally.backend = tracker.as_ref().map(Tracker::backend);
         let [upper, lower] = &mut history;
         fill_hidden_pair(
@@ -603,6 +636,141 @@ impl Stage for TrackingStage {
         cx.note(&note(&rows, &tally));
         cx.write_table("frames", &tracking::write_frames(&frames)?)?;
         cx.write_table("poses", &tracking::write(&rows)?)
+    }
+}
+
+/// One run of the stage: the frames tracked so far, their rows, and what the items did.
+struct Run<'a> {
+    inp: &'a Inputs,
+    prm: &'a TrackingParams,
+    initial: [Pose; 2],
+    first: i64,
+    /// Per jaw, the frames in order (`history[j][i]` is frame `first + i`).
+    history: [Vec<JawFrame>; 2],
+    /// Two rows per frame, upper then lower.
+    rows: Vec<PoseRow>,
+    tally: Tally,
+    frames: Vec<FrameRow>,
+    tracker: Option<Tracker>,
+}
+
+impl<'a> Run<'a> {
+    fn new(inp: &'a Inputs, prm: &'a TrackingParams) -> Result<Run<'a>> {
+        Ok(Run {
+            inp,
+            prm,
+            initial: inp.initial_poses()?,
+            first: *inp.frames()?.start(),
+            history: Default::default(),
+            rows: Vec::new(),
+            tally: Tally::default(),
+            frames: Vec::new(),
+            tracker: None,
+        })
+    }
+
+    /// Every frame in order, each from the frames before it.
+    fn forward(&mut self, cx: &mut Context<'_>) -> Result<()> {
+        let range = self.inp.frames()?;
+        let bar = cx.progress("frames", (range.end() - range.start() + 1) as u64);
+        for k in range {
+            let starts =
+                [0, 1].map(|j| StartKey::of(&start_from(&self.history[j], self.initial[j])));
+            let (got, seeds, ran) = self.item(cx, Pass::Forward, k, &starts)?;
+            self.frames.push(ran);
+            for (j, (r, s)) in got.iter().zip(&seeds).enumerate() {
+                self.history[j].push(crate::tracked::seeded_frame(r, s)?);
+            }
+            self.rows.extend(got);
+            bar.inc(1);
+        }
+        bar.finish();
+        Ok(())
+    }
+
+    /// The backward repair ([`jawkit_track::backward`]): each span of the jaws' windows tracked
+    /// from its anchor backwards; a frame of a jaw's window takes the backward fit where it is
+    /// the better one.
+    fn backward(&mut self, cx: &mut Context<'_>) -> Result<()> {
+        let params = BackwardParams::default();
+        let windows = [0, 1].map(|j| backward::windows(&self.history[j], &params));
+        for span in backward::spans(&windows) {
+            self.backward_span(cx, span, &windows)?;
+        }
+        Ok(())
+    }
+
+    /// One span, from `span.anchor - 1` down to `span.first`.
+    fn backward_span(
+        &mut self,
+        cx: &mut Context<'_>,
+        span: Window,
+        windows: &[Vec<Window>; 2],
+    ) -> Result<()> {
+        let mut chain = [0, 1].map(|j| backward::chain_seed(&self.history[j], span.anchor));
+        let fallback = [0, 1].map(|j| self.history[j][span.anchor].seed.pose);
+        for i in (span.first..span.anchor).rev() {
+            let k = self.first + i as i64;
+            let starts = [0, 1].map(|j| StartKey::of(&backward_start(&chain[j], fallback[j])));
+            let (got, seeds, ran) = self.item(cx, Pass::Backward, k, &starts)?;
+            self.frames.push(ran);
+            for j in 0..2 {
+                let f = crate::tracked::seeded_frame(&got[j], &seeds[j])?;
+                let mine = windows[j].iter().any(|w| w.contains(i));
+                if mine && prefer_backward(&self.history[j][i], &f) {
+                    self.history[j][i] = f.clone();
+                    self.rows[2 * i + j] = got[j].clone();
+                    self.tally.backward_taken += 1;
+                }
+                chain[j].push(f);
+            }
+        }
+        Ok(())
+    }
+
+    /// Frame k's item from the given starts: its two rows, their seeds, and its `frames` row.
+    fn item(
+        &mut self,
+        cx: &mut Context<'_>,
+        pass: Pass,
+        k: i64,
+        starts: &[StartKey; 2],
+    ) -> Result<(Vec<PoseRow>, Vec<tracking::ItemSeed>, FrameRow)> {
+        let item = frame_item(self.inp, pass, k, starts);
+        let files = self.inp.frame_masks(k);
+        let parts = frame_parts(self.inp, &files, starts);
+        let t0 = Instant::now();
+        let (inp, prm, tracker) = (self.inp, self.prm, &mut self.tracker);
+        let (batch, why) = cx.item_with_parts(&item, &parts, || {
+            if tracker.is_none() {
+                *tracker = Some(make_tracker(inp, prm)?);
+            }
+            let t = tracker.as_ref().context("tracker made")?;
+            let starts = [starts[0].start(), starts[1].start()];
+            track_item(inp, t, k, &files, &starts, prm.rounds)
+        })?;
+        if why.is_some() {
+            match pass {
+                Pass::Forward => self.tally.ran.push(k),
+                Pass::Backward => self.tally.ran_backward.push(k),
+            }
+            self.tally.seconds += t0.elapsed().as_secs_f64();
+        } else {
+            self.tally.cached += 1;
+        }
+        let got = tracking::read(&batch)?;
+        let seeds = tracking::item_seeds(&batch)?;
+        if got.len() != 2 || got[0].jaw != Jaw::Upper || got[1].jaw != Jaw::Lower {
+            bail!("the stored result of frame {k} is not one upper and one lower row");
+        }
+        let row = FrameRow {
+            frame: k,
+            pass: pass.name().into(),
+            wall_ms: tracking::item_wall_ms(&batch),
+            retracked: why.is_some(),
+            reason: why.unwrap_or_default(),
+        };
+        Ok((got, seeds, row))
     }
 }
 

@@ -46,7 +46,7 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     let note = stderr
         .lines()
-        .find(|l| l.contains("tiny/tracking:") && l.contains("ms per tracked frame"))
+        .find(|l| l.contains("tiny/tracking:") && l.contains("ms per tracked item"))
         .unwrap_or_else(|| panic!("no tracking note in:\n{stderr}"));
     eprintln!("{note}");
 
@@ -62,10 +62,10 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
     let smooth_rows = read_poses(&smoothed);
     assert_eq!(smooth_rows.len(), rows.len());
     for (a, b) in smooth_rows.iter().zip(&rows) {
-        assert_eq!(
-            (a.frame, a.jaw, &a.flag, a.mask_px),
-            (b.frame, b.jaw, &b.flag, b.mask_px)
-        );
+        assert_eq!((a.frame, a.jaw, a.mask_px), (b.frame, b.jaw, b.mask_px));
+        // A tracked fit the masks hardly fixed is filled as hidden (`min_curvature_*`).
+        let refilled = a.flag == "hidden" && (b.flag == "ok" || b.flag == "reinitialised");
+        assert!(a.flag == b.flag || refilled, "{a:?} {b:?}");
     }
     assert!(smooth_rows.iter().zip(&rows).any(|(a, b)| a.pose != b.pose));
     for f in ["tracking_area.png", "tracking_error.svg"] {
@@ -181,9 +181,11 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     ok(&o);
     let before = read_poses(&poses_file(&wf));
     let n_frames = before.len() / 2;
+    // One item per frame, and one per frame of the backward repair's stretches.
+    let repaired = retracked_frames(&tracking_note(&o)).1.len();
     assert_eq!(
         stage(&s, "tracking")["items_ran"].as_u64().unwrap() as usize,
-        n_frames
+        n_frames + repaired
     );
 
     // Re-segment one middle frame of one camera.
@@ -198,24 +200,25 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let t = stage(&s, "tracking");
     let ran = t["items_ran"].as_u64().unwrap();
     assert!((1..=4).contains(&ran), "re-tracked {ran} frames: {t}");
-    assert_eq!(
-        t["items_cached"].as_u64().unwrap() + ran,
-        n_frames as u64,
+    assert!(
+        t["items_cached"].as_u64().unwrap() + ran >= n_frames as u64,
         "{t}"
     );
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    let note = stderr
-        .lines()
-        .find(|l| l.contains("re-tracked: frames"))
-        .unwrap_or_else(|| panic!("no re-tracked frames in the note:\n{stderr}"));
+    let note = tracking_note(&o);
     eprintln!("{note}");
-    // Why: the first re-tracked frame's mask, the frames after it their start poses.
+    // Why: the re-segmented frame's mask (its forward item, and its backward one where a
+    // backward repair passes it), the other items their start poses.
     let reruns = t["reruns"].as_array().unwrap_or_else(|| panic!("{t}"));
     assert_eq!(reruns.len() as u64, ran, "{t}");
     assert_eq!(reruns[0]["reason"], "`mask cam0 lower` changed", "{t}");
+    let changed = reruns[0]["item"].as_str().unwrap();
     for r in &reruns[1..] {
-        let why = r["reason"].as_str().unwrap();
-        assert!(why.contains("`start pose"), "{t}");
+        let (item, why) = (r["item"].as_str().unwrap(), r["reason"].as_str().unwrap());
+        let same_frame = item.starts_with(changed);
+        assert!(
+            why.contains("`start pose") || (same_frame && why.contains("`mask cam0 lower`")),
+            "{t}"
+        );
     }
     let o = jawkit()
         .args(["explain", "tracking", "--workflow"])
@@ -225,19 +228,22 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     ok(&o);
     let explained = String::from_utf8_lossy(&o.stdout);
     assert!(
-        explained.contains(&format!("items run in it: {ran} of {n_frames}"))
-            && explained.contains("`mask cam0 lower` changed"),
+        explained.contains(&format!(
+            "items run in it: {ran} of {}",
+            ran + t["items_cached"].as_u64().unwrap()
+        )) && explained.contains("`mask cam0 lower` changed"),
         "{explained}"
     );
     let after_file = poses_file(&wf);
     let after = read_poses(&after_file);
     assert_eq!(after.len(), before.len());
-    // The first re-tracked frame is the changed one: every frame before it is untouched.
-    let first_rerun: i64 = note
-        .rsplit("re-tracked: frames ")
-        .next()
-        .and_then(|r| r.split([',', '-']).next())
-        .and_then(|f| f.trim().parse().ok())
+    // The first re-tracked frame, by either pass, is the changed one: every frame before it
+    // is untouched.
+    let (forward, backward) = retracked_frames(&note);
+    let first_rerun: i64 = *forward
+        .iter()
+        .chain(&backward)
+        .min()
         .unwrap_or_else(|| panic!("{note}"));
     let mut unchanged = 0;
     for (a, b) in before.iter().zip(&after) {
@@ -255,9 +261,10 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let fresh = write_wf("two.yaml", "s2");
     let (o, s) = run_summary(&fresh, &["--until", "tracking"], "fresh");
     ok(&o);
+    let repaired = retracked_frames(&tracking_note(&o)).1.len();
     assert_eq!(
         stage(&s, "tracking")["items_ran"].as_u64().unwrap() as usize,
-        n_frames
+        n_frames + repaired
     );
     assert_eq!(
         std::fs::read(poses_file(&fresh)).unwrap(),

@@ -68,7 +68,8 @@ fn a_mask_unreadable_or_of_the_wrong_size_is_named_and_the_frames_before_it_are_
     ok(&o);
     let rows = read_poses(&poses_file(&wf));
     let (ran, cached) = items(&s);
-    assert_eq!(ran + cached, rows.len() as u64 / 2, "{s}");
+    // One item per frame, and one per frame of the backward repair's stretches.
+    assert!(ran + cached >= rows.len() as u64 / 2, "{s}");
 
     // The wrong size after a good run: the capture's check names it, nothing is lost.
     shrink_png(broken);
@@ -166,12 +167,15 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     let cap = dir.path().join("cap");
     simulate_tiny(&cap, &["--frames", "240", "--seed", "3"]);
     let wf = capture_workflow(dir.path(), "wf.yaml", "store", &cap);
-    let (o, s) = run_summary(&wf, &["--until", "tracking", "--quiet"], "first");
+    let (o, s) = run_summary(&wf, &["--until", "tracking"], "first");
     ok(&o);
     let before = read_poses(&poses_file(&wf));
     let n = before.len() / 2;
     assert!(n >= 240, "{n} frames");
-    assert_eq!(items(&s).0 as usize, n);
+    let first_note = tracking_note(&o);
+    let (forward, backward) = retracked_frames(&first_note);
+    assert_eq!(forward.len(), n, "{first_note}");
+    assert_eq!(items(&s).0 as usize, n + backward.len(), "{first_note}");
 
     let files = mask_files(&cap, "cam0", "lower");
     let picked: Vec<usize> = [0.15, 0.33, 0.5, 0.68, 0.86]
@@ -184,12 +188,11 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
     let (o, s) = run_summary(&wf, &["--until", "tracking"], "second");
     ok(&o);
     let (ran, cached) = items(&s);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    let note = stderr
-        .lines()
-        .find(|l| l.contains("re-tracked: frames"))
-        .unwrap_or_else(|| panic!("no re-tracked frames in the note:\n{stderr}"));
-    let retracked = frames_of(note.rsplit("re-tracked: frames ").next().unwrap());
+    let note = tracking_note(&o);
+    let (forward, backward) = retracked_frames(&note);
+    let mut retracked: Vec<i64> = forward.iter().chain(&backward).copied().collect();
+    retracked.sort_unstable();
+    retracked.dedup();
     let after = read_poses(&poses_file(&wf));
     assert_eq!(after.len(), before.len());
     let changed: Vec<i64> = before
@@ -202,8 +205,8 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
         "240-frame target: {n} frames; re-segmented cam0 lower masks {picked:?}; re-tracked {ran}, cached {cached}; rows changed in {} frames {changed:?}\n{note}",
         changed.len()
     );
-    assert_eq!(retracked.len() as u64, ran, "{note}");
-    assert_eq!(ran + cached, n as u64);
+    assert_eq!((forward.len() + backward.len()) as u64, ran, "{note}");
+    assert!(ran + cached >= n as u64, "{note}");
     let derived = reinterpolated(&after, &retracked);
     let kept: Vec<&i64> = changed
         .iter()
@@ -213,7 +216,11 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
         kept.is_empty(),
         "frames changed without re-tracking: {kept:?}; {note}"
     );
-    assert!((5..=20).contains(&ran), "re-tracked {ran}: {note}");
+    let frames = retracked.len();
+    assert!(
+        (5..=20).contains(&frames),
+        "re-tracked {frames} frames: {note}"
+    );
 }
 
 /// The untracked frames (hidden, lost, skipped) whose interpolated pose may change without
@@ -252,15 +259,4 @@ fn is_tracked(r: &jawkit_tables::tracking::PoseRow) -> bool {
 /// Everything a pose row holds, NaN equal to itself.
 fn row(r: &jawkit_tables::tracking::PoseRow) -> (Vec<u64>, String, i64, Vec<String>) {
     (bits(r), r.flag.clone(), r.iterations, r.cameras.clone())
-}
-
-/// The frames of compact ranges `3-5, 9` (the note's list).
-fn frames_of(text: &str) -> Vec<i64> {
-    let mut out = Vec::new();
-    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let (a, b) = part.split_once('-').unwrap_or((part, part));
-        let (a, b): (i64, i64) = (a.trim().parse().unwrap(), b.trim().parse().unwrap());
-        out.extend(a..=b);
-    }
-    out
 }

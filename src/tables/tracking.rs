@@ -181,6 +181,9 @@ pub fn compact_ranges(frames: &[i64]) -> String {
 pub struct FrameRow {
     /// Synchronised frame index.
     pub frame: i64,
+    /// Which pass tracked it: `forward` (every frame, in order) or `backward` (the repair of a
+    /// stretch where the forward chain lost a jaw, from the frames after it).
+    pub pass: String,
     /// Wall time of its tracking, ms (NaN where unknown).
     pub wall_ms: f64,
     /// Whether it was tracked in this run (false: its result was cached).
@@ -192,8 +195,10 @@ pub struct FrameRow {
 /// Writes `tracking.frames`.
 pub fn write_frames(rows: &[FrameRow]) -> Result<Batch> {
     let reasons: Vec<&str> = rows.iter().map(|r| r.reason.as_str()).collect();
+    let passes: Vec<&str> = rows.iter().map(|r| r.pass.as_str()).collect();
     TableBuilder::new()
         .i64("frame", rows.iter().map(|r| r.frame).collect())
+        .str("pass", &passes)
         .f64("wall_ms", rows.iter().map(|r| r.wall_ms).collect())
         .bool("retracked", rows.iter().map(|r| r.retracked).collect())
         .str("reason", &reasons)
@@ -204,9 +209,11 @@ pub fn write_frames(rows: &[FrameRow]) -> Result<Batch> {
 pub fn read_frames(t: &Batch) -> Result<Vec<FrameRow>> {
     let (frame, ms) = (col_i64(t, "frame")?, col_f64(t, "wall_ms")?);
     let (re, reason) = (col_bool(t, "retracked")?, col_str(t, "reason")?);
+    let pass = col_str(t, "pass")?;
     Ok((0..frame.len())
         .map(|i| FrameRow {
             frame: frame[i],
+            pass: pass[i].clone(),
             wall_ms: ms[i],
             retracked: re[i],
             reason: reason[i].clone(),
@@ -326,6 +333,7 @@ mod tests {
         assert!(write_item(&rows, &seeds[..1], 1.0).is_err());
         let frames = vec![FrameRow {
             frame: 4,
+            pass: "backward".into(),
             wall_ms: 3.0,
             retracked: true,
             reason: "`mask cam0/lower` changed".into(),

@@ -21,11 +21,14 @@
 //!   from the masks' centroids.
 //! - [`start_key`]: a frame's start as integers, the part of a per-frame cache key that says
 //!   where the frame starts.
+//! - [`backward`]: which stretches of a forward chain, where a jaw was lost, to track again
+//!   backwards from the firm frames after them, and which fit a frame keeps.
 //!
 //! The crate reads no files: meshes, cameras, masks and clicks come in memory.
 
 #![warn(missing_docs)]
 
+pub mod backward;
 pub mod edt;
 pub mod energy;
 pub mod euler;

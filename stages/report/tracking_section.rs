@@ -122,18 +122,28 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
     })
 }
 
+/// The wall time per frame, both passes together: the items' mean over the forward items'
+/// count (every frame has one; the backward repair's items add their time to the frames').
+fn ms_per_frame(frames: &[FrameRow]) -> f64 {
+    let timed: Vec<&FrameRow> = frames.iter().filter(|f| f.wall_ms.is_finite()).collect();
+    let forward = timed.iter().filter(|f| f.pass != "backward").count();
+    timed.iter().map(|f| f.wall_ms).sum::<f64>() / forward as f64
+}
+
 /// The re-tracked frames of the latest run, grouped by reason: `[{"frames", "reason"}]`.
 fn retracked(frames: &[FrameRow]) -> Vec<Value> {
-    let mut by_reason: BTreeMap<&str, Vec<i64>> = BTreeMap::new();
+    let mut by_reason: BTreeMap<String, Vec<i64>> = BTreeMap::new();
     for f in frames.iter().filter(|f| f.retracked) {
-        by_reason
-            .entry(f.reason.as_str())
-            .or_default()
-            .push(f.frame);
+        let reason = match f.pass.as_str() {
+            "backward" => format!("backward pass: {}", f.reason),
+            _ => f.reason.clone(),
+        };
+        by_reason.entry(reason).or_default().push(f.frame);
     }
     let mut out: Vec<(i64, Value)> = by_reason
         .into_iter()
-        .map(|(reason, fs)| {
+        .map(|(reason, mut fs)| {
+            fs.sort_unstable();
             let v = json!({"frames": tracking::compact_ranges(&fs), "reason": reason});
             (fs[0], v)
         })
@@ -150,7 +160,7 @@ fn summary(t: &TrackingInputs) -> Value {
     }
     let mut s = json!({
         "frames": t.poses.len() / 2,
-        "ms_per_frame": finite_mean(t.frames.iter().map(|f| f.wall_ms)),
+        "ms_per_frame": ms_per_frame(&t.frames),
         "area_error_pct": finite_mean(t.poses.iter().map(|r| r.area_error_pct)),
         "jaw_frames": flags,
         "retracked": {
@@ -337,6 +347,7 @@ mod tests {
     fn frame(k: i64, retracked: bool, reason: &str) -> FrameRow {
         FrameRow {
             frame: k,
+            pass: "forward".into(),
             wall_ms: 2.0,
             retracked,
             reason: reason.into(),

@@ -206,3 +206,33 @@ pub fn mask_files(cap: &Path, camera: &str, jaw: &str) -> Vec<PathBuf> {
     files.sort();
     files
 }
+
+/// The tracking stage's note in a run's output.
+pub fn tracking_note(o: &std::process::Output) -> String {
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    stderr
+        .lines()
+        .find(|l| l.contains("backward repair:"))
+        .unwrap_or_else(|| panic!("no tracking note in the output:\n{stderr}"))
+        .to_string()
+}
+
+/// The frames the note says were re-tracked: by the forward chain, and by the backward repair
+/// (`...; backward repair: K jaw-frames kept, re-tracked frames A-B; re-tracked: frames C-D`).
+pub fn retracked_frames(note: &str) -> (Vec<i64>, Vec<i64>) {
+    let (head, forward) = note.rsplit_once("; re-tracked: ").unwrap();
+    let backward = head.rsplit_once("re-tracked ").unwrap().1;
+    let list = |t: &str| t.strip_prefix("frames ").map(frames_of).unwrap_or_default();
+    (list(forward), list(backward))
+}
+
+/// The frames of compact ranges `3-5, 9` (the note's list).
+pub fn frames_of(text: &str) -> Vec<i64> {
+    let mut out = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (i64, i64) = (a.trim().parse().unwrap(), b.trim().parse().unwrap());
+        out.extend(a..=b);
+    }
+    out
+}

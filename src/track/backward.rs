@@ -1,0 +1,296 @@
+//! The backward repair: the stretches where the forward chain had trouble, tracked again from
+//! the firm frames after them, backwards in time.
+//!
+//! Why: when a jaw comes back from behind the lips, the forward chain starts it from the pose
+//! it had when it vanished (or from a fit to a sliver that slid), and a wrong minimum then
+//! passes for a few frames, is flagged lost, and is found again only some frames later. On
+//! actor-a two such passages (frames 157–165, the lower jaw, 8–17° off; 224–237, the upper jaw,
+//! up to 6 mm off) held most of the frames over 2 mm. Tracked backwards from the frames after
+//! the jaw is found again, the same passage is a jaw that slowly disappears, starting from the
+//! right pose: what the forward chain does well. A repaired frame keeps whichever fit, forward
+//! or backward, has the lower paper energy (its masks against its pose only, so the two are
+//! comparable).
+//!
+//! What is repaired ([`windows`]): per jaw, clusters of lost or re-initialised frames (two
+//! such frames at most [`BackwardParams::cluster_gap`] frames apart belong to one cluster),
+//! each from its first troubled frame to the end of the first run of
+//! [`BackwardParams::anchor_frames`] consecutive `ok` frames after it (the anchor). A cluster
+//! with no anchor within [`BackwardParams::max_anchor_search`] frames is left as it is.
+
+use jawkit_geometry::Pose;
+
+use crate::tracker::{Flag, JawFrame, Start, start_from};
+
+/// Which stretches the backward repair tracks again.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BackwardParams {
+    /// Troubled frames (lost or re-initialised) at most this many frames apart form one cluster.
+    pub cluster_gap: usize,
+    /// A cluster's anchor ends the first run of this many consecutive `ok` frames after it.
+    pub anchor_frames: usize,
+    /// How far after a cluster's last troubled frame the anchor's run may end.
+    pub max_anchor_search: usize,
+}
+
+impl Default for BackwardParams {
+    fn default() -> Self {
+        BackwardParams {
+            cluster_gap: 10,
+            anchor_frames: 5,
+            max_anchor_search: 30,
+        }
+    }
+}
+
+/// A stretch of one jaw to track again: frames `first..anchor` (indices into the sequence),
+/// backwards from `anchor`, whose own fit starts the chain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// The first troubled frame.
+    pub first: usize,
+    /// The last frame of the run of `ok` frames after the cluster (not re-tracked).
+    pub anchor: usize,
+}
+
+impl Window {
+    /// Whether frame `k` is re-tracked in this window.
+    pub fn contains(&self, k: usize) -> bool {
+        (self.first..self.anchor).contains(&k)
+    }
+}
+
+/// The windows of one jaw's forward results, in frame order (see the module documentation).
+pub fn windows(frames: &[JawFrame], p: &BackwardParams) -> Vec<Window> {
+    clusters(frames, p.cluster_gap)
+        .into_iter()
+        .filter_map(|(first, last)| {
+            anchor_after(frames, last, p).map(|anchor| Window { first, anchor })
+        })
+        .collect()
+}
+
+/// Whether the forward chain had trouble in the frame.
+fn troubled(f: &JawFrame) -> bool {
+    matches!(f.flag, Flag::Lost | Flag::Reinitialised)
+}
+
+/// The clusters of troubled frames, `(first, last)`.
+fn clusters(frames: &[JawFrame], gap: usize) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for k in (0..frames.len()).filter(|&k| troubled(&frames[k])) {
+        match out.last_mut() {
+            Some((_, last)) if k - *last <= gap => *last = k,
+            _ => out.push((k, k)),
+        }
+    }
+    out
+}
+
+/// The end of the first run of `anchor_frames` consecutive `ok` frames after `last`.
+fn anchor_after(frames: &[JawFrame], last: usize, p: &BackwardParams) -> Option<usize> {
+    let end = (last + p.max_anchor_search).min(frames.len().saturating_sub(1));
+    let mut run = 0;
+    for (k, f) in frames.iter().enumerate().take(end + 1).skip(last + 1) {
+        run = if f.flag == Flag::Ok { run + 1 } else { 0 };
+        if run >= p.anchor_frames.max(1) {
+            return Some(k);
+        }
+    }
+    None
+}
+
+/// The frame spans of several jaws' windows merged, `(first, anchor)` in frame order: both
+/// jaws are tracked together in a frame, so overlapping windows are one backward chain.
+pub fn spans(per_jaw: &[Vec<Window>]) -> Vec<Window> {
+    let mut all: Vec<Window> = per_jaw.iter().flatten().copied().collect();
+    all.sort_by_key(|w| (w.first, w.anchor));
+    let mut out: Vec<Window> = Vec::new();
+    for w in all {
+        match out.last_mut() {
+            Some(s) if w.first <= s.anchor => s.anchor = s.anchor.max(w.anchor),
+            _ => out.push(w),
+        }
+    }
+    out
+}
+
+/// Frames of the anchor's run that seed the backward chain, at most this many.
+pub const SEED_FRAMES: usize = 10;
+
+/// The forward frames that start a backward chain at `anchor`: up to [`SEED_FRAMES`] frames
+/// from `anchor` onwards, latest first, so that [`start_from`] over them (and then over the
+/// backward results appended) sees the anchor as the previous frame.
+pub fn chain_seed(frames: &[JawFrame], anchor: usize) -> Vec<JawFrame> {
+    let end = (anchor + SEED_FRAMES).min(frames.len());
+    frames[anchor..end].iter().rev().cloned().collect()
+}
+
+/// The start of the next backward frame from the chain so far ([`chain_seed`], then the
+/// backward results in the order they were tracked).
+pub fn backward_start(chain: &[JawFrame], fallback: Pose) -> Start {
+    start_from(chain, fallback)
+}
+
+/// Whether the backward fit replaces the forward one: it is tracked, and the forward one is
+/// not or has the higher paper energy.
+pub fn prefer_backward(forward: &JawFrame, backward: &JawFrame) -> bool {
+    backward.flag.is_tracked() && (!forward.flag.is_tracked() || backward.energy < forward.energy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracker::Seed;
+
+    fn frame(flag: Flag, energy: f64) -> JawFrame {
+        JawFrame {
+            pose: Pose::IDENTITY,
+            energy,
+            area_error_pct: 1.0,
+            iterations: 1,
+            evaluations: 1,
+            flag,
+            cameras: vec![],
+            mask_px: 100,
+            curvature: 100.0,
+            seed: Seed {
+                pose: Pose::IDENTITY,
+                area_error_pct: 1.0,
+            },
+        }
+    }
+
+    fn sequence(flags: &str) -> Vec<JawFrame> {
+        flags
+            .chars()
+            .map(|c| {
+                let flag = match c {
+                    'o' => Flag::Ok,
+                    'r' => Flag::Reinitialised,
+                    'l' => Flag::Lost,
+                    'h' => Flag::Hidden,
+                    _ => Flag::Skipped,
+                };
+                frame(flag, 1.0)
+            })
+            .collect()
+    }
+
+    fn small() -> BackwardParams {
+        BackwardParams {
+            cluster_gap: 2,
+            anchor_frames: 3,
+            max_anchor_search: 6,
+        }
+    }
+
+    #[test]
+    fn a_cluster_runs_from_its_first_troubled_frame_to_its_anchor() {
+        //                      0123456789
+        let f = sequence("ohhlolroooo");
+        assert_eq!(
+            windows(&f, &small()),
+            vec![Window {
+                first: 3,
+                anchor: 9
+            }]
+        );
+    }
+
+    #[test]
+    fn troubled_frames_further_apart_than_the_gap_are_two_windows() {
+        //                      0123456789012345
+        let f = sequence("olooooolooooooo");
+        let w = windows(&f, &small());
+        assert_eq!(
+            w,
+            vec![
+                Window {
+                    first: 1,
+                    anchor: 4
+                },
+                Window {
+                    first: 7,
+                    anchor: 10
+                }
+            ]
+        );
+        assert!(w[0].contains(1) && w[0].contains(3) && !w[0].contains(4));
+    }
+
+    #[test]
+    fn a_cluster_without_an_anchor_in_reach_is_left_alone() {
+        assert!(windows(&sequence("olooh oooo"), &small()).is_empty());
+        assert!(windows(&sequence("oool"), &small()).is_empty());
+        assert!(windows(&sequence("oooooo"), &small()).is_empty());
+    }
+
+    #[test]
+    fn overlapping_windows_of_the_two_jaws_are_one_span() {
+        let a = vec![
+            Window {
+                first: 2,
+                anchor: 8,
+            },
+            Window {
+                first: 20,
+                anchor: 25,
+            },
+        ];
+        let b = vec![
+            Window {
+                first: 6,
+                anchor: 12,
+            },
+            Window {
+                first: 13,
+                anchor: 15,
+            },
+        ];
+        assert_eq!(
+            spans(&[a, b]),
+            vec![
+                Window {
+                    first: 2,
+                    anchor: 12
+                },
+                Window {
+                    first: 13,
+                    anchor: 15
+                },
+                Window {
+                    first: 20,
+                    anchor: 25
+                }
+            ]
+        );
+    }
+
+    #[test]
+    fn the_chain_starts_at_the_anchor_with_the_frames_after_it_behind() {
+        let mut f = sequence("oooooo");
+        for (k, x) in f.iter_mut().enumerate() {
+            x.seed.pose = Pose::new(glam::DQuat::IDENTITY, glam::DVec3::new(k as f64, 0.0, 0.0));
+        }
+        let chain = chain_seed(&f, 2);
+        assert_eq!(chain.len(), 4);
+        let s = backward_start(&chain, Pose::IDENTITY);
+        assert_eq!(s.previous.translation.x, 2.0);
+        assert_eq!(s.before.map(|b| b.translation.x), Some(3.0));
+        // The constant-velocity prediction runs backwards in time.
+        assert!((s.prediction().translation.x - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_backward_fit_replaces_a_lost_one_or_a_worse_one_only() {
+        let ok = |e| frame(Flag::Ok, e);
+        assert!(prefer_backward(&frame(Flag::Lost, 1.0), &ok(5.0)));
+        assert!(prefer_backward(&ok(5.0), &ok(4.0)));
+        assert!(!prefer_backward(&ok(4.0), &ok(5.0)));
+        assert!(!prefer_backward(&ok(4.0), &frame(Flag::Lost, 1.0)));
+        assert!(!prefer_backward(
+            &frame(Flag::Hidden, f64::NAN),
+            &frame(Flag::Hidden, 0.0)
+        ));
+    }
+}
