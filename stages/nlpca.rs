@@ -189,7 +189,7 @@ impl ParamSet for NlpcaParams {
 
 static SPEC: StageSpec = StageSpec {
     name: "nlpca",
-    version: 8,
+    version: 9,
     doc: "hierarchical nonlinear PCA (Scholz) with k = 1..6 components; nu chosen on held-out frames",
     inputs: &[
         InputSpec {

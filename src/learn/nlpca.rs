@@ -249,7 +249,7 @@ impl Nlpca {
         }
         let scaled = self.input.rows(data);
         let mut plain = TiledObjective::new(self.lay, &scaled, config.weight_decay);
-        let scale = plain.evaluate(&self.weights, None);
+        plain.evaluate(&self.weights, None);
         let own = plain.errors.clone();
         let caps = refine_caps(
             &own,
@@ -264,7 +264,7 @@ impl Nlpca {
             iterations: refine.iterations,
             ..config.clone()
         };
-        let phi = constrained::Constrained::with_base(&mut bare, caps, scale, base);
+        let phi = refine_phi(&mut bare, caps, own[self.lay.k - 1], base);
         let (run, excess) = rounds(phi, &mut weights, &cfg, None);
         let better = bare.evaluate(&weights, None) < own[self.lay.k - 1];
         if excess > constrained::FEASIBLE || !better {
@@ -764,6 +764,24 @@ fn rounds(
         }
     }
     (total, excess)
+}
+
+/// Φ of the refinement phase ([`Nlpca::refine`]) over `bare` (no weight decay): the
+/// sub-networks weighed by `base` (the full reconstruction alone), the penalty scaled by the
+/// phase's own objective at its start, `full` = E_{1..k} (S of `nlpca/constrained.rs`: the
+/// objective at the start, so that μ is relative to what the phase minimises), and μ starting
+/// at [`constrained::REFINE_MU0`]. (Until session 11 S was the training's E_H + ν Σ w², a
+/// thousand times E_{1..5}: the penalty walls then dwarfed the objective, and the phase's
+/// 1000 iterations ended far from its optimum, issue 13.)
+fn refine_phi<'a>(
+    bare: &'a mut TiledObjective,
+    caps: Vec<f64>,
+    full: f64,
+    base: Vec<f64>,
+) -> constrained::Constrained<'a> {
+    let mut phi = constrained::Constrained::with_base(bare, caps, full, base);
+    phi.mu = constrained::REFINE_MU0;
+    phi
 }
 
 /// The caps of the refinement phase ([`Nlpca::refine`]): each term `own[s]` of E_H times

@@ -66,6 +66,14 @@ pub const ROUNDS: usize = 4;
 /// The penalty parameter μ of the first round.
 const MU0: f64 = 100.0;
 
+/// The penalty parameter μ of the refinement phase's first round (`super::Nlpca::refine`),
+/// whose S is its own objective E_{1..k} at the start: there a relative violation g of a cap
+/// costs S μ g² / 2, so a 1 % excess costs 5 % of the objective, firm enough that the four
+/// rounds end feasible (with μ = [`MU0`] some phases ended infeasible and were discarded) and
+/// soft enough that the optimiser can walk along the caps (issue 13, session 11: at 1e4 the
+/// phase lowered E_{1..k} less; both kept NLPCA-k ≤ PCA-k on every actor-seed measured).
+pub const REFINE_MU0: f64 = 1e3;
+
 /// The iteration cap of every round after the first, as a fraction of the configured one.
 pub const LATER_ROUNDS: f64 = 0.25;
 

@@ -1352,3 +1352,51 @@ fn a_refinement_leaves_one_component_and_zero_iterations_alone() {
     let err = m2.refine(&wrong, &cfg2, on).unwrap_err().to_string();
     assert!(err.contains("refinement data"), "{err}");
 }
+
+/// The full reconstruction E_{1..k} after the refinement phase's rounds from `m` with the
+/// penalty scaled by `scale` and μ starting at `mu`, and the largest violation at the end.
+fn phase_with(m: &Nlpca, data: &[Vec<f64>], refine: Refine, scale: f64, mu: f64) -> (f64, f64) {
+    let k = m.lay.k;
+    let scaled = m.input.rows(data);
+    let mut plain = TiledObjective::new(m.lay, &scaled, 0.0);
+    plain.evaluate(&m.weights, None);
+    let own = plain.errors.clone();
+    let pca = constrained::pca_caps(&scaled, k, None).unwrap();
+    let caps = refine_caps(&own, &pca, refine);
+    let mut base = vec![0.0; own.len()];
+    base[k - 1] = 1.0;
+    let mut phi = constrained::Constrained::with_base(&mut plain, caps, scale, base);
+    phi.mu = mu;
+    let cfg = NlpcaConfig {
+        iterations: refine.iterations,
+        ..NlpcaConfig::new(k)
+    };
+    let mut w = m.weights.clone();
+    let (_, excess) = rounds(phi, &mut w, &cfg, None);
+    plain.evaluate(&w, None);
+    (plain.errors[k - 1], excess)
+}
+
+#[test]
+fn the_refinement_penalty_is_scaled_by_the_phases_own_objective() {
+    let data = curve(150, 31);
+    let refine = Refine {
+        iterations: 300,
+        slack: 0.02,
+    };
+    for k in 2..=4 {
+        let (m, cfg) = bounded(&data, k, 800);
+        let full = m.report.subnet_errors[k - 1];
+        // The phase as `refine` runs it: S = its own objective at the start, μ = REFINE_MU0.
+        let (own, excess) = phase_with(&m, &data, refine, full, constrained::REFINE_MU0);
+        assert!(excess <= constrained::FEASIBLE, "k = {k}: {excess}");
+        let r = m.refine(&data, &cfg, refine).unwrap();
+        assert!(
+            (r.report.subnet_errors[k - 1] - own).abs() <= 1e-12 * own,
+            "k = {k}: {} vs {own}",
+            r.report.subnet_errors[k - 1]
+        );
+        // It ends feasible and lowers the full reconstruction by a tenth at least.
+        assert!(own < 0.9 * full, "k = {k}: {own} against {full}");
+    }
+}
