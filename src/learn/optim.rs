@@ -442,6 +442,11 @@ fn two_loop(
     alpha: &mut [f64],
 ) {
     #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F (checked just above).
+        return unsafe { two_loop_avx512(d, g, s_hist, y_hist, rho_hist, alpha) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
         return unsafe { two_loop_avx2(d, g, s_hist, y_hist, rho_hist, alpha) };
@@ -453,6 +458,20 @@ fn two_loop(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn two_loop_avx2(
+    d: &mut [f64],
+    g: &[f64],
+    s_hist: &[Vec<f64>],
+    y_hist: &[Vec<f64>],
+    rho_hist: &[f64],
+    alpha: &mut [f64],
+) {
+    two_loop_body(d, g, s_hist, y_hist, rho_hist, alpha)
+}
+
+/// [`two_loop`] compiled for AVX-512F (the same operations in the same order: the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2")]
+unsafe fn two_loop_avx512(
     d: &mut [f64],
     g: &[f64],
     s_hist: &[Vec<f64>],

@@ -297,9 +297,16 @@ impl TiledObjective {
     /// accumulated as a suffix sum over the nested sets plus the 2..k set.
     ///
     /// Multiply–adds are fused (`f64::mul_add`, one rounding), so the result is the same on
-    /// every CPU; where the CPU has AVX2 and FMA the code is compiled for them, elsewhere each
-    /// fused multiply–add is a libm call (same bits, about 15 times slower on this machine).
+    /// every CPU; where the CPU has AVX-512F and FMA the code is compiled for them (8 lanes;
+    /// 14–15 % less CPU than AVX2 on the dev machine's AMD EPYC, `nlpca_time`), else for AVX2
+    /// and FMA, elsewhere each fused multiply–add is a libm call (same bits on every path,
+    /// the last about 15 times slower on this machine).
     pub(super) fn evaluate(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked just above).
+            return unsafe { self.evaluate_avx512(w, grad) };
+        }
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
@@ -314,7 +321,15 @@ impl TiledObjective {
     /// bit-identical to the baseline path's.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn evaluate_avx2_fma(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+    pub(super) unsafe fn evaluate_avx2_fma(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        self.evaluate_body(w, grad)
+    }
+
+    /// [`TiledObjective::evaluate`] compiled for AVX-512F (8 lanes; the same element-wise
+    /// operations in the same order, so the same bits as `evaluate_avx2_fma`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn evaluate_avx512(&mut self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
         self.evaluate_body(w, grad)
     }
 
@@ -375,6 +390,11 @@ impl TiledObjective {
     /// operations in the same order as `evaluate`, so the same bits.
     pub(super) fn forward(&mut self, w: &[f64]) -> f64 {
         #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked just above).
+            return unsafe { self.forward_avx512(w) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             return unsafe { self.forward_avx2_fma(w) };
@@ -385,7 +405,15 @@ impl TiledObjective {
     /// [`TiledObjective::forward`] compiled for AVX2 and FMA (see `evaluate_avx2_fma`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn forward_avx2_fma(&mut self, w: &[f64]) -> f64 {
+    pub(super) unsafe fn forward_avx2_fma(&mut self, w: &[f64]) -> f64 {
+        self.forward_body(w)
+    }
+
+    /// [`TiledObjective::forward`] compiled for AVX-512F (8 lanes; the same element-wise
+    /// operations in the same order, so the same bits as `forward_avx2_fma`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn forward_avx512(&mut self, w: &[f64]) -> f64 {
         self.forward_body(w)
     }
 
@@ -414,6 +442,11 @@ impl TiledObjective {
             "TiledObjective::backward needs a forward pass first"
         );
         #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked just above).
+            return unsafe { self.backward_avx512(w, grad) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             return unsafe { self.backward_avx2_fma(w, grad) };
@@ -424,7 +457,15 @@ impl TiledObjective {
     /// [`TiledObjective::backward`] compiled for AVX2 and FMA (see `evaluate_avx2_fma`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn backward_avx2_fma(&mut self, w: &[f64], grad: &mut [f64]) {
+    pub(super) unsafe fn backward_avx2_fma(&mut self, w: &[f64], grad: &mut [f64]) {
+        self.backward_body(w, grad)
+    }
+
+    /// [`TiledObjective::backward`] compiled for AVX-512F (8 lanes; the same element-wise
+    /// operations in the same order, so the same bits as `backward_avx2_fma`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn backward_avx512(&mut self, w: &[f64], grad: &mut [f64]) {
         self.backward_body(w, grad)
     }
 

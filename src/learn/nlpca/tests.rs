@@ -572,6 +572,48 @@ fn vectorised_and_baseline_paths_agree_bitwise() {
 }
 
 #[test]
+#[cfg(target_arch = "x86_64")]
+fn avx512_and_avx2_paths_agree_bitwise() {
+    // Where the CPU has AVX-512F, `evaluate`, `forward` and `backward` take 8-lane code: the
+    // same element-wise operations in the same order as the AVX2 path, so the same bits.
+    let has = |f: bool| f && std::is_x86_feature_detected!("fma");
+    if !has(std::is_x86_feature_detected!("avx512f")) || !has(std::is_x86_feature_detected!("avx2"))
+    {
+        return;
+    }
+    let lay = Layout { d: 6, h: 12, k: 5 };
+    let data = surface(300, 6, 19);
+    let scaled: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().map(|v| v * 0.05).collect())
+        .collect();
+    let mut batch = TiledObjective::new(lay, &scaled, 0.001);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (mut g1, mut g2, mut g3, mut g4) = (
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+    );
+    // SAFETY: both instruction sets were checked above.
+    let (f1, f2, f3, f4) = unsafe {
+        let f1 = batch.evaluate_avx2_fma(&w, Some(&mut g1));
+        let f2 = batch.evaluate_avx512(&w, Some(&mut g2));
+        let f3 = batch.forward_avx2_fma(&w);
+        batch.backward_avx2_fma(&w, &mut g3);
+        let f4 = batch.forward_avx512(&w);
+        batch.backward_avx512(&w, &mut g4);
+        (f1, f2, f3, f4)
+    };
+    assert_eq!(f1.to_bits(), f2.to_bits());
+    assert_eq!(f3.to_bits(), f4.to_bits());
+    assert_eq!(bits(&g1), bits(&g2));
+    assert_eq!(bits(&g3), bits(&g4));
+}
+
+#[test]
 fn a_kept_forward_pass_gives_evaluates_gradient_under_later_weights() {
     // The bounded objective's one-pass evaluation: `forward` (errors, state kept), then
     // `backward` under sub-network weights set after it, must be `evaluate` under those
