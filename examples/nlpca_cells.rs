@@ -78,7 +78,8 @@ fn chain(a: &Actor, seed: u64, refine: Refine) -> (Vec<f64>, f64) {
             None => Nlpca::train(&a.xs, &c).unwrap(),
             Some(m) => m.grow(&a.xs, &c, p.grow_of(k, 6)).unwrap(),
         };
-        let m = if k >= 2 {
+        // k = 6 = d: PCA is exact there, so no ratio to it is printed.
+        let m = if (2..6).contains(&k) {
             let r = m.refine(&a.xs, &c, refine).unwrap();
             let pca = Pca::fit(&a.xs).unwrap();
             let e = |n: &Nlpca| n.report.subnet_errors[k - 1];
@@ -96,6 +97,8 @@ fn chain(a: &Actor, seed: u64, refine: Refine) -> (Vec<f64>, f64) {
                 r.report.iterations - m.report.iterations
             );
             r
+        } else if k == 6 {
+            m.refine(&a.xs, &c, refine).unwrap()
         } else {
             m
         };
