@@ -572,6 +572,48 @@ fn vectorised_and_baseline_paths_agree_bitwise() {
 }
 
 #[test]
+#[cfg(target_arch = "x86_64")]
+fn avx512_and_avx2_paths_agree_bitwise() {
+    // Where the CPU has AVX-512F, `evaluate`, `forward` and `backward` take 8-lane code: the
+    // same element-wise operations in the same order as the AVX2 path, so the same bits.
+    let has = |f: bool| f && std::is_x86_feature_detected!("fma");
+    if !has(std::is_x86_feature_detected!("avx512f")) || !has(std::is_x86_feature_detected!("avx2"))
+    {
+        return;
+    }
+    let lay = Layout { d: 6, h: 12, k: 5 };
+    let data = surface(300, 6, 19);
+    let scaled: Vec<Vec<f64>> = data
+        .iter()
+        .map(|r| r.iter().map(|v| v * 0.05).collect())
+        .collect();
+    let mut batch = TiledObjective::new(lay, &scaled, 0.001);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let w: Vec<f64> = (0..lay.len()).map(|_| rng.random::<f64>() - 0.5).collect();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (mut g1, mut g2, mut g3, mut g4) = (
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+        vec![0.0; w.len()],
+    );
+    // SAFETY: both instruction sets were checked above.
+    let (f1, f2, f3, f4) = unsafe {
+        let f1 = batch.evaluate_avx2_fma(&w, Some(&mut g1));
+        let f2 = batch.evaluate_avx512(&w, Some(&mut g2));
+        let f3 = batch.forward_avx2_fma(&w);
+        batch.backward_avx2_fma(&w, &mut g3);
+        let f4 = batch.forward_avx512(&w);
+        batch.backward_avx512(&w, &mut g4);
+        (f1, f2, f3, f4)
+    };
+    assert_eq!(f1.to_bits(), f2.to_bits());
+    assert_eq!(f3.to_bits(), f4.to_bits());
+    assert_eq!(bits(&g1), bits(&g2));
+    assert_eq!(bits(&g3), bits(&g4));
+}
+
+#[test]
 fn a_kept_forward_pass_gives_evaluates_gradient_under_later_weights() {
     // The bounded objective's one-pass evaluation: `forward` (errors, state kept), then
     // `backward` under sub-network weights set after it, must be `evaluate` under those
@@ -1351,4 +1393,52 @@ fn a_refinement_leaves_one_component_and_zero_iterations_alone() {
     let wrong: Vec<Vec<f64>> = data.iter().map(|r| r[..3].to_vec()).collect();
     let err = m2.refine(&wrong, &cfg2, on).unwrap_err().to_string();
     assert!(err.contains("refinement data"), "{err}");
+}
+
+/// The full reconstruction E_{1..k} after the refinement phase's rounds from `m` with the
+/// penalty scaled by `scale` and μ starting at `mu`, and the largest violation at the end.
+fn phase_with(m: &Nlpca, data: &[Vec<f64>], refine: Refine, scale: f64, mu: f64) -> (f64, f64) {
+    let k = m.lay.k;
+    let scaled = m.input.rows(data);
+    let mut plain = TiledObjective::new(m.lay, &scaled, 0.0);
+    plain.evaluate(&m.weights, None);
+    let own = plain.errors.clone();
+    let pca = constrained::pca_caps(&scaled, k, None).unwrap();
+    let caps = refine_caps(&own, &pca, refine);
+    let mut base = vec![0.0; own.len()];
+    base[k - 1] = 1.0;
+    let mut phi = constrained::Constrained::with_base(&mut plain, caps, scale, base);
+    phi.mu = mu;
+    let cfg = NlpcaConfig {
+        iterations: refine.iterations,
+        ..NlpcaConfig::new(k)
+    };
+    let mut w = m.weights.clone();
+    let (_, excess) = rounds(phi, &mut w, &cfg, None);
+    plain.evaluate(&w, None);
+    (plain.errors[k - 1], excess)
+}
+
+#[test]
+fn the_refinement_penalty_is_scaled_by_the_phases_own_objective() {
+    let data = curve(150, 31);
+    let refine = Refine {
+        iterations: 300,
+        slack: 0.02,
+    };
+    for k in 2..=4 {
+        let (m, cfg) = bounded(&data, k, 800);
+        let full = m.report.subnet_errors[k - 1];
+        // The phase as `refine` runs it: S = its own objective at the start, μ = REFINE_MU0.
+        let (own, excess) = phase_with(&m, &data, refine, full, constrained::REFINE_MU0);
+        assert!(excess <= constrained::FEASIBLE, "k = {k}: {excess}");
+        let r = m.refine(&data, &cfg, refine).unwrap();
+        assert!(
+            (r.report.subnet_errors[k - 1] - own).abs() <= 1e-12 * own,
+            "k = {k}: {} vs {own}",
+            r.report.subnet_errors[k - 1]
+        );
+        // It ends feasible and lowers the full reconstruction by a tenth at least.
+        assert!(own < 0.9 * full, "k = {k}: {own} against {full}");
+    }
 }
