@@ -3,7 +3,8 @@
 //!
 //! Reads: `mask_files`, `meshes` and `init` (capture), `cameras` (calibration), `offsets`
 //! (synchronisation) and the capture `folder` as a location. Writes `poses`
-//! ([`jawkit_tables::tracking`]): one row per frame and jaw; and `frames`: per frame, the wall
+//! ([`jawkit_tables::tracking`]): one row per frame and jaw; and `frames`: per item (a frame of
+//! the forward chain, or of the backward repair, `pass`), the wall
 //! time of its tracking and whether this run re-tracked it and why (the engine's reason from
 //! the item's named key parts: `mask cam0 lower changed`, `start pose upper changed`, a
 //! parameter; the same reasons are in the run record, for `jawkit explain tracking`). Work: `jawkit_track` (both jaws
@@ -12,7 +13,8 @@
 //! # Frames and items
 //! Synchronised frame k of camera c is that camera's frame k + offset\[c\]; a camera without a
 //! mask there is left out of the frame. Frames run from `init.yaml`'s frame to the last one that
-//! any camera has a mask for, in order, one engine item per frame ([`Context::item`]). A
+//! any camera has a mask for, in order, one engine item per frame ([`Context::item`]; the
+//! backward repair below adds one per frame of its stretches). A
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
 //! the hashes of the cameras, offsets, meshes and init tables, and its start state: the
 //! [`Start`] that `jawkit_track::tracker::start_from` gives from the frames before (from
@@ -26,7 +28,10 @@
 //! exactly the quantised start, so an item's result is a function of its key: a fresh run and an
 //! incremental one give the same bytes. Re-segmenting frame k reruns frame k, then frame k+1
 //! only if k's quantised result changed, and so on: the cascade stops at the first re-tracked
-//! frame whose quantised pose (and flag) come out as before.
+//! frame whose quantised pose (and flag) come out as before. Where frame k lies in a stretch of
+//! the backward repair, its backward item reruns too, and the backward items before it in that
+//! stretch until their quantised starts meet the first run's again; a re-tracked frame whose
+//! flag changes can also move, add or drop a stretch.
 //!
 //! # The backward repair
 //! With `params.tracking.backward` (the default), after the forward chain the stretches where
@@ -389,14 +394,19 @@ impl Pass {
 }
 
 /// The item of synchronised frame k (see the module documentation).
-fn frame_item(inp: &Inputs, pass: Pass, k: i64, starts: &[StartKey; 2]) -> Item {
-    let masks = inp.frame_masks(k);
+fn frame_item(
+    inp: &Inputs,
+    pass: Pass,
+    k: i64,
+    masks: &[Vec<Option<&MaskFile>>; 2],
+    starts: &[StartKey; 2],
+) -> Item {
     let mut h = KeyHasher::new(pass.key_domain());
     h.str(&k.to_string());
     for s in &inp.shared {
         h.hash(s);
     }
-    for per_jaw in &masks {
+    for per_jaw in masks {
         for m in per_jaw {
             h.str(m.map_or("-", |m| m.hash.as_str()));
         }
@@ -549,13 +559,28 @@ fn track_item(
 #[derive(Default)]
 struct Tally {
     ran: Vec<i64>,
-    /// Frames re-tracked by the backward repair (latest first).
+    /// Frames re-tracked by the backward repair (span by span, each from its anchor down).
     ran_backward: Vec<i64>,
     /// Jaw-frames whose backward fit was kept.
     backward_taken: usize,
     cached: usize,
     seconds: f64,
     backend: Option<String>,
+}
+
+impl Tally {
+    /// One item of `pass` at frame k, tracked (`ran`, since `t0`) or cached.
+    fn count(&mut self, pass: Pass, k: i64, ran: bool, t0: Instant) {
+        if !ran {
+            self.cached += 1;
+            return;
+        }
+        match pass {
+            Pass::Forward => self.ran.push(k),
+            Pass::Backward => self.ran_backward.push(k),
+        }
+        self.seconds += t0.elapsed().as_secs_f64();
+    }
 }
 
 /// The one-line summary of the run.
@@ -591,8 +616,9 @@ fn note(rows: &[PoseRow], t: &Tally) -> String {
         false => format!("frames {}", tracking::compact_ranges(&backward)),
     };
     format!(
-        "{} frames: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; backward repair: {} jaw-frames kept, re-tracked {backward}; re-tracked: {retracked}",
+        "{} frames, {} items: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; backward repair: {} jaw-frames kept, re-tracked {backward}; re-tracked: {retracked}",
         rows.len() / 2,
+        items + t.cached,
         items,
         t.cached,
         flags.join(", "),
@@ -700,7 +726,10 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
-    /// One span, from `span.anchor - 1` down to `span.first`.
+    /// One span, from `span.anchor - 1` down to `span.first`. Each jaw's chain starts at the
+    /// span's anchor, and again at the anchor of each of its own windows in the span (the
+    /// span's anchor is the later of the two jaws' anchors: for the other jaw a frame that may
+    /// not be tracked, where its chain only serves as the occluder).
     fn backward_span(
         &mut self,
         cx: &mut Context<'_>,
@@ -708,8 +737,14 @@ impl<'a> Run<'a> {
         windows: &[Vec<Window>; 2],
     ) -> Result<()> {
         let mut chain = [0, 1].map(|j| backward::chain_seed(&self.history[j], span.anchor));
-        let fallback = [0, 1].map(|j| self.history[j][span.anchor].seed.pose);
+        let mut fallback = [0, 1].map(|j| self.history[j][span.anchor].seed.pose);
         for i in (span.first..span.anchor).rev() {
+            for j in 0..2 {
+                if let Some(w) = backward::anchored_at(&windows[j], i + 1) {
+                    chain[j] = backward::chain_seed(&self.history[j], w.anchor);
+                    fallback[j] = self.history[j][w.anchor].seed.pose;
+                }
+            }
             let k = self.first + i as i64;
             let starts = [0, 1].map(|j| StartKey::of(&backward_start(&chain[j], fallback[j])));
             let (got, seeds, ran) = self.item(cx, Pass::Backward, k, &starts)?;
@@ -736,8 +771,8 @@ impl<'a> Run<'a> {
         k: i64,
         starts: &[StartKey; 2],
     ) -> Result<(Vec<PoseRow>, Vec<tracking::ItemSeed>, FrameRow)> {
-        let item = frame_item(self.inp, pass, k, starts);
         let files = self.inp.frame_masks(k);
+        let item = frame_item(self.inp, pass, k, &files, starts);
         let parts = frame_parts(self.inp, &files, starts);
         let t0 = Instant::now();
         let (inp, prm, tracker) = (self.inp, self.prm, &mut self.tracker);
@@ -749,15 +784,7 @@ impl<'a> Run<'a> {
             let starts = [starts[0].start(), starts[1].start()];
             track_item(inp, t, k, &files, &starts, prm.rounds)
         })?;
-        if why.is_some() {
-            match pass {
-                Pass::Forward => self.tally.ran.push(k),
-                Pass::Backward => self.tally.ran_backward.push(k),
-            }
-            self.tally.seconds += t0.elapsed().as_secs_f64();
-        } else {
-            self.tally.cached += 1;
-        }
+        self.tally.count(pass, k, why.is_some(), t0);
         let got = tracking::read(&batch)?;
         let seeds = tracking::item_seeds(&batch)?;
         if got.len() != 2 || got[0].jaw != Jaw::Upper || got[1].jaw != Jaw::Lower {

@@ -200,8 +200,9 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let t = stage(&s, "tracking");
     let ran = t["items_ran"].as_u64().unwrap();
     assert!((1..=4).contains(&ran), "re-tracked {ran} frames: {t}");
-    assert!(
-        t["items_cached"].as_u64().unwrap() + ran >= n_frames as u64,
+    assert_eq!(
+        t["items_cached"].as_u64().unwrap() + ran,
+        tracking_items(&wf),
         "{t}"
     );
     let note = tracking_note(&o);
@@ -237,9 +238,12 @@ fn re_segmenting_one_mask_retracks_a_short_cascade_and_matches_a_fresh_store() {
     let after_file = poses_file(&wf);
     let after = read_poses(&after_file);
     assert_eq!(after.len(), before.len());
-    // The first re-tracked frame, by either pass, is the changed one: every frame before it
-    // is untouched.
+    // The forward chain's first re-tracked frame is the changed one; the backward repair can
+    // re-track frames before it (a stretch it lies in), and every frame before the first
+    // re-tracked frame of either pass is untouched.
     let (forward, backward) = retracked_frames(&note);
+    let changed_frame: i64 = changed.rsplit(' ').next().unwrap().parse().unwrap();
+    assert_eq!(forward.iter().min(), Some(&changed_frame), "{note}");
     let first_rerun: i64 = *forward
         .iter()
         .chain(&backward)

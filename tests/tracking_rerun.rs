@@ -70,6 +70,7 @@ fn a_mask_unreadable_or_of_the_wrong_size_is_named_and_the_frames_before_it_are_
     let (ran, cached) = items(&s);
     // One item per frame, and one per frame of the backward repair's stretches.
     assert!(ran + cached >= rows.len() as u64 / 2, "{s}");
+    assert_eq!(ran + cached, tracking_items(&wf), "{s}");
 
     // The wrong size after a good run: the capture's check names it, nothing is lost.
     shrink_png(broken);
@@ -206,7 +207,7 @@ fn re_segmenting_5_scattered_frames_of_240_retracks_at_most_20() {
         changed.len()
     );
     assert_eq!((forward.len() + backward.len()) as u64, ran, "{note}");
-    assert!(ran + cached >= n as u64, "{note}");
+    assert_eq!(ran + cached, tracking_items(&wf), "{note}");
     let derived = reinterpolated(&after, &retracked);
     let kept: Vec<&i64> = changed
         .iter()

@@ -10,8 +10,9 @@
 //! [`ItemSeed`]): `seed_qw seed_qx seed_qy seed_qz seed_tx seed_ty seed_tz` and
 //! `seed_area_error_pct`.
 //!
-//! `tracking.frames`: one row per frame of the latest run, `frame`, `wall_ms` (the wall time
-//! of its tracking, ms, measured when it was tracked, in this run or an earlier one),
+//! `tracking.frames`: one row per item of the latest run, `frame`, `pass` (`forward`, one item
+//! per frame; `backward`, one per frame of the backward repair's stretches), `wall_ms` (the
+//! wall time of its tracking, ms, measured when it was tracked, in this run or an earlier one),
 //! `retracked` (whether it was tracked in this run) and `reason` (why, from the engine's item
 //! parts: which mask, start pose, table or parameter changed; empty when it was cached).
 

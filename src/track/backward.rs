@@ -132,9 +132,20 @@ pub fn backward_start(chain: &[JawFrame], fallback: Pose) -> Start {
 }
 
 /// Whether the backward fit replaces the forward one: it is tracked, and the forward one is
-/// not or has the higher paper energy.
+/// not, or has the higher paper energy (a NaN energy is the higher one).
 pub fn prefer_backward(forward: &JawFrame, backward: &JawFrame) -> bool {
-    backward.flag.is_tracked() && (!forward.flag.is_tracked() || backward.energy < forward.energy)
+    let lower = match (forward.energy.is_nan(), backward.energy.is_nan()) {
+        (_, true) => false,
+        (true, false) => true,
+        (false, false) => backward.energy < forward.energy,
+    };
+    backward.flag.is_tracked() && (!forward.flag.is_tracked() || lower)
+}
+
+/// The window of `windows` whose anchor is frame `anchor`, if any: where one jaw's chain in a
+/// span of both jaws' windows starts again from its own anchor.
+pub fn anchored_at(windows: &[Window], anchor: usize) -> Option<&Window> {
+    windows.iter().find(|w| w.anchor == anchor)
 }
 
 #[cfg(test)]
@@ -292,5 +303,24 @@ mod tests {
             &frame(Flag::Hidden, f64::NAN),
             &frame(Flag::Hidden, 0.0)
         ));
+        assert!(prefer_backward(&frame(Flag::Ok, f64::NAN), &ok(5.0)));
+        assert!(!prefer_backward(&ok(5.0), &frame(Flag::Ok, f64::NAN)));
+    }
+
+    #[test]
+    fn a_jaw_whose_window_ends_inside_a_span_is_found_by_its_anchor() {
+        let w = [
+            Window {
+                first: 2,
+                anchor: 8,
+            },
+            Window {
+                first: 20,
+                anchor: 25,
+            },
+        ];
+        assert_eq!(anchored_at(&w, 8), Some(&w[0]));
+        assert_eq!(anchored_at(&w, 25), Some(&w[1]));
+        assert_eq!(anchored_at(&w, 7), None);
     }
 }

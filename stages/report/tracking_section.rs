@@ -127,10 +127,14 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
 fn ms_per_frame(frames: &[FrameRow]) -> f64 {
     let timed: Vec<&FrameRow> = frames.iter().filter(|f| f.wall_ms.is_finite()).collect();
     let forward = timed.iter().filter(|f| f.pass != "backward").count();
+    if forward == 0 {
+        return f64::NAN;
+    }
     timed.iter().map(|f| f.wall_ms).sum::<f64>() / forward as f64
 }
 
-/// The re-tracked frames of the latest run, grouped by reason: `[{"frames", "reason"}]`.
+/// The re-tracked items of the latest run (a frame of each pass), grouped by reason (the
+/// backward repair's marked `backward pass:`): `[{"frames", "reason"}]`.
 fn retracked(frames: &[FrameRow]) -> Vec<Value> {
     let mut by_reason: BTreeMap<String, Vec<i64>> = BTreeMap::new();
     for f in frames.iter().filter(|f| f.retracked) {

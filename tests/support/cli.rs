@@ -159,6 +159,12 @@ pub fn poses_file(wf: &Path) -> PathBuf {
     show_table(wf, &["tracking", "--output", "poses", "--rows", "1"]).0
 }
 
+/// How many items the latest `tracking` run has (`tracking.frames`: one row per item, a frame
+/// of the forward chain or of the backward repair).
+pub fn tracking_items(wf: &Path) -> u64 {
+    show_table(wf, &["tracking", "--output", "frames", "--rows", "1"]).1 as u64
+}
+
 /// The rows of a stored `tracking.poses` table.
 pub fn read_poses(p: &Path) -> Vec<jawkit_tables::tracking::PoseRow> {
     jawkit_tables::tracking::read(&jawkit_table::read_parquet(p).unwrap()).unwrap()
