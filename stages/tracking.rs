@@ -79,7 +79,7 @@ use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_i64, col_str};
 use jawkit_tables::cameras;
 use jawkit_tables::tracking::{self, FrameRow, PoseRow};
-use jawkit_track::backward::{self, BackwardParams, Window, backward_start, prefer_backward};
+use jawkit_track::backward::{self, BackwardParams, Window, prefer_backward};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::start_key::{StartKey, quantised};
 use jawkit_track::tracker::{fill_hidden_pair, start_from};
@@ -387,8 +387,8 @@ impl Pass {
     /// The `pass` column of `tracking.frames`.
     fn name(self) -> &'static str {
         match self {
-            Pass::Forward => "forward",
-            Pass::Backward => "backward",
+            Pass::Forward => tracking::PASS_FORWARD,
+            Pass::Backward => tracking::PASS_BACKWARD,
         }
     }
 }
@@ -583,6 +583,15 @@ impl Tally {
     }
 }
 
+/// `frames 3-5, 9` (sorted), or `none`.
+fn frame_list(mut frames: Vec<i64>) -> String {
+    if frames.is_empty() {
+        return "none".to_string();
+    }
+    frames.sort_unstable();
+    format!("frames {}", tracking::compact_ranges(&frames))
+}
+
 /// The one-line summary of the run.
 fn note(rows: &[PoseRow], t: &Tally) -> String {
     let area: Vec<f64> = rows
@@ -596,11 +605,7 @@ fn note(rows: &[PoseRow], t: &Tally) -> String {
         *flags.entry(r.flag.as_str()).or_default() += 1;
     }
     let flags: Vec<String> = flags.iter().map(|(f, n)| format!("{f} {n}")).collect();
-    let retracked = if t.ran.is_empty() {
-        "none".to_string()
-    } else {
-        format!("frames {}", tracking::compact_ranges(&t.ran))
-    };
+    let retracked = frame_list(t.ran.clone());
     let items = t.ran.len() + t.ran_backward.len();
     let speed = match &t.backend {
         Some(b) => format!(
@@ -609,12 +614,7 @@ fn note(rows: &[PoseRow], t: &Tally) -> String {
         ),
         None => "nothing tracked".to_string(),
     };
-    let mut backward = t.ran_backward.clone();
-    backward.sort_unstable();
-    let backward = match backward.is_empty() {
-        true => "none".to_string(),
-        false => format!("frames {}", tracking::compact_ranges(&backward)),
-    };
+    let backward = frame_list(t.ran_backward.clone());
     format!(
         "{} frames, {} items: {} tracked, {} cached; mean area error {mean:.3} %; jaw-frames {}; {speed}; backward repair: {} jaw-frames kept, re-tracked {backward}; re-tracked: {retracked}",
         rows.len() / 2,
@@ -727,26 +727,25 @@ impl<'a> Run<'a> {
     }
 
     /// One span, from `span.anchor - 1` down to `span.first`. Each jaw's chain starts at the
-    /// span's anchor, and again at the anchor of each of its own windows in the span (the
-    /// span's anchor is the later of the two jaws' anchors: for the other jaw a frame that may
-    /// not be tracked, where its chain only serves as the occluder).
+    /// span's anchor, and again at the anchor of each of its own windows in the span
+    /// ([`backward::chain_starts_at`]).
     fn backward_span(
         &mut self,
         cx: &mut Context<'_>,
         span: Window,
         windows: &[Vec<Window>; 2],
     ) -> Result<()> {
-        let mut chain = [0, 1].map(|j| backward::chain_seed(&self.history[j], span.anchor));
-        let mut fallback = [0, 1].map(|j| self.history[j][span.anchor].seed.pose);
+        let mut chain: [Vec<JawFrame>; 2] = Default::default();
+        let mut fallback = [Pose::IDENTITY; 2];
         for i in (span.first..span.anchor).rev() {
             for j in 0..2 {
-                if let Some(w) = backward::anchored_at(&windows[j], i + 1) {
-                    chain[j] = backward::chain_seed(&self.history[j], w.anchor);
-                    fallback[j] = self.history[j][w.anchor].seed.pose;
+                if backward::chain_starts_at(&windows[j], &span, i + 1) {
+                    chain[j] = backward::chain_seed(&self.history[j], i + 1);
+                    fallback[j] = self.history[j][i + 1].seed.pose;
                 }
             }
             let k = self.first + i as i64;
-            let starts = [0, 1].map(|j| StartKey::of(&backward_start(&chain[j], fallback[j])));
+            let starts = [0, 1].map(|j| StartKey::of(&start_from(&chain[j], fallback[j])));
             let (got, seeds, ran) = self.item(cx, Pass::Backward, k, &starts)?;
             self.frames.push(ran);
             for j in 0..2 {

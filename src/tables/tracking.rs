@@ -193,6 +193,12 @@ pub struct FrameRow {
     pub reason: String,
 }
 
+/// `tracking.frames`' `pass` of an item of the forward chain (one per frame).
+pub const PASS_FORWARD: &str = "forward";
+
+/// `tracking.frames`' `pass` of an item of the backward repair.
+pub const PASS_BACKWARD: &str = "backward";
+
 /// Writes `tracking.frames`.
 pub fn write_frames(rows: &[FrameRow]) -> Result<Batch> {
     let reasons: Vec<&str> = rows.iter().map(|r| r.reason.as_str()).collect();

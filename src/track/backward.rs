@@ -17,9 +17,7 @@
 //! [`BackwardParams::anchor_frames`] consecutive `ok` frames after it (the anchor). A cluster
 //! with no anchor within [`BackwardParams::max_anchor_search`] frames is left as it is.
 
-use jawkit_geometry::Pose;
-
-use crate::tracker::{Flag, JawFrame, Start, start_from};
+use crate::tracker::{Flag, JawFrame};
 
 /// Which stretches the backward repair tracks again.
 #[derive(Clone, Debug, PartialEq)]
@@ -118,17 +116,11 @@ pub fn spans(per_jaw: &[Vec<Window>]) -> Vec<Window> {
 pub const SEED_FRAMES: usize = 10;
 
 /// The forward frames that start a backward chain at `anchor`: up to [`SEED_FRAMES`] frames
-/// from `anchor` onwards, latest first, so that [`start_from`] over them (and then over the
-/// backward results appended) sees the anchor as the previous frame.
+/// from `anchor` onwards, latest first, so that [`crate::tracker::start_from`] over them (and
+/// then over the backward results appended) sees the anchor as the previous frame.
 pub fn chain_seed(frames: &[JawFrame], anchor: usize) -> Vec<JawFrame> {
     let end = (anchor + SEED_FRAMES).min(frames.len());
     frames[anchor..end].iter().rev().cloned().collect()
-}
-
-/// The start of the next backward frame from the chain so far ([`chain_seed`], then the
-/// backward results in the order they were tracked).
-pub fn backward_start(chain: &[JawFrame], fallback: Pose) -> Start {
-    start_from(chain, fallback)
 }
 
 /// Whether the backward fit replaces the forward one: it is tracked, and the forward one is
@@ -142,16 +134,19 @@ pub fn prefer_backward(forward: &JawFrame, backward: &JawFrame) -> bool {
     backward.flag.is_tracked() && (!forward.flag.is_tracked() || lower)
 }
 
-/// The window of `windows` whose anchor is frame `anchor`, if any: where one jaw's chain in a
-/// span of both jaws' windows starts again from its own anchor.
-pub fn anchored_at(windows: &[Window], anchor: usize) -> Option<&Window> {
-    windows.iter().find(|w| w.anchor == anchor)
+/// Whether a jaw's backward chain in `span` starts (again) at frame `frame`: at the span's
+/// anchor, and at the anchor of each of the jaw's own windows (`own`) in it. The span's anchor
+/// is the later of the two jaws' anchors, for the other jaw a frame that may not be tracked,
+/// where its chain only serves as the occluder until its own window begins.
+pub fn chain_starts_at(own: &[Window], span: &Window, frame: usize) -> bool {
+    frame == span.anchor || own.iter().any(|w| w.anchor == frame)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tracker::Seed;
+    use crate::tracker::{Seed, start_from};
+    use jawkit_geometry::Pose;
 
     fn frame(flag: Flag, energy: f64) -> JawFrame {
         JawFrame {
@@ -285,7 +280,7 @@ mod tests {
         }
         let chain = chain_seed(&f, 2);
         assert_eq!(chain.len(), 4);
-        let s = backward_start(&chain, Pose::IDENTITY);
+        let s = start_from(&chain, Pose::IDENTITY);
         assert_eq!(s.previous.translation.x, 2.0);
         assert_eq!(s.before.map(|b| b.translation.x), Some(3.0));
         // The constant-velocity prediction runs backwards in time.
@@ -308,7 +303,11 @@ mod tests {
     }
 
     #[test]
-    fn a_jaw_whose_window_ends_inside_a_span_is_found_by_its_anchor() {
+    fn a_jaw_s_chain_starts_at_the_span_s_anchor_and_again_at_its_own() {
+        let span = Window {
+            first: 2,
+            anchor: 30,
+        };
         let w = [
             Window {
                 first: 2,
@@ -319,8 +318,8 @@ mod tests {
                 anchor: 25,
             },
         ];
-        assert_eq!(anchored_at(&w, 8), Some(&w[0]));
-        assert_eq!(anchored_at(&w, 25), Some(&w[1]));
-        assert_eq!(anchored_at(&w, 7), None);
+        assert!(chain_starts_at(&w, &span, 30));
+        assert!(chain_starts_at(&w, &span, 8) && chain_starts_at(&w, &span, 25));
+        assert!(!chain_starts_at(&w, &span, 7) && !chain_starts_at(&[], &span, 25));
     }
 }

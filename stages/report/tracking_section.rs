@@ -126,7 +126,10 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
 /// count (every frame has one; the backward repair's items add their time to the frames').
 fn ms_per_frame(frames: &[FrameRow]) -> f64 {
     let timed: Vec<&FrameRow> = frames.iter().filter(|f| f.wall_ms.is_finite()).collect();
-    let forward = timed.iter().filter(|f| f.pass != "backward").count();
+    let forward = timed
+        .iter()
+        .filter(|f| f.pass != tracking::PASS_BACKWARD)
+        .count();
     if forward == 0 {
         return f64::NAN;
     }
@@ -138,9 +141,9 @@ fn ms_per_frame(frames: &[FrameRow]) -> f64 {
 fn retracked(frames: &[FrameRow]) -> Vec<Value> {
     let mut by_reason: BTreeMap<String, Vec<i64>> = BTreeMap::new();
     for f in frames.iter().filter(|f| f.retracked) {
-        let reason = match f.pass.as_str() {
-            "backward" => format!("backward pass: {}", f.reason),
-            _ => f.reason.clone(),
+        let reason = match f.pass == tracking::PASS_BACKWARD {
+            true => format!("backward pass: {}", f.reason),
+            false => f.reason.clone(),
         };
         by_reason.entry(reason).or_default().push(f.frame);
     }
