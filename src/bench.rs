@@ -25,7 +25,9 @@ use jawkit_engine::store::{RunRecord, Store};
 use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
-use jawkit_track::measure::{Spread, floor_frame, mean, relative_error_mm};
+use jawkit_track::measure::{
+    Spread, exposed_at_truth, floor_frame_exposed, mean, relative_error_mm,
+};
 use jawkit_track::{InitClick, JawModel, Mode, Pair, Params, TrackCamera, Tracker, initial_pose};
 use serde_json::{Value, json};
 
@@ -132,24 +134,14 @@ pub fn latest_table(
 pub fn load(w: &Workflow, store: &Store, actor: &str, frames: usize) -> Result<Scene> {
     let dir = capture_folder(w, store, actor)?;
     let capture = Capture::open(&dir)?;
-    let cams = jawkit_tables::cameras::read_cameras(&latest_table(
-        store,
-        actor,
-        "calibration",
-        "cameras",
-    )?)?;
-    let cameras: Vec<TrackCamera> = cams
-        .into_iter()
-        .map(|(name, camera)| TrackCamera { name, camera })
-        .collect();
+    let offsets_table = latest_table(store, actor, "synchronisation", "offsets")?;
+    let cameras = crate::tracked::track_cameras(
+        &latest_table(store, actor, "calibration", "cameras")?,
+        &offsets_table,
+    )?;
     let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
     let offsets = jawkit_tables::cameras::offsets_in_order(
-        &jawkit_tables::cameras::read_offsets(&latest_table(
-            store,
-            actor,
-            "synchronisation",
-            "offsets",
-        )?)?,
+        &jawkit_tables::cameras::read_offsets(&offsets_table)?,
         &names,
     )?;
     let init = capture.load_init()?;
@@ -295,17 +287,22 @@ impl Scene {
         })
     }
 
-    /// The mean area error at the true poses (None without truth).
+    /// The mean area error at the true poses, each camera at its exposure (None without
+    /// truth).
     pub fn floor(&self) -> Result<Option<f64>> {
         let Some((truth, _)) = &self.truth else {
             return Ok(None);
         };
         let t = self.tracker(Mode::Fast);
+        let pair = |k: usize| Some([*truth[0].get(k)?, *truth[1].get(k)?]);
         let mut area = Vec::new();
-        for (k, (upper, lower)) in truth[0].iter().zip(&truth[1]).enumerate() {
+        for (k, (&upper, &lower)) in truth[0].iter().zip(&truth[1]).enumerate() {
             let m = [self.masks(0, k), self.masks(1, k)];
             let jaws = [&self.jaws[0], &self.jaws[1]];
-            let f = floor_frame(&t, jaws, [&m[0], &m[1]], [*upper, *lower])?;
+            let at = [upper, lower];
+            let before = k.checked_sub(1).and_then(pair);
+            let cams = exposed_at_truth(&self.cameras, before, at, pair(k + 1));
+            let f = floor_frame_exposed(&t, jaws, [&m[0], &m[1]], at, &cams)?;
             area.extend(f.area_error_pct);
         }
         Ok(Some(mean(&area)))

@@ -3,8 +3,28 @@
 //! `jawkit-track` knows no tables and `jawkit-tables` no tracker, and no stage imports another.
 
 use anyhow::Result;
+use jawkit_table::Batch;
 use jawkit_tables::tracking::PoseRow;
-use jawkit_track::{Flag, JawFrame, Seed};
+use jawkit_track::{Flag, JawFrame, Seed, TrackCamera};
+
+/// The calibrated cameras of a `calibration.cameras` table (its row order), each with its
+/// exposure offset ([`TrackCamera::exposure_offset`]: minus the `subframe` of the
+/// `synchronisation.offsets` table `offsets`).
+pub fn track_cameras(cameras: &Batch, offsets: &Batch) -> Result<Vec<TrackCamera>> {
+    let mut cams: Vec<TrackCamera> = jawkit_tables::cameras::read_cameras(cameras)?
+        .into_iter()
+        .map(|(name, camera)| TrackCamera::new(name, camera))
+        .collect();
+    let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
+    let subframes = jawkit_tables::cameras::offsets_in_order(
+        &jawkit_tables::cameras::read_subframes(offsets)?,
+        &names,
+    )?;
+    for (c, s) in cams.iter_mut().zip(subframes) {
+        c.exposure_offset = -s;
+    }
+    Ok(cams)
+}
 
 /// The row as a [`JawFrame`] (no evaluation count: the table keeps none), handing on its own
 /// pose and area error (see [`seeded_frame`] for an item's first-pass fit).
@@ -22,6 +42,7 @@ pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {
         seed: Seed {
             pose: r.pose,
             area_error_pct: r.area_error_pct,
+            energy: r.energy,
         },
     })
 }
@@ -32,6 +53,7 @@ pub fn item_seed(f: &JawFrame) -> jawkit_tables::tracking::ItemSeed {
     jawkit_tables::tracking::ItemSeed {
         pose: f.seed.pose,
         area_error_pct: f.seed.area_error_pct,
+        energy: f.seed.energy,
     }
 }
 
@@ -42,6 +64,7 @@ pub fn seeded_frame(r: &PoseRow, seed: &jawkit_tables::tracking::ItemSeed) -> Re
         seed: Seed {
             pose: seed.pose,
             area_error_pct: seed.area_error_pct,
+            energy: seed.energy,
         },
         ..jaw_frame(r)?
     })

@@ -18,7 +18,13 @@
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
 //! smoothly, so averaging a frame's fit with its neighbours' removes much of the noise that
 //! each fit keeps; the upper teeth move with the head, far slower than the mandible, so their
-//! window is wider. It is its own stage, after `tracking`, so that changing a window re-smooths
+//! window is wider. The windows, ±30 upper and ±2 lower, were ±15 and ±4 until the tracker saw
+//! each camera at its exposure (session 12): its fits' errors then lost most of their
+//! correlation in time, which a wide lower window had averaged over at the cost of bending
+//! the mandible's fast motion. On actor-a (`relative_mm` median / p95, mm): ±15/±4 0.327 /
+//! 2.05, ±15/±2 0.302 / 2.08, ±30/±2 0.275 / 1.97, ±40/±2 0.266 / 1.99, ±60/±2 0.259 / 2.02;
+//! the synthetic heads move in 0.5–3 slow cycles over the motion script, so a real head that
+//! nods faster wants a smaller `upper`. It is its own stage, after `tracking`, so that changing a window re-smooths
 //! in milliseconds and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
 //! within a window of m.
 
@@ -85,8 +91,8 @@ impl Default for SmoothingParams {
             Gap::Hermite(_) => "hermite",
         };
         SmoothingParams {
-            upper: 15,
-            lower: 4,
+            upper: 30,
+            lower: 2,
             gap_upper: name(rule.upper).into(),
             gap_lower: name(rule.lower).into(),
             velocity_frames: VELOCITY_FRAMES as u32,

@@ -12,7 +12,11 @@
 //!
 //! # Frames and items
 //! Synchronised frame k of camera c is that camera's frame k + offset\[c\]; a camera without a
-//! mask there is left out of the frame. Frames run from `init.yaml`'s frame to the last one that
+//! mask there is left out of the frame. That frame is exposed at k − subframe\[c\] of the
+//! reference camera's clock: each camera's `exposure_offset` (`crate::tracked::track_cameras`),
+//! with which the second pass sees the jaw moved by its motion over that fraction of a frame
+//! (the motion of the start's two previous fits, where both were `ok`: part of the start's
+//! key; turned round for the backward repair, whose chain runs back in time). Frames run from `init.yaml`'s frame to the last one that
 //! any camera has a mask for, in order, one engine item per frame ([`Context::item`]; the
 //! backward repair below adds one per frame of its stretches). A
 //! frame's item key hashes its number, its masks' content hashes in every camera (both jaws),
@@ -233,8 +237,9 @@ struct Inputs {
 
 impl Inputs {
     fn read(cx: &Context<'_>) -> Result<Inputs> {
-        let cameras = read_cameras(&cx.read_table("cameras")?)?;
-        let offsets = read_offsets(&cx.read_table("offsets")?, &cameras)?;
+        let offsets_table = cx.read_table("offsets")?;
+        let cameras = crate::tracked::track_cameras(&cx.read_table("cameras")?, &offsets_table)?;
+        let offsets = read_offsets(&offsets_table, &cameras)?;
         let meshes = cx.read_table("meshes")?;
         let jaws = JawModel::pair(
             jawkit_tables::meshes::read(&meshes, "upper")?,
@@ -314,14 +319,6 @@ impl Inputs {
     }
 }
 
-/// The calibrated cameras of the `calibration.cameras` table, in its row order.
-fn read_cameras(t: &Batch) -> Result<Vec<TrackCamera>> {
-    Ok(cameras::read_cameras(t)?
-        .into_iter()
-        .map(|(name, camera)| TrackCamera { name, camera })
-        .collect())
-}
-
 /// Each camera's integer offset from the `synchronisation.offsets` table, in camera order.
 fn read_offsets(t: &Batch, cams: &[TrackCamera]) -> Result<Vec<i64>> {
     let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
@@ -381,6 +378,15 @@ impl Pass {
         match self {
             Pass::Forward => format!("frame {k:06}"),
             Pass::Backward => format!("frame {k:06} backward"),
+        }
+    }
+
+    /// The start the tracker runs from: the key's, its motion turned round for a pass that
+    /// runs backwards in time ([`Start::reversed_in_time`]).
+    fn start(self, key: &StartKey) -> Start {
+        match self {
+            Pass::Forward => key.start(),
+            Pass::Backward => key.start().reversed_in_time(),
         }
     }
 
@@ -780,7 +786,7 @@ impl<'a> Run<'a> {
                 *tracker = Some(make_tracker(inp, prm)?);
             }
             let t = tracker.as_ref().context("tracker made")?;
-            let starts = [starts[0].start(), starts[1].start()];
+            let starts = [0, 1].map(|j| pass.start(&starts[j]));
             track_item(inp, t, k, &files, &starts, prm.rounds)
         })?;
         self.tally.count(pass, k, why.is_some(), t0);
@@ -839,6 +845,7 @@ mod tests {
                 dist: [0.0; 5],
                 extrinsic: Pose::IDENTITY,
             },
+            exposure_offset: 0.0,
         };
         let file = |p: &str| MaskFile {
             path: p.into(),

@@ -5,8 +5,9 @@
 //! (calibration), `offsets` (synchronisation) and the capture `folder` as a location. Writes
 //! `frames` and `summary` ([`jawkit_tables::tracking_truth`]): per tracked frame, the per-jaw
 //! rotation and translation errors, the relative pose error (largest mandible-vertex
-//! distance), the floor (the area error at the true poses, with the calibrated cameras: what a
-//! perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
+//! distance), the floor (the area error at the true poses, with the calibrated cameras, each
+//! seeing the jaws where they are at its exposure, the synchronisation's sub-frame offset of
+//! the true motion: what a perfect tracker would score) and whether the frame is occluded (lips or tongue hide more
 //! than three quarters of a jaw's clean silhouette at the true poses), and the gap floor
 //! ([`jawkit_track::measure::gap_floor`]: the relative error left by filling the frames a jaw
 //! was hidden or had no mask, from the true poses around them, as the tracker fills them from
@@ -23,10 +24,10 @@ use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
 use jawkit_tables::{cameras, meshes, relative, tracking};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
-    Spread, floor_frame, gap_floor, mean, relative_error_mm, rotation_error_deg,
-    translation_error_mm,
+    Spread, exposed_at_truth, floor_frame_exposed, gap_floor, mean, relative_error_mm,
+    rotation_error_deg, translation_error_mm,
 };
-use jawkit_track::{Flag, JawModel, TrackCamera, Tracker};
+use jawkit_track::{Flag, JawModel, Tracker};
 
 /// The stage.
 pub struct TrackingTruthStage;
@@ -74,6 +75,9 @@ struct Pair {
     got: [Pose; 2],
     /// True `[upper, lower]`.
     truth: [Pose; 2],
+    /// The true poses of the frames before and after, where the truth has them (the motion
+    /// that the cameras' exposures see, [`exposed_at_truth`]).
+    around: [Option<[Pose; 2]>; 2],
     /// Per jaw, whether the tracker saw it (not hidden, not skipped).
     seen: [bool; 2],
 }
@@ -97,6 +101,7 @@ fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
                 frame: u.frame,
                 got: [u.pose, l.pose],
                 truth: *t,
+                around: [-1, 1].map(|d| truth.get(&(u.frame + d)).copied()),
                 seen: [seen(&u.flag)?, seen(&l.flag)?],
             });
         }
@@ -184,13 +189,10 @@ impl Stage for TrackingTruthStage {
         let m = cx.read_table("meshes")?;
         let jaws = JawModel::pair(meshes::read(&m, "upper")?, meshes::read(&m, "lower")?);
         let mandible = meshes::read_metric(&m)?;
-        let cams: Vec<TrackCamera> = cameras::read_cameras(&cx.read_table("cameras")?)?
-            .into_iter()
-            .map(|(name, camera)| TrackCamera { name, camera })
-            .collect();
+        let offsets_table = cx.read_table("offsets")?;
+        let cams = crate::tracked::track_cameras(&cx.read_table("cameras")?, &offsets_table)?;
         let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
-        let offsets =
-            cameras::offsets_in_order(&cameras::read_offsets(&cx.read_table("offsets")?)?, &names)?;
+        let offsets = cameras::offsets_in_order(&cameras::read_offsets(&offsets_table)?, &names)?;
         let capture = Capture::open(cx.input_path("folder")?)?;
         let counter = Tracker::new(
             cams.clone(),
@@ -204,11 +206,13 @@ impl Stage for TrackingTruthStage {
                 .with_context(|| format!("the masks of synchronised frame {}", p.frame))?;
             let refs: [Vec<Option<&Mask>>; 2] =
                 [0, 1].map(|j| masks[j][0].iter().map(Option::as_ref).collect());
-            let floor = floor_frame(
+            let exposed = exposed_at_truth(&cams, p.around[0], p.truth, p.around[1]);
+            let floor = floor_frame_exposed(
                 &counter,
                 [&jaws[0], &jaws[1]],
                 [&refs[0], &refs[1]],
                 p.truth,
+                &exposed,
             )?;
             frames.push(measure_frame(&mandible, p, floor, gap));
         }

@@ -60,9 +60,22 @@ pub fn read_offsets(t: &Batch) -> Result<BTreeMap<String, i64>> {
     Ok(names.into_iter().zip(offsets).collect())
 }
 
-/// The offsets of `cameras`, in their order; a camera missing from the table is an error
-/// naming it.
-pub fn offsets_in_order(offsets: &BTreeMap<String, i64>, cameras: &[&str]) -> Result<Vec<i64>> {
+/// Each camera's sub-frame offset of a `synchronisation.offsets` table (frames, in
+/// [-0.5, 0.5); the continuous offset is `offset + subframe`, so camera c's frame of
+/// synchronised frame k is exposed at k − subframe of the reference camera's clock), by
+/// camera name.
+pub fn read_subframes(t: &Batch) -> Result<BTreeMap<String, f64>> {
+    let names = col_str(t, "camera")?;
+    let subframes = col_f64(t, "subframe")?;
+    Ok(names.into_iter().zip(subframes).collect())
+}
+
+/// The offsets (or sub-frame offsets) of `cameras`, in their order; a camera missing from the
+/// table is an error naming it.
+pub fn offsets_in_order<T: Copy>(
+    offsets: &BTreeMap<String, T>,
+    cameras: &[&str],
+) -> Result<Vec<T>> {
     cameras
         .iter()
         .map(|c| {
@@ -118,9 +131,14 @@ mod tests {
         let t = TableBuilder::new()
             .str("camera", &["cam1", "cam0"])
             .i64("offset", vec![3, -2])
+            .f64("subframe", vec![0.25, 0.0])
             .build()
             .unwrap();
         let o = read_offsets(&t).unwrap();
+        assert_eq!(
+            offsets_in_order(&read_subframes(&t).unwrap(), &["cam1", "cam0"]).unwrap(),
+            vec![0.25, 0.0]
+        );
         assert_eq!(
             offsets_in_order(&o, &["cam0", "cam1"]).unwrap(),
             vec![-2, 3]

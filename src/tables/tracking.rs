@@ -8,7 +8,7 @@
 //! An item result has more columns, left out of the poses ([`write_item`]): `wall_ms`, and
 //! the seed the frame hands on to the next one's start (the tracker's first-pass fit,
 //! [`ItemSeed`]): `seed_qw seed_qx seed_qy seed_qz seed_tx seed_ty seed_tz` and
-//! `seed_area_error_pct`.
+//! `seed_area_error_pct`, `seed_energy`.
 //!
 //! `tracking.frames`: one row per item of the latest run, `frame`, `pass` (`forward`, one item
 //! per frame; `backward`, one per frame of the backward repair's stretches), `wall_ms` (the
@@ -86,6 +86,8 @@ pub struct ItemSeed {
     pub pose: Pose,
     /// Its E_SP over the mask pixels, % (NaN where not evaluated).
     pub area_error_pct: f64,
+    /// Its paper energy (NaN where not evaluated).
+    pub energy: f64,
 }
 
 /// An item's result: the rows of one frame, each row's seed and the wall time of its tracking
@@ -105,6 +107,7 @@ pub fn write_item(rows: &[PoseRow], seeds: &[ItemSeed], wall_ms: f64) -> Result<
             "seed_area_error_pct",
             seeds.iter().map(|s| s.area_error_pct).collect(),
         )
+        .f64("seed_energy", seeds.iter().map(|s| s.energy).collect())
         .build()
 }
 
@@ -140,12 +143,14 @@ fn read_pose_columns(t: &Batch, prefix: &str) -> Result<Vec<Pose>> {
 pub fn item_seeds(t: &Batch) -> Result<Vec<ItemSeed>> {
     let poses = read_pose_columns(t, "seed_")?;
     let area = col_f64(t, "seed_area_error_pct")?;
+    let energy = col_f64(t, "seed_energy")?;
     Ok(poses
         .into_iter()
-        .zip(area)
-        .map(|(pose, area_error_pct)| ItemSeed {
+        .zip(area.into_iter().zip(energy))
+        .map(|(pose, (area_error_pct, energy))| ItemSeed {
             pose,
             area_error_pct,
+            energy,
         })
         .collect())
 }
@@ -322,10 +327,12 @@ mod tests {
             ItemSeed {
                 pose: Pose::new(DQuat::from_rotation_y(0.1), DVec3::new(4.0, 5.0, 6.0)),
                 area_error_pct: 0.5,
+                energy: 120.0,
             },
             ItemSeed {
                 pose: p,
                 area_error_pct: f64::NAN,
+                energy: f64::NAN,
             },
         ];
         let item = write_item(&rows, &seeds, 12.5).unwrap();

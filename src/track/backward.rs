@@ -8,8 +8,8 @@
 //! up to 6 mm off) held most of the frames over 2 mm. Tracked backwards from the frames after
 //! the jaw is found again, the same passage is a jaw that slowly disappears, starting from the
 //! right pose: what the forward chain does well. A repaired frame keeps whichever fit, forward
-//! or backward, has the lower paper energy (its masks against its pose only, so the two are
-//! comparable).
+//! or backward, has the lower paper energy of its first pass (its masks against its pose only,
+//! every camera at the synchronised time, so the two are comparable).
 //!
 //! What is repaired ([`windows`]): per jaw, clusters of lost or re-initialised frames (two
 //! such frames at most [`BackwardParams::cluster_gap`] frames apart belong to one cluster),
@@ -124,12 +124,14 @@ pub fn chain_seed(frames: &[JawFrame], anchor: usize) -> Vec<JawFrame> {
 }
 
 /// Whether the backward fit replaces the forward one: it is tracked, and the forward one is
-/// not, or has the higher paper energy (a NaN energy is the higher one).
+/// not, or its first pass has the higher paper energy ([`crate::Seed::energy`], every camera
+/// at the synchronised time in both; a NaN energy is the higher one).
 pub fn prefer_backward(forward: &JawFrame, backward: &JawFrame) -> bool {
-    let lower = match (forward.energy.is_nan(), backward.energy.is_nan()) {
+    let (f, b) = (forward.seed.energy, backward.seed.energy);
+    let lower = match (f.is_nan(), b.is_nan()) {
         (_, true) => false,
         (true, false) => true,
-        (false, false) => backward.energy < forward.energy,
+        (false, false) => b < f,
     };
     backward.flag.is_tracked() && (!forward.flag.is_tracked() || lower)
 }
@@ -162,6 +164,7 @@ mod tests {
             seed: Seed {
                 pose: Pose::IDENTITY,
                 area_error_pct: 1.0,
+                energy,
             },
         }
     }
@@ -300,6 +303,11 @@ mod tests {
         ));
         assert!(prefer_backward(&frame(Flag::Ok, f64::NAN), &ok(5.0)));
         assert!(!prefer_backward(&ok(5.0), &frame(Flag::Ok, f64::NAN)));
+        // The first passes' energies decide, not the reported poses' (which may see the
+        // cameras at their exposures in one chain and not in the other).
+        let mut refined = ok(4.0);
+        refined.energy = 1.0;
+        assert!(!prefer_backward(&ok(3.0), &refined));
     }
 
     #[test]

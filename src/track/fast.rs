@@ -225,6 +225,27 @@ pub struct OtherJaw<'a> {
     pub pose: Pose,
 }
 
+/// The views seen through `cameras` instead (matched by name; a view whose camera is not
+/// among them keeps its own), e.g. the cameras at their exposures
+/// ([`crate::exposed_cameras`]). What the views derive from the masks is kept, and so is the
+/// other jaw's depth as the first cameras saw it: the other jaw's own motion is not known
+/// here, and the upper teeth, the lower jaw's occluder, barely move within a frame.
+pub fn exposed_views<'b>(
+    views: Vec<PreparedView<'b>>,
+    cameras: &'b [TrackCamera],
+) -> Vec<PreparedView<'b>> {
+    views
+        .into_iter()
+        .map(|v| PreparedView {
+            camera: cameras
+                .iter()
+                .find(|c| c.name == v.camera.name)
+                .unwrap_or(v.camera),
+            ..v
+        })
+        .collect()
+}
+
 /// The camera depth of the front-most surface of a mesh per pixel of a region (infinite where
 /// it covers nothing); a triangle's depth is its vertices' mean, as [`rasterise_ids`] takes.
 ///

@@ -49,7 +49,7 @@ pub use init::{InitClick, initial_pose};
 pub use tracker::{Flag, JawFrame, Pair, Seed, Start, Tracker};
 
 use glam::DVec3;
-use jawkit_geometry::{Camera, Mesh};
+use jawkit_geometry::{Camera, Mesh, Pose};
 
 /// A calibrated camera and its name (as in the capture's `cameras:`).
 #[derive(Clone, Debug, PartialEq)]
@@ -58,6 +58,44 @@ pub struct TrackCamera {
     pub name: String,
     /// Intrinsics, distortion and extrinsic.
     pub camera: Camera,
+    /// When the camera's frame of a synchronised frame k is exposed: at k + this, in frames of
+    /// the synchronisation's time base (minus the `subframe` of `synchronisation.offsets`; 0
+    /// for the reference camera). A jaw moving at 2 mm per frame is 0.5 mm from its pose at k
+    /// in a camera a quarter of a frame off, so the tracker fits each camera's masks with the
+    /// jaw moved by that much of its motion ([`exposed_cameras`]).
+    pub exposure_offset: f64,
+}
+
+impl TrackCamera {
+    /// A camera exposed at the synchronised frame's time (no sub-frame offset).
+    pub fn new(name: impl Into<String>, camera: Camera) -> TrackCamera {
+        TrackCamera {
+            name: name.into(),
+            camera,
+            exposure_offset: 0.0,
+        }
+    }
+}
+
+/// The cameras as they see a jaw that moves by `motion` per frame (`T(k + 1) ≈ motion · T(k)`,
+/// world frame): camera c's extrinsic becomes `E_c · motion^δ` with δ its
+/// [`TrackCamera::exposure_offset`] (the screw motion scaled by δ), so that projecting the
+/// jaw at its pose at the synchronised time shows it where it is at the camera's exposure.
+/// Every pose then stays the pose at the synchronised time, as the truth and the later stages
+/// read it. A camera with no offset is unchanged.
+pub fn exposed_cameras(cameras: &[TrackCamera], motion: &Pose) -> Vec<TrackCamera> {
+    let xi = jawkit_geometry::se3::log(motion);
+    cameras
+        .iter()
+        .map(|c| {
+            let mut c = c.clone();
+            if c.exposure_offset != 0.0 {
+                let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
+                c.camera.extrinsic = c.camera.extrinsic.compose(&shift);
+            }
+            c
+        })
+        .collect()
 }
 
 /// One jaw's teeth model, with what the trackers precompute from it.

@@ -19,7 +19,7 @@ use jawkit_geometry::{Mesh, Pose, max_vertex_distance};
 use jawkit_render::cpu::Rect;
 use jawkit_render::{Mask, ProjectedMesh, project_mesh_with_depth};
 
-use crate::{JawModel, Tracker};
+use crate::{JawModel, TrackCamera, Tracker};
 
 /// A frame is occluded when, at the true poses, less than this fraction of a jaw's clean
 /// silhouette pixels (all cameras together) is mask. The upper lip always covers some of the
@@ -122,26 +122,52 @@ pub struct FloorFrame {
 }
 
 /// The area error at the true poses and the occlusion of one frame; `masks[jaw]` in the
-/// tracker's camera order (`None`: no mask). The energy counts with the tracker's
-/// rasteriser, the clean silhouettes with the CPU rasteriser.
+/// tracker's camera order (`None`: no mask), every camera at the synchronised time
+/// ([`floor_frame_exposed`] with the tracker's cameras for both jaws).
 pub fn floor_frame(
     tracker: &Tracker,
     jaws: [&JawModel; 2],
     masks: [&[Option<&Mask>]; 2],
     truth: [Pose; 2],
 ) -> Result<FloorFrame> {
+    let cams: Vec<[TrackCamera; 2]> = tracker
+        .cameras
+        .iter()
+        .map(|c| [c.clone(), c.clone()])
+        .collect();
+    floor_frame_exposed(tracker, jaws, masks, truth, &cams)
+}
+
+/// [`floor_frame`] with `cameras[c][jaw]` camera c as it sees that jaw (e.g. at its
+/// exposure, [`exposed_at_truth`]). The energy counts with the tracker's rasteriser, the
+/// clean silhouettes with the CPU rasteriser.
+pub fn floor_frame_exposed(
+    tracker: &Tracker,
+    jaws: [&JawModel; 2],
+    masks: [&[Option<&Mask>]; 2],
+    truth: [Pose; 2],
+    cameras: &[[TrackCamera; 2]],
+) -> Result<FloorFrame> {
     let mut out = FloorFrame {
         area_error_pct: [f64::NAN; 2],
         visible_fraction: [f64::NAN; 2],
         occluded: false,
     };
-    let clean = clean_silhouettes(tracker, jaws, masks, truth);
+    let clean = clean_silhouettes(jaws, masks, truth, cameras);
     for j in 0..2 {
-        let eval = tracker.evaluator(jaws[j], masks[j])?;
-        if eval.views().is_empty() {
-            continue;
+        let (mut uncovered, mut mask_px) = (0, 0);
+        for (c, cams) in cameras.iter().enumerate() {
+            let Some(m) = masks[j].get(c).copied().flatten() else {
+                continue;
+            };
+            let e = tracker
+                .evaluator_with(jaws[j], std::slice::from_ref(&cams[j]), &[Some(m)])?
+                .energy(&truth[j])?;
+            (uncovered, mask_px) = (uncovered + e.uncovered, mask_px + e.mask);
         }
-        out.area_error_pct[j] = eval.energy(&truth[j])?.area_error_pct();
+        if mask_px > 0 {
+            out.area_error_pct[j] = 100.0 * uncovered as f64 / mask_px as f64;
+        }
         if clean[j].silhouette > 0 {
             let f = clean[j].visible as f64 / clean[j].silhouette as f64;
             out.visible_fraction[j] = f;
@@ -149,6 +175,36 @@ pub fn floor_frame(
         }
     }
     Ok(out)
+}
+
+/// Per camera, the camera as it sees each jaw (`[upper, lower]`) at its exposure
+/// ([`TrackCamera::exposure_offset`], [`crate::exposed_cameras`]), the jaws moving as their
+/// true poses do around the frame: from `at` towards `after` for a camera exposed later than
+/// the synchronised time, from `before` towards `at` for one exposed earlier, as the
+/// simulator interpolates them. Without that neighbour the camera is left at the
+/// synchronised time.
+pub fn exposed_at_truth(
+    cameras: &[TrackCamera],
+    before: Option<[Pose; 2]>,
+    at: [Pose; 2],
+    after: Option<[Pose; 2]>,
+) -> Vec<[TrackCamera; 2]> {
+    cameras
+        .iter()
+        .map(|c| {
+            [0, 1].map(|j| {
+                let motion = if c.exposure_offset > 0.0 {
+                    after.map(|a| a[j].compose(&at[j].inverse()))
+                } else {
+                    before.map(|b| at[j].compose(&b[j].inverse()))
+                };
+                match motion {
+                    Some(m) => crate::exposed_cameras(std::slice::from_ref(c), &m).remove(0),
+                    None => c.clone(),
+                }
+            })
+        })
+        .collect()
 }
 
 /// One jaw's clean silhouette over the cameras that have its mask: its pixels, and those of
@@ -160,21 +216,22 @@ struct Clean {
 }
 
 /// Per jaw, the pixels where it is the front-most of the two jaws at `truth` (by depth) in
-/// each camera that has its mask, and how many of them are mask.
+/// each camera that has its mask (`cameras[c][jaw]` as camera c sees that jaw), and how many
+/// of them are mask.
 fn clean_silhouettes(
-    tracker: &Tracker,
     jaws: [&JawModel; 2],
     masks: [&[Option<&Mask>]; 2],
     truth: [Pose; 2],
+    cameras: &[[TrackCamera; 2]],
 ) -> [Clean; 2] {
     let mut out = [Clean::default(); 2];
-    for (c, cam) in tracker.cameras.iter().enumerate() {
+    for (c, cams) in cameras.iter().enumerate() {
         let mask = |j: usize| masks[j].get(c).copied().flatten();
         if mask(0).is_none() && mask(1).is_none() {
             continue;
         }
-        let (both, split) = both_projected(jaws, truth, &cam.camera);
-        let (w, h) = (cam.camera.width, cam.camera.height);
+        let (both, split) = both_projected(jaws, truth, [&cams[0].camera, &cams[1].camera]);
+        let (w, h) = (cams[0].camera.width, cams[0].camera.height);
         let ids = jawkit_render::cpu::rasterise_ids(&both.0, &both.1, Rect::full(w, h));
         for (i, &t) in ids.ids.iter().enumerate() {
             if t == jawkit_render::cpu::IdBuffer::NONE {
@@ -190,16 +247,16 @@ fn clean_silhouettes(
     out
 }
 
-/// Both jaws projected into one mesh with vertex depths, and the first triangle index of the
-/// lower jaw.
+/// Both jaws projected into one mesh with vertex depths (each through its own view of the
+/// camera, `cameras[jaw]`), and the first triangle index of the lower jaw.
 fn both_projected(
     jaws: [&JawModel; 2],
     poses: [Pose; 2],
-    camera: &jawkit_geometry::Camera,
+    cameras: [&jawkit_geometry::Camera; 2],
 ) -> ((ProjectedMesh, Vec<f32>), u32) {
-    let (mut pm, mut depth) = project_mesh_with_depth(&jaws[0].mesh, &poses[0], camera);
+    let (mut pm, mut depth) = project_mesh_with_depth(&jaws[0].mesh, &poses[0], cameras[0]);
     let split = pm.triangles.len() as u32;
-    let (lower, lower_depth) = project_mesh_with_depth(&jaws[1].mesh, &poses[1], camera);
+    let (lower, lower_depth) = project_mesh_with_depth(&jaws[1].mesh, &poses[1], cameras[1]);
     let base = pm.vertices.len() as u32;
     pm.vertices.extend(lower.vertices);
     pm.triangles

@@ -191,6 +191,7 @@ mod tests {
             seed: crate::Seed {
                 pose,
                 area_error_pct: 0.0,
+                energy: 1.0,
             },
         }
     }

@@ -93,6 +93,8 @@ pub struct StartKey {
     pub lost_fit: Option<[i64; 6]>,
     /// [`Start::reference_mask_px`], as its bucket ([`quantise_reference`]).
     pub mask_reference: Option<i64>,
+    /// Whether the start has a [`Start::motion`] (then the motion of `previous` and `before`).
+    pub motion: bool,
 }
 
 impl StartKey {
@@ -104,14 +106,18 @@ impl StartKey {
             reference: s.reference_area_error_pct.map(quantise_reference),
             lost_fit: s.lost_fit.as_ref().map(quantise_pose),
             mask_reference: s.reference_mask_px.map(quantise_reference),
+            motion: s.motion.is_some() && s.before.is_some(),
         }
     }
 
     /// The start the tracker runs from: the integers as poses and a reference.
     pub fn start(&self) -> Start {
+        let previous = dequantise_pose(&self.previous);
+        let before = self.before.as_ref().map(dequantise_pose);
         Start {
-            previous: dequantise_pose(&self.previous),
-            before: self.before.as_ref().map(dequantise_pose),
+            previous,
+            before,
+            motion: Start::step_motion(&previous, before.as_ref()).filter(|_| self.motion),
             reference_area_error_pct: self.reference.map(dequantise_reference),
             lost_fit: self.lost_fit.as_ref().map(dequantise_pose),
             reference_mask_px: self.mask_reference.map(dequantise_reference),
@@ -121,8 +127,8 @@ impl StartKey {
     /// The text a cache key hashes: every integer in order, then whether `before` and the
     /// reference are present (so that a missing part cannot alias the integers of another),
     /// then the lost fit's integers after the word `lost` and the mask reference's bucket after
-    /// the word `mask` where there are such (so a key without them reads as before they were
-    /// parts of a start).
+    /// the word `mask` where there are such, and the word `motion` where the start has one (so
+    /// a key without them reads as before they were parts of a start).
     pub fn key_text(&self) -> String {
         let ints: Vec<i64> = self
             .previous
@@ -139,8 +145,9 @@ impl StartKey {
             Some(b) => format!(" mask {b}"),
             None => String::new(),
         };
+        let motion = if self.motion { " motion" } else { "" };
         format!(
-            "{ints:?} {} {}{lost}{mask}",
+            "{ints:?} {} {}{lost}{mask}{motion}",
             self.before.is_some(),
             self.reference.is_some()
         )
@@ -196,6 +203,10 @@ mod tests {
         let s = Start {
             previous: Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0)),
             before: Some(Pose::IDENTITY),
+            motion: Some(Pose::new(
+                DQuat::from_rotation_z(0.5),
+                DVec3::new(1.0, 2.0, 3.0),
+            )),
             reference_area_error_pct: Some(0.8),
             lost_fit: Some(Pose::new(
                 DQuat::from_rotation_x(0.1),
@@ -218,6 +229,7 @@ mod tests {
             reference: Some(-3),
             lost_fit: None,
             mask_reference: None,
+            motion: false,
         };
         assert_eq!(
             full.key_text(),
@@ -250,5 +262,29 @@ mod tests {
             ..lost
         };
         assert_eq!(mask.key_text(), format!("{} mask 47", lost.key_text()));
+        let moving = StartKey {
+            motion: true,
+            ..mask
+        };
+        assert_eq!(moving.key_text(), format!("{} motion", mask.key_text()));
+    }
+
+    #[test]
+    fn a_start_keeps_its_motion_through_its_integers_only_where_it_had_one() {
+        let previous = Pose::new(DQuat::from_rotation_x(0.2), DVec3::new(0.0, 40.0, 240.0));
+        let before = Pose::new(DQuat::from_rotation_x(0.17), DVec3::new(0.0, 39.0, 239.0));
+        let s = Start {
+            previous,
+            before: Some(before),
+            motion: Start::step_motion(&previous, Some(&before)),
+            reference_area_error_pct: None,
+            lost_fit: None,
+            reference_mask_px: None,
+        };
+        let back = StartKey::of(&s).start();
+        let (p, b) = (back.previous, back.before.unwrap());
+        assert_eq!(back.motion, Start::step_motion(&p, Some(&b)));
+        let still = StartKey::of(&Start { motion: None, ..s }).start();
+        assert_eq!((still.motion, still.before.is_some()), (None, true));
     }
 }

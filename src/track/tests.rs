@@ -54,10 +54,10 @@ fn cameras() -> Vec<TrackCamera> {
         .map(|(i, &(x, z))| {
             let eye = DVec3::new(x, -160.0, z);
             let extrinsic = Camera::look_at(eye, DVec3::new(0.0, 10.0, 0.0), DVec3::Z);
-            TrackCamera {
-                name: format!("cam{i}"),
-                camera: Camera::pinhole(320, 240, 520.0, 520.0, 159.5, 119.5, extrinsic),
-            }
+            TrackCamera::new(
+                format!("cam{i}"),
+                Camera::pinhole(320, 240, 520.0, 520.0, 159.5, 119.5, extrinsic),
+            )
         })
         .collect()
 }
@@ -219,6 +219,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
     let start = Start {
         previous,
         before: Some(before),
+        motion: Start::step_motion(&previous, Some(&before)),
         reference_area_error_pct: Some(0.3),
         lost_fit: None,
         reference_mask_px: None,
@@ -232,6 +233,7 @@ fn lost_tracking_is_flagged_and_reinitialised() {
     let start = Start {
         previous: truth(),
         before: Some(truth()),
+        motion: Some(Pose::IDENTITY),
         reference_area_error_pct: Some(0.3),
         lost_fit: None,
         reference_mask_px: None,
@@ -506,6 +508,7 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
         seed: Seed {
             pose,
             area_error_pct: 0.0,
+            energy: 1.0,
         },
     };
     let c = jaw.centroid;
@@ -625,6 +628,7 @@ fn done_frame(pose: Pose, flag: Flag, mask_px: u64) -> JawFrame {
         seed: Seed {
             pose,
             area_error_pct: 1.0,
+            energy: 1.0,
         },
     }
 }
@@ -682,6 +686,7 @@ fn a_lost_fit_near_the_jaw_re_initialises_where_the_ring_cannot() {
     let mut start = Start {
         previous: truth(),
         before: None,
+        motion: None,
         reference_area_error_pct: Some(0.3),
         lost_fit: None,
         reference_mask_px: None,
@@ -918,4 +923,106 @@ fn the_second_pass_leaves_the_chain_of_starts_alone() {
     let err = |p: &Pose| max_vertex_distance(&jaw.mesh, p, &truth());
     let last = &two[3];
     assert!(err(&last.pose) < err(&last.seed.pose), "{last:?}");
+}
+
+/// A per-frame motion of a few mm and a degree or two, about an axis off the origin.
+fn motion() -> Pose {
+    let centre = DVec3::new(0.0, 30.0, -40.0);
+    let r = DQuat::from_rotation_x(0.03) * DQuat::from_rotation_z(-0.01);
+    Pose::new(r, centre - r * centre + DVec3::new(0.5, 1.5, -1.0))
+}
+
+#[test]
+fn an_exposed_camera_sees_the_world_moved_by_that_fraction_of_the_motion() {
+    let m = motion();
+    let p = DVec3::new(3.0, -5.0, 8.0);
+    let mut cams = cameras();
+    cams[0].exposure_offset = 1.0;
+    cams[1].exposure_offset = -0.25;
+    let exposed = exposed_cameras(&cams, &m);
+    let close = |a: DVec3, b: DVec3| (a - b).length() < 1e-9;
+    // A whole frame later: the point where the motion takes it.
+    assert!(close(
+        exposed[0].camera.world_to_camera(p),
+        cams[0].camera.world_to_camera(m.transform_point(p))
+    ));
+    // A quarter frame earlier: the motion's inverse screw a quarter of the way, and four
+    // such steps undo the whole motion.
+    let quarter_back = jawkit_geometry::se3::exp(jawkit_geometry::se3::log(&m).map(|x| -0.25 * x));
+    assert!(close(
+        exposed[1].camera.world_to_camera(p),
+        cams[1]
+            .camera
+            .world_to_camera(quarter_back.transform_point(p))
+    ));
+    let mut q = p;
+    for _ in 0..4 {
+        q = quarter_back.transform_point(q);
+    }
+    assert!(close(q, m.inverse().transform_point(p)));
+    // No offset: the camera as it was.
+    assert_eq!(exposed[2], cams[2]);
+}
+
+#[test]
+fn the_truth_floor_moves_each_camera_towards_the_neighbour_on_its_side_of_the_frame() {
+    let mut cams = cameras();
+    cams[0].exposure_offset = 0.3;
+    cams[1].exposure_offset = -0.3;
+    let at = [truth(), Pose::IDENTITY];
+    let after = [motion().compose(&truth()), Pose::IDENTITY];
+    let before = [motion().inverse().compose(&truth()), Pose::IDENTITY];
+    let e = measure::exposed_at_truth(&cams, Some(before), at, Some(after));
+    let fwd = exposed_cameras(&cams[0..1], &motion());
+    let back = exposed_cameras(&cams[1..2], &motion());
+    let p = DVec3::new(3.0, -5.0, 8.0);
+    let same = |a: &TrackCamera, b: &TrackCamera| {
+        (a.camera.world_to_camera(p) - b.camera.world_to_camera(p)).length() < 1e-9
+    };
+    assert!(same(&e[0][0], &fwd[0]) && same(&e[1][0], &back[0]));
+    // The lower jaw does not move: its views stay the cameras'.
+    assert!(same(&e[0][1], &cams[0]) && same(&e[1][1], &cams[1]));
+    // Without the neighbour a camera stays at the synchronised time.
+    let none = measure::exposed_at_truth(&cams, None, at, None);
+    assert_eq!(none[0][0], cams[0]);
+}
+
+#[test]
+fn the_second_pass_fits_the_pose_at_the_synchronised_time_from_masks_exposed_at_other_times() {
+    let jaw = JawModel::new("lower", arch());
+    let m = motion();
+    let mut cams = cameras();
+    cams[2].exposure_offset = 0.45;
+    let xi = jawkit_geometry::se3::log(&m);
+    // Camera 2 films the jaw 0.45 of a frame later, where it has moved by about a millimetre.
+    // Seen so, the fit ends 0.08 mm from the truth; seen at the synchronised time, 0.55 mm.
+    let masks: Vec<Mask> = cams
+        .iter()
+        .map(|c| {
+            let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
+            render_mask(&jaw.mesh, &shift.compose(&truth()), &c.camera)
+        })
+        .collect();
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let start = Start {
+        motion: Some(m),
+        ..Start::initial(perturbed())
+    };
+    let fit = |cams: Vec<TrackCamera>| {
+        let t = Tracker::new(cams, Params::default(), Box::new(CpuRasteriser::new()));
+        let f = t.track_frame(&jaw, &refs, &[], None, &start).unwrap();
+        max_vertex_distance(&jaw.mesh, &f.pose, &truth())
+    };
+    let exposed = fit(cams.clone());
+    let mut at_once = cams;
+    at_once[2].exposure_offset = 0.0;
+    let blind = fit(at_once);
+    assert!(
+        exposed < 0.25,
+        "with the exposure {exposed:.3} mm from the truth"
+    );
+    assert!(
+        exposed < 0.5 * blind,
+        "with {exposed:.3} mm, without {blind:.3} mm"
+    );
 }

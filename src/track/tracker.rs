@@ -103,6 +103,11 @@ pub struct Seed {
     pub pose: Pose,
     /// Its E_SP over the mask pixels, % (NaN where not evaluated).
     pub area_error_pct: f64,
+    /// Its paper energy E = E_SP + λ·E_BND (NaN where not evaluated), every camera seen at the
+    /// synchronised time: the energy [`crate::backward::prefer_backward`] compares (the
+    /// reported pose's may see the cameras at their exposures, with a motion one chain has and
+    /// the other may not).
+    pub energy: f64,
 }
 
 /// Where a frame starts.
@@ -112,6 +117,12 @@ pub struct Start {
     pub previous: Pose,
     /// The pose of the frame before that, for a constant-velocity prediction.
     pub before: Option<Pose>,
+    /// The jaw's motion over one frame forward in time (`T(k + 1) ≈ motion · T(k)`, world
+    /// frame), where known: each camera then sees the jaw where it is at that camera's
+    /// exposure ([`TrackCamera::exposure_offset`], [`crate::exposed_cameras`]). [`start_from`]
+    /// takes it from the two previous poses, in the order of the frames given: a chain run
+    /// backwards in time turns it round with [`Start::reversed_in_time`].
+    pub motion: Option<Pose>,
     /// The area error of the recent tracked frames at their best (%), for the jump check: the
     /// lower quartile of the last ten, so that a run of fits a few times worse than the jaw's
     /// usual (a wrong minimum after the lips part: 4–5 % where the jaw fits to 1 %) does not
@@ -136,6 +147,7 @@ impl Start {
         Start {
             previous: pose,
             before: None,
+            motion: None,
             reference_area_error_pct: None,
             lost_fit: None,
             reference_mask_px: None,
@@ -147,6 +159,22 @@ impl Start {
         match self.before {
             Some(b) => self.previous.compose(&b.inverse()).compose(&self.previous),
             None => self.previous,
+        }
+    }
+
+    /// The motion over one frame from the two previous poses, `T_prev T_before⁻¹`: forward in
+    /// time when the frames ran forward ([`Start::motion`]).
+    pub fn step_motion(previous: &Pose, before: Option<&Pose>) -> Option<Pose> {
+        before.map(|b| previous.compose(&b.inverse()))
+    }
+
+    /// The same start for a chain that runs backwards in time: its frames came in reverse
+    /// order, so the motion over one of its steps is the inverse of the motion forward in
+    /// time.
+    pub fn reversed_in_time(self) -> Start {
+        Start {
+            motion: self.motion.map(|m| m.inverse()),
+            ..self
         }
     }
 }
@@ -240,6 +268,23 @@ impl Tracker {
         )
     }
 
+    /// The energy evaluator of one jaw in one frame seen by `cameras` (e.g. one camera, or the
+    /// tracker's at an exposure), counting with this tracker's rasteriser and λ.
+    pub fn evaluator_with<'a>(
+        &'a self,
+        jaw: &'a JawModel,
+        cameras: &'a [TrackCamera],
+        masks: &[Option<&'a Mask>],
+    ) -> Result<Evaluator<'a>> {
+        Evaluator::new(
+            jaw,
+            cameras,
+            masks,
+            self.rasteriser.as_ref(),
+            self.params.lambda,
+        )
+    }
+
     /// Tracks one jaw in one frame. A camera without a mask is left out; with none the frame
     /// is [`Flag::Skipped`]. A mask of the wrong size is an error naming the camera.
     /// `occluders` (camera order; empty for none) are the other jaw's masks of the frame: the
@@ -270,6 +315,7 @@ impl Tracker {
                 seed: Seed {
                     pose: start.prediction(),
                     area_error_pct: f64::NAN,
+                    energy: f64::NAN,
                 },
             });
         }
@@ -289,6 +335,7 @@ impl Tracker {
                 seed: Seed {
                     pose: start.previous,
                     area_error_pct: e.area_error_pct(),
+                    energy: e.energy,
                 },
             });
         }
@@ -335,10 +382,11 @@ impl Tracker {
         let seed = Seed {
             pose: best.pose,
             area_error_pct: best.energy.area_error_pct(),
+            energy: best.energy.energy,
         };
         if self.params.mode == Mode::Fast && flag.is_tracked() {
             let more = best.iterations;
-            best = fast::refine(&eval, &prepared, best, &self.params.fast)?;
+            best = self.refine(&eval, prepared, best, jaw, masks, start)?;
             iterations += best.iterations - more;
         }
         Ok(JawFrame {
@@ -353,6 +401,42 @@ impl Tracker {
             curvature: best.curvature.unwrap_or(f64::NAN),
             seed,
         })
+    }
+
+    /// The fast mode's second pass ([`fast::refine`]) from the first pass' outcome `first`.
+    /// Where the start has a motion and a camera an exposure offset, the second pass sees
+    /// each camera's masks at that camera's exposure ([`Tracker::exposed`]); the first pass,
+    /// and so the chain of starts, the lost checks and the flags, see every camera at the
+    /// synchronised time. On actor-a the exposures in both passes moved the clear frames'
+    /// `relative_mm` median from 0.381 to 0.316 mm, but the lip episodes' fits, chaotic in
+    /// their starts, lost the upper jaw for 25 frames (p95 1.99 → 5.0 mm).
+    fn refine(
+        &self,
+        eval: &Evaluator<'_>,
+        prepared: Vec<fast::PreparedView<'_>>,
+        first: Outcome,
+        jaw: &JawModel,
+        masks: &[Option<&Mask>],
+        start: &Start,
+    ) -> Result<Outcome> {
+        let exposed = self.exposed(start);
+        if matches!(exposed, std::borrow::Cow::Borrowed(_)) {
+            return fast::refine(eval, &prepared, first, &self.params.fast);
+        }
+        let eval = self.evaluator_with(jaw, &exposed, masks)?;
+        let prepared = fast::exposed_views(prepared, &exposed);
+        fast::refine(&eval, &prepared, first, &self.params.fast)
+    }
+
+    /// The cameras as they see the jaw of this start ([`crate::exposed_cameras`] with its
+    /// motion; unchanged where the motion is unknown or no camera has an exposure offset).
+    fn exposed(&self, start: &Start) -> std::borrow::Cow<'_, [TrackCamera]> {
+        match start.motion {
+            Some(m) if self.cameras.iter().any(|c| c.exposure_offset != 0.0) => {
+                std::borrow::Cow::Owned(crate::exposed_cameras(&self.cameras, &m))
+            }
+            _ => std::borrow::Cow::Borrowed(&self.cameras),
+        }
     }
 
     /// Whether the jaw shows too few mask pixels to be fitted: fewer than
@@ -493,6 +577,7 @@ impl Tracker {
                     (_, Some(r)) => Start {
                         previous: r.seed.pose,
                         before: None,
+                        motion: starts[j].motion,
                         reference_area_error_pct: starts[j].reference_area_error_pct,
                         lost_fit: starts[j].lost_fit,
                         reference_mask_px: starts[j].reference_mask_px,
@@ -616,10 +701,20 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     Start {
         previous: last.seed.pose,
         before,
+        motion: firm_motion(done, last_k).and(Start::step_motion(&last.seed.pose, before.as_ref())),
         reference_area_error_pct: lower_quartile(recent(|f| f.seed.area_error_pct)),
         lost_fit: lost_fit(done),
         reference_mask_px: recent(|f| f.mask_px as f64).into_iter().reduce(f64::max),
     }
+}
+
+/// Some where the two frames up to `last` were both [`Flag::Ok`] (not re-initialised): the
+/// motion between two fits the chain followed. A re-initialised fit can jump by a millimetre
+/// from the one before, and a motion from it, applied to the cameras' exposures, took the
+/// upper jaw of actor-a off its masks for good after a lip episode.
+fn firm_motion(done: &[JawFrame], last: usize) -> Option<()> {
+    let ok = |k: usize| done.get(k).is_some_and(|f| f.flag == Flag::Ok);
+    (last >= 1 && ok(last) && ok(last - 1)).then_some(())
 }
 
 /// The lower quartile of `v` (none when empty).

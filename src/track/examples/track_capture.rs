@@ -1,5 +1,6 @@
 //! Tracks the first frames of a synthetic capture folder with both modes, using the TRUE
-//! cameras and sync offsets from `truth/` (calibration and sync are measured elsewhere), and
+//! cameras and sync offsets from `truth/` (calibration and sync are measured elsewhere; each
+//! camera at its true sub-frame exposure), and
 //! measures the result against the true poses.
 //!
 //! ```text
@@ -240,8 +241,13 @@ fn load(dir: &str, frames: usize, lips: bool) -> Result<Scene> {
         .iter()
         .zip(cams)
         .map(|(name, camera)| TrackCamera {
-            name: name.clone(),
-            camera,
+            exposure_offset: -truth
+                .sync
+                .subframe
+                .as_ref()
+                .and_then(|s| s.get(name).copied())
+                .unwrap_or(0.0),
+            ..TrackCamera::new(name.clone(), camera)
         })
         .collect();
     let init = capture.load_init()?;
