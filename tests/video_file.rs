@@ -304,15 +304,19 @@ fn summary(dir: &Path, actor: &str) -> serde_json::Value {
 
 /// Largest rotation (degrees) and translation (mm) by which the MP4 + scanner-mesh capture's
 /// tracked poses may differ from the frames + OBJ capture's. Tracking reads masks, meshes,
-/// calibration and integer sync offsets, never video pixels; both captures share the masks
-/// and the calibration shots, and the OBJs are given the boundary of interest by vertices as
-/// the STL and PLY are (`scans::boi_by_vertices`: by vertices it holds 401 upper and 708
-/// lower triangles of the tiny preset, against the OBJ groups' 372 and 637, enough to turn
-/// frame 24's upper fit from reinitialised to lost). What is left is the STL's f32 corners (within 4e-6 mm of
-/// the OBJ's at these sizes) and its welded vertex order; the PLY's doubles are exact.
-/// Measured: 3.8e-6 degrees and 3.1e-6 mm at worst, the lower jaw bit-identical. 1e-3 is 250
-/// times that, and 300 times below a pixel at the teeth (about 0.3 mm).
-const SAME_FIT: (f64, f64) = (1e-3, 1e-3);
+/// calibration and the sync offsets; both captures share the masks and the calibration shots,
+/// and the OBJs are given the boundary of interest by vertices as the STL and PLY are
+/// (`scans::boi_by_vertices`: by vertices it holds 401 upper and 708 lower triangles of the
+/// tiny preset, against the OBJ groups' 372 and 637, enough to turn frame 24's upper fit from
+/// reinitialised to lost). The sub-frame offsets come from the videos' pixels (the flash),
+/// which the MP4's compression moves by up to 0.02 frame (the test above), and the fast mode's
+/// second pass sees each camera at its exposure, so the fits differ by that much of a frame's
+/// motion. What is left besides is the STL's f32 corners (within 4e-6 mm of the OBJ's at
+/// these sizes) and its welded vertex order; the PLY's doubles are exact. Measured: 8.9e-3
+/// degrees and 6.6e-3 mm at worst (3.8e-6 and 3.1e-6 before the second pass saw the
+/// exposures). 0.05 is over 5 times that, and 6 times below a pixel at the teeth (about
+/// 0.3 mm).
+const SAME_FIT: (f64, f64) = (0.05, 0.05);
 
 #[test]
 fn an_mp4_capture_with_stl_and_ply_scans_tracks_to_the_report_as_frames_and_obj_do() {
