@@ -263,6 +263,7 @@ impl Scene {
             jaws: [&self.jaws[0], &self.jaws[1]],
             frames: [&frames[0], &frames[1]],
             initial: self.initial,
+            backwards: false,
         };
         let sw = Stopwatch::start();
         let res = t

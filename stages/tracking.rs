@@ -44,7 +44,8 @@
 //! tracked again backwards in time, both jaws together, from the anchor's fit: frame i starts
 //! from the backward results of the frames after it, as a forward frame does from those
 //! before. In a frame of a jaw's window, that jaw's backward fit replaces the forward one where
-//! it is tracked and the forward one is not, or has the higher paper energy. A backward item
+//! it is tracked and the forward one is not, or has the higher paper energy of its first pass
+//! (both at the synchronised time). A backward item
 //! is keyed as a forward one is (its masks, the shared tables, its quantised start), in its
 //! own key domain, and listed in `frames` with `pass = backward`. Its chain starts at the
 //! anchor's stored result, so re-tracking a frame changes the backward items of its window

@@ -228,8 +228,10 @@ pub struct OtherJaw<'a> {
 /// The views seen through `cameras` instead (matched by name; a view whose camera is not
 /// among them keeps its own), e.g. the cameras at their exposures
 /// ([`crate::exposed_cameras`]). What the views derive from the masks is kept, and so is the
-/// other jaw's depth as the first cameras saw it: the other jaw's own motion is not known
-/// here, and the upper teeth, the lower jaw's occluder, barely move within a frame.
+/// other jaw's depth as the first cameras saw it, at the synchronised time: the other jaw's
+/// own motion is not known here. For the lower jaw that is close (its occluder, the upper
+/// teeth, barely moves within a frame); for the upper jaw the lower one, its occluder, is off
+/// by its motion over the camera's offset.
 pub fn exposed_views<'b>(
     views: Vec<PreparedView<'b>>,
     cameras: &'b [TrackCamera],

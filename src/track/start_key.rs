@@ -284,6 +284,16 @@ mod tests {
         let back = StartKey::of(&s).start();
         let (p, b) = (back.previous, back.before.unwrap());
         assert_eq!(back.motion, Start::step_motion(&p, Some(&b)));
+        // The motion of the rounded poses: within the rounding of two poses of the original
+        // (here a 0.03 rad turn and a 1.4 mm step, 240 mm from the origin).
+        let (m, got) = (s.motion.unwrap(), back.motion.unwrap());
+        assert!(got.rotation.angle_between(m.rotation) < 2.0 * ROTATION_STEP_RAD);
+        let at_jaw = DVec3::new(0.0, 40.0, 240.0);
+        let moved = (got.transform_point(at_jaw) - m.transform_point(at_jaw)).length();
+        assert!(
+            moved < 2.0 * TRANSLATION_STEP_MM + 2.0 * ROTATION_STEP_RAD * 50.0,
+            "{moved}"
+        );
         let still = StartKey::of(&Start { motion: None, ..s }).start();
         assert_eq!((still.motion, still.before.is_some()), (None, true));
     }

@@ -479,6 +479,7 @@ fn track_pair_tracks_two_jaws_that_hide_each_other() {
         jaws: [&upper, &lower],
         frames: [&frames[0], &frames[1]],
         initial: [perturbed(), perturbed()],
+        backwards: false,
     };
     let out = tracker(Mode::Fast).track_pair(&pair, 2).unwrap();
     for (j, jaw) in [&upper, &lower].iter().enumerate() {
@@ -969,12 +970,15 @@ fn the_truth_floor_moves_each_camera_towards_the_neighbour_on_its_side_of_the_fr
     let mut cams = cameras();
     cams[0].exposure_offset = 0.3;
     cams[1].exposure_offset = -0.3;
+    // The jaw moves by `motion` into the frame and by a different motion out of it, so a
+    // camera that took the wrong neighbour would see the wrong one.
+    let into = Pose::new(DQuat::from_rotation_y(0.02), DVec3::new(-1.0, 0.3, 0.7));
     let at = [truth(), Pose::IDENTITY];
     let after = [motion().compose(&truth()), Pose::IDENTITY];
-    let before = [motion().inverse().compose(&truth()), Pose::IDENTITY];
+    let before = [into.inverse().compose(&truth()), Pose::IDENTITY];
     let e = measure::exposed_at_truth(&cams, Some(before), at, Some(after));
     let fwd = exposed_cameras(&cams[0..1], &motion());
-    let back = exposed_cameras(&cams[1..2], &motion());
+    let back = exposed_cameras(&cams[1..2], &into);
     let p = DVec3::new(3.0, -5.0, 8.0);
     let same = |a: &TrackCamera, b: &TrackCamera| {
         (a.camera.world_to_camera(p) - b.camera.world_to_camera(p)).length() < 1e-9
@@ -982,9 +986,12 @@ fn the_truth_floor_moves_each_camera_towards_the_neighbour_on_its_side_of_the_fr
     assert!(same(&e[0][0], &fwd[0]) && same(&e[1][0], &back[0]));
     // The lower jaw does not move: its views stay the cameras'.
     assert!(same(&e[0][1], &cams[0]) && same(&e[1][1], &cams[1]));
-    // Without the neighbour a camera stays at the synchronised time.
+    // Without the neighbour on its side a camera stays at the synchronised time.
     let none = measure::exposed_at_truth(&cams, None, at, None);
-    assert_eq!(none[0][0], cams[0]);
+    assert_eq!((&none[0][0], &none[1][0]), (&cams[0], &cams[1]));
+    let only_after = measure::exposed_at_truth(&cams, None, at, Some(after));
+    assert!(same(&only_after[0][0], &fwd[0]));
+    assert_eq!(only_after[1][0], cams[1]);
 }
 
 #[test]
@@ -1024,5 +1031,70 @@ fn the_second_pass_fits_the_pose_at_the_synchronised_time_from_masks_exposed_at_
     assert!(
         exposed < 0.5 * blind,
         "with {exposed:.3} mm, without {blind:.3} mm"
+    );
+}
+
+#[test]
+fn a_pair_tracked_backwards_in_time_sees_the_exposures_the_right_way() {
+    // Two arches far apart; the lower one moves by `motion` per frame, and camera 2 films
+    // every frame 0.45 of a frame later. The frames are tracked from the last one back.
+    let upper = JawModel::new("upper", shifted_arch(40.0));
+    let lower = JawModel::new("lower", arch());
+    let mut cams = cameras();
+    cams[2].exposure_offset = 0.45;
+    let xi = jawkit_geometry::se3::log(&motion());
+    let at = |t: f64| jawkit_geometry::se3::exp(xi.map(|x| x * t)).compose(&truth());
+    let n = 6;
+    let masks: Vec<[Vec<Mask>; 2]> = (0..n)
+        .rev()
+        .map(|k| {
+            let k = k as f64;
+            [(&upper, false), (&lower, true)].map(|(j, moving)| {
+                cams.iter()
+                    .map(|c| {
+                        let t = if moving { k + c.exposure_offset } else { 0.0 };
+                        render_mask(&j.mesh, &at(t), &c.camera)
+                    })
+                    .collect()
+            })
+        })
+        .collect();
+    let frames: [Vec<Vec<Option<&Mask>>>; 2] = [0, 1].map(|j| {
+        masks
+            .iter()
+            .map(|m| m[j].iter().map(Some).collect())
+            .collect()
+    });
+    let worst = |backwards: bool| {
+        let pair = Pair {
+            jaws: [&upper, &lower],
+            frames: [&frames[0], &frames[1]],
+            initial: [truth(), at((n - 1) as f64)],
+            backwards,
+        };
+        let t = Tracker::new(
+            cams.clone(),
+            Params::default(),
+            Box::new(CpuRasteriser::new()),
+        );
+        let out = t.track_pair(&pair, 1).unwrap();
+        // The last frames, where the chain has a motion (two tracked frames before).
+        (3..n)
+            .map(|i| {
+                let k = (n - 1 - i) as f64;
+                max_vertex_distance(&lower.mesh, &out[1][i].pose, &at(k))
+            })
+            .fold(0.0, f64::max)
+    };
+    // Measured: 0.15 mm turned round, 1.58 mm not (the cameras then see the jaw moved the
+    // other way).
+    let (right, wrong) = (worst(true), worst(false));
+    assert!(
+        right < 0.25,
+        "backwards in time: {right:.3} mm from the truth"
+    );
+    assert!(
+        right < 0.5 * wrong,
+        "turned round {right:.3} mm, not {wrong:.3} mm"
     );
 }

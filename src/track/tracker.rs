@@ -69,13 +69,16 @@ impl Flag {
 pub struct JawFrame {
     /// `T_world_from_mesh`.
     pub pose: Pose,
-    /// The paper energy E = E_SP + λ·E_BND over the cameras used (NaN when skipped).
+    /// The paper energy E = E_SP + λ·E_BND over the cameras used (NaN when skipped), at
+    /// `pose`; after a second pass that saw the cameras at their exposures
+    /// ([`TrackCamera::exposure_offset`]), with the cameras so.
     pub energy: f64,
-    /// E_SP over the mask pixels, in percent (NaN when skipped).
+    /// E_SP over the mask pixels, in percent (NaN when skipped), as `energy`.
     pub area_error_pct: f64,
     /// Outer iterations of the optimiser (all starts together).
     pub iterations: u32,
-    /// Paper-energy evaluations (all starts together).
+    /// Paper-energy evaluations (all starts together) with the cameras at the synchronised
+    /// time; a second pass at the exposures adds its one final evaluation uncounted.
     pub evaluations: u64,
     /// How the pose came about.
     pub flag: Flag,
@@ -120,8 +123,10 @@ pub struct Start {
     /// The jaw's motion over one frame forward in time (`T(k + 1) ≈ motion · T(k)`, world
     /// frame), where known: each camera then sees the jaw where it is at that camera's
     /// exposure ([`TrackCamera::exposure_offset`], [`crate::exposed_cameras`]). [`start_from`]
-    /// takes it from the two previous poses, in the order of the frames given: a chain run
-    /// backwards in time turns it round with [`Start::reversed_in_time`].
+    /// takes it from the two previous seeds where both were [`Flag::Ok`], in the order of the
+    /// frames given: a chain run backwards in time turns it round with
+    /// [`Start::reversed_in_time`] ([`Pair::backwards`]). Only the fast mode's second pass
+    /// uses it.
     pub motion: Option<Pose>,
     /// The area error of the recent tracked frames at their best (%), for the jump check: the
     /// lower quartile of the last ten, so that a run of fits a few times worse than the jaw's
@@ -540,6 +545,10 @@ pub struct Pair<'a, 'm> {
     pub frames: [&'a [Vec<Option<&'m Mask>>]; 2],
     /// The first frame's start poses.
     pub initial: [Pose; 2],
+    /// The frames run backwards in time (the last first): each start's motion, taken from the
+    /// frames before it in this order, is turned round ([`Start::reversed_in_time`]) so that
+    /// the cameras' exposures see the jaw move the right way.
+    pub backwards: bool,
 }
 
 impl Tracker {
@@ -602,7 +611,14 @@ impl Tracker {
         let n = pair.frames[0].len().min(pair.frames[1].len());
         let mut out: [Vec<JawFrame>; 2] = [Vec::with_capacity(n), Vec::with_capacity(n)];
         for k in 0..n {
-            let starts = [0, 1].map(|j| start_from(&out[j], pair.initial[j]));
+            let starts = [0, 1].map(|j| {
+                let s = start_from(&out[j], pair.initial[j]);
+                if pair.backwards {
+                    s.reversed_in_time()
+                } else {
+                    s
+                }
+            });
             let masks = [&pair.frames[0][k][..], &pair.frames[1][k][..]];
             let frame = self
                 .track_pair_frame(pair.jaws, masks, &starts, rounds)

@@ -62,7 +62,8 @@ use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
-    floor_frame, mean, quantile, relative_error_mm, rotation_error_deg, translation_error_mm,
+    exposed_at_truth, floor_frame_exposed, mean, quantile, relative_error_mm, rotation_error_deg,
+    translation_error_mm,
 };
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::start_key::StartKey;
@@ -426,6 +427,7 @@ fn run(
             jaws: [&scene.jaws[0], &scene.jaws[1]],
             frames: [&frames[0], &frames[1]],
             initial: scene.init,
+            backwards: false,
         };
         let mut out = t.track_pair(&pair, rounds)?;
         if both_ways {
@@ -445,7 +447,8 @@ fn run(
 
 /// `--both-ways`: tracks the frames again from the last one backwards (starting at the forward
 /// fit there) and keeps, per frame and jaw, the backward fit where only it is tracked or both
-/// are and its paper energy is lower; then fills the untracked frames again.
+/// are and its first pass' paper energy is lower (`backward::prefer_backward`, as the stage
+/// does); then fills the untracked frames again.
 fn backwards(
     scene: &Scene,
     t: &Tracker,
@@ -460,18 +463,14 @@ fn backwards(
         jaws: [&scene.jaws[0], &scene.jaws[1]],
         frames: [&back[0], &back[1]],
         initial: [out[0][n - 1].pose, out[1][n - 1].pose],
+        backwards: true,
     };
     let mut b = t.track_pair(&pair, rounds)?;
     for (j, bj) in b.iter_mut().enumerate() {
         bj.reverse();
         let mut took = 0;
         for (f, g) in out[j].iter_mut().zip(bj.iter()) {
-            let take = match (f.flag.is_tracked(), g.flag.is_tracked()) {
-                (true, true) => g.energy < f.energy,
-                (false, true) => true,
-                _ => false,
-            };
-            if take {
+            if jawkit_track::backward::prefer_backward(f, g) {
                 *f = g.clone();
                 took += 1;
             }
@@ -517,18 +516,22 @@ fn run_from_truth(
     Ok((out, sw.cpu_seconds() * 1e3 / n as f64))
 }
 
-/// The area error at the true poses per jaw and frame, and whether the frame is occluded
-/// ([`floor_frame`]).
+/// The area error at the true poses per jaw and frame, each camera at its exposure, and
+/// whether the frame is occluded ([`floor_frame_exposed`]).
 fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
     let mut area = Vec::new();
     let mut occluded = Vec::new();
     for k in 0..scene.truth[0].len() {
         let masks = [refs(&scene.masks[0][k]), refs(&scene.masks[1][k])];
-        let f = floor_frame(
+        let pair = |k: usize| Some([*scene.truth[0].get(k)?, *scene.truth[1].get(k)?]);
+        let at = [scene.truth[0][k], scene.truth[1][k]];
+        let cams = exposed_at_truth(&t.cameras, k.checked_sub(1).and_then(pair), at, pair(k + 1));
+        let f = floor_frame_exposed(
             t,
             [&scene.jaws[0], &scene.jaws[1]],
             [&masks[0], &masks[1]],
-            [scene.truth[0][k], scene.truth[1][k]],
+            at,
+            &cams,
         )?;
         area.extend(f.area_error_pct.iter().filter(|a| a.is_finite()));
         occluded.push(f.occluded);
