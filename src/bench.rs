@@ -26,7 +26,7 @@ use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::measure::{
-    Spread, exposed_at_truth, floor_frame_exposed, mean, relative_error_mm,
+    Spread, exposed_at_truth_frame, floor_frame_exposed, mean, relative_error_mm,
 };
 use jawkit_track::{InitClick, JawModel, Mode, Pair, Params, TrackCamera, Tracker, initial_pose};
 use serde_json::{Value, json};
@@ -140,10 +140,7 @@ pub fn load(w: &Workflow, store: &Store, actor: &str, frames: usize) -> Result<S
         &offsets_table,
     )?;
     let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
-    let offsets = jawkit_tables::cameras::offsets_in_order(
-        &jawkit_tables::cameras::read_offsets(&offsets_table)?,
-        &names,
-    )?;
+    let offsets = crate::tracked::frame_offsets(&cameras, &offsets_table)?;
     let init = capture.load_init()?;
     let jaws = JawModel::pair(
         capture.load_mesh(Jaw::Upper)?,
@@ -295,15 +292,12 @@ impl Scene {
             return Ok(None);
         };
         let t = self.tracker(Mode::Fast);
-        let pair = |k: usize| Some([*truth[0].get(k)?, *truth[1].get(k)?]);
         let mut area = Vec::new();
         for (k, (&upper, &lower)) in truth[0].iter().zip(&truth[1]).enumerate() {
             let m = [self.masks(0, k), self.masks(1, k)];
             let jaws = [&self.jaws[0], &self.jaws[1]];
-            let at = [upper, lower];
-            let before = k.checked_sub(1).and_then(pair);
-            let cams = exposed_at_truth(&self.cameras, before, at, pair(k + 1));
-            let f = floor_frame_exposed(&t, jaws, [&m[0], &m[1]], at, &cams)?;
+            let cams = exposed_at_truth_frame(&self.cameras, [&truth[0], &truth[1]], k);
+            let f = floor_frame_exposed(&t, jaws, [&m[0], &m[1]], [upper, lower], &cams)?;
             area.extend(f.area_error_pct);
         }
         Ok(Some(mean(&area)))

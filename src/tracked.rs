@@ -26,6 +26,16 @@ pub fn track_cameras(cameras: &Batch, offsets: &Batch) -> Result<Vec<TrackCamera
     Ok(cams)
 }
 
+/// Each of `cameras`' integer offsets of a `synchronisation.offsets` table, in their order
+/// (synchronised frame k is camera c's frame k + offset\[c\]).
+pub fn frame_offsets(cameras: &[TrackCamera], offsets: &Batch) -> Result<Vec<i64>> {
+    let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
+    jawkit_tables::cameras::offsets_in_order(
+        &jawkit_tables::cameras::read_offsets(offsets)?,
+        &names,
+    )
+}
+
 /// The row as a [`JawFrame`] (no evaluation count: the table keeps none), handing on its own
 /// pose and area error (see [`seeded_frame`] for an item's first-pass fit).
 pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {

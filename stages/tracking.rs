@@ -82,7 +82,6 @@ use jawkit_engine::{
 use jawkit_geometry::Pose;
 use jawkit_render::{CpuRasteriser, Mask, Rasteriser};
 use jawkit_table::{Batch, col_i64, col_str};
-use jawkit_tables::cameras;
 use jawkit_tables::tracking::{self, FrameRow, PoseRow};
 use jawkit_track::backward::{self, BackwardParams, Window, prefer_backward};
 use jawkit_track::gaps::GapRule;
@@ -240,7 +239,7 @@ impl Inputs {
     fn read(cx: &Context<'_>) -> Result<Inputs> {
         let offsets_table = cx.read_table("offsets")?;
         let cameras = crate::tracked::track_cameras(&cx.read_table("cameras")?, &offsets_table)?;
-        let offsets = read_offsets(&offsets_table, &cameras)?;
+        let offsets = crate::tracked::frame_offsets(&cameras, &offsets_table)?;
         let meshes = cx.read_table("meshes")?;
         let jaws = JawModel::pair(
             jawkit_tables::meshes::read(&meshes, "upper")?,
@@ -318,12 +317,6 @@ impl Inputs {
         }
         Ok(out)
     }
-}
-
-/// Each camera's integer offset from the `synchronisation.offsets` table, in camera order.
-fn read_offsets(t: &Batch, cams: &[TrackCamera]) -> Result<Vec<i64>> {
-    let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
-    cameras::offsets_in_order(&cameras::read_offsets(t)?, &names)
 }
 
 /// The `capture.mask_files` rows by (camera index, jaw index, camera frame).

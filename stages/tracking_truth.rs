@@ -21,7 +21,7 @@ use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, S
 use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_tables::tracking_truth::{self, SummaryRow, TruthFrame};
-use jawkit_tables::{cameras, meshes, relative, tracking};
+use jawkit_tables::{meshes, relative, tracking};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
     Spread, exposed_at_truth, floor_frame_exposed, gap_floor, mean, relative_error_mm,
@@ -192,7 +192,7 @@ impl Stage for TrackingTruthStage {
         let offsets_table = cx.read_table("offsets")?;
         let cams = crate::tracked::track_cameras(&cx.read_table("cameras")?, &offsets_table)?;
         let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
-        let offsets = cameras::offsets_in_order(&cameras::read_offsets(&offsets_table)?, &names)?;
+        let offsets = crate::tracked::frame_offsets(&cams, &offsets_table)?;
         let capture = Capture::open(cx.input_path("folder")?)?;
         let counter = Tracker::new(
             cams.clone(),

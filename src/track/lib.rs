@@ -75,6 +75,17 @@ impl TrackCamera {
             exposure_offset: 0.0,
         }
     }
+
+    /// The camera as it sees a jaw that moves by `motion` per frame ([`exposed_cameras`]).
+    pub fn exposed(&self, motion: &Pose) -> TrackCamera {
+        let mut c = self.clone();
+        if c.exposure_offset != 0.0 {
+            let xi = jawkit_geometry::se3::log(motion);
+            let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
+            c.camera.extrinsic = c.camera.extrinsic.compose(&shift);
+        }
+        c
+    }
 }
 
 /// The cameras as they see a jaw that moves by `motion` per frame (`T(k + 1) ≈ motion · T(k)`,
@@ -84,18 +95,7 @@ impl TrackCamera {
 /// Every pose then stays the pose at the synchronised time, as the truth and the later stages
 /// read it. A camera with no offset is unchanged.
 pub fn exposed_cameras(cameras: &[TrackCamera], motion: &Pose) -> Vec<TrackCamera> {
-    let xi = jawkit_geometry::se3::log(motion);
-    cameras
-        .iter()
-        .map(|c| {
-            let mut c = c.clone();
-            if c.exposure_offset != 0.0 {
-                let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
-                c.camera.extrinsic = c.camera.extrinsic.compose(&shift);
-            }
-            c
-        })
-        .collect()
+    cameras.iter().map(|c| c.exposed(motion)).collect()
 }
 
 /// One jaw's teeth model, with what the trackers precompute from it.

@@ -198,13 +198,22 @@ pub fn exposed_at_truth(
                 } else {
                     before.map(|b| at[j].compose(&b[j].inverse()))
                 };
-                match motion {
-                    Some(m) => crate::exposed_cameras(std::slice::from_ref(c), &m).remove(0),
-                    None => c.clone(),
-                }
+                motion.map_or_else(|| c.clone(), |m| c.exposed(&m))
             })
         })
         .collect()
+}
+
+/// [`exposed_at_truth`] at frame k of the true poses `truth` (per jaw, one per frame), with
+/// the frames around it where the sequence has them.
+pub fn exposed_at_truth_frame(
+    cameras: &[TrackCamera],
+    truth: [&[Pose]; 2],
+    k: usize,
+) -> Vec<[TrackCamera; 2]> {
+    let pair = |k: usize| Some([*truth[0].get(k)?, *truth[1].get(k)?]);
+    let at = [truth[0][k], truth[1][k]];
+    exposed_at_truth(cameras, k.checked_sub(1).and_then(pair), at, pair(k + 1))
 }
 
 /// One jaw's clean silhouette over the cameras that have its mask: its pixels, and those of

@@ -264,13 +264,7 @@ impl Tracker {
         jaw: &'a JawModel,
         masks: &[Option<&'a Mask>],
     ) -> Result<Evaluator<'a>> {
-        Evaluator::new(
-            jaw,
-            &self.cameras,
-            masks,
-            self.rasteriser.as_ref(),
-            self.params.lambda,
-        )
+        self.evaluator_with(jaw, &self.cameras, masks)
     }
 
     /// The energy evaluator of one jaw in one frame seen by `cameras` (e.g. one camera, or the
@@ -424,24 +418,23 @@ impl Tracker {
         masks: &[Option<&Mask>],
         start: &Start,
     ) -> Result<Outcome> {
-        let exposed = self.exposed(start);
-        if matches!(exposed, std::borrow::Cow::Borrowed(_)) {
+        let Some(exposed) = self.exposed(start) else {
             return fast::refine(eval, &prepared, first, &self.params.fast);
-        }
+        };
         let eval = self.evaluator_with(jaw, &exposed, masks)?;
         let prepared = fast::exposed_views(prepared, &exposed);
         fast::refine(&eval, &prepared, first, &self.params.fast)
     }
 
     /// The cameras as they see the jaw of this start ([`crate::exposed_cameras`] with its
-    /// motion; unchanged where the motion is unknown or no camera has an exposure offset).
-    fn exposed(&self, start: &Start) -> std::borrow::Cow<'_, [TrackCamera]> {
-        match start.motion {
-            Some(m) if self.cameras.iter().any(|c| c.exposure_offset != 0.0) => {
-                std::borrow::Cow::Owned(crate::exposed_cameras(&self.cameras, &m))
-            }
-            _ => std::borrow::Cow::Borrowed(&self.cameras),
-        }
+    /// motion); none where the motion is unknown or no camera has an exposure offset, so that
+    /// the cameras as they are serve.
+    fn exposed(&self, start: &Start) -> Option<Vec<TrackCamera>> {
+        let motion = start.motion?;
+        self.cameras
+            .iter()
+            .any(|c| c.exposure_offset != 0.0)
+            .then(|| crate::exposed_cameras(&self.cameras, &motion))
     }
 
     /// Whether the jaw shows too few mask pixels to be fitted: fewer than
@@ -717,20 +710,21 @@ pub fn start_from(done: &[JawFrame], initial: Pose) -> Start {
     Start {
         previous: last.seed.pose,
         before,
-        motion: firm_motion(done, last_k).and(Start::step_motion(&last.seed.pose, before.as_ref())),
+        motion: Start::step_motion(&last.seed.pose, before.as_ref())
+            .filter(|_| firm_motion(done, last_k)),
         reference_area_error_pct: lower_quartile(recent(|f| f.seed.area_error_pct)),
         lost_fit: lost_fit(done),
         reference_mask_px: recent(|f| f.mask_px as f64).into_iter().reduce(f64::max),
     }
 }
 
-/// Some where the two frames up to `last` were both [`Flag::Ok`] (not re-initialised): the
-/// motion between two fits the chain followed. A re-initialised fit can jump by a millimetre
-/// from the one before, and a motion from it, applied to the cameras' exposures, took the
-/// upper jaw of actor-a off its masks for good after a lip episode.
-fn firm_motion(done: &[JawFrame], last: usize) -> Option<()> {
+/// Whether the two frames up to `last` were both [`Flag::Ok`] (not re-initialised), so that
+/// their fits' motion is one the chain followed. A re-initialised fit can jump by a
+/// millimetre from the one before, and a motion from it, applied to the cameras' exposures,
+/// took the upper jaw of actor-a off its masks for good after a lip episode.
+fn firm_motion(done: &[JawFrame], last: usize) -> bool {
     let ok = |k: usize| done.get(k).is_some_and(|f| f.flag == Flag::Ok);
-    (last >= 1 && ok(last) && ok(last - 1)).then_some(())
+    last >= 1 && ok(last) && ok(last - 1)
 }
 
 /// The lower quartile of `v` (none when empty).

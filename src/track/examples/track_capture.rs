@@ -62,8 +62,8 @@ use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::gaps::GapRule;
 use jawkit_track::measure::{
-    exposed_at_truth, floor_frame_exposed, mean, quantile, relative_error_mm, rotation_error_deg,
-    translation_error_mm,
+    exposed_at_truth_frame, floor_frame_exposed, mean, quantile, relative_error_mm,
+    rotation_error_deg, translation_error_mm,
 };
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::start_key::StartKey;
@@ -523,14 +523,12 @@ fn floor(scene: &Scene, t: &Tracker) -> Result<(Vec<f64>, Vec<bool>)> {
     let mut occluded = Vec::new();
     for k in 0..scene.truth[0].len() {
         let masks = [refs(&scene.masks[0][k]), refs(&scene.masks[1][k])];
-        let pair = |k: usize| Some([*scene.truth[0].get(k)?, *scene.truth[1].get(k)?]);
-        let at = [scene.truth[0][k], scene.truth[1][k]];
-        let cams = exposed_at_truth(&t.cameras, k.checked_sub(1).and_then(pair), at, pair(k + 1));
+        let cams = exposed_at_truth_frame(&t.cameras, [&scene.truth[0], &scene.truth[1]], k);
         let f = floor_frame_exposed(
             t,
             [&scene.jaws[0], &scene.jaws[1]],
             [&masks[0], &masks[1]],
-            at,
+            [scene.truth[0][k], scene.truth[1][k]],
             &cams,
         )?;
         area.extend(f.area_error_pct.iter().filter(|a| a.is_finite()));
