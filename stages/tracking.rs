@@ -40,7 +40,8 @@
 //! # The backward repair
 //! With `params.tracking.backward` (the default), after the forward chain the stretches where
 //! it lost a jaw ([`jawkit_track::backward::windows`]: clusters of lost or re-initialised
-//! frames, each up to the end of the first run of `ok` frames after it, the anchor) are
+//! frames, or of fits the masks hardly fixed, each up to the end of the first run of `ok`
+//! frames after it, the anchor) are
 //! tracked again backwards in time, both jaws together, from the anchor's fit: frame i starts
 //! from the backward results of the frames after it, as a forward frame does from those
 //! before. In a frame of a jaw's window, that jaw's backward fit replaces the forward one where
@@ -50,7 +51,8 @@
 //! own key domain, and listed in `frames` with `pass = backward`. Its chain starts at the
 //! anchor's stored result, so re-tracking a frame changes the backward items of its window
 //! only where their quantised starts change, and a window moves only when the flags that
-//! define it do.
+//! define it do, or a fit's curvature crosses a quarter of its jaw's median (which a
+//! re-tracked frame moves a little: rarely, a window elsewhere can then appear or go).
 //!
 //! # Hidden frames
 //! A jaw hidden in every mask, or showing a sliver under a tenth of its largest recent mask
@@ -60,7 +62,8 @@
 //! pose interpolated (the default [`GapRule`]) between the tracked frames around it, over the whole sequence, as
 //! `track_pair` does, so the table matches the library's sequence (up to the quantised
 //! starts). The interpolation is applied to the table, not stored in items, so no item's key
-//! depends on a later frame; the price is that re-tracking a tracked frame on either side of
+//! depends on a later frame. Each filled row then gets the paper energy and area error at its
+//! filled pose ([`rescore`]), not the held pose's that its item stores. The price is that re-tracking a tracked frame on either side of
 //! a hidden run, or one of the lower jaw's velocity frames next to it
 //! (`jawkit_track::gaps::VELOCITY_FRAMES`), can rewrite that run's rows (derived, not
 //! re-tracked: the run's own items stay cached when their quantised starts do). Which frames
@@ -555,6 +558,40 @@ fn track_item(
     tracking::write_item(&rows, &seeds, t0.elapsed().as_secs_f64() * 1e3)
 }
 
+/// A row whose pose the fill gave ([`fill_hidden_pair`]: a hidden or lost frame between
+/// tracked ones) gets the paper energy and area error at that pose, each camera at its
+/// exposure with the motion from the frame before (`before`, its pose in the table), so that
+/// every row's numbers are its own pose's. The item stores the held or lost pose's, which
+/// no one reads: on actor-a the hidden lower jaw-frames scored 62 % there.
+fn rescore(
+    inp: &Inputs,
+    tracker: &Tracker,
+    k: i64,
+    j: usize,
+    row: &mut PoseRow,
+    before: Option<&Pose>,
+) -> Result<()> {
+    let files = &inp.frame_masks(k)[j];
+    let mut owned = Vec::with_capacity(files.len());
+    for (c, f) in files.iter().enumerate() {
+        owned.push(match f {
+            Some(f) => Some(load_mask(&inp.root, f, &inp.cameras[c], k)?),
+            None => None,
+        });
+    }
+    let masks: Vec<Option<&Mask>> = owned.iter().map(Option::as_ref).collect();
+    if masks.iter().all(Option::is_none) {
+        return Ok(()); // skipped: no camera to score it in
+    }
+    let motion = before.map(|b| row.pose.compose(&b.inverse()));
+    let e = tracker
+        .energy_at(&inp.jaws[j], &masks, &row.pose, motion.as_ref())
+        .with_context(|| format!("frame {k}, {} jaw", inp.jaws[j].name))?;
+    row.energy = e.energy;
+    row.area_error_pct = e.area_error_pct();
+    Ok(())
+}
+
 /// What the frames did, for the note.
 #[derive(Default)]
 struct Tally {
@@ -654,9 +691,20 @@ impl Stage for TrackingStage {
             [&inp.jaws[0], &inp.jaws[1]],
             &GapRule::default(),
         );
+        let first = *inp.frames()?.start();
+        let mut tracker = tracker;
         for (j, frames) in history.iter().enumerate() {
             for (i, f) in frames.iter().enumerate() {
-                rows[2 * i + j].pose = f.pose;
+                let row = &mut rows[2 * i + j];
+                if row.pose != f.pose {
+                    row.pose = f.pose;
+                    let before = i.checked_sub(1).map(|b| &frames[b].pose);
+                    let t = match &mut tracker {
+                        Some(t) => t,
+                        none => none.insert(make_tracker(&inp, &prm)?),
+                    };
+                    rescore(&inp, t, first + i as i64, j, row, before)?;
+                }
             }
         }
         cx.note(&note(&rows, &tally));

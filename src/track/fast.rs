@@ -201,6 +201,7 @@ impl Default for FastParams {
 }
 
 /// One camera's mask with what the fast optimiser derives from it once per frame.
+#[derive(Clone)]
 pub struct PreparedView<'a> {
     camera: &'a TrackCamera,
     mask: &'a Mask,
@@ -252,6 +253,7 @@ pub fn exposed_views<'b>(
 /// it covers nothing); a triangle's depth is its vertices' mean, as [`rasterise_ids`] takes.
 ///
 /// [`rasterise_ids`]: jawkit_render::cpu::rasterise_ids
+#[derive(Clone)]
 pub struct DepthBuffer {
     rect: Rect,
     depth: Vec<f32>,

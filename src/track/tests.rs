@@ -1098,3 +1098,45 @@ fn a_pair_tracked_backwards_in_time_sees_the_exposures_the_right_way() {
         "turned round {right:.3} mm, not {wrong:.3} mm"
     );
 }
+
+#[test]
+fn a_first_pass_lost_to_the_exposures_is_rescued_by_the_second_pass() {
+    // As above, camera 2 films the jaw 0.45 of a frame later. The first pass, which sees
+    // every camera at the synchronised time, cannot meet all three masks; with the lost limit
+    // between its area error and the second pass' it is judged lost. With the motion known
+    // the second pass rescues it: flag ok, near the truth. Without the motion it stays lost.
+    let jaw = JawModel::new("lower", arch());
+    let m = motion();
+    let mut cams = cameras();
+    cams[2].exposure_offset = 0.45;
+    let xi = jawkit_geometry::se3::log(&m);
+    let masks: Vec<Mask> = cams
+        .iter()
+        .map(|c| {
+            let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
+            render_mask(&jaw.mesh, &shift.compose(&truth()), &c.camera)
+        })
+        .collect();
+    let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
+    let track = |motion: Option<Pose>, limit: f64| {
+        let mut params = Params::default();
+        params.lost.max_area_error_pct = limit;
+        let t = Tracker::new(cams.clone(), params, Box::new(CpuRasteriser::new()));
+        let start = Start {
+            motion,
+            ..Start::initial(perturbed())
+        };
+        t.track_frame(&jaw, &refs, &[], None, &start).unwrap()
+    };
+    // Measured: the first pass ends at 2.55 % area error, the second at 0.21 %.
+    let free = track(Some(m), 100.0);
+    let limit = 1.0;
+    assert!(free.seed.area_error_pct > 2.0 * limit && free.area_error_pct < 0.5 * limit);
+    let rescued = track(Some(m), limit);
+    assert_eq!(rescued.flag, Flag::Ok, "{rescued:?}");
+    let err = max_vertex_distance(&jaw.mesh, &rescued.pose, &truth());
+    assert!(err < 0.25, "rescued {err:.3} mm from the truth");
+    assert_eq!(rescued.seed, free.seed, "the first pass stays the seed");
+    let blind = track(None, limit);
+    assert_ne!(blind.flag, Flag::Ok, "{blind:?}");
+}

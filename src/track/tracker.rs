@@ -365,7 +365,11 @@ impl Tracker {
             }
         }
         let mut flag = Flag::Ok;
+        let mut rescued = None;
         if self.is_lost(jaw, &best, start) {
+            rescued = self.rescue(&eval, &prepared, &best, jaw, masks, start)?;
+        }
+        if rescued.is_none() && self.is_lost(jaw, &best, start) {
             flag = Flag::Lost;
             for from in self.restarts(&eval, start) {
                 let o = run(&from)?;
@@ -383,7 +387,10 @@ impl Tracker {
             area_error_pct: best.energy.area_error_pct(),
             energy: best.energy.energy,
         };
-        if self.params.mode == Mode::Fast && flag.is_tracked() {
+        if let Some(r) = rescued {
+            iterations += r.iterations - best.iterations;
+            best = r;
+        } else if self.params.mode == Mode::Fast && flag.is_tracked() {
             let more = best.iterations;
             best = self.refine(&eval, prepared, best, jaw, masks, start)?;
             iterations += best.iterations - more;
@@ -426,15 +433,63 @@ impl Tracker {
         fast::refine(&eval, &prepared, first, &self.params.fast)
     }
 
+    /// A first pass judged lost, saved by the second pass at the cameras' exposures: where
+    /// the start has a motion, its second pass ([`Tracker::refine`]) from the first pass'
+    /// fit, if that passes the lost checks at the exposures (`None` otherwise, and where
+    /// there is no motion or no second pass). A first pass sees every camera at the
+    /// synchronised time, so where the jaw moves fast no one pose meets every camera's masks:
+    /// on actor-a's fastest openings (frames 274–285) a first pass started at the true poses
+    /// ends 0.9–1.8 mm off at 8–9 % area error and is judged lost, and the restarts end as
+    /// far, while the second pass from it comes back to 0.1–0.4 mm. The first pass' fit stays
+    /// the frame's [`Seed`], as for every tracked frame.
+    fn rescue(
+        &self,
+        eval: &Evaluator<'_>,
+        prepared: &[fast::PreparedView<'_>],
+        first: &Outcome,
+        jaw: &JawModel,
+        masks: &[Option<&Mask>],
+        start: &Start,
+    ) -> Result<Option<Outcome>> {
+        if self.params.mode != Mode::Fast || self.exposed(start).is_none() {
+            return Ok(None);
+        }
+        let r = self.refine(eval, prepared.to_vec(), *first, jaw, masks, start)?;
+        let refined = r.iterations > first.iterations;
+        Ok((refined && !self.is_lost(jaw, &r, start)).then_some(r))
+    }
+
+    /// The paper energy of `jaw` at `pose` on a frame's masks (in camera order), each camera
+    /// seen at its exposure where `motion` (over one frame, forward in time) is given: what a
+    /// pose that no fit produced scores, e.g. one filled between tracked frames
+    /// ([`fill_hidden_pair`]), comparable with the second pass' energies.
+    pub fn energy_at(
+        &self,
+        jaw: &JawModel,
+        masks: &[Option<&Mask>],
+        pose: &Pose,
+        motion: Option<&Pose>,
+    ) -> Result<crate::energy::Energy> {
+        match self.exposed_by(motion) {
+            Some(cams) => self.evaluator_with(jaw, &cams, masks)?.energy(pose),
+            None => self.evaluator(jaw, masks)?.energy(pose),
+        }
+    }
+
     /// The cameras as they see the jaw of this start ([`crate::exposed_cameras`] with its
     /// motion); none where the motion is unknown or no camera has an exposure offset, so that
     /// the cameras as they are serve.
     fn exposed(&self, start: &Start) -> Option<Vec<TrackCamera>> {
-        let motion = start.motion?;
+        self.exposed_by(start.motion.as_ref())
+    }
+
+    /// The cameras seen through `motion` ([`Tracker::exposed`]).
+    fn exposed_by(&self, motion: Option<&Pose>) -> Option<Vec<TrackCamera>> {
+        let motion = motion?;
         self.cameras
             .iter()
             .any(|c| c.exposure_offset != 0.0)
-            .then(|| crate::exposed_cameras(&self.cameras, &motion))
+            .then(|| crate::exposed_cameras(&self.cameras, motion))
     }
 
     /// Whether the jaw shows too few mask pixels to be fitted: fewer than
