@@ -42,7 +42,7 @@ const fn input(name: &'static str, doc: &'static str) -> InputSpec {
 
 static SPEC: StageSpec = StageSpec {
     name: "tracking_truth",
-    version: 2,
+    version: 3,
     doc: "the tracked poses against the truth: pose errors, relative error, the floors and occlusion per frame",
     inputs: &[
         input("poses", "smoothing.poses (the smoothed tracked poses)"),
@@ -58,7 +58,7 @@ static SPEC: StageSpec = StageSpec {
         OutputSpec {
             name: "frames",
             kind: OutputKind::Table,
-            doc: "per frame: rotation and translation error per jaw, relative error (mm), the floor area error, occluded, the gap floor (mm)",
+            doc: "per frame: rotation and translation error per jaw, relative error (mm), the tracked and the floor area error, occluded, the gap floor (mm)",
         },
         OutputSpec {
             name: "summary",
@@ -80,6 +80,8 @@ struct Pair {
     around: [Option<[Pose; 2]>; 2],
     /// Per jaw, whether the tracker saw it (not hidden, not skipped).
     seen: [bool; 2],
+    /// Per jaw, the tracked row's area error (%).
+    area_error_pct: [f64; 2],
 }
 
 fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
@@ -103,6 +105,7 @@ fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
                 truth: *t,
                 around: [-1, 1].map(|d| truth.get(&(u.frame + d)).copied()),
                 seen: [seen(&u.flag)?, seen(&l.flag)?],
+                area_error_pct: [u.area_error_pct, l.area_error_pct],
             });
         }
     }
@@ -134,6 +137,7 @@ fn measure_frame(
         relative_mm: relative_error_mm(mandible, p.truth, p.got),
         rotation_deg: [0, 1].map(|j| rotation_error_deg(&p.truth[j], &p.got[j])),
         translation_mm: [0, 1].map(|j| translation_error_mm(&p.truth[j], &p.got[j])),
+        area_error_pct: p.area_error_pct,
         floor_area_error_pct: floor.area_error_pct,
         visible_fraction: floor.visible_fraction,
         occluded: floor.occluded,
@@ -144,13 +148,14 @@ fn measure_frame(
 /// Median, p95 and mean of each measure over all, occluded and clear frames.
 pub fn summarise(frames: &[TruthFrame]) -> Vec<SummaryRow> {
     type Measure = (&'static str, fn(&TruthFrame) -> Vec<f64>);
-    let measures: [Measure; 7] = [
+    let measures: [Measure; 8] = [
         ("relative_mm", |f| vec![f.relative_mm]),
         ("gap_floor_mm", |f| vec![f.gap_floor_mm]),
         ("rotation_deg.upper", |f| vec![f.rotation_deg[0]]),
         ("rotation_deg.lower", |f| vec![f.rotation_deg[1]]),
         ("translation_mm.upper", |f| vec![f.translation_mm[0]]),
         ("translation_mm.lower", |f| vec![f.translation_mm[1]]),
+        ("area_error_pct", |f| f.area_error_pct.to_vec()),
         ("floor_area_error_pct", |f| f.floor_area_error_pct.to_vec()),
     ];
     let mut out = Vec::new();
@@ -238,6 +243,7 @@ mod tests {
             relative_mm: rel,
             rotation_deg: [0.1, 0.2],
             translation_mm: [0.3, 0.4],
+            area_error_pct: [1.5, f64::NAN],
             floor_area_error_pct: [0.5, f64::NAN],
             visible_fraction: [0.9, 0.9],
             occluded,
@@ -269,7 +275,8 @@ mod tests {
         assert_eq!((clear.frames, clear.mean), (2, 2.0));
         // NaN (no mask) is left out of the floor.
         assert_eq!(get("floor_area_error_pct", "all").mean, 0.5);
+        assert_eq!(get("area_error_pct", "clear").mean, 1.5);
         assert_eq!(get("gap_floor_mm", "all").mean, 0.5);
-        assert_eq!(s.len(), 21);
+        assert_eq!(s.len(), 24);
     }
 }

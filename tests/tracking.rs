@@ -91,6 +91,22 @@ fn a_tracking_workflow_runs_video_to_report_with_a_row_per_frame_and_jaw() {
         "{tr}"
     );
     assert!(tr["floor_area_error_pct"].as_f64().unwrap() >= 0.0, "{tr}");
+    // The tracked area error per subset: the mean over all frames lies between the clear
+    // frames' and the occluded ones' (a subset without a mask pixel has none).
+    let all = tr["area_error_pct"].as_f64().unwrap();
+    let parts: Vec<f64> = ["clear", "occluded"]
+        .iter()
+        .filter_map(|s| tr[s]["area_error_pct"].as_f64())
+        .collect();
+    let (lo, hi) = parts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    assert!(lo - 1e-9 <= all && all <= hi + 1e-9, "{tr}");
+    for s in ["clear", "occluded"] {
+        assert!(tr[s].get("floor_area_error_pct").is_some(), "{tr}");
+    }
     let occluded =
         tr["occluded"]["frames"].as_u64().unwrap() + tr["clear"]["frames"].as_u64().unwrap();
     assert_eq!(occluded as usize, frames.len(), "{tr}");

@@ -14,8 +14,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
 use arrow_array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
-    UInt32Array,
+    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, LargeStringArray,
+    RecordBatch, StringArray, StringViewArray, UInt32Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
@@ -270,14 +270,37 @@ pub fn col_bool(batch: &RecordBatch, name: &str) -> Result<Vec<bool>> {
     Ok((0..a.len()).map(|i| a.value(i)).collect())
 }
 
-/// Reads a UTF-8 column.
+/// Reads a UTF-8 column (Utf8, LargeUtf8 or Utf8View); nulls are an error naming the column.
 pub fn col_str(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
     let c = column(batch, name)?;
-    let a = c
-        .as_any()
+    if c.null_count() > 0 {
+        bail!("column `{name}` has {} null values", c.null_count());
+    }
+    let any = c.as_any();
+    // Pandas and Polars write their strings as LargeUtf8 or Utf8View: a user's table may
+    // come in any of the three.
+    let values = any
         .downcast_ref::<StringArray>()
-        .ok_or_else(|| anyhow!("column `{name}` is {:?}, expected Utf8", c.data_type()))?;
-    Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+        .map(|a| owned(a.iter()))
+        .or_else(|| {
+            any.downcast_ref::<LargeStringArray>()
+                .map(|a| owned(a.iter()))
+        })
+        .or_else(|| {
+            any.downcast_ref::<StringViewArray>()
+                .map(|a| owned(a.iter()))
+        });
+    values.ok_or_else(|| {
+        anyhow!(
+            "column `{name}` is {:?}, expected a string column (Utf8, LargeUtf8 or Utf8View)",
+            c.data_type()
+        )
+    })
+}
+
+/// The strings of a string column without nulls.
+fn owned<'a>(values: impl Iterator<Item = Option<&'a str>>) -> Vec<String> {
+    values.map(|v| v.unwrap_or_default().to_string()).collect()
 }
 
 /// Reads a binary column.
@@ -394,6 +417,33 @@ mod tests {
         );
         let e = write_output(dir.path(), b"x").unwrap_err().to_string();
         assert!(e.contains("is a folder"), "{e}");
+    }
+
+    #[test]
+    fn strings_are_read_from_any_of_arrows_three_string_types_and_nulls_are_named() {
+        let schema = Arc::new(Schema::new(vec![
+            Field::new("a", DataType::Utf8, false),
+            Field::new("b", DataType::LargeUtf8, false),
+            Field::new("c", DataType::Utf8View, false),
+            Field::new("d", DataType::Utf8, true),
+        ]));
+        let cols: Vec<ArrayRef> = vec![
+            Arc::new(StringArray::from(vec!["upper", "lower"])),
+            Arc::new(LargeStringArray::from(vec!["upper", "lower"])),
+            Arc::new(StringViewArray::from(vec!["upper", "lower"])),
+            Arc::new(StringArray::from(vec![Some("upper"), None])),
+        ];
+        let b = RecordBatch::try_new(schema, cols).unwrap();
+        for name in ["a", "b", "c"] {
+            assert_eq!(col_str(&b, name).unwrap(), ["upper", "lower"], "{name}");
+        }
+        let e = col_str(&b, "d").unwrap_err().to_string();
+        assert!(e.contains("`d` has 1 null values"), "{e}");
+        let e = col_f64(&b, "a").unwrap_err().to_string();
+        assert!(e.contains("expected Float64"), "{e}");
+        let numbers = TableBuilder::new().f64("x", vec![1.0]).build().unwrap();
+        let e = col_str(&numbers, "x").unwrap_err().to_string();
+        assert!(e.contains("expected a string column"), "{e}");
     }
 
     fn sample() -> RecordBatch {

@@ -4,6 +4,7 @@
 //! `tracking_truth.frames`: one row per tracked frame with true poses: `frame`, `relative_mm`
 //! (the largest mandible-vertex distance between the true and the tracked T_upper⁻¹ T_lower),
 //! per jaw `rotation_deg_{upper,lower}` and `translation_mm_{upper,lower}` (world pose errors),
+//! `area_error_pct_{upper,lower}` (the tracked row's own area error),
 //! `floor_area_error_pct_{upper,lower}` (the area error at the true pose: what a perfect
 //! tracker would report), `visible_fraction_{upper,lower}` (the fraction of the jaw's clean
 //! silhouette at the true poses that is mask), `occluded` (lips or tongue hide more than
@@ -29,6 +30,8 @@ pub struct TruthFrame {
     pub rotation_deg: [f64; 2],
     /// Per jaw, translation error, mm.
     pub translation_mm: [f64; 2],
+    /// Per jaw, the tracked row's area error, % (NaN without mask pixels).
+    pub area_error_pct: [f64; 2],
     /// Per jaw, the area error at the true pose, %.
     pub floor_area_error_pct: [f64; 2],
     /// Per jaw, the fraction of its clean silhouette at the true poses that is mask.
@@ -49,6 +52,8 @@ pub fn write_frames(rows: &[TruthFrame]) -> Result<Batch> {
         .f64("rotation_deg_lower", col(&|r| r.rotation_deg[1]))
         .f64("translation_mm_upper", col(&|r| r.translation_mm[0]))
         .f64("translation_mm_lower", col(&|r| r.translation_mm[1]))
+        .f64("area_error_pct_upper", col(&|r| r.area_error_pct[0]))
+        .f64("area_error_pct_lower", col(&|r| r.area_error_pct[1]))
         .f64(
             "floor_area_error_pct_upper",
             col(&|r| r.floor_area_error_pct[0]),
@@ -74,6 +79,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
     );
     let (ru, rl) = (c("rotation_deg_upper")?, c("rotation_deg_lower")?);
     let (tu, tl) = (c("translation_mm_upper")?, c("translation_mm_lower")?);
+    let (au, al) = (c("area_error_pct_upper")?, c("area_error_pct_lower")?);
     let (fu, fl) = (
         c("floor_area_error_pct_upper")?,
         c("floor_area_error_pct_lower")?,
@@ -86,6 +92,7 @@ pub fn read_frames(t: &Batch) -> Result<Vec<TruthFrame>> {
             relative_mm: rel[i],
             rotation_deg: [ru[i], rl[i]],
             translation_mm: [tu[i], tl[i]],
+            area_error_pct: [au[i], al[i]],
             floor_area_error_pct: [fu[i], fl[i]],
             visible_fraction: [vu[i], vl[i]],
             occluded: occ[i],
@@ -157,6 +164,7 @@ mod tests {
             relative_mm: 0.25,
             rotation_deg: [0.1, 0.2],
             translation_mm: [0.3, 0.4],
+            area_error_pct: [1.5, f64::NAN],
             floor_area_error_pct: [0.5, f64::NAN],
             visible_fraction: [0.75, 0.25],
             occluded: true,

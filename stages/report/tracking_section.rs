@@ -114,11 +114,18 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
         .iter()
         .find(|r| r.subset == subset)
         .map_or(0, |r| r.frames);
+    let mean = |m: &str| {
+        rows.iter()
+            .find(|r| r.measure == m && r.subset == subset)
+            .map_or(f64::NAN, |r| r.mean)
+    };
     json!({
         "frames": frames,
         "vs_truth": {"upper": jaw("upper"), "lower": jaw("lower")},
         "relative_mm": spread(rows, "relative_mm", subset),
         "gap_floor_mm": spread(rows, "gap_floor_mm", subset),
+        "area_error_pct": mean("area_error_pct"),
+        "floor_area_error_pct": mean("floor_area_error_pct"),
     })
 }
 
@@ -176,12 +183,8 @@ fn summary(t: &TrackingInputs) -> Value {
         },
     });
     if let Some((_, rows)) = &t.truth {
-        let floor = rows
-            .iter()
-            .find(|r| r.measure == "floor_area_error_pct" && r.subset == "all")
-            .map_or(f64::NAN, |r| r.mean);
         let all = vs_truth(rows, "all");
-        s["floor_area_error_pct"] = json!(floor);
+        s["floor_area_error_pct"] = all["floor_area_error_pct"].clone();
         s["vs_truth"] = all["vs_truth"].clone();
         s["relative_mm"] = all["relative_mm"].clone();
         s["gap_floor_mm"] = all["gap_floor_mm"].clone();
