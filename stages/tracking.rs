@@ -160,7 +160,7 @@ impl ParamSet for TrackingParams {
             Field::new(
                 "backward",
                 Range::Any,
-                "track each stretch where the forward chain lost a jaw again, backwards from the firm frames after it, and keep per frame the fit of lower paper energy (`jawkit_track::backward`)",
+                "track each stretch where the forward chain lost a jaw, or fitted it with a curvature under a quarter of the jaw's median, again, backwards from the firm frames after it, and keep per frame the fit of lower paper energy (`jawkit_track::backward`)",
             ),
         ]
     }
