@@ -994,22 +994,33 @@ fn the_truth_floor_moves_each_camera_towards_the_neighbour_on_its_side_of_the_fr
     assert_eq!(only_after[1][0], cams[1]);
 }
 
-#[test]
-fn the_second_pass_fits_the_pose_at_the_synchronised_time_from_masks_exposed_at_other_times() {
+/// A jaw moving by [`motion`] per frame, filmed by camera 2 0.45 of a frame after the others:
+/// the jaw, the motion, the cameras and each camera's mask at its exposure.
+fn late_camera() -> (JawModel, Pose, Vec<TrackCamera>, Vec<Mask>) {
     let jaw = JawModel::new("lower", arch());
-    let m = motion();
     let mut cams = cameras();
     cams[2].exposure_offset = 0.45;
-    let xi = jawkit_geometry::se3::log(&m);
-    // Camera 2 films the jaw 0.45 of a frame later, where it has moved by about a millimetre.
-    // Seen so, the fit ends 0.08 mm from the truth; seen at the synchronised time, 0.55 mm.
-    let masks: Vec<Mask> = cams
-        .iter()
+    let masks = exposed_masks(&jaw, &cams, &motion());
+    (jaw, motion(), cams, masks)
+}
+
+/// Each camera's mask of `jaw` at the true pose moved by its exposure offset's share of
+/// `motion`, as the simulator exposes them.
+fn exposed_masks(jaw: &JawModel, cams: &[TrackCamera], motion: &Pose) -> Vec<Mask> {
+    let xi = jawkit_geometry::se3::log(motion);
+    cams.iter()
         .map(|c| {
             let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
             render_mask(&jaw.mesh, &shift.compose(&truth()), &c.camera)
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn the_second_pass_fits_the_pose_at_the_synchronised_time_from_masks_exposed_at_other_times() {
+    // Camera 2 films the jaw 0.45 of a frame later, where it has moved by about a millimetre.
+    // Seen so, the fit ends 0.08 mm from the truth; seen at the synchronised time, 0.55 mm.
+    let (jaw, m, cams, masks) = late_camera();
     let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
     let start = Start {
         motion: Some(m),
@@ -1105,18 +1116,7 @@ fn a_first_pass_lost_to_the_exposures_is_rescued_by_the_second_pass() {
     // every camera at the synchronised time, cannot meet all three masks; with the lost limit
     // between its area error and the second pass' it is judged lost. With the motion known
     // the second pass rescues it: flag ok, near the truth. Without the motion it stays lost.
-    let jaw = JawModel::new("lower", arch());
-    let m = motion();
-    let mut cams = cameras();
-    cams[2].exposure_offset = 0.45;
-    let xi = jawkit_geometry::se3::log(&m);
-    let masks: Vec<Mask> = cams
-        .iter()
-        .map(|c| {
-            let shift = jawkit_geometry::se3::exp(xi.map(|x| x * c.exposure_offset));
-            render_mask(&jaw.mesh, &shift.compose(&truth()), &c.camera)
-        })
-        .collect();
+    let (jaw, m, cams, masks) = late_camera();
     let refs: Vec<Option<&Mask>> = masks.iter().map(Some).collect();
     let track = |motion: Option<Pose>, limit: f64| {
         let mut params = Params::default();
