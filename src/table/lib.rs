@@ -14,8 +14,9 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow, bail};
 use arrow_array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, LargeStringArray,
-    RecordBatch, StringArray, StringViewArray, UInt32Array,
+    Array, ArrayRef, BinaryArray, BooleanArray, Float32Array, Float64Array, Int8Array, Int16Array,
+    Int32Array, Int64Array, LargeStringArray, RecordBatch, StringArray, StringViewArray,
+    UInt8Array, UInt16Array, UInt32Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
@@ -256,9 +257,63 @@ macro_rules! typed_column {
     };
 }
 
-typed_column!(col_f64, Float64Array, f64, "Float64");
-typed_column!(col_i64, Int64Array, i64, "Int64");
 typed_column!(col_u32, UInt32Array, u32, "UInt32");
+
+/// Reads a whole float column as f64: Float64, or Float32 widened (numpy and polars write
+/// float32 where asked); nulls and other types are errors naming the column.
+pub fn col_f64(batch: &RecordBatch, name: &str) -> Result<Vec<f64>> {
+    let c = non_null(batch, name)?;
+    let any = c.as_any();
+    let widened = |a: &Float32Array| a.values().iter().map(|&v| f64::from(v)).collect();
+    any.downcast_ref::<Float64Array>()
+        .map(|a| a.values().to_vec())
+        .or_else(|| any.downcast_ref::<Float32Array>().map(widened))
+        .ok_or_else(|| {
+            anyhow!(
+                "column `{name}` is {:?}, expected Float64 (or Float32)",
+                c.data_type()
+            )
+        })
+}
+
+/// Reads a whole integer column as i64: Int64, or a narrower integer type widened (Int8 to
+/// Int32, UInt8 to UInt32); nulls and other types are errors naming the column.
+pub fn col_i64(batch: &RecordBatch, name: &str) -> Result<Vec<i64>> {
+    let c = non_null(batch, name)?;
+    let any = c.as_any();
+    macro_rules! widen {
+        ($($arr:ty),*) => {
+            None$(.or_else(|| {
+                any.downcast_ref::<$arr>()
+                    .map(|a| a.values().iter().map(|&v| i64::from(v)).collect())
+            }))*
+        };
+    }
+    let values: Option<Vec<i64>> = widen!(
+        Int64Array,
+        Int32Array,
+        Int16Array,
+        Int8Array,
+        UInt32Array,
+        UInt16Array,
+        UInt8Array
+    );
+    values.ok_or_else(|| {
+        anyhow!(
+            "column `{name}` is {:?}, expected Int64 (or a narrower integer type)",
+            c.data_type()
+        )
+    })
+}
+
+/// The column, where it has no nulls (an error naming it otherwise).
+fn non_null<'b>(batch: &'b RecordBatch, name: &str) -> Result<&'b ArrayRef> {
+    let c = column(batch, name)?;
+    if c.null_count() > 0 {
+        bail!("column `{name}` has {} null values", c.null_count());
+    }
+    Ok(c)
+}
 
 /// Reads a boolean column.
 pub fn col_bool(batch: &RecordBatch, name: &str) -> Result<Vec<bool>> {
@@ -272,10 +327,7 @@ pub fn col_bool(batch: &RecordBatch, name: &str) -> Result<Vec<bool>> {
 
 /// Reads a UTF-8 column (Utf8, LargeUtf8 or Utf8View); nulls are an error naming the column.
 pub fn col_str(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
-    let c = column(batch, name)?;
-    if c.null_count() > 0 {
-        bail!("column `{name}` has {} null values", c.null_count());
-    }
+    let c = non_null(batch, name)?;
     let any = c.as_any();
     // Pandas and Polars write their strings as LargeUtf8 or Utf8View: a user's table may
     // come in any of the three.
@@ -444,6 +496,32 @@ mod tests {
         let numbers = TableBuilder::new().f64("x", vec![1.0]).build().unwrap();
         let e = col_str(&numbers, "x").unwrap_err().to_string();
         assert!(e.contains("expected a string column"), "{e}");
+    }
+
+    #[test]
+    fn narrower_numbers_are_widened_and_nulls_are_named() {
+        let schema = Arc::new(Schema::new(vec![
+            Field::new("f32", DataType::Float32, false),
+            Field::new("i32", DataType::Int32, false),
+            Field::new("u8", DataType::UInt8, false),
+            Field::new("nan", DataType::Float64, true),
+        ]));
+        let cols: Vec<ArrayRef> = vec![
+            Arc::new(Float32Array::from(vec![0.25f32, -1.5])),
+            Arc::new(Int32Array::from(vec![-7, 2_000_000_000])),
+            Arc::new(UInt8Array::from(vec![0u8, 255])),
+            Arc::new(Float64Array::from(vec![Some(1.0), None])),
+        ];
+        let b = RecordBatch::try_new(schema, cols).unwrap();
+        assert_eq!(col_f64(&b, "f32").unwrap(), [0.25, -1.5]);
+        assert_eq!(col_i64(&b, "i32").unwrap(), [-7, 2_000_000_000]);
+        assert_eq!(col_i64(&b, "u8").unwrap(), [0, 255]);
+        let e = col_f64(&b, "nan").unwrap_err().to_string();
+        assert!(e.contains("`nan` has 1 null values"), "{e}");
+        let e = col_i64(&b, "f32").unwrap_err().to_string();
+        assert!(e.contains("`f32` is Float32, expected Int64"), "{e}");
+        let e = col_f64(&b, "i32").unwrap_err().to_string();
+        assert!(e.contains("`i32` is Int32, expected Float64"), "{e}");
     }
 
     fn sample() -> RecordBatch {
