@@ -475,6 +475,15 @@ fn load_mask(root: &Path, file: &MaskFile, cam: &TrackCamera, k: i64) -> Result<
     })
 }
 
+/// One jaw's masks of synchronised frame k in camera order (`None` where a camera has none).
+fn load_jaw_masks(inp: &Inputs, files: &[Option<&MaskFile>], k: i64) -> Result<Vec<Option<Mask>>> {
+    files
+        .iter()
+        .zip(&inp.cameras)
+        .map(|(f, cam)| f.map(|f| load_mask(&inp.root, f, cam, k)).transpose())
+        .collect()
+}
+
 /// The counter of `backend`: `auto` takes wgpu where a hardware adapter exists.
 fn rasteriser(backend: &str) -> Result<Box<dyn Rasteriser>> {
     use jawkit_render::gpu::{WgpuRasteriser, hardware_adapter_available};
@@ -522,15 +531,10 @@ fn track_item(
     rounds: u32,
 ) -> Result<Batch> {
     let t0 = Instant::now();
-    let mut owned: [Vec<Option<Mask>>; 2] = Default::default();
-    for j in 0..2 {
-        for (c, f) in files[j].iter().enumerate() {
-            owned[j].push(match f {
-                Some(f) => Some(load_mask(&inp.root, f, &inp.cameras[c], k)?),
-                None => None,
-            });
-        }
-    }
+    let owned = [
+        load_jaw_masks(inp, &files[0], k)?,
+        load_jaw_masks(inp, &files[1], k)?,
+    ];
     let masks = [0, 1].map(|j| owned[j].iter().map(Option::as_ref).collect::<Vec<_>>());
     let res = tracker.track_pair_frame(
         [&inp.jaws[0], &inp.jaws[1]],
@@ -571,14 +575,7 @@ fn rescore(
     row: &mut PoseRow,
     before: Option<&Pose>,
 ) -> Result<()> {
-    let files = &inp.frame_masks(k)[j];
-    let mut owned = Vec::with_capacity(files.len());
-    for (c, f) in files.iter().enumerate() {
-        owned.push(match f {
-            Some(f) => Some(load_mask(&inp.root, f, &inp.cameras[c], k)?),
-            None => None,
-        });
-    }
+    let owned = load_jaw_masks(inp, &inp.frame_masks(k)[j], k)?;
     let masks: Vec<Option<&Mask>> = owned.iter().map(Option::as_ref).collect();
     if masks.iter().all(Option::is_none) {
         return Ok(()); // skipped: no camera to score it in
@@ -681,7 +678,8 @@ impl Stage for TrackingStage {
             mut rows,
             mut tally,
             frames,
-            tracker,
+            mut tracker,
+            first,
             ..
         } = run;
         tally.backend = tracker.as_ref().map(Tracker::backend);
@@ -691,8 +689,6 @@ impl Stage for TrackingStage {
             [&inp.jaws[0], &inp.jaws[1]],
             &GapRule::default(),
         );
-        let first = *inp.frames()?.start();
-        let mut tracker = tracker;
         for (j, frames) in history.iter().enumerate() {
             for (i, f) in frames.iter().enumerate() {
                 let row = &mut rows[2 * i + j];

@@ -241,23 +241,14 @@ fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef> {
     })
 }
 
-macro_rules! typed_column {
-    ($fn:ident, $arr:ty, $t:ty, $dt:literal) => {
-        /// Reads a whole column as a vector; the error names the column and what was found.
-        pub fn $fn(batch: &RecordBatch, name: &str) -> Result<Vec<$t>> {
-            let c = column(batch, name)?;
-            let a = c.as_any().downcast_ref::<$arr>().ok_or_else(|| {
-                anyhow!("column `{name}` is {:?}, expected {}", c.data_type(), $dt)
-            })?;
-            if a.null_count() > 0 {
-                bail!("column `{name}` has {} null values", a.null_count());
-            }
-            Ok(a.values().iter().copied().collect())
-        }
-    };
+/// Reads a whole UInt32 column; nulls and other types are errors naming the column.
+pub fn col_u32(batch: &RecordBatch, name: &str) -> Result<Vec<u32>> {
+    let c = non_null(batch, name)?;
+    c.as_any()
+        .downcast_ref::<UInt32Array>()
+        .map(|a| a.values().to_vec())
+        .ok_or_else(|| anyhow!("column `{name}` is {:?}, expected UInt32", c.data_type()))
 }
-
-typed_column!(col_u32, UInt32Array, u32, "UInt32");
 
 /// Reads a whole float column as f64: Float64, or Float32 widened (numpy and polars write
 /// float32 where asked); nulls and other types are errors naming the column.

@@ -448,8 +448,7 @@ pub fn refine(
     first: Outcome,
     p: &FastParams,
 ) -> Result<Outcome> {
-    let firm = |r: &Refine| first.curvature.is_some_and(|c| c >= r.min_curvature);
-    let Some(r) = p.refine.filter(firm) else {
+    let Some(r) = second_pass(&first, p) else {
         return Ok(first);
     };
     let (pose, more, _) = gauss_newton(eval, views, &first.pose, &r.params(p));
@@ -459,6 +458,13 @@ pub fn refine(
         iterations: first.iterations + more,
         curvature: first.curvature,
     })
+}
+
+/// The second pass' settings where it runs from `first`: where `p` has one and the first
+/// pass' curvature reaches its [`Refine::min_curvature`] (the masks fix the pose firmly).
+pub fn second_pass(first: &Outcome, p: &FastParams) -> Option<Refine> {
+    p.refine
+        .filter(|r| first.curvature.is_some_and(|c| c >= r.min_curvature))
 }
 
 /// The Gauss–Newton iteration from `start`: while the robust scale anneals every step is

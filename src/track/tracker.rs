@@ -365,11 +365,12 @@ impl Tracker {
             }
         }
         let mut flag = Flag::Ok;
-        let mut rescued = None;
-        if self.is_lost(jaw, &best, start) {
-            rescued = self.rescue(&eval, &prepared, &best, jaw, masks, start)?;
-        }
-        if rescued.is_none() && self.is_lost(jaw, &best, start) {
+        let lost = self.is_lost(jaw, &best, start);
+        let rescued = match lost {
+            true => self.rescue(&eval, &prepared, &best, jaw, masks, start)?,
+            false => None,
+        };
+        if lost && rescued.is_none() {
             flag = Flag::Lost;
             for from in self.restarts(&eval, start) {
                 let o = run(&from)?;
@@ -451,12 +452,12 @@ impl Tracker {
         masks: &[Option<&Mask>],
         start: &Start,
     ) -> Result<Option<Outcome>> {
-        if self.params.mode != Mode::Fast || self.exposed(start).is_none() {
+        let runs = fast::second_pass(first, &self.params.fast).is_some();
+        if self.params.mode != Mode::Fast || !runs || self.exposed(start).is_none() {
             return Ok(None);
         }
         let r = self.refine(eval, prepared.to_vec(), *first, jaw, masks, start)?;
-        let refined = r.iterations > first.iterations;
-        Ok((refined && !self.is_lost(jaw, &r, start)).then_some(r))
+        Ok((!self.is_lost(jaw, &r, start)).then_some(r))
     }
 
     /// The paper energy of `jaw` at `pose` on a frame's masks (in camera order), each camera

@@ -97,9 +97,14 @@ fn finite_mean(v: impl Iterator<Item = f64>) -> f64 {
 
 /// `{"median", "p95"}` of one summary row, null where absent.
 fn spread(rows: &[SummaryRow], measure: &str, subset: &str) -> Value {
+    summary_row(rows, measure, subset)
+        .map_or(Value::Null, |r| json!({"median": r.median, "p95": r.p95}))
+}
+
+/// The summary row of `measure` over `subset`, if any.
+fn summary_row<'r>(rows: &'r [SummaryRow], measure: &str, subset: &str) -> Option<&'r SummaryRow> {
     rows.iter()
         .find(|r| r.measure == measure && r.subset == subset)
-        .map_or(Value::Null, |r| json!({"median": r.median, "p95": r.p95}))
 }
 
 /// The truth part of `summary.json`'s `tracking` for one subset of the frames.
@@ -114,11 +119,7 @@ fn vs_truth(rows: &[SummaryRow], subset: &str) -> Value {
         .iter()
         .find(|r| r.subset == subset)
         .map_or(0, |r| r.frames);
-    let mean = |m: &str| {
-        rows.iter()
-            .find(|r| r.measure == m && r.subset == subset)
-            .map_or(f64::NAN, |r| r.mean)
-    };
+    let mean = |m: &str| summary_row(rows, m, subset).map_or(f64::NAN, |r| r.mean);
     json!({
         "frames": frames,
         "vs_truth": {"upper": jaw("upper"), "lower": jaw("lower")},
