@@ -6,24 +6,28 @@
 //! - [`Gap::Hermite`]: a cubic Hermite curve through the two ends with the velocities of the
 //!   tracked frames next to them (over up to [`VELOCITY_FRAMES`]; centroid and rotation vector
 //!   about the first end), where both sides have one; a jaw that keeps moving through a gap
-//!   is followed further than a straight line follows it.
+//!   is followed further than a straight line follows it. An end's velocity is the derivative
+//!   at the end of a quadratic through those frames for a gap of up to [`SHORT_GAP_FRAMES`],
+//!   their mean velocity for a longer one.
 //!
 //! [`GapRule`] picks one per jaw. Its default, linear for the upper jaw (the head moves
 //! slowly, so an end's velocity is mostly its fit's noise) and Hermite for the lower, was
-//! measured on actor-a's default run (833 frames; `relative_mm` over all frames, after the
-//! smoothing stage):
+//! measured on actor-a's default run of an earlier tracker (833 frames; `relative_mm` over
+//! all frames, after the smoothing stage; every Hermite row with the mean velocities):
 //!
 //! | lower jaw's rule | mean | median | p95 | p99 | max (mm) |
 //! |---|---|---|---|---|---|
 //! | linear | 1.03 | 0.474 | 5.21 | 11.0 | 15.7 |
 //! | Hermite, velocities from every tracked frame | 1.02 | 0.479 | 2.93 | 15.7 | 24.6 |
-//! | Hermite, velocities from frames of ≥ ¼ the median mask (the default) | 0.91 | 0.479 | 3.68 | 8.9 | 15.7 |
+//! | Hermite, velocities from frames of ≥ ¼ the median mask (the default then) | 0.91 | 0.479 | 3.68 | 8.9 | 15.7 |
 //! | the same, ≥ ½ | 0.98 | 0.478 | 4.56 | 8.9 | 15.7 |
 //!
 //! Without the mask guard ([`GapRule::velocity_min_weight`]) the curve carries a fit's slide
 //! on a shrinking mask (the lips closing) across the gap: 24 mm at worst. The gap floor, the
-//! truth filled over the same hidden frames by the default rule, is 0.55 mm at the p95 (2.03
-//! by the linear rule; [`crate::measure::gap_floor`]).
+//! truth filled over the same hidden frames by the default rule ([`crate::measure::gap_floor`]),
+//! was 0.55 mm at the p95 then (2.03 by the linear rule). With today's tracker, which hides
+//! more frames (weak fits too), it is 1.02 mm with the mean velocities and 0.79 mm with the
+//! short gaps' quadratic ones ([`SHORT_GAP_FRAMES`]).
 //!
 //! [`fill_gaps`] works on plain poses and a known/unknown mask so that the same rule gives
 //! the tracker its poses and the truth measure its floor ([`crate::measure::gap_floor`]).
@@ -171,12 +175,13 @@ impl End {
         let velocity = match gap {
             Gap::Linear => None,
             Gap::Hermite(frames) => {
+                let short = b - a - 1 <= SHORT_GAP_FRAMES;
                 let before = run_before(velocity_from, a, frames)
                     .filter(|_| velocity_from[a])
-                    .map(|m| step(&poses[a - m], &pa, c, m));
+                    .map(|m| end_velocity(&poses[a - m..=a], m, c, short));
                 let after = run_after(velocity_from, b, frames)
                     .filter(|_| velocity_from[b])
-                    .map(|m| step(&pb, &poses[b + m], c, m));
+                    .map(|m| end_velocity(&poses[b..=b + m], 0, c, short));
                 before
                     .zip(after)
                     .map(|(va, vb)| [(va.0 * span, va.1 * span), (vb.0 * span, vb.1 * span)])
@@ -206,6 +211,15 @@ impl End {
 /// The default [`GapRule::velocity_min_weight`].
 pub const VELOCITY_MIN_WEIGHT: f64 = 0.25;
 
+/// The longest gap (frames between the known ends) whose ends' velocities are the
+/// derivatives of a quadratic through the frames next to them ([`end_velocity`]); a longer
+/// gap takes the mean velocity over those frames. On the default runs (the smoothing stage's
+/// fill of the tracked poses, `relative_mm` over all 833 frames; quadratic / mean / split at
+/// 12): actor-a p95 2.13 / 1.92 / 1.73 mm and 75 / 77 / 71 frames over 1 mm; actor-b mean
+/// 1.40 / 1.30 / 1.28 mm, 213 / 218 / 212 frames over 1 mm. Any split from 9 to 16 frames
+/// gives the same on both: their short gaps are 1–9 frames, their long ones 19–30.
+pub const SHORT_GAP_FRAMES: usize = 12;
+
 /// The default number of frames next to a gap's end that give its velocity: one frame's
 /// difference carries a frame's tracking noise, which the tangent multiplies by the gap's
 /// length.
@@ -227,14 +241,67 @@ fn run_after(known: &[bool], b: usize, frames: usize) -> Option<usize> {
     (m > 0).then_some(m)
 }
 
-/// The centroid's and the rotation vector's change per frame from `p` to `q`, `m` frames
-/// later.
-fn step(p: &Pose, q: &Pose, c: DVec3, m: usize) -> (DVec3, DVec3) {
-    let m = m as f64;
-    (
-        (q.transform_point(c) - p.transform_point(c)) / m,
-        so3_log(q.rotation * p.rotation.inverse()) / m,
-    )
+/// The centroid's and the rotation vector's velocity (per frame) at `run[end]`, from the
+/// consecutive frames `run` (2 or more): for a `short` gap the derivative there of a
+/// quadratic fitted by least squares to the run (a straight line to two frames), else the
+/// mean velocity over the run.
+///
+/// A gap's end is often where the jaw brakes or turns (the lips close on a jaw slowing
+/// down), and the mean velocity is the velocity half the run before the end: at actor-a's
+/// fastest openings, 8 mm a frame slowing to a stop within 5 frames, it overshoots a 2-frame
+/// gap by 1.7 mm, where the quadratic's is 0.2 mm off. Over a long gap the jaw turns again
+/// inside it, and the quadratic's noisier derivative, which the tangent multiplies by the
+/// gap's length, costs more than its lag ([`SHORT_GAP_FRAMES`]).
+fn end_velocity(run: &[Pose], end: usize, c: DVec3, short: bool) -> (DVec3, DVec3) {
+    let at = run[end];
+    let weights = if short {
+        derivative_weights(run.len(), end)
+    } else {
+        mean_velocity_weights(run.len())
+    };
+    run.iter()
+        .zip(weights)
+        .fold((DVec3::ZERO, DVec3::ZERO), |(vc, vr), (p, w)| {
+            let dc = p.transform_point(c) - at.transform_point(c);
+            let dr = so3_log(p.rotation * at.rotation.inverse());
+            (vc + dc * w, vr + dr * w)
+        })
+}
+
+/// The weights of the mean velocity over `n` samples, forward in time: the last minus the
+/// first over `n − 1`.
+fn mean_velocity_weights(n: usize) -> Vec<f64> {
+    let span = (n - 1) as f64;
+    (0..n)
+        .map(|k| match k {
+            0 => -1.0 / span,
+            k if k == n - 1 => 1.0 / span,
+            _ => 0.0,
+        })
+        .collect()
+}
+
+/// The weights `w` such that `Σ w[k] x[k]` is the derivative at sample `end` of the least
+/// squares polynomial (degree 2, or 1 for two samples) through samples `x[k]` at times
+/// `k = 0..n`. They sum to zero, so any constant offset of the samples drops out.
+fn derivative_weights(n: usize, end: usize) -> Vec<f64> {
+    let t: Vec<f64> = (0..n).map(|k| k as f64 - end as f64).collect();
+    if n < 3 {
+        let mean = t.iter().sum::<f64>() / n as f64;
+        let var: f64 = t.iter().map(|x| (x - mean).powi(2)).sum();
+        return t.iter().map(|x| (x - mean) / var).collect();
+    }
+    // Normal equations of x ≈ a + b t + q t²; b = row 1 of (AᵀA)⁻¹ Aᵀ.
+    let moment = |p: i32| t.iter().map(|x| x.powi(p)).sum::<f64>();
+    let normal = glam::DMat3::from_cols(
+        DVec3::new(n as f64, moment(1), moment(2)),
+        DVec3::new(moment(1), moment(2), moment(3)),
+        DVec3::new(moment(2), moment(3), moment(4)),
+    );
+    let row = normal.inverse().row(1);
+    t.iter()
+        .map(|x| row.dot(DVec3::new(1.0, *x, x * x)))
+        .collect()
 }
 
 /// The cubic Hermite curve from `p0` to `p1` with end tangents `m0`, `m1`, at `s ∈ [0, 1]`.
@@ -325,6 +392,53 @@ mod tests {
         assert_eq!(run_before(&known, 1, 3), Some(1));
         assert_eq!(run_before(&known, 0, 3), None);
         assert_eq!(run_before(&known, 5, 1), Some(1));
+    }
+
+    #[test]
+    fn the_end_derivative_weights_have_known_values() {
+        let close = |a: Vec<f64>, b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(close(derivative_weights(2, 1), &[-1.0, 1.0]));
+        assert!(close(derivative_weights(2, 0), &[-1.0, 1.0]));
+        // the one-sided second-order differences (3x₀ − 4x₁ + x₂)/2 and its mirror
+        assert!(close(derivative_weights(3, 2), &[0.5, -2.0, 1.5]));
+        assert!(close(derivative_weights(3, 0), &[-1.5, 2.0, -0.5]));
+        // four samples: the least squares quadratic, exact on any quadratic
+        let w = derivative_weights(4, 3);
+        let x = |t: f64| 2.0 - 0.7 * t + 0.3 * t * t;
+        let d: f64 = w.iter().enumerate().map(|(k, w)| w * x(k as f64)).sum();
+        assert!((d - (-0.7 + 0.6 * 3.0)).abs() < 1e-12, "{d}");
+        assert!(w.iter().sum::<f64>().abs() < 1e-12);
+        let third = 1.0 / 3.0;
+        assert!(close(mean_velocity_weights(4), &[-third, 0.0, 0.0, third]));
+    }
+
+    #[test]
+    fn hermite_follows_a_braking_jaw_exactly_over_a_short_gap() {
+        // The centroid brakes uniformly to a stop and turns back (x = 8t − 0.5t²), the
+        // rotation likewise about a fixed axis: a cubic Hermite with the ends' true velocities
+        // reproduces it, and the fitted quadratic's derivative is the true velocity.
+        let c = DVec3::new(0.0, -20.0, 5.0);
+        let braking = |t: f64| {
+            let r = DQuat::from_rotation_x((1.2 * t - 0.08 * t * t).to_radians());
+            Pose::new(r, DVec3::new(8.0 * t - 0.5 * t * t, 0.1 * t, 0.0) - r * c)
+        };
+        let known: Vec<bool> = (0..16).map(|k| !(6..9).contains(&k)).collect();
+        let mut p: Vec<Pose> = (0..16)
+            .map(|k| {
+                if known[k] {
+                    braking(k as f64)
+                } else {
+                    Pose::IDENTITY
+                }
+            })
+            .collect();
+        fill_gaps(&mut p, &known, c, Gap::Hermite(3));
+        for k in 6..9 {
+            let t = braking(k as f64);
+            let off = (p[k].transform_point(c) - t.transform_point(c)).length();
+            assert!(off < 1e-9, "frame {k}: {off} mm");
+            assert!(so3_log(p[k].rotation * t.rotation.inverse()).length() < 1e-9);
+        }
     }
 
     #[test]
