@@ -850,6 +850,25 @@ mod tests {
     use jawkit_geometry::Camera;
 
     #[test]
+    fn the_tables_fitted_flags_are_the_trackers_tracked_ones() {
+        use jawkit_track::Flag;
+        for f in [
+            Flag::Ok,
+            Flag::Reinitialised,
+            Flag::Lost,
+            Flag::Skipped,
+            Flag::Hidden,
+        ] {
+            let name = f.as_str();
+            assert_eq!(
+                jawkit_tables::tracking::is_fitted_flag(name),
+                f.is_tracked(),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
     fn the_parameters_choose_the_mode_lambda_and_second_pass() {
         let d = tracker_params(&TrackingParams::default());
         assert_eq!(d.mode, Mode::Fast);

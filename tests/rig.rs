@@ -250,13 +250,24 @@ fn validate_accepts_captured_poses_and_rejects_anatomically_wrong_ones() {
     );
 }
 
-#[test]
-fn validate_reads_upper_and_lower_pairs_as_tracking_writes_them() {
+/// Every 20th captured pose as tracking writes it: upper and lower world poses under one head
+/// pose, with a `flag` column where `flags` is given (`flags(frame, jaw)`); frame `rolled`'s
+/// lower jaw turned 5° about the condyles' front-to-back axis (anatomically wrong).
+/// A jaw-frame's tracking flag by frame and jaw.
+type Flags<'a> = &'a dyn Fn(i64, &str) -> &'static str;
+
+fn world_table(flags: Option<Flags<'_>>, rolled: i64) -> PathBuf {
     let f = fixture();
     let head = Pose::new(DQuat::from_rotation_z(0.4), DVec3::new(10.0, -20.0, 300.0));
     let (mut fr, mut jaw, mut q, mut t) = (vec![], vec![], vec![], vec![]);
     for (i, p) in f.poses.iter().enumerate().step_by(20) {
-        for (name, w) in [("upper", head), ("lower", head * *p)] {
+        let mut p = *p;
+        if i as i64 == rolled {
+            let mid = p.transform_point(0.5 * (f.condyles[0] + f.condyles[1]));
+            let r = DQuat::from_rotation_y(5f64.to_radians());
+            p = Pose::new(r * p.rotation, mid + r * (p.translation - mid));
+        }
+        for (name, w) in [("upper", head), ("lower", head * p)] {
             fr.push(i as i64);
             jaw.push(name);
             q.push(w.rotation);
@@ -264,7 +275,7 @@ fn validate_reads_upper_and_lower_pairs_as_tracking_writes_them() {
         }
     }
     let c = |g: &dyn Fn(usize) -> f64| (0..fr.len()).map(g).collect::<Vec<f64>>();
-    let table = jawkit_table::TableBuilder::new()
+    let mut table = jawkit_table::TableBuilder::new()
         .i64("frame", fr.clone())
         .str("jaw", &jaw)
         .f64("qw", c(&|i| q[i].w))
@@ -273,16 +284,77 @@ fn validate_reads_upper_and_lower_pairs_as_tracking_writes_them() {
         .f64("qz", c(&|i| q[i].z))
         .f64("tx", c(&|i| t[i].x))
         .f64("ty", c(&|i| t[i].y))
-        .f64("tz", c(&|i| t[i].z))
-        .build()
-        .unwrap();
-    let path = f.dir.join("world.parquet");
-    jawkit_table::write_parquet(&path, &table).unwrap();
+        .f64("tz", c(&|i| t[i].z));
+    let name = match flags {
+        Some(g) => {
+            let flag: Vec<&str> = fr.iter().zip(&jaw).map(|(k, j)| g(*k, j)).collect();
+            table = table.str("flag", &flag);
+            "world-flags.parquet"
+        }
+        None => "world.parquet",
+    };
+    let path = f.dir.join(name);
+    jawkit_table::write_parquet(&path, &table.build().unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn validate_reads_upper_and_lower_pairs_as_tracking_writes_them() {
+    let f = fixture();
+    let path = world_table(None, -1);
     let v = json(&rig("validate", &[path.to_str().unwrap(), "--json"]));
-    assert_eq!(v["n"].as_u64().unwrap() as usize, fr.len() / 2);
+    let n = f.poses.len().div_ceil(20);
+    assert_eq!(v["n"].as_u64().unwrap() as usize, n);
+    assert!(
+        v.get("fitted").is_none(),
+        "no flags, no tally: {}",
+        v["fitted"]
+    );
     let rel: Vec<Pose> = f.poses.iter().step_by(20).copied().collect();
     let (acc, _) = validate(&rel, "pairs-as-relative.parquet");
     assert_eq!(v["accepted"].as_u64().unwrap() as usize, acc);
+}
+
+#[test]
+fn validate_tells_fitted_poses_from_filled_ones_by_the_tracking_flags() {
+    // Frames 40 and 100: the lower jaw hidden (filled by the tracker); frame 200: the upper
+    // lost; every other jaw-frame fitted. Frame 100 is turned out of the rig's reach.
+    let flags = |k: i64, j: &str| match (k, j) {
+        (40 | 100, "lower") => "hidden",
+        (200, "upper") => "lost",
+        (60, _) => "reinitialised",
+        _ => "ok",
+    };
+    let path = world_table(Some(&flags), 100);
+    let v = json(&rig("validate", &[path.to_str().unwrap(), "--json"]));
+    let n = v["n"].as_u64().unwrap();
+    assert_eq!(v["filled"]["n"], 3, "{v}");
+    assert_eq!(v["fitted"]["n"].as_u64().unwrap() + 3, n);
+    let accepted =
+        v["fitted"]["accepted"].as_u64().unwrap() + v["filled"]["accepted"].as_u64().unwrap();
+    assert_eq!(accepted, v["accepted"].as_u64().unwrap());
+    for p in v["poses"].as_array().unwrap() {
+        let frame = p["frame"].as_i64().unwrap();
+        assert_eq!(
+            p["fitted"],
+            serde_json::json!(![40, 100, 200].contains(&frame)),
+            "{p}"
+        );
+        if frame == 100 {
+            assert_eq!(p["valid"], serde_json::json!(false), "the rolled pose: {p}");
+        }
+    }
+    let text = rig("validate", &[path.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        out.contains("filled between fitted frames (a jaw hidden, lost or skipped)"),
+        "{out}"
+    );
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("invalid: frame 100 "))
+        .unwrap();
+    assert!(line.ends_with(", filled between fitted frames"), "{line}");
 }
 
 /// A valid d near `want` (through `rig pose --clamp`).

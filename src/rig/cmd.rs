@@ -161,17 +161,36 @@ pub fn validate_file(m: &RigModel, path: &Path, threshold_mm: f64) -> Result<Val
     if !(threshold_mm > 0.0 && threshold_mm.is_finite()) {
         bail!("--threshold {threshold_mm}: give a distance in mm greater than 0");
     }
-    let poses = crate::validate::read_poses(path)?;
-    let v = validate(m, &poses, threshold_mm);
+    let file = crate::validate::read_file(path)?;
+    let v = validate(m, &file.poses, threshold_mm);
     let accepted = v.iter().filter(|v| v.valid).count();
-    Ok(json!({
+    let mut out = json!({
         "actor": m.actor,
         "model": m.decoder.to_string(),
         "threshold_mm": threshold_mm,
         "n": v.len(),
         "accepted": accepted,
         "poses": v,
-    }))
+    });
+    if let Some(fitted) = &file.fitted {
+        let is = |verdict: &crate::validate::Verdict| fitted.get(&verdict.frame) == Some(&true);
+        out["fitted"] = tally(v.iter().filter(|x| is(x)));
+        out["filled"] = tally(v.iter().filter(|x| !is(x)));
+        for (p, x) in out["poses"].as_array_mut().into_iter().flatten().zip(&v) {
+            p["fitted"] = json!(is(x));
+        }
+    }
+    Ok(out)
+}
+
+/// `{"n", "accepted"}` of some verdicts.
+fn tally<'a>(v: impl Iterator<Item = &'a crate::validate::Verdict>) -> Value {
+    let (mut n, mut accepted) = (0, 0);
+    for x in v {
+        n += 1;
+        accepted += usize::from(x.valid);
+    }
+    json!({"n": n, "accepted": accepted})
 }
 
 /// The text form of [`validate_file`]'s answer.
@@ -183,6 +202,12 @@ pub fn validate_text(v: &Value) -> String {
         v["model"].as_str().unwrap_or("?"),
         v["threshold_mm"]
     );
+    if v.get("fitted").is_some() {
+        s.push_str(&format!(
+            "fitted to the masks (both jaws ok or reinitialised): {} of {} valid; filled between fitted frames (a jaw hidden, lost or skipped): {} of {}\n",
+            v["fitted"]["accepted"], v["fitted"]["n"], v["filled"]["accepted"], v["filled"]["n"]
+        ));
+    }
     for p in v["poses"]
         .as_array()
         .into_iter()
@@ -190,13 +215,18 @@ pub fn validate_text(v: &Value) -> String {
         .filter(|p| p["valid"] == json!(false))
     {
         s.push_str(&format!(
-            "invalid: frame {} distance {:.3} mm{}\n",
+            "invalid: frame {} distance {:.3} mm{}{}\n",
             p["frame"],
             p["distance_mm"].as_f64().unwrap_or(f64::NAN),
             if p["in_bounds"] == json!(true) {
                 ""
             } else {
                 ", parameters outside the bounds"
+            },
+            if p["fitted"] == json!(false) {
+                ", filled between fitted frames"
+            } else {
+                ""
             }
         ));
     }

@@ -26,14 +26,16 @@
 //! from it, see the README) and below what anatomy forbids (a condyle pushed 3 mm sideways or
 //! 4 mm into the fossa).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use glam::{DQuat, DVec3};
 use jawkit_geometry::{Pose, se3};
 use jawkit_model::metric::pose_error;
-use jawkit_table::{Batch, col_f64};
+use jawkit_table::{Batch, col_f64, col_i64, col_str};
 use jawkit_tables::relative;
+use jawkit_tables::tracking::is_fitted_flag;
 use serde::Serialize;
 
 use crate::ik::fit;
@@ -86,6 +88,22 @@ fn check_finite(t: &Batch, what: &str) -> Result<()> {
 /// Reads a pose file: relative poses (frame, qw, qx, qy, qz, tx, ty, tz), or upper and lower
 /// world poses as `tracking` writes them (the same with a `jaw` column), paired by frame.
 pub fn read_poses(path: &Path) -> Result<Vec<(i64, Pose)>> {
+    Ok(read_file(path)?.poses)
+}
+
+/// A poses file as [`read_poses`] reads it, with the tracker's flags where it has them.
+pub struct PoseFile {
+    /// Frame and relative pose, in the file's order.
+    pub poses: Vec<(i64, Pose)>,
+    /// Per frame, whether the tracker fitted both jaws to the masks
+    /// ([`jawkit_tables::tracking::is_fitted_flag`]), where the file is a world-pose table with
+    /// a `flag` column (the tracking stage's, `reports/<actor>/poses.parquet`); `None` for
+    /// relative poses or a table without flags (the simulator's truth).
+    pub fitted: Option<BTreeMap<i64, bool>>,
+}
+
+/// Reads a poses file ([`read_poses`]) and its flags.
+pub fn read_file(path: &Path) -> Result<PoseFile> {
     let what = path.display().to_string();
     let t = jawkit_table::read_parquet(path)?;
     check_finite(&t, &what)?;
@@ -95,7 +113,25 @@ pub fn read_poses(path: &Path) -> Result<Vec<(i64, Pose)>> {
     } else {
         relative::read(&t)
     };
-    rows.with_context(|| what.clone())
+    let fitted = match world && t.column_by_name("flag").is_some() {
+        true => Some(fitted_frames(&t).with_context(|| what.clone())?),
+        false => None,
+    };
+    Ok(PoseFile {
+        poses: rows.with_context(|| what.clone())?,
+        fitted,
+    })
+}
+
+/// Per frame, whether every row of it has a fitted flag.
+fn fitted_frames(t: &Batch) -> Result<BTreeMap<i64, bool>> {
+    let (frame, flag) = (col_i64(t, "frame")?, col_str(t, "flag")?);
+    let mut out = BTreeMap::new();
+    for (f, g) in frame.iter().zip(&flag) {
+        let fitted = out.entry(*f).or_insert(true);
+        *fitted &= is_fitted_flag(g);
+    }
+    Ok(out)
 }
 
 /// What the verdicts share: the fit's vertices and the captured d within the bounds.

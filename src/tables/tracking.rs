@@ -49,6 +49,13 @@ pub struct PoseRow {
     pub curvature: f64,
 }
 
+/// Whether a `flag` names a pose fitted to the masks (`ok`, `reinitialised`), not one filled
+/// between fitted frames (`hidden`, `lost`, `skipped`): `jawkit_track::Flag::is_tracked`, for
+/// readers that do not link the tracker (a test of the `tracking` stage keeps the two equal).
+pub fn is_fitted_flag(flag: &str) -> bool {
+    matches!(flag, "ok" | "reinitialised")
+}
+
 /// Writes the rows in the order given.
 pub fn write(rows: &[PoseRow]) -> Result<Batch> {
     builder(rows).build()
