@@ -433,11 +433,11 @@ mod tests {
             })
             .collect();
         fill_gaps(&mut p, &known, c, Gap::Hermite(3));
-        for k in 6..9 {
+        for (k, q) in p.iter().enumerate().take(9).skip(6) {
             let t = braking(k as f64);
-            let off = (p[k].transform_point(c) - t.transform_point(c)).length();
+            let off = (q.transform_point(c) - t.transform_point(c)).length();
             assert!(off < 1e-9, "frame {k}: {off} mm");
-            assert!(so3_log(p[k].rotation * t.rotation.inverse()).length() < 1e-9);
+            assert!(so3_log(q.rotation * t.rotation.inverse()).length() < 1e-9);
         }
     }
 
