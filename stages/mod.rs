@@ -86,7 +86,7 @@ mod tests {
         ("smoothing", "gap_lower", "\"hermite\""),
         ("smoothing", "velocity_frames", "3"),
         ("smoothing", "lower_relative", "false"),
-        ("smoothing", "velocity_min_weight", "0.25"),
+        ("smoothing", "velocity_min_weight", "0.15"),
         ("smoothing", "min_curvature_upper", "0.4"),
         ("smoothing", "min_curvature_lower", "0.25"),
         ("nlpca", "max_k", "6"),

@@ -8,7 +8,7 @@
 //! pose interpolated between the smoothed frames around it (`gap_upper`, `gap_lower`: linear, or
 //! a cubic Hermite curve with the velocities next to the gap, `jawkit_track::gaps`; a velocity
 //! is taken only from frames fitted to at least `velocity_min_weight` of the jaw's median mask,
-//! a quarter by default, since a fit to a sliver between the lips slides). Before that, a
+//! 0.15 by default, since a fit to a sliver between the lips slides). Before that, a
 //! tracked fit the masks fixed less firmly than `min_curvature_upper` (0.4) or
 //! `min_curvature_lower` (0.25) of its jaw's median curvature is flagged `hidden` and filled
 //! as one: a fit to the few teeth the lips leave slides along the motion they leave free, and

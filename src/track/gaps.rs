@@ -208,8 +208,18 @@ impl End {
     }
 }
 
-/// The default [`GapRule::velocity_min_weight`].
-pub const VELOCITY_MIN_WEIGHT: f64 = 0.25;
+/// The default [`GapRule::velocity_min_weight`]. It was 0.25 until the smoothing stage
+/// filled the weak fits (those the masks fix less firmly than a quarter of the jaw's median
+/// curvature): those are the slivers that slide, and they are no longer known frames. The
+/// guard then also refused the velocity of good fits near a gap, where the lips close and
+/// the mask shrinks, and the gap was filled straight through a jaw that turned inside it
+/// (actor-a, frames 62–68: 3.0 mm off; filled from the true poses by the same rule, 0.19 mm).
+/// On the default runs (`--set params.smoothing.velocity_min_weight=W --until
+/// tracking_truth`, `relative_mm` p95 / mean / frames over 1 mm): actor-a 0.25 1.73 / 0.480 /
+/// 71, 0.2 1.49 / 0.468 / 64, 0.15 and below 1.49 / 0.456 / 64; actor-b 0.25 5.63 / 1.28 /
+/// 210, 0.2 4.60 / 1.21 / 208, 0.15 and below 4.61 / 1.20 / 208 (nothing tracked has under
+/// a tenth of the median mask: [`crate::tracker::LostParams::min_mask_fraction`] hides it).
+pub const VELOCITY_MIN_WEIGHT: f64 = 0.15;
 
 /// The longest gap (frames between the known ends) whose ends' velocities are the
 /// derivatives of a quadratic through the frames next to them ([`end_velocity`]); a longer
