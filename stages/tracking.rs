@@ -852,13 +852,7 @@ mod tests {
     #[test]
     fn the_tables_fitted_flags_are_the_trackers_tracked_ones() {
         use jawkit_track::Flag;
-        for f in [
-            Flag::Ok,
-            Flag::Reinitialised,
-            Flag::Lost,
-            Flag::Skipped,
-            Flag::Hidden,
-        ] {
+        for f in Flag::ALL {
             let name = f.as_str();
             assert_eq!(
                 jawkit_tables::tracking::is_fitted_flag(name),

@@ -335,11 +335,20 @@ mod tests {
     }
 
     fn gapped(n: usize, gap: std::ops::Range<usize>) -> (Vec<Pose>, Vec<bool>) {
+        sampled(n, gap, pose_at)
+    }
+
+    /// `motion` at frames `0..n`, unknown (identity) in `gap`.
+    fn sampled(
+        n: usize,
+        gap: std::ops::Range<usize>,
+        motion: impl Fn(f64) -> Pose,
+    ) -> (Vec<Pose>, Vec<bool>) {
         let known: Vec<bool> = (0..n).map(|k| !gap.contains(&k)).collect();
         let poses = (0..n)
             .map(|k| {
                 if known[k] {
-                    pose_at(k as f64)
+                    motion(k as f64)
                 } else {
                     Pose::IDENTITY
                 }
@@ -374,16 +383,7 @@ mod tests {
             // the centroid moves uniformly: translation = centre(t) − r·c
             Pose::new(r, DVec3::new(0.3 * t, -0.2 * t, 0.1 * t) - r * c)
         };
-        let known: Vec<bool> = (0..20).map(|k| !(6..14).contains(&k)).collect();
-        let mut p: Vec<Pose> = (0..20)
-            .map(|k| {
-                if known[k] {
-                    uniform(k as f64)
-                } else {
-                    Pose::IDENTITY
-                }
-            })
-            .collect();
+        let (mut p, known) = sampled(20, 6..14, uniform);
         fill_gaps(&mut p, &known, c, Gap::Hermite(3));
         for (k, q) in p.iter().enumerate() {
             let t = uniform(k as f64);
@@ -432,16 +432,7 @@ mod tests {
             let r = DQuat::from_rotation_x((1.2 * t - 0.08 * t * t).to_radians());
             Pose::new(r, DVec3::new(8.0 * t - 0.5 * t * t, 0.1 * t, 0.0) - r * c)
         };
-        let known: Vec<bool> = (0..16).map(|k| !(6..9).contains(&k)).collect();
-        let mut p: Vec<Pose> = (0..16)
-            .map(|k| {
-                if known[k] {
-                    braking(k as f64)
-                } else {
-                    Pose::IDENTITY
-                }
-            })
-            .collect();
+        let (mut p, known) = sampled(16, 6..9, braking);
         fill_gaps(&mut p, &known, c, Gap::Hermite(3));
         for (k, q) in p.iter().enumerate().take(9).skip(6) {
             let t = braking(k as f64);

@@ -544,13 +544,7 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
 
 #[test]
 fn flags_parse_back() {
-    for f in [
-        Flag::Ok,
-        Flag::Reinitialised,
-        Flag::Lost,
-        Flag::Skipped,
-        Flag::Hidden,
-    ] {
+    for f in Flag::ALL {
         assert_eq!(Flag::parse(f.as_str()).unwrap(), f);
     }
     assert!(Flag::parse("odd").is_err());

@@ -44,18 +44,21 @@ impl Flag {
         }
     }
 
+    /// Every flag.
+    pub const ALL: [Flag; 5] = [
+        Flag::Ok,
+        Flag::Reinitialised,
+        Flag::Lost,
+        Flag::Skipped,
+        Flag::Hidden,
+    ];
+
     /// The flag of its name ([`Flag::as_str`]); an error names an unknown one.
     pub fn parse(s: &str) -> Result<Flag> {
-        [
-            Flag::Ok,
-            Flag::Reinitialised,
-            Flag::Lost,
-            Flag::Skipped,
-            Flag::Hidden,
-        ]
-        .into_iter()
-        .find(|f| f.as_str() == s)
-        .ok_or_else(|| anyhow::anyhow!("unknown tracking flag {s:?}"))
+        Flag::ALL
+            .into_iter()
+            .find(|f| f.as_str() == s)
+            .ok_or_else(|| anyhow::anyhow!("unknown tracking flag {s:?}"))
     }
 
     /// Whether the pose can seed the next frame and count as tracked.
