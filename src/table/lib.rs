@@ -462,21 +462,22 @@ mod tests {
         assert!(e.contains("is a folder"), "{e}");
     }
 
+    /// A batch of the columns as given, each nullable (as other tools write them).
+    fn batch(columns: Vec<(&str, ArrayRef)>) -> RecordBatch {
+        RecordBatch::try_from_iter(columns).unwrap()
+    }
+
     #[test]
     fn strings_are_read_from_any_of_arrows_three_string_types_and_nulls_are_named() {
-        let schema = Arc::new(Schema::new(vec![
-            Field::new("a", DataType::Utf8, false),
-            Field::new("b", DataType::LargeUtf8, false),
-            Field::new("c", DataType::Utf8View, false),
-            Field::new("d", DataType::Utf8, true),
-        ]));
-        let cols: Vec<ArrayRef> = vec![
-            Arc::new(StringArray::from(vec!["upper", "lower"])),
-            Arc::new(LargeStringArray::from(vec!["upper", "lower"])),
-            Arc::new(StringViewArray::from(vec!["upper", "lower"])),
-            Arc::new(StringArray::from(vec![Some("upper"), None])),
-        ];
-        let b = RecordBatch::try_new(schema, cols).unwrap();
+        let b = batch(vec![
+            ("a", Arc::new(StringArray::from(vec!["upper", "lower"]))),
+            (
+                "b",
+                Arc::new(LargeStringArray::from(vec!["upper", "lower"])),
+            ),
+            ("c", Arc::new(StringViewArray::from(vec!["upper", "lower"]))),
+            ("d", Arc::new(StringArray::from(vec![Some("upper"), None]))),
+        ]);
         for name in ["a", "b", "c"] {
             assert_eq!(col_str(&b, name).unwrap(), ["upper", "lower"], "{name}");
         }
@@ -491,19 +492,12 @@ mod tests {
 
     #[test]
     fn narrower_numbers_are_widened_and_nulls_are_named() {
-        let schema = Arc::new(Schema::new(vec![
-            Field::new("f32", DataType::Float32, false),
-            Field::new("i32", DataType::Int32, false),
-            Field::new("u8", DataType::UInt8, false),
-            Field::new("nan", DataType::Float64, true),
-        ]));
-        let cols: Vec<ArrayRef> = vec![
-            Arc::new(Float32Array::from(vec![0.25f32, -1.5])),
-            Arc::new(Int32Array::from(vec![-7, 2_000_000_000])),
-            Arc::new(UInt8Array::from(vec![0u8, 255])),
-            Arc::new(Float64Array::from(vec![Some(1.0), None])),
-        ];
-        let b = RecordBatch::try_new(schema, cols).unwrap();
+        let b = batch(vec![
+            ("f32", Arc::new(Float32Array::from(vec![0.25f32, -1.5]))),
+            ("i32", Arc::new(Int32Array::from(vec![-7, 2_000_000_000]))),
+            ("u8", Arc::new(UInt8Array::from(vec![0u8, 255]))),
+            ("nan", Arc::new(Float64Array::from(vec![Some(1.0), None]))),
+        ]);
         assert_eq!(col_f64(&b, "f32").unwrap(), [0.25, -1.5]);
         assert_eq!(col_i64(&b, "i32").unwrap(), [-7, 2_000_000_000]);
         assert_eq!(col_i64(&b, "u8").unwrap(), [0, 255]);
