@@ -264,6 +264,7 @@ fn run_after(known: &[bool], b: usize, frames: usize) -> Option<usize> {
 /// gap's length, costs more than its lag ([`SHORT_GAP_FRAMES`]).
 fn end_velocity(run: &[Pose], end: usize, c: DVec3, short: bool) -> (DVec3, DVec3) {
     let at = run[end];
+    let centre = at.transform_point(c);
     let weights = if short {
         derivative_weights(run.len(), end)
     } else {
@@ -272,7 +273,7 @@ fn end_velocity(run: &[Pose], end: usize, c: DVec3, short: bool) -> (DVec3, DVec
     run.iter()
         .zip(weights)
         .fold((DVec3::ZERO, DVec3::ZERO), |(vc, vr), (p, w)| {
-            let dc = p.transform_point(c) - at.transform_point(c);
+            let dc = p.transform_point(c) - centre;
             let dr = so3_log(p.rotation * at.rotation.inverse());
             (vc + dc * w, vr + dr * w)
         })
