@@ -35,27 +35,45 @@ pub struct Solution {
     pub seconds: f64,
 }
 
-/// Σ ‖T(d) p_i − q_i‖² and the points' positions at d.
+/// Σ ‖T(d) p_i − q_i‖².
 fn cost(m: &RigModel, d: [f64; 3], points: &[DVec3], targets: &[DVec3]) -> f64 {
+    weighted_cost(m, d, points, targets, None)
+}
+
+/// Σ w_i ‖T(d) p_i − q_i‖² (w_i = 1 without weights).
+fn weighted_cost(
+    m: &RigModel,
+    d: [f64; 3],
+    points: &[DVec3],
+    targets: &[DVec3],
+    weights: Option<&[f64]>,
+) -> f64 {
     let t = m.pose(d);
     points
         .iter()
         .zip(targets)
-        .map(|(p, q)| (t.transform_point(*p) - *q).length_squared())
+        .enumerate()
+        .map(|(i, (p, q))| weight(weights, i) * (t.transform_point(*p) - *q).length_squared())
         .sum()
+}
+
+/// The `i`th weight, 1 without weights.
+fn weight(weights: Option<&[f64]>, i: usize) -> f64 {
+    weights.map_or(1.0, |w| w[i])
 }
 
 fn rms(e: f64, n: usize) -> f64 {
     (e / n.max(1) as f64).sqrt()
 }
 
-/// JᵀJ and Jᵀr of the stacked residuals T(d) p_i − q_i, by central differences of the
-/// decoder.
+/// JᵀWJ and JᵀWr of the stacked residuals T(d) p_i − q_i (W = I without weights), by
+/// central differences of the decoder.
 fn normal_equations(
     m: &RigModel,
     d: [f64; 3],
     points: &[DVec3],
     targets: &[DVec3],
+    weights: Option<&[f64]>,
 ) -> (DMat3, DVec3) {
     let t0 = m.pose(d);
     let cols: [(glam::DQuat, DVec3, glam::DQuat, DVec3, f64); 3] = std::array::from_fn(|j| {
@@ -68,15 +86,16 @@ fn normal_equations(
     });
     let mut jtj = DMat3::ZERO;
     let mut jtr = DVec3::ZERO;
-    for (p, q) in points.iter().zip(targets) {
+    for (i, (p, q)) in points.iter().zip(targets).enumerate() {
+        let w = weight(weights, i);
         let r = t0.transform_point(*p) - *q;
         let g: [DVec3; 3] = std::array::from_fn(|j| {
             let (ra, ta, rb, tb, h) = cols[j];
             ((ra * *p + ta) - (rb * *p + tb)) / (2.0 * h)
         });
         let jt = DMat3::from_cols(g[0], g[1], g[2]).transpose();
-        jtj += jt * jt.transpose();
-        jtr += jt * r;
+        jtj += jt * jt.transpose() * w;
+        jtr += jt * r * w;
     }
     (jtj, jtr)
 }
@@ -90,14 +109,28 @@ pub fn fit(
     start: [f64; 3],
     max_iter: usize,
 ) -> Solution {
+    fit_weighted(m, points, targets, None, start, max_iter)
+}
+
+/// [`fit`] of Σ w_i ‖T(d) p_i − q_i‖² (`weights` pair up with `points`; none: all 1).
+/// `residual_mm` is then the weighted RMS, √(Σ w_i r_i² / n).
+pub fn fit_weighted(
+    m: &RigModel,
+    points: &[DVec3],
+    targets: &[DVec3],
+    weights: Option<&[f64]>,
+    start: [f64; 3],
+    max_iter: usize,
+) -> Solution {
     let t0 = Instant::now();
     let mut d = project(&m.region, start).unwrap_or(start);
-    let mut e = cost(m, d, points, targets);
+    let cost = |d| weighted_cost(m, d, points, targets, weights);
+    let mut e = cost(d);
     let (mut evals, mut lambda, mut it) = (1usize, 1e-4, 0usize);
     let tiny = 1e-9 * points.len() as f64;
     while it < max_iter && e > tiny {
         it += 1;
-        let (a, g) = normal_equations(m, d, points, targets);
+        let (a, g) = normal_equations(m, d, points, targets, weights);
         evals += 7;
         let mut improved = false;
         for _ in 0..12 {
@@ -110,7 +143,7 @@ pub fn fit(
             let step = damped.inverse() * -g;
             let cand = [d[0] + step.x, d[1] + step.y, d[2] + step.z];
             let cand = project(&m.region, cand).unwrap_or(d);
-            let ec = cost(m, cand, points, targets);
+            let ec = cost(cand);
             evals += 1;
             if ec < e {
                 let moved = (0..3)
@@ -255,7 +288,7 @@ mod tests {
         let d = project(&m.region, m.captured[60]).unwrap();
         let p = m.mandible.positions[5];
         let q = DVec3::new(1.0, 2.0, 3.0);
-        let (a, g) = normal_equations(&m, d, &[p], &[q]);
+        let (a, g) = normal_equations(&m, d, &[p], &[q], None);
         // Jᵀr = ½ ∇E: compare with a central difference of E itself.
         for j in 0..3 {
             let h = 1e-5 * m.span[j];

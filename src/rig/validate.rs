@@ -15,8 +15,15 @@
 //!   needed at the alpha shape's thin ends: there the projection keeps d1 and can move d2 or d3
 //!   far (to another interval of the slice), and a fit from it can stop on the boundary far
 //!   from the pose (actor-a's most lateral true pose was 13 mm "from" the rig that way, 0.09 mm
-//!   from the second start). Every candidate is an upper bound on the distance to the rig, so
-//!   more of them only make it tighter;
+//!   from the second start). Those fits minimise the sum of squares, not the largest distance,
+//!   and leave a few far vertices (a condyle, the chin) further than they need be; so the best
+//!   of them starts [`MINIMAX_ROUNDS`] of Lawson's iteration towards the least largest distance
+//!   over the mandible's [`extreme_points`] (where a rigid difference is largest), each round
+//!   one more candidate. Every candidate is an upper bound on the distance to the rig, so more
+//!   of them only make it tighter. On actor-a's tracked poses the minimax rounds took the
+//!   median distance from 0.271 to 0.234 mm and the largest from 1.80 to 1.27 mm (3.5 ms per
+//!   pose, was 0.9); the perturbed poses of the issue stayed above 2 mm
+//!   (`examples/rig_bench.rs`);
 //! - **valid**: distance_mm ≤ the threshold, [`DEFAULT_THRESHOLD_MM`] unless given. A pose the
 //!   rig cannot reach within its bounds is far from every valid reconstruction, so the distance
 //!   alone is the verdict; in_bounds says whether the encoder's reading of it was in range.
@@ -38,7 +45,7 @@ use jawkit_tables::relative;
 use jawkit_tables::tracking::is_fitted_flag;
 use serde::Serialize;
 
-use crate::ik::fit;
+use crate::ik::{fit, fit_weighted};
 use crate::model::RigModel;
 use crate::project::project;
 
@@ -140,6 +147,8 @@ pub struct Search {
     pub points: Vec<DVec3>,
     /// The captured d that the bounds hold (the second start, module docs).
     pub starts: Vec<[f64; 3]>,
+    /// The mandible's [`extreme_points`], which the minimax fits use.
+    pub hull: Vec<DVec3>,
 }
 
 impl Search {
@@ -155,6 +164,7 @@ impl Search {
                 .copied()
                 .filter(|d| m.bounds.contains(*d))
                 .collect(),
+            hull: extreme_points(pts),
         }
     }
 
@@ -185,11 +195,17 @@ pub fn verdict(m: &RigModel, s: &Search, frame: i64, t: &Pose, threshold_mm: f64
         .collect();
     candidates.extend(fits);
     let all = &m.mandible.positions;
-    let (d, distance_mm) = candidates
-        .into_iter()
-        .map(|d| (d, pose_error(all, &x, &m.xi(d))))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("at least two candidates");
+    let best = |c: Vec<[f64; 3]>| {
+        c.into_iter()
+            .map(|d| (d, pose_error(all, &x, &m.xi(d))))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("at least one candidate")
+    };
+    let (least_squares, _) = best(candidates.clone());
+    let hull_targets: Vec<DVec3> = s.hull.iter().map(|p| t.transform_point(*p)).collect();
+    let mm = minimax_fits(m, &s.hull, &hull_targets, least_squares);
+    candidates.extend(mm);
+    let (d, distance_mm) = best(candidates);
     Verdict {
         frame,
         in_bounds: m.bounds.contains(enc),
@@ -197,6 +213,82 @@ pub fn verdict(m: &RigModel, s: &Search, frame: i64, t: &Pose, threshold_mm: f64
         valid: distance_mm <= threshold_mm,
         d,
     }
+}
+
+/// Rounds of the minimax fits (`minimax_fits`).
+pub const MINIMAX_ROUNDS: usize = 20;
+
+/// Gauss–Newton iterations of each [`minimax_fits`] round.
+const MINIMAX_ITERATIONS: usize = 3;
+
+/// Fits towards the least largest distance of `points` (moved by the rig) to `targets`, the
+/// metric of distance_mm, from the least-squares fit `start`: Lawson's iteration, each round a
+/// weighted least-squares fit (Gauss–Newton from the round before) whose weights are the last
+/// ones times each point's distance, so that the far points gain until they balance. One
+/// candidate per round. A least-squares fit lets a few far points (a condyle, the chin) stay
+/// further from the pose than the rig could bring them.
+fn minimax_fits(
+    m: &RigModel,
+    points: &[DVec3],
+    targets: &[DVec3],
+    start: [f64; 3],
+) -> Vec<[f64; 3]> {
+    let mut w = vec![1.0; points.len()];
+    let mut d = start;
+    (0..MINIMAX_ROUNDS)
+        .map(|_| {
+            lawson_weights(&mut w, &distances(m, d, points, targets));
+            d = fit_weighted(m, points, targets, Some(&w), d, MINIMAX_ITERATIONS).d;
+            d
+        })
+        .collect()
+}
+
+/// Lawson's update: `w_i ← w_i r_i`, scaled to sum to the number of points (left as they are
+/// when every `r_i` is 0).
+fn lawson_weights(w: &mut [f64], r: &[f64]) {
+    let total: f64 = w.iter().zip(r).map(|(w, r)| w * r).sum();
+    if total > 0.0 && total.is_finite() {
+        let scale = w.len() as f64 / total;
+        for (w, r) in w.iter_mut().zip(r) {
+            *w *= r * scale;
+        }
+    }
+}
+
+/// Each point's distance to its target at rig parameters `d`.
+fn distances(m: &RigModel, d: [f64; 3], points: &[DVec3], targets: &[DVec3]) -> Vec<f64> {
+    let t = m.pose(d);
+    points
+        .iter()
+        .zip(targets)
+        .map(|(p, q)| (t.transform_point(*p) - *q).length())
+        .collect()
+}
+
+/// Directions spread evenly over the sphere ([`extreme_points`]).
+pub const EXTREME_DIRECTIONS: usize = 512;
+
+/// The points furthest along [`EXTREME_DIRECTIONS`] directions spread over the sphere (a
+/// Fibonacci lattice), each once: vertices of the points' convex hull. Where two poses differ,
+/// a point's distance between them, |(R₁ − R₂) p + t₁ − t₂|, is convex in p, so its largest
+/// value over a mesh lies at a vertex of the hull; these stand for the mesh in
+/// the minimax fits.
+pub fn extreme_points(points: &[DVec3]) -> Vec<DVec3> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let n = EXTREME_DIRECTIONS as f64;
+    let mut picked: Vec<usize> = (0..EXTREME_DIRECTIONS)
+        .filter_map(|k| {
+            let z = 1.0 - (2.0 * k as f64 + 1.0) / n;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * k as f64;
+            let dir = DVec3::new(r * a.cos(), r * a.sin(), z);
+            (0..points.len()).max_by(|&i, &j| points[i].dot(dir).total_cmp(&points[j].dot(dir)))
+        })
+        .collect();
+    picked.sort_unstable();
+    picked.dedup();
+    picked.into_iter().map(|i| points[i]).collect()
 }
 
 /// The verdicts on many poses, in their order.
@@ -255,9 +347,71 @@ mod tests {
 }
 
 #[cfg(test)]
+mod minimax {
+    use super::*;
+
+    #[test]
+    fn the_extreme_points_of_a_cube_with_inner_points_are_its_corners() {
+        let order = |v: &mut Vec<DVec3>| {
+            v.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
+        };
+        let mut pts: Vec<DVec3> = (0..8)
+            .map(|k| DVec3::new((k & 1) as f64, ((k >> 1) & 1) as f64, (k >> 2) as f64))
+            .collect();
+        let mut corners = pts.clone();
+        order(&mut corners);
+        pts.extend((1..30).map(|k| DVec3::splat(0.5) + 0.3 * DVec3::new(k as f64, 0.0, 0.0).sin()));
+        let mut got = extreme_points(&pts);
+        order(&mut got);
+        assert_eq!(got, corners);
+    }
+
+    #[test]
+    fn lawson_weights_grow_with_the_distance_and_keep_their_sum() {
+        let mut w = vec![1.0, 1.0, 2.0];
+        lawson_weights(&mut w, &[1.0, 3.0, 0.5]);
+        // w·r = (1, 3, 1), scaled to sum to 3
+        let want = [0.6, 1.8, 0.6];
+        assert!(
+            w.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{w:?}"
+        );
+        let mut z = vec![1.0, 2.0];
+        lawson_weights(&mut z, &[0.0, 0.0]);
+        assert_eq!(z, [1.0, 2.0], "all distances 0: the weights stay");
+    }
+}
+
+#[cfg(test)]
 mod verdicts {
     use super::*;
     use crate::testutil;
+
+    /// The verdict's distance is the best of its candidates, so the minimax fits only lower
+    /// it: never above the least-squares fit's, and below it where a few far vertices set
+    /// the distance (a rolled pose: the condyles).
+    #[test]
+    fn the_minimax_fits_bring_the_farthest_vertex_closer_than_least_squares() {
+        let m = testutil::model();
+        let s = Search::new(&m);
+        let c = [DVec3::new(50.0, 10.0, 20.0), DVec3::new(-50.0, 10.0, 20.0)];
+        let mut lower = 0;
+        for k in [10, 77, 150] {
+            let base = m.pose(project(&m.region, m.captured[k]).unwrap());
+            let t = rolled(&base, c, 2f64.to_radians());
+            let targets: Vec<DVec3> = s.points.iter().map(|p| t.transform_point(*p)).collect();
+            let ls = fit(&m, &s.points, &targets, m.captured[k], 30).d;
+            let ls_mm = pose_error(&m.mandible.positions, &se3::log(&t), &m.xi(ls));
+            let v = verdict(&m, &s, k as i64, &t, DEFAULT_THRESHOLD_MM);
+            assert!(v.distance_mm <= ls_mm + 1e-12, "{k}: {v:?} vs {ls_mm}");
+            assert!(m.bounds.contains(v.d), "{v:?}");
+            lower += usize::from(v.distance_mm < 0.98 * ls_mm);
+        }
+        assert!(
+            lower >= 2,
+            "the minimax fit helped {lower} of 3 rolled poses"
+        );
+    }
 
     /// A pose the rig itself makes at a d within the bounds is on the rig: 0 mm from it. The
     /// captured d include the alpha shape's vertices, where the region's projection and the
