@@ -10,8 +10,9 @@
 //! initial poses, counting with the single-threaded CPU rasteriser, timed in thread CPU time
 //! (one core). Fast mode tracks both jaws jointly in [`FAST_ROUNDS`] turns per frame, as the
 //! tracking stage does by default; paper mode in [`PAPER_ROUNDS`] (the paper's: each jaw once
-//! per frame), as the `track_capture` example does. Per mode: ms per frame (both jaws, every
-//! camera), the mean area error, and where truth exists the relative pose error
+//! per frame), as the `track_capture` example does. Fast mode runs [`FAST_RUNS`] times and
+//! its time is their median (paper mode, a minute long, once). Per mode: ms per frame (both
+//! jaws, every camera), the mean area error, and where truth exists the relative pose error
 //! ([`jawkit_track::measure::relative_error_mm`]) median and p95; plus the floor, the mean area
 //! error at the true poses.
 
@@ -35,6 +36,13 @@ use crate::workflow::{Actor, Workflow};
 
 /// Joint turns of both jaws per frame in fast mode (the tracking stage's default).
 pub const FAST_ROUNDS: u32 = 1;
+/// Runs of fast mode, each over every frame with the same result; its time is their median.
+/// One run takes well under a second, so on a shared machine (this one shows a third of its
+/// CPU time stolen) a burst of load in that second moves it by a fifth: the four
+/// single-run benches of session 14 gave 91–117×. Paper mode takes a minute over the same
+/// frames, which averages such bursts out, and runs once.
+pub const FAST_RUNS: usize = 5;
+
 /// Turns per frame in paper mode: each jaw once.
 pub const PAPER_ROUNDS: u32 = 1;
 
@@ -63,8 +71,11 @@ pub struct Scene {
 pub struct ModeResult {
     /// `paper` or `fast`.
     pub name: &'static str,
-    /// Thread CPU time per frame (both jaws, every camera), ms.
+    /// Thread CPU time per frame (both jaws, every camera), ms: the median of `runs_ms`.
     pub ms_per_frame: f64,
+    /// Each run's thread CPU time per frame, ms, in order ([`FAST_RUNS`] for fast mode, one
+    /// for paper mode).
+    pub runs_ms: Vec<f64>,
     /// Mean area error over the jaw-frames, %.
     pub area_error_pct: f64,
     /// The relative pose error, where truth exists, mm.
@@ -250,8 +261,15 @@ impl Scene {
         Tracker::new(self.cameras.clone(), params, Box::new(counter))
     }
 
-    /// Tracks every frame in one mode and measures it.
-    pub fn run_mode(&self, name: &'static str, mode: Mode, rounds: u32) -> Result<ModeResult> {
+    /// Tracks every frame in one mode `runs` times (at least once) and measures it: the
+    /// median time, and the poses of the first run (every run gives the same).
+    pub fn run_mode(
+        &self,
+        name: &'static str,
+        mode: Mode,
+        rounds: u32,
+        runs: usize,
+    ) -> Result<ModeResult> {
         let n = self.frames();
         let t = self.tracker(mode);
         let frames: [Vec<Vec<Option<&Mask>>>; 2] =
@@ -262,11 +280,17 @@ impl Scene {
             initial: self.initial,
             backwards: false,
         };
-        let sw = Stopwatch::start();
-        let res = t
-            .track_pair(&pair, rounds)
-            .with_context(|| format!("{name} mode on actor `{}`", self.actor))?;
-        let ms_per_frame = sw.cpu_seconds() * 1e3 / n.max(1) as f64;
+        let mut runs_ms = Vec::new();
+        let mut first = None;
+        for _ in 0..runs.max(1) {
+            let sw = Stopwatch::start();
+            let res = t
+                .track_pair(&pair, rounds)
+                .with_context(|| format!("{name} mode on actor `{}`", self.actor))?;
+            runs_ms.push(sw.cpu_seconds() * 1e3 / n.max(1) as f64);
+            first.get_or_insert(res);
+        }
+        let res = first.expect("at least one run");
         let area: Vec<f64> = res.iter().flatten().map(|f| f.area_error_pct).collect();
         let relative_mm = self.truth.as_ref().map(|(truth, mandible)| {
             let rel: Vec<f64> = (0..n)
@@ -279,7 +303,8 @@ impl Scene {
         });
         Ok(ModeResult {
             name,
-            ms_per_frame,
+            ms_per_frame: median(&runs_ms),
+            runs_ms,
             area_error_pct: mean(&area),
             relative_mm,
         })
@@ -318,10 +343,30 @@ pub fn run(scene: &Scene) -> Result<Bench> {
         cameras: scene.cameras.len(),
         floor_area_error_pct: scene.floor()?,
         modes: vec![
-            scene.run_mode("paper", Mode::Paper, PAPER_ROUNDS)?,
-            scene.run_mode("fast", Mode::Fast, FAST_ROUNDS)?,
+            scene.run_mode("paper", Mode::Paper, PAPER_ROUNDS, 1)?,
+            scene.run_mode("fast", Mode::Fast, FAST_ROUNDS, FAST_RUNS)?,
         ],
     })
+}
+
+/// ` (median of N runs: a, b, ...)` where a mode ran more than once.
+fn runs_text(runs: &[f64]) -> String {
+    if runs.len() < 2 {
+        return String::new();
+    }
+    let each: Vec<String> = runs.iter().map(|v| format!("{v:.1}")).collect();
+    format!(" (median of {} runs: {})", runs.len(), each.join(", "))
+}
+
+/// The median of `v` (the mean of the middle two for an even count; NaN when empty).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
 }
 
 /// A number for JSON: null where it is not finite.
@@ -345,8 +390,8 @@ impl Bench {
     }
 
     /// `{"actor", "frames", "cameras", "floor_area_error_pct", "speedup", "modes": {"paper":
-    /// {"ms_per_frame", "area_error_pct", "relative_mm": {"median", "p95"}}, "fast": {...}}}`;
-    /// `relative_mm` and the floor are null without truth.
+    /// {"ms_per_frame", "runs_ms_per_frame", "area_error_pct", "relative_mm": {"median",
+    /// "p95"}, "rounds"}, "fast": {...}}}`; `relative_mm` and the floor are null without truth.
     pub fn json(&self) -> Value {
         let modes: serde_json::Map<String, Value> = self
             .modes
@@ -358,6 +403,7 @@ impl Bench {
                 );
                 let v = json!({
                     "ms_per_frame": num(m.ms_per_frame),
+                    "runs_ms_per_frame": m.runs_ms.iter().map(|v| num(*v)).collect::<Vec<_>>(),
                     "area_error_pct": num(m.area_error_pct),
                     "relative_mm": rel,
                     "rounds": if m.name == "paper" { PAPER_ROUNDS } else { FAST_ROUNDS },
@@ -389,8 +435,11 @@ impl Bench {
                 format!("relative_mm median {:.3} p95 {:.3}", s.median, s.p95)
             });
             out.push_str(&format!(
-                "{:<5}  {:>9.1} ms per frame  area error {:.3} %  {rel}\n",
-                m.name, m.ms_per_frame, m.area_error_pct
+                "{:<5}  {:>9.1} ms per frame{}  area error {:.3} %  {rel}\n",
+                m.name,
+                m.ms_per_frame,
+                runs_text(&m.runs_ms),
+                m.area_error_pct
             ));
         }
         out.push_str(&format!(
@@ -416,12 +465,14 @@ mod tests {
                 ModeResult {
                     name: "paper",
                     ms_per_frame: 600.0,
+                    runs_ms: vec![600.0],
                     area_error_pct: 1.5,
                     relative_mm: None,
                 },
                 ModeResult {
                     name: "fast",
                     ms_per_frame: 6.0,
+                    runs_ms: vec![7.0, 5.0, 6.0],
                     area_error_pct: f64::NAN,
                     relative_mm: Some(Spread {
                         median: 0.2,
@@ -437,6 +488,23 @@ mod tests {
         assert!(j["modes"]["fast"]["area_error_pct"].is_null());
         assert_eq!(j["modes"]["fast"]["relative_mm"]["p95"], 0.9);
         assert!(j["floor_area_error_pct"].is_null());
+        assert_eq!(
+            j["modes"]["fast"]["runs_ms_per_frame"],
+            json!([7.0, 5.0, 6.0])
+        );
         assert!(b.text().contains("100x"), "{}", b.text());
+        assert!(
+            b.text()
+                .contains("6.0 ms per frame (median of 3 runs: 7.0, 5.0, 6.0)"),
+            "{}",
+            b.text()
+        );
+    }
+
+    #[test]
+    fn the_median_takes_the_middle_run() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&[]).is_nan());
     }
 }

@@ -341,4 +341,21 @@ fn bench_tracking_runs_both_modes_on_the_stores_calibration_and_measures_the_tru
     }
     assert!(j["floor_area_error_pct"].as_f64().unwrap() >= 0.0, "{j}");
     assert!(j["speedup"].as_f64().unwrap() > 0.0, "{j}");
+    // Fast mode's time is the median of its runs, paper mode's its one run's.
+    let runs = |mode: &str| {
+        j["modes"][mode]["runs_ms_per_frame"]
+            .as_array()
+            .unwrap()
+            .clone()
+    };
+    assert_eq!(runs("paper").len(), 1, "{j}");
+    assert_eq!(runs("fast").len(), jawkit::bench::FAST_RUNS, "{j}");
+    let mut fast: Vec<f64> = runs("fast").iter().map(|v| v.as_f64().unwrap()).collect();
+    fast.sort_by(f64::total_cmp);
+    assert_eq!(
+        j["modes"]["fast"]["ms_per_frame"],
+        fast[fast.len() / 2],
+        "{j}"
+    );
+    assert!(text.contains("median of 5 runs"), "{text}");
 }

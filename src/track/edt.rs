@@ -22,29 +22,7 @@ impl FeatureTransform {
     /// The transform of `site(x, y)` (image coordinates) over `rect`.
     pub fn new(rect: Rect, site: impl Fn(u32, u32) -> bool) -> FeatureTransform {
         let (w, h) = (rect.width() as usize, rect.height() as usize);
-        // Pass 1, per column: the nearest site row in the same column.
-        let mut col_site = vec![u32::MAX; w * h];
-        for x in 0..w {
-            let mut last = u32::MAX;
-            for y in 0..h {
-                if site(rect.x0 + x as u32, rect.y0 + y as u32) {
-                    last = y as u32;
-                }
-                col_site[y * w + x] = last;
-            }
-            let mut next = u32::MAX;
-            for y in (0..h).rev() {
-                let here = col_site[y * w + x];
-                if here == y as u32 {
-                    next = y as u32;
-                }
-                let better =
-                    next != u32::MAX && (here == u32::MAX || next - y as u32 <= y as u32 - here);
-                if better {
-                    col_site[y * w + x] = next;
-                }
-            }
-        }
+        let col_site = column_sites(rect, &site);
         // Pass 2, per row: the lower envelope of the parabolas (x − q)² + g(q)².
         let mut nearest = vec![None; w * h];
         let mut env = Envelope::with_capacity(w);
@@ -62,10 +40,7 @@ impl FeatureTransform {
             }
             let mut k = 0;
             for x in 0..w {
-                while k + 1 < env.q.len() && env.z[k + 1] < x as f64 {
-                    k += 1;
-                }
-                let q = env.q[k] as usize;
+                let q = env.lowest_at(x as f64, &mut k) as usize;
                 let sy = col_site[y * w + q];
                 nearest[y * w + x] = Some((rect.x0 + q as u32, rect.y0 + sy));
             }
@@ -83,55 +58,99 @@ impl FeatureTransform {
     }
 }
 
-/// The lower envelope of parabolas `(x − q)² + f` in order of `q`, with `z[k]` where parabola
-/// `k` starts to be the lowest.
+/// Pass 1 of [`FeatureTransform::new`]: per pixel of `rect` (row-major, region rows), the row
+/// of the nearest site in the same column (the lower one on a tie), `u32::MAX` where the
+/// column has none. Both sweeps run along rows, every column at once, so that the image is
+/// read in memory order.
+fn column_sites(rect: Rect, site: &impl Fn(u32, u32) -> bool) -> Vec<u32> {
+    let (w, h) = (rect.width() as usize, rect.height() as usize);
+    let mut col_site = vec![u32::MAX; w * h];
+    let mut last = vec![u32::MAX; w];
+    for (y, row) in col_site.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+        for (x, (cell, last)) in row.iter_mut().zip(&mut last).enumerate() {
+            if site(rect.x0 + x as u32, rect.y0 + y as u32) {
+                *last = y as u32;
+            }
+            *cell = *last;
+        }
+    }
+    let mut next = vec![u32::MAX; w];
+    for (y, row) in col_site
+        .chunks_exact_mut(w.max(1))
+        .enumerate()
+        .take(h)
+        .rev()
+    {
+        let y = y as u32;
+        for (cell, next) in row.iter_mut().zip(&mut next) {
+            let here = *cell;
+            if here == y {
+                *next = y;
+            }
+            if *next != u32::MAX && (here == u32::MAX || *next - y <= y - here) {
+                *cell = *next;
+            }
+        }
+    }
+    col_site
+}
+
+/// The lower envelope of parabolas `(x − q)² + f` in order of `q`: parabola `k` (of the
+/// first `len`) has its apex at `q[k]`, `c[k] = f + q²`, and is the lowest from `z[k]` on.
+/// Fixed arrays with a length, not growing vectors: the envelope is rebuilt for every row.
 struct Envelope {
     q: Vec<f64>,
-    f: Vec<f64>,
+    c: Vec<f64>,
     z: Vec<f64>,
+    len: usize,
 }
 
 impl Envelope {
     fn with_capacity(n: usize) -> Envelope {
         Envelope {
-            q: Vec::with_capacity(n),
-            f: Vec::with_capacity(n),
-            z: Vec::with_capacity(n),
+            q: vec![0.0; n],
+            c: vec![0.0; n],
+            z: vec![0.0; n],
+            len: 0,
         }
     }
 
     fn clear(&mut self) {
-        self.q.clear();
-        self.f.clear();
-        self.z.clear();
+        self.len = 0;
     }
 
     fn is_empty(&self) -> bool {
-        self.q.is_empty()
+        self.len == 0
+    }
+
+    /// The apex of the lowest parabola at `x`, with the index to start from at the next,
+    /// larger `x` (`k`, updated).
+    fn lowest_at(&self, x: f64, k: &mut usize) -> f64 {
+        while *k + 1 < self.len && self.z[*k + 1] < x {
+            *k += 1;
+        }
+        self.q[*k]
     }
 
     fn push(&mut self, q: f64, f: f64) {
-        loop {
-            let Some(&qk) = self.q.last() else {
-                self.q.push(q);
-                self.f.push(f);
-                self.z.push(f64::NEG_INFINITY);
-                return;
-            };
-            let fk = *self.f.last().unwrap();
+        let c = f + q * q;
+        while self.len > 0 {
+            let k = self.len - 1;
             // Where the new parabola meets the last one of the envelope.
-            let s = ((f + q * q) - (fk + qk * qk)) / (2.0 * (q - qk));
-            if s <= *self.z.last().unwrap() {
-                self.q.pop();
-                self.f.pop();
-                self.z.pop();
-            } else {
-                self.q.push(q);
-                self.f.push(f);
-                self.z.push(s);
+            let s = (c - self.c[k]) / (2.0 * (q - self.q[k]));
+            if s > self.z[k] {
+                self.set(self.len, q, c, s);
                 return;
             }
+            self.len -= 1;
         }
+        self.set(0, q, c, f64::NEG_INFINITY);
+    }
+
+    /// Puts parabola `k` and makes it the last.
+    fn set(&mut self, k: usize, q: f64, c: f64, z: f64) {
+        (self.q[k], self.c[k], self.z[k]) = (q, c, z);
+        self.len = k + 1;
     }
 }
 
