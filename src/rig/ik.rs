@@ -214,13 +214,18 @@ pub fn sample(m: &RigModel, points: &[DVec3], targets: &[DVec3], start: [f64; 3]
 /// tries again from a captured pose.
 pub const RESTART_MM: f64 = 0.1;
 
-/// Captured poses scanned for a restart: every `n / RESTART_SCAN`-th.
-const RESTART_SCAN: usize = 200;
+/// Captured poses scanned for a restart: every `n / RESTART_SCAN`-th, so every one of a
+/// capture of up to this many frames (a decode each, about 2 µs). It was 200: on actor-a
+/// (833 poses) one target of `rig_bench`'s 590 then ended 0.52 mm off from rest, where the
+/// nearest of all captured poses leads to 0.09 mm; scanning all took the worst from rest to
+/// 0.42 mm and the slowest solve from 2.0 to 3.5 ms (thread CPU; the target ≤ 5 ms).
+pub const RESTART_SCAN: usize = 1000;
 
 /// Eq. 10 for one point: Gauss–Newton from `start`; where that ends more than [`RESTART_MM`]
 /// from the target (a local minimum against a concave stretch of the bounds, or a start far
-/// across the range), once more from the captured pose, among about [`RESTART_SCAN`] spread over
-/// the capture, whose point is nearest the target, keeping the better of the two.
+/// across the range), once more from the captured pose whose point is nearest the target
+/// (among at most about [`RESTART_SCAN`] spread over the capture), keeping the better of the
+/// two.
 pub fn solve_point(m: &RigModel, point: DVec3, target: DVec3, start: [f64; 3]) -> Solution {
     let t0 = Instant::now();
     let (p, q) = ([point], [target]);
@@ -269,6 +274,31 @@ mod tests {
             let r = (m.pose(gn.d).transform_point(p) - target).length();
             assert!((r - gn.residual_mm).abs() < 1e-12);
         }
+    }
+
+    /// A captured pose in the bounds is the restart's start for its own points (the nearest
+    /// captured point is the target itself), so its points are reached from anywhere.
+    #[test]
+    fn every_captured_pose_in_the_bounds_is_reached_from_rest() {
+        let m = testutil::model();
+        assert!(
+            m.captured.len() <= RESTART_SCAN,
+            "the test needs a full scan"
+        );
+        let p = m.mandible.positions[m.mandible.positions.len() / 3];
+        let mut n = 0;
+        for d in m
+            .captured
+            .iter()
+            .step_by(5)
+            .filter(|d| m.bounds.contains(**d))
+        {
+            let target = m.pose(*d).transform_point(p);
+            let s = solve_point(&m, p, target, [0.0; 3]);
+            assert!(s.residual_mm < 1e-4, "captured {d:?}: {s:?}");
+            n += 1;
+        }
+        assert!(n > 10, "{n}");
     }
 
     #[test]
