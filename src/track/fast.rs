@@ -321,22 +321,10 @@ pub fn prepare<'a>(
                 });
             let sdt = SignedDistance::new(mask, region);
             let boi_sdt = match occluder {
-                Some(o) => {
-                    let data = mask
-                        .data
-                        .iter()
-                        .zip(&o.data)
-                        .map(|(&a, &b)| u8::from(a != 0 || b != 0))
-                        .collect();
-                    SignedDistance::new(
-                        &Mask {
-                            width: mask.width,
-                            height: mask.height,
-                            data,
-                        },
-                        region,
-                    )
-                }
+                Some(o) => SignedDistance::of(region, |x, y| {
+                    let (x, y) = (i64::from(x), i64::from(y));
+                    mask.get(x, y) || o.get(x, y)
+                }),
                 None => sdt.clone(),
             };
             // Only where the signed distances reach does hiding matter.
@@ -365,8 +353,14 @@ pub struct SignedDistance {
 impl SignedDistance {
     /// The signed distance over `rect` (exact Euclidean, through two feature transforms).
     pub fn new(mask: &Mask, rect: Rect) -> SignedDistance {
-        let inside = |x: u32, y: u32| mask.get(i64::from(x), i64::from(y));
-        let to_mask = FeatureTransform::new(rect, inside);
+        SignedDistance::of(rect, |x, y| mask.get(i64::from(x), i64::from(y)))
+    }
+
+    /// The signed distance over `rect` of the pixels where `inside(x, y)` holds (image
+    /// coordinates; only pixels of `rect` are asked), e.g. a union of two masks without
+    /// building it over the whole image.
+    pub fn of(rect: Rect, inside: impl Fn(u32, u32) -> bool) -> SignedDistance {
+        let to_mask = FeatureTransform::new(rect, &inside);
         let to_rest = FeatureTransform::new(rect, |x, y| !inside(x, y));
         let far = (rect.width() + rect.height()) as f32;
         let dist = |s: Option<(u32, u32)>, x: u32, y: u32| match s {
