@@ -10,8 +10,9 @@
 //! initial poses, counting with the single-threaded CPU rasteriser, timed in thread CPU time
 //! (one core). Fast mode tracks both jaws jointly in [`FAST_ROUNDS`] turns per frame, as the
 //! tracking stage does by default; paper mode in [`PAPER_ROUNDS`] (the paper's: each jaw once
-//! per frame), as the `track_capture` example does. Fast mode runs [`FAST_RUNS`] times and
-//! its time is their median (paper mode, a minute long, once). Per mode: ms per frame (both
+//! per frame), as the `track_capture` example does. The two modes take turns frame by
+//! frame, so that both are timed under the same load, and fast mode tracks each frame
+//! [`FAST_RUNS`] times: its time is the median run's (paper mode runs once). Per mode: ms per frame (both
 //! jaws, every camera), the mean area error, and where truth exists the relative pose error
 //! ([`jawkit_track::measure::relative_error_mm`]) median and p95; plus the floor, the mean area
 //! error at the true poses.
@@ -29,18 +30,20 @@ use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::measure::{
     Spread, exposed_at_truth_frame, floor_frame_exposed, mean, relative_error_mm,
 };
-use jawkit_track::{InitClick, JawModel, Mode, Pair, Params, TrackCamera, Tracker, initial_pose};
+use jawkit_track::{
+    InitClick, JawFrame, JawModel, Mode, Pair, Params, TrackCamera, Tracker, initial_pose,
+};
 use serde_json::{Value, json};
 
 use crate::workflow::{Actor, Workflow};
 
 /// Joint turns of both jaws per frame in fast mode (the tracking stage's default).
 pub const FAST_ROUNDS: u32 = 1;
-/// Runs of fast mode, each over every frame with the same result; its time is their median.
-/// One run takes well under a second, so on a shared machine (this one shows a third of its
-/// CPU time stolen) a burst of load in that second moves it by a fifth: the four
-/// single-run benches of session 14 gave 91–117×. Paper mode takes a minute over the same
-/// frames, which averages such bursts out, and runs once.
+/// Runs of fast mode: each frame is tracked this many times (the same fit each time), and
+/// its time is the median run's. A frame takes fast mode some 60 ms, so on a shared machine
+/// (this one shows a third of its CPU time stolen) a burst of load moves one run's time by a
+/// fifth: the four single-run benches of session 14 gave 91–117×. The two modes also take
+/// turns frame by frame ([`Scene::run_modes`]), so that both are timed under the same load.
 pub const FAST_RUNS: usize = 5;
 
 /// Turns per frame in paper mode: each jaw once.
@@ -261,17 +264,11 @@ impl Scene {
         Tracker::new(self.cameras.clone(), params, Box::new(counter))
     }
 
-    /// Tracks every frame in one mode `runs` times (at least once) and measures it: the
-    /// median time, and the poses of the first run (every run gives the same).
-    pub fn run_mode(
-        &self,
-        name: &'static str,
-        mode: Mode,
-        rounds: u32,
-        runs: usize,
-    ) -> Result<ModeResult> {
+    /// Tracks every frame in every mode of `chains`, frame by frame in turn (frame k in
+    /// each mode, then frame k + 1), so that the modes are timed under the same load; a
+    /// mode with several runs tracks each frame that many times (the same fit each time).
+    pub fn run_modes(&self, chains: &mut [Chain]) -> Result<Vec<ModeResult>> {
         let n = self.frames();
-        let t = self.tracker(mode);
         let frames: [Vec<Vec<Option<&Mask>>>; 2] =
             [0, 1].map(|j| (0..n).map(|k| self.masks(j, k)).collect());
         let pair = Pair {
@@ -280,34 +277,14 @@ impl Scene {
             initial: self.initial,
             backwards: false,
         };
-        let mut runs_ms = Vec::new();
-        let mut first = None;
-        for _ in 0..runs.max(1) {
-            let sw = Stopwatch::start();
-            let res = t
-                .track_pair(&pair, rounds)
-                .with_context(|| format!("{name} mode on actor `{}`", self.actor))?;
-            runs_ms.push(sw.cpu_seconds() * 1e3 / n.max(1) as f64);
-            first.get_or_insert(res);
+        for k in 0..n {
+            for c in chains.iter_mut() {
+                c.step(&pair, k).with_context(|| {
+                    format!("{} mode on actor `{}`, frame {k}", c.name, self.actor)
+                })?;
+            }
         }
-        let res = first.expect("at least one run");
-        let area: Vec<f64> = res.iter().flatten().map(|f| f.area_error_pct).collect();
-        let relative_mm = self.truth.as_ref().map(|(truth, mandible)| {
-            let rel: Vec<f64> = (0..n)
-                .map(|k| {
-                    let got = [res[0][k].pose, res[1][k].pose];
-                    relative_error_mm(mandible, [truth[0][k], truth[1][k]], got)
-                })
-                .collect();
-            Spread::of(&rel)
-        });
-        Ok(ModeResult {
-            name,
-            ms_per_frame: median(&runs_ms),
-            runs_ms,
-            area_error_pct: mean(&area),
-            relative_mm,
-        })
+        Ok(chains.iter_mut().map(|c| c.result(self, &pair)).collect())
     }
 
     /// The mean area error at the true poses, each camera at its exposure (None without
@@ -329,6 +306,86 @@ impl Scene {
     }
 }
 
+/// One mode's chain of frames in [`Scene::run_modes`]: its tracker, what it has tracked
+/// so far and the CPU time of each run.
+pub struct Chain {
+    /// `paper` or `fast`.
+    pub name: &'static str,
+    tracker: Tracker,
+    rounds: u32,
+    /// Per run, the thread CPU seconds over the frames so far.
+    seconds: Vec<f64>,
+    /// The tracked frames, upper and lower.
+    done: [Vec<JawFrame>; 2],
+}
+
+impl Chain {
+    /// A chain of `mode` with `rounds` turns per frame, each frame tracked `runs` times (at
+    /// least once).
+    pub fn new(scene: &Scene, name: &'static str, mode: Mode, rounds: u32, runs: usize) -> Chain {
+        Chain {
+            name,
+            tracker: scene.tracker(mode),
+            rounds,
+            seconds: vec![0.0; runs.max(1)],
+            done: [Vec::new(), Vec::new()],
+        }
+    }
+
+    /// Tracks frame `k` of `pair` from the frames before it, as [`Tracker::track_pair`]
+    /// does, once per run, keeping the first run's fit.
+    fn step(&mut self, pair: &Pair<'_, '_>, k: usize) -> Result<()> {
+        let starts = pair.starts(&self.done);
+        let mut first = None;
+        for s in &mut self.seconds {
+            let sw = Stopwatch::start();
+            let f =
+                self.tracker
+                    .track_pair_frame(pair.jaws, pair.masks(k), &starts, self.rounds)?;
+            *s += sw.cpu_seconds();
+            first.get_or_insert(f);
+        }
+        for (j, f) in first.expect("at least one run").into_iter().enumerate() {
+            self.done[j].push(f);
+        }
+        Ok(())
+    }
+
+    /// The chain's numbers once every frame is tracked: the gaps filled as
+    /// [`Tracker::track_pair`] fills them, the median run's time.
+    fn result(&mut self, scene: &Scene, pair: &Pair<'_, '_>) -> ModeResult {
+        let n = self.done[0].len();
+        pair.fill(&mut self.done);
+        let runs_ms: Vec<f64> = self
+            .seconds
+            .iter()
+            .map(|s| s * 1e3 / n.max(1) as f64)
+            .collect();
+        let area: Vec<f64> = self
+            .done
+            .iter()
+            .flatten()
+            .map(|f| f.area_error_pct)
+            .collect();
+        let relative_mm = scene.truth.as_ref().map(|(truth, mandible)| {
+            let rel: Vec<f64> = (0..n)
+                .map(|k| {
+                    let got = [self.done[0][k].pose, self.done[1][k].pose];
+                    relative_error_mm(mandible, [truth[0][k], truth[1][k]], got)
+                })
+                .collect();
+            Spread::of(&rel)
+        });
+        ModeResult {
+            name: self.name,
+            ms_per_frame: median(&runs_ms),
+            runs_ms,
+            area_error_pct: mean(&area),
+            relative_mm,
+        }
+    }
+}
+
 /// Runs both modes on the scene.
 pub fn run(scene: &Scene) -> Result<Bench> {
     if scene.frames() == 0 {
@@ -342,10 +399,10 @@ pub fn run(scene: &Scene) -> Result<Bench> {
         frames: scene.frames(),
         cameras: scene.cameras.len(),
         floor_area_error_pct: scene.floor()?,
-        modes: vec![
-            scene.run_mode("paper", Mode::Paper, PAPER_ROUNDS, 1)?,
-            scene.run_mode("fast", Mode::Fast, FAST_ROUNDS, FAST_RUNS)?,
-        ],
+        modes: scene.run_modes(&mut [
+            Chain::new(scene, "paper", Mode::Paper, PAPER_ROUNDS, 1),
+            Chain::new(scene, "fast", Mode::Fast, FAST_ROUNDS, FAST_RUNS),
+        ])?,
     })
 }
 

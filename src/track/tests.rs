@@ -445,15 +445,14 @@ fn the_motion_prior_holds_a_jaw_the_masks_do_not_see_and_yields_to_one_they_do()
     assert!(err < 0.3, "{err} mm from the truth with the prior");
 }
 
-#[test]
-fn track_pair_tracks_two_jaws_that_hide_each_other() {
-    // Two arches, one 6 mm above the other; each jaw's mask is what is in front of the other.
+/// Two arches, one 6 mm above the other, at [`truth`]; each jaw's masks are what is in front
+/// of the other.
+fn two_jaws_hiding_each_other() -> ([JawModel; 2], [Vec<Mask>; 2]) {
     let upper = JawModel::new("upper", shifted_arch(6.0));
     let lower = JawModel::new("lower", arch());
     let pose = truth();
-    let cams = cameras();
     let mut masks: [Vec<Mask>; 2] = [Vec::new(), Vec::new()];
-    for c in &cams {
+    for c in &cameras() {
         let [u, l] = [&upper, &lower].map(|j| render_mask(&j.mesh, &pose, &c.camera));
         let du = fast::DepthBuffer::new(&upper.mesh, &pose, &c.camera, Rect::full(320, 240));
         let dl = fast::DepthBuffer::new(&lower.mesh, &pose, &c.camera, Rect::full(320, 240));
@@ -473,6 +472,60 @@ fn track_pair_tracks_two_jaws_that_hide_each_other() {
         masks[0].push(front(true, &u));
         masks[1].push(front(false, &l));
     }
+    ([upper, lower], masks)
+}
+
+/// A caller that steps a pair frame by frame (the tracking bench takes turns between modes)
+/// gets what [`Tracker::track_pair`] gives: the same starts, masks and fill.
+#[test]
+fn stepping_a_pair_by_its_starts_and_fill_is_track_pair() {
+    let ([upper, lower], masks) = two_jaws_hiding_each_other();
+    // Frames 0, 1 and 3 see both jaws; frame 2 has no mask of the lower (filled).
+    let frames: [Vec<Vec<Option<&Mask>>>; 2] = [0, 1].map(|j| {
+        (0..4)
+            .map(|k| {
+                masks[j]
+                    .iter()
+                    .map(|m| (j == 0 || k != 2).then_some(m))
+                    .collect()
+            })
+            .collect()
+    });
+    let pair = Pair {
+        jaws: [&upper, &lower],
+        frames: [&frames[0], &frames[1]],
+        initial: [perturbed(), perturbed()],
+        backwards: false,
+    };
+    let t = tracker(Mode::Fast);
+    let whole = t.track_pair(&pair, 1).unwrap();
+    let mut done: [Vec<JawFrame>; 2] = [Vec::new(), Vec::new()];
+    for k in 0..4 {
+        let f = t
+            .track_pair_frame(pair.jaws, pair.masks(k), &pair.starts(&done), 1)
+            .unwrap();
+        for (j, f) in f.into_iter().enumerate() {
+            done[j].push(f);
+        }
+    }
+    pair.fill(&mut done);
+    assert_eq!(
+        done[1][2].flag,
+        Flag::Skipped,
+        "the lower jaw has no mask in frame 2"
+    );
+    for j in 0..2 {
+        for k in 0..4 {
+            assert_eq!(done[j][k].pose, whole[j][k].pose, "jaw {j}, frame {k}");
+            assert_eq!(done[j][k].flag, whole[j][k].flag, "jaw {j}, frame {k}");
+        }
+    }
+}
+
+#[test]
+fn track_pair_tracks_two_jaws_that_hide_each_other() {
+    let ([upper, lower], masks) = two_jaws_hiding_each_other();
+    let pose = truth();
     let frames: [Vec<Vec<Option<&Mask>>>; 2] =
         [0, 1].map(|j| vec![masks[j].iter().map(Some).collect()]);
     let pair = Pair {

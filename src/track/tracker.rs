@@ -663,25 +663,42 @@ impl Tracker {
         let n = pair.frames[0].len().min(pair.frames[1].len());
         let mut out: [Vec<JawFrame>; 2] = [Vec::with_capacity(n), Vec::with_capacity(n)];
         for k in 0..n {
-            let starts = [0, 1].map(|j| {
-                let s = start_from(&out[j], pair.initial[j]);
-                if pair.backwards {
-                    s.reversed_in_time()
-                } else {
-                    s
-                }
-            });
-            let masks = [&pair.frames[0][k][..], &pair.frames[1][k][..]];
             let frame = self
-                .track_pair_frame(pair.jaws, masks, &starts, rounds)
+                .track_pair_frame(pair.jaws, pair.masks(k), &pair.starts(&out), rounds)
                 .with_context(|| format!("frame {k}"))?;
             for (j, f) in frame.into_iter().enumerate() {
                 out[j].push(f);
             }
         }
-        let [upper, lower] = &mut out;
-        fill_hidden_pair([upper, lower], pair.jaws, &gaps::GapRule::default());
+        pair.fill(&mut out);
         Ok(out)
+    }
+}
+
+impl Pair<'_, '_> {
+    /// Frame `k`'s masks of both jaws.
+    pub fn masks(&self, k: usize) -> [&[Option<&Mask>]; 2] {
+        [&self.frames[0][k][..], &self.frames[1][k][..]]
+    }
+
+    /// The starts of the frame after `done` (both jaws' frames so far), as
+    /// [`Tracker::track_pair`] takes them.
+    pub fn starts(&self, done: &[Vec<JawFrame>; 2]) -> [Start; 2] {
+        [0, 1].map(|j| {
+            let s = start_from(&done[j], self.initial[j]);
+            if self.backwards {
+                s.reversed_in_time()
+            } else {
+                s
+            }
+        })
+    }
+
+    /// Fills the untracked frames of a finished sequence as [`Tracker::track_pair`] does
+    /// ([`fill_hidden_pair`] by the default [`gaps::GapRule`]).
+    pub fn fill(&self, done: &mut [Vec<JawFrame>; 2]) {
+        let [upper, lower] = done;
+        fill_hidden_pair([upper, lower], self.jaws, &gaps::GapRule::default());
     }
 }
 
