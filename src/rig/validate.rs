@@ -203,8 +203,7 @@ pub fn verdict(m: &RigModel, s: &Search, frame: i64, t: &Pose, threshold_mm: f64
     };
     let (least_squares, _) = best(candidates.clone());
     let hull_targets: Vec<DVec3> = s.hull.iter().map(|p| t.transform_point(*p)).collect();
-    let mm = minimax_fits(m, &s.hull, &hull_targets, least_squares);
-    candidates.extend(mm);
+    candidates.extend(minimax_fits(m, &s.hull, &hull_targets, least_squares));
     let (d, distance_mm) = best(candidates);
     Verdict {
         frame,
@@ -275,20 +274,25 @@ pub const EXTREME_DIRECTIONS: usize = 512;
 /// value over a mesh lies at a vertex of the hull; these stand for the mesh in
 /// the minimax fits.
 pub fn extreme_points(points: &[DVec3]) -> Vec<DVec3> {
-    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    let n = EXTREME_DIRECTIONS as f64;
     let mut picked: Vec<usize> = (0..EXTREME_DIRECTIONS)
         .filter_map(|k| {
-            let z = 1.0 - (2.0 * k as f64 + 1.0) / n;
-            let r = (1.0 - z * z).sqrt();
-            let a = golden * k as f64;
-            let dir = DVec3::new(r * a.cos(), r * a.sin(), z);
+            let dir = fibonacci_direction(k, EXTREME_DIRECTIONS);
             (0..points.len()).max_by(|&i, &j| points[i].dot(dir).total_cmp(&points[j].dot(dir)))
         })
         .collect();
     picked.sort_unstable();
     picked.dedup();
     picked.into_iter().map(|i| points[i]).collect()
+}
+
+/// Direction `k` of `n` on a Fibonacci lattice of the unit sphere (evenly spread: equal
+/// steps in z, the golden angle apart around it).
+fn fibonacci_direction(k: usize, n: usize) -> DVec3 {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let z = 1.0 - (2.0 * k as f64 + 1.0) / n as f64;
+    let r = (1.0 - z * z).sqrt();
+    let a = golden * k as f64;
+    DVec3::new(r * a.cos(), r * a.sin(), z)
 }
 
 /// The verdicts on many poses, in their order.
@@ -364,6 +368,17 @@ mod minimax {
         let mut got = extreme_points(&pts);
         order(&mut got);
         assert_eq!(got, corners);
+    }
+
+    #[test]
+    fn the_fibonacci_directions_are_unit_and_balanced() {
+        let n = 64;
+        let dirs: Vec<DVec3> = (0..n).map(|k| fibonacci_direction(k, n)).collect();
+        assert!(dirs.iter().all(|d| (d.length() - 1.0).abs() < 1e-12));
+        // evenly spread: their mean is near the centre, each hemisphere holds half
+        let mean = dirs.iter().sum::<DVec3>() / n as f64;
+        assert!(mean.length() < 0.05, "{mean}");
+        assert_eq!(dirs.iter().filter(|d| d.z > 0.0).count(), n / 2);
     }
 
     #[test]
