@@ -195,16 +195,19 @@ pub fn verdict(m: &RigModel, s: &Search, frame: i64, t: &Pose, threshold_mm: f64
         .collect();
     candidates.extend(fits);
     let all = &m.mandible.positions;
-    let best = |c: Vec<[f64; 3]>| {
-        c.into_iter()
-            .map(|d| (d, pose_error(all, &x, &m.xi(d))))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .expect("at least one candidate")
-    };
-    let (least_squares, _) = best(candidates.clone());
+    let scored = |d: [f64; 3]| (d, pose_error(all, &x, &m.xi(d)));
+    let closer = |a: &([f64; 3], f64), b: &([f64; 3], f64)| a.1.total_cmp(&b.1);
+    let least_squares = candidates
+        .into_iter()
+        .map(scored)
+        .min_by(closer)
+        .expect("at least two candidates");
     let hull_targets: Vec<DVec3> = s.hull.iter().map(|p| t.transform_point(*p)).collect();
-    candidates.extend(minimax_fits(m, &s.hull, &hull_targets, least_squares));
-    let (d, distance_mm) = best(candidates);
+    let minimax = minimax_fits(m, &s.hull, &hull_targets, least_squares.0);
+    let (d, distance_mm) = std::iter::once(least_squares)
+        .chain(minimax.into_iter().map(scored))
+        .min_by(closer)
+        .expect("at least one candidate");
     Verdict {
         frame,
         in_bounds: m.bounds.contains(enc),
