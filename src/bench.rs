@@ -28,7 +28,7 @@ use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::timing::Stopwatch;
 use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_track::measure::{
-    Spread, exposed_at_truth_frame, floor_frame_exposed, mean, relative_error_mm,
+    Spread, exposed_at_truth_frame, floor_frame_exposed, mean, quantile, relative_error_mm,
 };
 use jawkit_track::{
     InitClick, JawFrame, JawModel, Mode, Pair, Params, TrackCamera, Tracker, initial_pose,
@@ -378,7 +378,7 @@ impl Chain {
         });
         ModeResult {
             name: self.name,
-            ms_per_frame: median(&runs_ms),
+            ms_per_frame: quantile(&runs_ms, 0.5),
             runs_ms,
             area_error_pct: mean(&area),
             relative_mm,
@@ -413,17 +413,6 @@ fn runs_text(runs: &[f64]) -> String {
     }
     let each: Vec<String> = runs.iter().map(|v| format!("{v:.1}")).collect();
     format!(" (median of {} runs: {})", runs.len(), each.join(", "))
-}
-
-/// The median of `v` (the mean of the middle two for an even count; NaN when empty).
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    match s.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
 }
 
 /// A number for JSON: null where it is not finite.
@@ -556,12 +545,5 @@ mod tests {
             "{}",
             b.text()
         );
-    }
-
-    #[test]
-    fn the_median_takes_the_middle_run() {
-        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert!(median(&[]).is_nan());
     }
 }
