@@ -193,6 +193,31 @@ pub fn mesh_spans(mesh: &ProjectedMesh, rect: Rect, mut span: impl FnMut(usize, 
     }
 }
 
+/// [`mesh_spans`] in reverse triangle order over a drawing `state`, skipping every triangle for which `done` says
+/// that its bounding box of pixel centres (within `rect`) needs nothing more: a union drawn
+/// from the last triangle back, where each pixel keeps the first triangle that reaches it,
+/// can skip a triangle whose box is already full (it is the same union, each pixel with the
+/// highest triangle index covering it, as [`mesh_spans`] in order with each triangle drawn
+/// over the earlier ones).
+pub fn mesh_spans_reversed<S>(
+    mesh: &ProjectedMesh,
+    rect: Rect,
+    state: &mut S,
+    mut done: impl FnMut(&S, Rect) -> bool,
+    mut span: impl FnMut(&mut S, usize, u32, u32, u32),
+) {
+    let snapped: Vec<Option<[i64; 2]>> = mesh.vertices.iter().map(|&v| snap(v)).collect();
+    for (t, tri) in mesh.triangles.iter().enumerate().rev() {
+        let [a, b, c] = tri.map(|i| snapped[i as usize]);
+        if let (Some(a), Some(b), Some(c)) = (a, b, c)
+            && let Some(bx) = centre_box([a, b, c], rect)
+            && !done(state, bx)
+        {
+            boxed_spans([a, b, c], bx, |row, x0, x1| span(state, t, row, x0, x1));
+        }
+    }
+}
+
 /// The first pixel index at or after the fixed-point coordinate `v` (⌈v / ONE⌉).
 fn first_centre(v: i64) -> i64 {
     -((-v) >> SUBPIXEL_BITS)
@@ -206,15 +231,32 @@ fn last_centre(v: i64) -> i64 {
 /// [`triangle_spans`] of a triangle already snapped to fixed point. The bounding box of pixel
 /// centres is tested first: most triangles of a scan are smaller than a pixel, and most of
 /// those hold no centre.
-fn snapped_spans(v: [[i64; 2]; 3], rect: Rect, mut span: impl FnMut(u32, u32, u32)) {
-    let [a, mut b, mut c] = v;
+fn snapped_spans(v: [[i64; 2]; 3], rect: Rect, span: impl FnMut(u32, u32, u32)) {
+    if let Some(b) = centre_box(v, rect) {
+        boxed_spans(v, b, span);
+    }
+}
+
+/// The pixel centres of a snapped triangle's bounding box within `rect` (`None` if none).
+fn centre_box(v: [[i64; 2]; 3], rect: Rect) -> Option<Rect> {
+    let [a, b, c] = v;
     let ymin = first_centre(a[1].min(b[1]).min(c[1])).max(i64::from(rect.y0));
     let ymax = last_centre(a[1].max(b[1]).max(c[1])).min(i64::from(rect.y1) - 1);
     let xmin = first_centre(a[0].min(b[0]).min(c[0])).max(i64::from(rect.x0));
     let xmax = last_centre(a[0].max(b[0]).max(c[0])).min(i64::from(rect.x1) - 1);
-    if xmin > xmax || ymin > ymax {
-        return;
-    }
+    (xmin <= xmax && ymin <= ymax).then(|| Rect {
+        x0: xmin as u32,
+        y0: ymin as u32,
+        x1: xmax as u32 + 1,
+        y1: ymax as u32 + 1,
+    })
+}
+
+/// [`snapped_spans`] within the triangle's [`centre_box`] `bx`.
+fn boxed_spans(v: [[i64; 2]; 3], bx: Rect, mut span: impl FnMut(u32, u32, u32)) {
+    let [a, mut b, mut c] = v;
+    let (xmin, xmax) = (i64::from(bx.x0), i64::from(bx.x1) - 1);
+    let (ymin, ymax) = (i64::from(bx.y0), i64::from(bx.y1) - 1);
     let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
     if area == 0 {
         return;

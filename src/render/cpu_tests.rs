@@ -188,6 +188,86 @@ fn mesh_spans_are_each_triangles_spans_in_order() {
     assert_eq!(got, expect);
 }
 
+/// Random triangles over a 14 × 12 image, some partly outside, many overlapping.
+fn random_mesh(seed: u64, triangles: usize) -> ProjectedMesh {
+    let mut rng = Lcg(seed);
+    let vertices: Vec<[f32; 2]> = (0..60)
+        .map(|_| [rng.next() * 14.0 - 1.0, rng.next() * 12.0 - 1.0])
+        .collect();
+    let triangles: Vec<[u32; 3]> = (0..triangles)
+        .map(|_| [0, 1, 2].map(|_| (rng.next() * 59.99) as u32))
+        .collect();
+    let n = triangles.len();
+    mesh(vertices, triangles, vec![false; n])
+}
+
+#[test]
+fn reversed_mesh_spans_are_the_spans_backwards_when_nothing_is_done() {
+    let m = random_mesh(7, 80);
+    let rect = Rect {
+        x0: 2,
+        y0: 1,
+        x1: 11,
+        y1: 9,
+    };
+    let mut expect = Vec::new();
+    mesh_spans(&m, rect, |t, row, x0, x1| expect.push((t, row, x0, x1)));
+    // Reverse by triangle, keeping each triangle's rows in order.
+    expect.sort_by_key(|&(t, row, _, _)| (std::cmp::Reverse(t), row));
+    let mut got = Vec::new();
+    mesh_spans_reversed(
+        &m,
+        rect,
+        &mut got,
+        |_, _| false,
+        |got, t, row, x0, x1| got.push((t, row, x0, x1)),
+    );
+    assert!(!expect.is_empty());
+    assert_eq!(got, expect);
+}
+
+#[test]
+fn a_union_drawn_backwards_skipping_full_boxes_keeps_the_last_triangle_per_pixel() {
+    let (w, h) = (14u32, 12u32);
+    let rect = Rect::full(w, h);
+    for seed in 1..6 {
+        let m = random_mesh(seed, 120);
+        let mut forward = vec![u32::MAX; (w * h) as usize];
+        mesh_spans(&m, rect, |t, row, x0, x1| {
+            let base = (row * w) as usize;
+            forward[base + x0 as usize..=base + x1 as usize].fill(t as u32);
+        });
+        let mut ids = vec![u32::MAX; (w * h) as usize];
+        let mut skipped = 0;
+        let full = |ids: &Vec<u32>, b: Rect| {
+            (b.y0..b.y1).all(|y| (b.x0..b.x1).all(|x| ids[(y * w + x) as usize] != u32::MAX))
+        };
+        mesh_spans_reversed(
+            &m,
+            rect,
+            &mut ids,
+            |ids, b| {
+                let f = full(ids, b);
+                skipped += usize::from(f);
+                f
+            },
+            |ids, t, row, x0, x1| {
+                let base = (row * w) as usize;
+                for id in &mut ids[base + x0 as usize..=base + x1 as usize] {
+                    if *id == u32::MAX {
+                        *id = t as u32;
+                    }
+                }
+            },
+        );
+        assert_eq!(ids, forward, "seed {seed}");
+        assert!(
+            skipped > 0,
+            "seed {seed}: the test should skip some triangles"
+        );
+    }
+}
+
 #[test]
 fn first_and_last_centres_are_ceiling_and_floor_in_pixels() {
     for v in [-513, -512, -511, -1, 0, 1, 255, 256, 257, 1000] {

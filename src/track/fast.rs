@@ -42,7 +42,7 @@
 use anyhow::Result;
 use glam::{DVec2, DVec3};
 use jawkit_geometry::{Camera, Pose};
-use jawkit_render::cpu::{Rect, mesh_spans, rasterise_ids};
+use jawkit_render::cpu::{Rect, mesh_spans_reversed, rasterise_ids};
 use jawkit_render::{Mask, ProjectedMesh, project_mesh, project_mesh_with_depth};
 use nalgebra::{Matrix6, Vector6};
 
@@ -978,12 +978,30 @@ struct Coverage {
 impl Coverage {
     fn new(pm: &ProjectedMesh, roi: Rect) -> Coverage {
         let w = roi.width() as usize;
-        let mut ids = vec![u32::MAX; w * roi.height() as usize];
-        mesh_spans(pm, roi, |t, row, x0, x1| {
-            let base = (row - roi.y0) as usize * w;
-            ids[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
-        });
-        Coverage { roi, ids }
+        let mut drawn = (
+            vec![u32::MAX; w * roi.height() as usize],
+            TakenBits::new(roi),
+        );
+        // From the last triangle back, each pixel keeping the first that reaches it: the same
+        // ids as drawing in order, each triangle over the earlier ones, but a triangle whose
+        // box is already taken has nothing to add (on actor-a about half of them).
+        mesh_spans_reversed(
+            pm,
+            roi,
+            &mut drawn,
+            |(_, taken), b| taken.full(b),
+            |(ids, taken), t, row, x0, x1| {
+                let base = (row - roi.y0) as usize * w;
+                let span = base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize;
+                for id in &mut ids[span] {
+                    if *id == u32::MAX {
+                        *id = t as u32;
+                    }
+                }
+                taken.set(row, x0, x1);
+            },
+        );
+        Coverage { roi, ids: drawn.0 }
     }
 
     /// The triangle (index into the projected mesh) drawn at pixel (x, y), if any.
@@ -1000,6 +1018,51 @@ impl Coverage {
     fn covers(&self, p: DVec2) -> bool {
         let (x, y) = (p.x.round(), p.y.round());
         x >= 0.0 && y >= 0.0 && x < f64::from(u32::MAX) && self.id(x as u32, y as u32).is_some()
+    }
+}
+
+/// One bit per pixel of a region, rows of 64-bit words: the pixels a union drawn so far has
+/// taken, so that a triangle's box is tested a word at a time.
+struct TakenBits {
+    roi: Rect,
+    words_per_row: usize,
+    bits: Vec<u64>,
+}
+
+impl TakenBits {
+    fn new(roi: Rect) -> TakenBits {
+        let words_per_row = (roi.width() as usize).div_ceil(64);
+        TakenBits {
+            roi,
+            words_per_row,
+            bits: vec![0; words_per_row * roi.height() as usize],
+        }
+    }
+
+    /// The words of image columns `x0..=x1` of image row `y`: (index into `bits`, mask).
+    fn words(&self, y: u32, x0: u32, x1: u32) -> impl Iterator<Item = (usize, u64)> + use<> {
+        let base = (y - self.roi.y0) as usize * self.words_per_row;
+        let (a, b) = ((x0 - self.roi.x0) as usize, (x1 - self.roi.x0) as usize);
+        (a / 64..=b / 64).map(move |k| {
+            let lo = if k == a / 64 { a % 64 } else { 0 };
+            let hi = if k == b / 64 { b % 64 } else { 63 };
+            (base + k, (u64::MAX >> (63 - hi)) & (u64::MAX << lo))
+        })
+    }
+
+    /// Takes image columns `x0..=x1` of image row `y`.
+    fn set(&mut self, y: u32, x0: u32, x1: u32) {
+        for (k, m) in self.words(y, x0, x1) {
+            self.bits[k] |= m;
+        }
+    }
+
+    /// Whether every pixel of `b` (within the region) is taken.
+    fn full(&self, b: Rect) -> bool {
+        (b.y0..b.y1).all(|y| {
+            self.words(y, b.x0, b.x1 - 1)
+                .all(|(k, m)| self.bits[k] & m == m)
+        })
     }
 }
 
@@ -1064,24 +1127,43 @@ fn pad(r: Rect, pad: u32, w: u32, h: u32) -> Rect {
     }
 }
 
-/// The bounding box of a mask's teeth pixels.
+/// The bounding box of a mask's teeth pixels. Most rows hold none, so a row is first tested
+/// 16 bytes at a time, and a row with teeth is searched only outside the columns found so far.
 fn mask_bounds(mask: &Mask) -> Option<Rect> {
     let w = mask.width as usize;
     let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
     for (y, row) in mask.data.chunks_exact(w.max(1)).enumerate() {
-        let Some(first) = row.iter().position(|&b| b != 0) else {
+        if !any_set(row) {
             continue;
-        };
-        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
-        (x0, x1) = (x0.min(first as u32), x1.max(last as u32 + 1));
+        }
+        let left = &row[..(x0 as usize).min(w)];
+        if let Some(first) = left.iter().position(|&b| b != 0) {
+            x0 = first as u32;
+        }
+        let from = (x1 as usize).min(w);
+        if let Some(last) = row[from..].iter().rposition(|&b| b != 0) {
+            x1 = (from + last) as u32 + 1;
+        }
         (y0, y1) = (y0.min(y as u32), y as u32 + 1);
     }
     (x0 != u32::MAX).then_some(Rect { x0, y0, x1, y1 })
 }
 
+/// Whether any byte of `row` is non-zero, 16 bytes at a time (the bitwise or of a row
+/// vectorises; a search for the first non-zero byte does not).
+fn any_set(row: &[u8]) -> bool {
+    let chunks = row.chunks_exact(16);
+    let tail = chunks.remainder().iter().fold(0u8, |a, &b| a | b);
+    let body = chunks.fold(0u128, |a, c| {
+        a | u128::from_ne_bytes(c.try_into().expect("16 bytes"))
+    });
+    body != 0 || tail != 0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use jawkit_render::cpu::mesh_spans;
 
     /// A coverage of `roi` from a predicate (triangle 0 where covered).
     fn coverage(roi: Rect, on: impl Fn(u32, u32) -> bool) -> Coverage {
@@ -1090,6 +1172,100 @@ mod tests {
             .map(|(x, y)| if on(x, y) { 0 } else { u32::MAX })
             .collect();
         Coverage { roi, ids }
+    }
+
+    /// A tiny deterministic generator (no rand dependency).
+    fn lcg(state: &mut u64) -> u32 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 33) as u32
+    }
+
+    #[test]
+    fn mask_bounds_are_the_box_of_the_teeth_pixels() {
+        let naive = |m: &Mask| {
+            let on: Vec<(u32, u32)> = (0..m.height)
+                .flat_map(|y| (0..m.width).map(move |x| (x, y)))
+                .filter(|&(x, y)| m.get(i64::from(x), i64::from(y)))
+                .collect();
+            let x0 = on.iter().map(|p| p.0).min()?;
+            let y0 = on.iter().map(|p| p.1).min()?;
+            let x1 = on.iter().map(|p| p.0).max()? + 1;
+            let y1 = on.iter().map(|p| p.1).max()? + 1;
+            Some(Rect { x0, y0, x1, y1 })
+        };
+        let mut state = 3u64;
+        // Widths around the 16-byte chunks, a few scattered pixels or none.
+        for (w, h) in [(1, 1), (15, 4), (16, 3), (17, 5), (40, 9), (37, 1)] {
+            for pixels in [0, 1, 2, 7] {
+                let mut m = Mask {
+                    width: w,
+                    height: h,
+                    data: vec![0; (w * h) as usize],
+                };
+                for _ in 0..pixels {
+                    let i = lcg(&mut state) as usize % m.data.len();
+                    m.data[i] = 255;
+                }
+                assert_eq!(mask_bounds(&m), naive(&m), "{w}x{h}, {pixels} pixels");
+            }
+        }
+    }
+
+    #[test]
+    fn taken_bits_are_full_only_where_every_pixel_was_taken() {
+        // A region straddling two words per row.
+        let roi = Rect {
+            x0: 10,
+            y0: 5,
+            x1: 110,
+            y1: 8,
+        };
+        let mut bits = TakenBits::new(roi);
+        bits.set(5, 60, 80);
+        bits.set(6, 60, 80);
+        let b = |x0, x1, y0, y1| Rect { x0, y0, x1, y1 };
+        assert!(bits.full(b(60, 81, 5, 7)));
+        assert!(bits.full(b(70, 75, 6, 7)));
+        assert!(!bits.full(b(59, 81, 5, 7)), "column 59 is free");
+        assert!(!bits.full(b(60, 82, 5, 7)), "column 81 is free");
+        assert!(!bits.full(b(60, 81, 5, 8)), "row 7 is free");
+        bits.set(7, 10, 109);
+        assert!(bits.full(b(10, 110, 7, 8)));
+        assert!(!bits.full(b(10, 110, 6, 8)));
+    }
+
+    #[test]
+    fn coverage_keeps_the_last_triangle_drawn_at_each_pixel() {
+        let mut state = 11u64;
+        let mut unit = || f64::from(lcg(&mut state)) / f64::from(u32::MAX >> 1);
+        let vertices: Vec<[f32; 2]> = (0..80)
+            .map(|_| [(unit() * 90.0 - 5.0) as f32, (unit() * 40.0 - 3.0) as f32])
+            .collect();
+        let triangles: Vec<[u32; 3]> = (0..200)
+            .map(|_| [0, 1, 2].map(|_| (unit() * 79.99) as u32))
+            .collect();
+        let n = triangles.len();
+        let pm = ProjectedMesh {
+            vertices,
+            triangles,
+            boi: vec![false; n],
+        };
+        let roi = Rect {
+            x0: 3,
+            y0: 2,
+            x1: 81,
+            y1: 33,
+        };
+        let w = roi.width() as usize;
+        let mut forward = vec![u32::MAX; w * roi.height() as usize];
+        mesh_spans(&pm, roi, |t, row, x0, x1| {
+            let base = (row - roi.y0) as usize * w;
+            forward[base + (x0 - roi.x0) as usize..=base + (x1 - roi.x0) as usize].fill(t as u32);
+        });
+        assert!(forward.iter().any(|&t| t != u32::MAX));
+        assert_eq!(Coverage::new(&pm, roi).ids, forward);
     }
 
     #[test]
