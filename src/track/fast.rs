@@ -1057,11 +1057,28 @@ impl TakenBits {
         }
     }
 
-    /// Whether every pixel of `b` (within the region) is taken.
+    /// Whether every pixel of `b` (within the region) is taken: per row, the words from the
+    /// box's first column to its last, the first and last masked.
     fn full(&self, b: Rect) -> bool {
-        (b.y0..b.y1).all(|y| {
-            self.words(y, b.x0, b.x1 - 1)
-                .all(|(k, m)| self.bits[k] & m == m)
+        let (a, z) = (
+            (b.x0 - self.roi.x0) as usize,
+            (b.x1 - 1 - self.roi.x0) as usize,
+        );
+        let (ka, kz) = (a / 64, z / 64);
+        let first = u64::MAX << (a % 64);
+        let last = u64::MAX >> (63 - z % 64);
+        let rows = (b.y0 - self.roi.y0) as usize..(b.y1 - self.roi.y0) as usize;
+        rows.into_iter().all(|r| {
+            let row = &self.bits[r * self.words_per_row + ka..=r * self.words_per_row + kz];
+            match row {
+                [only] => only & first & last == first & last,
+                [head, middle @ .., tail] => {
+                    head & first == first
+                        && tail & last == last
+                        && middle.iter().all(|&w| w == u64::MAX)
+                }
+                [] => true,
+            }
         })
     }
 }
