@@ -2,7 +2,7 @@
 //! back as the next frame's start, and what the smoothing stage smooths. It lives here because
 //! `jawkit-track` knows no tables and `jawkit-tables` no tracker, and no stage imports another.
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use jawkit_table::Batch;
 use jawkit_tables::tracking::PoseRow;
 use jawkit_track::{Flag, JawFrame, Seed, TrackCamera};
@@ -34,6 +34,39 @@ pub fn frame_offsets(cameras: &[TrackCamera], offsets: &Batch) -> Result<Vec<i64
         &jawkit_tables::cameras::read_offsets(offsets)?,
         &names,
     )
+}
+
+/// A capture's masks by synchronised frame, as the tracker reads them: each camera's own
+/// frame through the synchronisation's offsets.
+pub struct FrameMasks {
+    capture: jawkit_capture::Capture,
+    /// The calibrated cameras, each with its exposure offset ([`track_cameras`]).
+    pub cameras: Vec<TrackCamera>,
+    offsets: Vec<i64>,
+}
+
+impl FrameMasks {
+    /// The capture folder `folder` seen through `calibration.cameras` and
+    /// `synchronisation.offsets`.
+    pub fn open(folder: &std::path::Path, cameras: &Batch, offsets: &Batch) -> Result<FrameMasks> {
+        let cameras = track_cameras(cameras, offsets)?;
+        let offsets = frame_offsets(&cameras, offsets)?;
+        Ok(FrameMasks {
+            capture: jawkit_capture::Capture::open(folder)?,
+            cameras,
+            offsets,
+        })
+    }
+
+    /// Synchronised frame `frame`'s masks, `[jaw][camera]` (`None` where a camera has none).
+    pub fn load(&self, frame: i64) -> Result<[Vec<Option<jawkit_render::Mask>>; 2]> {
+        let names: Vec<&str> = self.cameras.iter().map(|c| c.name.as_str()).collect();
+        let [u, l] = crate::bench::load_masks(&self.capture, &names, &self.offsets, frame, 1)
+            .with_context(|| format!("the masks of synchronised frame {frame}"))?;
+        let first =
+            |v: Vec<Vec<Option<jawkit_render::Mask>>>| v.into_iter().next().unwrap_or_default();
+        Ok([first(u), first(l)])
+    }
 }
 
 /// The row as a [`JawFrame`] (no evaluation count: the table keeps none), handing on its own

@@ -89,6 +89,7 @@ mod tests {
         ("smoothing", "velocity_min_weight", "0.15"),
         ("smoothing", "min_curvature_upper", "0.4"),
         ("smoothing", "min_curvature_lower", "0.25"),
+        ("smoothing", "lambda", "0.4"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),

@@ -1,6 +1,8 @@
 //! `smoothing`: each jaw's tracked poses smoothed in time, the poses the model is built from.
 //!
-//! Reads: `poses` (`tracking.poses`, one row per frame and jaw) and `meshes` (capture). Writes
+//! Reads: `poses` (`tracking.poses`, one row per frame and jaw), `meshes` and `mask_files`
+//! (capture), `cameras` (calibration), `offsets` (synchronisation) and the capture `folder` as
+//! a location. Writes
 //! `poses`, the same rows ([`jawkit_tables::tracking`]) with every tracked frame's pose replaced
 //! by a local quadratic fit over the tracked frames within `upper` or `lower` frames on each
 //! side (`jawkit_track::smooth`, weighted by each frame's mask pixels: a jaw nearly hidden
@@ -12,8 +14,13 @@
 //! tracked fit the masks fixed less firmly than `min_curvature_upper` (0.4) or
 //! `min_curvature_lower` (0.25) of its jaw's median curvature is flagged `hidden` and filled
 //! as one: a fit to the few teeth the lips leave slides along the motion they leave free, and
-//! on actor-a such fits were most of the frames over 2 mm. Energies, area errors and
-//! iterations stay those of the frame's own fit.
+//! on actor-a such fits were most of the frames over 2 mm. Last, every row is scored at
+//! its own pose: the paper energy (with `lambda`, which the pipeline takes from
+//! `params.tracking.lambda`) and area error on the frame's masks, each camera at its exposure
+//! ([`rescore`]), so that a row's numbers are those of the pose the model and the user get
+//! (on actor-a the mean area error is 2.77 % at these poses, 3.54 % at the tracking stage's
+//! fits and fills, the floor at the true poses 2.40 %); flags, iterations, mask pixels and
+//! curvatures stay those of the frame's own fit, whose numbers `tracking.poses` keeps.
 //!
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
 //! smoothly, so averaging a frame's fit with its neighbours' removes much of the noise that
@@ -25,19 +32,22 @@
 //! 2.05, ±15/±2 0.302 / 2.08, ±30/±2 0.275 / 1.97, ±40/±2 0.266 / 1.99, ±60/±2 0.259 / 2.02;
 //! the synthetic heads move in 0.5–3 slow cycles over the motion script, so a real head that
 //! nods faster wants a smaller `upper`. It is its own stage, after `tracking`, so that changing a window re-smooths
-//! in milliseconds and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
+//! in seconds (the scoring, about 6 s on actor-a's 833 frames) and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
 //! within a window of m.
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use jawkit_capture::types::Jaw;
 use jawkit_engine::{
     Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
 };
+use jawkit_geometry::Pose;
+use jawkit_render::{CpuRasteriser, Mask};
 use jawkit_tables::tracking::{self, PoseRow};
+use jawkit_track::energy::Energy;
 use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::tracker::{fill_hidden_pair, undetermined_fits};
-use jawkit_track::{Flag, JawFrame, JawModel};
+use jawkit_track::{Flag, JawFrame, JawModel, Tracker};
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -65,6 +75,8 @@ pub struct SmoothingParams {
     pub min_curvature_upper: f64,
     /// the same for the lower jaw
     pub min_curvature_lower: f64,
+    /// λ of each row's energy E_SP + λ·E_BND at its pose (the pipeline sets it to `params.tracking.lambda`)
+    pub lambda: f64,
 }
 
 impl SmoothingParams {
@@ -100,6 +112,7 @@ impl Default for SmoothingParams {
             velocity_min_weight: rule.velocity_min_weight,
             min_curvature_upper: 0.4,
             min_curvature_lower: 0.25,
+            lambda: jawkit_track::Params::default().lambda,
         }
     }
 }
@@ -152,31 +165,43 @@ impl ParamSet for SmoothingParams {
                 Range::between(0.0, 1.0),
                 "the same for the lower jaw",
             ),
+            Field::new(
+                "lambda",
+                Range::at_least(0.0),
+                "λ of each row's energy E_SP + λ·E_BND, scored at the row's pose; the pipeline sets it to `params.tracking.lambda`",
+            ),
         ]
+    }
+}
+
+const fn input(name: &'static str, doc: &'static str) -> InputSpec {
+    InputSpec {
+        name,
+        doc,
+        optional: false,
     }
 }
 
 static SPEC: StageSpec = StageSpec {
     name: "smoothing",
-    version: 4,
+    version: 5,
     doc: "each jaw's tracked poses smoothed in time (local quadratic), untracked frames interpolated",
     inputs: &[
-        InputSpec {
-            name: "poses",
-            doc: "tracking.poses",
-            optional: false,
-        },
-        InputSpec {
-            name: "meshes",
-            doc: "capture.meshes",
-            optional: false,
-        },
+        input("poses", "tracking.poses"),
+        input("meshes", "capture.meshes"),
+        input(
+            "mask_files",
+            "capture.mask_files (the rows are scored on them)",
+        ),
+        input("cameras", "calibration.cameras"),
+        input("offsets", "synchronisation.offsets"),
+        input("folder", "the capture folder (location only)"),
     ],
     params: Params::of::<SmoothingParams>(),
     outputs: &[OutputSpec {
         name: "poses",
         kind: OutputKind::Table,
-        doc: "tracking.poses with the smoothed poses (flags, energies and area errors of each frame's own fit)",
+        doc: "tracking.poses with the smoothed and filled poses, each row's energy and area error at its pose (flags and iterations of each frame's own fit)",
     }],
 };
 
@@ -207,6 +232,7 @@ impl Stage for SmoothingStage {
         let fractions = [prm.min_curvature_upper, prm.min_curvature_lower];
         let (rows, weak) = hide_undetermined(rows, fractions)?;
         let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower], &prm.gap_rule())?;
+        let rows = score_rows(cx, rows, &jaws, prm.lambda)?;
         cx.note(&format!(
             "{} rows smoothed over ±{} (upper) and ±{} (lower) frames; {weak} fits the masks did not fix filled as hidden",
             rows.len(),
@@ -272,6 +298,69 @@ fn smooth_rows(
     Ok(rows)
 }
 
+/// The rows with each one's paper energy and area error at its own pose, on the frame's
+/// masks ([`rescore`]).
+fn score_rows(
+    cx: &Context<'_>,
+    rows: Vec<PoseRow>,
+    jaws: &[JawModel; 2],
+    lambda: f64,
+) -> Result<Vec<PoseRow>> {
+    let masks = crate::tracked::FrameMasks::open(
+        cx.input_path("folder")?,
+        &cx.read_table("cameras")?,
+        &cx.read_table("offsets")?,
+    )?;
+    let params = jawkit_track::Params {
+        lambda,
+        ..Default::default()
+    };
+    let cams = masks.cameras.clone();
+    let scorer = Tracker::new(cams, params, Box::new(CpuRasteriser::new()));
+    let bar = cx.progress("scoring the poses", rows.len() as u64 / 2);
+    let mut frame_masks = None;
+    rescore(rows, |frame, jaw, pose, motion| {
+        if frame_masks.as_ref().is_none_or(|(k, _)| *k != frame) {
+            bar.inc(1);
+            frame_masks = Some((frame, masks.load(frame)?));
+        }
+        let (_, m) = frame_masks.as_ref().expect("loaded above");
+        let refs: Vec<Option<&Mask>> = m[jaw].iter().map(Option::as_ref).collect();
+        if refs.iter().all(Option::is_none) {
+            return Ok(None); // skipped: no camera to score it in
+        }
+        let e = scorer
+            .energy_at(&jaws[jaw], &refs, pose, motion)
+            .with_context(|| format!("frame {frame}, {} jaw", jaws[jaw].name))?;
+        Ok(Some(e))
+    })
+}
+
+/// The rows with `score(frame, jaw, pose, motion)`'s energy and area error (where it gives
+/// one), `motion` being the jaw's motion from the frame before (its row's pose there), which
+/// the cameras' exposures see. The tracking stage scores each fit at its own pose, and a
+/// filled frame at its fill; smoothing moves both, so the rows that the model and the user get
+/// are scored again here: on actor-a the filled lower jaw-frames scored 22 % at the tracking
+/// stage's fill and 13.5 % at the smoothing's (1.4 mm from the truth, median, against 2.4).
+fn rescore(
+    mut rows: Vec<PoseRow>,
+    mut score: impl FnMut(i64, usize, &Pose, Option<&Pose>) -> Result<Option<Energy>>,
+) -> Result<Vec<PoseRow>> {
+    let mut previous: [Option<(i64, Pose)>; 2] = [None, None];
+    for row in &mut rows {
+        let j = usize::from(row.jaw == Jaw::Lower);
+        let motion = previous[j]
+            .filter(|(k, _)| *k == row.frame - 1)
+            .map(|(_, before)| row.pose.compose(&before.inverse()));
+        if let Some(e) = score(row.frame, j, &row.pose, motion.as_ref())? {
+            row.energy = e.energy;
+            row.area_error_pct = e.area_error_pct();
+        }
+        previous[j] = Some((row.frame, row.pose));
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -329,6 +418,46 @@ mod tests {
         (0..30)
             .flat_map(|k| [row(k, Jaw::Upper), row(k, Jaw::Lower)])
             .collect()
+    }
+
+    #[test]
+    fn every_row_is_scored_at_its_pose_with_the_motion_from_the_frame_before() {
+        let slide = |k: i64| Pose::new(DQuat::IDENTITY, DVec3::new(k as f64, 0.0, 0.0));
+        let mut rows = rows(slide, -1);
+        rows.retain(|r| r.frame != 3 || r.jaw == Jaw::Upper); // no lower row at frame 3
+        let mut seen = Vec::new();
+        let scored = rescore(rows, |frame, jaw, pose, motion| {
+            seen.push((
+                frame,
+                jaw,
+                pose.translation.x,
+                motion.map(|m| m.translation.x),
+            ));
+            // The lower jaw at frame 7 has no camera to score it in.
+            let e = Energy {
+                energy: (10 * frame) as f64 + jaw as f64,
+                uncovered: 5,
+                boi_outside: 0,
+                mask: 100,
+            };
+            Ok(((frame, jaw) != (7, 1)).then_some(e))
+        })
+        .unwrap();
+        // Frame 0 has no frame before; the lower jaw at frame 4 has none either (no row at 3).
+        assert_eq!(seen[0], (0, 0, 0.0, None));
+        assert_eq!(seen[1], (0, 1, 0.0, None));
+        assert!(seen.contains(&(4, 0, 4.0, Some(1.0))));
+        assert!(seen.contains(&(4, 1, 4.0, None)));
+        assert!(seen.contains(&(5, 1, 5.0, Some(1.0))));
+        for r in &scored {
+            let j = usize::from(r.jaw == Jaw::Lower);
+            if (r.frame, j) == (7, 1) {
+                assert_eq!((r.energy, r.area_error_pct), (1.0, 1.0), "kept");
+            } else {
+                assert_eq!(r.energy, (10 * r.frame) as f64 + j as f64);
+                assert_eq!(r.area_error_pct, 5.0);
+            }
+        }
     }
 
     fn worst(rows: &[PoseRow], m: &JawModel) -> f64 {

@@ -15,8 +15,7 @@
 //! over all frames, the occluded ones and the clear ones. Work: `jawkit_track::measure`. It is
 //! its own stage so that the tracking stage never reads the truth.
 
-use anyhow::{Context as _, Result, bail};
-use jawkit_capture::Capture;
+use anyhow::{Result, bail};
 use jawkit_engine::{Context, InputSpec, OutputKind, OutputSpec, Params, Stage, StageSpec};
 use jawkit_geometry::{Mesh, Pose};
 use jawkit_render::{CpuRasteriser, Mask};
@@ -194,11 +193,12 @@ impl Stage for TrackingTruthStage {
         let m = cx.read_table("meshes")?;
         let jaws = JawModel::pair(meshes::read(&m, "upper")?, meshes::read(&m, "lower")?);
         let mandible = meshes::read_metric(&m)?;
-        let offsets_table = cx.read_table("offsets")?;
-        let cams = crate::tracked::track_cameras(&cx.read_table("cameras")?, &offsets_table)?;
-        let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
-        let offsets = crate::tracked::frame_offsets(&cams, &offsets_table)?;
-        let capture = Capture::open(cx.input_path("folder")?)?;
+        let masks = crate::tracked::FrameMasks::open(
+            cx.input_path("folder")?,
+            &cx.read_table("cameras")?,
+            &cx.read_table("offsets")?,
+        )?;
+        let cams = &masks.cameras;
         let counter = Tracker::new(
             cams.clone(),
             jawkit_track::Params::default(),
@@ -207,11 +207,10 @@ impl Stage for TrackingTruthStage {
         let gaps = gap_floors(&mandible, [&jaws[0], &jaws[1]], &pairs);
         let mut frames = Vec::new();
         for (p, gap) in pairs.iter().zip(gaps) {
-            let masks = crate::bench::load_masks(&capture, &names, &offsets, p.frame, 1)
-                .with_context(|| format!("the masks of synchronised frame {}", p.frame))?;
+            let frame_masks = masks.load(p.frame)?;
             let refs: [Vec<Option<&Mask>>; 2] =
-                [0, 1].map(|j| masks[j][0].iter().map(Option::as_ref).collect());
-            let exposed = exposed_at_truth(&cams, p.around[0], p.truth, p.around[1]);
+                [0, 1].map(|j| frame_masks[j].iter().map(Option::as_ref).collect());
+            let exposed = exposed_at_truth(cams, p.around[0], p.truth, p.around[1]);
             let floor = floor_frame_exposed(
                 &counter,
                 [&jaws[0], &jaws[1]],

@@ -72,6 +72,23 @@ impl Builder<'_> {
         Node::new(group, s).with_params(p).with_code(code)
     }
 
+    /// The `smoothing` node, its `lambda` that of `params.tracking.lambda` where the workflow
+    /// sets one: the smoothed rows are scored with the energy the tracker minimised.
+    pub fn smoothing_node(&self, group: &str) -> Node {
+        let mut p = self.wf.params.get("smoothing").cloned().unwrap_or_default();
+        if let Some(l) = self.wf.params.get("tracking").and_then(|t| t.get("lambda")) {
+            p.insert("lambda".into(), l.clone());
+        }
+        let s = self
+            .stages
+            .get("smoothing")
+            .expect("the smoothing stage")
+            .clone();
+        Node::new(group, s)
+            .with_params(p)
+            .with_code(crate::fingerprint::of("smoothing"))
+    }
+
     fn actor(&self, g: &mut Graph, name: &str, actor: &Actor) -> Result<String> {
         let id = |s: &str| format!("{name}/{s}");
         let folder = match actor {
@@ -191,5 +208,34 @@ pub fn publish_dir(wf: &Workflow, group: &str) -> PathBuf {
         wf.reports.clone()
     } else {
         wf.reports.join(group)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smoothing_scores_with_the_tracking_lambda() {
+        let text = include_str!("../../workflow.yaml");
+        let node_lambda = |sets: &[String]| {
+            let wf = Workflow::parse(text, std::path::Path::new("/x/workflow.yaml"), sets).unwrap();
+            let g = build(&wf).unwrap();
+            let n = g
+                .node("actor-a/smoothing")
+                .expect("the default actor is tracked");
+            n.params.get("lambda").cloned()
+        };
+        let set = |s: &str| vec![s.to_string()];
+        assert_eq!(
+            node_lambda(&set("params.tracking.lambda=0.7")),
+            Some(serde_json::json!(0.7))
+        );
+        // A workflow that sets none leaves the stage's default, the tracker's.
+        let own = node_lambda(&[]);
+        assert!(
+            own.is_none() || own == Some(serde_json::json!(0.4)),
+            "{own:?}"
+        );
     }
 }

@@ -33,9 +33,13 @@ pub fn add(
 ) -> Result<TrackingReport> {
     let out = |st: &str, o: &str| Binding::output(&format!("{actor}/{st}"), o);
     g.add(
-        b.node(actor, "smoothing")
+        b.smoothing_node(actor)
             .input("poses", out("tracking", "poses"))
-            .input("meshes", out("capture", "meshes")),
+            .input("meshes", out("capture", "meshes"))
+            .input("mask_files", out("capture", "mask_files"))
+            .input("cameras", out("calibration", "cameras"))
+            .input("offsets", out("synchronisation", "offsets"))
+            .input("folder", folder.clone()),
     )?;
     let truth = match truth_poses {
         Some(t) => {
