@@ -161,21 +161,9 @@ fn small_triangles_equal_the_rule_pixel_by_pixel() {
 
 #[test]
 fn mesh_spans_are_each_triangles_spans_in_order() {
-    let mut rng = Lcg(5);
-    let vertices: Vec<[f32; 2]> = (0..60)
-        .map(|_| [rng.next() * 14.0 - 1.0, rng.next() * 12.0 - 1.0])
-        .collect();
-    let triangles: Vec<[u32; 3]> = (0..80)
-        .map(|_| [0, 1, 2].map(|_| (rng.next() * 59.99) as u32))
-        .collect();
-    let n = triangles.len();
-    let m = mesh(vertices, triangles, vec![false; n]);
-    let rect = Rect {
-        x0: 2,
-        y0: 1,
-        x1: 11,
-        y1: 9,
-    };
+    let m = random_mesh(5, 80);
+    let n = m.triangles.len();
+    let rect = INNER;
     let mut expect = Vec::new();
     for t in 0..n {
         triangle_spans(triangle_vertices(&m, t), rect, |row, x0, x1| {
@@ -187,6 +175,14 @@ fn mesh_spans_are_each_triangles_spans_in_order() {
     assert!(!expect.is_empty());
     assert_eq!(got, expect);
 }
+
+/// A region inside the random meshes' image.
+const INNER: Rect = Rect {
+    x0: 2,
+    y0: 1,
+    x1: 11,
+    y1: 9,
+};
 
 /// Random triangles over a 14 × 12 image, some partly outside, many overlapping.
 fn random_mesh(seed: u64, triangles: usize) -> ProjectedMesh {
@@ -204,12 +200,7 @@ fn random_mesh(seed: u64, triangles: usize) -> ProjectedMesh {
 #[test]
 fn reversed_mesh_spans_are_the_spans_backwards_when_nothing_is_done() {
     let m = random_mesh(7, 80);
-    let rect = Rect {
-        x0: 2,
-        y0: 1,
-        x1: 11,
-        y1: 9,
-    };
+    let rect = INNER;
     let mut expect = Vec::new();
     mesh_spans(&m, rect, |t, row, x0, x1| expect.push((t, row, x0, x1)));
     // Reverse by triangle, keeping each triangle's rows in order.
