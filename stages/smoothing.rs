@@ -17,9 +17,10 @@
 //! on actor-a such fits were most of the frames over 2 mm. Last, every row is scored at
 //! its own pose: the paper energy (with `lambda`, which the pipeline takes from
 //! `params.tracking.lambda`) and area error on the frame's masks, each camera at its exposure
-//! ([`rescore`]), so that a row's numbers are those of the pose the model and the user get
-//! (on actor-a the mean area error is 2.77 % at these poses, 3.54 % at the tracking stage's
-//! fits and fills, the floor at the true poses 2.40 %); flags, iterations, mask pixels and
+//! ([`score_requests`]), so that a row's numbers are those of the pose the model and the user get
+//! (actor-a's mean area error is 2.77 % at these poses, 3.54 % at the tracking stage's fits
+//! and fills, the floor at the true poses 2.40 %; actor-b's 5.43 %, 4.88 % and 4.01 %: its
+//! fills score worse than the fits they replace); flags, iterations, mask pixels and
 //! curvatures stay those of the frame's own fit, whose numbers `tracking.poses` keeps.
 //!
 //! Why: the masks' segmentation noise is independent from frame to frame while the jaws move
@@ -32,7 +33,7 @@
 //! 2.05, ±15/±2 0.302 / 2.08, ±30/±2 0.275 / 1.97, ±40/±2 0.266 / 1.99, ±60/±2 0.259 / 2.02;
 //! the synthetic heads move in 0.5–3 slow cycles over the motion script, so a real head that
 //! nods faster wants a smaller `upper`. It is its own stage, after `tracking`, so that changing a window re-smooths
-//! in seconds (the scoring, about 6 s on actor-a's 833 frames) and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
+//! in seconds (the scoring, about 3 s on actor-a's 833 frames, 2 cores) and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
 //! within a window of m.
 
 use anyhow::{Context as _, Result};
@@ -48,6 +49,7 @@ use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::tracker::{fill_hidden_pair, undetermined_fits};
 use jawkit_track::{Flag, JawFrame, JawModel, Tracker};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -299,10 +301,11 @@ fn smooth_rows(
 }
 
 /// The rows with each one's paper energy and area error at its own pose, on the frame's
-/// masks ([`rescore`]).
+/// masks ([`score_requests`]); the frames are scored in parallel (reading the masks is most
+/// of the work), each row by itself, so the result does not depend on the threads.
 fn score_rows(
     cx: &Context<'_>,
-    rows: Vec<PoseRow>,
+    mut rows: Vec<PoseRow>,
     jaws: &[JawModel; 2],
     lambda: f64,
 ) -> Result<Vec<PoseRow>> {
@@ -315,50 +318,97 @@ fn score_rows(
         lambda,
         ..Default::default()
     };
-    let cams = masks.cameras.clone();
-    let scorer = Tracker::new(cams, params, Box::new(CpuRasteriser::new()));
-    let bar = cx.progress("scoring the poses", rows.len() as u64 / 2);
-    let mut frame_masks = None;
-    rescore(rows, |frame, jaw, pose, motion| {
-        if frame_masks.as_ref().is_none_or(|(k, _)| *k != frame) {
+    let scorer = Tracker::new(
+        masks.cameras.clone(),
+        params,
+        Box::new(CpuRasteriser::new()),
+    );
+    let requests = score_requests(&rows);
+    let mut by_frame: Vec<Vec<&Request>> = Vec::new();
+    for r in &requests {
+        match by_frame.last_mut() {
+            Some(f) if f[0].frame == r.frame => f.push(r),
+            _ => by_frame.push(vec![r]),
+        }
+    }
+    let bar = cx.progress("scoring the poses", by_frame.len() as u64);
+    let scored: Vec<Vec<(usize, Option<Energy>)>> = by_frame
+        .par_iter()
+        .map(|frame| {
+            let m = masks.load(frame[0].frame)?;
+            let out = frame
+                .iter()
+                .map(|r| Ok((r.row, score_one(&scorer, jaws, &m, r)?)))
+                .collect::<Result<Vec<_>>>();
             bar.inc(1);
-            frame_masks = Some((frame, masks.load(frame)?));
+            out
+        })
+        .collect::<Result<_>>()?;
+    for (i, e) in scored.into_iter().flatten() {
+        if let Some(e) = e {
+            rows[i].energy = e.energy;
+            rows[i].area_error_pct = e.area_error_pct();
         }
-        let (_, m) = frame_masks.as_ref().expect("loaded above");
-        let refs: Vec<Option<&Mask>> = m[jaw].iter().map(Option::as_ref).collect();
-        if refs.iter().all(Option::is_none) {
-            return Ok(None); // skipped: no camera to score it in
-        }
-        let e = scorer
-            .energy_at(&jaws[jaw], &refs, pose, motion)
-            .with_context(|| format!("frame {frame}, {} jaw", jaws[jaw].name))?;
-        Ok(Some(e))
-    })
-}
-
-/// The rows with `score(frame, jaw, pose, motion)`'s energy and area error (where it gives
-/// one), `motion` being the jaw's motion from the frame before (its row's pose there), which
-/// the cameras' exposures see. The tracking stage scores each fit at its own pose, and a
-/// filled frame at its fill; smoothing moves both, so the rows that the model and the user get
-/// are scored again here: on actor-a the filled lower jaw-frames scored 22 % at the tracking
-/// stage's fill and 13.5 % at the smoothing's (1.4 mm from the truth, median, against 2.4).
-fn rescore(
-    mut rows: Vec<PoseRow>,
-    mut score: impl FnMut(i64, usize, &Pose, Option<&Pose>) -> Result<Option<Energy>>,
-) -> Result<Vec<PoseRow>> {
-    let mut previous: [Option<(i64, Pose)>; 2] = [None, None];
-    for row in &mut rows {
-        let j = usize::from(row.jaw == Jaw::Lower);
-        let motion = previous[j]
-            .filter(|(k, _)| *k == row.frame - 1)
-            .map(|(_, before)| row.pose.compose(&before.inverse()));
-        if let Some(e) = score(row.frame, j, &row.pose, motion.as_ref())? {
-            row.energy = e.energy;
-            row.area_error_pct = e.area_error_pct();
-        }
-        previous[j] = Some((row.frame, row.pose));
     }
     Ok(rows)
+}
+
+/// One row's score on its frame's masks `m` (`[jaw][camera]`); none where no camera has a mask
+/// (a skipped frame keeps its numbers).
+fn score_one(
+    scorer: &Tracker,
+    jaws: &[JawModel; 2],
+    m: &[Vec<Option<Mask>>; 2],
+    r: &Request,
+) -> Result<Option<Energy>> {
+    let refs: Vec<Option<&Mask>> = m[r.jaw].iter().map(Option::as_ref).collect();
+    if refs.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let e = scorer
+        .energy_at(&jaws[r.jaw], &refs, &r.pose, r.motion.as_ref())
+        .with_context(|| format!("frame {}, {} jaw", r.frame, jaws[r.jaw].name))?;
+    Ok(Some(e))
+}
+
+/// What one row is scored with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Request {
+    /// Index of the row.
+    row: usize,
+    frame: i64,
+    /// 0 upper, 1 lower.
+    jaw: usize,
+    pose: Pose,
+    /// The jaw's motion from the frame before (its row's pose there), which the cameras'
+    /// exposures see; none for a first frame or after a frame without a row.
+    motion: Option<Pose>,
+}
+
+/// Per row, in row order, what it is scored with. The tracking stage scores each fit at its
+/// own pose, and a filled frame at its fill; smoothing moves both, so the rows that the model
+/// and the user get are scored again: on actor-a the filled lower jaw-frames scored 22 % at
+/// the tracking stage's fill and 13.5 % at the smoothing's (1.4 mm from the truth, median,
+/// against 2.4).
+fn score_requests(rows: &[PoseRow]) -> Vec<Request> {
+    let mut previous: [Option<(i64, Pose)>; 2] = [None, None];
+    rows.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let jaw = usize::from(row.jaw == Jaw::Lower);
+            let motion = previous[jaw]
+                .filter(|(k, _)| *k == row.frame - 1)
+                .map(|(_, before)| row.pose.compose(&before.inverse()));
+            previous[jaw] = Some((row.frame, row.pose));
+            Request {
+                row: i,
+                frame: row.frame,
+                jaw,
+                pose: row.pose,
+                motion,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -425,38 +475,22 @@ mod tests {
         let slide = |k: i64| Pose::new(DQuat::IDENTITY, DVec3::new(k as f64, 0.0, 0.0));
         let mut rows = rows(slide, -1);
         rows.retain(|r| r.frame != 3 || r.jaw == Jaw::Upper); // no lower row at frame 3
-        let mut seen = Vec::new();
-        let scored = rescore(rows, |frame, jaw, pose, motion| {
-            seen.push((
-                frame,
-                jaw,
-                pose.translation.x,
-                motion.map(|m| m.translation.x),
-            ));
-            // The lower jaw at frame 7 has no camera to score it in.
-            let e = Energy {
-                energy: (10 * frame) as f64 + jaw as f64,
-                uncovered: 5,
-                boi_outside: 0,
-                mask: 100,
-            };
-            Ok(((frame, jaw) != (7, 1)).then_some(e))
-        })
-        .unwrap();
+        let req = score_requests(&rows);
+        assert_eq!(req.len(), rows.len());
+        let find = |frame, jaw| {
+            req.iter()
+                .find(|r| (r.frame, r.jaw) == (frame, jaw))
+                .unwrap()
+        };
+        let motion = |frame, jaw| find(frame, jaw).motion.map(|m| m.translation.x);
         // Frame 0 has no frame before; the lower jaw at frame 4 has none either (no row at 3).
-        assert_eq!(seen[0], (0, 0, 0.0, None));
-        assert_eq!(seen[1], (0, 1, 0.0, None));
-        assert!(seen.contains(&(4, 0, 4.0, Some(1.0))));
-        assert!(seen.contains(&(4, 1, 4.0, None)));
-        assert!(seen.contains(&(5, 1, 5.0, Some(1.0))));
-        for r in &scored {
-            let j = usize::from(r.jaw == Jaw::Lower);
-            if (r.frame, j) == (7, 1) {
-                assert_eq!((r.energy, r.area_error_pct), (1.0, 1.0), "kept");
-            } else {
-                assert_eq!(r.energy, (10 * r.frame) as f64 + j as f64);
-                assert_eq!(r.area_error_pct, 5.0);
-            }
+        assert_eq!((motion(0, 0), motion(0, 1)), (None, None));
+        assert_eq!((motion(4, 0), motion(4, 1)), (Some(1.0), None));
+        assert_eq!(motion(5, 1), Some(1.0));
+        for r in &req {
+            assert_eq!(rows[r.row].frame, r.frame);
+            assert_eq!(r.pose, rows[r.row].pose, "each row at its own pose");
+            assert_eq!(r.jaw, usize::from(rows[r.row].jaw == Jaw::Lower));
         }
     }
 
