@@ -324,13 +324,7 @@ fn score_rows(
         Box::new(CpuRasteriser::new()),
     );
     let requests = score_requests(&rows);
-    let mut by_frame: Vec<Vec<&Request>> = Vec::new();
-    for r in &requests {
-        match by_frame.last_mut() {
-            Some(f) if f[0].frame == r.frame => f.push(r),
-            _ => by_frame.push(vec![r]),
-        }
-    }
+    let by_frame = by_frame(&requests);
     let bar = cx.progress("scoring the poses", by_frame.len() as u64);
     let scored: Vec<Vec<(usize, Option<Energy>)>> = by_frame
         .par_iter()
@@ -351,6 +345,18 @@ fn score_rows(
         }
     }
     Ok(rows)
+}
+
+/// The requests in runs of one frame each (rows come frame by frame).
+fn by_frame(requests: &[Request]) -> Vec<Vec<&Request>> {
+    let mut out: Vec<Vec<&Request>> = Vec::new();
+    for r in requests {
+        match out.last_mut() {
+            Some(f) if f[0].frame == r.frame => f.push(r),
+            _ => out.push(vec![r]),
+        }
+    }
+    out
 }
 
 /// One row's score on its frame's masks `m` (`[jaw][camera]`); none where no camera has a mask
@@ -487,6 +493,11 @@ mod tests {
         assert_eq!((motion(0, 0), motion(0, 1)), (None, None));
         assert_eq!((motion(4, 0), motion(4, 1)), (Some(1.0), None));
         assert_eq!(motion(5, 1), Some(1.0));
+        // Scored frame by frame: one run per frame, the upper jaw alone at frame 3.
+        let runs = by_frame(&req);
+        assert_eq!(runs.len(), 30);
+        assert_eq!(runs[3].len(), 1);
+        assert!(runs.iter().all(|f| f.iter().all(|r| r.frame == f[0].frame)));
         for r in &req {
             assert_eq!(rows[r.row].frame, r.frame);
             assert_eq!(r.pose, rows[r.row].pose, "each row at its own pose");
