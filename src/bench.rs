@@ -83,6 +83,8 @@ pub struct ModeResult {
     pub area_error_pct: f64,
     /// The relative pose error, where truth exists, mm.
     pub relative_mm: Option<Spread>,
+    /// Turns of upper and lower per frame ([`FAST_ROUNDS`], [`PAPER_ROUNDS`]).
+    pub rounds: u32,
 }
 
 /// The benchmark's result.
@@ -382,6 +384,7 @@ impl Chain {
             runs_ms,
             area_error_pct: mean(&area),
             relative_mm,
+            rounds: self.rounds,
         }
     }
 }
@@ -452,7 +455,7 @@ impl Bench {
                     "runs_ms_per_frame": m.runs_ms.iter().map(|v| num(*v)).collect::<Vec<_>>(),
                     "area_error_pct": num(m.area_error_pct),
                     "relative_mm": rel,
-                    "rounds": if m.name == "paper" { PAPER_ROUNDS } else { FAST_ROUNDS },
+                    "rounds": m.rounds,
                 });
                 (m.name.to_string(), v)
             })
@@ -514,6 +517,7 @@ mod tests {
                     runs_ms: vec![600.0],
                     area_error_pct: 1.5,
                     relative_mm: None,
+                    rounds: 1,
                 },
                 ModeResult {
                     name: "fast",
@@ -524,6 +528,7 @@ mod tests {
                         median: 0.2,
                         p95: 0.9,
                     }),
+                    rounds: 3,
                 },
             ],
         };
@@ -534,6 +539,9 @@ mod tests {
         assert!(j["modes"]["fast"]["area_error_pct"].is_null());
         assert_eq!(j["modes"]["fast"]["relative_mm"]["p95"], 0.9);
         assert!(j["floor_area_error_pct"].is_null());
+        // Each mode's own turns, not a constant looked up by its name.
+        assert_eq!(j["modes"]["fast"]["rounds"], 3);
+        assert_eq!(j["modes"]["paper"]["rounds"], 1);
         assert_eq!(
             j["modes"]["fast"]["runs_ms_per_frame"],
             json!([7.0, 5.0, 6.0])
