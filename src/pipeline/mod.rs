@@ -75,18 +75,11 @@ impl Builder<'_> {
     /// The `smoothing` node, its `lambda` that of `params.tracking.lambda` where the workflow
     /// sets one: the smoothed rows are scored with the energy the tracker minimised.
     pub fn smoothing_node(&self, group: &str) -> Node {
-        let mut p = self.wf.params.get("smoothing").cloned().unwrap_or_default();
+        let mut n = self.node(group, "smoothing");
         if let Some(l) = self.wf.params.get("tracking").and_then(|t| t.get("lambda")) {
-            p.insert("lambda".into(), l.clone());
+            n.params.insert("lambda".into(), l.clone());
         }
-        let s = self
-            .stages
-            .get("smoothing")
-            .expect("the smoothing stage")
-            .clone();
-        Node::new(group, s)
-            .with_params(p)
-            .with_code(crate::fingerprint::of("smoothing"))
+        n
     }
 
     fn actor(&self, g: &mut Graph, name: &str, actor: &Actor) -> Result<String> {
