@@ -184,13 +184,24 @@ pub fn triangle_spans(v: [[f32; 2]; 3], rect: Rect, span: impl FnMut(u32, u32, u
 /// it covers within `rect`, as [`triangle_spans`] does, snapping each vertex once rather than
 /// once per triangle that uses it.
 pub fn mesh_spans(mesh: &ProjectedMesh, rect: Rect, mut span: impl FnMut(usize, u32, u32, u32)) {
-    let snapped: Vec<Option<[i64; 2]>> = mesh.vertices.iter().map(|&v| snap(v)).collect();
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = tri.map(|i| snapped[i as usize]);
-        if let (Some(a), Some(b), Some(c)) = (a, b, c) {
-            snapped_spans([a, b, c], rect, |row, x0, x1| span(t, row, x0, x1));
-        }
+    for (t, v) in snapped_triangles(mesh) {
+        snapped_spans(v, rect, |row, x0, x1| span(t, row, x0, x1));
     }
+}
+
+/// Each triangle of `mesh` whose vertices all snap (in order, with its index), its vertices
+/// snapped once for every triangle that uses them.
+fn snapped_triangles(
+    mesh: &ProjectedMesh,
+) -> impl DoubleEndedIterator<Item = (usize, [[i64; 2]; 3])> + '_ {
+    let snapped: Vec<Option<[i64; 2]>> = mesh.vertices.iter().map(|&v| snap(v)).collect();
+    mesh.triangles
+        .iter()
+        .enumerate()
+        .filter_map(move |(t, tri)| {
+            let [a, b, c] = tri.map(|i| snapped[i as usize]);
+            Some((t, [a?, b?, c?]))
+        })
 }
 
 /// [`mesh_spans`] in reverse triangle order over a drawing `state`, skipping every triangle for which `done` says
@@ -206,14 +217,11 @@ pub fn mesh_spans_reversed<S>(
     mut done: impl FnMut(&S, Rect) -> bool,
     mut span: impl FnMut(&mut S, usize, u32, u32, u32),
 ) {
-    let snapped: Vec<Option<[i64; 2]>> = mesh.vertices.iter().map(|&v| snap(v)).collect();
-    for (t, tri) in mesh.triangles.iter().enumerate().rev() {
-        let [a, b, c] = tri.map(|i| snapped[i as usize]);
-        if let (Some(a), Some(b), Some(c)) = (a, b, c)
-            && let Some(bx) = centre_box([a, b, c], rect)
+    for (t, v) in snapped_triangles(mesh).rev() {
+        if let Some(bx) = centre_box(v, rect)
             && !done(state, bx)
         {
-            boxed_spans([a, b, c], bx, |row, x0, x1| span(state, t, row, x0, x1));
+            boxed_spans(v, bx, |row, x0, x1| span(state, t, row, x0, x1));
         }
     }
 }
