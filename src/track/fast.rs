@@ -1039,38 +1039,32 @@ impl TakenBits {
         }
     }
 
-    /// The words of image columns `x0..=x1` of image row `y`: (index into `bits`, mask).
-    fn words(&self, y: u32, x0: u32, x1: u32) -> impl Iterator<Item = (usize, u64)> + use<> {
+    /// The words holding image columns `x0..=x1` of image row `y` (a range of `bits`), with
+    /// the masks of the columns in the first and in the last of them.
+    fn span(&self, y: u32, x0: u32, x1: u32) -> (std::ops::Range<usize>, u64, u64) {
         let base = (y - self.roi.y0) as usize * self.words_per_row;
-        let (a, b) = ((x0 - self.roi.x0) as usize, (x1 - self.roi.x0) as usize);
-        (a / 64..=b / 64).map(move |k| {
-            let lo = if k == a / 64 { a % 64 } else { 0 };
-            let hi = if k == b / 64 { b % 64 } else { 63 };
-            (base + k, (u64::MAX >> (63 - hi)) & (u64::MAX << lo))
-        })
+        let (a, z) = ((x0 - self.roi.x0) as usize, (x1 - self.roi.x0) as usize);
+        let first = u64::MAX << (a % 64);
+        let last = u64::MAX >> (63 - z % 64);
+        (base + a / 64..base + z / 64 + 1, first, last)
     }
 
     /// Takes image columns `x0..=x1` of image row `y`.
     fn set(&mut self, y: u32, x0: u32, x1: u32) {
-        for (k, m) in self.words(y, x0, x1) {
-            self.bits[k] |= m;
+        let (words, first, last) = self.span(y, x0, x1);
+        let n = words.len();
+        for (i, w) in self.bits[words].iter_mut().enumerate() {
+            let from = if i == 0 { first } else { u64::MAX };
+            *w |= from & if i + 1 == n { last } else { u64::MAX };
         }
     }
 
     /// Whether every pixel of `b` (within the region) is taken: per row, the words from the
     /// box's first column to its last, the first and last masked.
     fn full(&self, b: Rect) -> bool {
-        let (a, z) = (
-            (b.x0 - self.roi.x0) as usize,
-            (b.x1 - 1 - self.roi.x0) as usize,
-        );
-        let (ka, kz) = (a / 64, z / 64);
-        let first = u64::MAX << (a % 64);
-        let last = u64::MAX >> (63 - z % 64);
-        let rows = (b.y0 - self.roi.y0) as usize..(b.y1 - self.roi.y0) as usize;
-        rows.into_iter().all(|r| {
-            let row = &self.bits[r * self.words_per_row + ka..=r * self.words_per_row + kz];
-            match row {
+        (b.y0..b.y1).all(|y| {
+            let (words, first, last) = self.span(y, b.x0, b.x1 - 1);
+            match &self.bits[words] {
                 [only] => only & first & last == first & last,
                 [head, middle @ .., tail] => {
                     head & first == first
