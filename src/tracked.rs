@@ -69,6 +69,26 @@ impl FrameMasks {
     }
 }
 
+/// The paper energy of `jaw` at `pose` on one frame's masks (camera order), each camera seen
+/// at its exposure through `motion` (the jaw's motion from the frame before); none where no
+/// camera has a mask. An error names the frame and the jaw.
+pub fn score_pose(
+    tracker: &jawkit_track::Tracker,
+    jaw: &jawkit_track::JawModel,
+    masks: &[Option<jawkit_render::Mask>],
+    (frame, pose): (i64, &jawkit_geometry::Pose),
+    motion: Option<&jawkit_geometry::Pose>,
+) -> Result<Option<jawkit_track::energy::Energy>> {
+    let refs: Vec<Option<&jawkit_render::Mask>> = masks.iter().map(Option::as_ref).collect();
+    if refs.iter().all(Option::is_none) {
+        return Ok(None); // skipped: no camera to score it in
+    }
+    let e = tracker
+        .energy_at(jaw, &refs, pose, motion)
+        .with_context(|| format!("frame {frame}, {} jaw", jaw.name))?;
+    Ok(Some(e))
+}
+
 /// The row as a [`JawFrame`] (no evaluation count: the table keeps none), handing on its own
 /// pose and area error (see [`seeded_frame`] for an item's first-pass fit).
 pub fn jaw_frame(r: &PoseRow) -> Result<JawFrame> {

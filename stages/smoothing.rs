@@ -36,13 +36,13 @@
 //! in seconds (the scoring, about 3 s on actor-a's 833 frames, 2 cores) and re-tracks nothing, and re-tracking frame m changes only the smoothed rows
 //! within a window of m.
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use jawkit_capture::types::Jaw;
 use jawkit_engine::{
     Context, Field, InputSpec, OutputKind, OutputSpec, ParamSet, Params, Range, Stage, StageSpec,
 };
 use jawkit_geometry::Pose;
-use jawkit_render::{CpuRasteriser, Mask};
+use jawkit_render::CpuRasteriser;
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::energy::Energy;
 use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
@@ -50,6 +50,8 @@ use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::tracker::{fill_hidden_pair, undetermined_fits};
 use jawkit_track::{Flag, JawFrame, JawModel, Tracker};
 use rayon::prelude::*;
+
+use crate::tracked::score_pose;
 use serde::{Deserialize, Serialize};
 
 /// The stage.
@@ -332,7 +334,11 @@ fn score_rows(
             let m = masks.load(frame[0].frame)?;
             let out = frame
                 .iter()
-                .map(|r| Ok((r.row, score_one(&scorer, jaws, &m, r)?)))
+                .map(|r| {
+                    let pose = (r.frame, &r.pose);
+                    let e = score_pose(&scorer, &jaws[r.jaw], &m[r.jaw], pose, r.motion.as_ref())?;
+                    Ok((r.row, e))
+                })
                 .collect::<Result<Vec<_>>>();
             bar.inc(1);
             out
@@ -357,24 +363,6 @@ fn by_frame(requests: &[Request]) -> Vec<Vec<&Request>> {
         }
     }
     out
-}
-
-/// One row's score on its frame's masks `m` (`[jaw][camera]`); none where no camera has a mask
-/// (a skipped frame keeps its numbers).
-fn score_one(
-    scorer: &Tracker,
-    jaws: &[JawModel; 2],
-    m: &[Vec<Option<Mask>>; 2],
-    r: &Request,
-) -> Result<Option<Energy>> {
-    let refs: Vec<Option<&Mask>> = m[r.jaw].iter().map(Option::as_ref).collect();
-    if refs.iter().all(Option::is_none) {
-        return Ok(None);
-    }
-    let e = scorer
-        .energy_at(&jaws[r.jaw], &refs, &r.pose, r.motion.as_ref())
-        .with_context(|| format!("frame {}, {} jaw", r.frame, jaws[r.jaw].name))?;
-    Ok(Some(e))
 }
 
 /// What one row is scored with.

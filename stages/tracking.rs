@@ -575,17 +575,19 @@ fn rescore(
     row: &mut PoseRow,
     before: Option<&Pose>,
 ) -> Result<()> {
-    let owned = load_jaw_masks(inp, &inp.frame_masks(k)[j], k)?;
-    let masks: Vec<Option<&Mask>> = owned.iter().map(Option::as_ref).collect();
-    if masks.iter().all(Option::is_none) {
-        return Ok(()); // skipped: no camera to score it in
-    }
+    let masks = load_jaw_masks(inp, &inp.frame_masks(k)[j], k)?;
     let motion = before.map(|b| row.pose.compose(&b.inverse()));
-    let e = tracker
-        .energy_at(&inp.jaws[j], &masks, &row.pose, motion.as_ref())
-        .with_context(|| format!("frame {k}, {} jaw", inp.jaws[j].name))?;
-    row.energy = e.energy;
-    row.area_error_pct = e.area_error_pct();
+    let scored = crate::tracked::score_pose(
+        tracker,
+        &inp.jaws[j],
+        &masks,
+        (k, &row.pose),
+        motion.as_ref(),
+    )?;
+    if let Some(e) = scored {
+        row.energy = e.energy;
+        row.area_error_pct = e.area_error_pct();
+    }
     Ok(())
 }
 
