@@ -10,7 +10,10 @@
 //! pose interpolated between the smoothed frames around it (`gap_upper`, `gap_lower`: linear, or
 //! a cubic Hermite curve with the velocities next to the gap, `jawkit_track::gaps`; a velocity
 //! is taken only from frames fitted to at least `velocity_min_weight` of the jaw's median mask,
-//! 0.15 by default, since a fit to a sliver between the lips slides). Before that, a
+//! 0.15 by default, since a fit to a sliver between the lips slides; a lower jaw's gap over
+//! frames where neither jaw has `bite_below_px` mask pixels, the lips closed, runs through
+//! the bite at rest at the middle of those frames, since the lower teeth vanish when the jaw
+//! closes: `jawkit_track::gaps::BITE_BELOW_PX`). Before that, a
 //! tracked fit the masks fixed less firmly than `min_curvature_upper` (0.4) or
 //! `min_curvature_lower` (0.25) of its jaw's median curvature is flagged `hidden` and filled
 //! as one: a fit to the few teeth the lips leave slides along the motion they leave free, and
@@ -18,8 +21,8 @@
 //! its own pose: the paper energy (with `lambda`, which the pipeline takes from
 //! `params.tracking.lambda`) and area error on the frame's masks, each camera at its exposure
 //! ([`score_requests`]), so that a row's numbers are those of the pose the model and the user get
-//! (actor-a's mean area error is 2.77 % at these poses, 3.54 % at the tracking stage's fits
-//! and fills, the floor at the true poses 2.40 %; actor-b's 5.43 %, 4.88 % and 4.01 %: its
+//! (actor-a's mean area error is 2.57 % at these poses, 2.76 % at the tracking stage's fits
+//! and fills, the floor at the true poses 2.40 %; actor-b's 4.65 %, 4.18 % and 4.01 %: its
 //! fills score worse than the fits they replace); flags, iterations, mask pixels and
 //! curvatures stay those of the frame's own fit, whose numbers `tracking.poses` keeps.
 //!
@@ -81,6 +84,8 @@ pub struct SmoothingParams {
     pub min_curvature_lower: f64,
     /// λ of each row's energy E_SP + λ·E_BND at its pose (the pipeline sets it to `params.tracking.lambda`)
     pub lambda: f64,
+    /// a lower jaw's gap over frames where neither jaw has this many mask pixels (the lips closed) runs through the bite; 0: never
+    pub bite_below_px: u32,
 }
 
 impl SmoothingParams {
@@ -95,6 +100,7 @@ impl SmoothingParams {
             lower: gap(&self.gap_lower),
             lower_relative: self.lower_relative,
             velocity_min_weight: self.velocity_min_weight,
+            bite_below_px: u64::from(self.bite_below_px),
         }
     }
 }
@@ -117,6 +123,7 @@ impl Default for SmoothingParams {
             min_curvature_upper: 0.4,
             min_curvature_lower: 0.25,
             lambda: jawkit_track::Params::default().lambda,
+            bite_below_px: u32::try_from(rule.bite_below_px).unwrap_or(u32::MAX),
         }
     }
 }
@@ -173,6 +180,11 @@ impl ParamSet for SmoothingParams {
                 "lambda",
                 Range::at_least(0.0),
                 "λ of each row's energy E_SP + λ·E_BND, scored at the row's pose; the pipeline sets it to `params.tracking.lambda`",
+            ),
+            Field::new(
+                "bite_below_px",
+                Range::at_least(0.0),
+                "a frame where neither jaw has this many mask pixels (all cameras) has the lips closed; a lower jaw's gap over such frames is filled through the bite (the arches as scanned, at rest) at their middle, not by a curve from its open ends (`jawkit_track::gaps::BITE_BELOW_PX`); 0: never",
             ),
         ]
     }
@@ -532,6 +544,50 @@ mod tests {
     }
 
     #[test]
+    fn a_lower_gap_where_no_tooth_shows_is_filled_through_the_bite() {
+        let jaws = [model("upper"), model("lower")];
+        // the lower jaw 8 mm below the upper, hidden over frames 10..=18; over 13..=15 neither
+        // jaw has a mask pixel (the lips closed)
+        let below = Pose::new(DQuat::IDENTITY, DVec3::new(0.0, -8.0, 0.0));
+        let mut rows = rows(truth, -1);
+        for r in &mut rows {
+            if r.jaw == Jaw::Lower {
+                r.pose = truth(r.frame).compose(&below);
+            }
+            let closed = (13..=15).contains(&r.frame);
+            if closed || (r.jaw == Jaw::Lower && (10..=18).contains(&r.frame)) {
+                r.flag = "hidden".into();
+                r.mask_px = if closed { 0 } else { 30 };
+            }
+        }
+        let at_14 = |rule: &GapRule| {
+            let out = smooth_rows(rows.clone(), &jaws, [0, 0], rule).unwrap();
+            let get = |jaw| {
+                out.iter()
+                    .find(|r| (r.frame, r.jaw) == (14, jaw))
+                    .unwrap()
+                    .pose
+            };
+            max_vertex_distance(&jaws[1].mesh, &get(Jaw::Lower), &get(Jaw::Upper))
+        };
+        // at the bite the lower jaw's pose is the upper jaw's (the arches as scanned)
+        assert!(
+            at_14(&GapRule::default()) < 1e-9,
+            "{}",
+            at_14(&GapRule::default())
+        );
+        let never = SmoothingParams {
+            bite_below_px: 0,
+            ..SmoothingParams::default()
+        };
+        assert!(
+            at_14(&never.gap_rule()) > 7.0,
+            "{}",
+            at_14(&never.gap_rule())
+        );
+    }
+
+    #[test]
     fn a_lost_frame_takes_the_pose_between_its_smoothed_neighbours() {
         let jaws = [model("upper"), model("lower")];
         let far = |k: i64| {
@@ -586,6 +642,7 @@ mod tests {
             velocity_frames: 5,
             lower_relative: true,
             velocity_min_weight: 0.25,
+            bite_below_px: 120,
             ..SmoothingParams::default()
         };
         let want = GapRule {
@@ -593,6 +650,7 @@ mod tests {
             lower: Gap::Hermite(5),
             lower_relative: true,
             velocity_min_weight: 0.25,
+            bite_below_px: 120,
         };
         assert_eq!(p.gap_rule(), want);
         assert_eq!(SmoothingParams::default().gap_rule(), GapRule::default());

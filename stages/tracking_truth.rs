@@ -81,6 +81,9 @@ struct Pair {
     seen: [bool; 2],
     /// Per jaw, the tracked row's area error (%).
     area_error_pct: [f64; 2],
+    /// Per jaw, the tracked row's mask pixels (all cameras), `None` where it was skipped (no
+    /// camera had a mask).
+    mask_px: [Option<u64>; 2],
 }
 
 fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
@@ -105,18 +108,27 @@ fn pairs(cx: &Context<'_>) -> Result<Vec<Pair>> {
                 around: [-1, 1].map(|d| truth.get(&(u.frame + d)).copied()),
                 seen: [seen(&u.flag)?, seen(&l.flag)?],
                 area_error_pct: [u.area_error_pct, l.area_error_pct],
+                mask_px: [mask_px(u)?, mask_px(l)?],
             });
         }
     }
     Ok(out)
 }
 
+/// A tracked row's mask pixels, `None` where the frame was skipped.
+fn mask_px(row: &tracking::PoseRow) -> Result<Option<u64>> {
+    Ok((Flag::parse(&row.flag)? != Flag::Skipped).then_some(row.mask_px.max(0) as u64))
+}
+
 /// Per pair, the gap floor (mm): [`gap_floor`] against the truth, by the default rule (the
-/// smoothing stage's default, [`GapRule::default`]).
+/// smoothing stage's default, [`GapRule::default`]), through the bite where the tracked
+/// rows' masks say the lips are closed (`jawkit_track::gaps::lips_closed`).
 fn gap_floors(mandible: &Mesh, jaws: [&JawModel; 2], pairs: &[Pair]) -> Vec<f64> {
     let truth: Vec<[Pose; 2]> = pairs.iter().map(|p| p.truth).collect();
     let seen: Vec<[bool; 2]> = pairs.iter().map(|p| p.seen).collect();
-    let filled = gap_floor(&truth, &seen, jaws, &GapRule::default());
+    let rule = GapRule::default();
+    let px: Vec<[Option<u64>; 2]> = pairs.iter().map(|p| p.mask_px).collect();
+    let filled = gap_floor(&truth, &seen, &px, jaws, &rule);
     truth
         .iter()
         .zip(filled)

@@ -10,6 +10,11 @@
 //!   at the end of a quadratic through those frames for a gap of up to [`SHORT_GAP_FRAMES`],
 //!   their mean velocity for a longer one.
 //!
+//! - **through the bite** ([`GapRule::bite_below_px`]): a lower jaw's gap over frames where
+//!   no tooth of either jaw shows (the lips closed) stops at the bite, the arches as scanned
+//!   (T_upper⁻¹ T_lower = I), at rest, at the middle of those frames, and each half is filled
+//!   by the jaw's rule from its end to the stop ([`bite_stops`], [`BITE_BELOW_PX`] says why).
+//!
 //! [`GapRule`] picks one per jaw. Its default, linear for the upper jaw (the head moves
 //! slowly, so an end's velocity is mostly its fit's noise) and Hermite for the lower, was
 //! measured on actor-a's default run of an earlier tracker (833 frames; `relative_mm` over
@@ -62,6 +67,10 @@ pub struct GapRule {
     /// frame): a fit to a sliver between the lips slides, and a Hermite curve would carry the
     /// slide on across the gap.
     pub velocity_min_weight: f64,
+    /// A frame where neither jaw shows this many mask pixels (all cameras together; both jaws
+    /// segmented) has the lips closed ([`lips_closed`]); a gap of the lower jaw that holds such
+    /// frames is filled through the bite ([`BITE_BELOW_PX`]; 0: never).
+    pub bite_below_px: u64,
 }
 
 impl Default for GapRule {
@@ -71,17 +80,81 @@ impl Default for GapRule {
             lower: Gap::Hermite(VELOCITY_FRAMES),
             lower_relative: false,
             velocity_min_weight: VELOCITY_MIN_WEIGHT,
+            bite_below_px: BITE_BELOW_PX,
         }
     }
 }
 
+/// The default [`GapRule::bite_below_px`]: four times the tracker's own limit for a jaw to be
+/// fitted at all ([`crate::tracker::LostParams::min_mask_px`]), so that a tooth's corner
+/// showing in one camera does not count as an open mouth.
+///
+/// Why fill through the bite: the lower teeth vanish when the jaw closes, behind the upper
+/// incisors (overbite) and the lips, so a lower jaw's long gaps are where the mouth closes
+/// and opens again, and a curve from the ends, which are open, stays open across it. On
+/// actor-a every lower gap of five frames or more passes within 0.2 mm of the bite, and one
+/// 19 frames long ends 5.4 mm off at the bite with a curve from its ends. Where no tooth of
+/// either jaw shows, the lips are closed, and a mouth with closed lips is, in a recording of
+/// the jaw's range of motion, at or near the bite: the fill then runs from each end's pose and
+/// velocity to the bite at rest (T_upper⁻¹ T_lower = I, velocity zero) at the middle of the
+/// closed frames ([`bite_stops`]). On the default runs (`relative_mm` over all 833 frames,
+/// frames over 1 mm and p95, through the bite against from the ends): actor-a 52 / 1.12 mm
+/// against 64 / 1.49, actor-b (not tuned on) 196 / 3.83 against 208 / 4.61; the mean area
+/// error at the smoothed poses falls too (actor-a 2.77 → 2.57 %, actor-b 5.43 → 4.65 %), so
+/// the masks agree. Thresholds of 50 and 500 px gave 49 and 50 frames over 1 mm on actor-a.
+/// The bite is reached at rest: arriving with the speed of a quadratic from the end's
+/// velocity fits the truth better (the gap floor's frames over 1 mm 30 → 21) but carries the
+/// end velocity's noise twice (54 frames over 1 mm). A capture whose actor holds the lips
+/// closed over an open mouth wants `bite_below_px: 0`.
+pub const BITE_BELOW_PX: u64 = 200;
+
+/// Per frame, whether the lips are closed: both jaws' masks exist (`Some` pixel counts, all
+/// cameras together) and neither has [`GapRule::bite_below_px`] pixels (all false where that
+/// is 0).
+pub fn lips_closed(mask_px: &[[Option<u64>; 2]], rule: &GapRule) -> Vec<bool> {
+    mask_px
+        .iter()
+        .map(|px| {
+            rule.bite_below_px > 0 && px.iter().all(|p| p.is_some_and(|p| p < rule.bite_below_px))
+        })
+        .collect()
+}
+
+/// The frames where a jaw not `known` stops at the bite: the middle frame of each run of
+/// `closed` frames that lies inside a gap (a known frame before it and after it).
+pub fn bite_stops(known: &[bool], closed: &[bool]) -> Vec<usize> {
+    let first = known.iter().position(|&k| k);
+    let last = known.iter().rposition(|&k| k);
+    let (Some(first), Some(last)) = (first, last) else {
+        return Vec::new();
+    };
+    let closed_at = |k: usize| !known[k] && closed.get(k).copied().unwrap_or(false);
+    let mut stops = Vec::new();
+    let mut k = first;
+    while k < last {
+        if !closed_at(k) {
+            k += 1;
+            continue;
+        }
+        let start = k;
+        while closed_at(k) {
+            k += 1;
+        }
+        stops.push((start + k - 1) / 2);
+    }
+    stops
+}
+
 /// Fills both jaws' gaps (`poses[k] = [upper, lower]`, `known[k]` likewise) by `rule`, a
 /// Hermite velocity taken only from known frames that are also `steady`; `centroids` are the
-/// jaws' rotation centres in mesh coordinates.
+/// jaws' rotation centres in mesh coordinates. A gap of the lower jaw over frames where the
+/// lips are closed ([`lips_closed`] of the jaws' `mask_px`; a frame beyond its end counts as
+/// open) runs through the bite at rest ([`bite_stops`]).
 pub fn fill_pair(
     poses: &mut [[Pose; 2]],
     known: &[[bool; 2]],
     steady: &[[bool; 2]],
+    mask_px: &[[Option<u64>; 2]],
     centroids: [DVec3; 2],
     rule: &GapRule,
 ) {
@@ -95,6 +168,7 @@ pub fn fill_pair(
         rule.upper,
     );
     let (known_lower, steady_lower) = (column(known, 1), column(steady, 1));
+    let stops = bite_stops(&known_lower, &lips_closed(mask_px, rule));
     let mut lower = column(poses, 1);
     if rule.lower_relative {
         let mut rel: Vec<Pose> = upper
@@ -102,22 +176,15 @@ pub fn fill_pair(
             .zip(&lower)
             .map(|(u, l)| u.inverse().compose(l))
             .collect();
-        fill_steady(
-            &mut rel,
-            &known_lower,
-            &steady_lower,
-            centroids[1],
-            rule.lower,
-        );
+        let at_bite = |_: usize| Pose::IDENTITY;
+        let frames = Frames::with_stops(&known_lower, &steady_lower, &stops, at_bite, &mut rel);
+        fill_frames(&mut rel, &frames, centroids[1], rule.lower);
         lower = upper.iter().zip(rel).map(|(u, r)| u.compose(&r)).collect();
     } else {
-        fill_steady(
-            &mut lower,
-            &known_lower,
-            &steady_lower,
-            centroids[1],
-            rule.lower,
-        );
+        // at the bite the two arches are as scanned: T_lower = T_upper
+        let at_bite = |k: usize| upper[k];
+        let frames = Frames::with_stops(&known_lower, &steady_lower, &stops, at_bite, &mut lower);
+        fill_frames(&mut lower, &frames, centroids[1], rule.lower);
     }
     for ((p, u), l) in poses.iter_mut().zip(upper).zip(lower) {
         *p = [u, l];
@@ -140,14 +207,57 @@ pub fn fill_gaps(poses: &mut [Pose], known: &[bool], centroid: DVec3, gap: Gap) 
 /// (an end that is not, or whose neighbour is not, has no velocity, and its gap is filled
 /// linearly).
 pub fn fill_steady(poses: &mut [Pose], known: &[bool], steady: &[bool], centroid: DVec3, gap: Gap) {
-    let idx: Vec<usize> = (0..poses.len()).filter(|&k| known[k]).collect();
-    let velocity_from: Vec<bool> = known.iter().zip(steady).map(|(k, s)| *k && *s).collect();
+    let frames = Frames {
+        known: known.to_vec(),
+        velocity_from: known.iter().zip(steady).map(|(k, s)| *k && *s).collect(),
+        at_rest: vec![false; known.len()],
+    };
+    fill_frames(poses, &frames, centroid, gap);
+}
+
+/// What a fill knows of each frame.
+struct Frames {
+    /// The pose is given (tracked, or a stop at the bite).
+    known: Vec<bool>,
+    /// A Hermite fill may take a velocity from the frame (known and steady).
+    velocity_from: Vec<bool>,
+    /// The jaw is at rest there: a Hermite fill's velocity at this end is zero.
+    at_rest: Vec<bool>,
+}
+
+impl Frames {
+    /// `known` and `steady` with the frames `stops` known and at rest, each given its pose
+    /// at the bite, `at_bite(k)`, in `poses`.
+    fn with_stops(
+        known: &[bool],
+        steady: &[bool],
+        stops: &[usize],
+        at_bite: impl Fn(usize) -> Pose,
+        poses: &mut [Pose],
+    ) -> Frames {
+        let mut frames = Frames {
+            known: known.to_vec(),
+            velocity_from: known.iter().zip(steady).map(|(k, s)| *k && *s).collect(),
+            at_rest: vec![false; known.len()],
+        };
+        for &k in stops {
+            poses[k] = at_bite(k);
+            frames.known[k] = true;
+            frames.at_rest[k] = true;
+        }
+        frames
+    }
+}
+
+/// Fills every pose between two known frames of `frames` ([`fill_steady`]).
+fn fill_frames(poses: &mut [Pose], frames: &Frames, centroid: DVec3, gap: Gap) {
+    let idx: Vec<usize> = (0..poses.len()).filter(|&k| frames.known[k]).collect();
     for w in idx.windows(2) {
         let (a, b) = (w[0], w[1]);
         if b == a + 1 {
             continue;
         }
-        let ends = End::pair(poses, &velocity_from, a, b, centroid, gap);
+        let ends = End::pair(poses, frames, a, b, centroid, gap);
         for (i, p) in poses[a + 1..b].iter_mut().enumerate() {
             *p = ends.at((i + 1) as f64 / (b - a) as f64, centroid);
         }
@@ -167,21 +277,31 @@ struct End {
 
 impl End {
     /// The gap between known frames `a` and `b`; a velocity comes only from frames where
-    /// `velocity_from` holds, the end itself included.
-    fn pair(poses: &[Pose], velocity_from: &[bool], a: usize, b: usize, c: DVec3, gap: Gap) -> End {
+    /// `velocity_from` holds, the end itself included, and is zero at an end at rest.
+    fn pair(poses: &[Pose], frames: &Frames, a: usize, b: usize, c: DVec3, gap: Gap) -> End {
         let (pa, pb) = (poses[a], poses[b]);
         let turn = so3_log(pb.rotation * pa.rotation.inverse());
         let span = (b - a) as f64;
         let velocity = match gap {
             Gap::Linear => None,
-            Gap::Hermite(frames) => {
+            Gap::Hermite(n) => {
                 let short = b - a - 1 <= SHORT_GAP_FRAMES;
-                let before = run_before(velocity_from, a, frames)
-                    .filter(|_| velocity_from[a])
-                    .map(|m| end_velocity(&poses[a - m..=a], m, c, short));
-                let after = run_after(velocity_from, b, frames)
-                    .filter(|_| velocity_from[b])
-                    .map(|m| end_velocity(&poses[b..=b + m], 0, c, short));
+                let from = &frames.velocity_from;
+                let rest = Some((DVec3::ZERO, DVec3::ZERO));
+                let before = if frames.at_rest[a] {
+                    rest
+                } else {
+                    run_before(from, a, n)
+                        .filter(|_| from[a])
+                        .map(|m| end_velocity(&poses[a - m..=a], m, c, short))
+                };
+                let after = if frames.at_rest[b] {
+                    rest
+                } else {
+                    run_after(from, b, n)
+                        .filter(|_| from[b])
+                        .map(|m| end_velocity(&poses[b..=b + m], 0, c, short))
+                };
                 before
                     .zip(after)
                     .map(|(va, vb)| [(va.0 * span, va.1 * span), (vb.0 * span, vb.1 * span)])
@@ -515,7 +635,7 @@ mod tests {
         let known: Vec<[bool; 2]> = (0..18).map(|k| [true, !(5..12).contains(&k)]).collect();
         let rel_error = |rule: &GapRule| {
             let mut p = truth.clone();
-            fill_pair(&mut p, &known, &known, c, rule);
+            fill_pair(&mut p, &known, &known, &[], c, rule);
             (0..18)
                 .map(|k| {
                     let got = p[k][0].inverse().compose(&p[k][1]);
@@ -530,6 +650,7 @@ mod tests {
             lower: Gap::Linear,
             lower_relative: true,
             velocity_min_weight: 0.0,
+            bite_below_px: 0,
         };
         let world = GapRule {
             lower_relative: false,
@@ -549,5 +670,147 @@ mod tests {
         fill_gaps(&mut lin, &known, c, Gap::Linear);
         fill_steady(&mut her, &known, &steady, c, Gap::Hermite(3));
         assert_eq!(lin, her);
+    }
+
+    #[test]
+    fn the_lips_are_closed_where_both_jaws_are_segmented_and_show_too_few_pixels() {
+        let rule = GapRule {
+            bite_below_px: 100,
+            ..GapRule::default()
+        };
+        let px = [
+            [Some(99), Some(0)],
+            [Some(100), Some(0)],
+            [Some(0), Some(100)],
+            [None, Some(0)],
+            [Some(0), None],
+        ];
+        assert_eq!(lips_closed(&px, &rule), [true, false, false, false, false]);
+        let never = GapRule {
+            bite_below_px: 0,
+            ..rule
+        };
+        assert_eq!(lips_closed(&px, &never), [false; 5]);
+    }
+
+    #[test]
+    fn a_stop_is_the_middle_of_each_closed_run_inside_a_gap() {
+        //               0      1     2     3     4     5     6     7     8     9
+        let known = [
+            false, true, false, false, false, false, false, true, false, false,
+        ];
+        let closed = [
+            true, false, true, true, false, true, false, true, true, true,
+        ];
+        // frame 0 is before the first known frame and 8..9 after the last: no stop there;
+        // the known frame 7 is not a stop even where the lips are closed
+        assert_eq!(bite_stops(&known, &closed), [2, 5]);
+        // closed frames given for fewer frames than there are: the rest count as open
+        assert_eq!(bite_stops(&known, &closed[..3]), [2]);
+        assert_eq!(bite_stops(&known, &[]), Vec::<usize>::new());
+        assert_eq!(bite_stops(&[false; 4], &[true; 4]), Vec::<usize>::new());
+    }
+
+    /// A lower jaw that closes onto the upper jaw (the identity relative pose) at frame 10 and
+    /// opens again, hidden over frames 4..=16, the lips closed over 8..=12; the upper jaw
+    /// moves with the head and is always known.
+    fn closing(k: usize, head: bool) -> [Pose; 2] {
+        let t = k as f64;
+        let upper = if head {
+            Pose::new(
+                DQuat::from_rotation_z(0.002 * t),
+                DVec3::new(0.1 * t, 0.0, 0.0),
+            )
+        } else {
+            Pose::IDENTITY
+        };
+        let open = DQuat::from_rotation_x(0.02 * (t - 10.0).abs());
+        [upper, upper.compose(&Pose::new(open, DVec3::ZERO))]
+    }
+
+    fn fill_closing(rule: &GapRule) -> Vec<[Pose; 2]> {
+        let known: Vec<[bool; 2]> = (0..21).map(|k| [true, !(4..=16).contains(&k)]).collect();
+        // the lips closed over 8..=12: neither jaw shows a pixel
+        let px: Vec<[Option<u64>; 2]> = (0..21)
+            .map(|k| {
+                if (8..=12).contains(&k) {
+                    [Some(0); 2]
+                } else {
+                    [Some(5000); 2]
+                }
+            })
+            .collect();
+        let mut poses: Vec<[Pose; 2]> = (0..21).map(|k| closing(k, true)).collect();
+        for (p, k) in poses.iter_mut().zip(&known) {
+            if !k[1] {
+                p[1] = Pose::IDENTITY;
+            }
+        }
+        let c = [DVec3::new(0.0, 10.0, 0.0), DVec3::new(0.0, 40.0, 5.0)];
+        fill_pair(&mut poses, &known, &known, &px, c, rule);
+        poses
+    }
+
+    fn relative_turn(p: &[Pose; 2]) -> f64 {
+        so3_log(p[0].inverse().compose(&p[1]).rotation).length()
+    }
+
+    #[test]
+    fn a_lower_gap_where_the_lips_close_runs_through_the_bite_at_rest() {
+        for lower_relative in [false, true] {
+            let rule = GapRule {
+                lower_relative,
+                ..GapRule::default()
+            };
+            let p = fill_closing(&rule);
+            // the stop: the arches as scanned, T_upper⁻¹ T_lower = I
+            let at = p[10][0].inverse().compose(&p[10][1]);
+            assert!(at.translation.length() < 1e-9 && relative_turn(&p[10]) < 1e-9);
+            // at rest there: the frames either side are as far from the bite as each other,
+            // to first order (a jaw arriving with speed would be much further off)
+            let (before, after) = (relative_turn(&p[9]), relative_turn(&p[11]));
+            assert!(before < 0.01 && after < 0.01, "{before} {after}");
+            assert!((before - after).abs() < 0.005, "{before} {after}");
+            // the known frames stay, the upper jaw is its own
+            for k in [0, 3, 17, 20] {
+                let want = closing(k, true);
+                assert_eq!(p[k][0], want[0], "frame {k}");
+                let off = p[k][1].inverse().compose(&want[1]);
+                assert!(
+                    off.translation.length() < 1e-9 && relative_turn(&[off, Pose::IDENTITY]) < 1e-9
+                );
+            }
+            // each half leaves its end towards the bite: the turn falls through the gap
+            let turns: Vec<f64> = (3..=10).map(|k| relative_turn(&p[k])).collect();
+            assert!(turns.windows(2).all(|w| w[1] < w[0]), "{turns:?}");
+        }
+    }
+
+    #[test]
+    fn without_the_bite_the_gap_is_filled_from_its_open_ends() {
+        let rule = GapRule {
+            bite_below_px: 0,
+            ..GapRule::default()
+        };
+        let through = fill_closing(&GapRule::default());
+        let open = fill_closing(&rule);
+        // the ends are open by 0.12 rad and close at 0.02 rad a frame: a curve between them
+        // stays open, the truth (and the stop) is closed at frame 10
+        assert!(
+            relative_turn(&open[10]) > 0.05,
+            "{}",
+            relative_turn(&open[10])
+        );
+        let error = |p: &[[Pose; 2]]| {
+            (0..21)
+                .map(|k| (relative_turn(&p[k]) - relative_turn(&closing(k, false))).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            error(&through) < 0.5 * error(&open),
+            "{} {}",
+            error(&through),
+            error(&open)
+        );
     }
 }

@@ -77,12 +77,14 @@ pub fn relative_error_mm(mandible: &Mesh, truth: [Pose; 2], got: [Pose; 2]) -> f
 
 /// The true poses (`[upper, lower]` per consecutive frame) with each jaw's frames where
 /// `seen[k][j]` is false filled from the true poses of the seen frames around them by `rule`
-/// ([`crate::gaps::fill_pair`], as the smoothing fills the tracked poses).
+/// ([`crate::gaps::fill_pair`], as the smoothing fills the tracked poses, through the bite
+/// where the tracked frames' `mask_px` say the lips are closed).
 /// [`relative_error_mm`] of the result against the truth is the gap floor: no tracker that
 /// fills the gaps so does better there.
 pub fn gap_floor(
     truth: &[[Pose; 2]],
     seen: &[[bool; 2]],
+    mask_px: &[[Option<u64>; 2]],
     jaws: [&JawModel; 2],
     rule: &crate::gaps::GapRule,
 ) -> Vec<[Pose; 2]> {
@@ -92,6 +94,7 @@ pub fn gap_floor(
         &mut out,
         seen,
         seen,
+        mask_px,
         [jaws[0].centroid, jaws[1].centroid],
         rule,
     );
@@ -347,7 +350,7 @@ mod tests {
             lower: crate::gaps::Gap::Linear,
             ..Default::default()
         };
-        let filled = gap_floor(&truth, &seen, [&jaw, &jaw], &rule);
+        let filled = gap_floor(&truth, &seen, &[], [&jaw, &jaw], &rule);
         for k in 0..9 {
             assert_eq!(filled[k][0], truth[k][0]);
             let e = relative_error_mm(&jaw.mesh, truth[k], filled[k]);

@@ -580,6 +580,7 @@ fn untracked_frames_are_interpolated_between_tracked_neighbours() {
     let linear = GapRule {
         upper: Gap::Linear,
         lower: Gap::Linear,
+        bite_below_px: 0,
         ..GapRule::default()
     };
     fill_hidden_pair([&mut frames, &mut other], [&jaw, &jaw], &linear);

@@ -719,9 +719,12 @@ pub fn fill_hidden_pair(frames: [&mut [JawFrame]; 2], jaws: [&JawModel; 2], rule
     let steady: Vec<[bool; 2]> = (0..n)
         .map(|k| [wu[k], wl[k]].map(|w| w >= rule.velocity_min_weight))
         .collect();
+    let mask_px: Vec<[Option<u64>; 2]> = (0..n)
+        .map(|k| [&upper[k], &lower[k]].map(|f| (f.flag != Flag::Skipped).then_some(f.mask_px)))
+        .collect();
     let mut poses: Vec<[Pose; 2]> = (0..n).map(|k| [upper[k].pose, lower[k].pose]).collect();
     let centroids = [jaws[0].centroid, jaws[1].centroid];
-    gaps::fill_pair(&mut poses, &known, &steady, centroids, rule);
+    gaps::fill_pair(&mut poses, &known, &steady, &mask_px, centroids, rule);
     for (k, [u, l]) in poses.into_iter().enumerate() {
         upper[k].pose = u;
         lower[k].pose = l;
