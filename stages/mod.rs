@@ -90,6 +90,7 @@ mod tests {
         ("smoothing", "min_curvature_upper", "0.4"),
         ("smoothing", "min_curvature_lower", "0.25"),
         ("smoothing", "lambda", "0.4"),
+        ("smoothing", "bite_below_px", "200"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),
