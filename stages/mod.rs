@@ -91,6 +91,7 @@ mod tests {
         ("smoothing", "min_curvature_lower", "0.25"),
         ("smoothing", "lambda", "0.4"),
         ("smoothing", "bite_below_px", "200"),
+        ("smoothing", "bite_snap_mm", "1.5"),
         ("nlpca", "max_k", "6"),
         ("nlpca", "seeds", "[1, 2, 3, 4, 5]"),
         ("nlpca", "other_k_seeds", "1"),

@@ -17,12 +17,16 @@
 //! tracked fit the masks fixed less firmly than `min_curvature_upper` (0.4) or
 //! `min_curvature_lower` (0.25) of its jaw's median curvature is flagged `hidden` and filled
 //! as one: a fit to the few teeth the lips leave slides along the motion they leave free, and
-//! on actor-a such fits were most of the frames over 2 mm. Last, every row is scored at
+//! on actor-a such fits were most of the frames over 2 mm. Then a lower jaw within
+//! `bite_snap_mm` (1.5 mm) of the bite is scored at the bite too and moved there where the
+//! bite's paper energy is lower ([`snap_to_bite`], `jawkit_track::gaps::BITE_SNAP_MM`: a jaw
+//! resting at the bite shows its lower teeth only below the upper incisors, and their fit
+//! slides). Last, every row is scored at
 //! its own pose: the paper energy (with `lambda`, which the pipeline takes from
 //! `params.tracking.lambda`) and area error on the frame's masks, each camera at its exposure
 //! ([`score_requests`]), so that a row's numbers are those of the pose the model and the user get
-//! (actor-a's mean area error is 2.57 % at these poses, 2.76 % at the tracking stage's fits
-//! and fills, the floor at the true poses 2.40 %; actor-b's 4.65 %, 4.18 % and 4.01 %: its
+//! (actor-a's mean area error is 2.54 % at these poses, 2.76 % at the tracking stage's fits
+//! and fills, the floor at the true poses 2.40 %; actor-b's 4.62 %, 4.18 % and 4.01 %: its
 //! fills score worse than the fits they replace); flags, iterations, mask pixels and
 //! curvatures stay those of the frame's own fit, whose numbers `tracking.poses` keeps.
 //!
@@ -48,7 +52,7 @@ use jawkit_geometry::Pose;
 use jawkit_render::CpuRasteriser;
 use jawkit_tables::tracking::{self, PoseRow};
 use jawkit_track::energy::Energy;
-use jawkit_track::gaps::{Gap, GapRule, VELOCITY_FRAMES};
+use jawkit_track::gaps::{BITE_SNAP_MM, Gap, GapRule, VELOCITY_FRAMES, from_bite_mm};
 use jawkit_track::smooth::{SmoothParams, smooth_frames};
 use jawkit_track::tracker::{fill_hidden_pair, undetermined_fits};
 use jawkit_track::{Flag, JawFrame, JawModel, Tracker};
@@ -86,6 +90,8 @@ pub struct SmoothingParams {
     pub lambda: f64,
     /// a lower jaw's gap over frames where neither jaw has this many mask pixels (the lips closed) runs through the bite; 0: never
     pub bite_below_px: u32,
+    /// a lower jaw within this distance (mm) of the bite is moved to the bite where the masks fit it better; 0: never
+    pub bite_snap_mm: f64,
 }
 
 impl SmoothingParams {
@@ -124,6 +130,7 @@ impl Default for SmoothingParams {
             min_curvature_lower: 0.25,
             lambda: jawkit_track::Params::default().lambda,
             bite_below_px: u32::try_from(rule.bite_below_px).unwrap_or(u32::MAX),
+            bite_snap_mm: BITE_SNAP_MM,
         }
     }
 }
@@ -185,6 +192,11 @@ impl ParamSet for SmoothingParams {
                 "bite_below_px",
                 Range::at_least(0.0),
                 "a frame where neither jaw has this many mask pixels (all cameras) has the lips closed; a lower jaw's gap over such frames is filled through the bite (the arches as scanned, at rest) at their middle, not by a curve from its open ends (`jawkit_track::gaps::BITE_BELOW_PX`); 0: never",
+            ),
+            Field::new(
+                "bite_snap_mm",
+                Range::between(0.0, 10.0),
+                "a lower jaw whose smoothed or filled pose is within this distance (mm, its largest vertex distance) of the bite is also scored at the bite, and moved there where the bite's paper energy is lower and the masks show it (`jawkit_track::gaps::BITE_SNAP_MM`): a jaw resting at the bite shows its teeth only below the upper incisors, and their fit slides; 0: never",
             ),
         ]
     }
@@ -248,9 +260,11 @@ impl Stage for SmoothingStage {
         let fractions = [prm.min_curvature_upper, prm.min_curvature_lower];
         let (rows, weak) = hide_undetermined(rows, fractions)?;
         let rows = smooth_rows(rows, &jaws, [prm.upper, prm.lower], &prm.gap_rule())?;
-        let rows = score_rows(cx, rows, &jaws, prm.lambda)?;
+        let scorer = Scorer::open(cx, prm.lambda)?;
+        let (rows, snapped) = snap_to_bite(cx, &scorer, rows, &jaws, prm.bite_snap_mm)?;
+        let rows = score_rows(cx, &scorer, rows, &jaws)?;
         cx.note(&format!(
-            "{} rows smoothed over ±{} (upper) and ±{} (lower) frames; {weak} fits the masks did not fix filled as hidden",
+            "{} rows smoothed over ±{} (upper) and ±{} (lower) frames; {weak} fits the masks did not fix filled as hidden; {snapped} lower jaws moved to the bite",
             rows.len(),
             prm.upper,
             prm.lower
@@ -319,38 +333,20 @@ fn smooth_rows(
 /// of the work), each row by itself, so the result does not depend on the threads.
 fn score_rows(
     cx: &Context<'_>,
+    scorer: &Scorer,
     mut rows: Vec<PoseRow>,
     jaws: &[JawModel; 2],
-    lambda: f64,
 ) -> Result<Vec<PoseRow>> {
-    let masks = crate::tracked::FrameMasks::open(
-        cx.input_path("folder")?,
-        &cx.read_table("cameras")?,
-        &cx.read_table("offsets")?,
-    )?;
-    let params = jawkit_track::Params {
-        lambda,
-        ..Default::default()
-    };
-    let scorer = Tracker::new(
-        masks.cameras.clone(),
-        params,
-        Box::new(CpuRasteriser::new()),
-    );
     let requests = score_requests(&rows);
     let by_frame = by_frame(&requests);
     let bar = cx.progress("scoring the poses", by_frame.len() as u64);
     let scored: Vec<Vec<(usize, Option<Energy>)>> = by_frame
         .par_iter()
         .map(|frame| {
-            let m = masks.load(frame[0].frame)?;
+            let m = scorer.masks.load(frame[0].frame)?;
             let out = frame
                 .iter()
-                .map(|r| {
-                    let pose = (r.frame, &r.pose);
-                    let e = score_pose(&scorer, &jaws[r.jaw], &m[r.jaw], pose, r.motion.as_ref())?;
-                    Ok((r.row, e))
-                })
+                .map(|r| Ok((r.row, scorer.at(&jaws[r.jaw], &m[r.jaw], r, &r.pose)?)))
                 .collect::<Result<Vec<_>>>();
             bar.inc(1);
             out
@@ -363,6 +359,110 @@ fn score_rows(
         }
     }
     Ok(rows)
+}
+
+/// The frames' masks and a tracker that scores poses on them with the stage's λ.
+struct Scorer {
+    masks: crate::tracked::FrameMasks,
+    tracker: Tracker,
+}
+
+impl Scorer {
+    /// The masks of the capture `folder` by synchronised frame (`cameras`, `offsets`).
+    fn open(cx: &Context<'_>, lambda: f64) -> Result<Scorer> {
+        let masks = crate::tracked::FrameMasks::open(
+            cx.input_path("folder")?,
+            &cx.read_table("cameras")?,
+            &cx.read_table("offsets")?,
+        )?;
+        let params = jawkit_track::Params {
+            lambda,
+            ..Default::default()
+        };
+        let tracker = Tracker::new(
+            masks.cameras.clone(),
+            params,
+            Box::new(CpuRasteriser::new()),
+        );
+        Ok(Scorer { masks, tracker })
+    }
+
+    /// The paper energy of `jaw` at `pose` on the frame's `masks`, with `r`'s motion.
+    fn at(
+        &self,
+        jaw: &JawModel,
+        masks: &[Option<jawkit_render::Mask>],
+        r: &Request,
+        pose: &Pose,
+    ) -> Result<Option<Energy>> {
+        score_pose(
+            &self.tracker,
+            jaw,
+            masks,
+            (r.frame, pose),
+            r.motion.as_ref(),
+        )
+    }
+}
+
+/// The rows with each lower jaw within `within_mm` of the bite ([`from_bite_mm`] from its
+/// frame's upper row) moved to the bite where the masks fit it better: its paper energy there
+/// is lower, each camera at its exposure with the motion from the frame before, over at least
+/// the tracker's `min_mask_px` mask pixels (so that the masks can say); and how many moved.
+/// Each candidate is decided by itself, on the rows as smoothed, so the result does not
+/// depend on the order or the threads.
+fn snap_to_bite(
+    cx: &Context<'_>,
+    scorer: &Scorer,
+    mut rows: Vec<PoseRow>,
+    jaws: &[JawModel; 2],
+    within_mm: f64,
+) -> Result<(Vec<PoseRow>, usize)> {
+    let candidates = bite_candidates(&rows, &jaws[1], within_mm);
+    let min_px = jawkit_track::tracker::LostParams::default().min_mask_px;
+    let bar = cx.progress("trying the bite", candidates.len() as u64);
+    let moved: Vec<Option<(usize, Pose)>> = candidates
+        .par_iter()
+        .map(|(r, bite)| {
+            let m = scorer.masks.load(r.frame)?;
+            let here = scorer.at(&jaws[1], &m[1], r, &r.pose)?;
+            let there = scorer.at(&jaws[1], &m[1], r, bite)?;
+            bar.inc(1);
+            Ok(bite_fits_better(here, there, min_px).then_some((r.row, *bite)))
+        })
+        .collect::<Result<_>>()?;
+    let moved: Vec<(usize, Pose)> = moved.into_iter().flatten().collect();
+    for (i, bite) in &moved {
+        rows[*i].pose = *bite;
+    }
+    Ok((rows, moved.len()))
+}
+
+/// Whether the masks fit a jaw better at the bite (`there`) than where it is (`here`): a lower
+/// paper energy over at least `min_px` mask pixels; not where a camera is missing either.
+fn bite_fits_better(here: Option<Energy>, there: Option<Energy>, min_px: u64) -> bool {
+    match (here, there) {
+        (Some(h), Some(t)) => t.mask >= min_px && t.energy < h.energy,
+        _ => false,
+    }
+}
+
+/// The lower rows within `within_mm` of the bite (none where it is 0), each with its pose at
+/// the bite: its frame's upper pose (the arches as scanned).
+fn bite_candidates(rows: &[PoseRow], lower: &JawModel, within_mm: f64) -> Vec<(Request, Pose)> {
+    let upper: std::collections::HashMap<i64, Pose> = rows
+        .iter()
+        .filter(|r| r.jaw == Jaw::Upper)
+        .map(|r| (r.frame, r.pose))
+        .collect();
+    score_requests(rows)
+        .into_iter()
+        .filter(|r| r.jaw == 1 && within_mm > 0.0)
+        .filter_map(|r| {
+            let bite = *upper.get(&r.frame)?;
+            (from_bite_mm(&lower.mesh, &bite, &r.pose) < within_mm).then_some((r, bite))
+        })
+        .collect()
 }
 
 /// The requests in runs of one frame each (rows come frame by frame).
@@ -585,6 +685,61 @@ mod tests {
             "{}",
             at_14(&never.gap_rule())
         );
+    }
+
+    #[test]
+    fn the_lower_rows_near_the_bite_are_tried_there_at_their_frame_s_upper_pose() {
+        let jaws = [model("upper"), model("lower")];
+        // the lower jaw k/10 mm below the upper at frame k
+        let mut rows = rows(truth, -1);
+        for r in &mut rows {
+            if r.jaw == Jaw::Lower {
+                let drop = Pose::new(
+                    DQuat::IDENTITY,
+                    DVec3::new(0.0, -(r.frame as f64) / 10.0, 0.0),
+                );
+                r.pose = truth(r.frame).compose(&drop);
+            }
+        }
+        let c = bite_candidates(&rows, &jaws[1], 1.5);
+        let frames: Vec<i64> = c.iter().map(|(r, _)| r.frame).collect();
+        assert_eq!(
+            frames,
+            (0..15).collect::<Vec<_>>(),
+            "within 1.5 mm: frames 0..=14"
+        );
+        for (r, bite) in &c {
+            assert_eq!(r.jaw, 1);
+            assert_eq!(rows[r.row].jaw, Jaw::Lower);
+            assert_eq!(*bite, truth(r.frame), "the bite is the upper jaw's pose");
+            assert_eq!(r.pose, rows[r.row].pose);
+        }
+        // the motion from the frame before is the lower jaw's own, as when it is scored
+        assert!(c[0].0.motion.is_none() && c[1].0.motion.is_some());
+        assert!(bite_candidates(&rows, &jaws[1], 0.0).is_empty());
+    }
+
+    #[test]
+    fn the_bite_is_kept_only_where_its_energy_is_lower_over_enough_mask() {
+        let e = |energy: f64, mask: u64| {
+            Some(Energy {
+                energy,
+                mask,
+                ..Energy::default()
+            })
+        };
+        assert!(bite_fits_better(e(300.0, 6000), e(250.0, 6000), 50));
+        assert!(
+            !bite_fits_better(e(250.0, 6000), e(250.0, 6000), 50),
+            "a tie keeps the pose"
+        );
+        assert!(!bite_fits_better(e(300.0, 6000), e(350.0, 6000), 50));
+        assert!(
+            !bite_fits_better(e(300.0, 40), e(250.0, 40), 50),
+            "too few pixels to say"
+        );
+        assert!(!bite_fits_better(None, e(250.0, 6000), 50));
+        assert!(!bite_fits_better(e(300.0, 6000), None, 50));
     }
 
     #[test]

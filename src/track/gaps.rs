@@ -108,6 +108,29 @@ impl Default for GapRule {
 /// closed over an open mouth wants `bite_below_px: 0`.
 pub const BITE_BELOW_PX: u64 = 200;
 
+/// The default distance from the bite within which a lower jaw is also tried at the bite
+/// ([`from_bite_mm`]; the smoothing stage's `bite_snap_mm`), and kept there where the masks
+/// fit it better (a lower paper energy).
+///
+/// Why: a jaw rests at the bite between movements, with the lips apart, and there the lower
+/// teeth show only below the upper incisors, so their fit slides: on actor-a, frames
+/// 178–197 and 119–124 are at the bite to the digit and their smoothed poses 0.3–1.6 mm off,
+/// where the bite's paper energy is lower than theirs (245 against 758 at frame 122). Tried
+/// on actor-a's default run first (the smoothed lower jaw at the bite where its energy is
+/// lower, `relative_mm` frames over 1 mm and median, from 52 and 0.278 mm): within 0.5 mm 52,
+/// 0.266 mm; 1 mm 50, 0.261; 1.5 mm 47–48, 0.260; 2 mm 50–51. In the smoothing stage, within
+/// 1.5 mm: actor-a 48 frames, median 0.261 mm, p95 1.12 → 1.03 mm, area error 2.57 → 2.54 %;
+/// actor-b (not tuned on) 196 → 184 frames, median 0.475 → 0.461 mm. Further out the jaw is
+/// moving, and the bite is another pose.
+pub const BITE_SNAP_MM: f64 = 1.5;
+
+/// How far a lower pose is from the bite (mm): the largest distance of the lower `mesh`'s
+/// vertices between `lower` and the bite with the upper jaw at `upper`, where the arches are
+/// as scanned (T_upper⁻¹ T_lower = I, so the lower jaw's pose is the upper's).
+pub fn from_bite_mm(mesh: &jawkit_geometry::Mesh, upper: &Pose, lower: &Pose) -> f64 {
+    jawkit_geometry::max_vertex_distance(mesh, lower, upper)
+}
+
 /// Per frame, whether the lips are closed: both jaws' masks exist (`Some` pixel counts, all
 /// cameras together) and neither has [`GapRule::bite_below_px`] pixels (all false where that
 /// is 0).
@@ -670,6 +693,23 @@ mod tests {
         fill_gaps(&mut lin, &known, c, Gap::Linear);
         fill_steady(&mut her, &known, &steady, c, Gap::Hermite(3));
         assert_eq!(lin, her);
+    }
+
+    #[test]
+    fn the_distance_from_the_bite_is_that_from_the_upper_jaw_s_pose() {
+        let mesh = jawkit_geometry::Mesh {
+            positions: vec![DVec3::new(10.0, 0.0, 0.0), DVec3::new(0.0, 5.0, 0.0)],
+            ..Default::default()
+        };
+        let upper = Pose::new(DQuat::from_rotation_z(0.3), DVec3::new(1.0, 2.0, 3.0));
+        assert_eq!(from_bite_mm(&mesh, &upper, &upper), 0.0);
+        // the lower jaw dropped 2 mm in its own frame: every vertex 2 mm off
+        let lower = upper.compose(&Pose::new(DQuat::IDENTITY, DVec3::new(0.0, -2.0, 0.0)));
+        assert!((from_bite_mm(&mesh, &upper, &lower) - 2.0).abs() < 1e-12);
+        // turned by 0.1 rad about its origin: the far vertex moves 2 · 10 · sin(0.05)
+        let lower = upper.compose(&Pose::new(DQuat::from_rotation_z(0.1), DVec3::ZERO));
+        let want = 20.0 * 0.05f64.sin();
+        assert!((from_bite_mm(&mesh, &upper, &lower) - want).abs() < 1e-12);
     }
 
     #[test]
