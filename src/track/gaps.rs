@@ -200,13 +200,13 @@ pub fn fill_pair(
             .map(|(u, l)| u.inverse().compose(l))
             .collect();
         let at_bite = |_: usize| Pose::IDENTITY;
-        let frames = Frames::with_stops(&known_lower, &steady_lower, &stops, at_bite, &mut rel);
+        let frames = stopped_at_bite(&known_lower, &steady_lower, &stops, at_bite, &mut rel);
         fill_frames(&mut rel, &frames, centroids[1], rule.lower);
         lower = upper.iter().zip(rel).map(|(u, r)| u.compose(&r)).collect();
     } else {
         // at the bite the two arches are as scanned: T_lower = T_upper
         let at_bite = |k: usize| upper[k];
-        let frames = Frames::with_stops(&known_lower, &steady_lower, &stops, at_bite, &mut lower);
+        let frames = stopped_at_bite(&known_lower, &steady_lower, &stops, at_bite, &mut lower);
         fill_frames(&mut lower, &frames, centroids[1], rule.lower);
     }
     for ((p, u), l) in poses.iter_mut().zip(upper).zip(lower) {
@@ -230,12 +230,7 @@ pub fn fill_gaps(poses: &mut [Pose], known: &[bool], centroid: DVec3, gap: Gap) 
 /// (an end that is not, or whose neighbour is not, has no velocity, and its gap is filled
 /// linearly).
 pub fn fill_steady(poses: &mut [Pose], known: &[bool], steady: &[bool], centroid: DVec3, gap: Gap) {
-    let frames = Frames {
-        known: known.to_vec(),
-        velocity_from: known.iter().zip(steady).map(|(k, s)| *k && *s).collect(),
-        at_rest: vec![false; known.len()],
-    };
-    fill_frames(poses, &frames, centroid, gap);
+    fill_frames(poses, &Frames::new(known, steady), centroid, gap);
 }
 
 /// What a fill knows of each frame.
@@ -249,27 +244,37 @@ struct Frames {
 }
 
 impl Frames {
-    /// `known` and `steady` with the frames `stops` known and at rest, each given its pose
-    /// at the bite, `at_bite(k)`, in `poses`.
-    fn with_stops(
-        known: &[bool],
-        steady: &[bool],
-        stops: &[usize],
-        at_bite: impl Fn(usize) -> Pose,
-        poses: &mut [Pose],
-    ) -> Frames {
-        let mut frames = Frames {
+    /// The `known` frames, a velocity taken from those also `steady`, none at rest.
+    fn new(known: &[bool], steady: &[bool]) -> Frames {
+        Frames {
             known: known.to_vec(),
             velocity_from: known.iter().zip(steady).map(|(k, s)| *k && *s).collect(),
             at_rest: vec![false; known.len()],
-        };
-        for &k in stops {
-            poses[k] = at_bite(k);
-            frames.known[k] = true;
-            frames.at_rest[k] = true;
         }
-        frames
     }
+
+    /// Frame `k` becomes known, at rest (its pose set by the caller).
+    fn stop_at(&mut self, k: usize) {
+        self.known[k] = true;
+        self.at_rest[k] = true;
+    }
+}
+
+/// [`Frames::new`] with each of `stops` known and at rest, its pose in `poses` set to
+/// `at_bite(k)`.
+fn stopped_at_bite(
+    known: &[bool],
+    steady: &[bool],
+    stops: &[usize],
+    at_bite: impl Fn(usize) -> Pose,
+    poses: &mut [Pose],
+) -> Frames {
+    let mut frames = Frames::new(known, steady);
+    for &k in stops {
+        poses[k] = at_bite(k);
+        frames.stop_at(k);
+    }
+    frames
 }
 
 /// Fills every pose between two known frames of `frames` ([`fill_steady`]).
