@@ -450,6 +450,9 @@ fn bite_fits_better(here: Option<Energy>, there: Option<Energy>, min_px: u64) ->
 /// The lower rows within `within_mm` of the bite (none where it is 0), each with its pose at
 /// the bite: its frame's upper pose (the arches as scanned).
 fn bite_candidates(rows: &[PoseRow], lower: &JawModel, within_mm: f64) -> Vec<(Request, Pose)> {
+    if within_mm <= 0.0 {
+        return Vec::new();
+    }
     let upper: std::collections::HashMap<i64, Pose> = rows
         .iter()
         .filter(|r| r.jaw == Jaw::Upper)
@@ -457,7 +460,7 @@ fn bite_candidates(rows: &[PoseRow], lower: &JawModel, within_mm: f64) -> Vec<(R
         .collect();
     score_requests(rows)
         .into_iter()
-        .filter(|r| r.jaw == 1 && within_mm > 0.0)
+        .filter(|r| r.jaw == 1)
         .filter_map(|r| {
             let bite = *upper.get(&r.frame)?;
             (from_bite_mm(&lower.mesh, &bite, &r.pose) < within_mm).then_some((r, bite))
